@@ -1,0 +1,107 @@
+"""The ``trisphere`` command: launch the lab, run the paper's experiments, benchmark.
+
+Every failure the user can cause (a bad flag, an unknown arena, a port in use, a broken model
+file) ends in one line on stderr and a non-zero exit status, not a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import sys
+from collections.abc import Sequence
+
+LOOPBACK = "127.0.0.1"
+
+
+class CliError(Exception):
+    """An error worth one line to the user."""
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be in 0..65535 (0 = any free port): {port}")
+    return port
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="trisphere",
+        description="Interactive lab for the neural control of a three-legged reconfigurable "
+        "robot with omnidirectional wheels (Manoonpong et al., CLAWAR 2013).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    serve = sub.add_parser("serve", help="run the live lab in the browser")
+    serve.add_argument(
+        "--host",
+        default=LOOPBACK,
+        help="interface to listen on (default %(default)s: this machine only)",
+    )
+    serve.add_argument("--port", type=_port, default=8080, help="port (default %(default)s)")
+    serve.add_argument("--arena", default="flat", help="arena to start in (default %(default)s)")
+    serve.add_argument(
+        "--wheels",
+        default="friction",
+        help="omni-wheel model: friction or rollers (default %(default)s)",
+    )
+    serve.add_argument("--open", action="store_true", help="also open the lab in a browser")
+    return parser
+
+
+def _serve(args: argparse.Namespace) -> None:
+    import robot
+
+    if args.arena not in robot.ARENAS:
+        raise CliError(f"unknown arena {args.arena!r}; choose from {', '.join(robot.ARENAS)}")
+    if args.wheels not in robot.WHEEL_MODELS:
+        raise CliError(
+            f"unknown wheel model {args.wheels!r}; choose from {', '.join(robot.WHEEL_MODELS)}"
+        )
+    if not _is_loopback(args.host):
+        print(
+            f"trisphere: warning: listening on {args.host}: anyone who can reach this machine "
+            "can open and drive the lab",
+            file=sys.stderr,
+        )
+    from app import server
+
+    server.serve(
+        host=args.host,
+        port=args.port,
+        arena=args.arena,
+        wheels=args.wheels,
+        open_browser=args.open,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        {"serve": _serve}[args.command](args)
+    except KeyboardInterrupt:
+        return 130
+    except (CliError, OSError, ValueError) as exc:
+        print(f"trisphere: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+"""Neural control of the three-legged reconfigurable robot (numpy only).
+
+The modular network of Manoonpong et al. (CLAWAR 2013): MRC, VRN, CPG and PSN, with inputs
+I1..I5 and motor neurons M1..M7. See :mod:`neuro.weights` for every number and its source.
+"""
+
+from neuro.controller import CONTROL_HZ, MODULES, Braitenberg, Controller
+from neuro.network import Network, Neuron, Synapse
+from neuro.weights import INPUTS, MOTORS
+
+__all__ = [
+    "CONTROL_HZ",
+    "INPUTS",
+    "MODULES",
+    "MOTORS",
+    "Braitenberg",
+    "Controller",
+    "Network",
+    "Neuron",
+    "Synapse",
+]

@@ -1,0 +1,176 @@
+"""The modular neural controller of Fig. 2, and a memoryless Braitenberg baseline.
+
+Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot With Omnidirectional
+Wheels" (CLAWAR 2013): MRC (obstacle memory) drives the front wheels, the VRN (a product of
+its two inputs) the rear wheel, the CPG (an oscillator) and the PSN (phase switching) the front
+legs; five inputs select behaviour. All numbers live in :mod:`neuro.weights`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from neuro import weights
+from neuro.network import Network, Neuron, Synapse
+
+CONTROL_HZ = 25.0
+"""Control updates per second. The CPG of :mod:`neuro.weights` has a period of about 31.8
+updates, so 25 Hz gives 0.79 Hz, the paper's "approximately 0.8 Hz"."""
+
+MODULES = weights.MODULES
+
+
+def _check_inputs(inputs: Sequence[float] | np.ndarray) -> np.ndarray:
+    x = np.asarray(inputs, dtype=float)
+    if x.shape != (5,):
+        raise ValueError(f"expected 5 inputs I1..I5, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"inputs must be finite, got {x.tolist()}")
+    return x
+
+
+class Controller:
+    """The paper's network: inputs I1..I5, hidden neurons H1..H38, motor neurons M1..M7.
+
+    Args:
+        without: modules to remove, any of ``"MRC"``, ``"VRN"``, ``"CPG"``, ``"PSN"``. Their
+            neurons and every synapse touching them are dropped; the rest runs unchanged.
+        optional_synapses: add the paper's dashed "additional synapses" (here: the CPG also
+            swings the rear leg M1 in legged mode).
+
+    Example:
+        >>> ctrl = Controller()
+        >>> motors = ctrl.step([-1, -1, 0, 0, 0])  # free path, wheels, transformed
+    """
+
+    def __init__(self, without: Iterable[str] = (), optional_synapses: bool = False) -> None:
+        self.without = frozenset(without)
+        unknown = self.without - set(MODULES)
+        if unknown:
+            raise ValueError(f"unknown module(s) {sorted(unknown)}; choose from {MODULES}")
+        self.optional_synapses = bool(optional_synapses)
+        parts = [m for m in weights.MODULE_TABLE if m not in self.without]
+        if not self.optional_synapses:
+            parts.remove("optional")
+        neurons: list[Neuron] = [n for m in parts for n in weights.MODULE_TABLE[m][0]]
+        present = set(weights.INPUTS) | {n.name for n in neurons}
+        synapses: list[Synapse] = [
+            s
+            for m in parts
+            for s in weights.MODULE_TABLE[m][1]
+            if s.source in present and s.target in present
+        ]
+        initial = {k: v for k, v in weights.INITIAL.items() if k in present}
+        self.network = Network(neurons, synapses, weights.INPUTS, initial)
+        self._motor_index = np.array([self.network.index[m] for m in weights.MOTORS])
+        self.groups: dict[str, tuple[str, ...]] = {"input": weights.INPUTS}
+        for module in (*MODULES, "glue", "optional"):
+            names = tuple(n.name for n in neurons if n.module == module)
+            if names:
+                self.groups[module] = names
+        self.groups["motor"] = weights.MOTORS
+
+    @property
+    def name(self) -> str:
+        removed = f" without {'+'.join(sorted(self.without))}" if self.without else ""
+        return "MRC network" + removed
+
+    @property
+    def neurons(self) -> tuple[str, ...]:
+        """Names of all neurons, inputs first."""
+        return self.network.names
+
+    @property
+    def connections(self) -> list[tuple[str, str, float]]:
+        """``(source, target, weight)`` of every synapse present."""
+        return [(s.source, s.target, s.weight) for s in self.network.synapses]
+
+    @property
+    def activity(self) -> dict[str, float]:
+        """Output of every neuron present, by name."""
+        return dict(zip(self.network.names, self.network.output.tolist(), strict=True))
+
+    @property
+    def output(self) -> np.ndarray:
+        """Outputs of all neurons in the order of :attr:`neurons` (a live view; do not modify)."""
+        return self.network.output
+
+    def reset(self) -> None:
+        """Restore the initial state (CPG restarts from its small seed state)."""
+        self.network.reset()
+
+    def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
+        """One control update. Returns M1..M7 as an array of shape (7,) in [-1, 1]."""
+        out = self.network.step(_check_inputs(inputs))
+        return out[self._motor_index].copy()
+
+
+class Braitenberg:
+    """A Braitenberg vehicle with the controller's interface and no memory.
+
+    Each IR input drives the opposite-side behaviour directly (I1 -> M6, I2 -> M4, their
+    difference -> rear wheel M2), through the same input gain as the MRC so that the only
+    difference from the MRC is the missing recurrence. I3/I4 gate wheels and legs as in the
+    network; there is no CPG, so legs hold the stance. It is the baseline of the paper's corner
+    discussion ("without state memory the robot needs to turn several times ... or it sometimes
+    gets stuck").
+    """
+
+    name = "Braitenberg"
+    groups: dict[str, tuple[str, ...]] = {"input": weights.INPUTS, "motor": weights.MOTORS}
+    optional_synapses = False
+    without: frozenset[str] = frozenset(MODULES)
+
+    def __init__(self) -> None:
+        self._motors = np.zeros(7)
+        self._inputs = np.zeros(5)
+
+    @property
+    def neurons(self) -> tuple[str, ...]:
+        return weights.INPUTS + weights.MOTORS
+
+    @property
+    def connections(self) -> list[tuple[str, str, float]]:
+        g = weights.MRC_INPUT
+        return [
+            ("I1", "M6", g),
+            ("I2", "M4", g),
+            ("I1", "M2", -g / 2),
+            ("I2", "M2", g / 2),
+            ("I4", "M1", weights.DORMANT_LEG),
+            ("I4", "M3", weights.DORMANT_LEG),
+            ("I4", "M5", weights.DORMANT_LEG),
+            ("I4", "M7", weights.HINGE_GAIN),
+        ]
+
+    @property
+    def activity(self) -> dict[str, float]:
+        values = np.concatenate([self._inputs, self._motors])
+        return dict(zip(self.neurons, values.tolist(), strict=True))
+
+    @property
+    def output(self) -> np.ndarray:
+        return np.concatenate([self._inputs, self._motors])
+
+    def reset(self) -> None:
+        self._motors[:] = 0.0
+        self._inputs[:] = 0.0
+
+    def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
+        x = _check_inputs(inputs)
+        i1, i2, i3, i4, _ = x
+        g = weights.MRC_INPUT
+        wheels_on = (1.0 - np.clip(i3, 0, 1)) * (1.0 - np.clip(i4, 0, 1))
+        self._inputs[:] = x
+        self._motors[:] = (
+            np.tanh(weights.DORMANT_LEG * i4),
+            wheels_on * np.tanh(g * (i2 - i1) / 2),
+            np.tanh(weights.DORMANT_LEG * i4),
+            wheels_on * np.tanh(g * i2),
+            np.tanh(weights.DORMANT_LEG * i4),
+            wheels_on * np.tanh(g * i1),
+            np.tanh(weights.HINGE_GAIN * i4 + weights.HINGE_BIAS),
+        )
+        return self._motors.copy()

@@ -1,0 +1,500 @@
+"""The control panel: inputs, simulation controls, presets, network switches, plots, status.
+
+Callbacks run on viser's thread pool. They never touch the simulation: each one turns the new
+value into a validated request (``requests.sanitize``) and queues it for the loop. The
+:class:`PanelPublisher` thread shows the loop's snapshots: plots at PLOT_HZ, the status line,
+the network diagram and the values the loop sets by itself (IR-driven inputs, presets) at
+STATUS_HZ. Values written back by the publisher are marked so that their callbacks, which
+viser runs synchronously in the writing thread, do not queue them again.
+"""
+
+from __future__ import annotations
+
+import html
+import logging
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+
+from app import pacing
+from app.diagram import layout, network_svg, phase_svg
+from app.loop import SimulationLoop, Snapshot
+from app.presets import PRESETS
+from app.requests import (
+    CONTROLLER_KINDS,
+    INPUT_NAMES,
+    NETWORK_MODULES,
+    SPEED_RANGE,
+    START_POSTURES,
+    InvalidRequest,
+    sanitize,
+)
+from app.scene import ScenePublisher
+
+log = logging.getLogger(__name__)
+
+PLOT_HZ = 12.0  # the plots must refresh at >= 10 Hz; more costs browser CPU for nothing visible
+STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
+PHASE_WINDOW_S = 3.0  # the CPG phase plot shows about two and a half cycles
+
+# Inputs: (paper name, label, range, marks, hint). The hints explain each input in plain words.
+INPUT_CONTROLS: dict[str, tuple[str, tuple[float, float], tuple[tuple[float, str], ...], str]] = {
+    "I1": (
+        "I1 left IR",
+        (-1.0, 1.0),
+        ((-1.0, "clear"), (1.0, "obstacle")),
+        "Paper's input I1: the left infrared sensor. -1 = nothing ahead on the left, "
+        "+1 = obstacle very close. An obstacle on the left makes the robot turn right.",
+    ),
+    "I2": (
+        "I2 right IR",
+        (-1.0, 1.0),
+        ((-1.0, "clear"), (1.0, "obstacle")),
+        "Paper's input I2: the right infrared sensor. -1 = nothing ahead on the right, "
+        "+1 = obstacle very close. Both at +1 drive the robot backwards.",
+    ),
+    "I3": (
+        "I3 wheels/legs",
+        (0.0, 1.0),
+        ((0.0, "wheels"), (1.0, "legs")),
+        "Paper's input I3: 0 = drive on the omnidirectional wheels, 1 = walk with the legs "
+        "(the oscillator makes the front legs step sideways).",
+    ),
+    "I4": (
+        "I4 dormant",
+        (0.0, 1.0),
+        ((0.0, "open"), (1.0, "sphere")),
+        "Paper's input I4: 1 = dormant (legs retract, the two shells close into a sphere), "
+        "0 = transformed (shells open, legs out, ready to move).",
+    ),
+    "I5": (
+        "I5 step direction",
+        (0.0, 1.0),
+        ((0.0, "right"), (1.0, "left")),
+        "Paper's input I5: in legged mode, 0 = sidestep to the right, 1 = sidestep to the left "
+        "(the phase switching network swaps which front leg leads).",
+    ),
+}
+MODULE_HINTS = {
+    "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
+    "an obstacle for a while (hysteresis), so the robot completes its turn.",
+    "VRN": "Velocity regulating network: steers the rear wheel when the robot turns.",
+    "CPG": "Central pattern generator: the oscillator that makes the legs step.",
+    "PSN": "Phase switching network: decides whether the legs step right or left.",
+}
+PALETTE = (
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+    "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939",
+)  # fmt: skip
+MODE_COLORS = {
+    "dormant": "#7f7f7f",
+    "transforming": "#e69f00",
+    "wheeled": "#0072b2",
+    "legged": "#009e73",
+}
+
+
+def plot_groups(groups: dict[str, tuple[str, ...]]) -> list[tuple[str, tuple[str, ...]]]:
+    """The plots to show: inputs, each hidden module of the paper, then the motor neurons."""
+    plots = [("Inputs I1..I5", tuple(INPUT_NAMES))]
+    for module in NETWORK_MODULES:
+        if groups.get(module):
+            plots.append((f"{module} hidden neurons", tuple(groups[module])))
+    plots.append(("Motor neurons M1..M7", tuple(groups.get("motor", ()))
+                  or tuple(f"M{i}" for i in range(1, 8))))
+    return plots
+
+
+def status_html(snap: Snapshot) -> str:
+    """The status line: mode, time, real-time factor, IR readings, warnings."""
+    color = MODE_COLORS.get(snap.mode, "#444")
+    state = "running" if snap.running else "paused"
+    ir = " · ".join(
+        f"{html.escape(n)} {d:.2f} m" if d >= 0 else f"{html.escape(n)} clear"
+        for n, d in zip(snap.ir_names, snap.ir_distance, strict=True)
+    )
+    inputs = " ".join(f"{n}={v:+.2f}" for n, v in zip(INPUT_NAMES, snap.inputs, strict=False))
+    lines = [
+        f'<div id="lab-status" data-mode="{html.escape(snap.mode)}" '
+        f'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
+        f'<b>Mode:</b> <span id="lab-mode" style="background:{color};color:white;'
+        f'padding:1px 6px;border-radius:4px">{html.escape(snap.mode)}</span> '
+        f"&nbsp;<b>t</b> = {snap.sim_time:.2f} s ({state})"
+        f"&nbsp; <b>real-time factor</b> {snap.rtf:.2f} (target {snap.speed:.2f})",
+        f"<br/><b>IR:</b> {ir or 'no sensors'}",
+        f"<br/><b>Inputs:</b> <code>{inputs}</code>"
+        + (" (I1/I2 from IR)" if snap.autonomous else ""),
+        f"<br/><b>Controller:</b> {html.escape(snap.controller_name)}; arena "
+        f"{html.escape(snap.settings.arena)}, wheels {html.escape(snap.settings.wheels)}",
+    ]
+    if snap.preset:
+        lines.append(
+            f"<br/><b>Preset</b> {html.escape(PRESETS[snap.preset].title)}: "
+            f"{html.escape(snap.preset_phase)} ({snap.preset_elapsed:.1f} / "
+            f"{PRESETS[snap.preset].duration_s:.0f} s)"
+        )
+    if snap.behind:
+        lines.append(
+            '<br/><span id="lab-warning" style="color:#b00;font-weight:bold">'
+            "&#9888; The simulation cannot keep up with real time at this speed "
+            f"(running at {snap.rtf:.2f}x instead of {snap.speed:.2f}x).</span>"
+        )
+    lines.append("</div>")
+    return "".join(lines)
+
+
+class LabGui:
+    """Builds the control panel and turns every change into a request for the loop."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        loop: SimulationLoop,
+        scene: ScenePublisher,
+        *,
+        arenas: Sequence[str],
+        wheel_models: Sequence[str],
+    ) -> None:
+        self.server = server
+        self.loop = loop
+        self.scene = scene
+        self.arenas = tuple(arenas)
+        self.wheel_models = tuple(wheel_models)
+        self._local = threading.local()
+        snap = loop.latest
+        gui = server.gui
+
+        self.status = gui.add_html(status_html(snap), order=0)
+        tabs = gui.add_tab_group(order=1)
+
+        with tabs.add_tab("Controls", viser.Icon.ADJUSTMENTS):
+            with gui.add_folder("Inputs: what the network is told"):
+                self.autonomous = gui.add_checkbox(
+                    "IR sensors drive I1/I2",
+                    snap.autonomous,
+                    hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
+                    "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
+                    "sensor values and cannot be moved.",
+                )
+                self.inputs: dict[str, viser.GuiSliderHandle] = {}
+                for i, name in enumerate(INPUT_NAMES):
+                    label, (lo, hi), marks, hint = INPUT_CONTROLS[name]
+                    self.inputs[name] = gui.add_slider(
+                        label, lo, hi, 0.01, float(snap.inputs[i]), marks=marks, hint=hint,
+                        disabled=snap.autonomous and name in ("I1", "I2"),
+                    )
+            with gui.add_folder("Simulation"):
+                self.play = gui.add_button(
+                    "Pause" if snap.running else "Play",
+                    icon=viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY,
+                    hint="Start or stop the simulation clock.",
+                )
+                self.step = gui.add_button(
+                    "Step", icon=viser.Icon.PLAYER_TRACK_NEXT,
+                    hint="Pause and advance by one control period (1/25 s).",
+                )
+                self.reset = gui.add_button(
+                    "Reset", icon=viser.Icon.REFRESH,
+                    hint="Put the robot back at its start pose and restart the network. "
+                    "Recorded traces are kept.",
+                )
+                self.speed = gui.add_slider(
+                    "Speed", SPEED_RANGE[0], SPEED_RANGE[1], 0.05, 1.0,
+                    marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
+                    hint="Simulated seconds per real second: below 1 is slow motion.",
+                )
+                self.arena = gui.add_dropdown(
+                    "Arena", self.arenas, initial_value=snap.settings.arena,
+                    hint="The world the robot drives in; changing it restarts the simulation.",
+                )
+                self.wheels = gui.add_dropdown(
+                    "Wheel model", self.wheel_models, initial_value=snap.settings.wheels,
+                    hint="How the omnidirectional wheels are simulated; changing it rebuilds "
+                    "the MuJoCo model.",
+                )
+                self.follow = gui.add_checkbox(
+                    "Camera follows robot", True,
+                    hint="Keep the robot in the middle of the view.",
+                )
+                self.show_rays = gui.add_checkbox(
+                    "Show IR rays", True,
+                    hint="Red: the sensor sees something at that distance; grey: nothing.",
+                )
+                self.show_trail = gui.add_checkbox("Show trail", True, hint="The path so far.")
+            with gui.add_folder("Start pose", expand_by_default=False):
+                self.posture = gui.add_dropdown(
+                    "Start as", START_POSTURES, initial_value=snap.settings.posture,
+                    hint="transformed: shells open, legs out; dormant: closed sphere.",
+                )
+                self.custom_pose = gui.add_checkbox(
+                    "Custom position", False,
+                    hint="Off: the arena's default start. On: the x, y and heading below.",
+                )
+                self.start_x = gui.add_number("x (m)", 0.0, step=0.05, disabled=True)
+                self.start_y = gui.add_number("y (m)", 0.0, step=0.05, disabled=True)
+                self.start_yaw = gui.add_number("Heading (deg)", 0.0, step=5.0, disabled=True)
+                self.apply_start = gui.add_button(
+                    "Restart from start pose", hint="Rebuild the simulation at this pose."
+                )
+            with gui.add_folder("Paper experiments"):
+                self.presets: dict[str, viser.GuiButtonHandle] = {}
+                for name, preset in PRESETS.items():
+                    self.presets[name] = gui.add_button(preset.title, hint=preset.description)
+                self.stop_preset = gui.add_button(
+                    "Stop experiment", hint="Stop the scripted inputs; the robot keeps going."
+                )
+            with gui.add_folder("Data"):
+                self.download = gui.add_button(
+                    "Download traces (CSV)", icon=viser.Icon.DOWNLOAD,
+                    hint="Every control period since the lab started: time, mode, pose and the "
+                    "output of every neuron.",
+                )
+
+        with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
+            self.plots: list[tuple[viser.GuiUplotHandle, tuple[str, ...]]] = []
+            for title, names in plot_groups(dict(snap.groups)):
+                self.plots.append((self._add_plot(title, names), names))
+
+        with tabs.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
+            self.controller_kind = gui.add_dropdown(
+                "Controller", ("neural network (MRC)", "Braitenberg (no memory)"),
+                initial_value="neural network (MRC)",
+                hint="The paper's network, or a Braitenberg vehicle: the same sensors wired "
+                "straight to the wheels, without the MRC's memory (the paper's comparison).",
+            )
+            self.remove: dict[str, viser.GuiCheckboxHandle] = {}
+            for module in NETWORK_MODULES:
+                self.remove[module] = gui.add_checkbox(
+                    f"Remove {module}", False, hint=MODULE_HINTS[module]
+                )
+            self.optional = gui.add_checkbox(
+                "Optional synapses", False,
+                hint="The paper's dashed 'additional synapses' (here the oscillator also "
+                "swings the rear leg in legged mode).",
+            )
+            self._layout_key: tuple[Any, ...] | None = None
+            self._positions: dict[str, tuple[float, float]] = {}
+            self.diagram = gui.add_html(self._diagram_html(snap))
+            self.phase = gui.add_html(self._phase_html())
+
+        self._connect()
+
+    # -- building --------------------------------------------------------------------------
+
+    def _add_plot(self, title: str, names: tuple[str, ...]) -> viser.GuiUplotHandle:
+        x = np.zeros(0)
+        series = [uplot.Series(label="t (s)")]
+        for i, n in enumerate(names):
+            series.append(uplot.Series(label=n, stroke=PALETTE[i % len(PALETTE)], width=1.5))
+        return self.server.gui.add_uplot(
+            data=(x, *[np.zeros(0) for _ in names]),
+            series=tuple(series),
+            title=title,
+            scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-1.1, 1.1))},
+            legend=uplot.Legend(show=True),
+            aspect=2.0,
+        )
+
+    def _connect(self) -> None:
+        for name, slider in self.inputs.items():
+            slider.on_update(self._forward(name, lambda h=slider: h.value))
+        self.autonomous.on_update(self._forward("autonomous", lambda: self.autonomous.value))
+        self.speed.on_update(self._forward("speed", lambda: self.speed.value))
+        self.arena.on_update(self._forward("arena", lambda: self.arena.value))
+        self.wheels.on_update(self._forward("wheels", lambda: self.wheels.value))
+        self.step.on_click(self._forward("step", lambda: None))
+        self.reset.on_click(self._forward("reset", lambda: None))
+        self.stop_preset.on_click(self._forward("stop_preset", lambda: None))
+        for name, button in self.presets.items():
+            button.on_click(self._forward("preset", lambda n=name: n))
+        self.play.on_click(self._forward("running", lambda: not self.loop.latest.running))
+        self.apply_start.on_click(self._forward("start", self._start_value))
+        self.posture.on_update(self._forward("start", self._start_value))
+        network = self._forward("network", self._network_value)
+        self.controller_kind.on_update(network)
+        self.optional.on_update(network)
+        for box in self.remove.values():
+            box.on_update(network)
+        self.download.on_click(self._send_csv)
+
+        @self.custom_pose.on_update
+        def _(_: Any) -> None:
+            for h in (self.start_x, self.start_y, self.start_yaw):
+                h.disabled = not self.custom_pose.value
+
+        @self.follow.on_update
+        def _(_: Any) -> None:
+            self.scene.follow = bool(self.follow.value)
+
+        @self.show_rays.on_update
+        def _(_: Any) -> None:
+            self.scene.show_rays = bool(self.show_rays.value)
+
+        @self.show_trail.on_update
+        def _(_: Any) -> None:
+            self.scene.show_trail = bool(self.show_trail.value)
+
+    def _start_value(self) -> tuple[Any, ...]:
+        if not self.custom_pose.value:
+            return (self.posture.value, None, None, None)
+        return (self.posture.value, self.start_x.value, self.start_y.value, self.start_yaw.value)
+
+    def _network_value(self) -> tuple[Any, ...]:
+        kind = CONTROLLER_KINDS[1] if self.controller_kind.value.startswith("Braitenberg") else (
+            CONTROLLER_KINDS[0])
+        removed = tuple(m for m, box in self.remove.items() if box.value)
+        return (kind, removed, bool(self.optional.value))
+
+    def _forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
+        """A callback that validates the control's value and queues it for the loop."""
+
+        def callback(event: Any) -> None:
+            if getattr(self._local, "mirroring", False):
+                return  # the publisher showing the loop's own value; nothing to request
+            self.submit(control, value(), client=getattr(event, "client", None))
+
+        return callback
+
+    def submit(self, control: str, value: Any, client: viser.ClientHandle | None = None) -> bool:
+        """Validate a GUI value and queue it; refusals are logged and shown to the sender."""
+        try:
+            request = sanitize(
+                control, value, arenas=self.arenas, wheel_models=self.wheel_models,
+                presets=tuple(PRESETS),
+            )
+        except InvalidRequest as exc:
+            log.warning("refused GUI value: %s", exc)
+            if client is not None:
+                client.add_notification("Value refused", str(exc), auto_close_seconds=5.0,
+                                        color="red")
+            return False
+        self.loop.submit(request)
+        return True
+
+    def _send_csv(self, event: Any) -> None:
+        content = self.loop.trace.to_csv().encode()
+        client = getattr(event, "client", None)
+        if client is not None:
+            client.send_file_download("trisphere_traces.csv", content, save_immediately=True)
+        else:
+            self.server.send_file_download("trisphere_traces.csv", content, save_immediately=True)
+
+    # -- publishing ------------------------------------------------------------------------
+
+    def _diagram_html(self, snap: Snapshot) -> str:
+        key = (snap.controller_name, snap.connections)
+        if key != self._layout_key:
+            self._layout_key = key
+            self._positions = layout(snap.groups, snap.connections)
+        return network_svg(snap.groups, snap.connections, snap.activity, self._positions,
+                           title=snap.controller_name)
+
+    def _phase_html(self) -> str:
+        snap = self.loop.latest
+        cpg = tuple(snap.groups.get("CPG", ()))
+        if len(cpg) < 2:
+            return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
+        _, data = self.loop.plot_window.arrays()
+        cols = self.loop.plot_window.columns
+        n = max(2, int(PHASE_WINDOW_S / snap.dt))
+        x = data[-n:, 1 + cols.index(cpg[0])] if cpg[0] in cols else np.zeros(0)
+        y = data[-n:, 1 + cols.index(cpg[1])] if cpg[1] in cols else np.zeros(0)
+        return (
+            "<div style='font-size:0.8em;font-family:sans-serif'><b>CPG phase plot</b>: the "
+            "two oscillator outputs against each other; a circle means a steady rhythm.</div>"
+            + phase_svg(x, y, (cpg[0], cpg[1]))
+        )
+
+    def push_plots(self) -> bool:
+        """Send the rolling window to every plot; False if nothing new."""
+        count, data = self.loop.plot_window.arrays()
+        if count == getattr(self, "_plotted", -1):
+            return False
+        self._plotted = count
+        cols = self.loop.plot_window.columns
+        t = data[:, 0] if len(data) else np.zeros(0)
+        with self.server.atomic():
+            for handle, names in self.plots:
+                ys = [
+                    data[:, 1 + cols.index(n)] if n in cols else np.full(len(t), np.nan)
+                    for n in names
+                ]
+                handle.data = (t, *ys)
+        return True
+
+    def push_status(self) -> None:
+        snap = self.loop.latest
+        self.status.content = status_html(snap)
+        self.diagram.content = self._diagram_html(snap)
+        self.phase.content = self._phase_html()
+        self._mirror(snap)
+        while True:
+            try:
+                title, body = self.loop.events.get_nowait()
+            except Exception:
+                break
+            for client in self.server.get_clients().values():
+                client.add_notification(title, body, auto_close_seconds=6.0)
+
+    def _mirror(self, snap: Snapshot) -> None:
+        """Show values the loop set by itself (sensors, presets, rebuilds) in the controls."""
+        self._local.mirroring = True
+        try:
+            for i, name in enumerate(INPUT_NAMES):
+                slider = self.inputs[name]
+                driven = snap.autonomous and name in ("I1", "I2")
+                slider.disabled = driven
+                if driven or snap.preset is not None:
+                    lo, hi = INPUT_CONTROLS[name][1]
+                    slider.value = round(float(np.clip(snap.inputs[i], lo, hi)), 2)
+            self.autonomous.value = snap.autonomous
+            self.arena.value = snap.settings.arena
+            self.wheels.value = snap.settings.wheels
+            self.posture.value = snap.settings.posture
+            label = "Pause" if snap.running else "Play"
+            if self.play.label != label:
+                self.play.label = label
+                self.play.icon = viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY
+        finally:
+            self._local.mirroring = False
+
+
+class PanelPublisher:
+    """Thread that refreshes plots at PLOT_HZ and the status and diagram at STATUS_HZ."""
+
+    def __init__(self, gui: LabGui, *, plot_hz: float = PLOT_HZ, status_hz: float = STATUS_HZ):
+        self.gui = gui
+        self.plot_hz = plot_hz
+        self.status_hz = status_hz
+        self.plot_updates = pacing.RateMeter()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._main, name="trisphere-panel", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def _main(self) -> None:
+        plots, status = pacing.Throttle(self.plot_hz), pacing.Throttle(self.status_hz)
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            try:
+                if plots.due(now) and self.gui.push_plots():
+                    self.plot_updates.add(now)
+                if status.due(now):
+                    self.gui.push_status()
+            except Exception:
+                log.exception("panel update failed")
+            wait = min(plots.wait_time(time.perf_counter()), status.wait_time(time.perf_counter()))
+            self._stop.wait(max(wait, 0.001))

@@ -1,0 +1,500 @@
+"""The simulation loop: the one thread that owns the MuJoCo data and the controller.
+
+GUI callbacks never touch the simulation. They put validated requests (see ``requests.py``)
+into a queue; the loop drains it before every control period, so a request takes effect within
+one period. After each batch of periods the loop publishes an immutable :class:`Snapshot`;
+the scene and plot publishers read only snapshots, at their own rates.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from app import pacing
+from app.history import RollingWindow, TraceLog
+from app.presets import PRESETS, Preset, inputs_at, phase_at
+from app.protocols import SimulationLike
+from app.requests import (
+    INPUT_NAMES,
+    Rebuild,
+    Request,
+    Reset,
+    RunPreset,
+    SetAutonomous,
+    SetInput,
+    SetNetwork,
+    SetRunning,
+    SetSpeed,
+    SetStart,
+    StepOnce,
+    StopPreset,
+)
+
+log = logging.getLogger(__name__)
+
+# Length drawn for an IR ray that sees nothing, when the sensor has no cutoff of its own (m).
+DEFAULT_IR_RANGE_M = 0.5
+# Rolling window of the live plots, in simulated seconds.
+PLOT_WINDOW_S = 10.0
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """What a new simulation is built from."""
+
+    arena: str = "flat"
+    wheels: str = "friction"
+    posture: str = "transformed"
+    pose: tuple[float, float, float] | None = None  # x (m), y (m), yaw (deg); None = default
+    network: SetNetwork = field(default_factory=SetNetwork)
+
+
+SimulationFactory = Callable[[SimSettings, Any], SimulationLike]
+ControllerFactory = Callable[[SetNetwork], Any]
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything the publishers show, copied out of the simulation after a control period."""
+
+    seq: int  # increases with every published snapshot
+    generation: int  # increases whenever the model is rebuilt
+    wall_time: float  # time.perf_counter() when published
+    sim_time: float  # s
+    running: bool
+    speed: float
+    dt: float  # simulated seconds per control period
+    mode: str
+    settings: SimSettings
+    model: mujoco.MjModel  # the compiled model (read only; replaced on rebuild)
+    xpos: np.ndarray  # (nbody, 3) body positions, m
+    xquat: np.ndarray  # (nbody, 4) body orientations, wxyz
+    ir_names: tuple[str, ...]
+    ir_origin: np.ndarray  # (n_ir, 3) m
+    ir_end: np.ndarray  # (n_ir, 3) m, end of the drawn ray
+    ir_distance: np.ndarray  # (n_ir,) m, -1 when nothing is in range
+    inputs: tuple[float, ...]  # I1..I5 as fed to the controller
+    activity: Mapping[str, float]
+    autonomous: bool
+    rtf: float  # measured simulated seconds per wall second
+    behind: bool  # the loop cannot keep the requested speed
+    preset: str | None  # running preset name
+    preset_phase: str  # label of the running preset phase
+    preset_elapsed: float  # s since the preset began
+    steps: int  # control periods since the last reset
+    run: int  # increases with every reset (a column of the CSV)
+    controller_name: str
+    groups: Mapping[str, tuple[str, ...]]  # neuron names by module ("input", "MRC", ...)
+    connections: tuple[tuple[str, str, float], ...]  # (source, target, weight)
+
+
+def _rangefinders(model: mujoco.MjModel) -> list[tuple[str, int, int, float]]:
+    """(name, site id, sensordata address, cutoff) of every rangefinder mounted on a site."""
+    found = []
+    for i in range(model.nsensor):
+        if model.sensor_type[i] != mujoco.mjtSensor.mjSENS_RANGEFINDER:
+            continue
+        if model.sensor_objtype[i] != mujoco.mjtObj.mjOBJ_SITE:
+            continue
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i) or f"ir{i}"
+        found.append((name, int(model.sensor_objid[i]), int(model.sensor_adr[i]),
+                      float(model.sensor_cutoff[i])))
+    return found
+
+
+def ir_rays(
+    model: mujoco.MjModel, data: mujoco.MjData
+) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """IR rays as measured: names, origins (n, 3), ends (n, 3) and distances (n,).
+
+    A MuJoCo rangefinder looks along the +z axis of its site; a reading of -1 means nothing
+    within range, drawn at the sensor's cutoff (or DEFAULT_IR_RANGE_M).
+    """
+    finders = _rangefinders(model)
+    n = len(finders)
+    origins = np.zeros((n, 3))
+    ends = np.zeros((n, 3))
+    dist = np.full(n, -1.0)
+    for k, (_, sid, adr, cutoff) in enumerate(finders):
+        origin = data.site_xpos[sid]
+        direction = data.site_xmat[sid].reshape(3, 3)[:, 2]
+        d = float(data.sensordata[adr])
+        length = d if d >= 0 else (cutoff if cutoff > 0 else DEFAULT_IR_RANGE_M)
+        origins[k] = origin
+        ends[k] = origin + length * direction
+        dist[k] = d
+    return tuple(f[0] for f in finders), origins, ends, dist
+
+
+def _is_finite_state(data: mujoco.MjData) -> bool:
+    return bool(np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
+
+
+class SimulationLoop:
+    """Owns one simulation and its controller and runs them in real time on a thread."""
+
+    def __init__(
+        self,
+        make_simulation: SimulationFactory,
+        make_controller: ControllerFactory,
+        settings: SimSettings,
+        *,
+        control_hz: float = 25.0,
+        plot_window_s: float = PLOT_WINDOW_S,
+        plot_columns: Sequence[str] = (),
+        divergence_errors: tuple[type[BaseException], ...] = (),
+    ) -> None:
+        self._make_simulation = make_simulation
+        self._make_controller = make_controller
+        self.settings = settings
+        self.dt = 1.0 / control_hz
+        self._divergence_errors = divergence_errors
+        self._queue: queue.Queue[Request] = queue.Queue()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.events: queue.Queue[tuple[str, str]] = queue.Queue()  # (title, body) for the page
+
+        self._inputs = {"I1": -1.0, "I2": -1.0, "I3": 0.0, "I4": 0.0, "I5": 0.0}
+        if settings.posture == "dormant":
+            self._inputs["I4"] = 1.0
+        self._autonomous = False
+        self._running = True
+        self._speed = 1.0
+        self._preset: Preset | None = None
+        self._preset_t0 = 0.0
+        self._generation = 0
+        self._seq = 0
+        self._run = 0
+        self._steps = 0
+        self._rtf = pacing.RateMeter()
+        self._behind_since: float | None = None
+        self._anchor_wall = time.perf_counter()
+        self._anchor_steps = 0
+
+        self.plot_window = RollingWindow(
+            ("I1", "I2", "I3", "I4", "I5", *plot_columns),
+            capacity=max(2, round(plot_window_s * control_hz)),
+        )
+        self.trace = TraceLog()
+        self.sim = self._build(settings)
+        self._latest = self._snapshot(time.perf_counter())
+
+    # -- public, thread-safe -------------------------------------------------------------
+
+    def submit(self, request: Request) -> None:
+        """Queue a request; the loop applies it before its next control period."""
+        self._queue.put(request)
+
+    @property
+    def latest(self) -> Snapshot:
+        """The most recent snapshot (replaced atomically, never mutated)."""
+        return self._latest
+
+    def start(self) -> None:
+        self._stop.clear()
+        self._anchor(time.perf_counter())
+        self._thread = threading.Thread(target=self._main, name="trisphere-sim", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # -- loop thread ---------------------------------------------------------------------
+
+    def _main(self) -> None:
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            wait = 0.05
+            if self._running:
+                wait = pacing.seconds_until_next_step(
+                    self._steps_since_anchor * self.dt, now - self._anchor_wall,
+                    self._speed, self.dt,
+                )
+            try:
+                self._apply(self._queue.get(timeout=min(max(wait, 0.0), 0.05)))
+                while True:
+                    self._apply(self._queue.get_nowait())
+            except queue.Empty:
+                pass
+            except Exception:  # a request that fails must not kill the loop
+                log.exception("request failed")
+            try:
+                self._advance()
+            except Exception:
+                log.exception("simulation loop error")
+                self._recover("The simulation raised an error and was reset.")
+
+    @property
+    def _steps_since_anchor(self) -> int:
+        return self._steps - self._anchor_steps
+
+    def _anchor(self, now: float) -> None:
+        self._anchor_wall = now
+        self._anchor_steps = self._steps
+
+    def _advance(self) -> None:
+        now = time.perf_counter()
+        if not self._running:
+            self._rtf.reset(now)
+            self._behind_since = None
+            return
+        sim_elapsed = self._steps_since_anchor * self.dt
+        wall_elapsed = now - self._anchor_wall
+        n = pacing.steps_due(sim_elapsed, wall_elapsed, self._speed, self.dt)
+        for _ in range(n):
+            if not self._step_once():
+                return
+        if n:
+            now = time.perf_counter()
+            if pacing.should_drop_backlog(
+                self._steps_since_anchor * self.dt, now - self._anchor_wall, self._speed
+            ):
+                self._anchor(now)
+            self._publish(now)
+
+    def _step_once(self) -> bool:
+        """One control period; False if the simulation diverged and was reset."""
+        sim = self.sim
+        if self._preset is not None:
+            t = sim.time - self._preset_t0
+            if t >= self._preset.duration_s:
+                self.events.put(("Preset finished", self._preset.title))
+                self._preset = None
+            else:
+                self._inputs.update(inputs_at(self._preset, t))
+        sim.ir_drives_inputs = self._autonomous
+        sim.inputs = [self._inputs[n] for n in INPUT_NAMES]
+        try:
+            sim.step()
+        except self._divergence_errors:
+            self._recover("The simulation diverged and was reset to a safe state.")
+            return False
+        if not _is_finite_state(sim.data):
+            self._recover("The simulation diverged and was reset to a safe state.")
+            return False
+        self._steps += 1
+        now = time.perf_counter()
+        self._rtf.add(now, self.dt)
+        activity = self._activity()
+        fed = self._fed_inputs(activity)
+        values = dict(activity)
+        values.update(zip(INPUT_NAMES, fed, strict=True))
+        self.plot_window.append(sim.time, values)
+        self.trace.append(self._run, sim.time, sim.mode, self._pose(), values)
+        return True
+
+    def _activity(self) -> dict[str, float]:
+        controller = self.sim.controller
+        activity = getattr(controller, "activity", None) or {}
+        return {str(k): float(v) for k, v in dict(activity).items()}
+
+    def _fed_inputs(self, activity: Mapping[str, float]) -> tuple[float, ...]:
+        """The inputs the controller actually received (IR values in autonomous mode)."""
+        fed = getattr(self.sim, "inputs", None)
+        try:
+            values = [float(v) for v in fed]  # type: ignore[union-attr]
+        except TypeError:
+            values = []
+        if len(values) != 5:
+            values = [activity.get(n, self._inputs[n]) for n in INPUT_NAMES]
+        return tuple(values)
+
+    def _pose(self) -> tuple[float, float, float]:
+        pose = getattr(self.sim, "pose", None)
+        try:
+            x, y, yaw = (float(v) for v in pose)  # type: ignore[union-attr]
+            return x, y, yaw
+        except (TypeError, ValueError):
+            return (math.nan, math.nan, math.nan)
+
+    def _recover(self, message: str) -> None:
+        """Reset to a safe state after a divergence; traces are kept."""
+        log.warning("%s (t = %.2f s)", message, getattr(self.sim, "time", math.nan))
+        self._preset = None
+        try:
+            self.sim = self._build(self.settings)
+        except Exception:
+            log.exception("rebuilding the simulation failed")
+        self._after_reset()
+        self.events.put(("Simulation reset", message))
+
+    def _after_reset(self) -> None:
+        self._run += 1
+        self._steps = 0
+        now = time.perf_counter()
+        self._anchor(now)
+        self._rtf.reset(now)
+        self._behind_since = None
+        self.plot_window.clear()
+        self._publish(now)
+
+    def _build(self, settings: SimSettings) -> SimulationLike:
+        controller = self._make_controller(settings.network)
+        sim = self._make_simulation(settings, controller)
+        self._generation += 1
+        self._describe(controller)
+        return sim
+
+    def _describe(self, controller: Any) -> None:
+        """Cache the controller's static structure for the diagram and the plots."""
+        groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
+        connections = tuple(
+            (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
+        )
+        name = str(getattr(controller, "name", type(controller).__name__))
+        self._network = (name, groups, connections)
+
+    def _apply(self, request: Request) -> None:
+        now = time.perf_counter()
+        match request:
+            case SetInput(name, value):
+                if self._preset is not None:
+                    self.events.put(("Preset stopped", "An input was changed by hand."))
+                    self._preset = None
+                if not (self._autonomous and name in ("I1", "I2")):
+                    self._inputs[name] = value
+            case SetAutonomous(enabled):
+                self._autonomous = enabled
+            case SetRunning(running):
+                if running and not self._running:
+                    self._anchor(now)
+                    self._rtf.reset(now)
+                self._running = running
+                self._publish(now)
+            case StepOnce():
+                self._running = False
+                if self._step_once():
+                    self._publish(now)
+            case SetSpeed(speed):
+                self._speed = speed
+                self._anchor(now)
+                self._rtf.reset(now)
+            case Reset():
+                self._preset = None
+                self.sim = self._rebuild_or_reset(self.settings, rebuild=False)
+                self._after_reset()
+            case Rebuild(arena, wheels):
+                settings = replace(
+                    self.settings,
+                    arena=arena or self.settings.arena,
+                    wheels=wheels or self.settings.wheels,
+                )
+                self._preset = None
+                self._change(settings)
+            case SetStart(posture, pose):
+                self._change(replace(self.settings, posture=posture, pose=pose))
+                self._inputs["I4"] = 1.0 if posture == "dormant" else 0.0
+            case SetNetwork():
+                self.settings = replace(self.settings, network=request)
+                controller = self._make_controller(request)
+                self.sim.controller = controller
+                self._describe(controller)
+                self._publish(now)
+            case RunPreset(name):
+                self._start_preset(PRESETS[name])
+            case StopPreset():
+                self._preset = None
+                self._publish(now)
+
+    def _change(self, settings: SimSettings) -> None:
+        previous = self.settings
+        try:
+            self.sim = self._build(settings)
+            self.settings = settings
+        except Exception as exc:  # e.g. an arena the robot package does not offer after all
+            log.exception("could not build the simulation for %s", settings)
+            self.events.put(("Could not rebuild", str(exc)))
+            self.settings = previous
+        self._after_reset()
+
+    def _rebuild_or_reset(self, settings: SimSettings, *, rebuild: bool) -> SimulationLike:
+        if not rebuild:
+            try:
+                self.sim.reset()
+                controller = self.sim.controller
+                if hasattr(controller, "reset"):
+                    controller.reset()
+                return self.sim
+            except Exception:
+                log.exception("reset failed; rebuilding")
+        return self._build(settings)
+
+    def _start_preset(self, preset: Preset) -> None:
+        settings = replace(self.settings, arena=preset.arena, posture=preset.posture, pose=None)
+        self._autonomous = preset.autonomous
+        self._inputs.update(inputs_at(preset, 0.0))
+        self._change(settings)
+        self._preset = preset
+        self._preset_t0 = self.sim.time
+        self._running = True
+        self.events.put(("Preset started", preset.title))
+
+    def _publish(self, now: float) -> None:
+        self._latest = self._snapshot(now)
+
+    def _snapshot(self, now: float) -> Snapshot:
+        sim = self.sim
+        names, origin, end, dist = ir_rays(sim.model, sim.data)
+        activity = self._activity()
+        rtf = self._rtf.rate(now) if self._running else 0.0
+        behind = self._running and pacing.is_behind(rtf, self._speed)
+        young = now - self._anchor_wall < pacing.BEHIND_GRACE_S
+        if behind and not young:
+            if self._behind_since is None:
+                self._behind_since = now
+        else:
+            self._behind_since = None
+        lagging = (
+            self._behind_since is not None and now - self._behind_since >= pacing.BEHIND_GRACE_S
+        )
+        preset = self._preset
+        elapsed = sim.time - self._preset_t0 if preset else 0.0
+        self._seq += 1
+        return Snapshot(
+            seq=self._seq,
+            generation=self._generation,
+            wall_time=now,
+            sim_time=float(sim.time),
+            running=self._running,
+            speed=self._speed,
+            dt=self.dt,
+            mode=str(sim.mode),
+            settings=self.settings,
+            model=sim.model,
+            xpos=sim.data.xpos.copy(),
+            xquat=sim.data.xquat.copy(),
+            ir_names=names,
+            ir_origin=origin,
+            ir_end=end,
+            ir_distance=dist,
+            inputs=self._fed_inputs(activity),
+            activity=activity,
+            autonomous=self._autonomous,
+            rtf=rtf,
+            behind=lagging,
+            preset=preset.name if preset else None,
+            preset_phase=preset.phases[phase_at(preset, elapsed)].label if preset else "",
+            preset_elapsed=elapsed,
+            steps=self._steps,
+            run=self._run,
+            controller_name=self._network[0],
+            groups=self._network[1],
+            connections=self._network[2],
+        )

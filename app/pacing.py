@@ -1,0 +1,126 @@
+"""Real-time pacing and update-rate policy, as small pure functions.
+
+The simulation loop keeps simulated time in step with wall-clock time multiplied by the speed
+factor. When a control period takes longer than it simulates, the loop falls behind; rather
+than trying to catch up forever (which would make the robot jump), it drops the backlog and
+reports a real-time factor below the requested speed.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+
+# A lag longer than this (in simulated seconds) is dropped instead of caught up: beyond a
+# quarter of a second a catch-up burst is visible as a jump and no longer helps anyone.
+MAX_LAG_S = 0.25
+# At most this many control periods per loop iteration, so that requests (pause, reset) are
+# still applied promptly when the loop is behind.
+MAX_STEPS_PER_ITERATION = 8
+# The loop counts as "not keeping real time" when it runs slower than this fraction of the
+# requested speed, measured over RATE_WINDOW_S.
+REALTIME_TOLERANCE = 0.05
+RATE_WINDOW_S = 2.0
+# The warning appears only after the lag has lasted this long, so a single slow frame (a model
+# rebuild, a garbage collection) does not flash it.
+BEHIND_GRACE_S = 1.0
+
+
+def steps_due(sim_elapsed: float, wall_elapsed: float, speed: float, dt: float) -> int:
+    """Number of control periods to run now so that simulated time catches up.
+
+    Args:
+        sim_elapsed: simulated seconds run since the pacing anchor.
+        wall_elapsed: wall-clock seconds since the pacing anchor.
+        speed: requested simulated seconds per wall second (1.0 = real time).
+        dt: simulated seconds per control period.
+
+    Returns:
+        Periods to run, between 0 and MAX_STEPS_PER_ITERATION.
+    """
+    if dt <= 0 or speed <= 0 or not math.isfinite(wall_elapsed):
+        return 0
+    behind = wall_elapsed * speed - sim_elapsed
+    n = math.floor(behind / dt + 1e-9)
+    return max(0, min(MAX_STEPS_PER_ITERATION, n))
+
+
+def should_drop_backlog(sim_elapsed: float, wall_elapsed: float, speed: float) -> bool:
+    """True when the loop is so far behind that it should re-anchor instead of catching up."""
+    return wall_elapsed * speed - sim_elapsed > MAX_LAG_S
+
+
+def seconds_until_next_step(sim_elapsed: float, wall_elapsed: float, speed: float, dt: float) -> float:
+    """Wall seconds to wait until the next control period is due (0 if it is due already)."""
+    if speed <= 0:
+        return math.inf
+    return max(0.0, (sim_elapsed + dt) / speed - wall_elapsed)
+
+
+def is_behind(rtf: float, speed: float) -> bool:
+    """Whether a measured real-time factor falls short of the requested speed."""
+    return rtf < speed * (1.0 - REALTIME_TOLERANCE)
+
+
+class RateMeter:
+    """Rate of a quantity over a sliding wall-clock window.
+
+    ``add(now, amount)`` records that ``amount`` (simulated seconds, frames, ...) happened at
+    wall time ``now``; ``rate(now)`` is the total per wall second over the last window.
+    """
+
+    def __init__(self, window_s: float = RATE_WINDOW_S) -> None:
+        self.window_s = window_s
+        self._events: collections.deque[tuple[float, float]] = collections.deque()
+        self._start: float | None = None
+
+    def reset(self, now: float) -> None:
+        self._events.clear()
+        self._start = now
+
+    def add(self, now: float, amount: float = 1.0) -> None:
+        if self._start is None:
+            self._start = now
+        self._events.append((now, amount))
+        self._trim(now)
+
+    def _trim(self, now: float) -> None:
+        while self._events and self._events[0][0] < now - self.window_s:
+            self._events.popleft()
+
+    def rate(self, now: float) -> float:
+        """Amount per second over the window (or since the first event if the window is young)."""
+        self._trim(now)
+        if self._start is None:
+            return 0.0
+        span = min(self.window_s, now - self._start)
+        if span <= 1e-6:
+            return 0.0
+        return sum(a for _, a in self._events) / span
+
+
+class Throttle:
+    """Decides when a periodic publisher is due, on a fixed schedule without drift."""
+
+    def __init__(self, hz: float) -> None:
+        if hz <= 0:
+            raise ValueError("rate must be positive")
+        self.period = 1.0 / hz
+        self._next: float | None = None
+
+    def due(self, now: float) -> bool:
+        """True (and schedules the next slot) when a period has elapsed."""
+        if self._next is None:
+            self._next = now + self.period
+            return True
+        if now + 1e-6 >= self._next:
+            self._next += self.period
+            if self._next < now:  # fell behind by more than a period: skip, do not burst
+                self._next = now + self.period
+            return True
+        return False
+
+    def wait_time(self, now: float) -> float:
+        if self._next is None:
+            return 0.0
+        return max(0.0, self._next - now)

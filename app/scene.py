@@ -1,0 +1,255 @@
+"""The 3D scene: the MuJoCo model through mjviser, plus IR rays, a trail and camera follow.
+
+The publisher runs on its own thread and reads only the loop's snapshots. The controller runs
+at 25 Hz, slower than the scene's 30+ Hz; so that motion looks smooth, the scene shows body
+poses interpolated between the last two snapshots, one control period behind the simulation.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import threading
+import time
+
+import mujoco
+import numpy as np
+import viser
+from mjviser import ViserMujocoScene
+
+from app import pacing
+from app.loop import SimulationLoop, Snapshot
+
+log = logging.getLogger(__name__)
+
+SCENE_HZ = 32.0  # above the 30 Hz a moving robot needs to look smooth, with margin for jitter
+TRAIL_SPACING_M = 0.01  # a new trail point after the robot moved this far
+TRAIL_MAX_POINTS = 2000
+TRAIL_PUSH_HZ = 4.0  # the trail changes slowly; resending it at scene rate would waste bandwidth
+IR_HIT_COLOR = (230, 40, 40)
+IR_FREE_COLOR = (160, 160, 160)
+
+
+def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) from unit quaternions (n, 4) in wxyz order."""
+    q = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def interpolate_poses(
+    pos0: np.ndarray, quat0: np.ndarray, pos1: np.ndarray, quat1: np.ndarray, alpha: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Body poses a fraction ``alpha`` (0..1) of the way from state 0 to state 1.
+
+    Positions are interpolated linearly, orientations along the shorter arc (normalised
+    linear interpolation, accurate for the small rotations of one control period).
+    """
+    a = float(np.clip(alpha, 0.0, 1.0))
+    pos = (1.0 - a) * pos0 + a * pos1
+    sign = np.where(np.sum(quat0 * quat1, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    quat = (1.0 - a) * quat0 + a * sign * quat1
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    return pos, quat
+
+
+def interpolation_alpha(now: float, published: float, dt: float, speed: float) -> float:
+    """How far (0..1) the display has moved from the previous snapshot toward the latest."""
+    period = dt / speed if speed > 0 else np.inf
+    if not np.isfinite(period) or period <= 0:
+        return 1.0
+    return float(np.clip((now - published) / period, 0.0, 1.0))
+
+
+def _dispose(scene: ViserMujocoScene) -> None:
+    """Remove every handle an mjviser scene created (it has no public teardown)."""
+    for group in scene._mesh_groups:
+        group.handle.remove()
+    for handles in (
+        scene._fixed_geom_handles,
+        scene._fixed_site_handles,
+        scene.site_handles_by_group,
+        scene._decor_handles,
+    ):
+        for handle in handles.values():
+            handle.remove()
+    scene._clear_hull_handles()
+    scene.fixed_bodies_frame.remove()
+
+
+def robot_body(model: mujoco.MjModel) -> int:
+    """The body the camera follows: the first body with a free joint (else the first moving one)."""
+    for j in range(model.njnt):
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            return int(model.jnt_bodyid[j])
+    for b in range(1, model.nbody):
+        if model.body_weldid[b] != 0:
+            return b
+    return 0
+
+
+class ScenePublisher:
+    """Pushes the robot's pose, IR rays and trail to every browser at SCENE_HZ."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        loop: SimulationLoop,
+        *,
+        hz: float = SCENE_HZ,
+        environment_map: bool = True,
+    ) -> None:
+        self.server = server
+        self.loop = loop
+        self.hz = hz
+        self.environment_map = environment_map
+        self.follow = True  # written by a GUI callback, read here: a plain flag is enough
+        self.show_rays = True
+        self.show_trail = True
+        self.frames = pacing.RateMeter()  # scene updates pushed per second
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._scene: ViserMujocoScene | None = None
+        self._generation = -1
+        self._body = 0
+        self._prev: Snapshot | None = None
+        self._cur: Snapshot | None = None
+        self._last_pushed: tuple[int, float] | None = None
+        self._trail: list[np.ndarray] = []
+        self._trail_run = -1
+        self._trail_dirty = False
+        self._trail_throttle = pacing.Throttle(TRAIL_PUSH_HZ)
+        self.overlay = server.scene.add_frame("/lab", show_axes=False)
+        self._rays: viser.LineSegmentsHandle | None = None
+        self._trail_handle: viser.LineSegmentsHandle | None = None
+        self._build(loop.latest)
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._main, name="trisphere-scene", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def _main(self) -> None:
+        throttle = pacing.Throttle(self.hz)
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            if throttle.due(now):
+                try:
+                    self.update(now)
+                except Exception:
+                    log.exception("scene update failed")
+            self._stop.wait(max(throttle.wait_time(time.perf_counter()), 0.001))
+
+    def _build(self, snap: Snapshot) -> None:
+        if self._scene is not None:
+            _dispose(self._scene)
+        # mjviser adjusts the model's visual scales in place; give it its own copy.
+        model = copy.copy(snap.model)
+        self._scene = ViserMujocoScene(self.server, model, num_envs=1)
+        self._body = robot_body(model)
+        self._scene._tracked_body_id = self._body
+        if not self.environment_map:
+            self.server.scene.configure_environment_map(None)
+        self._generation = snap.generation
+        self._prev = self._cur = snap
+        self._last_pushed = None
+
+    def update(self, now: float) -> bool:
+        """Push one frame if anything changed; returns whether it pushed."""
+        snap = self.loop.latest
+        if snap.generation != self._generation:
+            self._build(snap)
+        if self._cur is None or snap.seq != self._cur.seq:
+            self._prev, self._cur = self._cur, snap
+        assert self._cur is not None and self._scene is not None
+        prev = self._prev if self._prev is not None else self._cur
+        cur = self._cur
+        moving = cur.running and prev.run == cur.run
+        alpha = interpolation_alpha(now, cur.wall_time, cur.dt, cur.speed) if moving else 1.0
+        key = (cur.seq, round(alpha, 3), self.follow, self.show_rays, self.show_trail)
+        if key == self._last_pushed:
+            return False
+        self._last_pushed = key
+        if moving and prev.xpos.shape == cur.xpos.shape:
+            xpos, xquat = interpolate_poses(prev.xpos, prev.xquat, cur.xpos, cur.xquat, alpha)
+            ir0, ir1 = prev.ir_origin, prev.ir_end
+            if ir0.shape == cur.ir_origin.shape:
+                a = alpha
+                ir0 = (1 - a) * ir0 + a * cur.ir_origin
+                ir1 = (1 - a) * prev.ir_end + a * cur.ir_end
+            else:
+                ir0, ir1 = cur.ir_origin, cur.ir_end
+        else:
+            xpos, xquat = cur.xpos, cur.xquat
+            ir0, ir1 = cur.ir_origin, cur.ir_end
+
+        scene = self._scene
+        scene.camera_tracking_enabled = self.follow
+        offset = -xpos[self._body] if self.follow else np.zeros(3)
+        with self.server.atomic():
+            scene.update_from_arrays(xpos[None], quat_to_mat(xquat)[None])
+            self.overlay.position = offset
+            self._update_rays(ir0, ir1, cur.ir_distance)
+            self._update_trail(cur, xpos[self._body], now)
+        self.frames.add(now)
+        return True
+
+    def _update_rays(self, origin: np.ndarray, end: np.ndarray, distance: np.ndarray) -> None:
+        if len(origin) == 0:
+            return
+        points = np.stack([origin, end], axis=1).astype(np.float32)
+        colors = np.array(
+            [IR_HIT_COLOR if d >= 0 else IR_FREE_COLOR for d in distance], dtype=np.uint8
+        )
+        colors = np.repeat(colors[:, None, :], 2, axis=1)
+        if self._rays is None or self._rays.points.shape != points.shape:
+            if self._rays is not None:
+                self._rays.remove()
+            self._rays = self.server.scene.add_line_segments(
+                "/lab/ir_rays", points, colors, thickness=2.0, thickness_units="screen"
+            )
+        else:
+            self._rays.points = points
+            self._rays.colors = colors
+        self._rays.visible = self.show_rays
+
+    def _update_trail(self, snap: Snapshot, robot_pos: np.ndarray, now: float) -> None:
+        if snap.run != self._trail_run or snap.generation != self._trail_generation():
+            self._trail = []
+            self._trail_run = snap.run
+            self._trail_gen = snap.generation
+            self._trail_dirty = True
+        p = np.array([robot_pos[0], robot_pos[1], 0.002])
+        if not self._trail or np.linalg.norm(p - self._trail[-1]) >= TRAIL_SPACING_M:
+            self._trail.append(p)
+            del self._trail[:-TRAIL_MAX_POINTS]
+            self._trail_dirty = True
+        if not (self._trail_dirty and self._trail_throttle.due(now)):
+            return
+        self._trail_dirty = False
+        if len(self._trail) < 2:
+            pts = np.zeros((1, 2, 3), dtype=np.float32)
+        else:
+            arr = np.array(self._trail, dtype=np.float32)
+            pts = np.stack([arr[:-1], arr[1:]], axis=1)
+        if self._trail_handle is not None:
+            self._trail_handle.remove()
+        self._trail_handle = self.server.scene.add_line_segments(
+            "/lab/trail", pts, (40, 110, 220), thickness=3.0, thickness_units="screen",
+            visible=self.show_trail,
+        )
+
+    def _trail_generation(self) -> int:
+        return getattr(self, "_trail_gen", -1)

@@ -1,0 +1,261 @@
+"""The lab server: a viser server, the simulation loop and the publishers, started and stopped
+together.
+
+``Lab`` is what tests start on port 0 and stop; ``serve`` is what ``trisphere serve`` runs.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import webbrowser
+from collections.abc import Sequence
+from typing import Any
+
+import viser
+
+from app.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
+from app.loop import (
+    ControllerFactory,
+    SimSettings,
+    SimulationFactory,
+    SimulationLoop,
+)
+from app.requests import SetNetwork
+from app.scene import SCENE_HZ, ScenePublisher
+
+log = logging.getLogger(__name__)
+
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+class LocalViserServer(viser.ViserServer):
+    """A viser server that refuses the share tunnel.
+
+    viser honours a share request from any connected page, even with the Share button hidden;
+    the lab controls a simulation on the user's machine and must not be published to an outside
+    relay, so the request is refused here, on the server.
+    """
+
+    def request_share_url(self, verbose: bool = True) -> str | None:
+        log.warning("refused a request to open a public share tunnel; the lab is served locally")
+        return None
+
+
+def default_controller(network: SetNetwork) -> Any:
+    """The paper's controller (``neuro.Controller``) or the Braitenberg baseline."""
+    import neuro
+
+    if network.kind == "braitenberg":
+        return neuro.Braitenberg()
+    return neuro.Controller(without=set(network.without),
+                            optional_synapses=network.optional_synapses)
+
+
+def default_simulation(settings: SimSettings, controller: Any) -> Any:
+    """A ``robot.Simulation`` for the settings, driven by ``controller``."""
+    import robot
+
+    kwargs: dict[str, Any] = {}
+    if settings.pose is not None:
+        kwargs["pose"] = settings.pose
+    return robot.Simulation(
+        arena=settings.arena,
+        wheels=settings.wheels,
+        controller=controller,
+        start=settings.posture,
+        **kwargs,
+    )
+
+
+def _robot_choices() -> tuple[tuple[str, ...], tuple[str, ...], tuple[type[BaseException], ...]]:
+    """Arenas, wheel models and the divergence exception offered by the robot package."""
+    import robot
+
+    arenas = tuple(getattr(robot, "ARENAS", ("flat", "corner")))
+    wheels = tuple(getattr(robot, "WHEEL_MODELS", ("friction",)))
+    diverged = getattr(robot, "SimulationDiverged", None)
+    errors = (diverged,) if isinstance(diverged, type) else ()
+    return arenas, wheels, errors
+
+
+class Lab:
+    """The interactive lab: simulation, controller and browser GUI on one viser server.
+
+    Args:
+        host: interface to bind; 127.0.0.1 keeps the lab on this machine.
+        port: TCP port; 0 picks a free one (see :attr:`port`).
+        arena, wheels: the initial arena and wheel model.
+        make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
+        arenas, wheel_models: choices offered in the GUI (defaults: from ``robot``).
+        environment_map: the HDRI lighting; turn it off under software rendering.
+        control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
+
+    Example:
+        >>> lab = Lab(port=0).start()
+        >>> lab.url
+        'http://127.0.0.1:...'
+        >>> lab.stop()
+    """
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        arena: str = "flat",
+        wheels: str = "friction",
+        *,
+        make_simulation: SimulationFactory | None = None,
+        make_controller: ControllerFactory | None = None,
+        arenas: Sequence[str] | None = None,
+        wheel_models: Sequence[str] | None = None,
+        divergence_errors: tuple[type[BaseException], ...] | None = None,
+        environment_map: bool = True,
+        control_hz: float | None = None,
+        scene_hz: float = SCENE_HZ,
+        plot_hz: float = PLOT_HZ,
+        status_hz: float = STATUS_HZ,
+    ) -> None:
+        if make_simulation is None or arenas is None or wheel_models is None:
+            robot_arenas, robot_wheels, robot_errors = _robot_choices()
+            arenas = robot_arenas if arenas is None else arenas
+            wheel_models = robot_wheels if wheel_models is None else wheel_models
+            divergence_errors = robot_errors if divergence_errors is None else divergence_errors
+        if control_hz is None:
+            import neuro
+
+            control_hz = float(neuro.CONTROL_HZ)
+        if arena not in arenas:
+            raise ValueError(f"unknown arena {arena!r}; choose from {', '.join(arenas)}")
+        if wheels not in wheel_models:
+            raise ValueError(f"unknown wheel model {wheels!r}; choose from {', '.join(wheel_models)}")
+        self.host = host
+        self.requested_port = port
+        self.arenas = tuple(arenas)
+        self.wheel_models = tuple(wheel_models)
+        self.environment_map = environment_map
+        self.scene_hz, self.plot_hz, self.status_hz = scene_hz, plot_hz, status_hz
+        make_controller = make_controller or default_controller
+        self._make_controller = make_controller
+        self._make_simulation = make_simulation or default_simulation
+        self._divergence_errors = divergence_errors or ()
+        self._settings = SimSettings(arena=arena, wheels=wheels)
+        self._control_hz = control_hz
+        self.server: viser.ViserServer | None = None
+        self.loop: SimulationLoop | None = None
+        self.scene: ScenePublisher | None = None
+        self.gui: LabGui | None = None
+        self.panel: PanelPublisher | None = None
+        self._stopped = threading.Event()
+
+    # -- lifecycle -------------------------------------------------------------------------
+
+    def start(self) -> Lab:
+        """Build the simulation, open the server and start the threads; returns self."""
+        probe = self._make_controller(SetNetwork())
+        groups = dict(getattr(probe, "groups", {}))
+        columns = [n for key, names in groups.items() if key != "input" for n in names]
+        self.loop = SimulationLoop(
+            self._make_simulation,
+            self._make_controller,
+            self._settings,
+            control_hz=self._control_hz,
+            plot_columns=columns,
+            divergence_errors=self._divergence_errors,
+        )
+        if self.host not in LOCAL_HOSTS:
+            log.warning(
+                "serving on %s: anyone who can reach this machine on that interface can "
+                "see and control the lab", self.host,
+            )
+        self.server = LocalViserServer(host=self.host, port=self.requested_port,
+                                       label="Trisphere lab", verbose=False)
+        self.server.gui.configure_theme(
+            show_share_button=False, control_width="large", show_logo=False,
+            titlebar_content=None,
+        )
+        self.server.initial_camera.position = (0.55, -0.75, 0.45)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.05)
+        self.scene = ScenePublisher(self.server, self.loop, hz=self.scene_hz,
+                                    environment_map=self.environment_map)
+        self.gui = LabGui(self.server, self.loop, self.scene, arenas=self.arenas,
+                          wheel_models=self.wheel_models)
+        self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
+        self.loop.start()
+        self.scene.start()
+        self.panel.start()
+        if self.port != self.requested_port and self.requested_port != 0:
+            log.warning("port %d was busy; serving on %d instead", self.requested_port, self.port)
+        return self
+
+    def stop(self) -> None:
+        """Stop the threads and the server; safe to call twice."""
+        if self._stopped.is_set():
+            return
+        self._stopped.set()
+        for part in (self.panel, self.scene, self.loop):
+            if part is not None:
+                part.stop()
+        if self.server is not None:
+            self.server.stop()
+
+    def __enter__(self) -> Lab:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # -- introspection ---------------------------------------------------------------------
+
+    @property
+    def port(self) -> int:
+        assert self.server is not None, "start() the lab first"
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        if host == "0.0.0.0":
+            host = "127.0.0.1"
+        return f"http://{host}:{self.port}"
+
+    def rates(self) -> dict[str, float]:
+        """Measured rates: real-time factor, scene and plot updates per second."""
+        import time
+
+        now = time.perf_counter()
+        assert self.loop and self.scene and self.panel
+        return {
+            "rtf": self.loop.latest.rtf,
+            "scene_hz": self.scene.frames.rate(now),
+            "plot_hz": self.panel.plot_updates.rate(now),
+        }
+
+
+def serve(
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    arena: str = "flat",
+    wheels: str = "friction",
+    open_browser: bool = False,
+) -> None:
+    """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves."""
+    lab = Lab(host=host, port=port, arena=arena, wheels=wheels).start()
+    done = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        done.set()
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
+    print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
+    if open_browser:
+        webbrowser.open(lab.url)
+    try:
+        while not done.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        lab.stop()

@@ -1,0 +1,137 @@
+"""A small stand-in for ``robot.Simulation`` built with MjSpec, for the lab's own tests.
+
+It satisfies ``app.protocols.SimulationLike``: a free-floating ball with one leg, one wheel and
+two rangefinders, stepped one control period at a time with the real neural controller. The
+lab is tested with it so that its tests do not depend on the robot model's tuning.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from app.protocols import SimulationLike
+
+CONTROL_DT = 0.04  # s, one control period at 25 Hz
+PHYSICS_DT = 0.004  # s
+IR_CUTOFF_M = 0.4
+
+
+def toy_model(arena: str = "flat") -> mujoco.MjModel:
+    spec = mujoco.MjSpec()
+    spec.option.timestep = PHYSICS_DT
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    world = spec.worldbody
+    world.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], rgba=[0.8, 0.8, 0.8, 1])
+    if arena == "corner":
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[1.0, 0.02, 0.1], pos=[0, 0.6, 0.1])
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 1.0, 0.1], pos=[0.6, 0, 0.1])
+    body = world.add_body(name="robot", pos=[0, 0, 0.12])
+    body.add_freejoint()
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], rgba=[0.9, 0.5, 0.1, 1],
+                  mass=1.0)
+    leg = body.add_body(name="leg", pos=[0.0, 0.1, 0.0])
+    leg.add_joint(name="leg", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0], range=[-1, 1],
+                  armature=0.01, damping=0.05)
+    leg.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0.08, 0],
+                 size=[0.01, 0, 0], mass=0.05, contype=0, conaffinity=0)
+    wheel = body.add_body(name="wheel", pos=[0, -0.1, 0])
+    wheel.add_joint(name="wheel", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
+                    armature=0.01, damping=0.01)
+    wheel.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.01, 0], mass=0.05,
+                   euler=[90, 0, 0], contype=0, conaffinity=0)
+    for side, yaw in (("left", 20.0), ("right", -20.0)):
+        a = math.radians(yaw)
+        # The rangefinder looks along the site's z axis: tilt z onto +x, then turn by yaw.
+        quat = np.zeros(4)
+        pitch = np.array([math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0])
+        mujoco.mju_mulQuat(quat, np.array([math.cos(a / 2), 0, 0, math.sin(a / 2)]), pitch)
+        body.add_site(name=f"ir_{side}", pos=[0.1 * math.cos(a), 0.1 * math.sin(a), 0],
+                      quat=quat)
+        spec.add_sensor(name=f"IR {side}", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"ir_{side}",
+                        cutoff=IR_CUTOFF_M, intprm=[1, 0, 0])  # data: distance only
+    spec.add_actuator(name="leg", target="leg", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                      gainprm=[2.0] + [0] * 9, biasprm=[0, -2.0, -0.1] + [0] * 7,
+                      biastype=mujoco.mjtBias.mjBIAS_AFFINE, ctrlrange=[-1, 1], ctrllimited=1)
+    return spec.compile()
+
+
+class ToySimulation:
+    """A SimulationLike with the robot package's interface, on the toy model."""
+
+    def __init__(self, arena: str = "flat", controller=None, posture: str = "transformed",
+                 pose=None) -> None:
+        self.arena = arena
+        self.model = toy_model(arena)
+        self.data = mujoco.MjData(self.model)
+        self.controller = controller
+        self.inputs = [-1.0, -1.0, 0.0, 0.0, 0.0]
+        self.ir_drives_inputs = False
+        self.posture = posture
+        self.pose0 = pose
+        self.motors = np.zeros(7)
+        self.diverge_at: float | None = None  # tests set this to provoke a divergence
+        self.reset()
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        if self.pose0 is not None:
+            self.data.qpos[0:2] = self.pose0[:2]
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        w, x, y, z = self.data.qpos[3:7]
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        return float(self.data.qpos[0]), float(self.data.qpos[1]), yaw
+
+    @property
+    def mode(self) -> str:
+        i3, i4 = self.inputs[2], self.inputs[3]
+        if i4 > 0.5:
+            return "dormant"
+        return "legged" if i3 > 0.5 else "wheeled"
+
+    def _ir_inputs(self) -> tuple[float, float]:
+        values = []
+        for i in range(2):
+            d = float(self.data.sensordata[i])
+            p = 0.0 if d < 0 else max(0.0, 1.0 - d / IR_CUTOFF_M)
+            values.append(2 * p - 1)
+        return values[0], values[1]
+
+    def step(self) -> np.ndarray:
+        if self.ir_drives_inputs:
+            self.inputs = [*self._ir_inputs(), *list(self.inputs)[2:]]
+        if self.controller is not None:
+            self.motors = np.asarray(self.controller.step(list(self.inputs)))
+        self.data.ctrl[0] = float(self.motors[2])
+        # Drive the ball forward with a force standing in for the wheels.
+        self.data.xfrc_applied[1, 0] = -0.5 * float(self.motors[3] + self.motors[5])
+        for _ in range(round(CONTROL_DT / PHYSICS_DT)):
+            mujoco.mj_step(self.model, self.data)
+        if self.diverge_at is not None and self.data.time >= self.diverge_at:
+            self.data.qpos[0] = np.nan
+        return self.motors
+
+
+def toy_factory(settings, controller) -> ToySimulation:
+    return ToySimulation(settings.arena, controller, settings.posture, settings.pose)
+
+
+def test_toy_simulation_satisfies_the_protocol() -> None:
+    import neuro
+
+    sim = ToySimulation(controller=neuro.Controller())
+    assert isinstance(sim, SimulationLike)
+    t0 = sim.time
+    sim.step()
+    assert sim.time - t0 == __import__("pytest").approx(CONTROL_DT)
+    assert len(sim.data.sensordata) == 2

@@ -1,0 +1,212 @@
+"""Pure pieces of the lab, tested without a server: pacing, validation, presets, drawing."""
+
+from __future__ import annotations
+
+import math
+import xml.dom.minidom
+
+import mujoco
+import numpy as np
+import pytest
+
+from app import pacing
+from app.diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phase_svg
+from app.history import RollingWindow, TraceLog
+from app.presets import PRESETS, inputs_at, phase_at
+from app.requests import (
+    InvalidRequest,
+    Rebuild,
+    RunPreset,
+    SetInput,
+    SetNetwork,
+    SetSpeed,
+    SetStart,
+    sanitize,
+)
+from app.scene import interpolate_poses, interpolation_alpha, quat_to_mat
+
+DT = 0.04
+
+
+def test_steps_due_keeps_sim_time_with_wall_time() -> None:
+    # Simulate the loop's bookkeeping with a perfect clock for 10 s at several speeds.
+    for speed in (0.25, 1.0, 3.0):
+        steps = 0
+        for k in range(1, 1001):
+            wall = k * 0.01
+            steps += pacing.steps_due(steps * DT, wall, speed, DT)
+        assert steps * DT == pytest.approx(10.0 * speed, abs=DT)
+
+
+def test_steps_due_is_bounded_and_never_negative() -> None:
+    assert pacing.steps_due(0.0, 100.0, 1.0, DT) == pacing.MAX_STEPS_PER_ITERATION
+    assert pacing.steps_due(5.0, 1.0, 1.0, DT) == 0
+    assert pacing.steps_due(0.0, 1.0, 0.0, DT) == 0
+    assert pacing.steps_due(0.0, math.nan, 1.0, DT) == 0
+
+
+def test_backlog_is_dropped_only_beyond_the_lag_limit() -> None:
+    assert not pacing.should_drop_backlog(1.0, 1.0 + pacing.MAX_LAG_S / 2, 1.0)
+    assert pacing.should_drop_backlog(1.0, 1.0 + 2 * pacing.MAX_LAG_S, 1.0)
+
+
+def test_seconds_until_next_step() -> None:
+    assert pacing.seconds_until_next_step(0.0, 0.0, 1.0, DT) == pytest.approx(DT)
+    assert pacing.seconds_until_next_step(0.0, 0.0, 2.0, DT) == pytest.approx(DT / 2)
+    assert pacing.seconds_until_next_step(0.0, 1.0, 1.0, DT) == 0.0
+
+
+def test_rate_meter_measures_a_steady_rate() -> None:
+    meter = pacing.RateMeter(window_s=2.0)
+    meter.reset(0.0)
+    for k in range(1, 301):
+        meter.add(k / 30.0)
+    assert meter.rate(10.0) == pytest.approx(30.0, rel=0.02)
+    assert meter.rate(30.0) == 0.0  # nothing in the window any more
+
+
+def test_throttle_fires_at_its_rate_without_drift() -> None:
+    throttle = pacing.Throttle(30.0)
+    fired = sum(throttle.due(k * 0.001) for k in range(10_000))  # 10 s polled at 1 kHz
+    assert fired == pytest.approx(300, abs=1)
+
+
+def test_behind_uses_the_tolerance() -> None:
+    assert not pacing.is_behind(0.97, 1.0)
+    assert pacing.is_behind(0.9, 1.0)
+    assert pacing.is_behind(1.8, 2.0)
+
+
+@pytest.mark.parametrize(
+    ("control", "value", "expected"),
+    [
+        ("I1", 0.5, SetInput("I1", 0.5)),
+        ("I1", 7, SetInput("I1", 1.0)),
+        ("I3", -3.0, SetInput("I3", 0.0)),
+        ("speed", 100.0, SetSpeed(4.0)),
+        ("arena", "corner", Rebuild(arena="corner")),
+        ("preset", "fig3", RunPreset("fig3")),
+        ("start", ("dormant", 0.1, 9.0, 540.0), SetStart("dormant", (0.1, 5.0, -180.0))),
+        ("start", ("transformed", None, None, None), SetStart("transformed", None)),
+        ("network", ("neural", ["CPG"], True), SetNetwork("neural", frozenset({"CPG"}), True)),
+    ],
+)
+def test_sanitize_accepts_and_clamps(control: str, value: object, expected: object) -> None:
+    got = sanitize(control, value, arenas=("flat", "corner"), presets=tuple(PRESETS))
+    assert got == expected
+
+
+@pytest.mark.parametrize(
+    ("control", "value", "message"),
+    [
+        ("I1", math.nan, "finite"),
+        ("I2", math.inf, "finite"),
+        ("I3", "1", "number"),
+        ("I4", True, "number"),
+        ("speed", None, "number"),
+        ("autonomous", 1, "true/false"),
+        ("arena", "moon", "not one of"),
+        ("preset", "fig9", "not one of"),
+        ("network", ("neural", ["XYZ"], False), "not one of"),
+        ("start", ("dormant", math.nan, 0, 0), "finite"),
+        ("teleport", 1.0, "unknown control"),
+    ],
+)
+def test_sanitize_refuses_with_a_clear_message(control: str, value: object, message: str) -> None:
+    with pytest.raises(InvalidRequest, match=message):
+        sanitize(control, value, arenas=("flat", "corner"), presets=tuple(PRESETS))
+
+
+def test_fig3_schedule_follows_the_paper() -> None:
+    fig3 = PRESETS["fig3"]
+    assert inputs_at(fig3, 1.0) == {"I1": -1, "I2": -1, "I3": 0, "I4": 0, "I5": 0}
+    assert inputs_at(fig3, 10.0)["I3"] == 1 and inputs_at(fig3, 10.0)["I5"] == 0
+    assert inputs_at(fig3, 16.0)["I5"] == 1
+    assert inputs_at(fig3, 25.0)["I3"] == 0
+    assert phase_at(fig3, 0.0) == 0 and phase_at(fig3, 29.0) == len(fig3.phases) - 1
+    for preset in PRESETS.values():
+        starts = [p.start_s for p in preset.phases]
+        assert starts == sorted(starts) and starts[0] == 0.0 and starts[-1] < preset.duration_s
+        assert set(inputs_at(preset, 0.0)) >= {"I3", "I4", "I5"}
+
+
+def test_fig4a_starts_dormant_and_opens() -> None:
+    fig4a = PRESETS["fig4a"]
+    assert fig4a.posture == "dormant"
+    assert inputs_at(fig4a, 0.5)["I4"] == 1 and inputs_at(fig4a, 3.0)["I4"] == 0
+
+
+def test_quat_to_mat_matches_mujoco() -> None:
+    rng = np.random.default_rng(0)
+    quats = rng.normal(size=(20, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    for q, m in zip(quats, quat_to_mat(quats), strict=True):
+        ref = np.zeros(9)
+        mujoco.mju_quat2Mat(ref, q)
+        np.testing.assert_allclose(m.ravel(), ref, atol=1e-12)
+
+
+def test_interpolation_is_between_and_at_the_ends() -> None:
+    p0, p1 = np.zeros((2, 3)), np.ones((2, 3))
+    q0 = np.tile([1.0, 0, 0, 0], (2, 1))
+    q1 = np.tile([math.cos(0.1), 0, 0, math.sin(0.1)], (2, 1))
+    pos, quat = interpolate_poses(p0, q0, p1, -q1, 0.5)  # -q1 is the same rotation as q1
+    np.testing.assert_allclose(pos, 0.5)
+    angle = 2 * math.atan2(np.linalg.norm(quat[0, 1:]), quat[0, 0])
+    assert angle == pytest.approx(0.1, abs=1e-3)
+    np.testing.assert_allclose(interpolate_poses(p0, q0, p1, q1, 1.0)[1], q1)
+    assert interpolation_alpha(1.0, 1.0, DT, 1.0) == 0.0
+    assert interpolation_alpha(1.02, 1.0, DT, 1.0) == pytest.approx(0.5)
+    assert interpolation_alpha(2.0, 1.0, DT, 1.0) == 1.0
+
+
+def test_rolling_window_keeps_the_last_rows_in_order() -> None:
+    window = RollingWindow(("a", "b"), capacity=5)
+    for k in range(12):
+        window.append(k * DT, {"a": k, "b": -k, "unknown": 0})
+    count, data = window.arrays()
+    assert count == 12
+    np.testing.assert_allclose(data[:, 1], [7, 8, 9, 10, 11])
+    np.testing.assert_allclose(data[:, 0], np.arange(7, 12) * DT)
+
+
+def test_trace_csv_has_a_column_per_neuron() -> None:
+    log = TraceLog(max_rows=3)
+    for k in range(5):
+        log.append(0, k * DT, "wheeled", (k, 0.0, 0.0), {"I1": -1.0, "H1": 0.5 * k})
+    lines = log.to_csv().strip().splitlines()
+    assert lines[0] == "run,time_s,mode,x_m,y_m,yaw,I1,H1"
+    assert len(lines) == 4  # header + the 3 most recent rows
+    assert lines[-1].split(",")[-1] == "2"
+
+
+def test_diagram_draws_every_neuron_inside_the_picture() -> None:
+    import neuro
+
+    for ctrl in (neuro.Controller(), neuro.Controller(optional_synapses=True), neuro.Braitenberg()):
+        pos = layout(ctrl.groups, ctrl.connections)
+        assert set(pos) == set(ctrl.activity)
+        for x, y in pos.values():
+            assert 0 < x < WIDTH and 0 < y < HEIGHT
+        svg = network_svg(ctrl.groups, ctrl.connections, ctrl.activity, pos)
+        xml.dom.minidom.parseString(svg)  # well-formed
+        assert svg.count("data-neuron=") == len(ctrl.activity)
+    # Neurons do not sit on top of each other.
+    pos = layout(neuro.Controller().groups, neuro.Controller().connections)
+    pts = np.array(list(pos.values()))
+    dists = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts)) * 1e3
+    assert dists.min() > 10.0
+
+
+def test_activity_colors() -> None:
+    assert activity_color(-1.0) == "#2166ac"
+    assert activity_color(1.0) == "#b2182b"
+    assert activity_color(0.0) == "#f7f7f7"
+    assert activity_color(math.nan) == "#bbbbbb"
+
+
+def test_phase_plot_is_well_formed() -> None:
+    t = np.linspace(0, 6, 75)
+    svg = phase_svg(np.sin(t), np.cos(t))
+    xml.dom.minidom.parseString(svg)
+    assert "<polyline" in svg

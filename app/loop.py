@@ -8,6 +8,7 @@ the scene and plot publishers read only snapshots, at their own rates.
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import queue
@@ -163,6 +164,7 @@ class SimulationLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.events: queue.Queue[tuple[str, str]] = queue.Queue()  # (title, body) for the page
+        self.notices: collections.deque[tuple[str, str]] = collections.deque(maxlen=50)
 
         self._inputs = {"I1": -1.0, "I2": -1.0, "I3": 0.0, "I4": 0.0, "I5": 0.0}
         if settings.posture == "dormant":
@@ -172,6 +174,7 @@ class SimulationLoop:
         self._speed = 1.0
         self._preset: Preset | None = None
         self._preset_t0 = 0.0
+        self._preset_phase = ""
         self._generation = 0
         self._seq = 0
         self._run = 0
@@ -275,10 +278,11 @@ class SimulationLoop:
         if self._preset is not None:
             t = sim.time - self._preset_t0
             if t >= self._preset.duration_s:
-                self.events.put(("Preset finished", self._preset.title))
+                self._notify(("Preset finished", self._preset.title))
                 self._preset = None
             else:
                 self._inputs.update(inputs_at(self._preset, t))
+                self._preset_phase = self._preset.phases[phase_at(self._preset, t)].label
         sim.ir_drives_inputs = self._autonomous
         sim.inputs = [self._inputs[n] for n in INPUT_NAMES]
         try:
@@ -333,7 +337,7 @@ class SimulationLoop:
         except Exception:
             log.exception("rebuilding the simulation failed")
         self._after_reset()
-        self.events.put(("Simulation reset", message))
+        self._notify(("Simulation reset", message))
 
     def _after_reset(self) -> None:
         self._run += 1
@@ -366,7 +370,7 @@ class SimulationLoop:
         match request:
             case SetInput(name, value):
                 if self._preset is not None:
-                    self.events.put(("Preset stopped", "An input was changed by hand."))
+                    self._notify(("Preset stopped", "An input was changed by hand."))
                     self._preset = None
                 if not (self._autonomous and name in ("I1", "I2")):
                     self._inputs[name] = value
@@ -420,7 +424,7 @@ class SimulationLoop:
             self.settings = settings
         except Exception as exc:  # e.g. an arena the robot package does not offer after all
             log.exception("could not build the simulation for %s", settings)
-            self.events.put(("Could not rebuild", str(exc)))
+            self._notify(("Could not rebuild", str(exc)))
             self.settings = previous
         self._after_reset()
 
@@ -443,8 +447,14 @@ class SimulationLoop:
         self._change(settings)
         self._preset = preset
         self._preset_t0 = self.sim.time
+        self._preset_phase = preset.phases[0].label
         self._running = True
-        self.events.put(("Preset started", preset.title))
+        self._notify(("Preset started", preset.title))
+
+    def _notify(self, notice: tuple[str, str]) -> None:
+        """Tell every page (title, body); also kept in ``notices``."""
+        self.notices.append(notice)
+        self.events.put(notice)
 
     def _publish(self, now: float) -> None:
         self._latest = self._snapshot(now)
@@ -490,7 +500,7 @@ class SimulationLoop:
             rtf=rtf,
             behind=lagging,
             preset=preset.name if preset else None,
-            preset_phase=preset.phases[phase_at(preset, elapsed)].label if preset else "",
+            preset_phase=self._preset_phase if preset else "",
             preset_elapsed=elapsed,
             steps=self._steps,
             run=self._run,

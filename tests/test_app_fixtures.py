@@ -34,12 +34,12 @@ def toy_model(arena: str = "flat") -> mujoco.MjModel:
                   mass=1.0)
     leg = body.add_body(name="leg", pos=[0.0, 0.1, 0.0])
     leg.add_joint(name="leg", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0], range=[-1, 1],
-                  armature=0.01, damping=0.05)
+                  armature=1e-4, damping=0.002)
     leg.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0.08, 0],
                  size=[0.01, 0, 0], mass=0.05, contype=0, conaffinity=0)
     wheel = body.add_body(name="wheel", pos=[0, -0.1, 0])
     wheel.add_joint(name="wheel", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
-                    armature=0.01, damping=0.01)
+                    armature=1e-4, damping=0.001)
     wheel.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.01, 0], mass=0.05,
                    euler=[90, 0, 0], contype=0, conaffinity=0)
     for side, yaw in (("left", 20.0), ("right", -20.0)):
@@ -113,8 +113,9 @@ class ToySimulation:
         if self.controller is not None:
             self.motors = np.asarray(self.controller.step(list(self.inputs)))
         self.data.ctrl[0] = float(self.motors[2])
-        # Drive the ball forward with a force standing in for the wheels.
-        self.data.xfrc_applied[1, 0] = -0.5 * float(self.motors[3] + self.motors[5])
+        # Drive the ball forward with a force standing in for the wheels (about 0.1 m/s).
+        target = -0.05 * float(self.motors[3] + self.motors[5])
+        self.data.xfrc_applied[1, 0] = 3.0 * (target - float(self.data.qvel[0]))
         for _ in range(round(CONTROL_DT / PHYSICS_DT)):
             mujoco.mj_step(self.model, self.data)
         if self.diverge_at is not None and self.data.time >= self.diverge_at:

@@ -1,0 +1,349 @@
+"""The lab server without a browser: GUI handles driven from Python, and a websocket client
+that speaks viser's protocol as the web page does.
+
+The lab runs on a free port with the toy simulation of ``test_app_fixtures`` and the real
+neural controller; each test observes the simulation respond.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import msgspec
+import numpy as np
+import pytest
+import websockets.sync.client as ws_client
+import zstandard
+
+import viser
+from app import Lab
+from app.loop import Snapshot
+from test_app_fixtures import ToySimulation, toy_factory
+
+VISER_SUBPROTOCOL = f"viser-v{viser.__version__}"
+
+
+def make_lab(**kwargs) -> Lab:
+    return Lab(
+        port=0,
+        make_simulation=kwargs.pop("make_simulation", toy_factory),
+        arenas=("flat", "corner"),
+        wheel_models=("friction",),
+        environment_map=False,
+        **kwargs,
+    ).start()
+
+
+@pytest.fixture
+def lab() -> Iterator[Lab]:
+    lab = make_lab()
+    try:
+        yield lab
+    finally:
+        lab.stop()
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def body_angles(lab: Lab, body: str, seconds: float) -> np.ndarray:
+    """Rotation angle of a body relative to the robot's shell, sampled from the snapshots."""
+    model = lab.loop.sim.model
+    import mujoco
+
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    angles, seen = [], -1
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        snap = lab.loop.latest
+        if snap.seq != seen:
+            seen = snap.seq
+            q = np.zeros(4)
+            parent = model.body_parentid[bid]
+            mujoco.mju_mulQuat(q, mujoco_neg(snap.xquat[parent]), snap.xquat[bid])
+            angles.append(2 * np.arctan2(np.linalg.norm(q[1:]), q[0]))
+        time.sleep(0.01)
+    return np.array(angles)
+
+
+def mujoco_neg(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def test_lab_runs_in_real_time_and_publishes(lab: Lab) -> None:
+    time.sleep(2.5)
+    snap = lab.loop.latest
+    assert snap.running and snap.mode == "wheeled"
+    assert snap.sim_time == pytest.approx(2.5, abs=0.3)
+    rates = lab.rates()
+    assert rates["rtf"] == pytest.approx(1.0, abs=0.1)
+    assert rates["scene_hz"] >= 28.0
+    assert rates["plot_hz"] >= 10.0
+    assert lab.url == f"http://127.0.0.1:{lab.port}"
+
+
+def test_setting_i3_makes_the_legs_oscillate(lab: Lab) -> None:
+    still = body_angles(lab, "leg", 1.5)
+    lab.gui.inputs["I3"].value = 1.0
+    assert wait_for(lambda: lab.loop.latest.mode == "legged")
+    time.sleep(1.0)
+    swinging = body_angles(lab, "leg", 2.5)
+    assert np.ptp(swinging) > 5 * max(np.ptp(still), 1e-3)
+    m3 = [row[-1].get("M3", 0.0) for row in lab.loop.trace._rows[-60:]]
+    assert max(m3) > 0.5 and min(m3) < -0.5  # the CPG drives the leg motor both ways
+
+
+def test_setting_i4_makes_the_robot_dormant(lab: Lab) -> None:
+    lab.gui.inputs["I4"].value = 1.0
+    assert wait_for(lambda: lab.loop.latest.mode == "dormant")
+    assert wait_for(lambda: lab.loop.latest.activity.get("M7", 0) > 0.9)  # body joint closes
+
+
+def test_autonomous_mode_shows_sensor_values_in_disabled_sliders(lab: Lab) -> None:
+    lab.gui.autonomous.value = True
+    assert wait_for(lambda: lab.loop.latest.autonomous)
+    assert wait_for(lambda: lab.gui.inputs["I1"].disabled and lab.gui.inputs["I2"].disabled)
+    # The toy's IR sees nothing on the flat floor: I = 2p - 1 = -1.
+    assert wait_for(lambda: lab.gui.inputs["I1"].value == -1.0)
+    lab.gui.inputs["I1"].value = 0.7  # a request to move a driven slider changes nothing
+    time.sleep(0.3)
+    assert lab.loop.latest.inputs[0] == -1.0
+    lab.gui.autonomous.value = False
+    assert wait_for(lambda: not lab.gui.inputs["I1"].disabled)
+
+
+def test_preset_runs_its_schedule() -> None:
+    lab = make_lab()
+    try:
+        lab.gui.speed.value = 4.0
+        lab.gui.submit("preset", "fig3")
+        assert wait_for(lambda: lab.loop.latest.preset == "fig3")
+        seen: dict[str, Snapshot] = {}
+        deadline = time.monotonic() + 12.0
+        while time.monotonic() < deadline and lab.loop.latest.preset == "fig3":
+            snap = lab.loop.latest
+            seen.setdefault(snap.preset_phase, snap)
+            time.sleep(0.05)
+        assert list(seen) == ["wheels forward", "legs, sidestep right", "legs, sidestep left",
+                              "back to wheels"]
+        assert seen["legs, sidestep left"].inputs[2:] == (1.0, 0.0, 1.0)
+        assert seen["legs, sidestep left"].mode == "legged"
+        # The sliders follow the schedule.
+        assert wait_for(lambda: lab.loop.latest.preset is None, 6.0)
+        assert lab.gui.inputs["I3"].value == 0.0
+    finally:
+        lab.stop()
+
+
+def test_moving_an_input_by_hand_stops_a_preset(lab: Lab) -> None:
+    lab.gui.submit("preset", "fig4c")
+    assert wait_for(lambda: lab.loop.latest.preset == "fig4c")
+    time.sleep(0.5)
+    lab.loop.submit(__import__("app.requests", fromlist=["SetInput"]).SetInput("I3", 0.0))
+    assert wait_for(lambda: lab.loop.latest.preset is None)
+    assert wait_for(lambda: lab.loop.latest.mode == "wheeled")
+
+
+def test_pause_step_reset_and_speed(lab: Lab) -> None:
+    lab.gui.submit("running", False)
+    assert wait_for(lambda: not lab.loop.latest.running)
+    t = lab.loop.latest.sim_time
+    time.sleep(0.3)
+    assert lab.loop.latest.sim_time == t
+    lab.gui.submit("step", None)
+    assert wait_for(lambda: lab.loop.latest.sim_time == pytest.approx(t + 0.04))
+    assert wait_for(lambda: lab.gui.play.label == "Play")
+    lab.gui.submit("reset", None)
+    assert wait_for(lambda: lab.loop.latest.sim_time == 0.0)
+    lab.gui.submit("speed", 2.0)
+    lab.gui.submit("running", True)
+    time.sleep(2.5)
+    assert lab.loop.latest.rtf == pytest.approx(2.0, abs=0.15)
+
+
+def test_network_switches_replace_the_controller(lab: Lab) -> None:
+    lab.gui.remove["CPG"].value = True
+    assert wait_for(lambda: "CPG" in lab.loop.latest.controller_name)
+    assert "H11" not in lab.loop.latest.activity
+    assert "CPG" not in lab.loop.latest.groups
+    lab.gui.controller_kind.value = "Braitenberg (no memory)"
+    assert wait_for(lambda: lab.loop.latest.controller_name == "Braitenberg")
+
+
+def test_arena_change_rebuilds_model_and_scene(lab: Lab) -> None:
+    ngeom = lab.loop.sim.model.ngeom
+    generation = lab.loop.latest.generation
+    lab.gui.arena.value = "corner"
+    assert wait_for(lambda: lab.loop.latest.generation > generation)
+    assert lab.loop.sim.model.ngeom == ngeom + 2
+    assert wait_for(lambda: lab.scene._generation == lab.loop.latest.generation)
+
+
+def test_divergence_resets_to_a_safe_state_and_keeps_traces() -> None:
+    sims: list[ToySimulation] = []
+
+    def factory(settings, controller):
+        sim = toy_factory(settings, controller)
+        if not sims:
+            sim.diverge_at = 1.0
+        sims.append(sim)
+        return sim
+
+    lab = make_lab(make_simulation=factory)
+    try:
+        assert wait_for(lambda: lab.loop.latest.run == 1, 4.0)
+        rows = len(lab.loop.trace)
+        assert rows >= 20  # the second before the divergence is still in the log
+        assert wait_for(lambda: lab.loop.latest.sim_time > 0.3)
+        assert np.all(np.isfinite(lab.loop.latest.xpos))
+        assert any("diverged" in body for _, body in lab.loop.notices)
+    finally:
+        lab.stop()
+
+
+def test_share_tunnel_is_refused_on_the_server(lab: Lab) -> None:
+    assert lab.server.request_share_url() is None
+    assert lab.server._share_tunnel is None
+
+
+def test_csv_download_contains_the_traces(lab: Lab) -> None:
+    time.sleep(0.5)
+    text = lab.loop.trace.to_csv()
+    header = text.splitlines()[0].split(",")
+    assert header[:3] == ["run", "time_s", "mode"]
+    assert {"I1", "H1", "M7"} <= set(header)
+    assert len(text.splitlines()) > 5
+
+
+def test_stop_leaves_no_threads_and_frees_the_port() -> None:
+    before = set(threading.enumerate())
+    lab = make_lab()
+    port = lab.port
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    lab.stop()
+    assert time.monotonic() - t0 < 2.0
+    assert wait_for(lambda: not (set(threading.enumerate()) - before), 3.0), (
+        set(threading.enumerate()) - before
+    )
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", port))
+
+
+# -- as a browser would: the websocket protocol ---------------------------------------------
+
+
+class ViserClient:
+    """A minimal client for viser's websocket protocol (pinned viser version)."""
+
+    def __init__(self, port: int) -> None:
+        self.ws = ws_client.connect(
+            f"ws://127.0.0.1:{port}", subprotocols=[VISER_SUBPROTOCOL], max_size=None
+        )
+        self.messages: list[dict] = []
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._receive, daemon=True)
+        self._thread.start()
+        # Callbacks fire only once the client has reported its camera, as the page does.
+        self.send(
+            {
+                "type": "ViewerCameraMessage",
+                "wxyz": (1.0, 0.0, 0.0, 0.0),
+                "position": (1.0, 1.0, 1.0),
+                "fov": 1.0,
+                "near": 0.01,
+                "far": 100.0,
+                "image_height": 480,
+                "image_width": 640,
+                "look_at": (0.0, 0.0, 0.0),
+                "up_direction": (0.0, 0.0, 1.0),
+            }
+        )
+
+    def _receive(self) -> None:
+        dctx = zstandard.ZstdDecompressor()
+        try:
+            for packet in self.ws:
+                assert isinstance(packet, bytes)
+                size = int.from_bytes(packet[0:8], "little")
+                compressed = int.from_bytes(packet[8:16], "little")
+                inner = dctx.decompress(packet[16 : 16 + compressed], max_output_size=size)
+                batch = msgspec.msgpack.decode(inner)
+                with self._lock:
+                    self.messages.extend(batch["messages"])
+        except Exception:
+            pass
+
+    def send(self, message: dict) -> None:
+        self.ws.send(msgspec.msgpack.encode(message))
+
+    def find_gui(self, label: str) -> str:
+        """uuid of the GUI element with this label."""
+        assert wait_for(lambda: self._find(label) is not None), f"no GUI element {label!r}"
+        return self._find(label)  # type: ignore[return-value]
+
+    def _find(self, label: str) -> str | None:
+        with self._lock:
+            for m in self.messages:
+                if m.get("type", "").startswith("Gui") and m.get("props", {}).get("label") == label:
+                    return m["uuid"]
+        return None
+
+    def updates_for(self, uuid: str) -> list[dict]:
+        with self._lock:
+            return [
+                m["updates"] for m in self.messages
+                if m.get("type") == "GuiUpdateMessage" and m.get("uuid") == uuid
+            ]
+
+    def set_value(self, uuid: str, value: object) -> None:
+        self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
+
+    def close(self) -> None:
+        self.ws.close()
+        self._thread.join(2.0)
+
+
+def test_websocket_gui_change_drives_the_robot_and_syncs_other_tabs(lab: Lab) -> None:
+    first, second = ViserClient(lab.port), ViserClient(lab.port)
+    try:
+        uuid = first.find_gui("I3 wheels/legs")
+        assert second.find_gui("I3 wheels/legs") == uuid
+        time.sleep(0.3)
+        first.set_value(uuid, 1.0)
+        assert wait_for(lambda: lab.loop.latest.mode == "legged")
+        assert wait_for(lambda: {"value": 1.0} in second.updates_for(uuid))
+        # A tab that goes away disturbs nothing.
+        first.close()
+        time.sleep(0.5)
+        assert lab.loop.alive and lab.loop.latest.mode == "legged"
+        second.set_value(uuid, 0.0)
+        assert wait_for(lambda: lab.loop.latest.mode == "wheeled")
+    finally:
+        second.close()
+
+
+def test_websocket_garbage_values_are_refused(lab: Lab, caplog: pytest.LogCaptureFixture) -> None:
+    client = ViserClient(lab.port)
+    try:
+        uuid = client.find_gui("I1 left IR")
+        time.sleep(0.3)
+        client.set_value(uuid, float("nan"))
+        assert wait_for(lambda: "refused GUI value" in caplog.text)
+        time.sleep(0.2)
+        assert lab.loop.latest.inputs[0] == -1.0
+        assert lab.loop.alive
+        client.send({"type": "ShareUrlRequest"})
+        time.sleep(0.5)
+        assert lab.server._share_tunnel is None
+    finally:
+        client.close()

@@ -1,0 +1,200 @@
+"""Fig. 3 of the paper: wheels forward, sidestep right, sidestep left, wheels again.
+
+Inputs are set by hand as in the paper's first experiment: I1 = I2 = -1 (nothing seen),
+I4 = 0 (transformed); I3 switches between wheels (0) and legs (1), I5 between sidestepping
+right (0) and left (1). The summary measures what the figure shows, next to what the paper
+states: the CPG frequency (about 0.8 Hz), the M3/M5 phase relation (M5 leads M3 by pi/2 when
+stepping right, and the reverse when stepping left), the wheel signals (about -1 forward, 0
+for free rolling) and, beyond the figure, how far the robot actually moved in each segment.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import neuro
+from neuro import analysis
+from robot.experiments import adapter
+from robot.experiments.recording import DT, Segment, Trace, run_schedule
+from robot.experiments.report import TRACES, Section, save_figure, table, verdict
+
+SEGMENTS = (
+    # label, seconds, (I1, I2, I3, I4, I5)
+    ("F", 6.0, (-1.0, -1.0, 0.0, 0.0, 0.0)),
+    ("SR", 12.0, (-1.0, -1.0, 1.0, 0.0, 0.0)),
+    ("SL", 12.0, (-1.0, -1.0, 1.0, 0.0, 1.0)),
+    ("F2", 6.0, (-1.0, -1.0, 0.0, 0.0, 0.0)),
+)
+"""The schedule: segment label, duration (s), inputs. Sidestep segments span about nine CPG
+cycles, so frequency and phase are measured over whole cycles well clear of the switch."""
+
+SETTLE = 2.0
+"""Seconds skipped at the start of each segment before measuring: the PSN adds a few control
+steps of delay and the push-pull gates and the body need about a second to settle."""
+
+PAPER = {"frequency_hz": 0.8, "lead_SR_deg": 90.0, "lead_SL_deg": -90.0}
+FREQ_TOL = 0.05  # relative: the paper says "approximately 0.8 Hz"
+PHASE_TOL_DEG = 15.0  # the paper reads pi/2 off a plot
+WHEEL_TOL = 0.15  # "about -1" / "zero activation"
+
+
+def schedule(seconds_scale: float = 1.0) -> list[Segment]:
+    return [Segment(label, s * seconds_scale, inputs) for label, s, inputs in SEGMENTS]
+
+
+def body_frame_displacement(pose: np.ndarray) -> tuple[float, float, float]:
+    """Displacement over a pose series in the frame of its first heading.
+
+    Returns ``(forward, left, heading change in degrees)``; ``left`` is positive to the
+    robot's left, so sidestepping right gives a negative value.
+    """
+    if len(pose) < 2:
+        return 0.0, 0.0, 0.0
+    dx, dy = pose[-1, :2] - pose[0, :2]
+    yaw0 = pose[0, 2]
+    fwd = dx * math.cos(yaw0) + dy * math.sin(yaw0)
+    left = -dx * math.sin(yaw0) + dy * math.cos(yaw0)
+    dyaw = float(np.unwrap(pose[:, 2])[-1] - pose[0, 2])
+    return float(fwd), float(left), math.degrees(dyaw)
+
+
+def measure(trace: Trace, settle: float = SETTLE) -> dict:
+    """Every number of the summary, from a recorded trace."""
+    rate = neuro.CONTROL_HZ
+    n: dict = {}
+    legs = trace.where("SR", settle) | trace.where("SL", settle)
+    freqs = [analysis.frequency(trace.motor("M3")[trace.where(s, settle)], rate)
+             for s in ("SR", "SL")]
+    n["frequency_hz"] = float(np.nanmean(freqs)) if np.isfinite(freqs).any() else float("nan")
+    n["frequency_SR_hz"], n["frequency_SL_hz"] = freqs
+    f = n["frequency_hz"]
+    for seg in ("SR", "SL"):
+        m = trace.where(seg, settle)
+        n[f"lead_{seg}_deg"] = (
+            analysis.phase_lead_deg(trace.motor("M5")[m], trace.motor("M3")[m], rate, f)
+            if math.isfinite(f) and m.sum() > 2
+            else float("nan")
+        )
+        n[f"amp_M3_{seg}"] = analysis.amplitude(trace.motor("M3")[m])
+        n[f"amp_M5_{seg}"] = analysis.amplitude(trace.motor("M5")[m])
+    n["leg_samples"] = int(legs.sum())
+    for seg, *_ in SEGMENTS:
+        m = trace.where(seg, settle)
+        for motor in ("M2", "M4", "M6"):
+            n[f"{motor}_{seg}"] = float(np.mean(trace.motor(motor)[m])) if m.any() else math.nan
+        whole = trace.where(seg)
+        fwd, left, dyaw = body_frame_displacement(trace.pose[whole])
+        n[f"forward_{seg}_m"], n[f"left_{seg}_m"], n[f"turn_{seg}_deg"] = fwd, left, dyaw
+        seconds = whole.sum() * DT
+        n[f"speed_{seg}_mps"] = math.hypot(fwd, left) / seconds if seconds else math.nan
+    return n
+
+
+def plot(trace: Trace, out: Path) -> str:
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
+    t = trace.t
+    ax = axes[0]
+    ax.plot(t, trace.inputs[:, 0], label="I1")
+    ax.plot(t, trace.inputs[:, 1], "--", label="I2")
+    ax.set_ylabel("(a) I1, I2")
+    ax.set_ylim(-1.2, 1.2)
+    ax = axes[1]
+    for i, style in zip((2, 3, 4), ("-", "--", ":"), strict=True):
+        ax.plot(t, trace.inputs[:, i], style, label=neuro.INPUTS[i])
+    ax.set_ylabel("(b) I3, I4, I5")
+    ax.set_ylim(-0.2, 1.2)
+    ax = axes[2]
+    for motor in ("M1", "M3", "M5"):
+        ax.plot(t, trace.motor(motor), label=motor)
+    ax.set_ylabel("(c) legs")
+    ax = axes[3]
+    for motor in ("M2", "M4", "M6"):
+        ax.plot(t, trace.motor(motor), label=motor)
+    ax.set_ylabel("(d) wheels")
+    ax.set_xlabel("time (s)")
+    for ax in axes:
+        ax.legend(loc="upper right", fontsize=8, ncol=3)
+        ax.grid(alpha=0.3)
+        _label_segments(ax, trace)
+    fig.suptitle("Fig. 3: inputs and motor signals (F forward, SR/SL sidestep right/left)")
+    return save_figure(fig, out, "fig3")
+
+
+def _label_segments(ax, trace: Trace) -> None:
+    labels = trace.segment
+    starts = [0, *np.flatnonzero(labels[1:] != labels[:-1]) + 1]
+    for i, s in enumerate(starts):
+        end = starts[i + 1] if i + 1 < len(starts) else len(labels)
+        if s:
+            ax.axvline(trace.t[s], color="k", lw=0.6, alpha=0.5)
+        top = ax.get_ylim()[1]
+        ax.text((trace.t[s] + trace.t[end - 1]) / 2, top, labels[s].rstrip("2"),
+                ha="center", va="bottom", fontsize=8)
+
+
+def run(out: Path, seconds_scale: float = 1.0, progress: bool = True) -> Section:
+    sim = adapter.make_sim(arena="open", controller=None, start="transformed", seed=0)
+    trace = run_schedule(sim, schedule(seconds_scale))
+    files = [plot(trace, out), str(trace.to_csv(out / TRACES / "fig3.csv").relative_to(out))]
+    n = measure(trace, settle=min(SETTLE, 6.0 * seconds_scale / 3))
+    return Section("fig3", "Fig. 3: wheels, sidestep right, sidestep left", _markdown(n, files),
+                   n, files)
+
+
+def _markdown(n: dict, files: list[str]) -> str:
+    f_ok = abs(n["frequency_hz"] - PAPER["frequency_hz"]) <= FREQ_TOL * PAPER["frequency_hz"]
+    rows = [
+        ("CPG frequency (M3)", "approx. 0.8 Hz", f"{n['frequency_hz']:.3f} Hz", verdict(f_ok)),
+    ]
+    for seg, word in (("SR", "right"), ("SL", "left")):
+        lead = n[f"lead_{seg}_deg"]
+        want = PAPER[f"lead_{seg}_deg"]
+        rows.append((f"M5 lead over M3, sidestep {word}", f"{want:+.0f} deg",
+                     f"{lead:+.1f} deg", verdict(abs(lead - want) <= PHASE_TOL_DEG)))
+    for seg, word in (("F", "forward"), ("SR", "sidestep right"), ("SL", "sidestep left"),
+                      ("F2", "forward again")):
+        forward = seg.startswith("F")
+        for motor in ("M2", "M4", "M6"):
+            want = -1.0 if forward and motor != "M2" else 0.0
+            text = "approx. -1 (drive)" if want else "0 (free)"
+            got = n[f"{motor}_{seg}"]
+            rows.append((f"{motor} mean, {word}", text, f"{got:+.2f}",
+                         verdict(abs(got - want) <= WHEEL_TOL)))
+    out = ["The paper's input schedule with manual inputs (Fig. 3): wheels forward (F), "
+           "legs with I5 = 0 (SR), legs with I5 = 1 (SL), wheels again. Measurements skip the "
+           f"first {SETTLE:.0f} s of each segment.",
+           "",
+           table(("quantity", "paper", "measured", ""), rows),
+           "In forward motion the paper's M2 is the VRN output, 0 on a free path (the rear "
+           "wheel rolls freely), so 0 is expected for M2 in every segment.",
+           "",
+           "Displacement of the robot in each segment, in the frame of its heading at the "
+           "segment's start (left positive):",
+           "",
+           table(("segment", "forward (m)", "left (m)", "heading change (deg)",
+                  "speed (m/s)"),
+                 [(seg, n[f"forward_{seg}_m"], n[f"left_{seg}_m"], n[f"turn_{seg}_deg"],
+                   n[f"speed_{seg}_mps"]) for seg, *_ in SEGMENTS], digits=3),
+           _motion_sentence(n),
+           "",
+           f"![Fig. 3]({files[0]})",
+           "",
+           f"Trace: `{files[1]}`."]
+    return "\n".join(out)
+
+
+def _motion_sentence(n: dict) -> str:
+    sr, sl = n["left_SR_m"], n["left_SL_m"]
+    right_ok, left_ok = sr < -0.02, sl > 0.02
+    if right_ok and left_ok:
+        return (f"The legs move the robot sideways as the paper describes: {-sr:.3f} m to the "
+                f"right with I5 = 0 and {sl:.3f} m to the left with I5 = 1.")
+    return (f"Sidestepping in this model: {sr:+.3f} m (I5 = 0, paper: right, i.e. negative) and "
+            f"{sl:+.3f} m (I5 = 1, paper: left, positive). "
+            + ("Right stepping works. " if right_ok else "No clear step to the right. ")
+            + ("Left stepping works." if left_ok else "No clear step to the left.")
+            + " The paper itself reports that its prototype could not sidestep effectively.")

@@ -1,0 +1,67 @@
+"""Run independent trials over local cores, with results in trial order.
+
+Each trial is a picklable spec handed to a module-level function; its random seed is part of
+the spec (see :func:`trial_seed`), never drawn from shared state, so the results are identical
+for any number of jobs. ``jobs=1`` runs in this process (no pool, easy to debug and profile).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import zlib
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import TypeVar
+
+from tqdm import tqdm
+
+S = TypeVar("S")
+R = TypeVar("R")
+
+
+def trial_seed(condition: str, index: int) -> int:
+    """A 32-bit seed from a condition label and a trial index, stable across runs and
+    platforms (CRC32 of the label, not Python's salted ``hash``)."""
+    return (zlib.crc32(condition.encode()) * 1_000_003 + index) % (2**32)
+
+
+def default_jobs() -> int:
+    """Cores available to this process."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_trials(
+    fn: Callable[[S], R],
+    specs: Sequence[S],
+    jobs: int = 1,
+    progress: bool = True,
+    desc: str = "trials",
+) -> list[R]:
+    """``[fn(s) for s in specs]``, over ``jobs`` worker processes, in the order of ``specs``.
+
+    Workers are started with ``spawn``: MuJoCo and the parent's threads (a progress bar, a
+    viewer) are not fork-safe. ``fn`` must be a module-level function.
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    specs = list(specs)
+    bar = tqdm(total=len(specs), desc=desc, disable=not progress, leave=False, unit="trial")
+    try:
+        if jobs == 1 or len(specs) <= 1:
+            results = []
+            for spec in specs:
+                results.append(fn(spec))
+                bar.update()
+            return results
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(jobs, len(specs)), mp_context=ctx) as pool:
+            futures = [pool.submit(fn, spec) for spec in specs]
+            for future in futures:
+                future.add_done_callback(lambda _f: bar.update())
+            return [future.result() for future in futures]
+    finally:
+        bar.close()

@@ -1,0 +1,128 @@
+"""Drive a :class:`robot.Simulation` through an input schedule and record what it did.
+
+The recording is taken once per control period (``1 / neuro.CONTROL_HZ``), the rate at which
+the network updates, so neuron signals are sampled without aliasing and a trace of T seconds
+has ``T * CONTROL_HZ`` rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import neuro
+from robot.experiments.report import write_csv
+
+DT = 1.0 / neuro.CONTROL_HZ
+"""Seconds per control period and per recorded sample."""
+
+NEURONS = ("H1", "H2")
+"""Hidden neurons recorded besides the motors (the MRC's memory)."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A stretch of constant manual inputs: ``label`` for ``seconds`` with I1..I5 = ``inputs``.
+
+    ``None`` for I1 or I2 leaves them to the IR sensors (autonomous obstacle avoidance).
+    """
+
+    label: str
+    seconds: float
+    inputs: tuple[float | None, float | None, float, float, float]
+
+
+@dataclass
+class Trace:
+    """Recorded signals, one row per control period.
+
+    Attributes:
+        t: time (s), shape (n,).
+        inputs: I1..I5, shape (n, 5).
+        motors: M1..M7, shape (n, 7).
+        hidden: H1, H2 (NaN where the module is absent), shape (n, 2).
+        pose: x (m), y (m), yaw (rad, CCW), shape (n, 3).
+        height: body centre height (m), shape (n,).
+        legs: measured leg joint angles (rad), shape (n, 3) (rear, M3 side, M5 side).
+        ir: IR proximities in [0, 1] (left, right), shape (n, 2).
+        contacts: cumulative body-wall contacts, shape (n,).
+        mode: robot mode per row.
+        segment: label of the schedule segment per row.
+    """
+
+    t: list = field(default_factory=list)
+    inputs: list = field(default_factory=list)
+    motors: list = field(default_factory=list)
+    hidden: list = field(default_factory=list)
+    pose: list = field(default_factory=list)
+    height: list = field(default_factory=list)
+    legs: list = field(default_factory=list)
+    ir: list = field(default_factory=list)
+    contacts: list = field(default_factory=list)
+    mode: list = field(default_factory=list)
+    segment: list = field(default_factory=list)
+
+    def freeze(self) -> Trace:
+        """Convert the lists to arrays (call once, after recording)."""
+        for name in ("t", "inputs", "motors", "hidden", "pose", "height", "legs", "ir",
+                     "contacts"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        self.mode = np.asarray(self.mode)
+        self.segment = np.asarray(self.segment)
+        return self
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def where(self, label: str, settle: float = 0.0) -> np.ndarray:
+        """Row mask of segment ``label``, skipping its first ``settle`` seconds."""
+        mask = self.segment == label
+        if settle > 0 and mask.any():
+            start = self.t[np.flatnonzero(mask)[0]]
+            mask &= self.t >= start + settle - 1e-9
+        return mask
+
+    def motor(self, name: str) -> np.ndarray:
+        return self.motors[:, neuro.MOTORS.index(name)]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Named columns for CSV export."""
+        cols: dict[str, np.ndarray] = {"t": self.t, "segment": self.segment, "mode": self.mode}
+        cols |= {name: self.inputs[:, i] for i, name in enumerate(neuro.INPUTS)}
+        cols |= {name: self.hidden[:, i] for i, name in enumerate(NEURONS)}
+        cols |= {name: self.motors[:, i] for i, name in enumerate(neuro.MOTORS)}
+        cols |= {"x": self.pose[:, 0], "y": self.pose[:, 1], "yaw": self.pose[:, 2]}
+        cols |= {"height": self.height, "ir_left": self.ir[:, 0], "ir_right": self.ir[:, 1]}
+        cols |= {f"leg_{k}": self.legs[:, i] for i, k in enumerate(("rear", "m3", "m5"))}
+        cols |= {"wall_contacts": self.contacts}
+        return cols
+
+    def to_csv(self, path: Path) -> Path:
+        return write_csv(path, self.columns())
+
+
+def run_schedule(
+    sim,
+    schedule: Sequence[Segment],
+    stop: Callable[[Trace], bool] | None = None,
+) -> Trace:
+    """Step ``sim`` through ``schedule``, recording after every control period.
+
+    ``stop(trace)`` is asked after every row; returning True ends the run early (a corner trial
+    ends once the robot has escaped).
+    """
+    from robot.experiments import adapter
+
+    trace = Trace()
+    for seg in schedule:
+        autonomous = seg.inputs[0] is None
+        adapter.set_inputs(sim, seg.inputs, autonomous)
+        for _ in range(int(round(seg.seconds / DT))):
+            sim.step()
+            adapter.record(sim, trace, seg.label)
+            if stop is not None and stop(trace):
+                return trace.freeze()
+    return trace.freeze()

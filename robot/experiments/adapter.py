@@ -37,7 +37,7 @@ def make_sim(arena: str, controller: str | None, start: str = "transformed", pos
     if pose is not None:
         kwargs["pose"] = tuple(float(v) for v in pose)
     return robot.Simulation(arena=arena, wheels="friction", controller=make_controller(controller),
-                            start=start, seed=seed, **kwargs)
+                            start=start, seed=seed, record=False, **kwargs)
 
 
 def set_inputs(sim, inputs, autonomous: bool) -> None:
@@ -47,7 +47,7 @@ def set_inputs(sim, inputs, autonomous: bool) -> None:
     for i, v in enumerate(inputs):
         if v is not None:
             current[i] = v
-    sim.inputs = current.tolist()
+    sim.inputs = current
 
 
 def record(sim, trace, label: str) -> None:
@@ -59,9 +59,9 @@ def record(sim, trace, label: str) -> None:
     trace.hidden.append([act.get(k, math.nan) for k in ("H1", "H2")])
     trace.pose.append(list(sim.pose))
     s = sim.sensors
-    trace.height.append(float(s["height"]))
-    trace.legs.append(list(s["leg_angles"]))
-    trace.ir.append(list(s["ir_proximity"]))
+    trace.height.append(float(sim.data.qpos[2]))
+    trace.legs.append(s["leg_angles"].tolist())
+    trace.ir.append(s["proximity"].tolist())
     trace.contacts.append(float(sim.wall_contacts))
     trace.mode.append(sim.mode)
     trace.segment.append(label)

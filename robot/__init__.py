@@ -1,0 +1,22 @@
+"""The three-legged spherical robot in MuJoCo and its closed-loop simulation.
+
+``robot.model`` builds the robot and its arenas as an ``MjSpec`` from named constants,
+``robot.mapping`` joins the neural controller's signals to the actuators and sensors, and
+``robot.Simulation`` runs the loop.
+"""
+
+from robot.mapping import WHEEL_NEURON
+from robot.model import ARENAS, WHEEL_MODELS, ArenaConfig, RobotParams, build_spec
+from robot.simulation import Simulation, SimulationDiverged, Trace
+
+__all__ = [
+    "ARENAS",
+    "WHEEL_MODELS",
+    "WHEEL_NEURON",
+    "ArenaConfig",
+    "RobotParams",
+    "Simulation",
+    "SimulationDiverged",
+    "Trace",
+    "build_spec",
+]

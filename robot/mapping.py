@@ -1,0 +1,112 @@
+"""Motor and sensor mapping between the neural controller and the MuJoCo robot.
+
+This module is the one place where the network's signals meet the physics.
+
+Motor neurons (``neuro``'s M1..M7, each in [-1, 1]) and what they drive:
+
+===== ============================ =======================================================
+M1    rear leg joint               leg target, see "Legs"
+M2    rear wheel                   wheel command, see "Wheels"; -1 pushes the rear to the
+                                   left, which turns the robot clockwise (right turn)
+M3    front-left leg joint (+60)   leg target
+M4    front-left wheel             wheel command; -1 drives the robot forward
+M5    front-right leg joint (-60)  leg target
+M6    front-right wheel            wheel command; -1 drives the robot forward
+M7    body hinge (lid)             +1 closed, -1 open
+===== ============================ =======================================================
+
+M6 sits on the right so that "obstacle left" (M6 = +0.96 reverses the right wheel while M4
+drives the left one forward, M2 = -0.94) turns the robot right, away from the obstacle.
+
+**Wheels.** A wheel neuron M gives a target wheel speed ``-M * s * wheel_speed_max`` (``s`` is
+the wheel's sign in :data:`WHEEL_SIGN`, which makes -1 mean "forward" on each wheel) and a speed
+loop whose gain is ``wheel_gain * |M|``: torque = ``wheel_gain * |M| * (target - speed)``, made of
+two actuators per wheel (``*_drive`` gets the feed-forward term, ``*_damp`` the speed feedback,
+both run inside every physics step). So M = -1 drives forward at full wheel speed, M = +1
+backwards, and M = 0 gives exactly zero torque: the wheel rolls freely, no braking. Below
+:data:`WHEEL_DEADBAND` the command is treated as 0. While the robot is legged (I3 = 1) the
+front wheels are held by a brake (speed feedback of gain ``wheel_brake_gain``) so the feet grip
+in their rolling direction; the rear wheel stays free.
+
+**Legs.** A leg neuron M sets a joint target ``leg_target(M)`` (rad; 0 = folded inside the lower
+shell, ``leg_stance_angle`` = stance):
+``stance - LEG_SWING * M`` for M <= :data:`LEG_GAIT_LIMIT` (M = 0 is the stance; the CPG's
++-0.73 swings the front legs around it), then linearly down to 0 (retracted) at M = 1
+(dormant). Leg targets move at most :data:`LEG_SLEW` rad/s. Extension (target rising) is
+driven only while the potentiometer follows, and stops when the potentiometer reaches the
+stance, as in the paper; it starts only when the accelerometer says the body is upright
+(within :data:`UPRIGHT_TOLERANCE` of vertical).
+
+**Body hinge.** M7 sets the lid target linearly: M >= :data:`LID_CLOSED_M` closed (0 rad),
+M <= -:data:`LID_CLOSED_M` open (``lid_open_angle``).
+
+**IR sensors.** A rangefinder distance d (m; "no hit" reads -1) becomes a proximity
+``p = clip(1 - d / ir_range, 0, 1)`` (0 = nothing seen, 1 = touching), fed to the MRC as
+``I = 2p - 1`` (the input convention of the AMOSII tutorial controller).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robot.model import RobotParams
+
+#: Wheel order in the model: rear, front-left, front-right; motor neuron per wheel (0-based).
+WHEEL_NEURON = (1, 3, 5)  # M2, M4, M6
+#: Leg joint neuron per leg (rear, front-left, front-right).
+LEG_NEURON = (0, 2, 4)  # M1, M3, M5
+LID_NEURON = 6  # M7
+#: Positive wheel joint speed pushes the robot clockwise (along -tangential) on every leg;
+#: forward is clockwise for the left wheel and counter-clockwise for the right one.
+WHEEL_SIGN = np.array([1.0, 1.0, -1.0])
+WHEEL_DEADBAND = 0.02
+#: Leg swing per unit of leg neuron around the stance (rad). The CPG's 0.73 gives ~+-17 deg.
+LEG_SWING = 0.40
+LEG_GAIT_LIMIT = 0.8
+LEG_SLEW = 3.0  # rad/s, servo target speed limit
+#: Extension never runs further ahead of the potentiometer than this (rad).
+LEG_EXTEND_LEAD = 0.25
+#: A leg counts as "at the stance" within this angle (rad).
+STANCE_TOLERANCE = 0.06
+RETRACT_TOLERANCE = 0.12
+UPRIGHT_TOLERANCE = np.radians(35.0)
+LID_CLOSED_M = 0.9
+LID_TOLERANCE = 0.1  # rad
+
+
+def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
+    """Leg joint targets (rad) for leg neuron outputs ``m``."""
+    m = np.asarray(m, dtype=float)
+    gait = p.leg_stance_angle - LEG_SWING * np.minimum(m, LEG_GAIT_LIMIT)
+    at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
+    frac = np.clip((m - LEG_GAIT_LIMIT) / (1.0 - LEG_GAIT_LIMIT), 0.0, 1.0)
+    return np.where(m <= LEG_GAIT_LIMIT, gait, at_limit * (1.0 - frac))
+
+
+def lid_target(m7: float, p: RobotParams) -> float:
+    """Body hinge target (rad) for M7."""
+    return float(np.clip((LID_CLOSED_M - m7) / (2 * LID_CLOSED_M), 0.0, 1.0) * p.lid_open_angle)
+
+
+def wheel_controls(m: np.ndarray, p: RobotParams, brake: np.ndarray | None = None):
+    """Controls of the ``*_drive`` and ``*_damp`` actuators for wheel neurons ``m`` (rear,
+    left, right). ``brake`` (bool per wheel) holds a wheel whose command is zero."""
+    m = np.where(np.abs(m) < WHEEL_DEADBAND, 0.0, np.asarray(m, dtype=float))
+    target = -m * WHEEL_SIGN * p.wheel_speed_max
+    damp = p.wheel_gain * np.abs(m)
+    drive = damp * target
+    if brake is not None:
+        damp = np.where(brake & (m == 0.0), p.wheel_brake_gain, damp)
+    return drive, damp
+
+
+def proximity(distance: np.ndarray, p: RobotParams) -> np.ndarray:
+    """IR proximity in [0, 1] from rangefinder distances (m; negative = no hit)."""
+    d = np.asarray(distance, dtype=float)
+    prox = np.clip(1.0 - d / p.ir_range, 0.0, 1.0)
+    return np.where(d < 0.0, 0.0, prox)
+
+
+def ir_input(prox: np.ndarray) -> np.ndarray:
+    """The MRC's input convention: I = 2p - 1."""
+    return 2.0 * np.asarray(prox) - 1.0

@@ -1,0 +1,505 @@
+"""The three-legged spherical robot as an ``MjSpec``, built from named constants.
+
+Layout (body frame: x forward, y left, z up, origin at the sphere centre):
+
+* **Body.** Two hemispherical shells of radius ``shell_radius``. The lower shell carries the
+  battery (low, to keep the centre of mass down), the electronics, the three leg hips and the
+  two IR sensors; it has one slot per leg. The upper shell is a lid on the body hinge (M7) at
+  the rear of the rim; it swings backwards by ``lid_open_angle`` to open the body. A primitive
+  sphere of the shell radius does the body's collisions, so the closed robot rolls like a ball
+  (a faceted mesh sphere does not); the shell meshes are for looks, and the opened lid also
+  collides with walls.
+* **Legs.** Three identical legs, 120 deg apart: the rear leg (M1 joint, M2 wheel) at yaw 180 deg,
+  the front-left leg (M3, M4) at +60 deg and the front-right leg (M5, M6) at -60 deg. Each hip is
+  a hinge about the tangential axis; joint angle 0 is the leg folded inside the lower shell,
+  ``leg_stance_angle`` is the stance, positive is outwards. The leg swings through its slot.
+* **Wheels.** An omnidirectional wheel on each leg end, axle along the leg's radial direction
+  (turned by ``wheel_toe`` about the vertical on the front legs), so the drive direction is
+  tangential, as on a three-wheeled "kiwi" base. Two wheel models: ``"friction"`` (one capsule
+  per wheel along the axle, with direction-dependent friction against the ground through an
+  explicit contact pair: low along the axle, where the rollers roll, high along the rolling
+  direction) and ``"rollers"`` (explicit passive rollers on hinges around the rim).
+* **Sensors.** Two rangefinders at +-15 deg yaw on the front of the lower shell, an accelerometer,
+  a potentiometer (joint position sensor) on every leg joint and the body hinge, and the wheel
+  speeds.
+
+Units: SI (m, kg, s, rad, N, N*m) throughout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+WHEEL_MODELS = ("friction", "rollers")
+
+#: Collision bits. Robot geoms have contype 0, so robot parts never collide with each other.
+GROUND_BIT = 1  # floor plane and ramps
+WALL_BIT = 2  # walls and obstacles
+
+LEG_NAMES = ("rear", "left", "right")
+#: Leg yaw on the body in degrees (rear, front-left, front-right).
+LEG_YAW_DEG = (180.0, 60.0, -60.0)
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Every physical constant of the robot. Units in the comments."""
+
+    # Body shells.
+    shell_radius: float = 0.15  # m, outer radius of both shells
+    shell_thickness: float = 0.004  # m
+    lower_shell_mass: float = 0.30  # kg
+    upper_shell_mass: float = 0.25  # kg
+    battery_mass: float = 0.90  # kg, box low in the lower shell
+    battery_size: tuple[float, float, float] = (0.10, 0.07, 0.03)  # m, full extents
+    battery_height: float = -0.095  # m, centre below the sphere centre
+    electronics_mass: float = 0.30  # kg, disc above the battery
+    electronics_height: float = -0.055  # m
+    lid_open_angle: float = math.radians(100.0)  # rad, body hinge travel
+    lid_torque: float = 2.0  # N*m, body hinge motor limit
+    lid_kp: float = 8.0  # N*m/rad
+    # Legs.
+    hip_radius: float = 0.125  # m, horizontal distance of the hip axis from the body axis
+    hip_height: float = 0.04  # m, above the sphere centre
+    hip_mass: float = 0.05  # kg per hip bracket and gear motor (on the body)
+    leg_length: float = 0.185  # m, hip axis to wheel axle
+    leg_radius: float = 0.008  # m
+    leg_mass: float = 0.12  # kg
+    leg_retract_tilt: float = math.radians(31.0)  # rad, folded leg points this far inwards of down
+    leg_stance_angle: float = math.radians(44.0)  # rad, joint angle of the stance
+    leg_torque: float = 3.0  # N*m, leg joint motor limit (lifting needs ~1.5-2.8)
+    leg_kp: float = 25.0  # N*m/rad, leg position servo stiffness
+    leg_damping: float = 0.05  # N*m*s/rad
+    slot_width: float = 0.058  # m, width of the leg slots in the lower shell
+    # Wheels.
+    wheel_radius: float = 0.022  # m
+    wheel_half_width: float = 0.008  # m
+    wheel_mass: float = 0.08  # kg
+    wheel_toe: float = math.radians(0.0)  # rad, front axles turned about the vertical (mirrored)
+    wheel_speed_max: float = 8.0  # rad/s, wheel speed at |M| = 1 (about 0.2 m/s forward)
+    wheel_gain: float = 0.06  # N*m*s/rad, wheel speed loop gain at |M| = 1
+    wheel_torque: float = 0.5  # N*m, wheel motor limit
+    wheel_brake_gain: float = 1.0  # N*m*s/rad, wheel brake (legged mode)
+    # Omni wheel models.
+    axle_friction: float = 0.005  # friction along the axle ("friction" model)
+    ground_friction: float = 1.0  # rubber on the floor
+    roller_count: int = 10
+    roller_radius: float = 0.008  # m
+    roller_mass: float = 0.003  # kg
+    roller_damping: float = 1e-5  # N*m*s/rad
+    roller_armature: float = 1e-6  # kg*m^2
+    # Sensors.
+    ir_yaw: float = math.radians(15.0)  # rad, each IR sensor turned outwards by this
+    ir_height: float = -0.02  # m, below the sphere centre
+    ir_range: float = 0.6  # m, distance at which proximity falls to 0
+    # Simulation.
+    timestep: float = 0.002  # s
+
+    def replace(self, **changes) -> RobotParams:
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def total_mass(self) -> float:
+        wheel = self.wheel_mass
+        return (self.lower_shell_mass + self.upper_shell_mass + self.battery_mass
+                + self.electronics_mass + 3 * (self.hip_mass + self.leg_mass + wheel))
+
+    @property
+    def stance_height(self) -> float:
+        """Height of the sphere centre above flat ground in the stance (m)."""
+        tilt = self.leg_stance_angle - self.leg_retract_tilt
+        return -self.hip_height + self.leg_length * math.cos(tilt) + self.wheel_radius
+
+
+@dataclass(frozen=True)
+class Leg:
+    """Geometry of one leg in the body frame."""
+
+    name: str
+    yaw: float  # rad
+    hip_pos: np.ndarray  # m
+    hip_axis: np.ndarray  # unit vector; positive joint angle swings the leg outwards
+    sweep_radius: float  # m, reach of leg + wheel from the hip axis
+    toe: float  # rad
+
+
+def leg_layout(p: RobotParams) -> list[Leg]:
+    legs = []
+    for name, yaw_deg in zip(LEG_NAMES, LEG_YAW_DEG, strict=True):
+        yaw = math.radians(yaw_deg)
+        radial = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        tangential = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        toe = {"rear": 0.0, "left": p.wheel_toe, "right": -p.wheel_toe}[name]
+        legs.append(Leg(
+            name=name, yaw=yaw,
+            hip_pos=p.hip_radius * radial + np.array([0.0, 0.0, p.hip_height]),
+            hip_axis=-tangential,
+            sweep_radius=p.leg_length + p.wheel_radius + 0.012,
+            toe=toe,
+        ))
+    return legs
+
+
+def _quat_z(angle: float) -> list[float]:
+    return [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
+
+
+def _quat_from_to(a: np.ndarray, b: np.ndarray) -> list[float]:
+    """Quaternion rotating unit vector a onto unit vector b."""
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -0.999999:
+        ortho = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
+        v = np.cross(a, ortho)
+        v /= np.linalg.norm(v)
+        return [0.0, *v.tolist()]
+    q = np.array([1.0 + c, *v])
+    return (q / np.linalg.norm(q)).tolist()
+
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static_models"
+MESH_DIR = STATIC_DIR / "meshes"
+
+COLORS = {
+    "shell": [0.93, 0.55, 0.16, 1.0],
+    "shell_inner": [0.25, 0.25, 0.28, 1.0],
+    "leg": [0.2, 0.2, 0.22, 1.0],
+    "wheel": [0.1, 0.1, 0.1, 1.0],
+    "roller": [0.35, 0.35, 0.4, 1.0],
+    "floor": [0.85, 0.85, 0.82, 1.0],
+    "wall": [0.55, 0.62, 0.7, 1.0],
+    "obstacle": [0.45, 0.55, 0.45, 1.0],
+    "ramp": [0.7, 0.6, 0.45, 1.0],
+}
+
+
+def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
+    """Add the robot (free body "body" and its children) to ``spec``."""
+    if wheels not in WHEEL_MODELS:
+        raise ValueError(f"wheels must be one of {WHEEL_MODELS}, not {wheels!r}")
+    R = p.shell_radius
+    spec.add_mesh(name="shell_lower", file="shell_lower.stl",
+                  inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT)
+    spec.add_mesh(name="shell_upper", file="shell_upper.stl",
+                  inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT)
+
+    body = spec.worldbody.add_body(name="body", pos=[0, 0, R])
+    body.add_freejoint(name="root")
+    # Collision proxy of the closed sphere: massless, smooth.
+    body.add_geom(name="body_sphere", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R, 0, 0],
+                  mass=0.0, contype=0, conaffinity=GROUND_BIT | WALL_BIT, group=3,
+                  rgba=[0.9, 0.5, 0.2, 0.0], friction=[0.8, 0.005, 0.0001])
+    body.add_geom(name="shell_lower", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="shell_lower",
+                  mass=p.lower_shell_mass, contype=0, conaffinity=0, rgba=COLORS["shell"])
+    bx, by, bz = p.battery_size
+    body.add_geom(name="battery", type=mujoco.mjtGeom.mjGEOM_BOX,
+                  size=[bx / 2, by / 2, bz / 2], pos=[0, 0, p.battery_height],
+                  mass=p.battery_mass, contype=0, conaffinity=0, rgba=COLORS["shell_inner"])
+    body.add_geom(name="electronics", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                  size=[0.05, 0.006, 0], pos=[0, 0, p.electronics_height],
+                  mass=p.electronics_mass, contype=0, conaffinity=0,
+                  rgba=[0.1, 0.45, 0.2, 1.0])
+    body.add_site(name="imu", pos=[0, 0, p.electronics_height], size=[0.005, 0, 0])
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        yaw = sign * p.ir_yaw
+        r = math.sqrt(R**2 - p.ir_height**2) - 0.004
+        # Rangefinders measure along the site's +z axis: turn z onto the viewing direction.
+        body.add_site(name=f"ir_{side}", pos=[r * math.cos(yaw), r * math.sin(yaw), p.ir_height],
+                      quat=_quat_from_to(np.array([0, 0, 1.0]),
+                                         np.array([math.cos(yaw), math.sin(yaw), 0.0])),
+                      size=[0.006, 0, 0], rgba=[0.8, 0.1, 0.1, 1.0])
+
+    # Lid on the body hinge at the rear of the rim.
+    lid = body.add_body(name="lid", pos=[-R, 0, 0])
+    lid.add_joint(name="body_hinge", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
+                  range=[-0.05, p.lid_open_angle + 0.05], damping=0.05, armature=0.002)
+    lid.add_geom(name="shell_upper", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="shell_upper",
+                 pos=[R, 0, 0], mass=p.upper_shell_mass, contype=0, conaffinity=WALL_BIT,
+                 rgba=COLORS["shell"])
+
+    legs = leg_layout(p)
+    tilt0 = p.leg_retract_tilt
+    for leg in legs:
+        body.add_geom(name=f"hip_{leg.name}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                      size=[0.012, 0.014, 0.012], pos=leg.hip_pos.tolist(),
+                      quat=_quat_z(leg.yaw), mass=p.hip_mass, contype=0, conaffinity=0,
+                      rgba=COLORS["leg"])
+        lb = body.add_body(name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(), quat=_quat_z(leg.yaw))
+        lb.add_joint(name=f"leg_{leg.name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
+                     range=[-0.05, p.leg_stance_angle + 0.6], damping=p.leg_damping,
+                     armature=0.002)
+        # Folded leg direction in the leg frame (x radial, z up).
+        d0 = np.array([-math.sin(tilt0), 0.0, -math.cos(tilt0)])
+        end = p.leg_length * d0
+        lb.add_geom(name=f"leg_{leg.name}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                    fromto=[0, 0, 0, *end.tolist()], size=[p.leg_radius, 0, 0],
+                    mass=p.leg_mass, contype=0, conaffinity=WALL_BIT, rgba=COLORS["leg"])
+        # Axle: horizontal in the stance, radial turned by the toe angle. At joint angle 0 the
+        # leg frame is the stance frame rotated back by the stance angle about the hip axis.
+        qs = p.leg_stance_angle
+        axle_stance = np.array([math.cos(leg.toe), math.sin(leg.toe), 0.0])
+        rot = np.array([[math.cos(qs), 0, -math.sin(qs)], [0, 1, 0], [math.sin(qs), 0, math.cos(qs)]])
+        axle = rot.T @ axle_stance
+        axle /= np.linalg.norm(axle)
+        wb = lb.add_body(name=f"wheel_{leg.name}", pos=end.tolist(),
+                         quat=_quat_from_to(np.array([0, 0, 1.0]), axle))
+        wb.add_joint(name=f"wheel_{leg.name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                     damping=1e-4, armature=1e-5)
+        if wheels == "friction":
+            wb.add_geom(name=f"wheel_{leg.name}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                        size=[p.wheel_radius, p.wheel_half_width, 0], mass=p.wheel_mass,
+                        contype=0, conaffinity=WALL_BIT, rgba=COLORS["wheel"], group=3)
+            wb.add_geom(name=f"wheel_{leg.name}_visual", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                        size=[p.wheel_radius, p.wheel_half_width, 0], mass=0.0, contype=0,
+                        conaffinity=0, rgba=COLORS["wheel"])
+        else:
+            hub_r = p.wheel_radius - 2 * p.roller_radius
+            wb.add_geom(name=f"wheel_{leg.name}_hub", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                        size=[hub_r, p.wheel_half_width * 0.8, 0], mass=p.wheel_mass,
+                        contype=0, conaffinity=0, rgba=COLORS["wheel"])
+            rc = p.wheel_radius - p.roller_radius
+            half = math.pi / p.roller_count
+            roller_half_len = max(rc * math.tan(half) - p.roller_radius * 0.6, 1e-4)
+            for i in range(p.roller_count):
+                psi = 2 * half * i
+                centre = [rc * math.cos(psi), rc * math.sin(psi), 0.0]
+                tangent = np.array([-math.sin(psi), math.cos(psi), 0.0])
+                rb = wb.add_body(name=f"roller_{leg.name}_{i}", pos=centre,
+                                 quat=_quat_from_to(np.array([0, 0, 1.0]), tangent))
+                rb.add_joint(name=f"roller_{leg.name}_{i}", type=mujoco.mjtJoint.mjJNT_HINGE,
+                             axis=[0, 0, 1], damping=p.roller_damping, armature=p.roller_armature)
+                rb.add_geom(name=f"roller_{leg.name}_{i}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                            size=[p.roller_radius, roller_half_len, 0], mass=p.roller_mass,
+                            contype=0, conaffinity=GROUND_BIT | WALL_BIT,
+                            friction=[p.ground_friction, 0.005, 0.0001], rgba=COLORS["roller"])
+
+    # Actuators, in the order M1..M7 do not map one to one: see robot.mapping.
+    for leg in legs:
+        a = spec.add_actuator(name=f"leg_{leg.name}", target=f"leg_{leg.name}",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_position(kp=p.leg_kp, dampratio=1.0)
+        a.forcelimited = True
+        a.forcerange = [-p.leg_torque, p.leg_torque]
+        a.ctrlrange = [-0.05, p.leg_stance_angle + 0.6]
+        a.ctrllimited = True
+    a = spec.add_actuator(name="body_hinge", target="body_hinge", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    a.set_to_position(kp=p.lid_kp, dampratio=1.0)
+    a.forcelimited = True
+    a.forcerange = [-p.lid_torque, p.lid_torque]
+    for leg in legs:
+        # Wheel torque = drive - gain * speed * damp, with drive = gain*|M|*target speed and
+        # damp = |M|: a speed loop whose gain scales with |M|, so M = 0 gives zero torque.
+        a = spec.add_actuator(name=f"wheel_{leg.name}_drive", target=f"wheel_{leg.name}",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_motor()
+        a.forcelimited = True
+        a.forcerange = [-p.wheel_torque, p.wheel_torque]
+        a = spec.add_actuator(name=f"wheel_{leg.name}_damp", target=f"wheel_{leg.name}",
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
+        a.gainprm[0:3] = [0.0, 0.0, -1.0]
+        a.biastype = mujoco.mjtBias.mjBIAS_NONE
+        a.ctrllimited = True
+        a.ctrlrange = [0.0, max(p.wheel_brake_gain, p.wheel_gain)]
+        a.forcelimited = True
+        a.forcerange = [-max(p.wheel_torque, 2.0), max(p.wheel_torque, 2.0)]
+
+    # Sensors.
+    for side in ("left", "right"):
+        s = spec.add_sensor(name=f"ir_{side}", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+                            objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"ir_{side}")
+        s.intprm[0] = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST)
+    spec.add_sensor(name="accelerometer", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    for leg in legs:
+        spec.add_sensor(name=f"pot_{leg.name}", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=f"leg_{leg.name}")
+    spec.add_sensor(name="pot_body_hinge", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+                    objtype=mujoco.mjtObj.mjOBJ_JOINT, objname="body_hinge")
+    for leg in legs:
+        spec.add_sensor(name=f"wheel_speed_{leg.name}", type=mujoco.mjtSensor.mjSENS_JOINTVEL,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=f"wheel_{leg.name}")
+
+
+# --------------------------------------------------------------------------------------------
+# Arenas. Each builder adds static geoms to the world and returns the default start pose.
+
+@dataclass(frozen=True)
+class ArenaConfig:
+    """Arena parameters (m, deg)."""
+
+    corner_angle_deg: float = 90.0  # angle between the two corner walls
+    corner_wall_length: float = 2.5  # m
+    wall_height: float = 0.3  # m
+    wall_thickness: float = 0.05  # m
+    room_half_size: float = 2.0  # m, the room is a square of side 2*this
+    obstacle_count: int = 14
+    obstacle_field_half_size: float = 2.0  # m
+    obstacle_clear_radius: float = 0.7  # m, free zone around the start
+    obstacle_seed: int = 0
+    ramp_angle_deg: float = 12.0
+    ramp_length: float = 1.2  # m, along the slope
+
+
+def _wall(spec: mujoco.MjSpec, name: str, a: np.ndarray, b: np.ndarray, cfg: ArenaConfig,
+          inside: np.ndarray) -> None:
+    """A wall whose face towards ``inside`` runs along the segment a-b."""
+    u = b - a
+    length = float(np.linalg.norm(u))
+    u /= length
+    n = np.array([-u[1], u[0]])
+    if n @ (inside - a) > 0:
+        n = -n  # n points away from the inside
+    centre = 0.5 * (a + b) + 0.5 * cfg.wall_thickness * n
+    yaw = math.atan2(u[1], u[0])
+    spec.worldbody.add_geom(
+        name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.5 * length + 0.5 * cfg.wall_thickness, 0.5 * cfg.wall_thickness,
+              0.5 * cfg.wall_height],
+        pos=[centre[0], centre[1], 0.5 * cfg.wall_height], quat=_quat_z(yaw),
+        contype=WALL_BIT, conaffinity=0, rgba=COLORS["wall"])
+
+
+def _arena_flat(spec, cfg):
+    return (0.0, 0.0, 0.0)
+
+
+def _arena_corner(spec, cfg):
+    """Two walls meeting at the origin; the corner opens towards +x."""
+    half = math.radians(cfg.corner_angle_deg) / 2
+    o = np.zeros(2)
+    inside = np.array([1.0, 0.0])
+    for name, s in (("wall_corner_left", 1.0), ("wall_corner_right", -1.0)):
+        end = cfg.corner_wall_length * np.array([math.cos(half), s * math.sin(half)])
+        _wall(spec, name, o, end, cfg, inside)
+    return (1.0, 0.0, math.pi)
+
+
+def _arena_room(spec, cfg):
+    h = cfg.room_half_size
+    c = [np.array(v, float) for v in ((-h, -h), (h, -h), (h, h), (-h, h))]
+    for i in range(4):
+        _wall(spec, f"wall_room_{i}", c[i], c[(i + 1) % 4], cfg, np.zeros(2))
+    spec.worldbody.add_geom(name="obstacle_pillar", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                            size=[0.15, 0.5 * cfg.wall_height, 0],
+                            pos=[0.9, 0.8, 0.5 * cfg.wall_height], contype=WALL_BIT,
+                            conaffinity=0, rgba=COLORS["obstacle"])
+    return (0.0, 0.0, 0.0)
+
+
+def _arena_obstacles(spec, cfg):
+    rng = np.random.default_rng(cfg.obstacle_seed)
+    h = cfg.obstacle_field_half_size
+    placed = 0
+    while placed < cfg.obstacle_count:
+        xy = rng.uniform(-h, h, size=2)
+        if np.linalg.norm(xy) < cfg.obstacle_clear_radius:
+            continue
+        yaw = rng.uniform(0, math.pi)
+        name = f"obstacle_{placed}"
+        if placed % 2 == 0:
+            sx, sy = rng.uniform(0.08, 0.25, size=2)
+            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+                                    size=[sx, sy, 0.5 * cfg.wall_height],
+                                    pos=[xy[0], xy[1], 0.5 * cfg.wall_height], quat=_quat_z(yaw),
+                                    contype=WALL_BIT, conaffinity=0, rgba=COLORS["obstacle"])
+        else:
+            r = rng.uniform(0.06, 0.2)
+            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                    size=[r, 0.5 * cfg.wall_height, 0],
+                                    pos=[xy[0], xy[1], 0.5 * cfg.wall_height],
+                                    contype=WALL_BIT, conaffinity=0, rgba=COLORS["obstacle"])
+        placed += 1
+    return (0.0, 0.0, 0.0)
+
+
+def _arena_ramp(spec, cfg):
+    """A slope descending towards +x that meets the floor at x = 0."""
+    th = math.radians(cfg.ramp_angle_deg)
+    L, t = cfg.ramp_length, 0.05
+    # Top-surface centre, then move the box centre half a thickness below it.
+    top = np.array([-0.5 * L * math.cos(th), 0.0, 0.5 * L * math.sin(th)])
+    normal = np.array([math.sin(th), 0.0, math.cos(th)])
+    centre = top - 0.5 * t * normal
+    spec.worldbody.add_geom(name="ramp", type=mujoco.mjtGeom.mjGEOM_BOX,
+                            size=[0.5 * L, 0.6, 0.5 * t], pos=centre.tolist(),
+                            quat=[math.cos(th / 2), 0.0, math.sin(th / 2), 0.0],
+                            contype=GROUND_BIT, conaffinity=0, rgba=COLORS["ramp"])
+    return (-0.85 * L * math.cos(th), 0.0, 0.0)
+
+
+ARENA_BUILDERS: dict[str, Callable] = {
+    "flat": _arena_flat,
+    "corner": _arena_corner,
+    "obstacles": _arena_obstacles,
+    "room": _arena_room,
+    "ramp": _arena_ramp,
+}
+ARENAS = tuple(ARENA_BUILDERS)
+
+
+def ground_height(arena: str, x: float, y: float, cfg: ArenaConfig = ArenaConfig()) -> float:
+    """Height of the ground surface at (x, y) in ``arena`` (m)."""
+    if arena == "ramp":
+        th = math.radians(cfg.ramp_angle_deg)
+        x0 = -cfg.ramp_length * math.cos(th)
+        if x0 <= x <= 0.0 and abs(y) <= 0.6:
+            return -x * math.tan(th)
+    return 0.0
+
+
+def build_spec(
+    params: RobotParams = RobotParams(),
+    wheels: str = "friction",
+    arena: str = "flat",
+    arena_config: ArenaConfig = ArenaConfig(),
+    meshdir: str | Path | None = None,
+) -> tuple[mujoco.MjSpec, tuple[float, float, float]]:
+    """Build the robot in an arena. Returns the spec and the arena's default start pose."""
+    if arena not in ARENA_BUILDERS:
+        raise ValueError(f"arena must be one of {ARENAS}, not {arena!r}")
+    spec = mujoco.MjSpec()
+    spec.modelname = f"trisphere_{wheels}_{arena}"
+    spec.meshdir = str(MESH_DIR if meshdir is None else meshdir)
+    spec.compiler.degree = False
+    spec.option.timestep = params.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
+                     rgb1=[0.86, 0.86, 0.84], rgb2=[0.78, 0.78, 0.76])
+    spec.add_material(name="grid", texrepeat=[8, 8], textures=["", "grid"])
+    spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], castshadow=False,
+                             diffuse=[0.7, 0.7, 0.7])
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[10, 10, 0.1],
+                            contype=GROUND_BIT, conaffinity=0, material="grid",
+                            friction=[params.ground_friction, 0.005, 0.0001])
+    _add_robot(spec, params, wheels)
+    start = ARENA_BUILDERS[arena](spec, arena_config)
+    if wheels == "friction":
+        # Wheel-ground contacts through explicit pairs: friction[0] acts along the capsule axis
+        # (the axle, where the rollers roll) for capsule-plane contacts. Against a box (ramp)
+        # the first tangent is not the axle, so the ramp pair uses isotropic friction.
+        for name in LEG_NAMES:
+            spec.add_pair(name=f"floor_wheel_{name}", geomname1="floor",
+                          geomname2=f"wheel_{name}", condim=3,
+                          friction=[params.axle_friction, params.ground_friction, 0.005,
+                                    0.0001, 0.0001])
+            if arena == "ramp":
+                spec.add_pair(name=f"ramp_wheel_{name}", geomname1="ramp",
+                              geomname2=f"wheel_{name}", condim=3,
+                              friction=[params.ground_friction, params.ground_friction, 0.005,
+                                        0.0001, 0.0001])
+    return spec, start

@@ -54,7 +54,7 @@ from robot.model import RobotParams
 #: Wheel order in the model: rear, front-left, front-right; motor neuron per wheel (0-based).
 WHEEL_NEURON = (1, 3, 5)  # M2, M4, M6
 #: Leg joint neuron per leg (rear, front-left, front-right).
-LEG_NEURON = (0, 2, 4)  # M1, M3, M5
+LEG_NEURON = (0, 4, 2)  # M1 rear, M5 front-left, M3 front-right
 LID_NEURON = 6  # M7
 #: Positive wheel joint speed pushes the robot clockwise (along -tangential) on every leg;
 #: forward is clockwise for the left wheel and counter-clockwise for the right one.

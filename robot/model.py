@@ -73,7 +73,7 @@ class RobotParams:
     leg_radius: float = 0.008  # m
     leg_mass: float = 0.12  # kg
     leg_retract_tilt: float = math.radians(31.0)  # rad, folded leg points this far inwards of down
-    leg_stance_angle: float = math.radians(44.0)  # rad, joint angle of the stance
+    leg_stance_angle: float = math.radians(48.0)  # rad, joint angle of the stance
     leg_torque: float = 3.0  # N*m, leg joint motor limit (lifting needs ~1.5-2.8)
     leg_kp: float = 25.0  # N*m/rad, leg position servo stiffness
     leg_damping: float = 0.05  # N*m*s/rad
@@ -83,6 +83,7 @@ class RobotParams:
     wheel_half_width: float = 0.008  # m
     wheel_mass: float = 0.08  # kg
     wheel_toe: float = math.radians(0.0)  # rad, front axles turned about the vertical (mirrored)
+    hip_turn: float = math.radians(40.0)  # rad, front hip axes turned about the vertical (mirrored)
     wheel_speed_max: float = 8.0  # rad/s, wheel speed at |M| = 1 (about 0.2 m/s forward)
     wheel_gain: float = 0.06  # N*m*s/rad, wheel speed loop gain at |M| = 1
     wheel_torque: float = 0.5  # N*m, wheel motor limit
@@ -128,6 +129,7 @@ class Leg:
     hip_axis: np.ndarray  # unit vector; positive joint angle swings the leg outwards
     sweep_radius: float  # m, reach of leg + wheel from the hip axis
     toe: float  # rad
+    turn: float  # rad, hip axis turned about the vertical from tangential
 
 
 def leg_layout(p: RobotParams) -> list[Leg]:
@@ -136,13 +138,15 @@ def leg_layout(p: RobotParams) -> list[Leg]:
         yaw = math.radians(yaw_deg)
         radial = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         tangential = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-        toe = {"rear": 0.0, "left": p.wheel_toe, "right": -p.wheel_toe}[name]
+        sign = {"rear": 0.0, "left": 1.0, "right": -1.0}[name]
+        turn = sign * p.hip_turn
+        axis = -(math.cos(turn) * tangential - math.sin(turn) * radial)
         legs.append(Leg(
             name=name, yaw=yaw,
             hip_pos=p.hip_radius * radial + np.array([0.0, 0.0, p.hip_height]),
-            hip_axis=-tangential,
+            hip_axis=axis,
             sweep_radius=p.leg_length + p.wheel_radius + 0.012,
-            toe=toe,
+            toe=sign * p.wheel_toe, turn=turn,
         ))
     return legs
 
@@ -233,7 +237,8 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
                       size=[0.012, 0.014, 0.012], pos=leg.hip_pos.tolist(),
                       quat=_quat_z(leg.yaw), mass=p.hip_mass, contype=0, conaffinity=0,
                       rgba=COLORS["leg"])
-        lb = body.add_body(name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(), quat=_quat_z(leg.yaw))
+        lb = body.add_body(name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(),
+                           quat=_quat_z(leg.yaw + leg.turn))
         lb.add_joint(name=f"leg_{leg.name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
                      range=[-0.05, p.leg_stance_angle + 0.6], damping=p.leg_damping,
                      armature=0.002)
@@ -246,7 +251,7 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         # Axle: horizontal in the stance, radial turned by the toe angle. At joint angle 0 the
         # leg frame is the stance frame rotated back by the stance angle about the hip axis.
         qs = p.leg_stance_angle
-        axle_stance = np.array([math.cos(leg.toe), math.sin(leg.toe), 0.0])
+        axle_stance = np.array([math.cos(leg.toe - leg.turn), math.sin(leg.toe - leg.turn), 0.0])
         rot = np.array([[math.cos(qs), 0, -math.sin(qs)], [0, 1, 0], [math.sin(qs), 0, math.cos(qs)]])
         axle = rot.T @ axle_stance
         axle /= np.linalg.norm(axle)

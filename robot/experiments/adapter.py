@@ -8,8 +8,9 @@ import math
 import numpy as np
 
 import neuro
-import robot
+from robot import mapping
 from robot.model import ArenaConfig, RobotParams
+from robot.simulation import Simulation
 
 PARAMS = RobotParams()
 ROBOT_RADIUS = PARAMS.shell_radius
@@ -29,15 +30,28 @@ def make_controller(name: str | None):
     raise ValueError(f"unknown controller {name!r}")
 
 
-def make_sim(arena: str, controller: str | None, start: str = "transformed", pose=None,
-             seed: int = 0, angle: float | None = None):
+def make_sim(
+    arena: str,
+    controller: str | None,
+    start: str = "transformed",
+    pose=None,
+    seed: int = 0,
+    angle: float | None = None,
+):
     kwargs = {}
     if angle is not None:
         kwargs["arena_config"] = ArenaConfig(corner_angle_deg=angle)
     if pose is not None:
         kwargs["pose"] = tuple(float(v) for v in pose)
-    return robot.Simulation(arena=arena, wheels="friction", controller=make_controller(controller),
-                            start=start, seed=seed, record=False, **kwargs)
+    return Simulation(
+        arena=arena,
+        wheels="friction",
+        controller=make_controller(controller),
+        start=start,
+        seed=seed,
+        record=False,
+        **kwargs,
+    )
 
 
 def set_inputs(sim, inputs, autonomous: bool) -> None:
@@ -65,6 +79,13 @@ def record(sim, trace, label: str) -> None:
     trace.contacts.append(float(sim.wall_contacts))
     trace.mode.append(sim.mode)
     trace.segment.append(label)
+
+
+def commanded_swing_deg(m: np.ndarray) -> float:
+    """Half the peak-to-peak leg joint target (deg) that leg neuron outputs ``m`` command."""
+    if len(m) == 0:
+        return math.nan
+    return float(np.degrees(np.ptp(mapping.leg_target(m, PARAMS))) / 2)
 
 
 def corner_frame(angle: float) -> tuple[float, float, float]:

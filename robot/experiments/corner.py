@@ -97,7 +97,7 @@ def measure_trial(trace: Trace, angle: float, d0: float) -> dict:
     yaw = trace.pose[:end, 2]
     episodes = stats.turning_episodes(yaw, DT)
     window = int(round(STUCK_WINDOW / DT))
-    tail = trace.pose[max(0, len(trace) - window):, :2]
+    tail = trace.pose[max(0, len(trace) - window) :, :2]
     moved = float(np.hypot(*(tail[-1] - tail[0]))) if len(tail) > 1 else 0.0
     return {
         "escaped": bool(escaped),
@@ -109,14 +109,23 @@ def measure_trial(trace: Trace, angle: float, d0: float) -> dict:
         "net_turn_deg": math.degrees(float(np.unwrap(yaw)[-1] - yaw[0])) if end > 1 else 0.0,
         "wall_contacts": int(trace.contacts[end - 1]) if end else 0,
         "min_distance_m": float(dist[:end].min()),
+        # Where a trial ends: how hard the front wheels still drive and what the IR sees.
+        "final_front_drive": float(np.mean(np.abs(trace.motors[-window:, [3, 5]]))),
+        "final_ir": float(np.mean(trace.ir[-window:])),
     }
 
 
 def run_trial(spec: TrialSpec) -> dict:
     """One corner trial (module-level so that worker processes can run it)."""
     x, y, yaw, d0 = start_pose(spec.angle, spec.seed)
-    sim = adapter.make_sim(arena="corner", angle=spec.angle, controller=spec.controller,
-                           start="transformed", pose=(x, y, yaw), seed=spec.seed)
+    sim = adapter.make_sim(
+        arena="corner",
+        angle=spec.angle,
+        controller=spec.controller,
+        start="transformed",
+        pose=(x, y, yaw),
+        seed=spec.seed,
+    )
     vx, vy, _ = adapter.corner_frame(spec.angle)
     goal = d0 + ESCAPE_MARGIN
 
@@ -125,9 +134,16 @@ def run_trial(spec: TrialSpec) -> dict:
         return math.hypot(px - vx, py - vy) >= goal
 
     trace = run_schedule(sim, [Segment("corner", spec.seconds, AUTONOMOUS)], stop=escaped)
-    row = {"controller": spec.controller, "angle_deg": spec.angle, "index": spec.index,
-           "seed": spec.seed, "start_x": x, "start_y": y, "start_yaw_deg": math.degrees(yaw),
-           "start_distance_m": d0}
+    row = {
+        "controller": spec.controller,
+        "angle_deg": spec.angle,
+        "index": spec.index,
+        "seed": spec.seed,
+        "start_x": x,
+        "start_y": y,
+        "start_yaw_deg": math.degrees(yaw),
+        "start_distance_m": d0,
+    }
     row |= measure_trial(trace, spec.angle, d0)
     step = max(1, len(trace) // 200)
     row["_path"] = trace.pose[::step, :2].copy()
@@ -135,8 +151,12 @@ def run_trial(spec: TrialSpec) -> dict:
 
 
 def specs(trials: int, angles=ANGLES, seconds: float = TRIAL_SECONDS) -> list[TrialSpec]:
-    return [TrialSpec(c, float(a), i, seconds) for a in angles for c in CONTROLLERS
-            for i in range(trials)]
+    return [
+        TrialSpec(c, float(a), i, seconds)
+        for a in angles
+        for c in CONTROLLERS
+        for i in range(trials)
+    ]
 
 
 def summarize(rows: list[dict], angles=ANGLES) -> dict:
@@ -161,12 +181,25 @@ def summarize(rows: list[dict], angles=ANGLES) -> dict:
             n[f"{key}/t_escape"] = stats.bootstrap_mean([r["t_escape"] for r in ok], boot_seed)
             for m in ("episodes", "total_turn_deg", "largest_turn_deg", "wall_contacts"):
                 n[f"{key}/{m}"] = stats.bootstrap_mean([r[m] for r in sel], boot_seed)
+            n[f"{key}/episodes_escaped"] = stats.bootstrap_mean(
+                [r["episodes"] for r in ok], boot_seed
+            )
+            stuck = [r for r in sel if r["stuck"]]
+            if stuck:
+                n[f"{key}/stuck_state"] = (
+                    float(np.mean([r["final_front_drive"] for r in stuck])),
+                    float(np.mean([r["final_ir"] for r in stuck])),
+                )
     return n
 
 
 def plot_trajectories(rows: list[dict], out: Path, angles=ANGLES) -> str:
-    fig, axes = plt.subplots(len(CONTROLLERS), len(angles),
-                             figsize=(3.6 * len(angles), 3.6 * len(CONTROLLERS)), squeeze=False)
+    fig, axes = plt.subplots(
+        len(CONTROLLERS),
+        len(angles),
+        figsize=(3.6 * len(angles), 3.6 * len(CONTROLLERS)),
+        squeeze=False,
+    )
     for j, a in enumerate(angles):
         walls = adapter.corner_walls(a)
         for i, c in enumerate(CONTROLLERS):
@@ -191,8 +224,12 @@ def plot_trajectories(rows: list[dict], out: Path, angles=ANGLES) -> str:
 
 
 def plot_measures(rows: list[dict], out: Path, angles=ANGLES) -> str:
-    measures = (("episodes", "turning episodes"), ("total_turn_deg", "total turning (deg)"),
-                ("t_escape", "time to escape (s)"), ("wall_contacts", "wall contacts"))
+    measures = (
+        ("episodes", "turning episodes"),
+        ("total_turn_deg", "total turning (deg)"),
+        ("t_escape", "time to escape (s)"),
+        ("wall_contacts", "wall contacts"),
+    )
     fig, axes = plt.subplots(1, len(measures), figsize=(3.4 * len(measures), 3.2))
     for ax, (m, label) in zip(axes, measures, strict=True):
         data, names = [], []
@@ -210,19 +247,38 @@ def plot_measures(rows: list[dict], out: Path, angles=ANGLES) -> str:
     return save_figure(fig, out, "corner_measures")
 
 
-def run(out: Path, trials: int | None = None, jobs: int = 1, seconds_scale: float = 1.0,
-        progress: bool = True, angles=ANGLES) -> Section:
+def run(
+    out: Path,
+    trials: int | None = None,
+    jobs: int = 1,
+    seconds_scale: float = 1.0,
+    progress: bool = True,
+    angles=ANGLES,
+) -> Section:
     trials = TRIALS if trials is None else trials
-    rows = run_trials(run_trial, specs(trials, angles, TRIAL_SECONDS * seconds_scale), jobs,
-                      progress, desc="corner")
+    rows = run_trials(
+        run_trial,
+        specs(trials, angles, TRIAL_SECONDS * seconds_scale),
+        jobs,
+        progress,
+        desc="corner",
+    )
     n = summarize(rows, angles)
     table_rows = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
     csv = write_rows(out / TRACES / "corner_trials.csv", table_rows)
-    files = [plot_trajectories(rows, out, angles), plot_measures(rows, out, angles),
-             str(csv.relative_to(out))]
+    files = [
+        plot_trajectories(rows, out, angles),
+        plot_measures(rows, out, angles),
+        str(csv.relative_to(out)),
+    ]
     n["rows"] = table_rows
-    return Section("corner", "Corner: MRC (memory) against Braitenberg (no memory)",
-                   _markdown(n, files, trials, angles, TRIAL_SECONDS * seconds_scale), n, files)
+    return Section(
+        "corner",
+        "Corner: MRC (memory) against Braitenberg (no memory)",
+        _markdown(n, files, trials, angles, TRIAL_SECONDS * seconds_scale),
+        n,
+        files,
+    )
 
 
 def _markdown(n: dict, files: list[str], trials: int, angles, seconds: float) -> str:
@@ -230,17 +286,21 @@ def _markdown(n: dict, files: list[str], trials: int, angles, seconds: float) ->
     for a in angles:
         for c in CONTROLLERS:
             k = f"{c}/{a:g}"
-            rows.append((
-                f"{a:g}", c,
-                stats.fmt_rate(n[f"{k}/escaped"], n[f"{k}/trials"]),
-                stats.fmt_rate(n[f"{k}/single_turn"], n[f"{k}/trials"]),
-                n[f"{k}/stuck"],
-                stats.fmt_ci(*n[f"{k}/t_escape"], digits=1),
-                stats.fmt_ci(*n[f"{k}/episodes"], digits=1),
-                stats.fmt_ci(*n[f"{k}/largest_turn_deg"], digits=0),
-                stats.fmt_ci(*n[f"{k}/total_turn_deg"], digits=0),
-                stats.fmt_ci(*n[f"{k}/wall_contacts"], digits=1),
-            ))
+            rows.append(
+                (
+                    f"{a:g}",
+                    c,
+                    stats.fmt_rate(n[f"{k}/escaped"], n[f"{k}/trials"]),
+                    stats.fmt_rate(n[f"{k}/single_turn"], n[f"{k}/trials"]),
+                    n[f"{k}/stuck"],
+                    stats.fmt_ci(*n[f"{k}/t_escape"], digits=1),
+                    stats.fmt_ci(*n[f"{k}/episodes"], digits=1),
+                    stats.fmt_ci(*n[f"{k}/episodes_escaped"], digits=1),
+                    stats.fmt_ci(*n[f"{k}/largest_turn_deg"], digits=0),
+                    stats.fmt_ci(*n[f"{k}/total_turn_deg"], digits=0),
+                    stats.fmt_ci(*n[f"{k}/wall_contacts"], digits=1),
+                )
+            )
     text = [
         f"{trials} seeded trials per controller and corner angle, {seconds:g} s each at most. "
         f"Start on the bisector {START_DISTANCE[0]:g}-{START_DISTANCE[1]:g} m from the vertex, "
@@ -256,9 +316,22 @@ def _markdown(n: dict, files: list[str], trials: int, angles, seconds: float) ->
         "to escape or the end. Rates with Wilson 95 % intervals, means with bootstrap 95 % "
         "intervals.",
         "",
-        table(("angle", "controller", "escaped", "single turn", "stuck", "time to escape (s)",
-               "turning episodes", "largest turn (deg)", "total turning (deg)",
-               "wall contacts"), rows),
+        table(
+            (
+                "angle",
+                "controller",
+                "escaped",
+                "single turn",
+                "stuck",
+                "time to escape (s)",
+                "turning episodes",
+                "turning episodes (escaped)",
+                "largest turn (deg)",
+                "total turning (deg)",
+                "wall contacts",
+            ),
+            rows,
+        ),
         _verdict(n, angles),
         "",
         f"![corner trajectories]({files[0]})",
@@ -271,21 +344,52 @@ def _markdown(n: dict, files: list[str], trials: int, angles, seconds: float) ->
 
 
 def _verdict(n: dict, angles) -> str:
-    lines = ["What the numbers say about the paper's claim, angle by angle:", ""]
+    lines = [
+        "The claim, tested angle by angle. *MRC: one large turn* = escaped with at most one "
+        "turning episode; *Braitenberg: several turns or stuck* = everything else.",
+        "",
+    ]
+    holds = []
     for a in angles:
         m, b = f"MRC/{a:g}", f"Braitenberg/{a:g}"
-        em, eb = n[f"{m}/episodes"], n[f"{b}/episodes"]
-        sm, sb = n[f"{m}/success_ci"], n[f"{b}/success_ci"]
-        fewer = em[2] < eb[1]
-        more = em[1] > eb[2]
-        turns = ("fewer turning episodes than Braitenberg (intervals disjoint)" if fewer else
-                 "more turning episodes than Braitenberg (intervals disjoint)" if more else
-                 "a number of turning episodes not distinguishable from Braitenberg")
-        rate = ("a higher escape rate" if sm[0] > sb[1] else
-                "a lower escape rate" if sm[1] < sb[0] else
-                "an escape rate not distinguishable from Braitenberg's")
-        lines.append(f"- {a:g} deg: the MRC shows {turns} ({em[0]:.1f} vs {eb[0]:.1f}) and "
-                     f"{rate} ({n[f'{m}/success_rate']:.2f} vs {n[f'{b}/success_rate']:.2f}); "
-                     f"Braitenberg stuck in {n[f'{b}/stuck']} of {n[f'{b}/trials']}, MRC in "
-                     f"{n[f'{m}/stuck']}.")
+        sm, sb = n[f"{m}/single_turn_ci"], n[f"{b}/single_turn_ci"]
+        nm, nb = n[f"{m}/trials"], n[f"{b}/trials"]
+        one_m, one_b = n[f"{m}/single_turn"], n[f"{b}/single_turn"]
+        fail_b = nb - n[f"{b}/escaped"]
+        better = sm[0] > sb[1]
+        holds.append(better)
+        support = (
+            "intervals disjoint: supports the claim" if better else "intervals overlap: not shown"
+        )
+        stuck = n.get(f"{b}/stuck_state")
+        where = ""
+        if stuck is not None and n[f"{b}/stuck"]:
+            where = (
+                f" The stuck Braitenberg trials end with the front wheels at "
+                f"|M4|, |M6| = {stuck[0]:.2f} and IR proximity {stuck[1]:.2f}: the two "
+                "IR signals balance and the robot stops in front of the corner."
+            )
+        lines.append(
+            f"- {a:g} deg: one-turn escapes MRC {one_m}/{nm} vs Braitenberg {one_b}/{nb} "
+            f"({support}); Braitenberg failed to escape in {fail_b} of {nb} "
+            f"({n[f'{b}/stuck']} stuck), "
+            f"the MRC in {nm - n[f'{m}/escaped']} of {nm}. Largest single turn "
+            f"{n[f'{m}/largest_turn_deg'][0]:.0f} vs {n[f'{b}/largest_turn_deg'][0]:.0f} deg."
+            + where
+        )
+    if all(holds):
+        lines += [
+            "",
+            "At every angle tested the MRC escapes in one large turn significantly more "
+            "often than the memoryless baseline. Note that a stuck robot turns little, so "
+            "turning episodes and total turning *over all trials* can be lower for the "
+            "baseline; they are comparable between escaped trials only.",
+        ]
+    else:
+        lines += [
+            "",
+            "The claim is not supported at "
+            + ", ".join(f"{a:g}" for a, h in zip(angles, holds, strict=True) if not h)
+            + " deg.",
+        ]
     return "\n".join(lines)

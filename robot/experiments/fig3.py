@@ -40,6 +40,7 @@ PAPER = {"frequency_hz": 0.8, "lead_SR_deg": 90.0, "lead_SL_deg": -90.0}
 FREQ_TOL = 0.05  # relative: the paper says "approximately 0.8 Hz"
 PHASE_TOL_DEG = 15.0  # the paper reads pi/2 off a plot
 WHEEL_TOL = 0.15  # "about -1" / "zero activation"
+SIDESTEP_MIN_M = 0.02  # sideways displacement that counts as a step in a segment
 
 
 def schedule(seconds_scale: float = 1.0) -> list[Segment]:
@@ -67,8 +68,9 @@ def measure(trace: Trace, settle: float = SETTLE) -> dict:
     rate = neuro.CONTROL_HZ
     n: dict = {}
     legs = trace.where("SR", settle) | trace.where("SL", settle)
-    freqs = [analysis.frequency(trace.motor("M3")[trace.where(s, settle)], rate)
-             for s in ("SR", "SL")]
+    freqs = [
+        analysis.frequency(trace.motor("M3")[trace.where(s, settle)], rate) for s in ("SR", "SL")
+    ]
     n["frequency_hz"] = float(np.nanmean(freqs)) if np.isfinite(freqs).any() else float("nan")
     n["frequency_SR_hz"], n["frequency_SL_hz"] = freqs
     f = n["frequency_hz"]
@@ -132,17 +134,24 @@ def _label_segments(ax, trace: Trace) -> None:
         if s:
             ax.axvline(trace.t[s], color="k", lw=0.6, alpha=0.5)
         top = ax.get_ylim()[1]
-        ax.text((trace.t[s] + trace.t[end - 1]) / 2, top, labels[s].rstrip("2"),
-                ha="center", va="bottom", fontsize=8)
+        ax.text(
+            (trace.t[s] + trace.t[end - 1]) / 2,
+            top,
+            labels[s].rstrip("2"),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+        )
 
 
 def run(out: Path, seconds_scale: float = 1.0, progress: bool = True) -> Section:
-    sim = adapter.make_sim(arena="open", controller=None, start="transformed", seed=0)
+    sim = adapter.make_sim(arena="flat", controller=None, start="transformed", seed=0)
     trace = run_schedule(sim, schedule(seconds_scale))
     files = [plot(trace, out), str(trace.to_csv(out / TRACES / "fig3.csv").relative_to(out))]
     n = measure(trace, settle=min(SETTLE, 6.0 * seconds_scale / 3))
-    return Section("fig3", "Fig. 3: wheels, sidestep right, sidestep left", _markdown(n, files),
-                   n, files)
+    return Section(
+        "fig3", "Fig. 3: wheels, sidestep right, sidestep left", _markdown(n, files), n, files
+    )
 
 
 def _markdown(n: dict, files: list[str]) -> str:
@@ -153,48 +162,87 @@ def _markdown(n: dict, files: list[str]) -> str:
     for seg, word in (("SR", "right"), ("SL", "left")):
         lead = n[f"lead_{seg}_deg"]
         want = PAPER[f"lead_{seg}_deg"]
-        rows.append((f"M5 lead over M3, sidestep {word}", f"{want:+.0f} deg",
-                     f"{lead:+.1f} deg", verdict(abs(lead - want) <= PHASE_TOL_DEG)))
-    for seg, word in (("F", "forward"), ("SR", "sidestep right"), ("SL", "sidestep left"),
-                      ("F2", "forward again")):
+        rows.append(
+            (
+                f"M5 lead over M3, sidestep {word}",
+                f"{want:+.0f} deg",
+                f"{lead:+.1f} deg",
+                verdict(abs(lead - want) <= PHASE_TOL_DEG),
+            )
+        )
+    for seg, word in (
+        ("F", "forward"),
+        ("SR", "sidestep right"),
+        ("SL", "sidestep left"),
+        ("F2", "forward again"),
+    ):
         forward = seg.startswith("F")
         for motor in ("M2", "M4", "M6"):
             want = -1.0 if forward and motor != "M2" else 0.0
             text = "approx. -1 (drive)" if want else "0 (free)"
             got = n[f"{motor}_{seg}"]
-            rows.append((f"{motor} mean, {word}", text, f"{got:+.2f}",
-                         verdict(abs(got - want) <= WHEEL_TOL)))
-    out = ["The paper's input schedule with manual inputs (Fig. 3): wheels forward (F), "
-           "legs with I5 = 0 (SR), legs with I5 = 1 (SL), wheels again. Measurements skip the "
-           f"first {SETTLE:.0f} s of each segment.",
-           "",
-           table(("quantity", "paper", "measured", ""), rows),
-           "In forward motion the paper's M2 is the VRN output, 0 on a free path (the rear "
-           "wheel rolls freely), so 0 is expected for M2 in every segment.",
-           "",
-           "Displacement of the robot in each segment, in the frame of its heading at the "
-           "segment's start (left positive):",
-           "",
-           table(("segment", "forward (m)", "left (m)", "heading change (deg)",
-                  "speed (m/s)"),
-                 [(seg, n[f"forward_{seg}_m"], n[f"left_{seg}_m"], n[f"turn_{seg}_deg"],
-                   n[f"speed_{seg}_mps"]) for seg, *_ in SEGMENTS], digits=3),
-           _motion_sentence(n),
-           "",
-           f"![Fig. 3]({files[0]})",
-           "",
-           f"Trace: `{files[1]}`."]
+            rows.append(
+                (
+                    f"{motor} mean, {word}",
+                    text,
+                    f"{got:+.2f}",
+                    verdict(abs(got - want) <= WHEEL_TOL),
+                )
+            )
+    out = [
+        "The paper's input schedule with manual inputs (Fig. 3): wheels forward (F), "
+        "legs with I5 = 0 (SR), legs with I5 = 1 (SL), wheels again. Measurements skip the "
+        f"first {SETTLE:.0f} s of each segment.",
+        "",
+        table(("quantity", "paper", "measured", ""), rows),
+        "In forward motion the paper's M2 is the VRN output, 0 on a free path (the rear "
+        "wheel rolls freely), so 0 is expected for M2 in every segment.",
+        "",
+        "Displacement of the robot in each segment, in the frame of its heading at the "
+        "segment's start (left positive):",
+        "",
+        table(
+            ("segment", "forward (m)", "left (m)", "heading change (deg)", "speed (m/s)"),
+            [
+                (
+                    seg,
+                    n[f"forward_{seg}_m"],
+                    n[f"left_{seg}_m"],
+                    n[f"turn_{seg}_deg"],
+                    n[f"speed_{seg}_mps"],
+                )
+                for seg, *_ in SEGMENTS
+            ],
+            digits=3,
+        ),
+        _motion_sentence(n),
+        "",
+        f"![Fig. 3]({files[0]})",
+        "",
+        f"Trace: `{files[1]}`.",
+    ]
     return "\n".join(out)
 
 
 def _motion_sentence(n: dict) -> str:
     sr, sl = n["left_SR_m"], n["left_SL_m"]
-    right_ok, left_ok = sr < -0.02, sl > 0.02
-    if right_ok and left_ok:
-        return (f"The legs move the robot sideways as the paper describes: {-sr:.3f} m to the "
-                f"right with I5 = 0 and {sl:.3f} m to the left with I5 = 1.")
-    return (f"Sidestepping in this model: {sr:+.3f} m (I5 = 0, paper: right, i.e. negative) and "
-            f"{sl:+.3f} m (I5 = 1, paper: left, positive). "
-            + ("Right stepping works. " if right_ok else "No clear step to the right. ")
-            + ("Left stepping works." if left_ok else "No clear step to the left.")
-            + " The paper itself reports that its prototype could not sidestep effectively.")
+    step = SIDESTEP_MIN_M
+    if sr < -step and sl > step:
+        return (
+            f"The legs move the robot sideways as the paper describes: {-sr:.3f} m to the "
+            f"right with I5 = 0 and {sl:.3f} m to the left with I5 = 1."
+        )
+    if sr > step and sl < -step:
+        return (
+            f"The legs move the robot sideways and I5 switches the direction, but the "
+            f"**direction is reversed** relative to the paper: I5 = 0 moves it {sr:.3f} m "
+            f"to the left (paper: right), I5 = 1 {-sl:.3f} m to the right (paper: left). "
+            "With the paper's phase relation (M5 leading M3 for I5 = 0, measured above) "
+            "this model's leg geometry steps the other way."
+        )
+    return (
+        f"Sidestepping in this model: {sr:+.3f} m (I5 = 0, paper: right, i.e. negative) and "
+        f"{sl:+.3f} m (I5 = 1, paper: left, positive): no clear sidestep in at least one "
+        "direction. The paper itself reports that its prototype could not sidestep "
+        "effectively."
+    )

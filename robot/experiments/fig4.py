@@ -14,7 +14,6 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-import neuro
 from robot.experiments import adapter, stats
 from robot.experiments.corner import AUTONOMOUS, ESCAPE_MARGIN, measure_trial
 from robot.experiments.fig3 import body_frame_displacement
@@ -37,10 +36,13 @@ def _leg_plot(ax, trace: Trace) -> None:
 
 def run_a(out: Path, seconds_scale: float = 1.0) -> Section:
     sim = adapter.make_sim(arena="flat", controller=None, start="dormant", seed=0)
-    trace = run_schedule(sim, [
-        Segment("dormant", DORMANT_SECONDS, (0.0, 0.0, 0.0, 1.0, 0.0)),
-        Segment("transform", TRANSFORM_SECONDS * seconds_scale, (0.0, 0.0, 0.0, 0.0, 0.0)),
-    ])
+    trace = run_schedule(
+        sim,
+        [
+            Segment("dormant", DORMANT_SECONDS, (0.0, 0.0, 0.0, 1.0, 0.0)),
+            Segment("transform", TRANSFORM_SECONDS * seconds_scale, (0.0, 0.0, 0.0, 0.0, 0.0)),
+        ],
+    )
     n = {}
     done = np.flatnonzero(np.isin(trace.mode, TRANSFORMED_MODES))
     start = trace.t[np.flatnonzero(trace.segment == "transform")[0]] - DT
@@ -71,36 +73,50 @@ def run_a(out: Path, seconds_scale: float = 1.0) -> Section:
         for ax in axes:
             ax.axvline(trace.t[done[0]], color="g", lw=0.8, alpha=0.6)
     fig.suptitle("Fig. 4(a): transformation, dormant to transformed (I4: 1 -> 0)")
-    files = [save_figure(fig, out, "fig4a"),
-             str(trace.to_csv(out / TRACES / "fig4a.csv").relative_to(out))]
+    files = [
+        save_figure(fig, out, "fig4a"),
+        str(trace.to_csv(out / TRACES / "fig4a.csv").relative_to(out)),
+    ]
     legs = ", ".join(f"{v:.1f}" for v in n["legs_end_deg"])
-    md = "\n".join([
-        f"Start dormant with I4 = 1 for {DORMANT_SECONDS:g} s, then I4 = 0 (other inputs 0, as "
-        "in the paper). The extension stops when the leg potentiometers reach the stance.",
-        "",
-        table(("quantity", "measured"), [
-            ("transformed", n["transformed"]),
-            ("time from I4 = 0 to transformed mode (s)", n["transform_time_s"]),
-            ("mode at the end", n["final_mode"]),
-            ("leg angles at the end (deg; stance "
-             f"{n['stance_deg']:.0f})", legs),
-            ("body centre height, dormant -> transformed (cm)",
-             f"{100 * n['height_start_m']:.1f} -> {100 * n['height_end_m']:.1f}"),
-            ("horizontal drift during the transformation (cm)", 100 * n["drift_m"]),
-        ]),
-        f"![Fig. 4a]({files[0]})",
-        "",
-        f"Trace: `{files[1]}`.",
-    ])
+    md = "\n".join(
+        [
+            f"Start dormant with I4 = 1 for {DORMANT_SECONDS:g} s, then I4 = 0 (other inputs 0, as "
+            "in the paper). The extension stops when the leg potentiometers reach the stance.",
+            "",
+            table(
+                ("quantity", "measured"),
+                [
+                    ("transformed", n["transformed"]),
+                    ("time from I4 = 0 to transformed mode (s)", n["transform_time_s"]),
+                    ("mode at the end", n["final_mode"]),
+                    (f"leg angles at the end (deg; stance {n['stance_deg']:.0f})", legs),
+                    (
+                        "body centre height, dormant -> transformed (cm)",
+                        f"{100 * n['height_start_m']:.1f} -> {100 * n['height_end_m']:.1f}",
+                    ),
+                    ("horizontal drift during the run (cm)", 100 * n["drift_m"]),
+                ],
+            ),
+            "With I1 = I2 = 0 the MRC stays in its free-path state (H1, H2 < 0), so once the body "
+            "is open the front wheels drive (I3 = 0); any drift is that wheeled motion, not "
+            "part of the transformation.",
+            "",
+            f"![Fig. 4a]({files[0]})",
+            "",
+            f"Trace: `{files[1]}`.",
+        ]
+    )
     return Section("fig4a", "Fig. 4(a): transformation", md, n, files)
 
 
 # --- (b) obstacle avoidance in a corner -------------------------------------------------------
 CORNER_ANGLE = 90.0
 CORNER_SECONDS = 20.0
-CORNER_START = (1.0, -0.15, math.pi + math.radians(12.0))
-"""Start 1 m from the vertex, a little right of the bisector and turned towards the right
-wall, so that the right IR sensor sees it first, as in the paper's description."""
+CORNER_START = (1.0, 0.15, math.pi - math.radians(12.0))
+"""Start 1 m from the vertex, facing it, a little to the robot's right of the bisector
+(+y is on its right) and turned towards that wall, so that the right IR sensor sees the wall
+first, as in the paper's description ("turned left since its IR sensor detected the right
+wall")."""
 
 
 def _corner_axes(ax, angle: float) -> None:
@@ -118,16 +134,25 @@ def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
     x, y, yaw = CORNER_START
     d0 = math.hypot(x, y)
     for ctrl in ("MRC", "Braitenberg"):
-        sim = adapter.make_sim(arena="corner", angle=CORNER_ANGLE, controller=ctrl,
-                               start="transformed", pose=CORNER_START, seed=0)
-        trace = run_schedule(sim, [Segment("corner", CORNER_SECONDS * seconds_scale,
-                                           AUTONOMOUS)])
+        sim = adapter.make_sim(
+            arena="corner",
+            angle=CORNER_ANGLE,
+            controller=ctrl,
+            start="transformed",
+            pose=CORNER_START,
+            seed=0,
+        )
+        trace = run_schedule(sim, [Segment("corner", CORNER_SECONDS * seconds_scale, AUTONOMOUS)])
         traces[ctrl] = trace
         m = measure_trial(trace, CORNER_ANGLE, d0)
         seen = np.flatnonzero(trace.ir.max(axis=1) > 0)
-        m["first_seen_side"] = ("none" if not len(seen) else
-                                "left" if trace.ir[seen[0], 0] >= trace.ir[seen[0], 1]
-                                else "right")
+        m["first_seen_side"] = (
+            "none"
+            if not len(seen)
+            else "left"
+            if trace.ir[seen[0], 0] >= trace.ir[seen[0], 1]
+            else "right"
+        )
         m["first_turn"] = _first_turn(trace)
         for k, v in m.items():
             n[f"{ctrl}/{k}"] = v
@@ -170,29 +195,33 @@ def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
     def col(k):
         return [n[f"MRC/{k}"], n[f"Braitenberg/{k}"]]
 
-    rows = [("first wall seen by", *col("first_seen_side")),
-            ("first turn", *col("first_turn")),
-            ("escaped", *col("escaped")),
-            ("time to escape (s)", *col("t_escape")),
-            ("turning episodes", *col("episodes")),
-            ("largest single turn (deg)", *col("largest_turn_deg")),
-            ("total turning (deg)", *col("total_turn_deg")),
-            ("wall contacts", *col("wall_contacts")),
-            ("closest approach to the vertex (m)", *col("min_distance_m"))]
-    md = "\n".join([
-        f"One run into a {CORNER_ANGLE:g} deg corner from ({x:g}, {y:g}) m, heading "
-        f"{math.degrees(yaw):.0f} deg, with the MRC and, from the same start, the Braitenberg "
-        "baseline. IR sensors drive I1, I2; I3 = I4 = I5 = 0.",
-        "",
-        table(("", "MRC", "Braitenberg"), rows),
-        f"MRC memory: H1 or H2 stayed active for {n['mrc_memory_s']:.2f} s in total while both "
-        "IR proximities were 0 (the turn outlasting the stimulus; paper: \"keep on turning for "
-        "longer than the stimulus itself\").",
-        "",
-        f"![Fig. 4b]({files[0]})",
-        "",
-        "Traces: " + ", ".join(f"`{f}`" for f in files[1:]) + ".",
-    ])
+    rows = [
+        ("first wall seen by", *col("first_seen_side")),
+        ("first turn", *col("first_turn")),
+        ("escaped", *col("escaped")),
+        ("time to escape (s)", *col("t_escape")),
+        ("turning episodes", *col("episodes")),
+        ("largest single turn (deg)", *col("largest_turn_deg")),
+        ("total turning (deg)", *col("total_turn_deg")),
+        ("wall contacts", *col("wall_contacts")),
+        ("closest approach to the vertex (m)", *col("min_distance_m")),
+    ]
+    md = "\n".join(
+        [
+            f"One run into a {CORNER_ANGLE:g} deg corner from ({x:g}, {y:g}) m, heading "
+            f"{math.degrees(yaw):.0f} deg, with the MRC and, from the same start, the Braitenberg "
+            "baseline. IR sensors drive I1, I2; I3 = I4 = I5 = 0.",
+            "",
+            table(("", "MRC", "Braitenberg"), rows),
+            f"MRC memory: H1 or H2 stayed active for {n['mrc_memory_s']:.2f} s in total while both "
+            'IR proximities were 0 (the turn outlasting the stimulus; paper: "keep on turning for '
+            'longer than the stimulus itself").',
+            "",
+            f"![Fig. 4b]({files[0]})",
+            "",
+            "Traces: " + ", ".join(f"`{f}`" for f in files[1:]) + ".",
+        ]
+    )
     return Section("fig4b", "Fig. 4(b): obstacle avoidance in a corner", md, n, files)
 
 
@@ -216,17 +245,23 @@ SIDESTEP_SECONDS = 12.0
 
 def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
     sim = adapter.make_sim(arena="flat", controller=None, start="transformed", seed=0)
-    trace = run_schedule(sim, [Segment("SR", SIDESTEP_SECONDS * seconds_scale,
-                                       (-1.0, -1.0, 1.0, 0.0, 0.0))])
+    trace = run_schedule(
+        sim, [Segment("SR", SIDESTEP_SECONDS * seconds_scale, (-1.0, -1.0, 1.0, 0.0, 0.0))]
+    )
     fwd, left, dyaw = body_frame_displacement(trace.pose)
     seconds = trace.t[-1] - trace.t[0] + DT
     settle = trace.t >= trace.t[0] + 2.0
-    n = {"forward_m": fwd, "left_m": left, "turn_deg": dyaw,
-         "lateral_speed_mps": -left / seconds,
-         "leg_swing_deg": [float(np.degrees(np.ptp(trace.legs[settle, i])) / 2)
-                           if settle.any() else math.nan for i in range(3)]}
-    n["commanded_swing_deg"] = math.degrees(adapter.leg_swing_amplitude(
-        max(abs(trace.motor("M3")[settle]).max(), 0.0) if settle.any() else 0.0))
+    n = {
+        "forward_m": fwd,
+        "left_m": left,
+        "turn_deg": dyaw,
+        "lateral_speed_mps": -left / seconds,
+        "leg_swing_deg": [
+            float(np.degrees(np.ptp(trace.legs[settle, i])) / 2) if settle.any() else math.nan
+            for i in range(3)
+        ],
+    }
+    n["commanded_swing_deg"] = adapter.commanded_swing_deg(trace.motor("M3")[settle])
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": (1, 1.6)})
     ax = axes[0]
@@ -234,8 +269,15 @@ def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
     ax.plot(p[:, 0] * 100, p[:, 1] * 100)
     ax.plot(p[0, 0] * 100, p[0, 1] * 100, "ko", ms=4)
     step = max(1, len(p) // 12)
-    ax.quiver(p[::step, 0] * 100, p[::step, 1] * 100, np.cos(p[::step, 2]),
-              np.sin(p[::step, 2]), scale=20, width=0.004, color="gray")
+    ax.quiver(
+        p[::step, 0] * 100,
+        p[::step, 1] * 100,
+        np.cos(p[::step, 2]),
+        np.sin(p[::step, 2]),
+        scale=20,
+        width=0.004,
+        color="gray",
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
@@ -254,28 +296,43 @@ def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
     ax2.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3)
     fig.suptitle("Fig. 4(c): sidestepping to the right (I3 = 1, I5 = 0)")
-    files = [save_figure(fig, out, "fig4c"),
-             str(trace.to_csv(out / TRACES / "fig4c.csv").relative_to(out))]
+    files = [
+        save_figure(fig, out, "fig4c"),
+        str(trace.to_csv(out / TRACES / "fig4c.csv").relative_to(out)),
+    ]
     swing = ", ".join(f"{v:.1f}" for v in n["leg_swing_deg"])
-    works = left < -0.02
-    md = "\n".join([
-        f"Legs (I3 = 1), I5 = 0, for {seconds:.0f} s; I1 = I2 = -1.",
-        "",
-        table(("quantity", "measured"), [
-            ("displacement to the right (cm)", -100 * left),
-            ("displacement forward (cm)", 100 * fwd),
-            ("heading change (deg)", dyaw),
-            ("lateral speed to the right (cm/s)", 100 * n["lateral_speed_mps"]),
-            ("leg swing amplitude, rear / M3 / M5 (deg, measured)", swing),
-            ("front leg swing amplitude commanded (deg)", n["commanded_swing_deg"]),
-        ]),
-        ("The robot steps to the right, as the paper's simulation shows."
-         if works else
-         "The robot does not clearly step to the right in this model (the paper's prototype "
-         "could not either: \"sidestepping using its legs cannot be effectively performed\")."),
-        "",
-        f"![Fig. 4c]({files[0]})",
-        "",
-        f"Trace: `{files[1]}`.",
-    ])
+    if left < -0.02:
+        sentence = "The robot steps to the right, as the paper's simulation shows."
+    elif left > 0.02:
+        sentence = (
+            f"The robot moves {100 * left:.1f} cm to the **left**, not to the right: in this "
+            "model the paper's phase relation for I5 = 0 steps the other way (see Fig. 3)."
+        )
+    else:
+        sentence = (
+            "The robot does not clearly step sideways in this model (the paper's prototype "
+            'could not either: "sidestepping using its legs cannot be effectively performed").'
+        )
+    md = "\n".join(
+        [
+            f"Legs (I3 = 1), I5 = 0, for {seconds:.0f} s; I1 = I2 = -1.",
+            "",
+            table(
+                ("quantity", "measured"),
+                [
+                    ("displacement to the right (cm)", -100 * left),
+                    ("displacement forward (cm)", 100 * fwd),
+                    ("heading change (deg)", dyaw),
+                    ("lateral speed to the right (cm/s)", 100 * n["lateral_speed_mps"]),
+                    ("leg swing amplitude, rear / M3 / M5 (deg, measured)", swing),
+                    ("front leg swing amplitude commanded (deg)", n["commanded_swing_deg"]),
+                ],
+            ),
+            sentence,
+            "",
+            f"![Fig. 4c]({files[0]})",
+            "",
+            f"Trace: `{files[1]}`.",
+        ]
+    )
     return Section("fig4c", "Fig. 4(c): sidestepping to the right", md, n, files)

@@ -43,25 +43,32 @@ def run_trials(
 ) -> list[R]:
     """``[fn(s) for s in specs]``, over ``jobs`` worker processes, in the order of ``specs``.
 
-    Workers are started with ``spawn``: MuJoCo and the parent's threads (a progress bar, a
-    viewer) are not fork-safe. ``fn`` must be a module-level function.
+    Workers are forked where the platform allows (fast start, and scripts need no
+    ``if __name__ == "__main__"`` guard); the pool is created before the progress bar so that
+    no thread of ours exists at the fork. Elsewhere they are spawned. ``fn`` must be a
+    module-level function.
     """
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     specs = list(specs)
-    bar = tqdm(total=len(specs), desc=desc, disable=not progress, leave=False, unit="trial")
-    try:
-        if jobs == 1 or len(specs) <= 1:
-            results = []
+    if jobs == 1 or len(specs) <= 1:
+        results = []
+        with tqdm(
+            total=len(specs), desc=desc, disable=not progress, leave=False, unit="trial"
+        ) as bar:
             for spec in specs:
                 results.append(fn(spec))
                 bar.update()
-            return results
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(jobs, len(specs)), mp_context=ctx) as pool:
-            futures = [pool.submit(fn, spec) for spec in specs]
+        return results
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(specs)), mp_context=ctx) as pool:
+        futures = [pool.submit(fn, spec) for spec in specs]
+        with tqdm(
+            total=len(specs), desc=desc, disable=not progress, leave=False, unit="trial"
+        ) as bar:
+            results = []
             for future in futures:
-                future.add_done_callback(lambda _f: bar.update())
-            return [future.result() for future in futures]
-    finally:
-        bar.close()
+                results.append(future.result())
+                bar.update()
+        return results

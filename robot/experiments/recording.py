@@ -67,8 +67,7 @@ class Trace:
 
     def freeze(self) -> Trace:
         """Convert the lists to arrays (call once, after recording)."""
-        for name in ("t", "inputs", "motors", "hidden", "pose", "height", "legs", "ir",
-                     "contacts"):
+        for name in ("t", "inputs", "motors", "hidden", "pose", "height", "legs", "ir", "contacts"):
             setattr(self, name, np.asarray(getattr(self, name), dtype=float))
         self.mode = np.asarray(self.mode)
         self.segment = np.asarray(self.segment)

@@ -80,7 +80,8 @@ def write_csv(path: Path, columns: Mapping[str, Sequence[Any] | np.ndarray]) -> 
     data = [np.asarray(columns[n]) for n in names]
     length = {len(d) for d in data}
     if len(length) > 1:
-        raise ValueError(f"columns of unequal length: {dict(zip(names, map(len, data)))}")
+        sizes = dict(zip(names, map(len, data), strict=True))
+        raise ValueError(f"columns of unequal length: {sizes}")
     with path.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(names)

@@ -12,6 +12,9 @@ import sys
 from collections.abc import Sequence
 
 LOOPBACK = "127.0.0.1"
+# Listed here so that `trisphere --help` stays fast (the experiments import MuJoCo and
+# matplotlib); tests check it against robot.experiments.EXPERIMENTS.
+EXPERIMENTS = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
 
 
 class CliError(Exception):
@@ -26,6 +29,38 @@ def _port(text: str) -> int:
     if not 0 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"port must be in 0..65535 (0 = any free port): {port}")
     return port
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1: {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number: {text}")
+    return value
+
+
+def _angles(text: str) -> tuple[float, ...]:
+    try:
+        angles = tuple(float(a) for a in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of degrees: {text!r}"
+        ) from None
+    if not all(10 <= a <= 170 for a in angles):
+        raise argparse.ArgumentTypeError(f"corner angles must lie in 10..170 deg: {text}")
+    return angles
 
 
 def _is_loopback(host: str) -> bool:
@@ -65,6 +100,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="omni-wheel model: friction or rollers (default %(default)s)",
     )
     serve.add_argument("--open", action="store_true", help="also open the lab in a browser")
+
+    run = sub.add_parser("run", help="run one of the paper's experiments headless")
+    run.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(EXPERIMENTS)}")
+    run.add_argument("--out", required=True, help="output folder (figures, CSV, summary.md)")
+    run.add_argument(
+        "--jobs", type=_positive, default=1, help="worker processes (results do not depend on it)"
+    )
+    run.add_argument("--trials", type=_positive, default=None, help="trials per condition")
+    run.add_argument(
+        "--angles",
+        type=_angles,
+        default=None,
+        help="corner angles in degrees for 'corner', comma-separated (default 60,90,120)",
+    )
+    run.add_argument(
+        "--seconds-scale",
+        type=_positive_float,
+        default=1.0,
+        help="multiply every simulated duration (quick looks: 0.25)",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
 
 
@@ -94,6 +150,24 @@ def _serve(args: argparse.Namespace) -> None:
     )
 
 
+def _run(args: argparse.Namespace) -> None:
+    from pathlib import Path
+
+    from robot import experiments
+
+    kwargs = {} if args.angles is None else {"angles": args.angles}
+    summary = experiments.run(
+        args.experiment,
+        Path(args.out),
+        jobs=args.jobs,
+        trials=args.trials,
+        seconds_scale=args.seconds_scale,
+        progress=not args.quiet,
+        **kwargs,
+    )
+    print(f"summary: {summary}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -101,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        {"serve": _serve}[args.command](args)
+        {"serve": _serve, "run": _run}[args.command](args)
     except KeyboardInterrupt:
         return 130
     except (CliError, OSError, ValueError) as exc:

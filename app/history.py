@@ -88,14 +88,14 @@ class TraceLog:
                 del self._rows[: len(self._rows) - self.max_rows]
 
     def to_csv(self) -> str:
-        """The log as CSV: run, time_s, mode, x_m, y_m, yaw, then one column per neuron."""
+        """The log as CSV: run, time_s, mode, x_m, y_m, yaw_rad, then one column per neuron."""
         with self._lock:
             rows = list(self._rows)
             columns = list(self._columns)
         out = io.StringIO()
         writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["run", "time_s", "mode", "x_m", "y_m", "yaw", *columns])
+        writer.writerow(["run", "time_s", "mode", "x_m", "y_m", "yaw_rad", *columns])
         for run, t, mode, x, y, yaw, act in rows:
             values = [f"{act[c]:.6g}" if c in act else "" for c in columns]
-            writer.writerow([run, f"{t:.4f}", mode, f"{x:.5f}", f"{y:.5f}", f"{yaw:.3f}", *values])
+            writer.writerow([run, f"{t:.4f}", mode, f"{x:.5f}", f"{y:.5f}", f"{yaw:.4f}", *values])
         return out.getvalue()

@@ -78,6 +78,7 @@ class Snapshot:
     mode: str
     settings: SimSettings
     model: mujoco.MjModel  # the compiled model (read only; replaced on rebuild)
+    qpos: np.ndarray  # (nq,) joint positions
     xpos: np.ndarray  # (nbody, 3) body positions, m
     xquat: np.ndarray  # (nbody, 4) body orientations, wxyz
     ir_names: tuple[str, ...]
@@ -284,7 +285,7 @@ class SimulationLoop:
                 self._inputs.update(inputs_at(self._preset, t))
                 self._preset_phase = self._preset.phases[phase_at(self._preset, t)].label
         sim.ir_drives_inputs = self._autonomous
-        sim.inputs = [self._inputs[n] for n in INPUT_NAMES]
+        sim.inputs = np.array([self._inputs[n] for n in INPUT_NAMES])
         try:
             sim.step()
         except self._divergence_errors:
@@ -488,6 +489,7 @@ class SimulationLoop:
             mode=str(sim.mode),
             settings=self.settings,
             model=sim.model,
+            qpos=sim.data.qpos.copy(),
             xpos=sim.data.xpos.copy(),
             xquat=sim.data.xquat.copy(),
             ir_names=names,

@@ -7,6 +7,7 @@ together.
 from __future__ import annotations
 
 import logging
+import math
 import signal
 import threading
 import webbrowser
@@ -57,15 +58,18 @@ def default_simulation(settings: SimSettings, controller: Any) -> Any:
     """A ``robot.Simulation`` for the settings, driven by ``controller``."""
     import robot
 
-    kwargs: dict[str, Any] = {}
+    pose = None
     if settings.pose is not None:
-        kwargs["pose"] = settings.pose
+        x, y, yaw_deg = settings.pose
+        pose = (x, y, math.radians(yaw_deg))
+    # The lab keeps its own bounded log (app.history), so the simulation need not record.
     return robot.Simulation(
         arena=settings.arena,
         wheels=settings.wheels,
         controller=controller,
         start=settings.posture,
-        **kwargs,
+        pose=pose,
+        record=False,
     )
 
 

@@ -175,7 +175,7 @@ def test_trace_csv_has_a_column_per_neuron() -> None:
     for k in range(5):
         log.append(0, k * DT, "wheeled", (k, 0.0, 0.0), {"I1": -1.0, "H1": 0.5 * k})
     lines = log.to_csv().strip().splitlines()
-    assert lines[0] == "run,time_s,mode,x_m,y_m,yaw,I1,H1"
+    assert lines[0] == "run,time_s,mode,x_m,y_m,yaw_rad,I1,H1"
     assert len(lines) == 4  # header + the 3 most recent rows
     assert lines[-1].split(",")[-1] == "2"
 

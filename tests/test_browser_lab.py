@@ -1,0 +1,133 @@
+"""End-to-end tests in a real browser: Debian's chromium driven by playwright.
+
+They fail, not skip, when /usr/bin/chromium is missing. The software renderer costs a core or
+more while the scene streams, so the tests are few and short.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from app import Lab
+from test_app_fixtures import toy_factory
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--enable-unsafe-swiftshader",
+]
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    assert os.path.exists(CHROMIUM), (
+        f"{CHROMIUM} is missing: apt-get install -y --no-install-recommends chromium"
+    )
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+@pytest.fixture
+def lab_page(browser) -> Iterator[tuple[Lab, object]]:
+    lab = Lab(
+        port=0, make_simulation=toy_factory, arenas=("flat", "corner"),
+        wheel_models=("friction",), environment_map=False,
+    ).start()
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    page = context.new_page()
+    try:
+        page.goto(lab.url)
+        page.wait_for_selector("#lab-status", timeout=30_000)
+        yield lab, page
+    finally:
+        context.close()  # before stopping the server: an open page delays its shutdown
+        lab.stop()
+
+
+def status_mode(page) -> str:
+    return page.locator("#lab-status").get_attribute("data-mode") or ""
+
+
+def test_page_connects_and_renders_the_robot(lab_page) -> None:
+    lab, page = lab_page
+    assert page.wait_for_function("() => document.querySelector('canvas') !== null", timeout=20_000)
+    assert lab.server.get_clients()
+    # The toy robot is an orange ball: look for its pixels in the rendered scene.
+    deadline = time.monotonic() + 25.0
+    orange = 0
+    while time.monotonic() < deadline:
+        png = page.locator("canvas").first.screenshot()
+        image = decode_png(png)
+        r, g, b = image[..., 0].astype(int), image[..., 1].astype(int), image[..., 2].astype(int)
+        orange = int(np.sum((r > 150) & (r - b > 80) & (g > 50) & (g < r - 30)))
+        if orange > 200:
+            break
+        time.sleep(1.0)
+    assert orange > 200, f"only {orange} robot-coloured pixels in the scene"
+
+
+def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
+    lab, page = lab_page
+    assert wait_text(page, lambda: status_mode(page) == "wheeled")
+    slider = page.get_by_role("slider").nth(2)  # I1, I2, then I3 wheels/legs
+    slider.focus()
+    page.keyboard.press("End")
+    assert wait_text(page, lambda: status_mode(page) == "legged"), page.locator(
+        "#lab-status").inner_text()
+    assert lab.loop.latest.inputs[2] == 1.0
+    page.keyboard.press("Home")
+    assert wait_text(page, lambda: status_mode(page) == "wheeled")
+
+
+def test_a_plot_updates(lab_page) -> None:
+    lab, page = lab_page
+    page.get_by_role("tab", name="Plots").click()
+    canvas = page.locator(".uplot canvas").first
+    canvas.wait_for(timeout=10_000)
+    first = canvas.screenshot()
+    time.sleep(1.5)
+    second = canvas.screenshot()
+    assert first != second
+    legend = page.locator(".uplot").first.inner_text()
+    assert "I1" in legend and "I5" in legend
+    assert "1/1/70" not in page.locator(".uplot").first.inner_text()
+
+
+def wait_text(page, predicate, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        page.wait_for_timeout(100)
+    return predicate()
+
+
+def decode_png(data: bytes) -> np.ndarray:
+    """RGB array of a PNG screenshot (via matplotlib, a project dependency)."""
+    import io
+
+    import matplotlib.image
+
+    image = matplotlib.image.imread(io.BytesIO(data), format="png")
+    return (image[..., :3] * 255).astype(np.uint8)

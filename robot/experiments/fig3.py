@@ -48,19 +48,21 @@ def schedule(seconds_scale: float = 1.0) -> list[Segment]:
 
 
 def body_frame_displacement(pose: np.ndarray) -> tuple[float, float, float]:
-    """Displacement over a pose series in the frame of its first heading.
+    """Distance travelled along the robot's own axes over a pose series.
 
+    Each step's displacement is projected on the heading at that step (midpoint) and summed,
+    so a robot that steps sideways while slowly rotating still counts as stepping sideways.
     Returns ``(forward, left, heading change in degrees)``; ``left`` is positive to the
     robot's left, so sidestepping right gives a negative value.
     """
     if len(pose) < 2:
         return 0.0, 0.0, 0.0
-    dx, dy = pose[-1, :2] - pose[0, :2]
-    yaw0 = pose[0, 2]
-    fwd = dx * math.cos(yaw0) + dy * math.sin(yaw0)
-    left = -dx * math.sin(yaw0) + dy * math.cos(yaw0)
-    dyaw = float(np.unwrap(pose[:, 2])[-1] - pose[0, 2])
-    return float(fwd), float(left), math.degrees(dyaw)
+    yaw = np.unwrap(pose[:, 2])
+    mid = 0.5 * (yaw[1:] + yaw[:-1])
+    dx, dy = np.diff(pose[:, 0]), np.diff(pose[:, 1])
+    fwd = float(np.sum(dx * np.cos(mid) + dy * np.sin(mid)))
+    left = float(np.sum(-dx * np.sin(mid) + dy * np.cos(mid)))
+    return fwd, left, math.degrees(float(yaw[-1] - yaw[0]))
 
 
 def measure(trace: Trace, settle: float = SETTLE) -> dict:
@@ -227,6 +229,19 @@ def _markdown(n: dict, files: list[str]) -> str:
 def _motion_sentence(n: dict) -> str:
     sr, sl = n["left_SR_m"], n["left_SL_m"]
     step = SIDESTEP_MIN_M
+    mostly = [abs(n[f"left_{s}_m"]) >= abs(n[f"forward_{s}_m"]) for s in ("SR", "SL")]
+    drift = ""
+    if not all(mostly):
+        drift = (
+            " In at least one segment the robot moves more forward or backward than sideways "
+            f"(forward/backward {n['forward_SR_m']:+.3f} m and {n['forward_SL_m']:+.3f} m, "
+            f"heading change {n['turn_SR_deg']:+.0f} and {n['turn_SL_deg']:+.0f} deg): the "
+            "gait is not a clean sidestep."
+        )
+    return _direction_sentence(sr, sl, step) + drift
+
+
+def _direction_sentence(sr: float, sl: float, step: float) -> str:
     if sr < -step and sl > step:
         return (
             f"The legs move the robot sideways as the paper describes: {-sr:.3f} m to the "

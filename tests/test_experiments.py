@@ -1,0 +1,153 @@
+"""The headless experiments on short configurations: their summaries' numbers, checked
+against the paper's statements with tolerances that can fail."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robot import experiments
+from robot.experiments import ablation, corner, fig3, fig4
+
+
+@pytest.fixture(scope="module")
+def fig3_numbers(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig3")
+    (section,) = experiments.run_sections("fig3", out, seconds_scale=0.5, progress=False)
+    assert (out / "figures" / "fig3.png").stat().st_size > 10_000
+    assert (out / "traces" / "fig3.csv").read_text().startswith("t,segment,mode,I1")
+    return section.numbers
+
+
+def test_fig3_cpg_frequency_and_phase(fig3_numbers):
+    n = fig3_numbers
+    assert n["frequency_hz"] == pytest.approx(0.8, rel=0.05)
+    assert n["lead_SR_deg"] == pytest.approx(90, abs=15)
+    assert n["lead_SL_deg"] == pytest.approx(-90, abs=15)
+    assert n["amp_M3_SR"] > 0.5 and n["amp_M5_SL"] > 0.5
+
+
+def test_fig3_wheel_levels_and_motion(fig3_numbers):
+    n = fig3_numbers
+    for seg in ("F", "F2"):
+        assert n[f"M4_{seg}"] == pytest.approx(-1, abs=0.1)
+        assert n[f"M6_{seg}"] == pytest.approx(-1, abs=0.1)
+        assert abs(n[f"M2_{seg}"]) < 0.05
+        # about 0.19 m/s straight ahead on wheels
+        assert n[f"speed_{seg}_mps"] > 0.1
+        assert abs(n[f"turn_{seg}_deg"]) < 10
+    for seg in ("SR", "SL"):
+        for motor in ("M2", "M4", "M6"):
+            assert abs(n[f"{motor}_{seg}"]) < 0.05
+    # The legs move the robot (which way is reported, not asserted: see the summary).
+    for seg in ("SR", "SL"):
+        assert math.hypot(n[f"left_{seg}_m"], n[f"forward_{seg}_m"]) > 0.02
+
+
+def test_fig4a_transformation(tmp_path):
+    n = fig4.run_a(tmp_path, seconds_scale=0.5).numbers
+    assert n["transformed"]
+    assert 0 < n["transform_time_s"] < 2.0
+    assert np.allclose(n["legs_end_deg"], n["stance_deg"], atol=5)
+    assert np.all(np.asarray(n["legs_start_deg"]) < 10)
+    assert n["height_end_m"] > n["height_start_m"]
+
+
+def test_fig4b_mrc_turns_left_once_and_escapes(tmp_path):
+    n = fig4.run_b(tmp_path).numbers
+    assert n["MRC/first_seen_side"] == "right"
+    assert n["MRC/first_turn"] == "left"
+    assert n["MRC/escaped"] and n["MRC/episodes"] == 1
+    assert n["MRC/largest_turn_deg"] > 90
+    assert n["mrc_memory_s"] > 0.1  # the turn outlasts the IR stimulus
+    assert not n["Braitenberg/escaped"]
+
+
+def test_fig4c_legs_swing_and_move(tmp_path):
+    n = fig4.run_c(tmp_path, seconds_scale=0.5).numbers
+    assert n["leg_swing_deg"][1] == pytest.approx(n["commanded_swing_deg"], rel=0.3)
+    assert n["leg_swing_deg"][2] == pytest.approx(n["commanded_swing_deg"], rel=0.3)
+    assert math.hypot(n["left_m"], n["forward_m"]) > 0.02
+
+
+@pytest.fixture(scope="module")
+def corner_runs(tmp_path_factory):
+    out1 = tmp_path_factory.mktemp("corner1")
+    out2 = tmp_path_factory.mktemp("corner2")
+    kw = {"trials": 4, "progress": False, "angles": (90.0,)}
+    (one,) = experiments.run_sections("corner", out1, jobs=1, **kw)
+    (two,) = experiments.run_sections("corner", out2, jobs=2, **kw)
+    return one, two, out1, out2
+
+
+def test_corner_identical_for_any_number_of_jobs(corner_runs):
+    one, two, out1, out2 = corner_runs
+    assert repr(one.numbers["rows"]) == repr(two.numbers["rows"])  # NaN-safe equality
+    a = (out1 / "traces" / "corner_trials.csv").read_text()
+    assert a == (out2 / "traces" / "corner_trials.csv").read_text()
+    assert len(a.splitlines()) == 1 + 2 * 4
+
+
+def test_corner_summary_numbers(corner_runs):
+    n = corner_runs[0].numbers
+    for c in corner.CONTROLLERS:
+        key = f"{c}/90"
+        assert 0 <= n[f"{key}/success_rate"] <= 1
+        low, high = n[f"{key}/success_ci"]
+        assert 0 <= low <= n[f"{key}/success_rate"] <= high <= 1
+    assert n["MRC/90/success_rate"] >= n["Braitenberg/90/success_rate"]
+    assert n["MRC/90/success_rate"] == 1.0
+    assert n["MRC/90/single_turn"] >= 3
+    mean, low, high = n["MRC/90/t_escape"]
+    assert low <= mean <= high < corner.TRIAL_SECONDS
+    assert "Wilson" in corner_runs[0].markdown
+
+
+def test_corner_trials_are_seeded_by_condition_and_index():
+    a = corner.start_pose(90.0, corner.TrialSpec("MRC", 90.0, 0).seed)
+    b = corner.start_pose(90.0, corner.TrialSpec("MRC", 90.0, 1).seed)
+    assert a != b
+    assert a == corner.start_pose(90.0, corner.TrialSpec("MRC", 90.0, 0).seed)
+    for i in range(50):
+        x, y, yaw, d = corner.start_pose(60.0, corner.TrialSpec("MRC", 60.0, i).seed)
+        assert corner.START_DISTANCE[0] - 0.2 < d < corner.START_DISTANCE[1] + 0.2
+        assert abs(math.degrees(math.atan2(y, x))) < 30  # inside the 60 deg sector
+
+
+def test_ablation_table(tmp_path):
+    section = ablation.run(tmp_path, trials=2, progress=False)
+    n = section.numbers
+    for b in ("forward", "turning", "obstacle avoidance", "transformation"):
+        assert n[f"full/{b}"], b
+    assert not n["without:MRC/forward"] and not n["without:MRC/turning"]
+    assert n["without:MRC/transformation"]
+    assert n["without:VRN/forward"] and n["without:VRN/turning"]
+    for c in ("without:CPG", "without:PSN", "Braitenberg"):
+        assert not n[f"{c}/sidestepping"]
+        assert n[f"{c}/forward"]
+    for c in ablation.CONDITIONS[1:5]:
+        assert 0 < n[f"{c}/survive"] < len(ablation.BEHAVIOURS) or c == "without:VRN"
+    assert "| without MRC |" in section.markdown
+
+
+def test_run_writes_summary_and_rejects_unknown(tmp_path):
+    with pytest.raises(ValueError, match="unknown experiment"):
+        experiments.run("fig5", tmp_path)
+    with pytest.raises(ValueError):
+        experiments.run("fig3", tmp_path, jobs=0)
+    path = experiments.run("fig4a", tmp_path, seconds_scale=0.5, progress=False)
+    assert path == tmp_path / "summary.md"
+    text = path.read_text()
+    assert "Fig. 4(a)" in text and "figures/fig4a.png" in text
+    assert (tmp_path / "figures" / "fig4a.png").exists()
+    assert set(experiments.EXPERIMENTS) == {
+        *fig3.__name__.split(".")[-1:],
+        "fig4a",
+        "fig4b",
+        "fig4c",
+        "corner",
+        "ablation",
+        "all",
+    }

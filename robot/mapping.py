@@ -61,8 +61,8 @@ LID_NEURON = 6  # M7
 WHEEL_SIGN = np.array([1.0, 1.0, -1.0])
 WHEEL_DEADBAND = 0.02
 #: Leg swing per unit of leg neuron around the stance (rad). The CPG's 0.73 gives ~+-17 deg.
-LEG_SWING = 0.40
-LEG_GAIT_LIMIT = 0.8
+LEG_SWING = 0.35
+LEG_GAIT_LIMIT = 0.93
 LEG_SLEW = 3.0  # rad/s, servo target speed limit
 #: Extension never runs further ahead of the potentiometer than this (rad).
 LEG_EXTEND_LEAD = 0.25

@@ -66,7 +66,7 @@ class RobotParams:
     lid_torque: float = 2.0  # N*m, body hinge motor limit
     lid_kp: float = 8.0  # N*m/rad
     # Legs.
-    hip_radius: float = 0.125  # m, horizontal distance of the hip axis from the body axis
+    fold_radius: float = 0.03  # m, horizontal distance of a folded wheel from the body axis
     hip_height: float = 0.04  # m, above the sphere centre
     hip_mass: float = 0.05  # kg per hip bracket and gear motor (on the body)
     leg_length: float = 0.185  # m, hip axis to wheel axle
@@ -141,9 +141,12 @@ def leg_layout(p: RobotParams) -> list[Leg]:
         sign = {"rear": 0.0, "left": 1.0, "right": -1.0}[name]
         turn = sign * p.hip_turn
         axis = -(math.cos(turn) * tangential - math.sin(turn) * radial)
+        # The hip sits where the folded leg puts its wheel near the body axis.
+        out = math.cos(turn) * radial + math.sin(turn) * tangential
+        hip = p.fold_radius * radial + p.leg_length * math.sin(p.leg_retract_tilt) * out
         legs.append(Leg(
             name=name, yaw=yaw,
-            hip_pos=p.hip_radius * radial + np.array([0.0, 0.0, p.hip_height]),
+            hip_pos=hip + np.array([0.0, 0.0, p.hip_height]),
             hip_axis=axis,
             sweep_radius=p.leg_length + p.wheel_radius + 0.012,
             toe=sign * p.wheel_toe, turn=turn,

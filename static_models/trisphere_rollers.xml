@@ -22,12 +22,12 @@
     <body name="body" pos="0 0 0.15">
       <joint name="root" type="free"/>
       <geom name="body_sphere" size="0.15" contype="0" conaffinity="3" group="3" friction="0.8" rgba="0.9 0.5 0.2 0" mass="0"/>
-      <geom name="shell_lower" pos="6.93889e-17 -5.94536e-25 3.05311e-16" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" rgba="0.93 0.55 0.16 1" mass="0.3" mesh="shell_lower"/>
+      <geom name="shell_lower" pos="-1.02349e-16 -2.00333e-25 5.68989e-16" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" rgba="0.93 0.55 0.16 1" mass="0.3" mesh="shell_lower"/>
       <geom name="battery" size="0.05 0.035 0.015" pos="0 0 -0.095" type="box" contype="0" conaffinity="0" rgba="0.25 0.25 0.28 1" mass="0.9"/>
       <geom name="electronics" size="0.05 0.006" pos="0 0 -0.055" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.45 0.2 1" mass="0.3"/>
-      <geom name="hip_rear" size="0.012 0.014 0.012" pos="-0.125 0 0.04" quat="0 0 0 1" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
-      <geom name="hip_left" size="0.012 0.014 0.012" pos="0.0625 0.108253 0.04" quat="0.866025 0 0 0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
-      <geom name="hip_right" size="0.012 0.014 0.012" pos="0.0625 -0.108253 0.04" quat="0.866025 0 0 -0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
+      <geom name="hip_rear" size="0.012 0.014 0.012" pos="-0.125282 0 0.04" quat="0 0 0 1" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
+      <geom name="hip_left" size="0.012 0.014 0.012" pos="-0.00154555 0.119815 0.04" quat="0.866025 0 0 0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
+      <geom name="hip_right" size="0.012 0.014 0.012" pos="-0.00154555 -0.119815 0.04" quat="0.866025 0 0 -0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
       <site name="imu" pos="0 0 -0.055"/>
       <site name="ir_left" size="0.006" pos="0.139731 0.0374409 -0.02" quat="0.707107 -0.183013 0.683013 0" rgba="0.8 0.1 0.1 1"/>
       <site name="ir_right" size="0.006" pos="0.139731 -0.0374409 -0.02" quat="0.707107 0.183013 0.683013 0" rgba="0.8 0.1 0.1 1"/>
@@ -35,7 +35,7 @@
         <joint name="body_hinge" range="-0.05 1.79533" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="shell_upper" pos="0.15 0 0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="2" rgba="0.93 0.55 0.16 1" mass="0.25" mesh="shell_upper"/>
       </body>
-      <body name="leg_rear" pos="-0.125 0 0.04" quat="0 0 0 1">
+      <body name="leg_rear" pos="-0.125282 0 0.04" quat="0 0 0 1">
         <joint name="leg_rear" range="-0.05 1.43776" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="leg_rear" size="0.008 0.0925" pos="-0.047641 0 -0.079288" quat="0.96363 0 0.267238 0" type="capsule" contype="0" conaffinity="2" rgba="0.2 0.2 0.22 1" mass="0.12"/>
         <body name="wheel_rear" pos="-0.095282 0 -0.158576" quat="0.358368 0 0.93358 0">
@@ -83,7 +83,7 @@
           </body>
         </body>
       </body>
-      <body name="leg_left" pos="0.0625 0.108253 0.04" quat="0.642788 0 0 0.766044">
+      <body name="leg_left" pos="-0.00154555 0.119815 0.04" quat="0.642788 0 0 0.766044">
         <joint name="leg_left" range="-0.05 1.43776" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="leg_left" size="0.008 0.0925" pos="-0.047641 0 -0.079288" quat="0.96363 0 0.267238 0" type="capsule" contype="0" conaffinity="2" rgba="0.2 0.2 0.22 1" mass="0.12"/>
         <body name="wheel_left" pos="-0.095282 0 -0.158576" quat="0.464068 0.692558 0.552272 0">
@@ -131,7 +131,7 @@
           </body>
         </body>
       </body>
-      <body name="leg_right" pos="0.0625 -0.108253 0.04" quat="0.642788 0 0 -0.766044">
+      <body name="leg_right" pos="-0.00154555 -0.119815 0.04" quat="0.642788 0 0 -0.766044">
         <joint name="leg_right" range="-0.05 1.43776" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="leg_right" size="0.008 0.0925" pos="-0.047641 0 -0.079288" quat="0.96363 0 0.267238 0" type="capsule" contype="0" conaffinity="2" rgba="0.2 0.2 0.22 1" mass="0.12"/>
         <body name="wheel_right" pos="-0.095282 0 -0.158576" quat="0.464068 -0.692558 0.552272 0">
@@ -183,10 +183,10 @@
   </worldbody>
 
   <actuator>
-    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.823454"/>
-    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.800065"/>
-    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.800065"/>
-    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.55151"/>
+    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.822709"/>
+    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.820002"/>
+    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.820002"/>
+    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.542259"/>
     <general name="wheel_rear_drive" joint="wheel_rear" forcelimited="true" forcerange="-0.5 0.5"/>
     <general name="wheel_rear_damp" joint="wheel_rear" ctrlrange="0 1" ctrllimited="true" forcelimited="true" forcerange="-2 2" gaintype="affine" gainprm="0 0 -1"/>
     <general name="wheel_left_drive" joint="wheel_left" forcelimited="true" forcerange="-0.5 0.5"/>

@@ -59,10 +59,10 @@ class RobotParams:
     upper_shell_mass: float = 0.25  # kg
     battery_mass: float = 0.90  # kg, box low in the lower shell
     battery_size: tuple[float, float, float] = (0.10, 0.07, 0.03)  # m, full extents
-    battery_height: float = -0.095  # m, centre below the sphere centre
+    battery_height: float = -0.03  # m, centre below the sphere centre
     electronics_mass: float = 0.30  # kg, disc above the battery
-    electronics_height: float = -0.055  # m
-    lid_open_angle: float = math.radians(100.0)  # rad, body hinge travel
+    electronics_height: float = 0.0  # m
+    lid_open_angle: float = math.radians(90.0)  # rad, body hinge travel (mechanical stop just beyond)
     lid_torque: float = 2.0  # N*m, body hinge motor limit
     lid_kp: float = 8.0  # N*m/rad
     # Legs.
@@ -228,7 +228,7 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
     # Lid on the body hinge at the rear of the rim.
     lid = body.add_body(name="lid", pos=[-R, 0, 0])
     lid.add_joint(name="body_hinge", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
-                  range=[-0.05, p.lid_open_angle + 0.05], damping=0.05, armature=0.002)
+                  range=[-0.02, p.lid_open_angle + 0.02], damping=0.05, armature=0.002)
     lid.add_geom(name="shell_upper", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="shell_upper",
                  pos=[R, 0, 0], mass=p.upper_shell_mass, contype=0, conaffinity=WALL_BIT,
                  rgba=COLORS["shell"])
@@ -354,7 +354,7 @@ class ArenaConfig:
     obstacle_field_half_size: float = 2.0  # m
     obstacle_clear_radius: float = 0.7  # m, free zone around the start
     obstacle_seed: int = 0
-    ramp_angle_deg: float = 12.0
+    ramp_angle_deg: float = 15.0
     ramp_length: float = 1.2  # m, along the slope
 
 

@@ -23,16 +23,16 @@
       <joint name="root" type="free"/>
       <geom name="body_sphere" size="0.15" contype="0" conaffinity="3" group="3" friction="0.8" rgba="0.9 0.5 0.2 0" mass="0"/>
       <geom name="shell_lower" pos="-1.02349e-16 -2.00333e-25 5.68989e-16" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" rgba="0.93 0.55 0.16 1" mass="0.3" mesh="shell_lower"/>
-      <geom name="battery" size="0.05 0.035 0.015" pos="0 0 -0.095" type="box" contype="0" conaffinity="0" rgba="0.25 0.25 0.28 1" mass="0.9"/>
-      <geom name="electronics" size="0.05 0.006" pos="0 0 -0.055" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.45 0.2 1" mass="0.3"/>
+      <geom name="battery" size="0.05 0.035 0.015" pos="0 0 -0.03" type="box" contype="0" conaffinity="0" rgba="0.25 0.25 0.28 1" mass="0.9"/>
+      <geom name="electronics" size="0.05 0.006" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.45 0.2 1" mass="0.3"/>
       <geom name="hip_rear" size="0.012 0.014 0.012" pos="-0.125282 0 0.04" quat="0 0 0 1" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
       <geom name="hip_left" size="0.012 0.014 0.012" pos="-0.00154555 0.119815 0.04" quat="0.866025 0 0 0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
       <geom name="hip_right" size="0.012 0.014 0.012" pos="-0.00154555 -0.119815 0.04" quat="0.866025 0 0 -0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
-      <site name="imu" pos="0 0 -0.055"/>
+      <site name="imu"/>
       <site name="ir_left" size="0.006" pos="0.139731 0.0374409 -0.02" quat="0.707107 -0.183013 0.683013 0" rgba="0.8 0.1 0.1 1"/>
       <site name="ir_right" size="0.006" pos="0.139731 -0.0374409 -0.02" quat="0.707107 0.183013 0.683013 0" rgba="0.8 0.1 0.1 1"/>
       <body name="lid" pos="-0.15 0 0">
-        <joint name="body_hinge" range="-0.05 1.79533" armature="0.002" damping="0.05" axis="0 -1 0"/>
+        <joint name="body_hinge" range="-0.02 1.5908" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="shell_upper" pos="0.15 0 0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="2" rgba="0.93 0.55 0.16 1" mass="0.25" mesh="shell_upper"/>
       </body>
       <body name="leg_rear" pos="-0.125282 0 0.04" quat="0 0 0 1">
@@ -72,10 +72,10 @@
   </contact>
 
   <actuator>
-    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.767312"/>
-    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.764825"/>
-    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.764825"/>
-    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.541576"/>
+    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.761926"/>
+    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.759838"/>
+    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.759838"/>
+    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.545241"/>
     <general name="wheel_rear_drive" joint="wheel_rear" forcelimited="true" forcerange="-0.5 0.5"/>
     <general name="wheel_rear_damp" joint="wheel_rear" ctrlrange="0 1" ctrllimited="true" forcelimited="true" forcerange="-2 2" gaintype="affine" gainprm="0 0 -1"/>
     <general name="wheel_left_drive" joint="wheel_left" forcelimited="true" forcerange="-0.5 0.5"/>
@@ -99,6 +99,6 @@
 
   <keyframe>
     <key name="dormant" qpos="0 0 0.152 1 0 0 0 0 0 0 0 0 0 0"/>
-    <key name="transformed" qpos="0 0 0.160916 1 0 0 0 1.74533 0.837758 0 0.837758 0 0.837758 0" ctrl="0.837758 0.837758 0.837758 1.74533 0 0 0 0 0 0"/>
+    <key name="transformed" qpos="0 0 0.160916 1 0 0 0 1.5708 0.837758 0 0.837758 0 0.837758 0" ctrl="0.837758 0.837758 0.837758 1.5708 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -11,9 +11,10 @@ from __future__ import annotations
 import collections
 import math
 
-# A lag longer than this (in simulated seconds) is dropped instead of caught up: beyond a
-# quarter of a second a catch-up burst is visible as a jump and no longer helps anyone.
-MAX_LAG_S = 0.25
+# A lag longer than this (in simulated seconds) is dropped instead of caught up. Shorter lags
+# are caught up within a few iterations: on a busy machine the loop thread is sometimes not
+# scheduled for a few hundred milliseconds, and catching up keeps the long-run pace exact.
+MAX_LAG_S = 0.5
 # At most this many control periods per loop iteration, so that requests (pause, reset) are
 # still applied promptly when the loop is behind.
 MAX_STEPS_PER_ITERATION = 8

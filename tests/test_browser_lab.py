@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from app import Lab
-from test_app_fixtures import toy_factory
 
 pytestmark = pytest.mark.browser
 
@@ -50,10 +49,7 @@ def browser() -> Iterator[object]:
 
 @pytest.fixture
 def lab_page(browser) -> Iterator[tuple[Lab, object]]:
-    lab = Lab(
-        port=0, make_simulation=toy_factory, arenas=("flat", "corner"),
-        wheel_models=("friction",), environment_map=False,
-    ).start()
+    lab = Lab(port=0, environment_map=False).start()
     context = browser.new_context(viewport={"width": 1280, "height": 800})
     page = context.new_page()
     try:
@@ -73,7 +69,7 @@ def test_page_connects_and_renders_the_robot(lab_page) -> None:
     lab, page = lab_page
     assert page.wait_for_function("() => document.querySelector('canvas') !== null", timeout=20_000)
     assert lab.server.get_clients()
-    # The toy robot is an orange ball: look for its pixels in the rendered scene.
+    # The robot's shells are orange (robot.model.COLORS["shell"]); the floor is grey.
     deadline = time.monotonic() + 25.0
     orange = 0
     while time.monotonic() < deadline:
@@ -90,14 +86,14 @@ def test_page_connects_and_renders_the_robot(lab_page) -> None:
 def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     lab, page = lab_page
     assert wait_text(page, lambda: status_mode(page) == "wheeled")
-    slider = page.get_by_role("slider").nth(2)  # I1, I2, then I3 wheels/legs
+    slider = page.get_by_role("slider").nth(3)  # I1, I2, I3, then I4 dormant
     slider.focus()
     page.keyboard.press("End")
-    assert wait_text(page, lambda: status_mode(page) == "legged"), page.locator(
+    assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0), page.locator(
         "#lab-status").inner_text()
-    assert lab.loop.latest.inputs[2] == 1.0
+    assert lab.loop.latest.inputs[3] == 1.0
     page.keyboard.press("Home")
-    assert wait_text(page, lambda: status_mode(page) == "wheeled")
+    assert wait_text(page, lambda: status_mode(page) != "dormant", 10.0)
 
 
 def test_a_plot_updates(lab_page) -> None:
@@ -111,7 +107,15 @@ def test_a_plot_updates(lab_page) -> None:
     assert first != second
     legend = page.locator(".uplot").first.inner_text()
     assert "I1" in legend and "I5" in legend
-    assert "1/1/70" not in page.locator(".uplot").first.inner_text()
+    # The x axis is in simulation seconds, not a date: hovering shows t as a plain number
+    # within the last 10 s of simulated time.
+    over = page.locator(".uplot .u-over").first
+    box = over.bounding_box()
+    page.mouse.move(box["x"] + box["width"] * 0.9, box["y"] + box["height"] / 2)
+    page.wait_for_timeout(300)
+    value = page.locator(".uplot .u-legend .u-series").first.locator(".u-value").inner_text()
+    t = float(value)
+    assert lab.loop.latest.sim_time - 12.0 < t <= lab.loop.latest.sim_time + 0.1
 
 
 def wait_text(page, predicate, timeout: float = 10.0) -> bool:

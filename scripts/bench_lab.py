@@ -1,0 +1,132 @@
+"""Measure the lab's performance with one real browser connected.
+
+Starts the lab on a free port, opens it in Debian's chromium (headless, software WebGL, driven
+by playwright) and records, while the robot drives on wheels and then walks on its legs:
+
+* the real-time factor (simulated seconds per wall second), overall and per window;
+* scene and plot updates pushed per second by the server;
+* the server's CPU time per simulated second (all threads of this process: simulation,
+  publishers, viser's event loop).
+
+Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wheels friction]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from app import Lab  # noqa: E402
+
+CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--disable-dev-shm-usage", "--enable-unsafe-swiftshader",
+]  # fmt: skip
+WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantise it to < 1 %
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=30.0, help="measured wall time")
+    parser.add_argument("--arena", default="flat")
+    parser.add_argument("--wheels", default="friction")
+    parser.add_argument("--environment-map", action="store_true",
+                        help="keep the HDRI lighting (slow under software WebGL)")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    args = parser.parse_args()
+
+    from playwright.sync_api import sync_playwright
+
+    lab = Lab(port=0, arena=args.arena, wheels=args.wheels,
+              environment_map=args.environment_map).start()
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.goto(lab.url)
+            page.wait_for_selector("#lab-status", timeout=60_000)
+            page.get_by_role("tab", name="Plots").click()  # plots visible: the browser draws them
+            time.sleep(3.0)  # let the page settle before measuring
+
+            samples = []
+            wall0, cpu0 = time.perf_counter(), time.process_time()
+            sim0, steps0, run0 = _sim_time(lab), lab.loop.latest.steps, lab.loop.latest.run
+            load0 = os.getloadavg()[0]
+            switched = False
+            while time.perf_counter() - wall0 < args.seconds:
+                time.sleep(1.0)
+                if not switched and time.perf_counter() - wall0 > args.seconds / 2:
+                    lab.gui.inputs["I3"].value = 1.0  # second half: legged locomotion
+                    switched = True
+                rates = lab.rates()
+                samples.append((time.perf_counter(), _sim_time(lab), rates["scene_hz"],
+                                rates["plot_hz"]))
+            wall = time.perf_counter() - wall0
+            cpu = time.process_time() - cpu0
+            snap = lab.loop.latest
+            assert snap.run == run0, "the simulation was reset during the measurement"
+            sim = (snap.steps - steps0) * snap.dt
+            load = max(load0, os.getloadavg()[0])
+            browser.close()
+    finally:
+        lab.stop()
+
+    windows = []
+    start = 0
+    for i, (t, s, _, _) in enumerate(samples):
+        if t - samples[start][0] >= WINDOW_S:
+            windows.append((s - samples[start][1]) / (t - samples[start][0]))
+            start = i
+    figures = {
+        "wall_s": round(wall, 2),
+        "sim_s": round(sim, 2),
+        "rtf": round(sim / wall, 4),
+        "rtf_window_min": round(min(windows), 4) if windows else None,
+        "rtf_window_max": round(max(windows), 4) if windows else None,
+        "scene_hz_mean": round(sum(s[2] for s in samples) / len(samples), 1),
+        "scene_hz_min": round(min(s[2] for s in samples[2:] or samples), 1),
+        "plot_hz_mean": round(sum(s[3] for s in samples) / len(samples), 1),
+        "plot_hz_min": round(min(s[3] for s in samples[2:] or samples), 1),
+        "load_average": round(load, 2),
+        "server_cpu_s_per_sim_s": round(cpu / sim, 3),
+        "arena": args.arena,
+        "wheels": args.wheels,
+        "cores": os.cpu_count(),
+    }
+    if os.environ.get("BENCH_DEBUG"):
+        for i in range(1, len(samples)):
+            t, sm, sc, pl = samples[i]
+            print(f"{t - samples[0][0]:6.1f} rtf {(sm - samples[i-1][1]) / (t - samples[i-1][0]):.3f} "
+                  f"scene {sc:.1f} plot {pl:.1f}")
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        print(f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}; "
+              f"wheels then legs) with one headless chromium connected")
+        print(f"  real-time factor       {figures['rtf']:.3f}  "
+              f"({WINDOW_S:.0f} s windows: {figures['rtf_window_min']} .. "
+              f"{figures['rtf_window_max']})")
+        print(f"  scene updates          {figures['scene_hz_mean']:.1f} Hz "
+              f"(lowest 2 s window {figures['scene_hz_min']:.1f} Hz)")
+        print(f"  plot updates           {figures['plot_hz_mean']:.1f} Hz "
+              f"(lowest 2 s window {figures['plot_hz_min']:.1f} Hz)")
+        print(f"  machine load average   {figures['load_average']:.2f} on {os.cpu_count()} cores "
+              "(other processes compete for the CPU above the core count)")
+        print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
+    return 0
+
+
+def _sim_time(lab: Lab) -> float:
+    return lab.loop.latest.sim_time
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -182,7 +182,7 @@ class SimulationLoop:
         self._steps = 0
         self._rtf = pacing.RateMeter()
         self._behind_since: float | None = None
-        self._anchor_wall = time.perf_counter()
+        self._anchor_wall = self._pace_start = time.perf_counter()
         self._anchor_steps = 0
 
         self.plot_window = RollingWindow(
@@ -249,9 +249,13 @@ class SimulationLoop:
     def _steps_since_anchor(self) -> int:
         return self._steps - self._anchor_steps
 
-    def _anchor(self, now: float) -> None:
+    def _anchor(self, now: float, *, dropping_backlog: bool = False) -> None:
+        """Restart pacing from now. A user action (start, resume, speed, reset) also restarts
+        the grace period of the "cannot keep real time" warning; dropping a backlog does not."""
         self._anchor_wall = now
         self._anchor_steps = self._steps
+        if not dropping_backlog:
+            self._pace_start = now
 
     def _advance(self) -> None:
         now = time.perf_counter()
@@ -270,7 +274,7 @@ class SimulationLoop:
             if pacing.should_drop_backlog(
                 self._steps_since_anchor * self.dt, now - self._anchor_wall, self._speed
             ):
-                self._anchor(now)
+                self._anchor(now, dropping_backlog=True)
             self._publish(now)
 
     def _step_once(self) -> bool:
@@ -466,7 +470,7 @@ class SimulationLoop:
         activity = self._activity()
         rtf = self._rtf.rate(now) if self._running else 0.0
         behind = self._running and pacing.is_behind(rtf, self._speed)
-        young = now - self._anchor_wall < pacing.BEHIND_GRACE_S
+        young = now - self._pace_start < pacing.BEHIND_GRACE_S
         if behind and not young:
             if self._behind_since is None:
                 self._behind_since = now

@@ -347,3 +347,49 @@ def test_websocket_garbage_values_are_refused(lab: Lab, caplog: pytest.LogCaptur
         assert lab.server._share_tunnel is None
     finally:
         client.close()
+
+
+def test_a_slow_simulation_is_reported_as_behind() -> None:
+    class Slow(ToySimulation):
+        def step(self):  # 60 ms of wall time per 40 ms control period
+            time.sleep(0.06)
+            return super().step()
+
+    lab = make_lab(make_simulation=lambda s, c: Slow(s.arena, c, s.posture, s.pose))
+    try:
+        assert wait_for(lambda: lab.loop.latest.behind, 6.0)
+        assert lab.loop.latest.rtf == pytest.approx(0.67, abs=0.1)
+        assert wait_for(lambda: "cannot keep up" in lab.gui.status.content)
+    finally:
+        lab.stop()
+
+
+def test_csv_download_from_the_page(lab: Lab) -> None:
+    client = ViserClient(lab.port)
+    try:
+        uuid = client.find_gui("Download traces (CSV)")
+        time.sleep(0.5)
+        client.set_value(uuid, True)  # a button press, as the page sends it
+
+        def transfers() -> list[dict]:
+            with client._lock:
+                return [m for m in client.messages if m.get("type", "").startswith("FileTransfer")]
+
+        assert wait_for(lambda: any(m["type"] == "FileTransferStartDownload" for m in transfers()))
+        start = next(m for m in transfers() if m["type"] == "FileTransferStartDownload")
+        assert start["filename"] == "trisphere_traces.csv"
+        assert start["mime_type"] == "text/csv"
+        assert start["size_bytes"] > 1000
+    finally:
+        client.close()
+
+
+def test_stop_is_quick_with_pages_connected() -> None:
+    lab = make_lab()
+    clients = [ViserClient(lab.port) for _ in range(3)]
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    lab.stop()
+    assert time.monotonic() - t0 < 2.0
+    for c in clients:
+        c.close()

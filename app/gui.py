@@ -105,8 +105,12 @@ def plot_groups(groups: dict[str, tuple[str, ...]]) -> list[tuple[str, tuple[str
     for module in NETWORK_MODULES:
         if groups.get(module):
             plots.append((f"{module} hidden neurons", tuple(groups[module])))
-    plots.append(("Motor neurons M1..M7", tuple(groups.get("motor", ()))
-                  or tuple(f"M{i}" for i in range(1, 8))))
+    plots.append(
+        (
+            "Motor neurons M1..M7",
+            tuple(groups.get("motor", ())) or tuple(f"M{i}" for i in range(1, 8)),
+        )
+    )
     return plots
 
 
@@ -185,7 +189,13 @@ class LabGui:
                 for i, name in enumerate(INPUT_NAMES):
                     label, (lo, hi), marks, hint = INPUT_CONTROLS[name]
                     self.inputs[name] = gui.add_slider(
-                        label, lo, hi, 0.01, float(snap.inputs[i]), marks=marks, hint=hint,
+                        label,
+                        lo,
+                        hi,
+                        0.01,
+                        float(snap.inputs[i]),
+                        marks=marks,
+                        hint=hint,
                         disabled=snap.autonomous and name in ("I1", "I2"),
                     )
             with gui.add_folder("Simulation"):
@@ -195,44 +205,59 @@ class LabGui:
                     hint="Start or stop the simulation clock.",
                 )
                 self.step = gui.add_button(
-                    "Step", icon=viser.Icon.PLAYER_TRACK_NEXT,
+                    "Step",
+                    icon=viser.Icon.PLAYER_TRACK_NEXT,
                     hint="Pause and advance by one control period (1/25 s).",
                 )
                 self.reset = gui.add_button(
-                    "Reset", icon=viser.Icon.REFRESH,
+                    "Reset",
+                    icon=viser.Icon.REFRESH,
                     hint="Put the robot back at its start pose and restart the network. "
                     "Recorded traces are kept.",
                 )
                 self.speed = gui.add_slider(
-                    "Speed", SPEED_RANGE[0], SPEED_RANGE[1], 0.05, 1.0,
+                    "Speed",
+                    SPEED_RANGE[0],
+                    SPEED_RANGE[1],
+                    0.05,
+                    1.0,
                     marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
                     hint="Simulated seconds per real second: below 1 is slow motion.",
                 )
                 self.arena = gui.add_dropdown(
-                    "Arena", self.arenas, initial_value=snap.settings.arena,
+                    "Arena",
+                    self.arenas,
+                    initial_value=snap.settings.arena,
                     hint="The world the robot drives in; changing it restarts the simulation.",
                 )
                 self.wheels = gui.add_dropdown(
-                    "Wheel model", self.wheel_models, initial_value=snap.settings.wheels,
+                    "Wheel model",
+                    self.wheel_models,
+                    initial_value=snap.settings.wheels,
                     hint="How the omnidirectional wheels are simulated; changing it rebuilds "
                     "the MuJoCo model.",
                 )
                 self.follow = gui.add_checkbox(
-                    "Camera follows robot", True,
+                    "Camera follows robot",
+                    True,
                     hint="Keep the robot in the middle of the view.",
                 )
                 self.show_rays = gui.add_checkbox(
-                    "Show IR rays", True,
+                    "Show IR rays",
+                    True,
                     hint="Red: the sensor sees something at that distance; grey: nothing.",
                 )
                 self.show_trail = gui.add_checkbox("Show trail", True, hint="The path so far.")
             with gui.add_folder("Start pose", expand_by_default=False):
                 self.posture = gui.add_dropdown(
-                    "Start as", START_POSTURES, initial_value=snap.settings.posture,
+                    "Start as",
+                    START_POSTURES,
+                    initial_value=snap.settings.posture,
                     hint="transformed: shells open, legs out; dormant: closed sphere.",
                 )
                 self.custom_pose = gui.add_checkbox(
-                    "Custom position", False,
+                    "Custom position",
+                    False,
                     hint="Off: the arena's default start. On: the x, y and heading below.",
                 )
                 self.start_x = gui.add_number("x (m)", 0.0, step=0.05, disabled=True)
@@ -250,7 +275,8 @@ class LabGui:
                 )
             with gui.add_folder("Data"):
                 self.download = gui.add_button(
-                    "Download traces (CSV)", icon=viser.Icon.DOWNLOAD,
+                    "Download traces (CSV)",
+                    icon=viser.Icon.DOWNLOAD,
                     hint="Every control period since the lab started: time, mode, pose and the "
                     "output of every neuron.",
                 )
@@ -262,7 +288,8 @@ class LabGui:
 
         with tabs.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
             self.controller_kind = gui.add_dropdown(
-                "Controller", ("neural network (MRC)", "Braitenberg (no memory)"),
+                "Controller",
+                ("neural network (MRC)", "Braitenberg (no memory)"),
                 initial_value="neural network (MRC)",
                 hint="The paper's network, or a Braitenberg vehicle: the same sensors wired "
                 "straight to the wheels, without the MRC's memory (the paper's comparison).",
@@ -273,7 +300,8 @@ class LabGui:
                     f"Remove {module}", False, hint=MODULE_HINTS[module]
                 )
             self.optional = gui.add_checkbox(
-                "Optional synapses", False,
+                "Optional synapses",
+                False,
                 hint="The paper's dashed 'additional synapses' (here the oscillator also "
                 "swings the rear leg in legged mode).",
             )
@@ -295,7 +323,10 @@ class LabGui:
             data=(x, *[np.zeros(0) for _ in names]),
             series=tuple(series),
             title=title,
-            scales={"x": uplot.Scale(time=False, auto=True), "y": uplot.Scale(auto=False, range=(-1.1, 1.1))},
+            scales={
+                "x": uplot.Scale(time=False, auto=True),
+                "y": uplot.Scale(auto=False, range=(-1.1, 1.1)),
+            },
             legend=uplot.Legend(show=True),
             aspect=2.0,
         )
@@ -345,8 +376,11 @@ class LabGui:
         return (self.posture.value, self.start_x.value, self.start_y.value, self.start_yaw.value)
 
     def _network_value(self) -> tuple[Any, ...]:
-        kind = CONTROLLER_KINDS[1] if self.controller_kind.value.startswith("Braitenberg") else (
-            CONTROLLER_KINDS[0])
+        kind = (
+            CONTROLLER_KINDS[1]
+            if self.controller_kind.value.startswith("Braitenberg")
+            else (CONTROLLER_KINDS[0])
+        )
         removed = tuple(m for m, box in self.remove.items() if box.value)
         return (kind, removed, bool(self.optional.value))
 
@@ -364,14 +398,18 @@ class LabGui:
         """Validate a GUI value and queue it; refusals are logged and shown to the sender."""
         try:
             request = sanitize(
-                control, value, arenas=self.arenas, wheel_models=self.wheel_models,
+                control,
+                value,
+                arenas=self.arenas,
+                wheel_models=self.wheel_models,
                 presets=tuple(PRESETS),
             )
         except InvalidRequest as exc:
             log.warning("refused GUI value: %s", exc)
             if client is not None:
-                client.add_notification("Value refused", str(exc), auto_close_seconds=5.0,
-                                        color="red")
+                client.add_notification(
+                    "Value refused", str(exc), auto_close_seconds=5.0, color="red"
+                )
             return False
         self.loop.submit(request)
         return True
@@ -391,8 +429,13 @@ class LabGui:
         if key != self._layout_key:
             self._layout_key = key
             self._positions = layout(snap.groups, snap.connections)
-        return network_svg(snap.groups, snap.connections, snap.activity, self._positions,
-                           title=snap.controller_name)
+        return network_svg(
+            snap.groups,
+            snap.connections,
+            snap.activity,
+            self._positions,
+            title=snap.controller_name,
+        )
 
     def _phase_html(self) -> str:
         snap = self.loop.latest

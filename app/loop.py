@@ -45,6 +45,9 @@ log = logging.getLogger(__name__)
 
 # Length drawn for an IR ray that sees nothing, when the sensor has no cutoff of its own (m).
 DEFAULT_IR_RANGE_M = 0.5
+# A failure within this many control periods of a reset pauses the lab instead of resetting
+# again: the same failure would only repeat.
+RETRY_STEPS = 25
 # Rolling window of the live plots, in simulated seconds.
 PLOT_WINDOW_S = 10.0
 
@@ -109,8 +112,14 @@ def _rangefinders(model: mujoco.MjModel) -> list[tuple[str, int, int, float]]:
         if model.sensor_objtype[i] != mujoco.mjtObj.mjOBJ_SITE:
             continue
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SENSOR, i) or f"ir{i}"
-        found.append((name, int(model.sensor_objid[i]), int(model.sensor_adr[i]),
-                      float(model.sensor_cutoff[i])))
+        found.append(
+            (
+                name,
+                int(model.sensor_objid[i]),
+                int(model.sensor_adr[i]),
+                float(model.sensor_cutoff[i]),
+            )
+        )
     return found
 
 
@@ -179,6 +188,7 @@ class SimulationLoop:
         self._generation = 0
         self._seq = 0
         self._run = 0
+        self._recovered_run = -1  # run that began with a recovery from a failure
         self._steps = 0
         self._rtf = pacing.RateMeter()
         self._behind_since: float | None = None
@@ -228,8 +238,10 @@ class SimulationLoop:
             wait = 0.05
             if self._running:
                 wait = pacing.seconds_until_next_step(
-                    self._steps_since_anchor * self.dt, now - self._anchor_wall,
-                    self._speed, self.dt,
+                    self._steps_since_anchor * self.dt,
+                    now - self._anchor_wall,
+                    self._speed,
+                    self.dt,
                 )
             try:
                 self._apply(self._queue.get(timeout=min(max(wait, 0.0), 0.05)))
@@ -334,14 +346,23 @@ class SimulationLoop:
             return (math.nan, math.nan, math.nan)
 
     def _recover(self, message: str) -> None:
-        """Reset to a safe state after a divergence; traces are kept."""
+        """Reset to a safe state after a divergence; traces are kept.
+
+        A simulation that fails again within RETRY_STEPS of its reset is not retried in a
+        tight loop: the lab pauses and says so, and the user can change settings or reset.
+        """
         log.warning("%s (t = %.2f s)", message, getattr(self.sim, "time", math.nan))
         self._preset = None
+        repeated = self._run == self._recovered_run and self._steps < RETRY_STEPS
         try:
             self.sim = self._build(self.settings)
         except Exception:
             log.exception("rebuilding the simulation failed")
+        if repeated:
+            self._running = False
+            message += " It failed again right after a reset, so the lab is paused."
         self._after_reset()
+        self._recovered_run = self._run
         self._notify(("Simulation reset", message))
 
     def _after_reset(self) -> None:

@@ -51,7 +51,9 @@ def should_drop_backlog(sim_elapsed: float, wall_elapsed: float, speed: float) -
     return wall_elapsed * speed - sim_elapsed > MAX_LAG_S
 
 
-def seconds_until_next_step(sim_elapsed: float, wall_elapsed: float, speed: float, dt: float) -> float:
+def seconds_until_next_step(
+    sim_elapsed: float, wall_elapsed: float, speed: float, dt: float
+) -> float:
     """Wall seconds to wait until the next control period is due (0 if it is due already)."""
     if speed <= 0:
         return math.inf

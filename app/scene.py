@@ -248,7 +248,11 @@ class ScenePublisher:
         if self._trail_handle is not None:
             self._trail_handle.remove()
         self._trail_handle = self.server.scene.add_line_segments(
-            "/lab/trail", pts, (40, 110, 220), thickness=3.0, thickness_units="screen",
+            "/lab/trail",
+            pts,
+            (40, 110, 220),
+            thickness=3.0,
+            thickness_units="screen",
             visible=self.show_trail,
         )
 

@@ -50,8 +50,9 @@ def default_controller(network: SetNetwork) -> Any:
 
     if network.kind == "braitenberg":
         return neuro.Braitenberg()
-    return neuro.Controller(without=set(network.without),
-                            optional_synapses=network.optional_synapses)
+    return neuro.Controller(
+        without=set(network.without), optional_synapses=network.optional_synapses
+    )
 
 
 def default_simulation(settings: SimSettings, controller: Any) -> Any:
@@ -133,7 +134,9 @@ class Lab:
         if arena not in arenas:
             raise ValueError(f"unknown arena {arena!r}; choose from {', '.join(arenas)}")
         if wheels not in wheel_models:
-            raise ValueError(f"unknown wheel model {wheels!r}; choose from {', '.join(wheel_models)}")
+            raise ValueError(
+                f"unknown wheel model {wheels!r}; choose from {', '.join(wheel_models)}"
+            )
         self.host = host
         self.requested_port = port
         self.arenas = tuple(arenas)
@@ -171,20 +174,26 @@ class Lab:
         if self.host not in LOCAL_HOSTS:
             log.warning(
                 "serving on %s: anyone who can reach this machine on that interface can "
-                "see and control the lab", self.host,
+                "see and control the lab",
+                self.host,
             )
-        self.server = LocalViserServer(host=self.host, port=self.requested_port,
-                                       label="Trisphere lab", verbose=False)
+        self.server = LocalViserServer(
+            host=self.host, port=self.requested_port, label="Trisphere lab", verbose=False
+        )
         self.server.gui.configure_theme(
-            show_share_button=False, control_width="large", show_logo=False,
+            show_share_button=False,
+            control_width="large",
+            show_logo=False,
             titlebar_content=None,
         )
         self.server.initial_camera.position = (0.55, -0.75, 0.45)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.05)
-        self.scene = ScenePublisher(self.server, self.loop, hz=self.scene_hz,
-                                    environment_map=self.environment_map)
-        self.gui = LabGui(self.server, self.loop, self.scene, arenas=self.arenas,
-                          wheel_models=self.wheel_models)
+        self.scene = ScenePublisher(
+            self.server, self.loop, hz=self.scene_hz, environment_map=self.environment_map
+        )
+        self.gui = LabGui(
+            self.server, self.loop, self.scene, arenas=self.arenas, wheel_models=self.wheel_models
+        )
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()

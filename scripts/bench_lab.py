@@ -38,15 +38,20 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=30.0, help="measured wall time")
     parser.add_argument("--arena", default="flat")
     parser.add_argument("--wheels", default="friction")
-    parser.add_argument("--environment-map", action="store_true",
-                        help="keep the HDRI lighting (slow under software WebGL)")
+    parser.add_argument(
+        "--environment-map",
+        action="store_true",
+        help="keep the HDRI lighting (slow under software WebGL)",
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
     args = parser.parse_args()
 
     from playwright.sync_api import sync_playwright
 
-    lab = Lab(port=0, arena=args.arena, wheels=args.wheels,
-              environment_map=args.environment_map).start()
+    lab = Lab(
+        port=0, arena=args.arena, wheels=args.wheels, environment_map=args.environment_map
+    ).start()
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
@@ -58,7 +63,7 @@ def main() -> int:
 
             samples = []
             wall0, cpu0 = time.perf_counter(), time.process_time()
-            sim0, steps0, run0 = _sim_time(lab), lab.loop.latest.steps, lab.loop.latest.run
+            steps0, run0 = lab.loop.latest.steps, lab.loop.latest.run
             load0 = os.getloadavg()[0]
             switched = False
             while time.perf_counter() - wall0 < args.seconds:
@@ -67,8 +72,9 @@ def main() -> int:
                     lab.gui.inputs["I3"].value = 1.0  # second half: legged locomotion
                     switched = True
                 rates = lab.rates()
-                samples.append((time.perf_counter(), _sim_time(lab), rates["scene_hz"],
-                                rates["plot_hz"]))
+                samples.append(
+                    (time.perf_counter(), _sim_time(lab), rates["scene_hz"], rates["plot_hz"])
+                )
             wall = time.perf_counter() - wall0
             cpu = time.process_time() - cpu0
             snap = lab.loop.latest
@@ -101,25 +107,35 @@ def main() -> int:
         "wheels": args.wheels,
         "cores": os.cpu_count(),
     }
-    if os.environ.get("BENCH_DEBUG"):
-        for i in range(1, len(samples)):
-            t, sm, sc, pl = samples[i]
-            print(f"{t - samples[0][0]:6.1f} rtf {(sm - samples[i-1][1]) / (t - samples[i-1][0]):.3f} "
-                  f"scene {sc:.1f} plot {pl:.1f}")
+    if args.verbose:
+        for (t0, s0, _, _), (t, s, scene, plot) in zip(samples, samples[1:], strict=False):
+            rtf = (s - s0) / (t - t0)
+            elapsed = t - samples[0][0]
+            print(f"{elapsed:6.1f} s  rtf {rtf:.3f}  scene {scene:.1f} Hz  plot {plot:.1f} Hz")
     if args.json:
         print(json.dumps(figures, indent=2))
     else:
-        print(f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}; "
-              f"wheels then legs) with one headless chromium connected")
-        print(f"  real-time factor       {figures['rtf']:.3f}  "
-              f"({WINDOW_S:.0f} s windows: {figures['rtf_window_min']} .. "
-              f"{figures['rtf_window_max']})")
-        print(f"  scene updates          {figures['scene_hz_mean']:.1f} Hz "
-              f"(lowest 2 s window {figures['scene_hz_min']:.1f} Hz)")
-        print(f"  plot updates           {figures['plot_hz_mean']:.1f} Hz "
-              f"(lowest 2 s window {figures['plot_hz_min']:.1f} Hz)")
-        print(f"  machine load average   {figures['load_average']:.2f} on {os.cpu_count()} cores "
-              "(other processes compete for the CPU above the core count)")
+        print(
+            f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}; "
+            f"wheels then legs) with one headless chromium connected"
+        )
+        print(
+            f"  real-time factor       {figures['rtf']:.3f}  "
+            f"({WINDOW_S:.0f} s windows: {figures['rtf_window_min']} .. "
+            f"{figures['rtf_window_max']})"
+        )
+        print(
+            f"  scene updates          {figures['scene_hz_mean']:.1f} Hz "
+            f"(lowest 2 s window {figures['scene_hz_min']:.1f} Hz)"
+        )
+        print(
+            f"  plot updates           {figures['plot_hz_mean']:.1f} Hz "
+            f"(lowest 2 s window {figures['plot_hz_min']:.1f} Hz)"
+        )
+        print(
+            f"  machine load average   {figures['load_average']:.2f} on {os.cpu_count()} cores "
+            "(other processes compete for the CPU above the core count)"
+        )
         print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
     return 0
 

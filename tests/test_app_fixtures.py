@@ -30,40 +30,72 @@ def toy_model(arena: str = "flat") -> mujoco.MjModel:
         world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 1.0, 0.1], pos=[0.6, 0, 0.1])
     body = world.add_body(name="robot", pos=[0, 0, 0.12])
     body.add_freejoint()
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], rgba=[0.9, 0.5, 0.1, 1],
-                  mass=1.0)
+    body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], rgba=[0.9, 0.5, 0.1, 1], mass=1.0
+    )
     leg = body.add_body(name="leg", pos=[0.0, 0.1, 0.0])
-    leg.add_joint(name="leg", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0], range=[-1, 1],
-                  armature=1e-4, damping=0.002)
-    leg.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0.08, 0],
-                 size=[0.01, 0, 0], mass=0.05, contype=0, conaffinity=0)
+    leg.add_joint(
+        name="leg",
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[1, 0, 0],
+        range=[-1, 1],
+        armature=1e-4,
+        damping=0.002,
+    )
+    leg.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, 0, 0.08, 0],
+        size=[0.01, 0, 0],
+        mass=0.05,
+        contype=0,
+        conaffinity=0,
+    )
     wheel = body.add_body(name="wheel", pos=[0, -0.1, 0])
-    wheel.add_joint(name="wheel", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
-                    armature=1e-4, damping=0.001)
-    wheel.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.01, 0], mass=0.05,
-                   euler=[90, 0, 0], contype=0, conaffinity=0)
+    wheel.add_joint(
+        name="wheel", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0], armature=1e-4, damping=0.001
+    )
+    wheel.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.03, 0.01, 0],
+        mass=0.05,
+        euler=[90, 0, 0],
+        contype=0,
+        conaffinity=0,
+    )
     for side, yaw in (("left", 20.0), ("right", -20.0)):
         a = math.radians(yaw)
         # The rangefinder looks along the site's z axis: tilt z onto +x, then turn by yaw.
         quat = np.zeros(4)
         pitch = np.array([math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0])
         mujoco.mju_mulQuat(quat, np.array([math.cos(a / 2), 0, 0, math.sin(a / 2)]), pitch)
-        body.add_site(name=f"ir_{side}", pos=[0.1 * math.cos(a), 0.1 * math.sin(a), 0],
-                      quat=quat)
-        spec.add_sensor(name=f"IR {side}", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"ir_{side}",
-                        cutoff=IR_CUTOFF_M, intprm=[1, 0, 0])  # data: distance only
-    spec.add_actuator(name="leg", target="leg", trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                      gainprm=[2.0] + [0] * 9, biasprm=[0, -2.0, -0.1] + [0] * 7,
-                      biastype=mujoco.mjtBias.mjBIAS_AFFINE, ctrlrange=[-1, 1], ctrllimited=1)
+        body.add_site(name=f"ir_{side}", pos=[0.1 * math.cos(a), 0.1 * math.sin(a), 0], quat=quat)
+        spec.add_sensor(
+            name=f"IR {side}",
+            type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"ir_{side}",
+            cutoff=IR_CUTOFF_M,
+            intprm=[1, 0, 0],
+        )  # data: distance only
+    spec.add_actuator(
+        name="leg",
+        target="leg",
+        trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        gainprm=[2.0] + [0] * 9,
+        biasprm=[0, -2.0, -0.1] + [0] * 7,
+        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+        ctrlrange=[-1, 1],
+        ctrllimited=1,
+    )
     return spec.compile()
 
 
 class ToySimulation:
     """A SimulationLike with the robot package's interface, on the toy model."""
 
-    def __init__(self, arena: str = "flat", controller=None, posture: str = "transformed",
-                 pose=None) -> None:
+    def __init__(
+        self, arena: str = "flat", controller=None, posture: str = "transformed", pose=None
+    ) -> None:
         self.arena = arena
         self.model = toy_model(arena)
         self.data = mujoco.MjData(self.model)

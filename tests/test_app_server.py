@@ -15,13 +15,13 @@ from collections.abc import Callable, Iterator
 import msgspec
 import numpy as np
 import pytest
+import viser
 import websockets.sync.client as ws_client
 import zstandard
+from test_app_fixtures import ToySimulation, toy_factory
 
-import viser
 from app import Lab
 from app.loop import Snapshot
-from test_app_fixtures import ToySimulation, toy_factory
 
 VISER_SUBPROTOCOL = f"viser-v{viser.__version__}"
 
@@ -133,8 +133,12 @@ def test_preset_runs_its_schedule() -> None:
             snap = lab.loop.latest
             seen.setdefault(snap.preset_phase, snap)
             time.sleep(0.05)
-        assert list(seen) == ["wheels forward", "legs, sidestep right", "legs, sidestep left",
-                              "back to wheels"]
+        assert list(seen) == [
+            "wheels forward",
+            "legs, sidestep right",
+            "legs, sidestep left",
+            "back to wheels",
+        ]
         assert seen["legs, sidestep left"].inputs[2:] == (1.0, 0.0, 1.0)
         assert seen["legs, sidestep left"].mode == "legged"
         # The sliders follow the schedule.
@@ -301,7 +305,8 @@ class ViserClient:
     def updates_for(self, uuid: str) -> list[dict]:
         with self._lock:
             return [
-                m["updates"] for m in self.messages
+                m["updates"]
+                for m in self.messages
                 if m.get("type") == "GuiUpdateMessage" and m.get("uuid") == uuid
             ]
 
@@ -393,3 +398,20 @@ def test_stop_is_quick_with_pages_connected() -> None:
     assert time.monotonic() - t0 < 2.0
     for c in clients:
         c.close()
+
+
+def test_a_simulation_that_keeps_failing_pauses_the_lab() -> None:
+    class Broken(ToySimulation):
+        def step(self):
+            raise RuntimeError("broken model")
+
+    lab = make_lab(make_simulation=lambda s, c: Broken(s.arena, c, s.posture, s.pose))
+    try:
+        assert wait_for(lambda: not lab.loop.latest.running, 3.0)
+        runs = lab.loop.latest.run
+        time.sleep(0.5)
+        assert lab.loop.latest.run == runs  # not resetting over and over
+        assert any("paused" in body for _, body in lab.loop.notices)
+        assert lab.loop.alive
+    finally:
+        lab.stop()

@@ -90,7 +90,8 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     slider.focus()
     page.keyboard.press("End")
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0), page.locator(
-        "#lab-status").inner_text()
+        "#lab-status"
+    ).inner_text()
     assert lab.loop.latest.inputs[3] == 1.0
     page.keyboard.press("Home")
     assert wait_text(page, lambda: status_mode(page) != "dormant", 10.0)

@@ -36,9 +36,13 @@ def part_points(model, data, params: RobotParams) -> dict[str, tuple[np.ndarray,
         rim = []
         for r in (0.0, 0.5, 1.0):
             for z in (-1.0, 1.0):
-                rim.append(wpos + r * params.wheel_radius * (
-                    np.cos(ang)[:, None] * wmat[:, 0] + np.sin(ang)[:, None] * wmat[:, 1])
-                    + z * params.wheel_half_width * wmat[:, 2])
+                rim.append(
+                    wpos
+                    + r
+                    * params.wheel_radius
+                    * (np.cos(ang)[:, None] * wmat[:, 0] + np.sin(ang)[:, None] * wmat[:, 1])
+                    + z * params.wheel_half_width * wmat[:, 2]
+                )
         parts[f"wheel_{name}"] = (np.vstack(rim), 0.0)
     return parts
 
@@ -64,7 +68,8 @@ def interpenetrations(model, data, params: RobotParams, margin: float = 0.0) -> 
         for leg in legs:
             rel = pb - leg.hip_pos
             in_slot |= (np.abs(rel @ leg.hip_axis) < half_w - rad) & (
-                np.linalg.norm(rel, axis=1) < leg.sweep_radius)
+                np.linalg.norm(rel, axis=1) < leg.sweep_radius
+            )
         if np.any(in_wall & ~in_slot):
             found.append(f"{part}/shell_lower")
         # Lid: sphere centre in the lid frame is at (R, 0, 0).
@@ -96,5 +101,7 @@ def max_part_radius(model, data, params: RobotParams) -> float:
     """Largest distance of any leg or wheel point from the sphere centre (m); below the
     inner shell radius when the robot is closed."""
     bpos = data.xpos[model.body("body").id]
-    return max(float(np.max(np.linalg.norm(pts - bpos, axis=1))) + r
-               for pts, r in part_points(model, data, params).values())
+    return max(
+        float(np.max(np.linalg.norm(pts - bpos, axis=1))) + r
+        for pts, r in part_points(model, data, params).values()
+    )

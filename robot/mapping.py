@@ -59,6 +59,7 @@ LID_NEURON = 6  # M7
 #: Positive wheel joint speed pushes the robot clockwise (along -tangential) on every leg;
 #: forward is clockwise for the left wheel and counter-clockwise for the right one.
 WHEEL_SIGN = np.array([1.0, 1.0, -1.0])
+WHEEL_SIGN_LIST = WHEEL_SIGN.tolist()
 WHEEL_DEADBAND = 0.02
 #: Leg swing per unit of leg neuron around the stance (rad). The CPG's 0.73 gives ~+-17 deg.
 LEG_SWING = 0.35
@@ -83,9 +84,18 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
     return np.where(m <= LEG_GAIT_LIMIT, gait, at_limit * (1.0 - frac))
 
 
+def leg_target_scalar(m: float, p: RobotParams) -> float:
+    """:func:`leg_target` for one leg neuron output (plain float, for the control loop)."""
+    if m <= LEG_GAIT_LIMIT:
+        return p.leg_stance_angle - LEG_SWING * m
+    at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
+    return at_limit * (1.0 - min(1.0, (m - LEG_GAIT_LIMIT) / (1.0 - LEG_GAIT_LIMIT)))
+
+
 def lid_target(m7: float, p: RobotParams) -> float:
     """Body hinge target (rad) for M7."""
-    return float(np.clip((LID_CLOSED_M - m7) / (2 * LID_CLOSED_M), 0.0, 1.0) * p.lid_open_angle)
+    frac = (LID_CLOSED_M - m7) / (2 * LID_CLOSED_M)
+    return min(1.0, max(0.0, frac)) * p.lid_open_angle
 
 
 def wheel_controls(m: np.ndarray, p: RobotParams, brake: np.ndarray | None = None):

@@ -31,8 +31,11 @@ def _shell(
     lon = np.linspace(0.0, 2 * np.pi, N_LON, endpoint=False)
     cl, sl = np.cos(lat), np.sin(lat)
     unit = np.stack(
-        [cl[:, None] * np.cos(lon)[None, :], cl[:, None] * np.sin(lon)[None, :],
-         np.repeat(sl[:, None], N_LON, axis=1)],
+        [
+            cl[:, None] * np.cos(lon)[None, :],
+            cl[:, None] * np.sin(lon)[None, :],
+            np.repeat(sl[:, None], N_LON, axis=1),
+        ],
         axis=-1,
     )  # (N_LAT+1, N_LON, 3)
 
@@ -40,8 +43,12 @@ def _shell(
     if cut_test is not None:
         for a in range(N_LAT):
             for j in range(N_LON):
-                c = (unit[a, j] + unit[a, (j + 1) % N_LON] + unit[a + 1, j]
-                     + unit[a + 1, (j + 1) % N_LON]) * 0.25
+                c = (
+                    unit[a, j]
+                    + unit[a, (j + 1) % N_LON]
+                    + unit[a + 1, j]
+                    + unit[a + 1, (j + 1) % N_LON]
+                ) * 0.25
                 c = c / np.linalg.norm(c) * (r_out - 0.5 * thickness)
                 if cut_test(c):
                     keep[a, j] = False
@@ -61,10 +68,18 @@ def _shell(
         for j in range(N_LON):
             if not keep[a, j]:
                 continue
-            o = [corner(a, j, r_out), corner(a, j + 1, r_out), corner(a + 1, j + 1, r_out),
-                 corner(a + 1, j, r_out)]
-            i = [corner(a, j, r_in), corner(a, j + 1, r_in), corner(a + 1, j + 1, r_in),
-                 corner(a + 1, j, r_in)]
+            o = [
+                corner(a, j, r_out),
+                corner(a, j + 1, r_out),
+                corner(a + 1, j + 1, r_out),
+                corner(a + 1, j, r_out),
+            ]
+            i = [
+                corner(a, j, r_in),
+                corner(a, j + 1, r_in),
+                corner(a + 1, j + 1, r_in),
+                corner(a + 1, j, r_in),
+            ]
             centre = sum(o) / 4.0
             quad(*o, centre)
             quad(*i, -centre)
@@ -115,6 +130,7 @@ def shell_meshes(params) -> dict[str, trimesh.Trimesh]:
 
     return {
         "shell_upper": _shell(params.shell_radius, params.shell_thickness, upper=True),
-        "shell_lower": _shell(params.shell_radius, params.shell_thickness, upper=False,
-                              cut_test=in_slot),
+        "shell_lower": _shell(
+            params.shell_radius, params.shell_thickness, upper=False, cut_test=in_slot
+        ),
     }

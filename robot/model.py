@@ -62,7 +62,9 @@ class RobotParams:
     battery_height: float = -0.03  # m, centre below the sphere centre
     electronics_mass: float = 0.30  # kg, disc above the battery
     electronics_height: float = 0.0  # m
-    lid_open_angle: float = math.radians(90.0)  # rad, body hinge travel (mechanical stop just beyond)
+    lid_open_angle: float = math.radians(
+        90.0
+    )  # rad, body hinge travel (mechanical stop just beyond)
     lid_torque: float = 2.0  # N*m, body hinge motor limit
     lid_kp: float = 8.0  # N*m/rad
     # Legs.
@@ -109,8 +111,13 @@ class RobotParams:
     @property
     def total_mass(self) -> float:
         wheel = self.wheel_mass
-        return (self.lower_shell_mass + self.upper_shell_mass + self.battery_mass
-                + self.electronics_mass + 3 * (self.hip_mass + self.leg_mass + wheel))
+        return (
+            self.lower_shell_mass
+            + self.upper_shell_mass
+            + self.battery_mass
+            + self.electronics_mass
+            + 3 * (self.hip_mass + self.leg_mass + wheel)
+        )
 
     @property
     def stance_height(self) -> float:
@@ -144,13 +151,17 @@ def leg_layout(p: RobotParams) -> list[Leg]:
         # The hip sits where the folded leg puts its wheel near the body axis.
         out = math.cos(turn) * radial + math.sin(turn) * tangential
         hip = p.fold_radius * radial + p.leg_length * math.sin(p.leg_retract_tilt) * out
-        legs.append(Leg(
-            name=name, yaw=yaw,
-            hip_pos=hip + np.array([0.0, 0.0, p.hip_height]),
-            hip_axis=axis,
-            sweep_radius=p.leg_length + p.wheel_radius + 0.012,
-            toe=sign * p.wheel_toe, turn=turn,
-        ))
+        legs.append(
+            Leg(
+                name=name,
+                yaw=yaw,
+                hip_pos=hip + np.array([0.0, 0.0, p.hip_height]),
+                hip_axis=axis,
+                sweep_radius=p.leg_length + p.wheel_radius + 0.012,
+                toe=sign * p.wheel_toe,
+                turn=turn,
+            )
+        )
     return legs
 
 
@@ -194,86 +205,190 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
     if wheels not in WHEEL_MODELS:
         raise ValueError(f"wheels must be one of {WHEEL_MODELS}, not {wheels!r}")
     R = p.shell_radius
-    spec.add_mesh(name="shell_lower", file="shell_lower.stl",
-                  inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT)
-    spec.add_mesh(name="shell_upper", file="shell_upper.stl",
-                  inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT)
+    spec.add_mesh(
+        name="shell_lower",
+        file="shell_lower.stl",
+        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT,
+    )
+    spec.add_mesh(
+        name="shell_upper",
+        file="shell_upper.stl",
+        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT,
+    )
 
     body = spec.worldbody.add_body(name="body", pos=[0, 0, R])
     body.add_freejoint(name="root")
     # Collision proxy of the closed sphere: massless, smooth.
-    body.add_geom(name="body_sphere", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R, 0, 0],
-                  mass=0.0, contype=0, conaffinity=GROUND_BIT | WALL_BIT, group=3,
-                  rgba=[0.9, 0.5, 0.2, 0.0], friction=[0.8, 0.005, 0.0001])
-    body.add_geom(name="shell_lower", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="shell_lower",
-                  mass=p.lower_shell_mass, contype=0, conaffinity=0, rgba=COLORS["shell"])
+    body.add_geom(
+        name="body_sphere",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[R, 0, 0],
+        mass=0.0,
+        contype=0,
+        conaffinity=GROUND_BIT | WALL_BIT,
+        group=3,
+        rgba=[0.9, 0.5, 0.2, 0.0],
+        friction=[0.8, 0.005, 0.0001],
+    )
+    body.add_geom(
+        name="shell_lower",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="shell_lower",
+        mass=p.lower_shell_mass,
+        contype=0,
+        conaffinity=0,
+        rgba=COLORS["shell"],
+    )
     bx, by, bz = p.battery_size
-    body.add_geom(name="battery", type=mujoco.mjtGeom.mjGEOM_BOX,
-                  size=[bx / 2, by / 2, bz / 2], pos=[0, 0, p.battery_height],
-                  mass=p.battery_mass, contype=0, conaffinity=0, rgba=COLORS["shell_inner"])
-    body.add_geom(name="electronics", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                  size=[0.05, 0.006, 0], pos=[0, 0, p.electronics_height],
-                  mass=p.electronics_mass, contype=0, conaffinity=0,
-                  rgba=[0.1, 0.45, 0.2, 1.0])
+    body.add_geom(
+        name="battery",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[bx / 2, by / 2, bz / 2],
+        pos=[0, 0, p.battery_height],
+        mass=p.battery_mass,
+        contype=0,
+        conaffinity=0,
+        rgba=COLORS["shell_inner"],
+    )
+    body.add_geom(
+        name="electronics",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.05, 0.006, 0],
+        pos=[0, 0, p.electronics_height],
+        mass=p.electronics_mass,
+        contype=0,
+        conaffinity=0,
+        rgba=[0.1, 0.45, 0.2, 1.0],
+    )
     body.add_site(name="imu", pos=[0, 0, p.electronics_height], size=[0.005, 0, 0])
     for side, sign in (("left", 1.0), ("right", -1.0)):
         yaw = sign * p.ir_yaw
         r = math.sqrt(R**2 - p.ir_height**2) - 0.004
         # Rangefinders measure along the site's +z axis: turn z onto the viewing direction.
-        body.add_site(name=f"ir_{side}", pos=[r * math.cos(yaw), r * math.sin(yaw), p.ir_height],
-                      quat=_quat_from_to(np.array([0, 0, 1.0]),
-                                         np.array([math.cos(yaw), math.sin(yaw), 0.0])),
-                      size=[0.006, 0, 0], rgba=[0.8, 0.1, 0.1, 1.0])
+        body.add_site(
+            name=f"ir_{side}",
+            pos=[r * math.cos(yaw), r * math.sin(yaw), p.ir_height],
+            quat=_quat_from_to(
+                np.array([0, 0, 1.0]), np.array([math.cos(yaw), math.sin(yaw), 0.0])
+            ),
+            size=[0.006, 0, 0],
+            rgba=[0.8, 0.1, 0.1, 1.0],
+        )
 
     # Lid on the body hinge at the rear of the rim.
     lid = body.add_body(name="lid", pos=[-R, 0, 0])
-    lid.add_joint(name="body_hinge", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
-                  range=[-0.02, p.lid_open_angle + 0.02], damping=0.05, armature=0.002)
-    lid.add_geom(name="shell_upper", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="shell_upper",
-                 pos=[R, 0, 0], mass=p.upper_shell_mass, contype=0, conaffinity=WALL_BIT,
-                 rgba=COLORS["shell"])
+    lid.add_joint(
+        name="body_hinge",
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[0, -1, 0],
+        range=[-0.02, p.lid_open_angle + 0.02],
+        damping=0.05,
+        armature=0.002,
+    )
+    lid.add_geom(
+        name="shell_upper",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="shell_upper",
+        pos=[R, 0, 0],
+        mass=p.upper_shell_mass,
+        contype=0,
+        conaffinity=WALL_BIT,
+        rgba=COLORS["shell"],
+    )
 
     legs = leg_layout(p)
     tilt0 = p.leg_retract_tilt
     for leg in legs:
-        body.add_geom(name=f"hip_{leg.name}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                      size=[0.012, 0.014, 0.012], pos=leg.hip_pos.tolist(),
-                      quat=_quat_z(leg.yaw), mass=p.hip_mass, contype=0, conaffinity=0,
-                      rgba=COLORS["leg"])
-        lb = body.add_body(name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(),
-                           quat=_quat_z(leg.yaw + leg.turn))
-        lb.add_joint(name=f"leg_{leg.name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
-                     range=[-0.05, p.leg_stance_angle + 0.6], damping=p.leg_damping,
-                     armature=0.002)
+        body.add_geom(
+            name=f"hip_{leg.name}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.012, 0.014, 0.012],
+            pos=leg.hip_pos.tolist(),
+            quat=_quat_z(leg.yaw),
+            mass=p.hip_mass,
+            contype=0,
+            conaffinity=0,
+            rgba=COLORS["leg"],
+        )
+        lb = body.add_body(
+            name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(), quat=_quat_z(leg.yaw + leg.turn)
+        )
+        lb.add_joint(
+            name=f"leg_{leg.name}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0, -1, 0],
+            range=[-0.05, p.leg_stance_angle + 0.6],
+            damping=p.leg_damping,
+            armature=0.002,
+        )
         # Folded leg direction in the leg frame (x radial, z up).
         d0 = np.array([-math.sin(tilt0), 0.0, -math.cos(tilt0)])
         end = p.leg_length * d0
-        lb.add_geom(name=f"leg_{leg.name}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                    fromto=[0, 0, 0, *end.tolist()], size=[p.leg_radius, 0, 0],
-                    mass=p.leg_mass, contype=0, conaffinity=WALL_BIT, rgba=COLORS["leg"])
+        lb.add_geom(
+            name=f"leg_{leg.name}",
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[0, 0, 0, *end.tolist()],
+            size=[p.leg_radius, 0, 0],
+            mass=p.leg_mass,
+            contype=0,
+            conaffinity=WALL_BIT,
+            rgba=COLORS["leg"],
+        )
         # Axle: horizontal in the stance, radial turned by the toe angle. At joint angle 0 the
         # leg frame is the stance frame rotated back by the stance angle about the hip axis.
         qs = p.leg_stance_angle
         axle_stance = np.array([math.cos(leg.toe - leg.turn), math.sin(leg.toe - leg.turn), 0.0])
-        rot = np.array([[math.cos(qs), 0, -math.sin(qs)], [0, 1, 0], [math.sin(qs), 0, math.cos(qs)]])
+        rot = np.array(
+            [[math.cos(qs), 0, -math.sin(qs)], [0, 1, 0], [math.sin(qs), 0, math.cos(qs)]]
+        )
         axle = rot.T @ axle_stance
         axle /= np.linalg.norm(axle)
-        wb = lb.add_body(name=f"wheel_{leg.name}", pos=end.tolist(),
-                         quat=_quat_from_to(np.array([0, 0, 1.0]), axle))
-        wb.add_joint(name=f"wheel_{leg.name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
-                     damping=1e-4, armature=1e-5)
+        wb = lb.add_body(
+            name=f"wheel_{leg.name}",
+            pos=end.tolist(),
+            quat=_quat_from_to(np.array([0, 0, 1.0]), axle),
+        )
+        # The motor's torque limit applies to the sum of its two actuators (see below).
+        wb.add_joint(
+            name=f"wheel_{leg.name}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0, 0, 1],
+            damping=1e-4,
+            armature=1e-5,
+            actfrclimited=True,
+            actfrcrange=[-p.wheel_torque, p.wheel_torque],
+        )
         if wheels == "friction":
-            wb.add_geom(name=f"wheel_{leg.name}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                        size=[p.wheel_radius, p.wheel_half_width, 0], mass=p.wheel_mass,
-                        contype=0, conaffinity=WALL_BIT, rgba=COLORS["wheel"], group=3)
-            wb.add_geom(name=f"wheel_{leg.name}_visual", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                        size=[p.wheel_radius, p.wheel_half_width, 0], mass=0.0, contype=0,
-                        conaffinity=0, rgba=COLORS["wheel"])
+            wb.add_geom(
+                name=f"wheel_{leg.name}",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                size=[p.wheel_radius, p.wheel_half_width, 0],
+                mass=p.wheel_mass,
+                contype=0,
+                conaffinity=WALL_BIT,
+                rgba=COLORS["wheel"],
+                group=3,
+            )
+            wb.add_geom(
+                name=f"wheel_{leg.name}_visual",
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[p.wheel_radius, p.wheel_half_width, 0],
+                mass=0.0,
+                contype=0,
+                conaffinity=0,
+                rgba=COLORS["wheel"],
+            )
         else:
             hub_r = p.wheel_radius - 2 * p.roller_radius
-            wb.add_geom(name=f"wheel_{leg.name}_hub", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                        size=[hub_r, p.wheel_half_width * 0.8, 0], mass=p.wheel_mass,
-                        contype=0, conaffinity=0, rgba=COLORS["wheel"])
+            wb.add_geom(
+                name=f"wheel_{leg.name}_hub",
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[hub_r, p.wheel_half_width * 0.8, 0],
+                mass=p.wheel_mass,
+                contype=0,
+                conaffinity=0,
+                rgba=COLORS["wheel"],
+            )
             rc = p.wheel_radius - p.roller_radius
             half = math.pi / p.roller_count
             roller_half_len = max(rc * math.tan(half) - p.roller_radius * 0.6, 1e-4)
@@ -281,19 +396,34 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
                 psi = 2 * half * i
                 centre = [rc * math.cos(psi), rc * math.sin(psi), 0.0]
                 tangent = np.array([-math.sin(psi), math.cos(psi), 0.0])
-                rb = wb.add_body(name=f"roller_{leg.name}_{i}", pos=centre,
-                                 quat=_quat_from_to(np.array([0, 0, 1.0]), tangent))
-                rb.add_joint(name=f"roller_{leg.name}_{i}", type=mujoco.mjtJoint.mjJNT_HINGE,
-                             axis=[0, 0, 1], damping=p.roller_damping, armature=p.roller_armature)
-                rb.add_geom(name=f"roller_{leg.name}_{i}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                            size=[p.roller_radius, roller_half_len, 0], mass=p.roller_mass,
-                            contype=0, conaffinity=GROUND_BIT | WALL_BIT,
-                            friction=[p.ground_friction, 0.005, 0.0001], rgba=COLORS["roller"])
+                rb = wb.add_body(
+                    name=f"roller_{leg.name}_{i}",
+                    pos=centre,
+                    quat=_quat_from_to(np.array([0, 0, 1.0]), tangent),
+                )
+                rb.add_joint(
+                    name=f"roller_{leg.name}_{i}",
+                    type=mujoco.mjtJoint.mjJNT_HINGE,
+                    axis=[0, 0, 1],
+                    damping=p.roller_damping,
+                    armature=p.roller_armature,
+                )
+                rb.add_geom(
+                    name=f"roller_{leg.name}_{i}",
+                    type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                    size=[p.roller_radius, roller_half_len, 0],
+                    mass=p.roller_mass,
+                    contype=0,
+                    conaffinity=GROUND_BIT | WALL_BIT,
+                    friction=[p.ground_friction, 0.005, 0.0001],
+                    rgba=COLORS["roller"],
+                )
 
     # Actuators, in the order M1..M7 do not map one to one: see robot.mapping.
     for leg in legs:
-        a = spec.add_actuator(name=f"leg_{leg.name}", target=f"leg_{leg.name}",
-                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a = spec.add_actuator(
+            name=f"leg_{leg.name}", target=f"leg_{leg.name}", trntype=mujoco.mjtTrn.mjTRN_JOINT
+        )
         a.set_to_position(kp=p.leg_kp, dampratio=1.0)
         a.forcelimited = True
         a.forcerange = [-p.leg_torque, p.leg_torque]
@@ -306,40 +436,63 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
     for leg in legs:
         # Wheel torque = drive - gain * speed * damp, with drive = gain*|M|*target speed and
         # damp = |M|: a speed loop whose gain scales with |M|, so M = 0 gives zero torque.
-        a = spec.add_actuator(name=f"wheel_{leg.name}_drive", target=f"wheel_{leg.name}",
-                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a = spec.add_actuator(
+            name=f"wheel_{leg.name}_drive",
+            target=f"wheel_{leg.name}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        )
         a.set_to_motor()
-        a.forcelimited = True
-        a.forcerange = [-p.wheel_torque, p.wheel_torque]
-        a = spec.add_actuator(name=f"wheel_{leg.name}_damp", target=f"wheel_{leg.name}",
-                              trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a = spec.add_actuator(
+            name=f"wheel_{leg.name}_damp",
+            target=f"wheel_{leg.name}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        )
         a.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
         a.gainprm[0:3] = [0.0, 0.0, -1.0]
         a.biastype = mujoco.mjtBias.mjBIAS_NONE
         a.ctrllimited = True
         a.ctrlrange = [0.0, max(p.wheel_brake_gain, p.wheel_gain)]
-        a.forcelimited = True
-        a.forcerange = [-max(p.wheel_torque, 2.0), max(p.wheel_torque, 2.0)]
 
     # Sensors.
     for side in ("left", "right"):
-        s = spec.add_sensor(name=f"ir_{side}", type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
-                            objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"ir_{side}")
+        s = spec.add_sensor(
+            name=f"ir_{side}",
+            type=mujoco.mjtSensor.mjSENS_RANGEFINDER,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"ir_{side}",
+        )
         s.intprm[0] = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST)
-    spec.add_sensor(name="accelerometer", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    spec.add_sensor(
+        name="accelerometer",
+        type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="imu",
+    )
     for leg in legs:
-        spec.add_sensor(name=f"pot_{leg.name}", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
-                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=f"leg_{leg.name}")
-    spec.add_sensor(name="pot_body_hinge", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
-                    objtype=mujoco.mjtObj.mjOBJ_JOINT, objname="body_hinge")
+        spec.add_sensor(
+            name=f"pot_{leg.name}",
+            type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=f"leg_{leg.name}",
+        )
+    spec.add_sensor(
+        name="pot_body_hinge",
+        type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+        objtype=mujoco.mjtObj.mjOBJ_JOINT,
+        objname="body_hinge",
+    )
     for leg in legs:
-        spec.add_sensor(name=f"wheel_speed_{leg.name}", type=mujoco.mjtSensor.mjSENS_JOINTVEL,
-                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=f"wheel_{leg.name}")
+        spec.add_sensor(
+            name=f"wheel_speed_{leg.name}",
+            type=mujoco.mjtSensor.mjSENS_JOINTVEL,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=f"wheel_{leg.name}",
+        )
 
 
 # --------------------------------------------------------------------------------------------
 # Arenas. Each builder adds static geoms to the world and returns the default start pose.
+
 
 @dataclass(frozen=True)
 class ArenaConfig:
@@ -358,8 +511,14 @@ class ArenaConfig:
     ramp_length: float = 1.2  # m, along the slope
 
 
-def _wall(spec: mujoco.MjSpec, name: str, a: np.ndarray, b: np.ndarray, cfg: ArenaConfig,
-          inside: np.ndarray) -> None:
+def _wall(
+    spec: mujoco.MjSpec,
+    name: str,
+    a: np.ndarray,
+    b: np.ndarray,
+    cfg: ArenaConfig,
+    inside: np.ndarray,
+) -> None:
     """A wall whose face towards ``inside`` runs along the segment a-b."""
     u = b - a
     length = float(np.linalg.norm(u))
@@ -370,11 +529,19 @@ def _wall(spec: mujoco.MjSpec, name: str, a: np.ndarray, b: np.ndarray, cfg: Are
     centre = 0.5 * (a + b) + 0.5 * cfg.wall_thickness * n
     yaw = math.atan2(u[1], u[0])
     spec.worldbody.add_geom(
-        name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.5 * length + 0.5 * cfg.wall_thickness, 0.5 * cfg.wall_thickness,
-              0.5 * cfg.wall_height],
-        pos=[centre[0], centre[1], 0.5 * cfg.wall_height], quat=_quat_z(yaw),
-        contype=WALL_BIT, conaffinity=0, rgba=COLORS["wall"])
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[
+            0.5 * length + 0.5 * cfg.wall_thickness,
+            0.5 * cfg.wall_thickness,
+            0.5 * cfg.wall_height,
+        ],
+        pos=[centre[0], centre[1], 0.5 * cfg.wall_height],
+        quat=_quat_z(yaw),
+        contype=WALL_BIT,
+        conaffinity=0,
+        rgba=COLORS["wall"],
+    )
 
 
 def _arena_flat(spec, cfg):
@@ -397,10 +564,15 @@ def _arena_room(spec, cfg):
     c = [np.array(v, float) for v in ((-h, -h), (h, -h), (h, h), (-h, h))]
     for i in range(4):
         _wall(spec, f"wall_room_{i}", c[i], c[(i + 1) % 4], cfg, np.zeros(2))
-    spec.worldbody.add_geom(name="obstacle_pillar", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                            size=[0.15, 0.5 * cfg.wall_height, 0],
-                            pos=[0.9, 0.8, 0.5 * cfg.wall_height], contype=WALL_BIT,
-                            conaffinity=0, rgba=COLORS["obstacle"])
+    spec.worldbody.add_geom(
+        name="obstacle_pillar",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.15, 0.5 * cfg.wall_height, 0],
+        pos=[0.9, 0.8, 0.5 * cfg.wall_height],
+        contype=WALL_BIT,
+        conaffinity=0,
+        rgba=COLORS["obstacle"],
+    )
     return (0.0, 0.0, 0.0)
 
 
@@ -416,16 +588,27 @@ def _arena_obstacles(spec, cfg):
         name = f"obstacle_{placed}"
         if placed % 2 == 0:
             sx, sy = rng.uniform(0.08, 0.25, size=2)
-            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
-                                    size=[sx, sy, 0.5 * cfg.wall_height],
-                                    pos=[xy[0], xy[1], 0.5 * cfg.wall_height], quat=_quat_z(yaw),
-                                    contype=WALL_BIT, conaffinity=0, rgba=COLORS["obstacle"])
+            spec.worldbody.add_geom(
+                name=name,
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[sx, sy, 0.5 * cfg.wall_height],
+                pos=[xy[0], xy[1], 0.5 * cfg.wall_height],
+                quat=_quat_z(yaw),
+                contype=WALL_BIT,
+                conaffinity=0,
+                rgba=COLORS["obstacle"],
+            )
         else:
             r = rng.uniform(0.06, 0.2)
-            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                                    size=[r, 0.5 * cfg.wall_height, 0],
-                                    pos=[xy[0], xy[1], 0.5 * cfg.wall_height],
-                                    contype=WALL_BIT, conaffinity=0, rgba=COLORS["obstacle"])
+            spec.worldbody.add_geom(
+                name=name,
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[r, 0.5 * cfg.wall_height, 0],
+                pos=[xy[0], xy[1], 0.5 * cfg.wall_height],
+                contype=WALL_BIT,
+                conaffinity=0,
+                rgba=COLORS["obstacle"],
+            )
         placed += 1
     return (0.0, 0.0, 0.0)
 
@@ -438,10 +621,16 @@ def _arena_ramp(spec, cfg):
     top = np.array([-0.5 * L * math.cos(th), 0.0, 0.5 * L * math.sin(th)])
     normal = np.array([math.sin(th), 0.0, math.cos(th)])
     centre = top - 0.5 * t * normal
-    spec.worldbody.add_geom(name="ramp", type=mujoco.mjtGeom.mjGEOM_BOX,
-                            size=[0.5 * L, 0.6, 0.5 * t], pos=centre.tolist(),
-                            quat=[math.cos(th / 2), 0.0, math.sin(th / 2), 0.0],
-                            contype=GROUND_BIT, conaffinity=0, rgba=COLORS["ramp"])
+    spec.worldbody.add_geom(
+        name="ramp",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.5 * L, 0.6, 0.5 * t],
+        pos=centre.tolist(),
+        quat=[math.cos(th / 2), 0.0, math.sin(th / 2), 0.0],
+        contype=GROUND_BIT,
+        conaffinity=0,
+        rgba=COLORS["ramp"],
+    )
     return (-0.85 * L * math.cos(th), 0.0, 0.0)
 
 
@@ -485,15 +674,28 @@ def build_spec(
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
-                     rgb1=[0.86, 0.86, 0.84], rgb2=[0.78, 0.78, 0.76])
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        width=256,
+        height=256,
+        rgb1=[0.86, 0.86, 0.84],
+        rgb2=[0.78, 0.78, 0.76],
+    )
     spec.add_material(name="grid", texrepeat=[8, 8], textures=["", "grid"])
-    spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], castshadow=False,
-                             diffuse=[0.7, 0.7, 0.7])
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[10, 10, 0.1],
-                            contype=GROUND_BIT, conaffinity=0, material="grid",
-                            friction=[params.ground_friction, 0.005, 0.0001])
+    spec.worldbody.add_light(
+        name="sun", pos=[0, 0, 4], dir=[0, 0, -1], castshadow=False, diffuse=[0.7, 0.7, 0.7]
+    )
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[10, 10, 0.1],
+        contype=GROUND_BIT,
+        conaffinity=0,
+        material="grid",
+        friction=[params.ground_friction, 0.005, 0.0001],
+    )
     _add_robot(spec, params, wheels)
     start = ARENA_BUILDERS[arena](spec, arena_config)
     if wheels == "friction":
@@ -501,13 +703,25 @@ def build_spec(
         # (the axle, where the rollers roll) for capsule-plane contacts. Against a box (ramp)
         # the first tangent is not the axle, so the ramp pair uses isotropic friction.
         for name in LEG_NAMES:
-            spec.add_pair(name=f"floor_wheel_{name}", geomname1="floor",
-                          geomname2=f"wheel_{name}", condim=3,
-                          friction=[params.axle_friction, params.ground_friction, 0.005,
-                                    0.0001, 0.0001])
+            spec.add_pair(
+                name=f"floor_wheel_{name}",
+                geomname1="floor",
+                geomname2=f"wheel_{name}",
+                condim=3,
+                friction=[params.axle_friction, params.ground_friction, 0.005, 0.0001, 0.0001],
+            )
             if arena == "ramp":
-                spec.add_pair(name=f"ramp_wheel_{name}", geomname1="ramp",
-                              geomname2=f"wheel_{name}", condim=3,
-                              friction=[params.ground_friction, params.ground_friction, 0.005,
-                                        0.0001, 0.0001])
+                spec.add_pair(
+                    name=f"ramp_wheel_{name}",
+                    geomname1="ramp",
+                    geomname2=f"wheel_{name}",
+                    condim=3,
+                    friction=[
+                        params.ground_friction,
+                        params.ground_friction,
+                        0.005,
+                        0.0001,
+                        0.0001,
+                    ],
+                )
     return spec, start

@@ -11,7 +11,6 @@ from __future__ import annotations
 import io
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
@@ -31,17 +30,20 @@ STARTS = ("transformed", "dormant")
 #: Standard deviation of the IR distance noise (m), drawn from the simulation's seed.
 IR_NOISE = 0.005
 #: Inputs at start: free path, wheels, transformed (or dormant), sidestep right.
-DEFAULT_INPUTS = {"transformed": (-1.0, -1.0, 0.0, 0.0, 0.0),
-                  "dormant": (-1.0, -1.0, 0.0, 1.0, 0.0)}
+DEFAULT_INPUTS = {
+    "transformed": (-1.0, -1.0, 0.0, 0.0, 0.0),
+    "dormant": (-1.0, -1.0, 0.0, 1.0, 0.0),
+}
 #: Controller updates run before t = 0 so its outputs have settled on the start inputs.
 CONTROLLER_WARMUP_STEPS = 5
+#: IR noise samples drawn at a time.
+NOISE_BLOCK = 1024
 
 
 class SimulationDiverged(RuntimeError):
     """The physics state became non-finite or MuJoCo raised a warning."""
 
 
-@dataclass
 class Trace:
     """Recorded signals, one row per control period.
 
@@ -49,69 +51,73 @@ class Trace:
     M1..M7; ``pose`` (N, 3) x, y (m), yaw (rad); ``ir_distance`` (N, 2) left, right (m,
     -1 = nothing in range); ``proximity`` (N, 2); ``leg_angle`` (N, 3) rear, left, right (rad);
     ``lid_angle`` (N,) rad; ``activity`` (N, K) outputs of the neurons named in ``neurons``.
+    All are views of one preallocated array that grows by doubling.
     """
 
-    neurons: tuple[str, ...] = ()
-    _n: int = 0
-    _cap: int = 0
-    _data: dict[str, np.ndarray] = field(default_factory=dict)
+    #: Column slices of the fields in the underlying array.
+    FIELDS = {
+        "time": 0,
+        "inputs": slice(1, 6),
+        "motors": slice(6, 13),
+        "pose": slice(13, 16),
+        "ir_distance": slice(16, 18),
+        "proximity": slice(18, 20),
+        "leg_angle": slice(20, 23),
+        "lid_angle": 23,
+    }
+    _FIXED = 24
 
-    _WIDTH = {"time": 1, "inputs": 5, "motors": 7, "pose": 3, "ir_distance": 2,
-              "proximity": 2, "leg_angle": 3, "lid_angle": 1}
+    def __init__(self, neurons: Sequence[str] = ()) -> None:
+        self.clear(neurons)
 
     def clear(self, neurons: Sequence[str] = ()) -> None:
         self.neurons = tuple(neurons)
         self._n = 0
-        self._cap = 0
-        self._data = {}
+        self._arr = np.zeros((256, self._FIXED + len(self.neurons)))
 
-    def _grow(self) -> None:
-        cap = max(256, 2 * self._cap)
-        widths = dict(self._WIDTH, activity=len(self.neurons))
-        new = {k: np.zeros((cap, w)) for k, w in widths.items()}
-        for k, arr in self._data.items():
-            new[k][: self._n] = arr[: self._n]
-        self._data = new
-        self._cap = cap
-
-    def append(self, **row: Any) -> None:
-        if self._n == self._cap:
-            self._grow()
-        i = self._n
-        for k, v in row.items():
-            self._data[k][i] = v
+    def _row(self) -> np.ndarray:
+        if self._n == len(self._arr):
+            self._arr = np.concatenate([self._arr, np.zeros_like(self._arr)])
+        row = self._arr[self._n]
         self._n += 1
+        return row
 
     def __len__(self) -> int:
         return self._n
 
     def __getattr__(self, name: str) -> np.ndarray:
-        if name.startswith("_") or name not in {*self._WIDTH, "activity"}:
-            raise AttributeError(name)
-        if not self._data:
-            width = len(self.neurons) if name == "activity" else self._WIDTH[name]
-            return np.zeros((0,) if width == 1 else (0, width))
-        arr = self._data[name][: self._n]
-        return arr[:, 0] if self._WIDTH.get(name) == 1 else arr
+        if name == "activity":
+            return self._arr[: self._n, self._FIXED :]
+        if name in Trace.FIELDS:
+            return self._arr[: self._n, Trace.FIELDS[name]]
+        raise AttributeError(name)
 
     def columns(self) -> list[str]:
-        cols = ["time", *(f"I{i}" for i in range(1, 6)), *(f"M{i}" for i in range(1, 8)),
-                "x", "y", "yaw", "ir_left", "ir_right", "prox_left", "prox_right",
-                *(f"leg_{n}" for n in LEG_NAMES), "lid"]
+        cols = [
+            "time",
+            *(f"I{i}" for i in range(1, 6)),
+            *(f"M{i}" for i in range(1, 8)),
+            "x",
+            "y",
+            "yaw",
+            "ir_left",
+            "ir_right",
+            "prox_left",
+            "prox_right",
+            *(f"leg_{n}" for n in LEG_NAMES),
+            "lid",
+        ]
         return cols + [f"act_{n}" for n in self.neurons]
 
     def to_array(self) -> np.ndarray:
-        """All signals as one (N, C) array in the order of :meth:`columns`."""
-        if not self._data:
-            return np.zeros((0, len(self.columns())))
-        keys = (*self._WIDTH, "activity")
-        return np.hstack([self._data[k][: self._n] for k in keys])
+        """All signals as one (N, C) array in the order of :meth:`columns` (a copy)."""
+        return self._arr[: self._n].copy()
 
     def to_csv(self, path: str | None = None) -> str:
         """The trace as CSV text (written to ``path`` if given)."""
         buf = io.StringIO()
         buf.write(",".join(self.columns()) + "\n")
-        np.savetxt(buf, self.to_array(), delimiter=",", fmt="%.6g")
+        np.savetxt(buf, self._arr[: self._n], delimiter=",", fmt="%.6g")
         text = buf.getvalue()
         if path is not None:
             with open(path, "w") as f:
@@ -185,21 +191,29 @@ class Simulation:
             return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
 
         self._s_ir = slice(sensor("ir_left").start, sensor("ir_right").stop)
+        self._i_ir = self._s_ir.start
         self._s_acc = sensor("accelerometer")
-        self._s_pot = slice(sensor(f"pot_{LEG_NAMES[0]}").start, sensor(f"pot_{LEG_NAMES[-1]}").stop)
+        self._s_pot = slice(
+            sensor(f"pot_{LEG_NAMES[0]}").start, sensor(f"pot_{LEG_NAMES[-1]}").stop
+        )
         self._s_lid = sensor("pot_body_hinge").start
-        self._s_wheel = slice(sensor(f"wheel_speed_{LEG_NAMES[0]}").start,
-                              sensor(f"wheel_speed_{LEG_NAMES[-1]}").stop)
-        self._a_leg = np.array([m.actuator(f"leg_{n}").id for n in LEG_NAMES])
+        self._i_lid = self._s_lid
+        self._s_wheel = slice(
+            sensor(f"wheel_speed_{LEG_NAMES[0]}").start, sensor(f"wheel_speed_{LEG_NAMES[-1]}").stop
+        )
+        self._a_leg = [m.actuator(f"leg_{n}").id for n in LEG_NAMES]
         self._a_lid = m.actuator("body_hinge").id
-        self._a_drive = np.array([m.actuator(f"wheel_{n}_drive").id for n in LEG_NAMES])
-        self._a_damp = np.array([m.actuator(f"wheel_{n}_damp").id for n in LEG_NAMES])
+        self._a_drive = [m.actuator(f"wheel_{n}_drive").id for n in LEG_NAMES]
+        self._a_damp = [m.actuator(f"wheel_{n}_damp").id for n in LEG_NAMES]
         self._q_leg = np.array([m.jnt_qposadr[m.joint(f"leg_{n}").id] for n in LEG_NAMES])
         self._q_lid = int(m.jnt_qposadr[m.joint("body_hinge").id])
         robot_bodies = {i for i in range(m.nbody) if m.body_rootid[i] == m.body("body").id}
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
         self._wall_geom = (m.geom_bodyid == 0) & ((m.geom_contype & WALL_BIT) != 0)
-        self._front = np.array([False, True, True])
+        self._has_walls = bool(self._wall_geom.any())
+        #: Wheels held by the brake while legged (the front ones; the rear one rolls freely).
+        self._brake = [name != "rear" for name in LEG_NAMES]
+        self._cos_upright = math.cos(mapping.UPRIGHT_TOLERANCE)
 
     @property
     def controller(self) -> Any:
@@ -235,7 +249,9 @@ class Simulation:
         self._warm_up()
         self._clear_trace()
         self._wall_contacts = 0
-        self._walls_touching = np.zeros(m.ngeom, dtype=bool)
+        self._walls_touching: set[int] = set()
+        self._noise_buf: list[list[float]] = []
+        self._noise_i = 0
         self._warnings = self._warning_count()
         self._sensors_cache = None
         del p
@@ -252,7 +268,7 @@ class Simulation:
         d.qpos[self._q_leg] = legs
         d.qpos[self._q_lid] = lid
         d.qvel[:] = 0.0
-        self._leg_tgt = legs.copy()
+        self._leg_tgt = legs.tolist()
         d.ctrl[:] = 0.0
         d.ctrl[self._a_leg] = legs
         d.ctrl[self._a_lid] = lid
@@ -269,7 +285,7 @@ class Simulation:
 
     # ---------------------------------------------------------------- queries
     def _warning_count(self) -> int:
-        return int(sum(w.number for w in self.data.warning))
+        return int(self.data.warning.number.sum())
 
     @property
     def time(self) -> float:
@@ -290,7 +306,7 @@ class Simulation:
 
     @property
     def mode(self) -> str:
-        """"dormant", "transforming", "wheeled" or "legged", from the potentiometers."""
+        """ "dormant", "transforming", "wheeled" or "legged", from the potentiometers."""
         p = self.params
         pots = self.data.sensordata[self._s_pot]
         lid = self.data.sensordata[self._s_lid]
@@ -320,70 +336,105 @@ class Simulation:
         }
 
     # ------------------------------------------------------------------- loop
+    def _noise(self) -> tuple[float, float]:
+        if self._noise_i >= len(self._noise_buf):
+            self._noise_buf = self._rng.normal(0.0, IR_NOISE, (NOISE_BLOCK, 2)).tolist()
+            self._noise_i = 0
+        n = self._noise_buf[self._noise_i]
+        self._noise_i += 1
+        return n[0], n[1]
+
     def step(self) -> np.ndarray:
         """One control period. Returns the motor neuron outputs M1..M7 used in it."""
+        # Plain floats for the few signals of one period: numpy's per-call overhead on
+        # 2- and 3-element arrays would cost more than the arithmetic.
         m, d, p = self.model, self.data, self.params
         sd = d.sensordata
-        ir = sd[self._s_ir] + self._rng.normal(0.0, IR_NOISE, 2)
-        ir = np.where(sd[self._s_ir] < 0.0, -1.0, ir)
-        prox = mapping.proximity(ir, p)
+        raw_l, raw_r = float(sd[self._i_ir]), float(sd[self._i_ir + 1])
+        n_l, n_r = self._noise()
+        ir_l = raw_l + n_l if raw_l >= 0.0 else -1.0
+        ir_r = raw_r + n_r if raw_r >= 0.0 else -1.0
+        rng_ir = p.ir_range
+        prox_l = 0.0 if ir_l < 0.0 else min(1.0, max(0.0, 1.0 - ir_l / rng_ir))
+        prox_r = 0.0 if ir_r < 0.0 else min(1.0, max(0.0, 1.0 - ir_r / rng_ir))
         inputs = self.inputs
         if self.ir_drives_inputs:
-            inputs[0:2] = 2.0 * prox - 1.0
-        motors = np.asarray(self._controller.step(inputs), dtype=float)
+            inputs[0] = 2.0 * prox_l - 1.0
+            inputs[1] = 2.0 * prox_r - 1.0
+        motors = self._controller.step(inputs)
         self._motors = motors
+        mo = motors.tolist() if isinstance(motors, np.ndarray) else [float(v) for v in motors]
 
-        # Legs: slew-limited targets; extension follows the potentiometers.
-        pots = sd[self._s_pot]
-        cmd = mapping.leg_target(motors[list(mapping.LEG_NEURON)], p)
-        dt = 1.0 / self.control_hz
-        tgt = self._leg_tgt + np.clip(cmd - self._leg_tgt, -mapping.LEG_SLEW * dt,
-                                      mapping.LEG_SLEW * dt)
-        rising = tgt > self._leg_tgt
-        if rising.any():
-            acc = sd[self._s_acc]
-            norm = math.sqrt(float(acc @ acc)) or 1.0
-            upright = acc[2] / norm > math.cos(mapping.UPRIGHT_TOLERANCE)
-            folded = pots < mapping.RETRACT_TOLERANCE
-            hold = rising & folded & (not upright)
-            tgt = np.where(rising, np.minimum(tgt, pots + mapping.LEG_EXTEND_LEAD), tgt)
-            tgt = np.where(hold, self._leg_tgt, tgt)
-        self._leg_tgt = tgt
+        # Legs: slew-limited targets; extension follows the potentiometers and waits for an
+        # upright body.
         ctrl = d.ctrl
-        ctrl[self._a_leg] = tgt
-        ctrl[self._a_lid] = mapping.lid_target(motors[mapping.LID_NEURON], p)
-        brake = self._front if inputs[2] > 0.5 else None
-        drive, damp = mapping.wheel_controls(motors[list(mapping.WHEEL_NEURON)], p, brake)
-        ctrl[self._a_drive] = drive
-        ctrl[self._a_damp] = damp
+        pots = sd[self._s_pot].tolist()
+        step_max = mapping.LEG_SLEW / self.control_hz
+        upright = None
+        tgt = self._leg_tgt
+        for k in range(3):
+            cmd = mapping.leg_target_scalar(mo[mapping.LEG_NEURON[k]], p)
+            old = tgt[k]
+            new = old + min(step_max, max(-step_max, cmd - old))
+            if new > old:
+                new = min(new, pots[k] + mapping.LEG_EXTEND_LEAD)
+                if pots[k] < mapping.RETRACT_TOLERANCE:
+                    if upright is None:
+                        ax, ay, az = sd[self._s_acc].tolist()
+                        norm = math.sqrt(ax * ax + ay * ay + az * az) or 1.0
+                        upright = az / norm > self._cos_upright
+                    if not upright:
+                        new = old
+            tgt[k] = new
+            ctrl[self._a_leg[k]] = new
+        ctrl[self._a_lid] = mapping.lid_target(mo[mapping.LID_NEURON], p)
+        legged = inputs[2] > 0.5
+        for k in range(3):
+            mk = mo[mapping.WHEEL_NEURON[k]]
+            if -mapping.WHEEL_DEADBAND < mk < mapping.WHEEL_DEADBAND:
+                mk = 0.0
+            gain = p.wheel_gain * abs(mk)
+            if legged and mk == 0.0 and self._brake[k]:
+                gain = p.wheel_brake_gain
+            ctrl[self._a_drive[k]] = -gain * mk * mapping.WHEEL_SIGN_LIST[k] * p.wheel_speed_max
+            ctrl[self._a_damp[k]] = gain
 
         mujoco.mj_step(m, d, nstep=self.substeps)
 
-        warnings = self._warning_count()
+        warnings = int(d.warning.number.sum())
         if warnings != self._warnings or not np.isfinite(d.qacc).all():
             self._warnings = warnings
-            raise SimulationDiverged(f"simulation diverged at t = {d.time:.3f} s "
-                                     f"({warnings} MuJoCo warnings)")
-        if d.ncon:
-            geoms = d.contact.geom[: d.ncon]
-            touching = np.zeros(m.ngeom, dtype=bool)
-            touching[geoms[self._wall_geom[geoms].any(axis=1)].ravel()] = True
-            touching &= self._wall_geom
-            self._wall_contacts += int(np.count_nonzero(touching & ~self._walls_touching))
-            self._walls_touching = touching
-        elif self._walls_touching.any():
-            self._walls_touching[:] = False
+            raise SimulationDiverged(
+                f"simulation diverged at t = {d.time:.3f} s ({warnings} MuJoCo warnings)"
+            )
+        if self._has_walls:
+            ncon = d.ncon
+            hit = None
+            if ncon:
+                geoms = d.contact.geom[:ncon]
+                mask = self._wall_geom[geoms]
+                if mask.any():
+                    hit = set(geoms[mask].tolist())
+            if hit:
+                self._wall_contacts += len(hit - self._walls_touching)
+                self._walls_touching = hit
+            elif self._walls_touching:
+                self._walls_touching = set()
 
         if self.record:
             q = d.qpos
-            yaw = math.atan2(2.0 * (q[3] * q[6] + q[4] * q[5]), 1.0 - 2.0 * (q[5] ** 2 + q[6] ** 2))
+            qw, qx, qy, qz = q[3], q[4], q[5], q[6]
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            row = self.trace._row()
+            row[0] = d.time
+            row[1:6] = inputs
+            row[6:13] = mo
+            row[13:16] = (q[0], q[1], yaw)
+            row[16:20] = (ir_l, ir_r, prox_l, prox_r)
+            row[20:23] = pots
+            row[23] = sd[self._i_lid]
             out = getattr(self._controller, "output", None)
-            act = (np.asarray(out) if out is not None
-                   else np.fromiter(self._controller.activity.values(), float))
-            self.trace.append(time=d.time, inputs=inputs, motors=motors,
-                              pose=(q[0], q[1], yaw), ir_distance=ir, proximity=prox,
-                              leg_angle=sd[self._s_pot], lid_angle=sd[self._s_lid],
-                              activity=act)
+            row[24:] = out if out is not None else list(self._controller.activity.values())
         return motors
 
     def run(self, seconds: float) -> None:

@@ -56,7 +56,9 @@ EXPECTED = {
     "without:VRN": set(BEHAVIOURS),  # only the rear wheel loses its turn assist
     "without:CPG": {"forward", "turning", "obstacle avoidance", "transformation"},
     "without:PSN": {"forward", "turning", "obstacle avoidance", "transformation"},
-    "Braitenberg": {"forward", "turning", "obstacle avoidance", "transformation"},
+    # No memory: the paper expects it to "turn several times ... or sometimes get stuck" in a
+    # corner, so corner escape is not predicted either way; counted as not predicted.
+    "Braitenberg": {"forward", "turning", "transformation"},
 }
 
 

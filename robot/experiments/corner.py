@@ -305,7 +305,9 @@ def _markdown(n: dict, files: list[str], trials: int, angles, seconds: float) ->
         f"{trials} seeded trials per controller and corner angle, {seconds:g} s each at most. "
         f"Start on the bisector {START_DISTANCE[0]:g}-{START_DISTANCE[1]:g} m from the vertex, "
         f"lateral offset up to +-{START_OFFSET:g} m, heading error up to +-{START_HEADING:g} deg, "
-        "facing the vertex; IR sensors drive I1 and I2.",
+        "facing the vertex; IR sensors drive I1 and I2. Trial i of a condition draws its start "
+        "and its IR noise from a seed made of the condition and i alone, so the results do "
+        "not depend on `--jobs`.",
         "",
         "**Escaped**: distance from the vertex reaches the starting distance + "
         f"{ESCAPE_MARGIN:g} m. **Single turn**: escaped with at most one turning episode. "
@@ -392,4 +394,11 @@ def _verdict(n: dict, angles) -> str:
             + ", ".join(f"{a:g}" for a, h in zip(angles, holds, strict=True) if not h)
             + " deg.",
         ]
+    lines += [
+        "",
+        "The baseline is `neuro.Braitenberg`: each IR signal reverses the opposite front wheel "
+        "through the MRC's input gain, with no recurrence, so its wheels stop where the two IR "
+        "readings balance. The comparison is with this baseline only; other memoryless designs "
+        "(a forward bias, other gains) are not tested here.",
+    ]
     return "\n".join(lines)

@@ -41,6 +41,7 @@ FREQ_TOL = 0.05  # relative: the paper says "approximately 0.8 Hz"
 PHASE_TOL_DEG = 15.0  # the paper reads pi/2 off a plot
 WHEEL_TOL = 0.15  # "about -1" / "zero activation"
 SIDESTEP_MIN_M = 0.02  # sideways displacement that counts as a step in a segment
+SIDESTEP_MAX_TURN_DEG = 30.0  # heading change in a sidestep segment worth pointing out
 
 
 def schedule(seconds_scale: float = 1.0) -> list[Segment]:
@@ -191,6 +192,28 @@ def _markdown(n: dict, files: list[str]) -> str:
                     verdict(abs(got - want) <= WHEEL_TOL),
                 )
             )
+    for seg, word, sign in (("F", "forward", 0), ("SR", "right", -1), ("SL", "left", 1)):
+        if sign == 0:
+            got = n["forward_F_m"]
+            rows.append(
+                (
+                    "travel on wheels (m, ahead)",
+                    "forward",
+                    f"{got:+.3f}",
+                    verdict(got > SIDESTEP_MIN_M),
+                )
+            )
+            continue
+        got = n[f"left_{seg}_m"]
+        ok = sign * got > SIDESTEP_MIN_M and abs(got) >= abs(n[f"forward_{seg}_m"])
+        rows.append(
+            (
+                f"sideways travel, I5 = {int(seg == 'SL')} (m, left +)",
+                f"to the {word}",
+                f"{got:+.3f}",
+                verdict(ok),
+            )
+        )
     out = [
         "The paper's input schedule with manual inputs (Fig. 3): wheels forward (F), "
         "legs with I5 = 0 (SR), legs with I5 = 1 (SL), wheels again. Measurements skip the "
@@ -200,8 +223,8 @@ def _markdown(n: dict, files: list[str]) -> str:
         "In forward motion the paper's M2 is the VRN output, 0 on a free path (the rear "
         "wheel rolls freely), so 0 is expected for M2 in every segment.",
         "",
-        "Displacement of the robot in each segment, in the frame of its heading at the "
-        "segment's start (left positive):",
+        "Distance travelled in each segment along the robot's own axes (each step projected "
+        "on the heading at that step; left positive):",
         "",
         table(
             ("segment", "forward (m)", "left (m)", "heading change (deg)", "speed (m/s)"),
@@ -237,6 +260,13 @@ def _motion_sentence(n: dict) -> str:
             f"(forward/backward {n['forward_SR_m']:+.3f} m and {n['forward_SL_m']:+.3f} m, "
             f"heading change {n['turn_SR_deg']:+.0f} and {n['turn_SL_deg']:+.0f} deg): the "
             "gait is not a clean sidestep."
+        )
+    turns = [n[f"turn_{s}_deg"] for s in ("SR", "SL")]
+    if max(abs(t) for t in turns) > SIDESTEP_MAX_TURN_DEG:
+        drift += (
+            f" The body also rotates while stepping ({turns[0]:+.0f} deg with I5 = 0, "
+            f"{turns[1]:+.0f} deg with I5 = 1), so the path over the ground is curved; the "
+            "paper does not say whether its sidestep keeps the heading."
         )
     return _direction_sentence(sr, sl, step) + drift
 

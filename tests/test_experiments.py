@@ -153,3 +153,17 @@ def test_run_writes_summary_and_rejects_unknown(tmp_path):
         "ablation",
         "all",
     }
+
+
+def test_all_writes_every_section(tmp_path):
+    path = experiments.run(
+        "all", tmp_path, trials=1, seconds_scale=0.25, progress=False, angles=(90.0,)
+    )
+    assert path == tmp_path / "results.md"
+    text = path.read_text()
+    assert "--seconds-scale 0.25" in text and "--angles 90" in text
+    for title in ("Fig. 3", "Fig. 4(a)", "Fig. 4(b)", "Fig. 4(c)", "Corner", "Ablation"):
+        assert f"## {title}" in text
+    for name in ("fig3", "fig4a", "fig4b", "fig4c", "corner_trajectories", "corner_measures"):
+        assert f"figures/{name}.png" in text
+        assert (tmp_path / "figures" / f"{name}.png").exists()

@@ -121,23 +121,34 @@ def run(
     """
     sections = run_sections(name, out, jobs, trials, seconds_scale, progress, angles)
     path = Path(out) / (RESULTS if name == "all" else SUMMARY)
-    path.write_text(render(name, sections, jobs, trials, seconds_scale))
+    path.write_text(render(name, sections, jobs, trials, seconds_scale, Path(out), angles))
     return path
 
 
 def render(
-    name: str, sections: list[Section], jobs: int, trials: int | None, seconds_scale: float
+    name: str,
+    sections: list[Section],
+    jobs: int,
+    trials: int | None,
+    seconds_scale: float,
+    out: Path | None = None,
+    angles: Sequence[float] = corner.ANGLES,
 ) -> str:
     """The markdown summary of ``sections``."""
     total = sum(s.seconds for s in sections)
     config = [
         f"`trisphere run {name}"
+        + (f" --out {out}" if out is not None else "")
         + (f" --jobs {jobs}" if jobs != 1 else "")
         + (f" --trials {trials}" if trials is not None else "")
+        + (f" --seconds-scale {seconds_scale:g}" if seconds_scale != 1.0 else "")
+        + (
+            " --angles " + ",".join(f"{a:g}" for a in angles)
+            if tuple(map(float, angles)) != corner.ANGLES and name in ("corner", "all")
+            else ""
+        )
         + "`"
     ]
-    if seconds_scale != 1.0:
-        config.append(f"durations scaled by {seconds_scale:g}")
     lines = [
         "# Reproducing the paper's experiments" if name == "all" else f"# Experiment `{name}`",
         "",

@@ -194,6 +194,7 @@ def run(
             else:
                 ok = sel[0]["ok"]
             n[f"{c}/{b}"] = ok
+            n[f"{c}/{b}/score"] = _score(sel, b)
             mark = "yes" if ok else "no"
             if ok != (b in EXPECTED[c]):
                 mark += " (!)"
@@ -225,7 +226,8 @@ def run(
             "wheel signal; the VRN only the rear wheel; the CPG and PSN only the legs)."
             if surprises
             else "Every result matches what the wiring predicts: the MRC feeds every wheel "
-            "signal, the VRN only the rear wheel, the CPG and PSN only the legs.",
+            "signal, the VRN only the rear wheel, the CPG and PSN only the legs (and the "
+            "memoryless baseline is not expected to escape corners reliably).",
             "",
             _degradation_sentence(n),
             "",
@@ -243,15 +245,41 @@ def _keys(rows: list[dict]) -> list[str]:
     return keys
 
 
+def _score(rows: list[dict], b: str) -> float:
+    """One number per behaviour, larger is better, to compare a condition with the full
+    network: distance ahead, the smaller of the two turns, escape rate, the smaller sideways
+    travel (0 unless the two directions differ), mean leg angle after opening."""
+    r = rows[0]
+    if b == "forward":
+        return r["forward_m"]
+    if b == "turning":
+        return min(-r["right_turn_deg"], r["left_turn_deg"])
+    if b == "obstacle avoidance":
+        return sum(x["escaped"] for x in rows) / len(rows)
+    if b == "sidestepping":
+        a, c = r["left_I5_0_m"], r["left_I5_1_m"]
+        return min(abs(a), abs(c)) if a * c < 0 else 0.0
+    return r["final_legs_deg"] if r["transformed"] else 0.0
+
+
+WEAKENED = 0.5
+"""A surviving behaviour counts as weakened below this fraction of the full network's score."""
+
+
 def _degradation_sentence(n: dict) -> str:
     parts = []
     for c in CONDITIONS[1:5]:
         lost = [b for b in BEHAVIOURS if n["full/" + b] and not n[f"{c}/{b}"]]
         kept = [b for b in BEHAVIOURS if n[f"{c}/{b}"]]
+        weak = []
+        for b in kept:
+            full, got = n[f"full/{b}/score"], n[f"{c}/{b}/score"]
+            if full > 0 and got < WEAKENED * full:
+                weak.append(f"{b} weakened to {got / full:.0%} of the full network's")
         parts.append(
             f"{c.replace('without:', 'without ')} loses "
             f"{', '.join(lost) if lost else 'nothing'} and keeps "
-            f"{', '.join(kept) if kept else 'nothing'}"
+            f"{', '.join(kept) if kept else 'nothing'}" + (f" ({'; '.join(weak)})" if weak else "")
         )
     graceful = all(n[f"{c}/survive"] > 0 for c in CONDITIONS[1:5])
     head = (

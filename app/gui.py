@@ -38,7 +38,7 @@ from app.scene import ScenePublisher
 
 log = logging.getLogger(__name__)
 
-PLOT_HZ = 12.0  # the plots must refresh at >= 10 Hz; more costs browser CPU for nothing visible
+PLOT_HZ = 15.0  # the plots must refresh at >= 10 Hz even on a busy machine; more costs browser CPU
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
 PHASE_WINDOW_S = 3.0  # the CPG phase plot shows about two and a half cycles
 

@@ -1,48 +1,60 @@
 """Motor and sensor mapping between the neural controller and the MuJoCo robot.
 
-This module is the one place where the network's signals meet the physics.
+This module is the one place where the network's signals meet the physics; every constant of
+the mapping is defined here.
 
 Motor neurons (``neuro``'s M1..M7, each in [-1, 1]) and what they drive:
 
 ===== ============================ =======================================================
-M1    rear leg joint               leg target, see "Legs"
+M1    rear leg joint (yaw 180)     leg target, see "Legs"
 M2    rear wheel                   wheel command, see "Wheels"; -1 pushes the rear to the
-                                   left, which turns the robot clockwise (right turn)
-M3    front-left leg joint (+60)   leg target
-M4    front-left wheel             wheel command; -1 drives the robot forward
-M5    front-right leg joint (-60)  leg target
-M6    front-right wheel            wheel command; -1 drives the robot forward
+                                   left, which turns the robot clockwise (a right turn)
+M3    front-right leg joint (-60)  leg target
+M4    front-left wheel (+60)       wheel command; -1 drives the robot forward
+M5    front-left leg joint (+60)   leg target
+M6    front-right wheel (-60)      wheel command; -1 drives the robot forward
 M7    body hinge (lid)             +1 closed, -1 open
 ===== ============================ =======================================================
 
 M6 sits on the right so that "obstacle left" (M6 = +0.96 reverses the right wheel while M4
-drives the left one forward, M2 = -0.94) turns the robot right, away from the obstacle.
+drives the left one forward, M2 = -0.94) turns the robot right, away from the obstacle. M3
+sits on the right leg and M5 on the left so that "M5 leads M3" (I5 = 0) sidesteps to the
+right, as in the paper's Fig. 3 (with the front hips turned by ``hip_turn``, the sidestep runs
+towards the side whose leg lags).
 
 **Wheels.** A wheel neuron M gives a target wheel speed ``-M * s * wheel_speed_max`` (``s`` is
 the wheel's sign in :data:`WHEEL_SIGN`, which makes -1 mean "forward" on each wheel) and a speed
-loop whose gain is ``wheel_gain * |M|``: torque = ``wheel_gain * |M| * (target - speed)``, made of
-two actuators per wheel (``*_drive`` gets the feed-forward term, ``*_damp`` the speed feedback,
-both run inside every physics step). So M = -1 drives forward at full wheel speed, M = +1
-backwards, and M = 0 gives exactly zero torque: the wheel rolls freely, no braking. Below
-:data:`WHEEL_DEADBAND` the command is treated as 0. While the robot is legged (I3 = 1) the
-front wheels are held by a brake (speed feedback of gain ``wheel_brake_gain``) so the feet grip
-in their rolling direction; the rear wheel stays free.
+loop whose gain is ``wheel_gain * |M|``: torque = ``wheel_gain * |M| * (target - speed)``,
+limited to ``wheel_torque``. It is made of two actuators per wheel (``*_drive`` carries the
+feed-forward term, ``*_damp`` the speed feedback), so the loop runs inside every physics step.
+M = -1 drives forward at full wheel speed, M = +1 backwards, and M = 0 gives exactly zero
+torque: the wheel rolls freely, no braking. Below :data:`WHEEL_DEADBAND` the command counts as
+0. While the robot is legged (I3 = 1), the front wheels, whose neurons are then 0, are held
+by a brake (speed feedback of gain ``wheel_brake_gain``) so the feet grip in their rolling
+direction; the rear wheel keeps rolling freely.
 
-**Legs.** A leg neuron M sets a joint target ``leg_target(M)`` (rad; 0 = folded inside the lower
-shell, ``leg_stance_angle`` = stance):
-``stance - LEG_SWING * M`` for M <= :data:`LEG_GAIT_LIMIT` (M = 0 is the stance; the CPG's
-+-0.73 swings the front legs around it), then linearly down to 0 (retracted) at M = 1
-(dormant). Leg targets move at most :data:`LEG_SLEW` rad/s. Extension (target rising) is
-driven only while the potentiometer follows, and stops when the potentiometer reaches the
-stance, as in the paper; it starts only when the accelerometer says the body is upright
-(within :data:`UPRIGHT_TOLERANCE` of vertical).
+**Legs.** A leg neuron M sets a joint target ``leg_target(M)`` (rad; 0 = folded inside the
+lower shell, ``leg_stance_angle`` = stance): ``stance - LEG_SWING * M`` for
+M <= :data:`LEG_GAIT_LIMIT` (M = 0 is the stance; the CPG's +-0.9 swings the front legs
+around it), then linearly down to 0 (retracted) at :data:`LEG_RETRACTED_M` and above
+(dormant, M ~ 0.995). Leg targets move at most :data:`LEG_SLEW` rad/s. During an extension
+the target runs at most :data:`LEG_EXTEND_LEAD` ahead of the potentiometer, so the expansion
+is driven until the potentiometers read the stance and stops there, as in the paper. An
+expansion from the closed sphere (legs and lid) starts only when the accelerometer says the
+body is upright (within :data:`UPRIGHT_TOLERANCE` of vertical).
 
 **Body hinge.** M7 sets the lid target linearly: M >= :data:`LID_CLOSED_M` closed (0 rad),
 M <= -:data:`LID_CLOSED_M` open (``lid_open_angle``).
 
-**IR sensors.** A rangefinder distance d (m; "no hit" reads -1) becomes a proximity
-``p = clip(1 - d / ir_range, 0, 1)`` (0 = nothing seen, 1 = touching), fed to the MRC as
-``I = 2p - 1`` (the input convention of the AMOSII tutorial controller).
+**IR sensors.** A rangefinder distance d (m; "no hit" within range reads -1) becomes a
+proximity ``p = clip(1 - d / ir_range, 0, 1)`` (0 = nothing seen, 1 = touching), fed to the
+MRC as ``I = 2p - 1`` (the input convention of the AMOSII tutorial controller). The simulation
+adds Gaussian noise of ``robot.simulation.IR_NOISE`` to d, drawn from its seed.
+
+**Modes** (``Simulation.mode``, from the potentiometers): "dormant" when every leg reads below
+:data:`RETRACT_TOLERANCE` and the lid below :data:`LID_TOLERANCE`; "wheeled" or "legged"
+(by I3) when the lid is open, the rear leg is within :data:`STANCE_TOLERANCE` of the stance
+and the front legs within their gait band; otherwise "transforming".
 """
 
 from __future__ import annotations
@@ -61,9 +73,11 @@ LID_NEURON = 6  # M7
 WHEEL_SIGN = np.array([1.0, 1.0, -1.0])
 WHEEL_SIGN_LIST = WHEEL_SIGN.tolist()
 WHEEL_DEADBAND = 0.02
-#: Leg swing per unit of leg neuron around the stance (rad). The CPG's 0.73 gives ~+-17 deg.
+#: Leg swing per unit of leg neuron around the stance (rad). The CPG's +-0.9 gives +-18 deg.
 LEG_SWING = 0.35
 LEG_GAIT_LIMIT = 0.93
+#: Leg neuron output from which the leg is fully retracted (the dormant M1 = M3 = M5 ~ 0.995).
+LEG_RETRACTED_M = 0.98
 LEG_SLEW = 3.0  # rad/s, servo target speed limit
 #: Extension never runs further ahead of the potentiometer than this (rad).
 LEG_EXTEND_LEAD = 0.25
@@ -80,7 +94,7 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
     m = np.asarray(m, dtype=float)
     gait = p.leg_stance_angle - LEG_SWING * np.minimum(m, LEG_GAIT_LIMIT)
     at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
-    frac = np.clip((m - LEG_GAIT_LIMIT) / (1.0 - LEG_GAIT_LIMIT), 0.0, 1.0)
+    frac = np.clip((m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 0.0, 1.0)
     return np.where(m <= LEG_GAIT_LIMIT, gait, at_limit * (1.0 - frac))
 
 
@@ -89,7 +103,7 @@ def leg_target_scalar(m: float, p: RobotParams) -> float:
     if m <= LEG_GAIT_LIMIT:
         return p.leg_stance_angle - LEG_SWING * m
     at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
-    return at_limit * (1.0 - min(1.0, (m - LEG_GAIT_LIMIT) / (1.0 - LEG_GAIT_LIMIT)))
+    return at_limit * (1.0 - min(1.0, (m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT)))
 
 
 def lid_target(m7: float, p: RobotParams) -> float:

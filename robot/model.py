@@ -10,9 +10,14 @@ Layout (body frame: x forward, y left, z up, origin at the sphere centre):
   (a faceted mesh sphere does not); the shell meshes are for looks, and the opened lid also
   collides with walls.
 * **Legs.** Three identical legs, 120 deg apart: the rear leg (M1 joint, M2 wheel) at yaw 180 deg,
-  the front-left leg (M3, M4) at +60 deg and the front-right leg (M5, M6) at -60 deg. Each hip is
-  a hinge about the tangential axis; joint angle 0 is the leg folded inside the lower shell,
-  ``leg_stance_angle`` is the stance, positive is outwards. The leg swings through its slot.
+  the front-left leg (M5 joint, M4 wheel) at +60 deg and the front-right leg (M3 joint, M6
+  wheel) at -60 deg (see :mod:`robot.mapping` for why). Each hip is a hinge; on the rear leg
+  its axis is tangential, on the front legs it is turned by ``hip_turn`` about the vertical
+  (mirrored left/right), which makes the front legs' swing push partly along the braked
+  wheels' rolling direction: that is what lets the legs sidestep. Joint angle 0 is the leg
+  folded inside the lower shell, wheel near the body axis (``fold_radius``);
+  ``leg_stance_angle`` is the stance; positive is outwards. Each leg swings out through its
+  slot in the lower shell, below the rim, so legs and lid never meet.
 * **Wheels.** An omnidirectional wheel on each leg end, axle along the leg's radial direction
   (turned by ``wheel_toe`` about the vertical on the front legs), so the drive direction is
   tangential, as on a three-wheeled "kiwi" base. Two wheel models: ``"friction"`` (one capsule

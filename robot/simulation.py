@@ -365,29 +365,32 @@ class Simulation:
         self._motors = motors
         mo = motors.tolist() if isinstance(motors, np.ndarray) else [float(v) for v in motors]
 
-        # Legs: slew-limited targets; extension follows the potentiometers and waits for an
-        # upright body.
+        # Legs: slew-limited targets; extension follows the potentiometers. An expansion from
+        # the closed sphere starts only when the accelerometer says the body is upright.
         ctrl = d.ctrl
         pots = sd[self._s_pot].tolist()
         step_max = mapping.LEG_SLEW / self.control_hz
-        upright = None
         tgt = self._leg_tgt
+        new_tgt = []
         for k in range(3):
             cmd = mapping.leg_target_scalar(mo[mapping.LEG_NEURON[k]], p)
             old = tgt[k]
             new = old + min(step_max, max(-step_max, cmd - old))
             if new > old:
                 new = min(new, pots[k] + mapping.LEG_EXTEND_LEAD)
-                if pots[k] < mapping.RETRACT_TOLERANCE:
-                    if upright is None:
-                        ax, ay, az = sd[self._s_acc].tolist()
-                        norm = math.sqrt(ax * ax + ay * ay + az * az) or 1.0
-                        upright = az / norm > self._cos_upright
-                    if not upright:
-                        new = old
-            tgt[k] = new
-            ctrl[self._a_leg[k]] = new
-        ctrl[self._a_lid] = mapping.lid_target(mo[mapping.LID_NEURON], p)
+            new_tgt.append(new)
+        lid = mapping.lid_target(mo[mapping.LID_NEURON], p)
+        closed = max(pots) < mapping.RETRACT_TOLERANCE
+        if closed and (lid > 0.0 or any(n > o for n, o in zip(new_tgt, tgt, strict=True))):
+            ax, ay, az = sd[self._s_acc].tolist()
+            norm = math.sqrt(ax * ax + ay * ay + az * az) or 1.0
+            if az / norm < self._cos_upright:
+                new_tgt = [min(n, o) for n, o in zip(new_tgt, tgt, strict=True)]
+                lid = 0.0
+        for k in range(3):
+            tgt[k] = new_tgt[k]
+            ctrl[self._a_leg[k]] = new_tgt[k]
+        ctrl[self._a_lid] = lid
         legged = inputs[2] > 0.5
         for k in range(3):
             mk = mo[mapping.WHEEL_NEURON[k]]

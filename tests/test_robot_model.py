@@ -1,0 +1,263 @@
+"""The robot model, its static files, the motor/sensor mapping and the simulation API."""
+
+from __future__ import annotations
+
+import math
+import time
+import types
+
+import mujoco
+import numpy as np
+import pytest
+
+import neuro
+import robot
+from robot import mapping
+from robot import simulation as simulation_module
+from robot.geometry import interpenetrations, max_part_radius
+from robot.meshes import shell_meshes
+from robot.model import STATIC_DIR, build_spec
+from robot.static import generate
+
+P = robot.RobotParams()
+WHEELS = robot.WHEEL_MODELS
+
+
+def test_static_models_are_what_the_generator_makes():
+    files = generate()
+    assert set(files) >= {
+        "meshes/shell_lower.stl",
+        "meshes/shell_upper.stl",
+        "trisphere_friction.xml",
+        "trisphere_rollers.xml",
+    }
+    stale = [rel for rel, content in files.items() if (STATIC_DIR / rel).read_bytes() != content]
+    assert not stale, f"run scripts/make_meshes.py: {stale} differ"
+
+
+def test_shells_are_watertight_hemispheres_with_leg_slots():
+    meshes = shell_meshes(P)
+    r_out, r_in = P.shell_radius, P.shell_radius - P.shell_thickness
+    full = 2.0 / 3.0 * math.pi * (r_out**3 - r_in**3)
+    upper, lower = meshes["shell_upper"], meshes["shell_lower"]
+    for mesh in (upper, lower):
+        assert mesh.is_watertight and mesh.is_winding_consistent
+    assert upper.volume == pytest.approx(full, rel=0.01)
+    # Three slots of about slot_width x (most of a meridian) are cut from the lower shell.
+    assert 0.5 * full < lower.volume < 0.9 * full
+    assert upper.bounds[0][2] == pytest.approx(0.0, abs=1e-9)
+    assert upper.bounds[1][2] == pytest.approx(r_out, rel=1e-3)
+    assert lower.bounds[1][2] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("wheels", WHEELS)
+def test_static_xml_opens_in_stock_mujoco(wheels):
+    model = mujoco.MjModel.from_xml_path(str(STATIC_DIR / f"trisphere_{wheels}.xml"))
+    data = mujoco.MjData(model)
+    key = model.key("transformed").id
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    for _ in range(500):
+        mujoco.mj_step(model, data)
+    assert np.isfinite(data.qpos).all()
+    # Still standing on its wheels, body clear of the floor.
+    assert data.qpos[2] > P.shell_radius + 0.003
+
+
+def test_mass_and_size_are_those_of_the_robot():
+    model = build_spec(P, "friction", "flat")[0].compile()
+    mass = model.body_subtreemass[model.body("body").id]
+    assert 2.0 <= mass <= 3.0
+    assert mass == pytest.approx(P.total_mass, rel=1e-6)
+    assert 2 * P.shell_radius == pytest.approx(0.3)
+    # The stance lifts the sphere off the ground.
+    assert P.stance_height > P.shell_radius + 0.005
+
+
+@pytest.mark.parametrize("wheels", WHEELS)
+@pytest.mark.parametrize("arena", robot.ARENAS)
+def test_every_arena_runs(arena, wheels):
+    sim = robot.Simulation(arena=arena, wheels=wheels)
+    sim.ir_drives_inputs = True
+    sim.run(1.0)
+    assert np.isfinite(sim.data.qpos).all()
+    assert len(sim.trace) == 25
+
+
+def test_corner_angle_is_a_parameter():
+    for angle in (60.0, 90.0, 120.0):
+        sim = robot.Simulation(
+            arena="corner", arena_config=robot.ArenaConfig(corner_angle_deg=angle)
+        )
+        m = sim.model
+        yaw = [
+            2
+            * math.atan2(
+                m.geom_quat[m.geom(f"wall_corner_{s}").id][3],
+                m.geom_quat[m.geom(f"wall_corner_{s}").id][0],
+            )
+            for s in ("left", "right")
+        ]
+        assert math.degrees(yaw[0] - yaw[1]) == pytest.approx(angle, abs=1e-6)
+
+
+def test_rangefinders_read_a_wall_at_its_distance():
+    # In the room (walls at x = +-2 m), facing the +x wall from x = 1.5 m.
+    sim = robot.Simulation(arena="room", pose=(1.5, 0.0, 0.0))
+    d = sim.sensors["ir_distance"]
+    m, data = sim.model, sim.data
+    for i, side in enumerate(("left", "right")):
+        site = data.site_xpos[m.site(f"ir_{side}").id]
+        expect = (2.0 - site[0]) / math.cos(P.ir_yaw)
+        assert d[i] == pytest.approx(expect, abs=0.003)
+    prox = sim.sensors["proximity"]
+    assert np.allclose(prox, np.clip(1 - d / P.ir_range, 0, 1))
+
+
+def test_rangefinders_see_the_side_they_are_on():
+    # Turned 30 deg to the right of the wall normal: the left sensor looks nearer the normal.
+    sim = robot.Simulation(arena="room", pose=(1.6, 0.0, math.radians(-30.0)))
+    left, right = sim.sensors["ir_distance"]
+    assert 0 < left < right
+
+
+def test_wheel_mapping_zero_is_free_rolling():
+    drive, damp = mapping.wheel_controls(np.zeros(3), P)
+    assert np.all(drive == 0) and np.all(damp == 0)
+    drive, damp = mapping.wheel_controls(np.array([-1.0, -1.0, -1.0]), P)
+    # Target speed = drive / damp: full speed, forward sign per wheel.
+    assert np.allclose(drive / damp, mapping.WHEEL_SIGN * P.wheel_speed_max)
+    drive, damp = mapping.wheel_controls(np.array([0.5, 0.0, 0.01]), P)
+    assert damp[1] == 0 and damp[2] == 0 and drive[2] == 0  # dead band
+
+
+def test_free_rolling_wheel_gets_no_torque_in_the_simulation():
+    sim = robot.Simulation()  # free path: M2 = 0 (rear), M4 = M6 = -0.96
+    sim.run(1.0)
+    m, d = sim.model, sim.data
+    rear = [m.actuator(f"wheel_rear_{k}").id for k in ("drive", "damp")]
+    front = [m.actuator(f"wheel_left_{k}").id for k in ("drive", "damp")]
+    assert np.all(d.actuator_force[rear] == 0.0)
+    assert abs(d.actuator_force[front].sum()) > 1e-4
+
+
+def test_leg_and_lid_mapping():
+    assert mapping.leg_target(np.array([0.0]), P)[0] == pytest.approx(P.leg_stance_angle)
+    assert mapping.leg_target(np.array([1.0]), P)[0] == pytest.approx(0.0)
+    assert mapping.leg_target(np.array([0.995]), P)[0] < mapping.RETRACT_TOLERANCE
+    # The CPG's swing (about +-0.9) stays in the linear gait range around the stance.
+    swing = mapping.leg_target(np.array([-0.9, 0.9]), P)
+    assert swing == pytest.approx(P.leg_stance_angle + np.array([0.9, -0.9]) * mapping.LEG_SWING)
+    for m in np.linspace(-1, 1, 21):
+        assert mapping.leg_target_scalar(m, P) == pytest.approx(
+            mapping.leg_target(np.array([m]), P)[0]
+        )
+    assert mapping.lid_target(0.964, P) == 0.0
+    assert mapping.lid_target(-0.964, P) == pytest.approx(P.lid_open_angle)
+    assert mapping.ir_input(mapping.proximity(np.array([-1.0, 0.0, P.ir_range]), P)).tolist() == [
+        -1.0,
+        1.0,
+        -1.0,
+    ]
+
+
+def test_closed_sphere_holds_every_part_inside():
+    sim = robot.Simulation(start="dormant")
+    sim.run(1.0)
+    assert sim.mode == "dormant"
+    assert max_part_radius(sim.model, sim.data, P) < P.shell_radius - P.shell_thickness
+    assert interpenetrations(sim.model, sim.data, P) == []
+
+
+def test_same_seed_same_run_and_seed_changes_noise():
+    def run(seed):
+        sim = robot.Simulation(arena="corner", pose=(0.9, 0.05, math.pi), seed=seed)
+        sim.ir_drives_inputs = True
+        sim.run(4.0)
+        return sim.trace.to_array()
+
+    a, b, c = run(3), run(3), run(4)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_reset_restarts_identically():
+    sim = robot.Simulation(arena="corner", pose=(0.9, 0.0, math.pi))
+    sim.ir_drives_inputs = True
+    sim.run(2.0)
+    first = sim.trace.to_array()
+    sim.reset()
+    assert sim.time == 0.0 and len(sim.trace) == 0
+    sim.run(2.0)
+    assert np.array_equal(first, sim.trace.to_array())
+
+
+def test_trace_columns_and_csv():
+    sim = robot.Simulation()
+    sim.run(0.4)
+    tr = sim.trace
+    assert tr.inputs.shape == (10, 5) and tr.motors.shape == (10, 7) and tr.pose.shape == (10, 3)
+    assert tr.activity.shape == (10, len(sim.controller.neurons))
+    assert np.allclose(np.diff(tr.time), 1 / neuro.CONTROL_HZ)
+    assert np.allclose(tr.pose[-1], sim.pose)
+    lines = tr.to_csv().splitlines()
+    assert lines[0].split(",") == tr.columns() and len(lines) == 11
+    i_m4 = tr.columns().index("M4")
+    assert float(lines[-1].split(",")[i_m4]) == pytest.approx(tr.motors[-1, 3], rel=1e-5)
+
+
+def test_controller_swap_and_pose():
+    sim = robot.Simulation()
+    sim.run(0.2)
+    sim.controller = neuro.Braitenberg()
+    assert len(sim.trace) == 0 and sim.trace.neurons == tuple(neuro.Braitenberg().neurons)
+    sim.run(0.2)
+    assert len(sim.trace) == 5
+    sim.set_pose(1.0, -0.5, 1.0)
+    x, y, yaw = sim.pose
+    assert (x, y, yaw) == pytest.approx((1.0, -0.5, 1.0))
+
+
+def test_non_finite_state_raises():
+    sim = robot.Simulation()
+    sim.data.qvel[0] = np.nan
+    with pytest.raises(robot.SimulationDiverged):
+        sim.step()
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError):
+        robot.Simulation(arena="moon")
+    with pytest.raises(ValueError):
+        robot.Simulation(wheels="tracks")
+    with pytest.raises(ValueError):
+        robot.Simulation(start="flying")
+
+
+@pytest.mark.parametrize("wheels", WHEELS)
+def test_control_loop_costs_under_a_tenth_of_the_physics(wheels, monkeypatch):
+    """Per control period, the loop's own work (sensors, controller, mapping, checks, trace;
+    physics stubbed out) must cost less than 1/9 of the physics it drives, so the loop runs
+    at >= 0.9 of bare stepping (scripts/bench_loop.py measures both directly)."""
+    sim = robot.Simulation(arena="corner", wheels=wheels, pose=(1.5, 0.0, math.pi))
+    sim.ir_drives_inputs = True
+    sim.run(0.4)
+    model, data = sim.model, sim.data
+    periods = 200
+
+    def cpu_per_period(fn):
+        best = math.inf
+        for _ in range(3):
+            t0 = time.process_time()
+            for _ in range(periods):
+                fn()
+            best = min(best, (time.process_time() - t0) / periods)
+        return best
+
+    physics = cpu_per_period(lambda: mujoco.mj_step(model, data, nstep=sim.substeps))
+    monkeypatch.setattr(
+        simulation_module, "mujoco", types.SimpleNamespace(mj_step=lambda m, d, nstep=1: None)
+    )
+    overhead = cpu_per_period(sim.step)
+    assert overhead < physics / 9, (
+        f"overhead {overhead * 1e6:.0f} us, physics {physics * 1e6:.0f} us"
+    )

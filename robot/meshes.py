@@ -9,6 +9,8 @@ change of leg layout regenerates matching shells (``scripts/make_meshes.py``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import trimesh
 
@@ -21,8 +23,7 @@ def _shell(
     radius: float,
     thickness: float,
     upper: bool,
-    cut: np.ndarray | None = None,
-    cut_test=None,
+    cut_test: Callable[[np.ndarray], bool] | None = None,
 ) -> trimesh.Trimesh:
     """Thick hemispherical shell; cells whose centre satisfies ``cut_test(p)`` are removed."""
     r_out, r_in = radius, radius - thickness

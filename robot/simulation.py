@@ -207,13 +207,24 @@ class Simulation:
         self._a_damp = [m.actuator(f"wheel_{n}_damp").id for n in LEG_NAMES]
         self._q_leg = np.array([m.jnt_qposadr[m.joint(f"leg_{n}").id] for n in LEG_NAMES])
         self._q_lid = int(m.jnt_qposadr[m.joint("body_hinge").id])
-        robot_bodies = {i for i in range(m.nbody) if m.body_rootid[i] == m.body("body").id}
-        self._robot_geom = np.array([m.geom_bodyid[g] in robot_bodies for g in range(m.ngeom)])
         self._wall_geom = (m.geom_bodyid == 0) & ((m.geom_contype & WALL_BIT) != 0)
         self._has_walls = bool(self._wall_geom.any())
         #: Wheels held by the brake while legged (the front ones; the rear one rolls freely).
         self._brake = [name != "rear" for name in LEG_NAMES]
         self._cos_upright = math.cos(mapping.UPRIGHT_TOLERANCE)
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """I1..I5, shape (5,): set them by assignment or in place (``sim.inputs[4] = 1``).
+        With :attr:`ir_drives_inputs`, I1 and I2 are overwritten from the IR sensors."""
+        return self._inputs
+
+    @inputs.setter
+    def inputs(self, values: Sequence[float]) -> None:
+        arr = np.array(values, dtype=float).reshape(-1)
+        if arr.shape != (5,):
+            raise ValueError(f"inputs must be five numbers I1..I5, not {values!r}")
+        self._inputs = arr
 
     @property
     def controller(self) -> Any:
@@ -239,7 +250,7 @@ class Simulation:
 
     def reset(self) -> None:
         """Back to the start pose and posture, controller reset, trace cleared."""
-        m, d, p = self.model, self.data, self.params
+        m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         self.inputs = np.array(DEFAULT_INPUTS[self.start], dtype=float)
         self._rng = np.random.default_rng(self.seed)
@@ -253,8 +264,6 @@ class Simulation:
         self._noise_buf: list[list[float]] = []
         self._noise_i = 0
         self._warnings = self._warning_count()
-        self._sensors_cache = None
-        del p
 
     def _set_posture(self, pose: Sequence[float]) -> None:
         m, d, p = self.model, self.data, self.params
@@ -322,8 +331,9 @@ class Simulation:
 
     @property
     def sensors(self) -> dict[str, Any]:
-        """Current sensor readings: IR distances (m) and proximities, accelerometer (m/s^2,
-        body frame), leg angles (rad; rear, left, right), lid angle (rad), wheel speeds."""
+        """Current sensor readings, without the IR noise the controller sees: IR distances
+        (m, -1 = no hit) and proximities (left, right), accelerometer (m/s^2, body frame),
+        leg angles (rad; rear, left, right), lid angle (rad), wheel speeds (rad/s)."""
         sd = self.data.sensordata
         ir = sd[self._s_ir].copy()
         return {
@@ -357,7 +367,7 @@ class Simulation:
         rng_ir = p.ir_range
         prox_l = 0.0 if ir_l < 0.0 else min(1.0, max(0.0, 1.0 - ir_l / rng_ir))
         prox_r = 0.0 if ir_r < 0.0 else min(1.0, max(0.0, 1.0 - ir_r / rng_ir))
-        inputs = self.inputs
+        inputs = self._inputs
         if self.ir_drives_inputs:
             inputs[0] = 2.0 * prox_l - 1.0
             inputs[1] = 2.0 * prox_r - 1.0

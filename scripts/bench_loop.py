@@ -6,7 +6,8 @@ and contact checks, trace recording); "bare" is ``mujoco.mj_step(model, data, ns
 fresh ``MjData`` of the same model with the same controls, ``nstep`` physics steps per control
 period, integrating the same trajectory. Short blocks of both alternate, so machine load
 affects both alike, and the clock is this process's CPU time, so other processes on a
-busy machine do not count; the ratio is bare time / loop time (1.0 = no overhead).
+busy machine do not count. Figures are medians over the block pairs; the ratio is bare time /
+loop time (1.0 = no overhead).
 
 Run from the repository root: ``python scripts/bench_loop.py [--seconds 60]``.
 """
@@ -14,6 +15,7 @@ Run from the repository root: ``python scripts/bench_loop.py [--seconds 60]``.
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -34,7 +36,7 @@ def measure(wheels: str, seconds: float, block: int = 25) -> dict[str, float]:
     model = sim.model
     bare = mujoco.MjData(model)
     blocks = max(1, round(seconds * sim.control_hz / block))
-    t_loop = t_bare = 0.0
+    loop_times, bare_times = [], []
     for _ in range(blocks):
         mujoco.mj_copyData(bare, model, sim.data)
         t0 = time.process_time()
@@ -44,13 +46,15 @@ def measure(wheels: str, seconds: float, block: int = 25) -> dict[str, float]:
         for _ in range(block):
             sim.step()
         t2 = time.process_time()
-        t_bare += t1 - t0
-        t_loop += t2 - t1
-    steps = blocks * block * sim.substeps
+        bare_times.append(t1 - t0)
+        loop_times.append(t2 - t1)
+    steps = block * sim.substeps
+    # Medians over block pairs: a block hit by a scheduler hiccup does not skew the figure.
+    t_loop, t_bare = statistics.median(loop_times), statistics.median(bare_times)
     return {
         "loop_steps_per_s": steps / t_loop,
         "bare_steps_per_s": steps / t_bare,
-        "ratio": t_bare / t_loop,
+        "ratio": statistics.median(b / lo for b, lo in zip(bare_times, loop_times, strict=True)),
         "realtime_factor": steps / t_loop * model.opt.timestep,
     }
 

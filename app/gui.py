@@ -29,9 +29,12 @@ from app.requests import (
     CONTROLLER_KINDS,
     INPUT_NAMES,
     NETWORK_MODULES,
+    POSE_RANGE_M,
     SPEED_RANGE,
     START_POSTURES,
     InvalidRequest,
+    Request,
+    clamp_number,
     sanitize,
 )
 from app.scene import ScenePublisher
@@ -170,6 +173,7 @@ class LabGui:
         self.arenas = tuple(arenas)
         self.wheel_models = tuple(wheel_models)
         self._local = threading.local()
+        self._accepted: dict[str, Any] = {}  # last value applied, by control uuid
         snap = loop.latest
         gui = server.gui
 
@@ -332,6 +336,21 @@ class LabGui:
         )
 
     def _connect(self) -> None:
+        for handle in (
+            *self.inputs.values(),
+            *self.remove.values(),
+            self.autonomous,
+            self.speed,
+            self.arena,
+            self.wheels,
+            self.posture,
+            self.controller_kind,
+            self.optional,
+            self.start_x,
+            self.start_y,
+            self.start_yaw,
+        ):
+            self._accepted[handle._impl.uuid] = handle.value
         for name, slider in self.inputs.items():
             slider.on_update(self._forward(name, lambda h=slider: h.value))
         self.autonomous.on_update(self._forward("autonomous", lambda: self.autonomous.value))
@@ -352,6 +371,9 @@ class LabGui:
         for box in self.remove.values():
             box.on_update(network)
         self.download.on_click(self._send_csv)
+        self._guard_number(self.start_x, -POSE_RANGE_M, POSE_RANGE_M)
+        self._guard_number(self.start_y, -POSE_RANGE_M, POSE_RANGE_M)
+        self._guard_number(self.start_yaw, -180.0, 180.0)
 
         @self.custom_pose.on_update
         def _(_: Any) -> None:
@@ -385,17 +407,61 @@ class LabGui:
         return (kind, removed, bool(self.optional.value))
 
     def _forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
-        """A callback that validates the control's value and queues it for the loop."""
+        """A callback that validates the control's value and queues it for the loop.
+
+        A refused value is put back to the last accepted one and a clamped value is shown
+        clamped, so that no page keeps displaying a value the lab did not apply.
+        """
 
         def callback(event: Any) -> None:
             if getattr(self._local, "mirroring", False):
                 return  # the publisher showing the loop's own value; nothing to request
-            self.submit(control, value(), client=getattr(event, "client", None))
+            target = getattr(event, "target", None)
+            request = self.submit(control, value(), client=getattr(event, "client", None))
+            if target is None or target._impl.is_button:
+                return
+            key = target._impl.uuid
+            if request is None:
+                self._show(target, self._accepted.get(key, target.value))
+                return
+            shown = getattr(request, "value", getattr(request, "speed", None))
+            if isinstance(shown, float) and shown != target.value:
+                self._show(target, shown)
+            self._accepted[key] = target.value
 
         return callback
 
-    def submit(self, control: str, value: Any, client: viser.ClientHandle | None = None) -> bool:
-        """Validate a GUI value and queue it; refusals are logged and shown to the sender."""
+    def _show(self, handle: Any, value: Any) -> None:
+        """Set a control's value without requesting anything from the loop."""
+        self._local.mirroring = True
+        try:
+            handle.value = value
+        finally:
+            self._local.mirroring = False
+
+    def _guard_number(self, handle: Any, lo: float, hi: float) -> None:
+        """Keep a number field finite and within [lo, hi] (it is read when a button is pressed)."""
+
+        @handle.on_update
+        def _(event: Any) -> None:
+            if getattr(self._local, "mirroring", False):
+                return
+            try:
+                value = clamp_number(handle.label, handle.value, lo, hi)
+            except InvalidRequest as exc:
+                log.warning("refused GUI value: %s", exc)
+                value = self._accepted.get(handle._impl.uuid, 0.0)
+            if value != handle.value:
+                self._show(handle, value)
+            self._accepted[handle._impl.uuid] = value
+
+    def submit(
+        self, control: str, value: Any, client: viser.ClientHandle | None = None
+    ) -> Request | None:
+        """Validate a GUI value and queue it; refusals are logged and shown to the sender.
+
+        Returns the queued request, or None if the value was refused.
+        """
         try:
             request = sanitize(
                 control,
@@ -410,9 +476,9 @@ class LabGui:
                 client.add_notification(
                     "Value refused", str(exc), auto_close_seconds=5.0, color="red"
                 )
-            return False
+            return None
         self.loop.submit(request)
-        return True
+        return request
 
     def _send_csv(self, event: Any) -> None:
         content = self.loop.trace.to_csv().encode()
@@ -495,6 +561,7 @@ class LabGui:
                 if driven or snap.preset is not None:
                     lo, hi = INPUT_CONTROLS[name][1]
                     slider.value = round(float(np.clip(snap.inputs[i], lo, hi)), 2)
+                    self._accepted[slider._impl.uuid] = slider.value
             self.autonomous.value = snap.autonomous
             self.arena.value = snap.settings.arena
             self.wheels.value = snap.settings.wheels

@@ -401,7 +401,13 @@ class SimulationLoop:
                 if not (self._autonomous and name in ("I1", "I2")):
                     self._inputs[name] = value
             case SetAutonomous(enabled):
+                if self._autonomous and not enabled:
+                    # Hand control back where the sensors left it, which is also what the
+                    # I1/I2 sliders show at that moment.
+                    fed = self._latest.inputs
+                    self._inputs["I1"], self._inputs["I2"] = float(fed[0]), float(fed[1])
                 self._autonomous = enabled
+                self._publish(now)
             case SetRunning(running):
                 if running and not self._running:
                     self._anchor(now)

@@ -119,6 +119,8 @@ def test_autonomous_mode_shows_sensor_values_in_disabled_sliders(lab: Lab) -> No
     assert lab.loop.latest.inputs[0] == -1.0
     lab.gui.autonomous.value = False
     assert wait_for(lambda: not lab.gui.inputs["I1"].disabled)
+    # Manual control resumes from the sensor values the sliders showed.
+    assert lab.loop.latest.inputs[:2] == (-1.0, -1.0)
 
 
 def test_preset_runs_its_schedule() -> None:
@@ -338,15 +340,30 @@ def test_websocket_gui_change_drives_the_robot_and_syncs_other_tabs(lab: Lab) ->
 
 
 def test_websocket_garbage_values_are_refused(lab: Lab, caplog: pytest.LogCaptureFixture) -> None:
-    client = ViserClient(lab.port)
+    client, other = ViserClient(lab.port), ViserClient(lab.port)
     try:
         uuid = client.find_gui("I1 left IR")
+        arena = client.find_gui("Arena")
         time.sleep(0.3)
         client.set_value(uuid, float("nan"))
         assert wait_for(lambda: "refused GUI value" in caplog.text)
         time.sleep(0.2)
         assert lab.loop.latest.inputs[0] == -1.0
-        assert lab.loop.alive
+        # Every page is put back to the value the lab applies.
+        assert wait_for(lambda: other.updates_for(uuid)[-1:] == [{"value": -1.0}])
+        assert lab.gui.inputs["I1"].value == -1.0
+        client.set_value(uuid, 1e300)  # clamped, and shown clamped
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == 1.0)
+        assert wait_for(lambda: other.updates_for(uuid)[-1:] == [{"value": 1.0}])
+        client.set_value(arena, "moon")
+        assert wait_for(lambda: "not one of" in caplog.text)
+        assert wait_for(lambda: lab.gui.arena.value == "flat")
+        client.set_value(uuid, "abc")  # viser cannot even cast it to a float
+        client.set_value("no-such-element", 1.0)
+        time.sleep(0.3)
+        assert lab.loop.alive and lab.loop.latest.settings.arena == "flat"
+        client.set_value(uuid, -0.5)  # the connection still works
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == -0.5)
         client.send({"type": "ShareUrlRequest"})
         time.sleep(0.5)
         assert lab.server._share_tunnel is None
@@ -415,3 +432,52 @@ def test_a_simulation_that_keeps_failing_pauses_the_lab() -> None:
         assert lab.loop.alive
     finally:
         lab.stop()
+
+
+def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None:
+    spammers = [ViserClient(lab.port) for _ in range(5)]
+    uuids = [spammers[0].find_gui(lab.gui.inputs[name].label) for name in ("I1", "I2")]
+    stop = threading.Event()
+    errors: list[BaseException] = []
+
+    def spam(client: ViserClient, k: int) -> None:
+        rng = np.random.default_rng(k)
+        try:
+            while not stop.is_set():
+                client.set_value(uuids[k % 2], float(rng.uniform(-1, 1)))
+                time.sleep(0.01)
+        except BaseException as exc:  # reported by the assertion below
+            errors.append(exc)
+
+    def churn() -> None:
+        try:
+            for _ in range(20):
+                c = ViserClient(lab.port)
+                time.sleep(0.05)
+                c.close()
+        except BaseException as exc:
+            errors.append(exc)
+
+    t_sim, t_wall = lab.loop.latest.sim_time, time.monotonic()
+    threads = [threading.Thread(target=spam, args=(c, k)) for k, c in enumerate(spammers)]
+    threads.append(threading.Thread(target=churn))
+    for t in threads:
+        t.start()
+    threads[-1].join(30.0)
+    stop.set()
+    for t in threads:
+        t.join(5.0)
+    rtf = (lab.loop.latest.sim_time - t_sim) / (time.monotonic() - t_wall)
+    for c in spammers:
+        c.close()
+    assert not errors
+    assert lab.loop.alive
+    assert rtf == pytest.approx(1.0, abs=0.15)
+    # The lab still answers a new page.
+    late = ViserClient(lab.port)
+    try:
+        uuid = late.find_gui("I3 wheels/legs")
+        late.set_value(uuid, 1.0)
+        assert wait_for(lambda: lab.loop.latest.mode == "legged")
+    finally:
+        late.close()

@@ -31,6 +31,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from robot.experiments import ablation, corner, fig3, fig4
+from robot.experiments.parallel import default_jobs
 from robot.experiments.report import Section
 
 EXPERIMENTS: tuple[str, ...] = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
@@ -181,8 +182,9 @@ def table_runtime(sections: list[Section], total: float, jobs: int) -> str:
     rows.append(("total", f"{total:.1f}"))
     return (
         table(("experiment", "wall-clock (s)"), rows)
-        + f"\n{jobs} job(s) on {platform.machine()} ({platform.python_implementation()} "
-        f"{platform.python_version()}).\n"
+        + f"\n{jobs} job(s) on {default_jobs()} core(s), {platform.machine()}, "
+        f"{platform.python_implementation()} {platform.python_version()}; other processes may "
+        "have shared the cores.\n"
     )
 
 

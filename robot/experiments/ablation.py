@@ -277,14 +277,16 @@ def _degradation_sentence(n: dict) -> str:
             if full > 0 and got < WEAKENED * full:
                 weak.append(f"{b} weakened to {got / full:.0%} of the full network's")
         parts.append(
-            f"{c.replace('without:', 'without ')} loses "
-            f"{', '.join(lost) if lost else 'nothing'} and keeps "
-            f"{', '.join(kept) if kept else 'nothing'}" + (f" ({'; '.join(weak)})" if weak else "")
+            f"- {c.replace('without:', 'Without ')}: loses "
+            f"{', '.join(lost) if lost else 'nothing'}; keeps "
+            f"{', '.join(kept) if kept else 'nothing'}"
+            + (f" ({'; '.join(weak)})" if weak else "")
+            + "."
         )
     graceful = all(n[f"{c}/survive"] > 0 for c in CONDITIONS[1:5])
     head = (
-        "Graceful degradation holds: no single removal stops every behaviour. "
+        "Graceful degradation holds: no single removal stops every behaviour."
         if graceful
-        else "Graceful degradation does not fully hold: some removal stops every behaviour. "
+        else "Graceful degradation does not fully hold: some removal stops every behaviour."
     )
-    return head + "; ".join(parts) + "."
+    return head + "\n\n" + "\n".join(parts)

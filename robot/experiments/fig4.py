@@ -303,6 +303,11 @@ def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
     swing = ", ".join(f"{v:.1f}" for v in n["leg_swing_deg"])
     if left < -0.02:
         sentence = "The robot steps to the right, as the paper's simulation shows."
+        if abs(dyaw) > 30:
+            sentence += (
+                f" Its heading also changes by {dyaw:+.0f} deg, so the path over the ground "
+                "curves (top view)."
+            )
     elif left > 0.02:
         sentence = (
             f"The robot moves {100 * left:.1f} cm to the **left**, not to the right: in this "

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robot import experiments
-from robot.experiments import ablation, corner, fig3, fig4
+from robot.experiments import ablation, adapter, corner, fig3, fig4
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +65,7 @@ def test_fig4b_mrc_turns_left_once_and_escapes(tmp_path):
     assert n["MRC/largest_turn_deg"] > 90
     assert n["mrc_memory_s"] > 0.1  # the turn outlasts the IR stimulus
     assert not n["Braitenberg/escaped"]
+    assert not n[f"{adapter.NO_RECURRENCE}/escaped"]
 
 
 def test_fig4c_legs_swing_and_move(tmp_path):
@@ -89,7 +90,7 @@ def test_corner_identical_for_any_number_of_jobs(corner_runs):
     assert repr(one.numbers["rows"]) == repr(two.numbers["rows"])  # NaN-safe equality
     a = (out1 / "traces" / "corner_trials.csv").read_text()
     assert a == (out2 / "traces" / "corner_trials.csv").read_text()
-    assert len(a.splitlines()) == 1 + 2 * 4
+    assert len(a.splitlines()) == 1 + len(corner.CONTROLLERS) * 4
 
 
 def test_corner_summary_numbers(corner_runs):
@@ -105,6 +106,12 @@ def test_corner_summary_numbers(corner_runs):
     mean, low, high = n["MRC/90/t_escape"]
     assert low <= mean <= high < corner.TRIAL_SECONDS
     assert "Wilson" in corner_runs[0].markdown
+    # Without its recurrent synapses the same network dithers: many short turns, no one-turn
+    # escape (the paper: "needs to turn several times").
+    norec = f"{adapter.NO_RECURRENCE}/90"
+    assert n[f"{norec}/episodes"][0] > 5 * n["MRC/90/episodes"][0]
+    assert n[f"{norec}/single_turn"] == 0
+    assert n[f"{norec}/largest_turn_deg"][0] < 0.5 * n["MRC/90/largest_turn_deg"][0]
 
 
 def test_corner_trials_are_seeded_by_condition_and_index():
@@ -126,10 +133,11 @@ def test_ablation_table(tmp_path):
     assert not n["without:MRC/forward"] and not n["without:MRC/turning"]
     assert n["without:MRC/transformation"]
     assert n["without:VRN/forward"] and n["without:VRN/turning"]
+    assert n[f"{adapter.NO_RECURRENCE}/sidestepping"] and n[f"{adapter.NO_RECURRENCE}/turning"]
     for c in ("without:CPG", "without:PSN", "Braitenberg"):
         assert not n[f"{c}/sidestepping"]
         assert n[f"{c}/forward"]
-    for c in ablation.CONDITIONS[1:5]:
+    for c in ablation.REMOVALS:
         assert 0 < n[f"{c}/survive"] < len(ablation.BEHAVIOURS) or c == "without:VRN"
     assert "| without MRC |" in section.markdown
 

@@ -3,7 +3,8 @@
 The paper claims that "modules can be completely removed leading to graceful degradation of
 the agent's functionality while as a whole the system can still function partially". Each
 condition (the full network, the network without one of MRC, VRN, CPG, PSN, and the
-memoryless Braitenberg baseline for reference) is run through five behaviour tests, each with
+two memoryless references, the network without the MRC's recurrent synapses and the
+Braitenberg baseline) is run through five behaviour tests, each with
 a measured number and a pass threshold:
 
 =================== ========================================================== ==============
@@ -38,7 +39,18 @@ from robot.experiments.parallel import run_trials, trial_seed
 from robot.experiments.recording import Segment, run_schedule
 from robot.experiments.report import TRACES, Section, table, write_rows
 
-CONDITIONS = ("full", "without:MRC", "without:VRN", "without:CPG", "without:PSN", "Braitenberg")
+CONDITIONS = (
+    "full",
+    "without:MRC",
+    "without:VRN",
+    "without:CPG",
+    "without:PSN",
+    adapter.NO_RECURRENCE,
+    "Braitenberg",
+)
+"""The full network, each module removed (the four ``without:`` rows, which the
+graceful-degradation sentence is about), and two memoryless references."""
+REMOVALS = CONDITIONS[1:5]
 BEHAVIOURS = ("forward", "turning", "obstacle avoidance", "sidestepping", "transformation")
 AVOIDANCE_TRIALS = 20
 AVOIDANCE_ANGLE = 90.0
@@ -57,7 +69,8 @@ EXPECTED = {
     "without:CPG": {"forward", "turning", "obstacle avoidance", "transformation"},
     "without:PSN": {"forward", "turning", "obstacle avoidance", "transformation"},
     # No memory: the paper expects it to "turn several times ... or sometimes get stuck" in a
-    # corner, so corner escape is not predicted either way; counted as not predicted.
+    # corner, so corner escape is not predicted.
+    adapter.NO_RECURRENCE: {"forward", "turning", "sidestepping", "transformation"},
     "Braitenberg": {"forward", "turning", "transformation"},
 }
 
@@ -268,7 +281,7 @@ WEAKENED = 0.5
 
 def _degradation_sentence(n: dict) -> str:
     parts = []
-    for c in CONDITIONS[1:5]:
+    for c in REMOVALS:
         lost = [b for b in BEHAVIOURS if n["full/" + b] and not n[f"{c}/{b}"]]
         kept = [b for b in BEHAVIOURS if n[f"{c}/{b}"]]
         weak = []
@@ -283,7 +296,7 @@ def _degradation_sentence(n: dict) -> str:
             + (f" ({'; '.join(weak)})" if weak else "")
             + "."
         )
-    graceful = all(n[f"{c}/survive"] > 0 for c in CONDITIONS[1:5])
+    graceful = all(n[f"{c}/survive"] > 0 for c in REMOVALS)
     head = (
         "Graceful degradation holds: no single removal stops every behaviour."
         if graceful

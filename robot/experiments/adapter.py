@@ -8,6 +8,8 @@ import math
 import numpy as np
 
 import neuro
+from neuro import weights
+from neuro.network import Network
 from robot import mapping
 from robot.model import ArenaConfig, RobotParams
 from robot.simulation import Simulation
@@ -18,11 +20,36 @@ ROBOT_RADIUS = PARAMS.shell_radius
 CORNER_WALL_LENGTH = ArenaConfig().corner_wall_length
 
 
+NO_RECURRENCE = "MRC without recurrence"
+"""The memory ablation: the paper's network with the MRC's four recurrent synapses removed."""
+MRC_NEURONS = ("H1", "H2")
+
+
+def mrc_without_recurrence() -> neuro.Controller:
+    """The paper's network with the MRC's self (5.4) and cross (-3.55) synapses removed.
+
+    Everything else (input gain 7.0, VRN, CPG, PSN, gates) is unchanged, so H1 = tanh(7 I1)
+    and H2 = tanh(7 I2) follow the IR signals with no hysteresis: the same controller without
+    its memory, the cleanest test of what the memory does in a corner.
+    """
+    ctrl = neuro.Controller()
+    net = ctrl.network
+    synapses = [
+        s for s in net.synapses if not (s.source in MRC_NEURONS and s.target in MRC_NEURONS)
+    ]
+    initial = {k: v for k, v in weights.INITIAL.items() if k in net.index}
+    ctrl.network = Network(net.neurons, synapses, net.inputs, initial)
+    return ctrl
+
+
 def make_controller(name: str | None):
     """``None`` or ``"MRC"``: the paper's network; ``"Braitenberg"``: the memoryless baseline;
+    :data:`NO_RECURRENCE`: the network without the MRC's recurrent synapses;
     ``"without:VRN"`` or ``"without:VRN+CPG"``: the network with modules removed."""
     if name in (None, "MRC"):
         return neuro.Controller()
+    if name == NO_RECURRENCE:
+        return mrc_without_recurrence()
     if name == "Braitenberg":
         return neuro.Braitenberg()
     if name.startswith("without:"):

@@ -1,5 +1,9 @@
-"""The corner claim: the MRC's memory escapes a corner in one large turn, a memoryless
-Braitenberg controller "needs to turn several times ... or sometimes gets stuck".
+"""The corner claim: the MRC's memory escapes a corner in one large turn, a controller
+without memory "needs to turn several times ... or sometimes gets stuck".
+
+Two memoryless controllers stand against the MRC: the same network with the MRC's recurrent
+synapses removed (the memory ablation proper) and the Braitenberg baseline of :mod:`neuro`
+(the paper's "classical Braitenberg control").
 
 Many seeded trials per condition (controller x corner angle). The robot starts on the corner's
 bisector at a random distance, with a random lateral offset and heading error, facing the
@@ -38,7 +42,10 @@ from robot.experiments.recording import DT, Segment, Trace, run_schedule
 from robot.experiments.report import TRACES, Section, save_figure, table, write_rows
 
 ANGLES = (60.0, 90.0, 120.0)
-CONTROLLERS = ("MRC", "Braitenberg")
+CONTROLLERS = ("MRC", adapter.NO_RECURRENCE, "Braitenberg")
+BASELINES = CONTROLLERS[1:]
+SHORT = {"MRC": "MRC", adapter.NO_RECURRENCE: "no rec.", "Braitenberg": "Br."}
+"""Labels for crowded plot axes."""
 TRIALS = 100
 TRIAL_SECONDS = 20.0
 ESCAPE_MARGIN = 0.5  # m beyond the starting distance from the vertex
@@ -219,7 +226,7 @@ def plot_trajectories(rows: list[dict], out: Path, angles=ANGLES) -> str:
             ax.grid(alpha=0.3)
             ax.set_xlim(*adapter.corner_view(a)[0])
             ax.set_ylim(*adapter.corner_view(a)[1])
-    fig.suptitle("Corner trials (first trials of each condition; dotted, x = not escaped)")
+    fig.suptitle("Corner trials (first trials of each condition; dotted, x = not escaped)", y=1.0)
     return save_figure(fig, out, "corner_trajectories")
 
 
@@ -238,12 +245,12 @@ def plot_measures(rows: list[dict], out: Path, angles=ANGLES) -> str:
                 vals = [r[m] for r in rows if r["controller"] == c and r["angle_deg"] == a]
                 vals = [v for v in vals if math.isfinite(v)]
                 data.append(vals or [math.nan])
-                names.append(f"{'MRC' if c == 'MRC' else 'Br'}\n{a:g}")
+                names.append(f"{SHORT[c]}\n{a:g}")
         ax.boxplot(data, tick_labels=names, showmeans=True)
         ax.set_title(label, fontsize=9)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-    fig.suptitle("Corner trials: per-trial measures (MRC vs Braitenberg, by corner angle)")
+    fig.suptitle("Corner trials: per-trial measures by controller and corner angle", y=1.04)
     return save_figure(fig, out, "corner_measures")
 
 
@@ -274,7 +281,7 @@ def run(
     n["rows"] = table_rows
     return Section(
         "corner",
-        "Corner: MRC (memory) against Braitenberg (no memory)",
+        "Corner: MRC (memory) against controllers without memory",
         _markdown(n, files, trials, angles, TRIAL_SECONDS * seconds_scale),
         n,
         files,
@@ -348,57 +355,62 @@ def _markdown(n: dict, files: list[str], trials: int, angles, seconds: float) ->
 def _verdict(n: dict, angles) -> str:
     lines = [
         "The claim, tested angle by angle. *MRC: one large turn* = escaped with at most one "
-        "turning episode; *Braitenberg: several turns or stuck* = everything else.",
+        "turning episode; *without memory: several turns or stuck* = everything else. A "
+        "baseline is beaten when the Wilson intervals of the one-turn rates are disjoint.",
         "",
     ]
-    holds = []
+    holds = {b: [] for b in BASELINES}
     for a in angles:
-        m, b = f"MRC/{a:g}", f"Braitenberg/{a:g}"
-        sm, sb = n[f"{m}/single_turn_ci"], n[f"{b}/single_turn_ci"]
-        nm, nb = n[f"{m}/trials"], n[f"{b}/trials"]
-        one_m, one_b = n[f"{m}/single_turn"], n[f"{b}/single_turn"]
-        fail_b = nb - n[f"{b}/escaped"]
-        better = sm[0] > sb[1]
-        holds.append(better)
-        support = (
-            "intervals disjoint: supports the claim" if better else "intervals overlap: not shown"
-        )
-        stuck = n.get(f"{b}/stuck_state")
-        where = ""
-        if stuck is not None and n[f"{b}/stuck"]:
-            where = (
-                f" The stuck Braitenberg trials end with the front wheels at "
-                f"|M4|, |M6| = {stuck[0]:.2f} and IR proximity {stuck[1]:.2f}: the two "
-                "IR signals balance and the robot stops in front of the corner."
+        m = f"MRC/{a:g}"
+        nm = n[f"{m}/trials"]
+        parts = [
+            f"- **{a:g} deg**: MRC escaped {n[f'{m}/escaped']}/{nm}, "
+            f"{n[f'{m}/single_turn']}/{nm} in one turn (largest turn "
+            f"{n[f'{m}/largest_turn_deg'][0]:.0f} deg)."
+        ]
+        for base in BASELINES:
+            b = f"{base}/{a:g}"
+            nb = n[f"{b}/trials"]
+            better = n[f"{m}/single_turn_ci"][0] > n[f"{b}/single_turn_ci"][1]
+            holds[base].append(better)
+            esc = n[f"{b}/episodes_escaped"][0]
+            parts.append(
+                f"{base}: escaped {n[f'{b}/escaped']}/{nb}, {n[f'{b}/single_turn']}/{nb} in one "
+                f"turn, {n[f'{b}/stuck']} stuck, "
+                f"{n[f'{b}/episodes'][0]:.1f} turning episodes per trial"
+                + (f" ({esc:.1f} when escaping)" if math.isfinite(esc) else "")
+                + (" - MRC better." if better else " - not distinguishable from the MRC.")
             )
-        lines.append(
-            f"- {a:g} deg: one-turn escapes MRC {one_m}/{nm} vs Braitenberg {one_b}/{nb} "
-            f"({support}); Braitenberg failed to escape in {fail_b} of {nb} "
-            f"({n[f'{b}/stuck']} stuck), "
-            f"the MRC in {nm - n[f'{m}/escaped']} of {nm}. Largest single turn "
-            f"{n[f'{m}/largest_turn_deg'][0]:.0f} vs {n[f'{b}/largest_turn_deg'][0]:.0f} deg."
-            + where
-        )
-    if all(holds):
-        lines += [
-            "",
-            "At every angle tested the MRC escapes in one large turn significantly more "
-            "often than the memoryless baseline. Note that a stuck robot turns little, so "
-            "turning episodes and total turning *over all trials* can be lower for the "
-            "baseline; they are comparable between escaped trials only.",
-        ]
-    else:
-        lines += [
-            "",
-            "The claim is not supported at "
-            + ", ".join(f"{a:g}" for a, h in zip(angles, holds, strict=True) if not h)
-            + " deg.",
-        ]
+        lines.append(" ".join(parts))
+    lines.append("")
+    for base in BASELINES:
+        h = holds[base]
+        if all(h):
+            lines.append(
+                f"Against {base} the claim holds at every angle tested: the MRC escapes in "
+                "one large turn significantly more often."
+            )
+        else:
+            bad = ", ".join(f"{a:g}" for a, ok in zip(angles, h, strict=True) if not ok)
+            lines.append(f"Against {base} the claim is not shown at {bad} deg.")
+    lines += [""]
+    for a in angles:
+        stuck = n.get(f"Braitenberg/{a:g}/stuck_state")
+        if stuck is not None:
+            lines.append(
+                f"Stuck Braitenberg trials ({a:g} deg) end with the front wheels at |M4|, |M6| = "
+                f"{stuck[0]:.2f} and IR proximity {stuck[1]:.2f}: the two IR signals balance "
+                "and the robot stops in front of the corner."
+            )
+            break
     lines += [
         "",
-        "The baseline is `neuro.Braitenberg`: each IR signal reverses the opposite front wheel "
-        "through the MRC's input gain, with no recurrence, so its wheels stop where the two IR "
-        "readings balance. The comparison is with this baseline only; other memoryless designs "
-        "(a forward bias, other gains) are not tested here.",
+        f"{adapter.NO_RECURRENCE} is the paper's network with the MRC's self (5.4) and cross "
+        "(-3.55) synapses removed and nothing else changed, so it isolates the memory: H1 and "
+        "H2 follow the IR signals, and the robot switches between turning and driving as the "
+        "readings change. Braitenberg is `neuro.Braitenberg` (each IR signal reverses the "
+        "opposite front wheel through the MRC's input gain). Other memoryless designs (a "
+        "forward bias, other gains) are not tested here. A stuck robot turns little, so "
+        "turning counts over all trials can be lower for a baseline than for the MRC.",
     ]
     return "\n".join(lines)

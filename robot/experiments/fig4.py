@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robot.experiments import adapter, stats
-from robot.experiments.corner import AUTONOMOUS, ESCAPE_MARGIN, measure_trial
+from robot.experiments.corner import AUTONOMOUS, CONTROLLERS, ESCAPE_MARGIN, measure_trial
 from robot.experiments.fig3 import body_frame_displacement
 from robot.experiments.recording import DT, Segment, Trace, run_schedule
 from robot.experiments.report import TRACES, Section, save_figure, table
@@ -133,7 +133,7 @@ def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
     n: dict = {}
     x, y, yaw = CORNER_START
     d0 = math.hypot(x, y)
-    for ctrl in ("MRC", "Braitenberg"):
+    for ctrl in CONTROLLERS:
         sim = adapter.make_sim(
             arena="corner",
             angle=CORNER_ANGLE,
@@ -162,7 +162,7 @@ def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
     grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.4))
     ax = fig.add_subplot(grid[:, 0])
     _corner_axes(ax, CORNER_ANGLE)
-    for ctrl, style in (("MRC", "-"), ("Braitenberg", "--")):
+    for ctrl, style in zip(CONTROLLERS, ("-", "-.", "--"), strict=True):
         p = traces[ctrl].pose
         ax.plot(p[:, 0], p[:, 1], style, label=ctrl)
     ax.plot(x, y, "ko", ms=4)
@@ -190,10 +190,11 @@ def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
     fig.suptitle(f"Fig. 4(b): obstacle avoidance in a {CORNER_ANGLE:g} deg corner")
     files = [save_figure(fig, out, "fig4b")]
     for ctrl, trace in traces.items():
-        files.append(str(trace.to_csv(out / TRACES / f"fig4b_{ctrl}.csv").relative_to(out)))
+        slug = ctrl.replace(" ", "_")
+        files.append(str(trace.to_csv(out / TRACES / f"fig4b_{slug}.csv").relative_to(out)))
 
     def col(k):
-        return [n[f"MRC/{k}"], n[f"Braitenberg/{k}"]]
+        return [n[f"{c}/{k}"] for c in CONTROLLERS]
 
     rows = [
         ("first wall seen by", *col("first_seen_side")),
@@ -209,10 +210,11 @@ def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
     md = "\n".join(
         [
             f"One run into a {CORNER_ANGLE:g} deg corner from ({x:g}, {y:g}) m, heading "
-            f"{math.degrees(yaw):.0f} deg, with the MRC and, from the same start, the Braitenberg "
-            "baseline. IR sensors drive I1, I2; I3 = I4 = I5 = 0.",
+            f"{math.degrees(yaw):.0f} deg, with the MRC and, from the same start, the two "
+            "controllers without memory (see Corner below). IR sensors drive I1, I2; "
+            "I3 = I4 = I5 = 0.",
             "",
-            table(("", "MRC", "Braitenberg"), rows),
+            table(("", *CONTROLLERS), rows),
             f"MRC memory: H1 or H2 stayed active for {n['mrc_memory_s']:.2f} s in total while both "
             'IR proximities were 0 (the turn outlasting the stimulus; paper: "keep on turning for '
             'longer than the stimulus itself").',

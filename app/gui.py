@@ -252,6 +252,11 @@ class LabGui:
                     hint="Red: the sensor sees something at that distance; grey: nothing.",
                 )
                 self.show_trail = gui.add_checkbox("Show trail", True, hint="The path so far.")
+                self.shadows = gui.add_checkbox(
+                    "Shadows",
+                    scene.shadows,
+                    hint="Turn off if the page is slow (computers without graphics acceleration).",
+                )
             with gui.add_folder("Start pose", expand_by_default=False):
                 self.posture = gui.add_dropdown(
                     "Start as",
@@ -391,6 +396,10 @@ class LabGui:
         @self.show_trail.on_update
         def _(_: Any) -> None:
             self.scene.show_trail = bool(self.show_trail.value)
+
+        @self.shadows.on_update
+        def _(_: Any) -> None:
+            self.scene.shadows = bool(self.shadows.value)
 
     def _start_value(self) -> tuple[Any, ...]:
         if not self.custom_pose.value:

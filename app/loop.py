@@ -392,6 +392,7 @@ class SimulationLoop:
         self._network = (name, groups, connections)
 
     def _apply(self, request: Request) -> None:
+        log.debug("applying %s", request)
         now = time.perf_counter()
         match request:
             case SetInput(name, value):

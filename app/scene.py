@@ -106,6 +106,7 @@ class ScenePublisher:
         *,
         hz: float = SCENE_HZ,
         environment_map: bool = True,
+        shadows: bool = True,
     ) -> None:
         self.server = server
         self.loop = loop
@@ -114,6 +115,8 @@ class ScenePublisher:
         self.follow = True  # written by a GUI callback, read here: a plain flag is enough
         self.show_rays = True
         self.show_trail = True
+        self.shadows = shadows  # written by a GUI callback, applied on this thread
+        self._shadows_applied: bool | None = None
         self.frames = pacing.RateMeter()  # scene updates pushed per second
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -163,6 +166,7 @@ class ScenePublisher:
         self._scene._tracked_body_id = self._body
         if not self.environment_map:
             self.server.scene.configure_environment_map(None)
+        self._shadows_applied = None
         self._generation = snap.generation
         self._prev = self._cur = snap
         self._last_pushed = None
@@ -172,6 +176,10 @@ class ScenePublisher:
         snap = self.loop.latest
         if snap.generation != self._generation:
             self._build(snap)
+        if self.shadows != self._shadows_applied:
+            # Shadows cost a second render pass per frame: about 3x under software WebGL.
+            self.server.scene.configure_default_lights(True, cast_shadow=self.shadows)
+            self._shadows_applied = self.shadows
         if self._cur is None or snap.seq != self._cur.seq:
             self._prev, self._cur = self._cur, snap
         assert self._cur is not None and self._scene is not None

@@ -95,6 +95,7 @@ class Lab:
         make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
         arenas, wheel_models: choices offered in the GUI (defaults: from ``robot``).
         environment_map: the HDRI lighting; turn it off under software rendering.
+        shadows: shadows of the default lights (the page can switch them too).
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
 
     Example:
@@ -117,6 +118,7 @@ class Lab:
         wheel_models: Sequence[str] | None = None,
         divergence_errors: tuple[type[BaseException], ...] | None = None,
         environment_map: bool = True,
+        shadows: bool = True,
         control_hz: float | None = None,
         scene_hz: float = SCENE_HZ,
         plot_hz: float = PLOT_HZ,
@@ -142,6 +144,7 @@ class Lab:
         self.arenas = tuple(arenas)
         self.wheel_models = tuple(wheel_models)
         self.environment_map = environment_map
+        self.shadows = shadows
         self.scene_hz, self.plot_hz, self.status_hz = scene_hz, plot_hz, status_hz
         make_controller = make_controller or default_controller
         self._make_controller = make_controller
@@ -189,7 +192,11 @@ class Lab:
         self.server.initial_camera.position = (0.55, -0.75, 0.45)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.05)
         self.scene = ScenePublisher(
-            self.server, self.loop, hz=self.scene_hz, environment_map=self.environment_map
+            self.server,
+            self.loop,
+            hz=self.scene_hz,
+            environment_map=self.environment_map,
+            shadows=self.shadows,
         )
         self.gui = LabGui(
             self.server, self.loop, self.scene, arenas=self.arenas, wheel_models=self.wheel_models

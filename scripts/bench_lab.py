@@ -43,6 +43,7 @@ def main() -> int:
         action="store_true",
         help="keep the HDRI lighting (slow under software WebGL)",
     )
+    parser.add_argument("--no-shadows", action="store_true", help="start with shadows off")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
     args = parser.parse_args()
@@ -50,7 +51,11 @@ def main() -> int:
     from playwright.sync_api import sync_playwright
 
     lab = Lab(
-        port=0, arena=args.arena, wheels=args.wheels, environment_map=args.environment_map
+        port=0,
+        arena=args.arena,
+        wheels=args.wheels,
+        environment_map=args.environment_map,
+        shadows=not args.no_shadows,
     ).start()
     try:
         with sync_playwright() as p:
@@ -105,6 +110,7 @@ def main() -> int:
         "server_cpu_s_per_sim_s": round(cpu / sim, 3),
         "arena": args.arena,
         "wheels": args.wheels,
+        "shadows": not args.no_shadows,
         "cores": os.cpu_count(),
     }
     if args.verbose:

@@ -49,7 +49,8 @@ def browser() -> Iterator[object]:
 
 @pytest.fixture
 def lab_page(browser) -> Iterator[tuple[Lab, object]]:
-    lab = Lab(port=0, environment_map=False).start()
+    # No HDRI and no shadows: both multiply the cost of software rendering.
+    lab = Lab(port=0, environment_map=False, shadows=False).start()
     context = browser.new_context(viewport={"width": 1280, "height": 800})
     page = context.new_page()
     try:

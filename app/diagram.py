@@ -13,26 +13,27 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-WIDTH, HEIGHT = 640, 430
-NEURON_R = 9.0
-# Box of each hidden module: x, y, width, height in SVG units.
+WIDTH, HEIGHT = 400, 516  # portrait, to fit the control panel at about 1:1
+NEURON_R = 8.0
+# Box of each hidden module: x, y, width, height in SVG units. Signals flow downwards, from
+# the inputs (top row) to the motor neurons (bottom row), as the modules feed each other.
 BOXES: dict[str, tuple[float, float, float, float]] = {
-    "MRC": (70, 22, 110, 90),
-    "CPG": (70, 290, 110, 80),
-    "VRN": (200, 22, 160, 150),
-    "PSN": (200, 205, 160, 205),
-    "glue": (380, 22, 100, 330),
-    "optional": (380, 362, 100, 48),
+    "MRC": (8, 44, 188, 62),
+    "glue": (204, 44, 188, 118),
+    "VRN": (8, 114, 188, 168),
+    "CPG": (204, 170, 188, 56),
+    "optional": (8, 290, 188, 50),
+    "PSN": (204, 234, 188, 204),
 }
 BOX_TITLES = {
     "MRC": "MRC: obstacle memory",
     "CPG": "CPG: oscillator",
     "VRN": "VRN: rear wheel",
     "PSN": "PSN: step direction",
-    "glue": "gates",
-    "optional": "optional",
+    "glue": "gates (wheels / legs / body)",
+    "optional": "optional synapses",
 }
-INPUT_X, MOTOR_X = 28.0, 560.0
+INPUT_Y, MOTOR_Y = 22.0, 468.0
 INPUT_LABELS = {
     "I1": "left IR",
     "I2": "right IR",
@@ -77,30 +78,28 @@ def layout(
 ) -> Layout:
     """Position (x, y) of every neuron, in SVG units."""
     pos: Layout = {}
-    for column_x, key in ((INPUT_X, "input"), (MOTOR_X, "motor")):
+    for row_y, key in ((INPUT_Y, "input"), (MOTOR_Y, "motor")):
         names = list(groups.get(key, ()))
         for i, n in enumerate(names):
-            pos[n] = (column_x, 40 + (HEIGHT - 80) * (i + 0.5) / max(1, len(names)))
+            pos[n] = (20 + (WIDTH - 40) * (i + 0.5) / max(1, len(names)), row_y)
+    per_row = int(BOXES["MRC"][2] // (2.6 * NEURON_R))
     for group, names in groups.items():
         if group in ("input", "motor") or not names:
             continue
         x0, y0, w, h = BOXES.get(group, BOXES["glue"])
         depth = _depths(names, connections)
-        columns: dict[int, list[str]] = {}
+        layers: dict[int, list[str]] = {}
         for n in names:
-            columns.setdefault(depth[n], []).append(n)
-        ncol = max(columns) + 1
-        for d, members in columns.items():
-            # A tall single column (the gates) wraps into two.
-            per_col = max(1, int((h - 20) // (2.4 * NEURON_R)))
+            layers.setdefault(depth[n], []).append(n)
+        # A layer wider than the box wraps onto extra rows.
+        rows: list[list[str]] = []
+        for d in sorted(layers):
+            members = layers[d]
+            rows.extend(members[i : i + per_row] for i in range(0, len(members), per_row))
+        for r, members in enumerate(rows):
+            y = y0 + 20 + (h - 24) * (r + 0.5) / len(rows)
             for i, n in enumerate(members):
-                sub, row = divmod(i, per_col)
-                rows = min(per_col, len(members))
-                nsub = (len(members) + per_col - 1) // per_col
-                slot = (d * nsub + sub + 0.5) / (ncol * nsub)
-                x = x0 + w * slot
-                y = y0 + 18 + (h - 22) * (row + 0.5) / rows
-                pos[n] = (x, y)
+                pos[n] = (x0 + w * (i + 0.5) / len(members), y)
     return pos
 
 
@@ -128,8 +127,17 @@ def network_svg(
         f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {WIDTH} {HEIGHT}" '
         'style="width:100%;height:auto;font-family:sans-serif" id="network-diagram">'
     ]
+    parts.append(
+        f'<text x="4" y="{HEIGHT - 4}" font-size="9" fill="#444">'
+        '<tspan fill="#2e8b57">green</tspan> excitatory, <tspan fill="#c0392b">red</tspan> '
+        'inhibitory synapse; neuron colour: <tspan fill="#2166ac">blue -1</tspan>, 0 white, '
+        '<tspan fill="#b2182b">red +1</tspan></text>'
+    )
     if title:
-        parts.append(f'<text x="4" y="12" font-size="11" fill="#444">{html.escape(title)}</text>')
+        parts.append(
+            f'<text x="{WIDTH - 4}" y="10" font-size="9" fill="#444" '
+            f'text-anchor="end">{html.escape(title)}</text>'
+        )
     for group in groups:
         if group in BOXES and groups[group]:
             x, y, w, h = BOXES[group]
@@ -163,13 +171,12 @@ def network_svg(
             f'r="{NEURON_R}" fill="{fill}" stroke="#333" stroke-width="0.8" data-neuron="{n}"/>'
             f'<text x="{x:.1f}" y="{y + 3:.1f}" font-size="7" text-anchor="middle">{n}</text></g>'
         )
-        label = INPUT_LABELS.get(n) or MOTOR_LABELS.get(n)
-        if label:
-            anchor, dx = ("start", -16) if n.startswith("I") else ("start", 12)
-            ty = y + 18 if n.startswith("I") else y + 3
+        label = INPUT_LABELS.get(n) if n in INPUT_LABELS else MOTOR_LABELS.get(n)
+        if label and y in (INPUT_Y, MOTOR_Y):
+            ty = y - NEURON_R - 3 if y == INPUT_Y else y + NEURON_R + 10
             parts.append(
-                f'<text x="{x + dx:.1f}" y="{ty:.1f}" font-size="8" fill="#555" '
-                f'text-anchor="{anchor}">{label}</text>'
+                f'<text x="{x:.1f}" y="{ty:.1f}" font-size="9" fill="#555" '
+                f'text-anchor="middle">{label}</text>'
             )
     parts.append("</svg>")
     return "".join(parts)

@@ -509,7 +509,6 @@ class LabGui:
             snap.connections,
             snap.activity,
             self._positions,
-            title=snap.controller_name,
         )
 
     def _phase_html(self) -> str:

@@ -43,6 +43,7 @@ log = logging.getLogger(__name__)
 
 PLOT_HZ = 15.0  # the plots must refresh at >= 10 Hz even on a busy machine; more costs browser CPU
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
+PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
 PHASE_WINDOW_S = 3.0  # the CPG phase plot shows about two and a half cycles
 
 # Inputs: (paper name, label, range, marks, hint). The hints explain each input in plain words.
@@ -115,6 +116,35 @@ def plot_groups(groups: dict[str, tuple[str, ...]]) -> list[tuple[str, tuple[str
         )
     )
     return plots
+
+
+def plot_data(
+    window: np.ndarray,
+    columns: Sequence[str],
+    names: Sequence[str],
+    sim_time: float,
+    *,
+    span_s: float = PLOT_WINDOW_S,
+    dt: float = 0.04,
+) -> tuple[np.ndarray, ...]:
+    """Arrays (t, y1, ...) for one plot: always the last ``span_s`` of simulated time.
+
+    The page keeps each plot's zoom as a fraction of the x span of its data, so the x values
+    always cover the same span, one control period apart, ending at ``sim_time``; times
+    without data (before the first step, after a reset) have no values (NaN).
+    """
+    n = max(2, round(span_s / dt))
+    end = max(sim_time, float(window[-1, 0])) if len(window) else sim_time
+    t = end - dt * np.arange(n - 1, -1, -1)
+    ys = [np.full(n, np.nan) for _ in names]
+    if len(window):
+        # Rows whose time matches a slot (to half a period); the window is sorted by time.
+        slot = np.round((window[:, 0] - t[0]) / dt).astype(int)
+        ok = (slot >= 0) & (slot < n)
+        for y, name in zip(ys, names, strict=True):
+            if name in columns:
+                y[slot[ok]] = window[ok, 1 + list(columns).index(name)]
+    return (t, *ys)
 
 
 def status_html(snap: Snapshot) -> str:
@@ -324,12 +354,11 @@ class LabGui:
     # -- building --------------------------------------------------------------------------
 
     def _add_plot(self, title: str, names: tuple[str, ...]) -> viser.GuiUplotHandle:
-        x = np.zeros(0)
         series = [uplot.Series(label="t (s)")]
         for i, n in enumerate(names):
             series.append(uplot.Series(label=n, stroke=PALETTE[i % len(PALETTE)], width=1.5))
         return self.server.gui.add_uplot(
-            data=(x, *[np.zeros(0) for _ in names]),
+            data=plot_data(np.zeros((0, 1)), (), names, 0.0, dt=self.loop.dt),
             series=tuple(series),
             title=title,
             scales={
@@ -534,14 +563,10 @@ class LabGui:
             return False
         self._plotted = count
         cols = self.loop.plot_window.columns
-        t = data[:, 0] if len(data) else np.zeros(0)
+        now = self.loop.latest.sim_time
         with self.server.atomic():
             for handle, names in self.plots:
-                ys = [
-                    data[:, 1 + cols.index(n)] if n in cols else np.full(len(t), np.nan)
-                    for n in names
-                ]
-                handle.data = (t, *ys)
+                handle.data = plot_data(data, cols, names, now, dt=self.loop.dt)
         return True
 
     def push_status(self) -> None:

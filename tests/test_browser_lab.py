@@ -118,6 +118,13 @@ def test_a_plot_updates(lab_page) -> None:
     value = page.locator(".uplot .u-legend .u-series").first.locator(".u-value").inner_text()
     t = float(value)
     assert lab.loop.latest.sim_time - 12.0 < t <= lab.loop.latest.sim_time + 0.1
+    # The chart shows the whole rolling window: about 10 s up to the current time.
+    lo, hi = page.evaluate(
+        "() => { const c = Object.values(window.__viserTestpoints.uplots)[0].chart;"
+        " return [c.scales.x.min, c.scales.x.max]; }"
+    )
+    assert hi - lo == pytest.approx(10.0, abs=0.1)
+    assert hi == pytest.approx(lab.loop.latest.sim_time, abs=1.5)
 
 
 def wait_text(page, predicate, timeout: float = 10.0) -> bool:

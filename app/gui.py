@@ -147,12 +147,22 @@ def plot_data(
     return (t, *ys)
 
 
+def sensor_label(name: str) -> str:
+    """A rangefinder's model name as a reader says it: "ir_left" -> "left IR"."""
+    words = name.replace("_", " ").split()
+    if words and words[0].lower() == "ir":
+        return " ".join([*words[1:], "IR"])
+    return " ".join(words)
+
+
 def status_html(snap: Snapshot) -> str:
     """The status line: mode, time, real-time factor, IR readings, warnings."""
     color = MODE_COLORS.get(snap.mode, "#444")
     state = "running" if snap.running else "paused"
     ir = " · ".join(
-        f"{html.escape(n)} {d:.2f} m" if d >= 0 else f"{html.escape(n)} clear"
+        f"{html.escape(sensor_label(n))} {d:.2f} m"
+        if d >= 0
+        else f"{html.escape(sensor_label(n))} clear"
         for n, d in zip(snap.ir_names, snap.ir_distance, strict=True)
     )
     inputs = " ".join(f"{n}={v:+.2f}" for n, v in zip(INPUT_NAMES, snap.inputs, strict=False))

@@ -226,3 +226,11 @@ def test_plot_data_always_spans_the_window() -> None:
     np.testing.assert_allclose(h1[-3:], [0.5, 0.6, 0.7])
     assert np.all(np.isnan(h1[:-3])) and np.all(np.isnan(h99))
     np.testing.assert_allclose(i1[-3:], [-1.0, -1.0, -0.9])
+
+
+def test_sensor_labels_read_naturally() -> None:
+    from app.gui import sensor_label
+
+    assert sensor_label("ir_left") == "left IR"
+    assert sensor_label("IR right") == "right IR"
+    assert sensor_label("sonar") == "sonar"

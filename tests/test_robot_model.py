@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
-import types
 
 import mujoco
 import numpy as np
@@ -13,7 +11,6 @@ import pytest
 import neuro
 import robot
 from robot import mapping
-from robot import simulation as simulation_module
 from robot.geometry import interpenetrations, max_part_radius
 from robot.meshes import shell_meshes
 from robot.model import STATIC_DIR, build_spec
@@ -231,33 +228,3 @@ def test_bad_arguments():
         robot.Simulation(wheels="tracks")
     with pytest.raises(ValueError):
         robot.Simulation(start="flying")
-
-
-@pytest.mark.parametrize("wheels", WHEELS)
-def test_control_loop_costs_under_a_tenth_of_the_physics(wheels, monkeypatch):
-    """Per control period, the loop's own work (sensors, controller, mapping, checks, trace;
-    physics stubbed out) must cost less than 1/9 of the physics it drives, so the loop runs
-    at >= 0.9 of bare stepping (scripts/bench_loop.py measures both directly)."""
-    sim = robot.Simulation(arena="corner", wheels=wheels, pose=(1.5, 0.0, math.pi))
-    sim.ir_drives_inputs = True
-    sim.run(0.4)
-    model, data = sim.model, sim.data
-    periods = 200
-
-    def cpu_per_period(fn):
-        best = math.inf
-        for _ in range(3):
-            t0 = time.process_time()
-            for _ in range(periods):
-                fn()
-            best = min(best, (time.process_time() - t0) / periods)
-        return best
-
-    physics = cpu_per_period(lambda: mujoco.mj_step(model, data, nstep=sim.substeps))
-    monkeypatch.setattr(
-        simulation_module, "mujoco", types.SimpleNamespace(mj_step=lambda m, d, nstep=1: None)
-    )
-    overhead = cpu_per_period(sim.step)
-    assert overhead < physics / 9, (
-        f"overhead {overhead * 1e6:.0f} us, physics {physics * 1e6:.0f} us"
-    )

@@ -481,3 +481,43 @@ def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None
         assert wait_for(lambda: lab.loop.latest.mode == "legged")
     finally:
         late.close()
+
+
+def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
+    import re
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from app.server import serve; serve(port=0)"],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        url = None
+        deadline = time.monotonic() + 60.0
+        assert proc.stdout is not None
+        while time.monotonic() < deadline and url is None:
+            line = proc.stdout.readline()
+            match = re.search(r"Trisphere lab running at (http://127\.0\.0\.1:(\d+))", line)
+            if match:
+                url, port = match.group(1), int(match.group(2))
+        assert url is not None, "serve() did not print its URL"
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=10.0) == 0
+        assert time.monotonic() - t0 < 5.0
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", port))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -239,8 +239,8 @@ def run(
             "wheel signal; the VRN only the rear wheel; the CPG and PSN only the legs)."
             if surprises
             else "Every result matches what the wiring predicts: the MRC feeds every wheel "
-            "signal, the VRN only the rear wheel, the CPG and PSN only the legs (and the "
-            "memoryless baseline is not expected to escape corners reliably).",
+            "signal, the VRN only the rear wheel, the CPG and PSN only the legs (and neither "
+            "memoryless reference is expected to escape corners reliably).",
             "",
             _degradation_sentence(n),
             "",

@@ -44,7 +44,7 @@ from robot.experiments.report import TRACES, Section, save_figure, table, write_
 ANGLES = (60.0, 90.0, 120.0)
 CONTROLLERS = ("MRC", adapter.NO_RECURRENCE, "Braitenberg")
 BASELINES = CONTROLLERS[1:]
-SHORT = {"MRC": "MRC", adapter.NO_RECURRENCE: "no rec.", "Braitenberg": "Br."}
+SHORT = {"MRC": "MRC", adapter.NO_RECURRENCE: "NoRec", "Braitenberg": "Br"}
 """Labels for crowded plot axes."""
 TRIALS = 100
 TRIAL_SECONDS = 20.0
@@ -226,7 +226,7 @@ def plot_trajectories(rows: list[dict], out: Path, angles=ANGLES) -> str:
             ax.grid(alpha=0.3)
             ax.set_xlim(*adapter.corner_view(a)[0])
             ax.set_ylim(*adapter.corner_view(a)[1])
-    fig.suptitle("Corner trials (first trials of each condition; dotted, x = not escaped)", y=1.0)
+    fig.suptitle("Corner trials (first trials of each condition; dotted, x = not escaped)")
     return save_figure(fig, out, "corner_trajectories")
 
 
@@ -237,8 +237,8 @@ def plot_measures(rows: list[dict], out: Path, angles=ANGLES) -> str:
         ("t_escape", "time to escape (s)"),
         ("wall_contacts", "wall contacts"),
     )
-    fig, axes = plt.subplots(1, len(measures), figsize=(3.4 * len(measures), 3.2))
-    for ax, (m, label) in zip(axes, measures, strict=True):
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    for ax, (m, label) in zip(axes.ravel(), measures, strict=True):
         data, names = [], []
         for a in angles:
             for c in CONTROLLERS:
@@ -250,7 +250,11 @@ def plot_measures(rows: list[dict], out: Path, angles=ANGLES) -> str:
         ax.set_title(label, fontsize=9)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-    fig.suptitle("Corner trials: per-trial measures by controller and corner angle", y=1.04)
+    fig.suptitle(
+        "Corner trials: per-trial measures by controller and corner angle\n"
+        "(NoRec = MRC without recurrence, Br = Braitenberg; triangles: means)"
+    )
+    fig.tight_layout()
     return save_figure(fig, out, "corner_measures")
 
 

@@ -22,7 +22,7 @@ from app.loop import SimulationLoop, Snapshot
 
 log = logging.getLogger(__name__)
 
-SCENE_HZ = 36.0  # above the 30 Hz a moving robot needs to look smooth, with margin for the
+SCENE_HZ = 40.0  # above the 30 Hz a moving robot needs to look smooth, with margin for the
 # frames skipped when a control period arrives late and there is nothing new to show
 TRAIL_SPACING_M = 0.01  # a new trail point after the robot moved this far
 TRAIL_MAX_POINTS = 2000

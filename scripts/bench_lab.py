@@ -121,9 +121,10 @@ def main() -> int:
     if args.json:
         print(json.dumps(figures, indent=2))
     else:
+        shadows = "shadows" if figures["shadows"] else "no shadows"
         print(
-            f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}; "
-            f"wheels then legs) with one headless chromium connected"
+            f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}, "
+            f"{shadows}; wheels then legs) with one headless chromium connected"
         )
         print(
             f"  real-time factor       {figures['rtf']:.3f}  "

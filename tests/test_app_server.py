@@ -521,3 +521,26 @@ def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_only_the_page_is_served(lab: Lab) -> None:
+    import http.client
+
+    def get(path: str) -> int:
+        conn = http.client.HTTPConnection("127.0.0.1", lab.port, timeout=5)
+        try:
+            conn.request("GET", path)
+            response = conn.getresponse()
+            response.read()
+            return response.status
+        finally:
+            conn.close()
+
+    assert get("/") == 200
+    for path in (
+        "/../../etc/passwd",
+        "/%2e%2e/%2e%2e/etc/passwd",
+        "/app/server.py",
+        "/assets/../../../../pyproject.toml",
+    ):
+        assert get(path) == 404, path

@@ -84,6 +84,17 @@ INPUT_CONTROLS: dict[str, tuple[str, tuple[float, float], tuple[tuple[float, str
         "(the phase switching network swaps which front leg leads).",
     ),
 }
+ABOUT = """
+A three-legged robot whose body is a sphere of two shells. Closed (**dormant**) it can roll;
+opened (**transformed**) it stands on three legs with omnidirectional wheels, and can drive
+on the wheels or step sideways with the legs.
+
+A small neural network drives its seven motors (M1..M7) from five inputs (I1..I5): two
+infrared sensors and three switches. Move the inputs below, or let the sensors drive I1/I2,
+and watch the network in the *Plots* and *Network* tabs. *Paper experiments* replays the
+experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
+With Omnidirectional Wheels".
+"""
 MODULE_HINTS = {
     "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
     "an obstacle for a while (hysteresis), so the robot completes its turn.",
@@ -221,6 +232,8 @@ class LabGui:
         tabs = gui.add_tab_group(order=1)
 
         with tabs.add_tab("Controls", viser.Icon.ADJUSTMENTS):
+            with gui.add_folder("About this lab", expand_by_default=False):
+                gui.add_markdown(ABOUT)
             with gui.add_folder("Inputs: what the network is told"):
                 self.autonomous = gui.add_checkbox(
                     "IR sensors drive I1/I2",

@@ -128,6 +128,7 @@ class ScenePublisher:
         self._last_pushed: tuple[int, float] | None = None
         self._trail: list[np.ndarray] = []
         self._trail_run = -1
+        self._trail_gen = -1
         self._trail_dirty = False
         self._trail_throttle = pacing.Throttle(TRAIL_PUSH_HZ)
         self.overlay = server.scene.add_frame("/lab", show_axes=False)
@@ -235,7 +236,7 @@ class ScenePublisher:
         self._rays.visible = self.show_rays
 
     def _update_trail(self, snap: Snapshot, robot_pos: np.ndarray, now: float) -> None:
-        if snap.run != self._trail_run or snap.generation != self._trail_generation():
+        if snap.run != self._trail_run or snap.generation != self._trail_gen:
             self._trail = []
             self._trail_run = snap.run
             self._trail_gen = snap.generation
@@ -263,6 +264,3 @@ class ScenePublisher:
             thickness_units="screen",
             visible=self.show_trail,
         )
-
-    def _trail_generation(self) -> int:
-        return getattr(self, "_trail_gen", -1)

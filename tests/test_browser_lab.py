@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,3 +145,17 @@ def decode_png(data: bytes) -> np.ndarray:
 
     image = matplotlib.image.imread(io.BytesIO(data), format="png")
     return (image[..., :3] * 255).astype(np.uint8)
+
+
+def test_traces_download_as_csv(lab_page) -> None:
+    lab, page = lab_page
+    time.sleep(1.0)
+    with page.expect_download(timeout=20_000) as info:
+        page.get_by_role("button", name="Download traces (CSV)").click()
+    download = info.value
+    assert download.suggested_filename == "trisphere_traces.csv"
+    lines = Path(download.path()).read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:6] == ["run", "time_s", "mode", "x_m", "y_m", "yaw_rad"]
+    assert {"I1", "H1", "H11", "M7"} <= set(header)
+    assert len(lines) > 20

@@ -39,18 +39,27 @@ class Controller:
             neurons and every synapse touching them are dropped; the rest runs unchanged.
         optional_synapses: add the paper's dashed "additional synapses" (here: the CPG also
             swings the rear leg M1 in legged mode).
+        mrc_memory: keep the MRC's recurrent synapses (self 5.4, cross -3.55). ``False`` gives
+            the same network without its memory (H1 = tanh(7 I1), H2 = tanh(7 I2)), the
+            cleanest control for what the hysteresis does.
 
     Example:
         >>> ctrl = Controller()
         >>> motors = ctrl.step([-1, -1, 0, 0, 0])  # free path, wheels, transformed
     """
 
-    def __init__(self, without: Iterable[str] = (), optional_synapses: bool = False) -> None:
+    def __init__(
+        self,
+        without: Iterable[str] = (),
+        optional_synapses: bool = False,
+        mrc_memory: bool = True,
+    ) -> None:
         self.without = frozenset(without)
         unknown = self.without - set(MODULES)
         if unknown:
             raise ValueError(f"unknown module(s) {sorted(unknown)}; choose from {MODULES}")
         self.optional_synapses = bool(optional_synapses)
+        self.mrc_memory = bool(mrc_memory)
         parts = [m for m in weights.MODULE_TABLE if m not in self.without]
         if not self.optional_synapses:
             parts.remove("optional")
@@ -60,7 +69,9 @@ class Controller:
             s
             for m in parts
             for s in weights.MODULE_TABLE[m][1]
-            if s.source in present and s.target in present
+            if s.source in present
+            and s.target in present
+            and (self.mrc_memory or s not in weights.MRC_RECURRENT)
         ]
         initial = {k: v for k, v in weights.INITIAL.items() if k in present}
         self.network = Network(neurons, synapses, weights.INPUTS, initial)
@@ -75,7 +86,8 @@ class Controller:
     @property
     def name(self) -> str:
         removed = f" without {'+'.join(sorted(self.without))}" if self.without else ""
-        return "MRC network" + removed
+        memory = "" if self.mrc_memory else " without MRC recurrence"
+        return "MRC network" + removed + memory
 
     @property
     def neurons(self) -> tuple[str, ...]:

@@ -107,6 +107,8 @@ MRC_SYNAPSES = (
     _s("H1", "H2", MRC_CROSS, "S", "mutual inhibition"),
 )
 
+MRC_RECURRENT = MRC_SYNAPSES[2:]  # self and cross synapses: the memory
+
 VRN_NEURONS = (
     _n("H4", "VRN", "VRN input x", transfer="linear"),
     _n("H5", "VRN", "VRN input y", transfer="linear"),

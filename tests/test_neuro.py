@@ -263,3 +263,18 @@ def test_every_number_has_a_source_tag():
     assert len(names) == len(set(names))
     hidden = sorted(int(n[1:]) for n in names if n.startswith("H"))
     assert hidden == list(range(1, len(hidden) + 1))
+
+
+def test_without_mrc_memory_the_hysteresis_is_gone_and_the_rest_unchanged():
+    ctrl = neuro.Controller(mrc_memory=False)
+    levels, h1 = sweep(ctrl)
+    on, off = analysis.switch_levels(levels, h1)
+    assert abs(on - off) < 0.05
+    assert not any(s == t and s in ("H1", "H2") for s, t, _ in ctrl.connections)
+    full = {(s, t) for s, t, _ in neuro.Controller().connections}
+    assert full - {(s, t) for s, t, _ in ctrl.connections} == {
+        ("H1", "H1"),
+        ("H2", "H2"),
+        ("H1", "H2"),
+        ("H2", "H1"),
+    }

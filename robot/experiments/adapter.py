@@ -8,8 +8,6 @@ import math
 import numpy as np
 
 import neuro
-from neuro import weights
-from neuro.network import Network
 from robot import mapping
 from robot.model import ArenaConfig, RobotParams
 from robot.simulation import Simulation
@@ -32,14 +30,7 @@ def mrc_without_recurrence() -> neuro.Controller:
     and H2 = tanh(7 I2) follow the IR signals with no hysteresis: the same controller without
     its memory, the cleanest test of what the memory does in a corner.
     """
-    ctrl = neuro.Controller()
-    net = ctrl.network
-    synapses = [
-        s for s in net.synapses if not (s.source in MRC_NEURONS and s.target in MRC_NEURONS)
-    ]
-    initial = {k: v for k, v in weights.INITIAL.items() if k in net.index}
-    ctrl.network = Network(net.neurons, synapses, net.inputs, initial)
-    return ctrl
+    return neuro.Controller(mrc_memory=False)
 
 
 def make_controller(name: str | None):

@@ -26,7 +26,6 @@ from app.diagram import layout, network_svg, phase_svg
 from app.loop import SimulationLoop, Snapshot
 from app.presets import PRESETS
 from app.requests import (
-    CONTROLLER_KINDS,
     INPUT_NAMES,
     NETWORK_MODULES,
     POSE_RANGE_M,
@@ -95,6 +94,12 @@ and watch the network in the *Plots* and *Network* tabs. *Paper experiments* rep
 experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
 With Omnidirectional Wheels".
 """
+# Controller dropdown: label shown -> kind in app.requests.CONTROLLER_KINDS.
+CONTROLLER_CHOICES = {
+    "neural network (MRC)": "neural",
+    "network without MRC memory": "no_recurrence",
+    "Braitenberg (no memory)": "braitenberg",
+}
 MODULE_HINTS = {
     "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
     "an obstacle for a while (hysteresis), so the robot completes its turn.",
@@ -351,10 +356,11 @@ class LabGui:
         with tabs.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
             self.controller_kind = gui.add_dropdown(
                 "Controller",
-                ("neural network (MRC)", "Braitenberg (no memory)"),
-                initial_value="neural network (MRC)",
-                hint="The paper's network, or a Braitenberg vehicle: the same sensors wired "
-                "straight to the wheels, without the MRC's memory (the paper's comparison).",
+                tuple(CONTROLLER_CHOICES),
+                initial_value=next(iter(CONTROLLER_CHOICES)),
+                hint="The paper's network; the same network with the MRC's recurrent synapses "
+                "removed, so it has no memory; or a Braitenberg vehicle, the sensors wired "
+                "straight to the wheels (the paper's comparison). Try them in the corner.",
             )
             self.remove: dict[str, viser.GuiCheckboxHandle] = {}
             for module in NETWORK_MODULES:
@@ -459,11 +465,7 @@ class LabGui:
         return (self.posture.value, self.start_x.value, self.start_y.value, self.start_yaw.value)
 
     def _network_value(self) -> tuple[Any, ...]:
-        kind = (
-            CONTROLLER_KINDS[1]
-            if self.controller_kind.value.startswith("Braitenberg")
-            else (CONTROLLER_KINDS[0])
-        )
+        kind = CONTROLLER_CHOICES.get(self.controller_kind.value, self.controller_kind.value)
         removed = tuple(m for m, box in self.remove.items() if box.value)
         return (kind, removed, bool(self.optional.value))
 

@@ -379,16 +379,18 @@ class SimulationLoop:
         controller = self._make_controller(settings.network)
         sim = self._make_simulation(settings, controller)
         self._generation += 1
-        self._describe(controller)
+        self._describe(controller, settings.network)
         return sim
 
-    def _describe(self, controller: Any) -> None:
+    def _describe(self, controller: Any, network: SetNetwork) -> None:
         """Cache the controller's static structure for the diagram and the plots."""
         groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
         connections = tuple(
             (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
         )
         name = str(getattr(controller, "name", type(controller).__name__))
+        if network.kind == "no_recurrence":
+            name += ", no MRC recurrence (no memory)"
         self._network = (name, groups, connections)
 
     def _apply(self, request: Request) -> None:
@@ -442,7 +444,7 @@ class SimulationLoop:
                 self.settings = replace(self.settings, network=request)
                 controller = self._make_controller(request)
                 self.sim.controller = controller
-                self._describe(controller)
+                self._describe(controller, request)
                 self._publish(now)
             case RunPreset(name):
                 self._start_preset(PRESETS[name])

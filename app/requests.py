@@ -26,7 +26,7 @@ INPUT_RANGES: dict[str, tuple[float, float]] = {
 SPEED_RANGE = (0.1, 4.0)  # simulated seconds per wall second
 POSE_RANGE_M = 5.0  # start position limit (m), well beyond the arenas
 NETWORK_MODULES = ("MRC", "VRN", "CPG", "PSN")
-CONTROLLER_KINDS = ("neural", "braitenberg")
+CONTROLLER_KINDS = ("neural", "no_recurrence", "braitenberg")
 START_POSTURES = ("transformed", "dormant")
 
 

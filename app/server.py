@@ -44,15 +44,31 @@ class LocalViserServer(viser.ViserServer):
         return None
 
 
+MRC_NEURONS = ("H1", "H2")
+
+
 def default_controller(network: SetNetwork) -> Any:
-    """The paper's controller (``neuro.Controller``) or the Braitenberg baseline."""
+    """The paper's controller (``neuro.Controller``), the same network without the MRC's
+    recurrent synapses (no memory), or the Braitenberg baseline."""
     import neuro
 
     if network.kind == "braitenberg":
         return neuro.Braitenberg()
-    return neuro.Controller(
+    ctrl = neuro.Controller(
         without=set(network.without), optional_synapses=network.optional_synapses
     )
+    if network.kind == "no_recurrence":
+        from neuro import weights
+        from neuro.network import Network
+
+        # The MRC's self and cross synapses (H1, H2) are its memory; everything else stays.
+        net = ctrl.network
+        kept = [
+            s for s in net.synapses if not (s.source in MRC_NEURONS and s.target in MRC_NEURONS)
+        ]
+        initial = {k: v for k, v in weights.INITIAL.items() if k in net.index}
+        ctrl.network = Network(net.neurons, kept, net.inputs, initial)
+    return ctrl
 
 
 def default_simulation(settings: SimSettings, controller: Any) -> Any:

@@ -234,3 +234,25 @@ def test_sensor_labels_read_naturally() -> None:
     assert sensor_label("ir_left") == "left IR"
     assert sensor_label("IR right") == "right IR"
     assert sensor_label("sonar") == "sonar"
+
+
+def test_the_memoryless_network_has_no_hysteresis() -> None:
+    from app.requests import SetNetwork
+    from app.server import default_controller
+
+    full = default_controller(SetNetwork("neural"))
+    flat = default_controller(SetNetwork("no_recurrence"))
+    removed = set(full.connections) - set(flat.connections)
+    assert {(s, t) for s, t, _ in removed} == {
+        ("H1", "H1"),
+        ("H2", "H2"),
+        ("H1", "H2"),
+        ("H2", "H1"),
+    }
+    # After an obstacle on the left fades to a weak reading, the full MRC keeps turning
+    # (H1 stays on) and the memoryless one follows the input.
+    for ctrl in (full, flat):
+        for i1 in (1.0,) * 10 + (-0.5,) * 10:
+            ctrl.step([i1, -1.0, 0.0, 0.0, 0.0])
+    assert full.activity["H1"] > 0.9
+    assert flat.activity["H1"] == pytest.approx(math.tanh(7.0 * -0.5), abs=0.05)

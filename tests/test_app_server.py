@@ -183,6 +183,12 @@ def test_network_switches_replace_the_controller(lab: Lab) -> None:
     assert "CPG" not in lab.loop.latest.groups
     lab.gui.controller_kind.value = "Braitenberg (no memory)"
     assert wait_for(lambda: lab.loop.latest.controller_name == "Braitenberg")
+    lab.gui.remove["CPG"].value = False
+    lab.gui.controller_kind.value = "network without MRC memory"
+    assert wait_for(lambda: "no MRC recurrence" in lab.loop.latest.controller_name)
+    mrc = {(s, t) for s, t, _ in lab.loop.latest.connections if {s, t} <= {"H1", "H2"}}
+    assert not mrc
+    assert "H11" in lab.loop.latest.activity
 
 
 def test_arena_change_rebuilds_model_and_scene(lab: Lab) -> None:

@@ -121,6 +121,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="multiply every simulated duration (quick looks: 0.25)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    bench = sub.add_parser(
+        "bench", help="benchmark: control loop against bare mj_step, and the lab server's cost"
+    )
+    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    bench.add_argument(
+        "--seconds",
+        type=_positive_float,
+        default=30.0,
+        help="simulated seconds per wheel model for the loop benchmark (default %(default)s)",
+    )
+    bench.add_argument(
+        "--lab-seconds",
+        type=_positive_float,
+        default=15.0,
+        help="wall-clock seconds of the lab server benchmark (default %(default)s)",
+    )
     return parser
 
 
@@ -168,6 +185,48 @@ def _run(args: argparse.Namespace) -> None:
     print(f"summary: {summary}")
 
 
+def _bench(args: argparse.Namespace) -> None:
+    import contextlib
+    import json
+    import logging
+    import os
+    import platform
+
+    import mujoco
+
+    import robot
+    from robot import bench as loop_bench
+
+    loops = [loop_bench.measure(w, args.seconds) for w in robot.WHEEL_MODELS]
+    logging.getLogger("viser").setLevel(logging.WARNING)
+    from app import bench as lab_bench
+
+    # viser prints its URL banner on stdout; keep stdout for the figures (JSON must parse).
+    with contextlib.redirect_stdout(sys.stderr):
+        labs = [lab_bench.measure(args.lab_seconds, "friction")]
+    machine = {
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+    }
+    if args.json:
+        report = {
+            "machine": machine,
+            "loop": [r.as_dict() for r in loops],
+            "lab": [r.as_dict() for r in labs],
+        }
+        print(json.dumps(report, indent=2))
+        return
+    print(f"machine: {machine}")
+    print(
+        "\nControl loop (sensors + controller + mapping + physics) against bare mj_step, CPU time:"
+    )
+    print(loop_bench.format_table(loops))
+    print("\nLab server with one headless websocket client:")
+    print(lab_bench.format_table(labs))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -175,7 +234,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        {"serve": _serve, "run": _run}[args.command](args)
+        {"serve": _serve, "run": _run, "bench": _bench}[args.command](args)
     except KeyboardInterrupt:
         return 130
     except (CliError, OSError, ValueError) as exc:

@@ -76,6 +76,7 @@ class RateMeter:
         self.window_s = window_s
         self._events: collections.deque[tuple[float, float]] = collections.deque()
         self._start: float | None = None
+        self.total = 0.0  # everything ever added, for benchmarks over their own window
 
     def reset(self, now: float) -> None:
         self._events.clear()
@@ -85,6 +86,7 @@ class RateMeter:
         if self._start is None:
             self._start = now
         self._events.append((now, amount))
+        self.total += amount
         self._trim(now)
 
     def _trim(self, now: float) -> None:

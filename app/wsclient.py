@@ -1,0 +1,121 @@
+"""A headless client for viser's websocket protocol: what a browser tab sends and receives.
+
+For tests, benchmarks and load scripts. It speaks the private wire format of the pinned viser
+version: server packets are ``[8-byte size][8-byte compressed size][zstd(msgpack({"messages":
+[...]}))]``, client messages are plain msgpack. GUI callbacks fire only after the client has
+reported its camera, as the page does on connect, so the constructor sends one.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import msgspec
+import viser
+import websockets.sync.client as ws_client
+import zstandard
+
+SUBPROTOCOL = f"viser-v{viser.__version__}"
+
+_CAMERA = {
+    "type": "ViewerCameraMessage",
+    "wxyz": (1.0, 0.0, 0.0, 0.0),
+    "position": (1.0, 1.0, 1.0),
+    "fov": 1.0,
+    "near": 0.01,
+    "far": 100.0,
+    "image_height": 480,
+    "image_width": 640,
+    "look_at": (0.0, 0.0, 0.0),
+    "up_direction": (0.0, 0.0, 1.0),
+}
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float = 5.0, poll: float = 0.02) -> bool:
+    """Poll ``predicate`` until it is true or ``timeout`` seconds have passed."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(poll)
+    return bool(predicate())
+
+
+class ViserClient:
+    """One tab's worth of websocket traffic.
+
+    Args:
+        port: the lab's port on 127.0.0.1.
+        keep: keep every decoded message (tests read them back); otherwise only GUI element
+            definitions are kept and the rest is counted, so a long run stays small.
+    """
+
+    def __init__(self, port: int, keep: bool = True, host: str = "127.0.0.1") -> None:
+        self.ws = ws_client.connect(
+            f"ws://{host}:{port}", subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=10
+        )
+        self.keep = keep
+        self.messages: list[dict] = []
+        self.gui: dict[str, str] = {}  # label -> uuid
+        self.received_messages = 0
+        self.received_bytes = 0
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._receive, name="viser-client", daemon=True)
+        self._thread.start()
+        self.send(_CAMERA)
+
+    def _receive(self) -> None:
+        dctx = zstandard.ZstdDecompressor()
+        try:
+            for packet in self.ws:
+                if not isinstance(packet, bytes):
+                    continue
+                size = int.from_bytes(packet[0:8], "little")
+                compressed = int.from_bytes(packet[8:16], "little")
+                inner = dctx.decompress(packet[16 : 16 + compressed], max_output_size=size)
+                batch = msgspec.msgpack.decode(inner)["messages"]
+                with self._lock:
+                    self.received_bytes += len(packet)
+                    self.received_messages += len(batch)
+                    for m in batch:
+                        label = m.get("props", {}).get("label") if isinstance(m, dict) else None
+                        if label is not None and m.get("type", "").startswith("Gui"):
+                            self.gui.setdefault(label, m["uuid"])
+                    if self.keep:
+                        self.messages.extend(batch)
+        except Exception:  # the connection closed: nothing more to read
+            pass
+
+    def send(self, message: dict) -> None:
+        self.ws.send(msgspec.msgpack.encode(message))
+
+    def find_gui(self, label: str, timeout: float = 5.0) -> str:
+        """uuid of the GUI element with this label."""
+        if not wait_for(lambda: label in self.gui, timeout):
+            raise LookupError(f"no GUI element {label!r}")
+        return self.gui[label]
+
+    def updates_for(self, uuid: str) -> list[dict]:
+        """Every update the server sent for one GUI element (needs ``keep=True``)."""
+        with self._lock:
+            return [
+                m["updates"]
+                for m in self.messages
+                if m.get("type") == "GuiUpdateMessage" and m.get("uuid") == uuid
+            ]
+
+    def set_value(self, uuid: str, value: object) -> None:
+        """Send a GUI change exactly as the page does when a control moves."""
+        self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
+
+    def close(self) -> None:
+        self.ws.close()
+        self._thread.join(2.0)
+
+    def __enter__(self) -> ViserClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -427,7 +427,7 @@ class SimulationLoop:
                 self._rtf.reset(now)
             case Reset():
                 self._preset = None
-                self.sim = self._rebuild_or_reset(self.settings, rebuild=False)
+                self._reset_sim()
                 self._after_reset()
             case Rebuild(arena, wheels):
                 settings = replace(
@@ -438,6 +438,7 @@ class SimulationLoop:
                 self._preset = None
                 self._change(settings)
             case SetStart(posture, pose):
+                self._preset = None
                 self._change(replace(self.settings, posture=posture, pose=pose))
                 self._inputs["I4"] = 1.0 if posture == "dormant" else 0.0
             case SetNetwork():
@@ -463,17 +464,16 @@ class SimulationLoop:
             self.settings = previous
         self._after_reset()
 
-    def _rebuild_or_reset(self, settings: SimSettings, *, rebuild: bool) -> SimulationLike:
-        if not rebuild:
-            try:
-                self.sim.reset()
-                controller = self.sim.controller
-                if hasattr(controller, "reset"):
-                    controller.reset()
-                return self.sim
-            except Exception:
-                log.exception("reset failed; rebuilding")
-        return self._build(settings)
+    def _reset_sim(self) -> None:
+        """Back to the start pose with the controller restarted (rebuilt if reset fails)."""
+        try:
+            self.sim.reset()
+            controller = self.sim.controller
+            if hasattr(controller, "reset"):
+                controller.reset()
+        except Exception:
+            log.exception("reset failed; rebuilding")
+            self.sim = self._build(self.settings)
 
     def _start_preset(self, preset: Preset) -> None:
         settings = replace(self.settings, arena=preset.arena, posture=preset.posture, pose=None)

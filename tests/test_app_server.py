@@ -10,20 +10,15 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
-import msgspec
 import numpy as np
 import pytest
-import viser
-import websockets.sync.client as ws_client
-import zstandard
 from test_app_fixtures import ToySimulation, toy_factory
 
 from app import Lab
 from app.loop import Snapshot
-
-VISER_SUBPROTOCOL = f"viser-v{viser.__version__}"
+from app.wsclient import ViserClient, wait_for
 
 
 def make_lab(**kwargs) -> Lab:
@@ -44,15 +39,6 @@ def lab() -> Iterator[Lab]:
         yield lab
     finally:
         lab.stop()
-
-
-def wait_for(predicate: Callable[[], bool], timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.02)
-    return predicate()
 
 
 def body_angles(lab: Lab, body: str, seconds: float) -> np.ndarray:
@@ -251,79 +237,7 @@ def test_stop_leaves_no_threads_and_frees_the_port() -> None:
         s.bind(("127.0.0.1", port))
 
 
-# -- as a browser would: the websocket protocol ---------------------------------------------
-
-
-class ViserClient:
-    """A minimal client for viser's websocket protocol (pinned viser version)."""
-
-    def __init__(self, port: int) -> None:
-        self.ws = ws_client.connect(
-            f"ws://127.0.0.1:{port}", subprotocols=[VISER_SUBPROTOCOL], max_size=None
-        )
-        self.messages: list[dict] = []
-        self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._receive, daemon=True)
-        self._thread.start()
-        # Callbacks fire only once the client has reported its camera, as the page does.
-        self.send(
-            {
-                "type": "ViewerCameraMessage",
-                "wxyz": (1.0, 0.0, 0.0, 0.0),
-                "position": (1.0, 1.0, 1.0),
-                "fov": 1.0,
-                "near": 0.01,
-                "far": 100.0,
-                "image_height": 480,
-                "image_width": 640,
-                "look_at": (0.0, 0.0, 0.0),
-                "up_direction": (0.0, 0.0, 1.0),
-            }
-        )
-
-    def _receive(self) -> None:
-        dctx = zstandard.ZstdDecompressor()
-        try:
-            for packet in self.ws:
-                assert isinstance(packet, bytes)
-                size = int.from_bytes(packet[0:8], "little")
-                compressed = int.from_bytes(packet[8:16], "little")
-                inner = dctx.decompress(packet[16 : 16 + compressed], max_output_size=size)
-                batch = msgspec.msgpack.decode(inner)
-                with self._lock:
-                    self.messages.extend(batch["messages"])
-        except Exception:
-            pass
-
-    def send(self, message: dict) -> None:
-        self.ws.send(msgspec.msgpack.encode(message))
-
-    def find_gui(self, label: str) -> str:
-        """uuid of the GUI element with this label."""
-        assert wait_for(lambda: self._find(label) is not None), f"no GUI element {label!r}"
-        return self._find(label)  # type: ignore[return-value]
-
-    def _find(self, label: str) -> str | None:
-        with self._lock:
-            for m in self.messages:
-                if m.get("type", "").startswith("Gui") and m.get("props", {}).get("label") == label:
-                    return m["uuid"]
-        return None
-
-    def updates_for(self, uuid: str) -> list[dict]:
-        with self._lock:
-            return [
-                m["updates"]
-                for m in self.messages
-                if m.get("type") == "GuiUpdateMessage" and m.get("uuid") == uuid
-            ]
-
-    def set_value(self, uuid: str, value: object) -> None:
-        self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
-
-    def close(self) -> None:
-        self.ws.close()
-        self._thread.join(2.0)
+# -- as a browser would: the websocket protocol (app.wsclient) -----------------------------
 
 
 def test_websocket_gui_change_drives_the_robot_and_syncs_other_tabs(lab: Lab) -> None:

@@ -100,6 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="omni-wheel model: friction or rollers (default %(default)s)",
     )
     serve.add_argument("--open", action="store_true", help="also open the lab in a browser")
+    serve.add_argument(
+        "--traces",
+        metavar="DIR",
+        default=None,
+        help="keep every recorded trace as CSV files in DIR (default: a temporary folder, "
+        "removed on exit; the page's download button gives the last hour or more)",
+    )
 
     run = sub.add_parser("run", help="run one of the paper's experiments headless")
     run.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(EXPERIMENTS)}")
@@ -164,6 +171,7 @@ def _serve(args: argparse.Namespace) -> None:
         arena=args.arena,
         wheels=args.wheels,
         open_browser=args.open,
+        trace_dir=args.traces,
     )
 
 

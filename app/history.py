@@ -1,4 +1,4 @@
-"""Recorded traces: a rolling window for the live plots and the full log for CSV export.
+"""Recorded traces: a rolling window for the live plots and the log on disk for CSV export.
 
 The simulation loop is the only writer. Readers (the plot publisher, the CSV download running
 on a GUI callback thread) take copies under a short lock, so a plot never sees half a row.
@@ -6,15 +6,20 @@ on a GUI callback thread) take copies under a short lock, so a plot never sees h
 
 from __future__ import annotations
 
-import csv
+import collections
 import io
+import os
+import shutil
+import tempfile
 import threading
+import time
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 
-# The full log keeps this many control periods (one hour at 25 Hz); older rows are dropped
-# so that a lab left running for days does not grow without bound.
+# Rows per trace part file: one hour at 25 Hz (about 25 MB of CSV). The download holds the
+# last one to two hours; older parts are removed unless the user asked to keep traces.
 MAX_LOG_ROWS = 90_000
 
 
@@ -58,17 +63,71 @@ class RollingWindow:
 
 
 class TraceLog:
-    """Every control period since the lab started: inputs, neuron outputs, motors and pose."""
+    """Every control period: inputs, neuron outputs, motors and pose, spooled to CSV on disk.
 
-    def __init__(self, max_rows: int = MAX_LOG_ROWS) -> None:
-        self.max_rows = max_rows
-        self._rows: list[tuple[object, ...]] = []
-        self._columns: list[str] = []
+    Rows are written to numbered part files of ``part_rows`` rows each, so the memory a lab uses
+    stays flat however long it runs, and nothing recorded is lost if the process dies. In a
+    directory of its own (``directory=None``) the log keeps only the two newest parts on disk
+    and removes them on :meth:`close`; in a directory the user named, every part is kept.
+
+    Args:
+        columns: neuron columns, in order (a row's unknown names are ignored, missing ones
+            left empty); defaults to every neuron the lab's controllers can have.
+        part_rows: rows per part file; the CSV download holds at least this many recent rows.
+        directory: where to keep the parts permanently, or ``None`` for a temporary folder.
+    """
+
+    HEADER = ("run", "time_s", "mode", "x_m", "y_m", "yaw_rad")
+
+    def __init__(
+        self,
+        columns: Sequence[str] | None = None,
+        part_rows: int = MAX_LOG_ROWS,
+        directory: str | os.PathLike[str] | None = None,
+        tail_rows: int = 250,
+    ) -> None:
+        if columns is None:
+            import neuro
+
+            columns = neuro.Controller(optional_synapses=True).neurons
+        self.columns = tuple(columns)
+        self._index = {c: i for i, c in enumerate(self.columns)}
+        self.part_rows = part_rows
+        self.keep_all = directory is not None
+        if directory is None:
+            self.directory = Path(tempfile.mkdtemp(prefix="trisphere-traces-"))
+        else:
+            self.directory = Path(directory)
+            self.directory.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
+        self._parts: list[Path] = []
+        self._file: io.TextIOWrapper | None = None
+        self._rows_in_part = 0
+        self._total = 0
+        self._tail: collections.deque[dict[str, float]] = collections.deque(maxlen=tail_rows)
+        self._stamp = time.strftime("%Y%m%d-%H%M%S")
+        self._new_part()
+
+    @property
+    def header_line(self) -> str:
+        return ",".join((*self.HEADER, *self.columns)) + "\n"
+
+    def _new_part(self) -> None:
+        if self._file is not None:
+            self._file.close()
+        path = self.directory / f"trace-{self._stamp}-{len(self._parts):04d}.csv"
+        self._parts.append(path)
+        self._file = open(path, "w", encoding="utf-8", newline="")  # noqa: SIM115
+        self._file.write(self.header_line)
+        self._rows_in_part = 0
+        if not self.keep_all:
+            while len(self._parts) > 2:
+                self._parts.pop(0).unlink(missing_ok=True)
 
     def __len__(self) -> int:
+        """Rows appended since the log began."""
         with self._lock:
-            return len(self._rows)
+            return self._total
 
     def append(
         self,
@@ -78,24 +137,47 @@ class TraceLog:
         pose: Sequence[float],
         activity: Mapping[str, float],
     ) -> None:
+        cells = [""] * len(self.columns)
+        for name, v in activity.items():
+            i = self._index.get(name)
+            if i is not None:
+                cells[i] = f"{float(v):.6g}"
+        x, y, yaw = pose
+        line = f"{run},{t:.4f},{mode},{x:.5f},{y:.5f},{yaw:.4f}," + ",".join(cells) + "\n"
         with self._lock:
-            for name in activity:
-                if name not in self._columns:
-                    self._columns.append(name)
-            row = (run, t, mode, *pose, {n: float(v) for n, v in activity.items()})
-            self._rows.append(row)
-            if len(self._rows) > self.max_rows:
-                del self._rows[: len(self._rows) - self.max_rows]
+            if self._file is None:
+                return  # closed
+            if self._rows_in_part >= self.part_rows:
+                self._new_part()
+            self._file.write(line)
+            self._rows_in_part += 1
+            self._total += 1
+            self._tail.append(dict(activity))
+
+    def tail(self, n: int) -> list[dict[str, float]]:
+        """Activity of the last ``n`` rows (at most ``tail_rows``), oldest first."""
+        with self._lock:
+            return list(self._tail)[-n:]
 
     def to_csv(self) -> str:
-        """The log as CSV: run, time_s, mode, x_m, y_m, yaw_rad, then one column per neuron."""
+        """The most recent rows as CSV (at least ``part_rows`` of them once that many exist):
+        run, time_s, mode, x_m, y_m, yaw_rad, then one column per neuron."""
         with self._lock:
-            rows = list(self._rows)
-            columns = list(self._columns)
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["run", "time_s", "mode", "x_m", "y_m", "yaw_rad", *columns])
-        for run, t, mode, x, y, yaw, act in rows:
-            values = [f"{act[c]:.6g}" if c in act else "" for c in columns]
-            writer.writerow([run, f"{t:.4f}", mode, f"{x:.5f}", f"{y:.5f}", f"{yaw:.4f}", *values])
-        return out.getvalue()
+            if self._file is not None:
+                self._file.flush()
+            parts = self._parts[-2:]
+            chunks = [self.header_line]
+            for path in parts:
+                with open(path, encoding="utf-8") as f:
+                    f.readline()  # each part repeats the header
+                    chunks.append(f.read())
+        return "".join(chunks)
+
+    def close(self) -> None:
+        """Close the current part; a temporary folder is removed with its files."""
+        with self._lock:
+            if self._file is not None:
+                self._file.close()
+                self._file = None
+            if not self.keep_all:
+                shutil.rmtree(self.directory, ignore_errors=True)

@@ -164,6 +164,7 @@ class SimulationLoop:
         plot_window_s: float = PLOT_WINDOW_S,
         plot_columns: Sequence[str] = (),
         divergence_errors: tuple[type[BaseException], ...] = (),
+        trace_dir: str | None = None,
     ) -> None:
         self._make_simulation = make_simulation
         self._make_controller = make_controller
@@ -199,7 +200,7 @@ class SimulationLoop:
             ("I1", "I2", "I3", "I4", "I5", *plot_columns),
             capacity=max(2, round(plot_window_s * control_hz)),
         )
-        self.trace = TraceLog()
+        self.trace = TraceLog(directory=trace_dir)
         self.sim = self._build(settings)
         self._latest = self._snapshot(time.perf_counter())
 
@@ -225,6 +226,7 @@ class SimulationLoop:
         if self._thread is not None:
             self._thread.join(timeout)
             self._thread = None
+        self.trace.close()
 
     @property
     def alive(self) -> bool:

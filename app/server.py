@@ -113,6 +113,8 @@ class Lab:
         environment_map: the HDRI lighting; turn it off under software rendering.
         shadows: shadows of the default lights (the page can switch them too).
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
+        trace_dir: keep every recorded trace as CSV part files in this folder; by default
+            they live in a temporary folder removed at :meth:`stop` (download them first).
 
     Example:
         >>> lab = Lab(port=0).start()
@@ -139,6 +141,7 @@ class Lab:
         scene_hz: float = SCENE_HZ,
         plot_hz: float = PLOT_HZ,
         status_hz: float = STATUS_HZ,
+        trace_dir: str | None = None,
     ) -> None:
         if make_simulation is None or arenas is None or wheel_models is None:
             robot_arenas, robot_wheels, robot_errors = _robot_choices()
@@ -168,6 +171,7 @@ class Lab:
         self._divergence_errors = divergence_errors or ()
         self._settings = SimSettings(arena=arena, wheels=wheels)
         self._control_hz = control_hz
+        self._trace_dir = trace_dir
         self.server: viser.ViserServer | None = None
         self.loop: SimulationLoop | None = None
         self.scene: ScenePublisher | None = None
@@ -189,6 +193,7 @@ class Lab:
             control_hz=self._control_hz,
             plot_columns=columns,
             divergence_errors=self._divergence_errors,
+            trace_dir=self._trace_dir,
         )
         if self.host not in LOCAL_HOSTS:
             log.warning(
@@ -275,9 +280,10 @@ def serve(
     arena: str = "flat",
     wheels: str = "friction",
     open_browser: bool = False,
+    trace_dir: str | None = None,
 ) -> None:
     """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves."""
-    lab = Lab(host=host, port=port, arena=arena, wheels=wheels).start()
+    lab = Lab(host=host, port=port, arena=arena, wheels=wheels, trace_dir=trace_dir).start()
     done = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:
@@ -285,6 +291,8 @@ def serve(
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
+    if trace_dir is not None:
+        print(f"Recording every trace as CSV in {trace_dir}", flush=True)
     if open_browser:
         webbrowser.open(lab.url)
     try:

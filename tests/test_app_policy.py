@@ -171,13 +171,31 @@ def test_rolling_window_keeps_the_last_rows_in_order() -> None:
 
 
 def test_trace_csv_has_a_column_per_neuron() -> None:
-    log = TraceLog(max_rows=3)
+    log = TraceLog(columns=("I1", "H1", "M7"), part_rows=3)
+    try:
+        for k in range(8):
+            log.append(0, k * DT, "wheeled", (k, 0.0, 0.0), {"I1": -1.0, "H1": 0.5 * k})
+        lines = log.to_csv().strip().splitlines()
+        assert lines[0] == "run,time_s,mode,x_m,y_m,yaw_rad,I1,H1,M7"
+        # The two newest parts: rows 3..5 and 6..7; older parts are gone from disk.
+        assert [round(float(line.split(",")[1]) / DT) for line in lines[1:]] == [3, 4, 5, 6, 7]
+        assert lines[-1].split(",")[-2:] == ["3.5", ""]
+        assert len(list(log.directory.iterdir())) == 2
+        assert len(log) == 8
+    finally:
+        log.close()
+    assert not log.directory.exists()
+
+
+def test_trace_log_in_a_named_folder_keeps_every_part(tmp_path) -> None:
+    log = TraceLog(columns=("I1",), part_rows=2, directory=tmp_path)
     for k in range(5):
-        log.append(0, k * DT, "wheeled", (k, 0.0, 0.0), {"I1": -1.0, "H1": 0.5 * k})
-    lines = log.to_csv().strip().splitlines()
-    assert lines[0] == "run,time_s,mode,x_m,y_m,yaw_rad,I1,H1"
-    assert len(lines) == 4  # header + the 3 most recent rows
-    assert lines[-1].split(",")[-1] == "2"
+        log.append(1, k * DT, "legged", (0.0, 0.0, 0.0), {"I1": k})
+    log.close()
+    parts = sorted(tmp_path.iterdir())
+    assert len(parts) == 3
+    rows = [line for p in parts for line in p.read_text().splitlines()[1:]]
+    assert [r.split(",")[-1] for r in rows] == ["0", "1", "2", "3", "4"]
 
 
 def test_diagram_draws_every_neuron_inside_the_picture() -> None:

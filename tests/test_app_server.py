@@ -84,7 +84,7 @@ def test_setting_i3_makes_the_legs_oscillate(lab: Lab) -> None:
     time.sleep(1.0)
     swinging = body_angles(lab, "leg", 2.5)
     assert np.ptp(swinging) > 5 * max(np.ptp(still), 1e-3)
-    m3 = [row[-1].get("M3", 0.0) for row in lab.loop.trace._rows[-60:]]
+    m3 = [row.get("M3", 0.0) for row in lab.loop.trace.tail(60)]
     assert max(m3) > 0.5 and min(m3) < -0.5  # the CPG drives the leg motor both ways
 
 

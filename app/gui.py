@@ -43,6 +43,7 @@ log = logging.getLogger(__name__)
 PLOT_HZ = 15.0  # the plots must refresh at >= 10 Hz even on a busy machine; more costs browser CPU
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
 PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
+PLOT_X_LABEL = "t - now (s)"  # x: simulated seconds before the current time
 PHASE_WINDOW_S = 3.0  # the CPG phase plot shows about two and a half cycles
 
 # Inputs: (paper name, label, range, marks, hint). The hints explain each input in plain words.
@@ -143,24 +144,26 @@ def plot_data(
     span_s: float = PLOT_WINDOW_S,
     dt: float = 0.04,
 ) -> tuple[np.ndarray, ...]:
-    """Arrays (t, y1, ...) for one plot: always the last ``span_s`` of simulated time.
+    """Arrays (t, y1, ...) for one plot: the last ``span_s`` of simulated time.
 
-    The page keeps each plot's zoom as a fraction of the x span of its data, so the x values
-    always cover the same span, one control period apart, ending at ``sim_time``; times
-    without data (before the first step, after a reset) have no values (NaN).
+    x is simulated time relative to now, from -``span_s`` to 0 s, on a fixed grid one control
+    period apart; slots without data (before the first step, after a reset) are NaN. The
+    page keeps each plot's zoom as a fraction of its data's x range and rescales whenever that
+    range moves; with absolute times it moves on every update, and a page that renders slowly
+    sometimes ends up showing a one-second sliver of the window. A fixed x range avoids that.
     """
     n = max(2, round(span_s / dt))
     end = max(sim_time, float(window[-1, 0])) if len(window) else sim_time
-    t = end - dt * np.arange(n - 1, -1, -1)
+    ago = -dt * np.arange(n - 1, -1, -1)
     ys = [np.full(n, np.nan) for _ in names]
     if len(window):
         # Rows whose time matches a slot (to half a period); the window is sorted by time.
-        slot = np.round((window[:, 0] - t[0]) / dt).astype(int)
+        slot = np.round((window[:, 0] - end) / dt).astype(int) + n - 1
         ok = (slot >= 0) & (slot < n)
         for y, name in zip(ys, names, strict=True):
             if name in columns:
                 y[slot[ok]] = window[ok, 1 + list(columns).index(name)]
-    return (t, *ys)
+    return (ago, *ys)
 
 
 def sensor_label(name: str) -> str:
@@ -383,7 +386,7 @@ class LabGui:
     # -- building --------------------------------------------------------------------------
 
     def _add_plot(self, title: str, names: tuple[str, ...]) -> viser.GuiUplotHandle:
-        series = [uplot.Series(label="t (s)")]
+        series = [uplot.Series(label=PLOT_X_LABEL)]
         for i, n in enumerate(names):
             series.append(uplot.Series(label=n, stroke=PALETTE[i % len(PALETTE)], width=1.5))
         return self.server.gui.add_uplot(

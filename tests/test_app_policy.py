@@ -235,15 +235,18 @@ def test_plot_data_always_spans_the_window() -> None:
 
     empty = plot_data(np.zeros((0, 3)), ("I1", "H1"), ("I1", "H1", "H99"), 5.0, span_s=1.0)
     assert len(empty) == 4 and all(len(a) == 25 for a in empty)
-    assert empty[0][-1] == pytest.approx(5.0) and empty[0][0] == pytest.approx(4.04)
+    assert empty[0][-1] == 0.0 and empty[0][0] == pytest.approx(-0.96)
     assert np.all(np.isnan(empty[1]))
     window = np.array([[0.0, -1.0, 0.5], [0.04, -1.0, 0.6], [0.08, -0.9, 0.7]])
     t, i1, h1, h99 = plot_data(window, ("I1", "H1"), ("I1", "H1", "H99"), 0.04, span_s=0.4)
-    assert len(t) == 10 and t[-1] == pytest.approx(0.08)  # the window's last row is newest
+    assert len(t) == 10 and t[-1] == 0.0  # the window's last row is the newest
     np.testing.assert_allclose(np.diff(t), DT)
     np.testing.assert_allclose(h1[-3:], [0.5, 0.6, 0.7])
     assert np.all(np.isnan(h1[:-3])) and np.all(np.isnan(h99))
     np.testing.assert_allclose(i1[-3:], [-1.0, -1.0, -0.9])
+    # The x values are the same in every update, whatever the time.
+    later = plot_data(window + [[100.0, 0, 0]], ("I1", "H1"), ("I1",), 100.08, span_s=0.4)
+    np.testing.assert_array_equal(later[0], t)
 
 
 def test_sensor_labels_read_naturally() -> None:

@@ -102,30 +102,37 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
 def test_a_plot_updates(lab_page) -> None:
     lab, page = lab_page
     page.get_by_role("tab", name="Plots").click()
-    canvas = page.locator(".uplot canvas").first
-    canvas.wait_for(timeout=10_000)
-    first = canvas.screenshot()
+    # The oscillator's plot changes all the time (its neurons run in every mode).
+    cpg = page.locator(".uplot", has_text="CPG hidden neurons")
+    cpg.locator("canvas").first.wait_for(timeout=10_000)
+    first = cpg.screenshot()
     time.sleep(1.5)
-    second = canvas.screenshot()
+    second = cpg.screenshot()
     assert first != second
     legend = page.locator(".uplot").first.inner_text()
     assert "I1" in legend and "I5" in legend
-    # The x axis is in simulation seconds, not a date: hovering shows t as a plain number
-    # within the last 10 s of simulated time.
-    over = page.locator(".uplot .u-over").first
+    # The x axis is simulated seconds before now, not a date: hovering near the right edge
+    # shows a plain number a little below 0.
+    over = cpg.locator(".u-over").first
+    over.scroll_into_view_if_needed()
     box = over.bounding_box()
-    page.mouse.move(box["x"] + box["width"] * 0.9, box["y"] + box["height"] / 2)
-    page.wait_for_timeout(300)
-    value = page.locator(".uplot .u-legend .u-series").first.locator(".u-value").inner_text()
-    t = float(value)
-    assert lab.loop.latest.sim_time - 12.0 < t <= lab.loop.latest.sim_time + 0.1
-    # The chart shows the whole rolling window: about 10 s up to the current time.
-    lo, hi = page.evaluate(
-        "() => { const c = Object.values(window.__viserTestpoints.uplots)[0].chart;"
-        " return [c.scales.x.min, c.scales.x.max]; }"
+    legend_t = cpg.locator(".u-legend .u-series").first.locator(".u-value")
+    value = "--"
+    for k in range(20):  # the page may be slow to follow the pointer
+        page.mouse.move(box["x"] + box["width"] * (0.88 + k % 2 * 0.02), box["y"] + 20)
+        page.wait_for_timeout(150)
+        value = legend_t.inner_text()
+        if value != "--":
+            break
+    assert -2.5 < float(value) <= 0.0
+    # Every chart shows the whole rolling window, the last 10 s.
+    spans = page.evaluate(
+        "() => Object.values(window.__viserTestpoints.uplots).map("
+        "tp => [tp.chart.scales.x.min, tp.chart.scales.x.max])"
     )
-    assert hi - lo == pytest.approx(10.0, abs=0.1)
-    assert hi == pytest.approx(lab.loop.latest.sim_time, abs=1.5)
+    assert len(spans) == len(lab.gui.plots)
+    for lo, hi in spans:
+        assert (lo, hi) == (pytest.approx(-9.96, abs=0.05), pytest.approx(0.0, abs=0.05))
 
 
 def wait_text(page, predicate, timeout: float = 10.0) -> bool:

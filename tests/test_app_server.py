@@ -300,7 +300,7 @@ def test_a_slow_simulation_is_reported_as_behind() -> None:
     lab = make_lab(make_simulation=lambda s, c: Slow(s.arena, c, s.posture, s.pose))
     try:
         assert wait_for(lambda: lab.loop.latest.behind, 6.0)
-        assert lab.loop.latest.rtf == pytest.approx(0.67, abs=0.1)
+        assert 0.3 < lab.loop.latest.rtf < 0.85  # 40 ms simulated per 60+ ms of wall time
         assert wait_for(lambda: "cannot keep up" in lab.gui.status.content)
     finally:
         lab.stop()

@@ -44,9 +44,6 @@ class LocalViserServer(viser.ViserServer):
         return None
 
 
-MRC_NEURONS = ("H1", "H2")
-
-
 def default_controller(network: SetNetwork) -> Any:
     """The paper's controller (``neuro.Controller``), the same network without the MRC's
     recurrent synapses (no memory), or the Braitenberg baseline."""
@@ -54,21 +51,11 @@ def default_controller(network: SetNetwork) -> Any:
 
     if network.kind == "braitenberg":
         return neuro.Braitenberg()
-    ctrl = neuro.Controller(
-        without=set(network.without), optional_synapses=network.optional_synapses
+    return neuro.Controller(
+        without=set(network.without),
+        optional_synapses=network.optional_synapses,
+        mrc_memory=network.kind != "no_recurrence",
     )
-    if network.kind == "no_recurrence":
-        from neuro import weights
-        from neuro.network import Network
-
-        # The MRC's self and cross synapses (H1, H2) are its memory; everything else stays.
-        net = ctrl.network
-        kept = [
-            s for s in net.synapses if not (s.source in MRC_NEURONS and s.target in MRC_NEURONS)
-        ]
-        initial = {k: v for k, v in weights.INITIAL.items() if k in net.index}
-        ctrl.network = Network(net.neurons, kept, net.inputs, initial)
-    return ctrl
 
 
 def default_simulation(settings: SimSettings, controller: Any) -> Any:

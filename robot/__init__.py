@@ -7,13 +7,14 @@
 
 from robot.mapping import WHEEL_NEURON
 from robot.model import ARENAS, WHEEL_MODELS, ArenaConfig, RobotParams, build_spec
-from robot.simulation import Simulation, SimulationDiverged, Trace
+from robot.simulation import ModelError, Simulation, SimulationDiverged, Trace
 
 __all__ = [
     "ARENAS",
     "WHEEL_MODELS",
     "WHEEL_NEURON",
     "ArenaConfig",
+    "ModelError",
     "RobotParams",
     "Simulation",
     "SimulationDiverged",

@@ -44,6 +44,11 @@ class SimulationDiverged(RuntimeError):
     """The physics state became non-finite or MuJoCo raised a warning."""
 
 
+class ModelError(ValueError):
+    """The robot model cannot be built: a mesh file of ``static_models/`` is missing or
+    unreadable, or MuJoCo refuses the model."""
+
+
 class Trace:
     """Recorded signals, one row per control period.
 
@@ -168,7 +173,14 @@ class Simulation:
         self.wheels = wheels
         self.arena_config = arena_config or ArenaConfig()
         self.spec, default_pose = build_spec(self.params, wheels, arena, self.arena_config)
-        self.model = self.spec.compile()
+        try:
+            self.model = self.spec.compile()
+        except ValueError as exc:
+            detail = " ".join(str(exc).removeprefix("Error: ").split())
+            raise ModelError(
+                f"cannot build the robot model ({detail}); "
+                "run `python scripts/make_meshes.py` to regenerate static_models/"
+            ) from exc
         self.data = mujoco.MjData(self.model)
         self.start = start
         self.start_pose = tuple(default_pose if pose is None else pose)

@@ -37,6 +37,7 @@ from app.requests import (
     sanitize,
 )
 from app.scene import ScenePublisher
+from app.worker import Worker
 
 log = logging.getLogger(__name__)
 
@@ -635,26 +636,17 @@ class LabGui:
             self._local.mirroring = False
 
 
-class PanelPublisher:
+class PanelPublisher(Worker):
     """Thread that refreshes plots at PLOT_HZ and the status and diagram at STATUS_HZ."""
 
+    thread_name = "trisphere-panel"
+
     def __init__(self, gui: LabGui, *, plot_hz: float = PLOT_HZ, status_hz: float = STATUS_HZ):
+        super().__init__()
         self.gui = gui
         self.plot_hz = plot_hz
         self.status_hz = status_hz
         self.plot_updates = pacing.RateMeter()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._main, name="trisphere-panel", daemon=True)
-        self._thread.start()
-
-    def stop(self, timeout: float = 2.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            self._thread = None
 
     def _main(self) -> None:
         plots, status = pacing.Throttle(self.plot_hz), pacing.Throttle(self.status_hz)

@@ -12,7 +12,6 @@ import collections
 import logging
 import math
 import queue
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -40,6 +39,7 @@ from app.requests import (
     StepOnce,
     StopPreset,
 )
+from app.worker import Worker
 
 log = logging.getLogger(__name__)
 
@@ -151,8 +151,10 @@ def _is_finite_state(data: mujoco.MjData) -> bool:
     return bool(np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
 
 
-class SimulationLoop:
+class SimulationLoop(Worker):
     """Owns one simulation and its controller and runs them in real time on a thread."""
+
+    thread_name = "trisphere-sim"
 
     def __init__(
         self,
@@ -166,14 +168,13 @@ class SimulationLoop:
         divergence_errors: tuple[type[BaseException], ...] = (),
         trace_dir: str | None = None,
     ) -> None:
+        super().__init__()
         self._make_simulation = make_simulation
         self._make_controller = make_controller
         self.settings = settings
         self.dt = 1.0 / control_hz
         self._divergence_errors = divergence_errors
         self._queue: queue.Queue[Request] = queue.Queue()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.events: queue.Queue[tuple[str, str]] = queue.Queue()  # (title, body) for the page
         self.notices: collections.deque[tuple[str, str]] = collections.deque(maxlen=50)
 
@@ -216,21 +217,12 @@ class SimulationLoop:
         return self._latest
 
     def start(self) -> None:
-        self._stop.clear()
         self._anchor(time.perf_counter())
-        self._thread = threading.Thread(target=self._main, name="trisphere-sim", daemon=True)
-        self._thread.start()
+        super().start()
 
     def stop(self, timeout: float = 2.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            self._thread = None
+        super().stop(timeout)
         self.trace.close()
-
-    @property
-    def alive(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
 
     # -- loop thread ---------------------------------------------------------------------
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import threading
 import time
 
 import mujoco
@@ -19,6 +18,7 @@ from mjviser import ViserMujocoScene
 
 from app import pacing
 from app.loop import SimulationLoop, Snapshot
+from app.worker import Worker
 
 log = logging.getLogger(__name__)
 
@@ -96,8 +96,10 @@ def robot_body(model: mujoco.MjModel) -> int:
     return 0
 
 
-class ScenePublisher:
+class ScenePublisher(Worker):
     """Pushes the robot's pose, IR rays and trail to every browser at SCENE_HZ."""
+
+    thread_name = "trisphere-scene"
 
     def __init__(
         self,
@@ -108,6 +110,7 @@ class ScenePublisher:
         environment_map: bool = True,
         shadows: bool = True,
     ) -> None:
+        super().__init__()
         self.server = server
         self.loop = loop
         self.hz = hz
@@ -118,8 +121,6 @@ class ScenePublisher:
         self.shadows = shadows  # written by a GUI callback, applied on this thread
         self._shadows_applied: bool | None = None
         self.frames = pacing.RateMeter()  # scene updates pushed per second
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._scene: ViserMujocoScene | None = None
         self._generation = -1
         self._body = 0
@@ -135,16 +136,6 @@ class ScenePublisher:
         self._rays: viser.LineSegmentsHandle | None = None
         self._trail_handle: viser.LineSegmentsHandle | None = None
         self._build(loop.latest)
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._main, name="trisphere-scene", daemon=True)
-        self._thread.start()
-
-    def stop(self, timeout: float = 2.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            self._thread = None
 
     def _main(self) -> None:
         throttle = pacing.Throttle(self.hz)

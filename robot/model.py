@@ -80,7 +80,7 @@ class RobotParams:
     leg_radius: float = 0.008  # m
     leg_mass: float = 0.12  # kg
     leg_retract_tilt: float = math.radians(31.0)  # rad, folded leg points this far inwards of down
-    leg_stance_angle: float = math.radians(48.0)  # rad, joint angle of the stance
+    leg_stance_angle: float = math.radians(44.0)  # rad, joint angle of the stance
     leg_torque: float = 3.0  # N*m, leg joint motor limit (lifting needs ~1.5-2.8)
     leg_kp: float = 25.0  # N*m/rad, leg position servo stiffness
     leg_damping: float = 0.05  # N*m*s/rad
@@ -89,9 +89,9 @@ class RobotParams:
     wheel_radius: float = 0.022  # m
     wheel_half_width: float = 0.008  # m
     wheel_mass: float = 0.08  # kg
-    wheel_toe: float = math.radians(0.0)  # rad, front axles turned about the vertical (mirrored)
+    wheel_toe: float = math.radians(22.0)  # rad, front axles turned about the vertical (mirrored)
     hip_turn: float = math.radians(40.0)  # rad, front hip axes turned about the vertical (mirrored)
-    wheel_speed_max: float = 8.0  # rad/s, wheel speed at |M| = 1 (about 0.2 m/s forward)
+    wheel_speed_max: float = 8.0  # rad/s, wheel speed at |M| = 1 (about 0.17 m/s forward)
     wheel_gain: float = 0.06  # N*m*s/rad, wheel speed loop gain at |M| = 1
     wheel_torque: float = 0.5  # N*m, wheel motor limit
     wheel_brake_gain: float = 1.0  # N*m*s/rad, wheel brake (legged mode)

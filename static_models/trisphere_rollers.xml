@@ -36,9 +36,9 @@
         <geom name="shell_upper" pos="0.15 0 0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="2" rgba="0.93 0.55 0.16 1" mass="0.25" mesh="shell_upper"/>
       </body>
       <body name="leg_rear" pos="-0.125282 0 0.04" quat="0 0 0 1">
-        <joint name="leg_rear" range="-0.05 1.43776" armature="0.002" damping="0.05" axis="0 -1 0"/>
+        <joint name="leg_rear" range="-0.05 1.36794" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="leg_rear" size="0.008 0.0925" pos="-0.047641 0 -0.079288" quat="0.96363 0 0.267238 0" type="capsule" contype="0" conaffinity="2" rgba="0.2 0.2 0.22 1" mass="0.12"/>
-        <body name="wheel_rear" pos="-0.095282 0 -0.158576" quat="0.358368 0 0.93358 0">
+        <body name="wheel_rear" pos="-0.095282 0 -0.158576" quat="0.390731 0 0.920505 0">
           <joint name="wheel_rear" actuatorfrcrange="-0.5 0.5" armature="1e-05" damping="0.0001" actuatorfrclimited="true"/>
           <geom name="wheel_rear_hub" size="0.006 0.0064" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1" mass="0.08"/>
           <body name="roller_rear_0" pos="0.014 0 0" quat="0.707107 -0.707107 0 0">
@@ -84,9 +84,9 @@
         </body>
       </body>
       <body name="leg_left" pos="-0.00154555 0.119815 0.04" quat="0.642788 0 0 0.766044">
-        <joint name="leg_left" range="-0.05 1.43776" armature="0.002" damping="0.05" axis="0 -1 0"/>
+        <joint name="leg_left" range="-0.05 1.36794" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="leg_left" size="0.008 0.0925" pos="-0.047641 0 -0.079288" quat="0.96363 0 0.267238 0" type="capsule" contype="0" conaffinity="2" rgba="0.2 0.2 0.22 1" mass="0.12"/>
-        <body name="wheel_left" pos="-0.095282 0 -0.158576" quat="0.464068 0.692558 0.552272 0">
+        <body name="wheel_left" pos="-0.095282 0 -0.158576" quat="0.411911 0.375102 0.830439 0">
           <joint name="wheel_left" actuatorfrcrange="-0.5 0.5" armature="1e-05" damping="0.0001" actuatorfrclimited="true"/>
           <geom name="wheel_left_hub" size="0.006 0.0064" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1" mass="0.08"/>
           <body name="roller_left_0" pos="0.014 0 0" quat="0.707107 -0.707107 0 0">
@@ -132,9 +132,9 @@
         </body>
       </body>
       <body name="leg_right" pos="-0.00154555 -0.119815 0.04" quat="0.642788 0 0 -0.766044">
-        <joint name="leg_right" range="-0.05 1.43776" armature="0.002" damping="0.05" axis="0 -1 0"/>
+        <joint name="leg_right" range="-0.05 1.36794" armature="0.002" damping="0.05" axis="0 -1 0"/>
         <geom name="leg_right" size="0.008 0.0925" pos="-0.047641 0 -0.079288" quat="0.96363 0 0.267238 0" type="capsule" contype="0" conaffinity="2" rgba="0.2 0.2 0.22 1" mass="0.12"/>
-        <body name="wheel_right" pos="-0.095282 0 -0.158576" quat="0.464068 -0.692558 0.552272 0">
+        <body name="wheel_right" pos="-0.095282 0 -0.158576" quat="0.411911 -0.375102 0.830439 0">
           <joint name="wheel_right" actuatorfrcrange="-0.5 0.5" armature="1e-05" damping="0.0001" actuatorfrclimited="true"/>
           <geom name="wheel_right_hub" size="0.006 0.0064" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1" mass="0.08"/>
           <body name="roller_right_0" pos="0.014 0 0" quat="0.707107 -0.707107 0 0">
@@ -183,10 +183,10 @@
   </worldbody>
 
   <actuator>
-    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.815597"/>
-    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.813308"/>
-    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.43776" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.813308"/>
-    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.54641"/>
+    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.815597"/>
+    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.813325"/>
+    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.813325"/>
+    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.546409"/>
     <general name="wheel_rear_drive" joint="wheel_rear"/>
     <general name="wheel_rear_damp" joint="wheel_rear" ctrlrange="0 1" ctrllimited="true" gaintype="affine" gainprm="0 0 -1"/>
     <general name="wheel_left_drive" joint="wheel_left"/>
@@ -210,6 +210,6 @@
 
   <keyframe>
     <key name="dormant" qpos="0 0 0.152 1 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0"/>
-    <key name="transformed" qpos="0 0 0.160916 1 0 0 0 1.5708 0.837758 0 0 0 0 0 0 0 0 0 0 0 0.837758 0 0 0 0 0 0 0 0 0 0 0 0.837758 0 0 0 0 0 0 0 0 0 0 0" ctrl="0.837758 0.837758 0.837758 1.5708 0 0 0 0 0 0"/>
+    <key name="transformed" qpos="0 0 0.164258 1 0 0 0 1.5708 0.767945 0 0 0 0 0 0 0 0 0 0 0 0.767945 0 0 0 0 0 0 0 0 0 0 0 0.767945 0 0 0 0 0 0 0 0 0 0 0" ctrl="0.767945 0.767945 0.767945 1.5708 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -1,0 +1,155 @@
+"""Measure the robot's behaviour for both wheel models and print it as a markdown table.
+
+Runs every procedure of :mod:`robot.measure` (the ones the behaviour tests assert on) for the
+"friction" and the "rollers" wheel model, one after the other: forward and backward driving,
+turning, sidestepping, transformation, 90 deg corner trials with the MRC network and with the
+Braitenberg baseline, and a minute of roaming in the room.
+
+Usage: .venv/bin/python scripts/measure_robot.py [--json] [--trials 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import neuro  # noqa: E402
+import robot  # noqa: E402
+from robot import measure  # noqa: E402
+
+
+def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
+    """All measurements for one wheel model, as plain numbers."""
+    fwd = measure.forward(wheels)
+    back = measure.backward(wheels)
+    side = {i5: measure.sidestep(wheels, float(i5)) for i5 in (0, 1)}
+    trans = measure.transformation(wheels)
+    mrc = measure.corner(wheels, neuro.Controller, n=trials)
+    brait = measure.corner(wheels, neuro.Braitenberg, n=trials)
+    room = measure.roam(wheels)
+    return {
+        "forward_speed": fwd.speed,
+        "forward_heading_change_deg": fwd.heading_change_deg,
+        "backward_speed": back.speed,
+        "backward_heading_change_per_half_metre_deg": back.heading_change_per_half_metre,
+        "turn_rate_left_deg_s": measure.turn_rate(wheels, "left"),
+        "turn_rate_right_deg_s": measure.turn_rate(wheels, "right"),
+        **{
+            f"sidestep_i5_{i5}_{key}": getattr(s, attr)
+            for i5, s in side.items()
+            for key, attr in (
+                ("lateral", "lateral"),
+                ("forward", "forward"),
+                ("yaw_rate_deg_s", "yaw_rate"),
+            )
+        },
+        "transform_open_s": trans.open_seconds,
+        "transform_close_s": trans.close_seconds,
+        "corner_trials": mrc.n,
+        "corner_mrc_escapes": mrc.escapes,
+        "corner_mrc_mean_s": mrc.mean_time,
+        "corner_braitenberg_escapes": brait.escapes,
+        "corner_braitenberg_mean_s": brait.mean_time,
+        "room_least_5s_travel": room.least_travel,
+    }
+
+
+def _sideways(v: float) -> str:
+    return f"{abs(v):.3f} m/s {'left' if v >= 0 else 'right'}"
+
+
+def _escapes(escapes: int, n: int, mean: float) -> str:
+    return f"{escapes}/{n}" + ("" if math.isnan(mean) else f", mean {mean:.1f} s")
+
+
+ROWS = [
+    ("forward speed (I1 = I2 = -1)", lambda m: f"{m['forward_speed']:.3f} m/s"),
+    ("heading change over 2 m", lambda m: f"{abs(m['forward_heading_change_deg']):.1f} deg"),
+    ("backward speed (I1 = I2 = +1)", lambda m: f"{m['backward_speed']:.3f} m/s"),
+    (
+        "heading change per 0.5 m backward",
+        lambda m: f"{m['backward_heading_change_per_half_metre_deg']:.2f} deg",
+    ),
+    ("turn rate, I2 high (left)", lambda m: f"{m['turn_rate_left_deg_s']:+.1f} deg/s"),
+    ("turn rate, I1 high (right)", lambda m: f"{m['turn_rate_right_deg_s']:+.1f} deg/s"),
+    *(
+        row
+        for i5 in (0, 1)
+        for row in (
+            (
+                f"sidestep I5 = {i5}: sideways / forward speed",
+                lambda m, i5=i5: (
+                    f"{_sideways(m[f'sidestep_i5_{i5}_lateral'])} / "
+                    f"{m[f'sidestep_i5_{i5}_forward']:.3f} m/s"
+                ),
+            ),
+            (
+                f"sidestep I5 = {i5}: yaw rate",
+                lambda m, i5=i5: f"{m[f'sidestep_i5_{i5}_yaw_rate_deg_s']:+.1f} deg/s",
+            ),
+        )
+    ),
+    (
+        "transformation: I4 1 -> 0 until wheeled; 0 -> 1 until closed",
+        lambda m: f"{m['transform_open_s']:.2f} s; {m['transform_close_s']:.2f} s",
+    ),
+    (
+        "90 deg corner, {n} seeded starts, MRC escapes",
+        lambda m: _escapes(m["corner_mrc_escapes"], m["corner_trials"], m["corner_mrc_mean_s"]),
+    ),
+    (
+        "same starts, Braitenberg escapes",
+        lambda m: _escapes(
+            m["corner_braitenberg_escapes"], m["corner_trials"], m["corner_braitenberg_mean_s"]
+        ),
+    ),
+    (
+        "room, 60 s autonomous: least travel in any 5 s",
+        lambda m: f"{m['room_least_5s_travel']:.2f} m",
+    ),
+]
+
+
+def table(results: dict[str, dict[str, Any]], trials: int) -> str:
+    wheels = list(results)
+    lines = [
+        "| behaviour | " + " | ".join(wheels) + " |",
+        "|---|" + "---|" * len(wheels),
+    ]
+    for label, cell in ROWS:
+        cells = " | ".join(cell(results[w]) for w in wheels)
+        lines.append(f"| {label.format(n=trials)} | {cells} |")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--json", action="store_true", help="print the numbers as JSON")
+    parser.add_argument(
+        "--trials", type=int, default=measure.CORNER_TRIALS, help="corner trials per controller"
+    )
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    results = {w: measure_wheels(w, args.trials) for w in robot.WHEEL_MODELS}
+    elapsed = time.perf_counter() - t0
+    if args.json:
+        finite = {
+            w: {k: v if math.isfinite(v) else None for k, v in m.items()}
+            for w, m in results.items()
+        }
+        print(json.dumps(finite, indent=2, allow_nan=False))
+    else:
+        print(table(results, args.trials))
+    print(f"measured in {elapsed:.0f} s", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -49,7 +49,8 @@ class ViserClient:
     Args:
         port: the lab's port on 127.0.0.1.
         keep: keep every decoded message (tests read them back); otherwise only GUI element
-            definitions are kept and the rest is counted, so a long run stays small.
+            definitions and GUI value updates are kept (see :meth:`clear`) and the rest, the
+            scene and plot traffic, is only counted, so a long run stays small.
     """
 
     def __init__(self, port: int, keep: bool = True, host: str = "127.0.0.1") -> None:
@@ -85,6 +86,10 @@ class ViserClient:
                             self.gui.setdefault(label, m["uuid"])
                     if self.keep:
                         self.messages.extend(batch)
+                    else:
+                        self.messages.extend(
+                            m for m in batch if m.get("type") == "GuiUpdateMessage"
+                        )
         except Exception:  # the connection closed: nothing more to read
             pass
 
@@ -97,8 +102,13 @@ class ViserClient:
             raise LookupError(f"no GUI element {label!r}")
         return self.gui[label]
 
+    def clear(self) -> None:
+        """Forget the messages kept so far (GUI element definitions stay known)."""
+        with self._lock:
+            self.messages.clear()
+
     def updates_for(self, uuid: str) -> list[dict]:
-        """Every update the server sent for one GUI element (needs ``keep=True``)."""
+        """Every update the server sent for one GUI element since the last :meth:`clear`."""
         with self._lock:
             return [
                 m["updates"]

@@ -2,10 +2,10 @@
 
 Starts a :class:`app.Lab` on a free port with the robot driving forward, connects one
 :class:`app.wsclient.ViserClient` (a tab without a renderer: it receives every scene and plot
-update but draws nothing, so its cost is not the server's) and measures over a wall-clock
-window: the real-time factor, scene frames and plot updates pushed per second, and this
-process's CPU time (all threads: simulation, publishers, viser's event loop) per simulated
-second and per scene frame.
+update but draws nothing) and measures over a wall-clock window: the real-time factor, scene
+frames and plot updates pushed per second, and the server's CPU time (every thread of this
+process: simulation, publishers, viser's event loop, less the client's own two threads) per
+simulated second and per scene frame.
 """
 
 from __future__ import annotations
@@ -41,12 +41,13 @@ def measure(seconds: float = 20.0, wheels: str = "friction", warmup: float = 3.0
             client.find_gui("I3 wheels/legs", timeout=30)
             time.sleep(warmup)
             assert lab.loop and lab.scene
-            sim0, cpu0, wall0 = lab.loop.latest.sim_time, time.process_time(), time.perf_counter()
+            sim0, wall0 = lab.loop.latest.sim_time, time.perf_counter()
+            cpu0 = time.process_time() - client.cpu_seconds()
             frames0, bytes0 = lab.scene.frames.total, client.received_bytes
             plots0 = lab.panel.plot_updates.total if lab.panel else 0
             time.sleep(seconds)
             wall = time.perf_counter() - wall0
-            cpu = time.process_time() - cpu0
+            cpu = time.process_time() - client.cpu_seconds() - cpu0
             sim = lab.loop.latest.sim_time - sim0
             frames = lab.scene.frames.total - frames0
             plots = (lab.panel.plot_updates.total if lab.panel else 0) - plots0

@@ -8,6 +8,7 @@ reported its camera, as the page does on connect, so the constructor sends one.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -119,6 +120,22 @@ class ViserClient:
     def set_value(self, uuid: str, value: object) -> None:
         """Send a GUI change exactly as the page does when a control moves."""
         self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
+
+    def cpu_seconds(self) -> float:
+        """CPU time used so far by this client's own threads (receiving and decoding), so that
+        a benchmark in the same process can leave it out of the server's cost."""
+        tick = os.sysconf("SC_CLK_TCK")
+        total = 0.0
+        for thread in (self._thread, getattr(self.ws, "recv_events_thread", None)):
+            if thread is None or thread.native_id is None:
+                continue
+            try:
+                with open(f"/proc/self/task/{thread.native_id}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:  # the thread has ended
+                continue
+            total += (int(fields[11]) + int(fields[12])) / tick  # utime + stime
+        return total
 
     def close(self) -> None:
         self.ws.close()

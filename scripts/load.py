@@ -62,7 +62,9 @@ def sim_time(client: ViserClient) -> float:
     return float(match.group(1)) if match else float("nan")
 
 
-def run_round(port: int, spammers: list[ViserClient], seconds: float, rate: float, seed: int):
+def run_round(
+    port: int, spammers: list[ViserClient], seconds: float, rate: float, seed: int, churners: int
+):
     uuids = [spammers[0].find_gui(label) for label in ("I1 left IR", "I2 right IR")]
     stop = threading.Event()
     errors: list[str] = []
@@ -94,7 +96,7 @@ def run_round(port: int, spammers: list[ViserClient], seconds: float, rate: floa
     wait_for(lambda: not np.isnan(sim_time(watcher)), 5.0)  # a status push after clear()
     sim0, wall0 = sim_time(watcher), time.perf_counter()
     threads = [threading.Thread(target=spam, args=(k,)) for k in range(len(spammers))]
-    threads += [threading.Thread(target=churn, args=(k,)) for k in range(CHURNERS)]
+    threads += [threading.Thread(target=churn, args=(k,)) for k in range(churners)]
     for t in threads:
         t.start()
     time.sleep(seconds)
@@ -131,6 +133,9 @@ def main() -> int:
     parser.add_argument("--round-seconds", type=float, default=20.0)
     parser.add_argument("--rate", type=float, default=60.0, help="messages/s per spammer")
     parser.add_argument("--max-growth-mb", type=float, default=10.0)
+    parser.add_argument(
+        "--churners", type=int, default=CHURNERS, help="clients connecting and disconnecting"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -156,7 +161,9 @@ def main() -> int:
         for c in spammers:
             c.find_gui("I3 wheels/legs", timeout=30)
         for r in range(args.rounds):
-            result = run_round(port, spammers, args.round_seconds, args.rate, seed=r + 1)
+            result = run_round(
+                port, spammers, args.round_seconds, args.rate, seed=r + 1, churners=args.churners
+            )
             for c in spammers:
                 c.clear()
             result["server_rss_mb"] = round(rss_mb(server.pid), 1)
@@ -176,7 +183,7 @@ def main() -> int:
     verdict = {
         "rounds": len(rounds),
         "round_seconds": args.round_seconds,
-        "clients": f"{SPAMMERS} spamming at {args.rate:g}/s each + {CHURNERS} connecting/"
+        "clients": f"{SPAMMERS} spamming at {args.rate:g}/s each + {args.churners} connecting/"
         "disconnecting",
         "rtf_min": min(r["rtf"] for r in rounds),
         "slider_messages_per_s": round(

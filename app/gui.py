@@ -21,7 +21,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from app import pacing
+from app import memory, pacing
 from app.diagram import layout, network_svg, phase_svg
 from app.loop import SimulationLoop, Snapshot
 from app.presets import PRESETS
@@ -650,6 +650,7 @@ class PanelPublisher(Worker):
 
     def _main(self) -> None:
         plots, status = pacing.Throttle(self.plot_hz), pacing.Throttle(self.status_hz)
+        trim = pacing.Throttle(1.0 / memory.TRIM_INTERVAL_S)
         while not self._stop.is_set():
             now = time.perf_counter()
             try:
@@ -657,6 +658,8 @@ class PanelPublisher(Worker):
                     self.plot_updates.add(now)
                 if status.due(now):
                     self.gui.push_status()
+                if trim.due(now):
+                    memory.release_free_memory()
             except Exception:
                 log.exception("panel update failed")
             wait = min(plots.wait_time(time.perf_counter()), status.wait_time(time.perf_counter()))

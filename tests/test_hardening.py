@@ -127,3 +127,10 @@ def test_busy_port_serves_on_another_and_prints_the_real_url():
             assert listening_addresses(server.port) == {"127.0.0.1"}
         finally:
             server.kill()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim")
+def test_freed_memory_can_be_handed_back_to_the_os():
+    from app import memory
+
+    assert memory.release_free_memory() is True

@@ -81,11 +81,7 @@ def _robot_choices() -> tuple[tuple[str, ...], tuple[str, ...], tuple[type[BaseE
     """Arenas, wheel models and the divergence exception offered by the robot package."""
     import robot
 
-    arenas = tuple(getattr(robot, "ARENAS", ("flat", "corner")))
-    wheels = tuple(getattr(robot, "WHEEL_MODELS", ("friction",)))
-    diverged = getattr(robot, "SimulationDiverged", None)
-    errors = (diverged,) if isinstance(diverged, type) else ()
-    return arenas, wheels, errors
+    return tuple(robot.ARENAS), tuple(robot.WHEEL_MODELS), (robot.SimulationDiverged,)
 
 
 class Lab:

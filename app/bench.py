@@ -37,7 +37,7 @@ def measure(seconds: float = 20.0, wheels: str = "friction", warmup: float = 3.0
     """Run the lab for ``warmup`` + ``seconds`` of wall time and measure the second part."""
     lab = Lab(port=0, arena="flat", wheels=wheels, environment_map=False).start()
     try:
-        with ViserClient(lab.port, keep=False) as client:
+        with ViserClient(lab.url, keep=False) as client:
             client.find_gui("I3 wheels/legs", timeout=30)
             time.sleep(warmup)
             assert lab.loop and lab.scene

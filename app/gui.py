@@ -23,17 +23,20 @@ import viser.uplot as uplot
 
 from app import memory, pacing
 from app.diagram import layout, network_svg, phase_svg
+from app.downloads import Downloads
 from app.loop import SimulationLoop, Snapshot
 from app.presets import PRESETS
 from app.requests import (
     INPUT_NAMES,
+    INPUT_RANGES,
     NETWORK_MODULES,
     POSE_RANGE_M,
     SPEED_RANGE,
     START_POSTURES,
+    ControlSpec,
     InvalidRequest,
     Request,
-    clamp_number,
+    check_value,
     sanitize,
 )
 from app.scene import ScenePublisher
@@ -188,6 +191,7 @@ def status_html(snap: Snapshot) -> str:
     inputs = " ".join(f"{n}={v:+.2f}" for n, v in zip(INPUT_NAMES, snap.inputs, strict=False))
     lines = [
         f'<div id="lab-status" data-mode="{html.escape(snap.mode)}" '
+        f'data-periods="{snap.total_steps}" data-clock="{snap.wall_time:.4f}" '
         f'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
         f'<b>Mode:</b> <span id="lab-mode" style="background:{color};color:white;'
         f'padding:1px 6px;border-radius:4px">{html.escape(snap.mode)}</span> '
@@ -234,6 +238,8 @@ class LabGui:
         self.wheel_models = tuple(wheel_models)
         self._local = threading.local()
         self._accepted: dict[str, Any] = {}  # last value applied, by control uuid
+        self._specs: dict[str, tuple[Any, ControlSpec]] = {}  # uuid -> (handle, what it takes)
+        self.downloads = Downloads()
         snap = loop.latest
         gui = server.gui
 
@@ -438,9 +444,7 @@ class LabGui:
         for box in self.remove.values():
             box.on_update(network)
         self.download.on_click(self._send_csv)
-        self._guard_number(self.start_x, -POSE_RANGE_M, POSE_RANGE_M)
-        self._guard_number(self.start_y, -POSE_RANGE_M, POSE_RANGE_M)
-        self._guard_number(self.start_yaw, -180.0, 180.0)
+        self._describe_controls()
 
         @self.custom_pose.on_update
         def _(_: Any) -> None:
@@ -462,6 +466,49 @@ class LabGui:
         @self.shadows.on_update
         def _(_: Any) -> None:
             self.scene.shadows = bool(self.shadows.value)
+
+    def _describe_controls(self) -> None:
+        """What every control accepts from a page (see :meth:`check_update`)."""
+
+        def spec(handle: Any, kind: str, control: str | None = None, **kw: Any) -> None:
+            self._specs[handle._impl.uuid] = (
+                handle,
+                ControlSpec(handle.label, kind, control, **kw),
+            )
+
+        for name, slider in self.inputs.items():
+            spec(slider, "number", name, lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
+        spec(self.speed, "number", "speed", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
+        spec(self.arena, "choice", "arena", choices=self.arenas)
+        spec(self.wheels, "choice", "wheels", choices=self.wheel_models)
+        spec(self.posture, "choice", "start", choices=START_POSTURES)
+        spec(self.controller_kind, "choice", "network", choices=tuple(CONTROLLER_CHOICES))
+        for handle in (self.start_x, self.start_y):
+            spec(handle, "number", lo=-POSE_RANGE_M, hi=POSE_RANGE_M)
+        spec(self.start_yaw, "number", lo=-180.0, hi=180.0)
+        spec(self.autonomous, "bool", "autonomous")
+        for box in (*self.remove.values(), self.optional):
+            spec(box, "bool", "network")
+        for box in (self.custom_pose, self.follow, self.show_rays, self.show_trail, self.shadows):
+            spec(box, "bool")
+        buttons = (self.play, self.step, self.reset, self.apply_start, self.stop_preset)
+        for button in (*buttons, *self.presets.values(), self.download):
+            spec(button, "button")
+
+    def check_update(self, uuid: str, value: Any) -> Any:
+        """The value a page may set on a control, checked before viser applies it or shows it
+        to any other tab (the gate calls this for every GUI update a client sends).
+
+        Raises:
+            InvalidRequest: no such control, it is disabled, or the value is not acceptable.
+        """
+        entry = self._specs.get(uuid)
+        if entry is None:
+            raise InvalidRequest(f"no control {uuid!r:.40}")
+        handle, spec = entry
+        if handle.disabled:
+            raise InvalidRequest(f"{spec.label}: disabled")
+        return check_value(spec, value)
 
     def _start_value(self) -> tuple[Any, ...]:
         if not self.custom_pose.value:
@@ -506,22 +553,6 @@ class LabGui:
         finally:
             self._local.mirroring = False
 
-    def _guard_number(self, handle: Any, lo: float, hi: float) -> None:
-        """Keep a number field finite and within [lo, hi] (it is read when a button is pressed)."""
-
-        @handle.on_update
-        def _(event: Any) -> None:
-            if getattr(self._local, "mirroring", False):
-                return
-            try:
-                value = clamp_number(handle.label, handle.value, lo, hi)
-            except InvalidRequest as exc:
-                log.warning("refused GUI value: %s", exc)
-                value = self._accepted.get(handle._impl.uuid, 0.0)
-            if value != handle.value:
-                self._show(handle, value)
-            self._accepted[handle._impl.uuid] = value
-
     def submit(
         self, control: str, value: Any, client: viser.ClientHandle | None = None
     ) -> Request | None:
@@ -548,12 +579,16 @@ class LabGui:
         return request
 
     def _send_csv(self, event: Any) -> None:
-        content = self.loop.trace.to_csv().encode()
+        """Stream the traces to the page that asked. A page gets one download at a time;
+        pressing again while one is in flight does nothing (the first one arrives)."""
         client = getattr(event, "client", None)
-        if client is not None:
-            client.send_file_download("trisphere_traces.csv", content, save_immediately=True)
-        else:
-            self.server.send_file_download("trisphere_traces.csv", content, save_immediately=True)
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        for target in targets:
+            refused = self.downloads.start(
+                target, "trisphere_traces.csv", self.loop.trace.stream_csv
+            )
+            if refused is not None:
+                log.debug("download to client %d not started: %s", target.client_id, refused)
 
     # -- publishing ------------------------------------------------------------------------
 

@@ -13,7 +13,7 @@ import shutil
 import tempfile
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +66,9 @@ class TraceLog:
     """Every control period: inputs, neuron outputs, motors and pose, spooled to CSV on disk.
 
     Rows are written to numbered part files of ``part_rows`` rows each, so the memory a lab uses
-    stays flat however long it runs, and nothing recorded is lost if the process dies. In a
+    stays flat however long it runs. Every row is handed to the operating system as it is
+    appended (the files are line-buffered), so a lab killed even with SIGKILL loses no row it
+    had recorded; only a crash of the machine itself can lose the newest rows. In a
     directory of its own (``directory=None``) the log keeps only the two newest parts on disk
     and removes them on :meth:`close`; in a directory the user named, every part is kept.
 
@@ -117,7 +119,8 @@ class TraceLog:
             self._file.close()
         path = self.directory / f"trace-{self._stamp}-{len(self._parts):04d}.csv"
         self._parts.append(path)
-        self._file = open(path, "w", encoding="utf-8", newline="")  # noqa: SIM115
+        # Line-buffered: one write(2) per row, 25 per second, so a killed process loses nothing.
+        self._file = open(path, "w", encoding="utf-8", newline="", buffering=1)  # noqa: SIM115
         self._file.write(self.header_line)
         self._rows_in_part = 0
         if not self.keep_all:
@@ -159,19 +162,44 @@ class TraceLog:
         with self._lock:
             return list(self._tail)[-n:]
 
-    def to_csv(self) -> str:
-        """The most recent rows as CSV (at least ``part_rows`` of them once that many exist):
-        run, time_s, mode, x_m, y_m, yaw_rad, then one column per neuron."""
+    def stream_csv(self, chunk_bytes: int = 256 * 1024) -> tuple[int, Iterator[bytes]]:
+        """The most recent rows as CSV, read from the part files in chunks (never all in
+        memory): (size in bytes, chunks). The rows are those recorded when this is called;
+        the parts are opened at once, so rows appended or parts removed later change nothing.
+        Columns: run, time_s, mode, x_m, y_m, yaw_rad, then one column per neuron."""
+        header = self.header_line.encode()
         with self._lock:
             if self._file is not None:
                 self._file.flush()
-            parts = self._parts[-2:]
-            chunks = [self.header_line]
-            for path in parts:
-                with open(path, encoding="utf-8") as f:
-                    f.readline()  # each part repeats the header
-                    chunks.append(f.read())
-        return "".join(chunks)
+            sources = []
+            for path in self._parts[-2:]:
+                f = open(path, "rb")  # noqa: SIM115 (closed by the generator)
+                f.readline()  # each part repeats the header
+                start = f.tell()
+                sources.append((f, os.fstat(f.fileno()).st_size - start))
+        size = len(header) + sum(n for _, n in sources)
+
+        def chunks() -> Iterator[bytes]:
+            try:
+                yield header
+                for f, n in sources:
+                    while n > 0:
+                        block = f.read(min(chunk_bytes, n))
+                        if not block:
+                            break
+                        n -= len(block)
+                        yield block
+            finally:
+                for f, _ in sources:
+                    f.close()
+
+        return size, chunks()
+
+    def to_csv(self) -> str:
+        """The most recent rows as CSV (at least ``part_rows`` of them once that many exist),
+        as :meth:`stream_csv` gives them."""
+        _, chunks = self.stream_csv()
+        return b"".join(chunks).decode()
 
     def close(self) -> None:
         """Close the current part; a temporary folder is removed with its files."""

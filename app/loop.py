@@ -9,6 +9,7 @@ the scene and plot publishers read only snapshots, at their own rates.
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import logging
 import math
 import queue
@@ -26,6 +27,7 @@ from app.presets import PRESETS, Preset, inputs_at, phase_at
 from app.protocols import SimulationLike
 from app.requests import (
     INPUT_NAMES,
+    REBUILDS,
     Rebuild,
     Request,
     Reset,
@@ -38,6 +40,7 @@ from app.requests import (
     SetStart,
     StepOnce,
     StopPreset,
+    coalesce,
 )
 from app.worker import Worker
 
@@ -50,6 +53,9 @@ DEFAULT_IR_RANGE_M = 0.5
 RETRY_STEPS = 25
 # Rolling window of the live plots, in simulated seconds.
 PLOT_WINDOW_S = 10.0
+# New simulations (arena, wheels, start pose, preset) are built at most this often: a page
+# that changes the arena 100 times a second gets the latest one, not a queue of 100 builds.
+REBUILD_INTERVAL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -97,6 +103,7 @@ class Snapshot:
     preset_phase: str  # label of the running preset phase
     preset_elapsed: float  # s since the preset began
     steps: int  # control periods since the last reset
+    total_steps: int  # control periods since the lab started (never reset)
     run: int  # increases with every reset (a column of the CSV)
     controller_name: str
     groups: Mapping[str, tuple[str, ...]]  # neuron names by module ("input", "MRC", ...)
@@ -192,6 +199,15 @@ class SimulationLoop(Worker):
         self._run = 0
         self._recovered_run = -1  # run that began with a recovery from a failure
         self._steps = 0
+        self._total_steps = 0
+        self._last_step_request = -math.inf  # wall time of the last StepOnce applied
+        # Model rebuilds: requests waiting for their turn, the build in progress (on a thread
+        # of its own, so the running simulation keeps real time meanwhile) and when the last
+        # one began.
+        self._pending_rebuilds: list[Request] = []
+        self._building: concurrent.futures.Future | None = None
+        self._builder = concurrent.futures.ThreadPoolExecutor(1, "trisphere-build")
+        self._last_rebuild = -math.inf
         self._rtf = pacing.RateMeter()
         self._behind_since: float | None = None
         self._anchor_wall = self._pace_start = time.perf_counter()
@@ -222,6 +238,7 @@ class SimulationLoop(Worker):
 
     def stop(self, timeout: float = 2.0) -> None:
         super().stop(timeout)
+        self._builder.shutdown(wait=False, cancel_futures=True)
         self.trace.close()
 
     # -- loop thread ---------------------------------------------------------------------
@@ -237,15 +254,23 @@ class SimulationLoop(Worker):
                     self._speed,
                     self.dt,
                 )
+            batch: list[Request] = []
             try:
-                self._apply(self._queue.get(timeout=min(max(wait, 0.0), 0.05)))
+                batch.append(self._queue.get(timeout=min(max(wait, 0.0), 0.05)))
                 while True:
-                    self._apply(self._queue.get_nowait())
+                    batch.append(self._queue.get_nowait())
             except queue.Empty:
                 pass
-            except Exception:  # a request that fails must not kill the loop
-                log.exception("request failed")
+            for request in coalesce(batch):
+                try:
+                    if isinstance(request, REBUILDS):
+                        self._pending_rebuilds.append(request)
+                    else:
+                        self._apply(request)
+                except Exception:  # a request that fails must not kill the loop
+                    log.exception("request failed")
             try:
+                self._rebuild_when_due()
                 self._advance()
             except Exception:
                 log.exception("simulation loop error")
@@ -305,6 +330,7 @@ class SimulationLoop(Worker):
             self._recover("The simulation diverged and was reset to a safe state.")
             return False
         self._steps += 1
+        self._total_steps += 1
         now = time.perf_counter()
         self._rtf.add(now, self.dt)
         activity = self._activity()
@@ -369,12 +395,70 @@ class SimulationLoop(Worker):
         self.plot_window.clear()
         self._publish(now)
 
+    def _construct(self, settings: SimSettings) -> SimulationLike:
+        """A new simulation and controller for the settings (on any thread: touches no state)."""
+        return self._make_simulation(settings, self._make_controller(settings.network))
+
     def _build(self, settings: SimSettings) -> SimulationLike:
-        controller = self._make_controller(settings.network)
-        sim = self._make_simulation(settings, controller)
+        return self._adopt(self._construct(settings), settings)
+
+    def _adopt(self, sim: SimulationLike, settings: SimSettings) -> SimulationLike:
         self._generation += 1
-        self._describe(controller, settings.network)
+        self._describe(sim.controller, settings.network)
         return sim
+
+    def _rebuild_when_due(self) -> None:
+        """Fold the waiting rebuild requests into one new simulation, build it on the builder
+        thread, and swap it in once it is ready (at most one build per REBUILD_INTERVAL_S)."""
+        building = self._building
+        if building is not None:
+            if not building.done():
+                return
+            self._building = None
+            settings, preset, i4 = self._folded
+            try:
+                self.sim = self._adopt(building.result(), settings)
+                self.settings = settings
+            except Exception as exc:  # e.g. an arena the robot package does not offer after all
+                log.warning("could not build the simulation for %s: %s", settings, exc)
+                self._notify(("Could not rebuild", str(exc)))
+            else:
+                if i4 is not None:
+                    self._inputs["I4"] = i4
+                if preset is not None:
+                    self._begin_preset(preset)
+            self._after_reset()
+            return
+        now = time.perf_counter()
+        if not self._pending_rebuilds or now - self._last_rebuild < REBUILD_INTERVAL_S:
+            return
+        self._folded = self._fold(self._pending_rebuilds)
+        self._pending_rebuilds = []
+        self._last_rebuild = now
+        self._preset = None
+        self._building = self._builder.submit(self._construct, self._folded[0])
+
+    def _fold(self, requests: Sequence[Request]) -> tuple[SimSettings, Preset | None, float | None]:
+        """The settings, preset and I4 that a run of rebuild requests amounts to."""
+        settings, preset, i4 = self.settings, None, None
+        for request in requests:
+            match request:
+                case Rebuild(arena, wheels):
+                    settings = replace(
+                        settings, arena=arena or settings.arena, wheels=wheels or settings.wheels
+                    )
+                    preset = None
+                case SetStart(posture, pose):
+                    settings = replace(settings, posture=posture, pose=pose)
+                    i4 = 1.0 if posture == "dormant" else 0.0
+                    preset = None
+                case RunPreset(name):
+                    preset = PRESETS[name]
+                    settings = replace(
+                        settings, arena=preset.arena, posture=preset.posture, pose=None
+                    )
+                    i4 = None
+        return settings, preset, i4
 
     def _describe(self, controller: Any, network: SetNetwork) -> None:
         """Cache the controller's static structure for the diagram and the plots."""
@@ -413,7 +497,8 @@ class SimulationLoop(Worker):
                 self._publish(now)
             case StepOnce():
                 self._running = False
-                if self._step_once():
+                if now - self._last_step_request >= self.dt and self._step_once():
+                    self._last_step_request = now
                     self._publish(now)
             case SetSpeed(speed):
                 self._speed = speed
@@ -423,40 +508,17 @@ class SimulationLoop(Worker):
                 self._preset = None
                 self._reset_sim()
                 self._after_reset()
-            case Rebuild(arena, wheels):
-                settings = replace(
-                    self.settings,
-                    arena=arena or self.settings.arena,
-                    wheels=wheels or self.settings.wheels,
-                )
-                self._preset = None
-                self._change(settings)
-            case SetStart(posture, pose):
-                self._preset = None
-                self._change(replace(self.settings, posture=posture, pose=pose))
-                self._inputs["I4"] = 1.0 if posture == "dormant" else 0.0
+            case Rebuild() | SetStart() | RunPreset():
+                self._pending_rebuilds.append(request)
             case SetNetwork():
                 self.settings = replace(self.settings, network=request)
                 controller = self._make_controller(request)
                 self.sim.controller = controller
                 self._describe(controller, request)
                 self._publish(now)
-            case RunPreset(name):
-                self._start_preset(PRESETS[name])
             case StopPreset():
                 self._preset = None
                 self._publish(now)
-
-    def _change(self, settings: SimSettings) -> None:
-        previous = self.settings
-        try:
-            self.sim = self._build(settings)
-            self.settings = settings
-        except Exception as exc:  # e.g. an arena the robot package does not offer after all
-            log.exception("could not build the simulation for %s", settings)
-            self._notify(("Could not rebuild", str(exc)))
-            self.settings = previous
-        self._after_reset()
 
     def _reset_sim(self) -> None:
         """Back to the start pose with the controller restarted (rebuilt if reset fails)."""
@@ -469,11 +531,10 @@ class SimulationLoop(Worker):
             log.exception("reset failed; rebuilding")
             self.sim = self._build(self.settings)
 
-    def _start_preset(self, preset: Preset) -> None:
-        settings = replace(self.settings, arena=preset.arena, posture=preset.posture, pose=None)
+    def _begin_preset(self, preset: Preset) -> None:
+        """Start a preset's scripted inputs on the simulation just built for it."""
         self._autonomous = preset.autonomous
         self._inputs.update(inputs_at(preset, 0.0))
-        self._change(settings)
         self._preset = preset
         self._preset_t0 = self.sim.time
         self._preset_phase = preset.phases[0].label
@@ -533,6 +594,7 @@ class SimulationLoop(Worker):
             preset_phase=self._preset_phase if preset else "",
             preset_elapsed=elapsed,
             steps=self._steps,
+            total_steps=self._total_steps,
             run=self._run,
             controller_name=self._network[0],
             groups=self._network[1],

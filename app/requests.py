@@ -137,6 +137,34 @@ def _choice(what: str, value: Any, choices: Sequence[str]) -> str:
     return value
 
 
+@dataclass(frozen=True)
+class ControlSpec:
+    """What one GUI control accepts from a page, checked before viser or any other tab sees it.
+
+    ``control`` names the :func:`sanitize` control whose request the value becomes (None for
+    controls that only change the view). Kinds: "number" (finite, clamped to [lo, hi]), "bool",
+    "choice" (one of ``choices``), "button" (a press: true).
+    """
+
+    label: str
+    kind: str
+    control: str | None = None
+    lo: float = -math.inf
+    hi: float = math.inf
+    choices: tuple[str, ...] = ()
+
+
+def check_value(spec: ControlSpec, value: Any) -> Any:
+    """The value a control may take, or :class:`InvalidRequest` saying why not."""
+    if spec.kind == "number":
+        return clamp_number(spec.label, value, spec.lo, spec.hi)
+    if spec.kind in ("bool", "button"):
+        return _bool(spec.label, value)
+    if spec.kind == "choice":
+        return _choice(spec.label, value, spec.choices)
+    raise InvalidRequest(f"{spec.label}: not a control a page can change")
+
+
 def sanitize(
     control: str,
     value: Any = None,
@@ -202,3 +230,25 @@ def sanitize(
             _choice("removed module", m, NETWORK_MODULES)
         return SetNetwork(kind, frozenset(removed), _bool("optional synapses", value[2]))
     raise InvalidRequest(f"unknown control {control!r:.40}")
+
+
+REBUILDS = (Rebuild, SetStart, RunPreset)  # requests that build a new simulation
+
+
+def _key(request: Request) -> tuple[Any, ...]:
+    if isinstance(request, SetInput):
+        return (SetInput, request.name)
+    return (type(request),)
+
+
+def coalesce(requests: Sequence[Request]) -> list[Request]:
+    """The requests of one control period with only the latest of each control kept.
+
+    A page sends a slider's value up to 20 times a second and a flooding client far more;
+    only the last value of each control matters for the next period, so the loop applies each
+    control once (a button press counts once). Requests keep the order of their last arrival.
+    Model rebuilds (:data:`REBUILDS`) are all kept: the loop folds them into one new
+    simulation and builds it at most every ``REBUILD_INTERVAL_S``.
+    """
+    last = {_key(r): i for i, r in enumerate(requests) if not isinstance(r, REBUILDS)}
+    return [r for i, r in enumerate(requests) if isinstance(r, REBUILDS) or last[_key(r)] == i]

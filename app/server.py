@@ -16,6 +16,8 @@ from typing import Any
 
 import viser
 
+from app import addresses, memory
+from app.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
 from app.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
 from app.loop import (
     ControllerFactory,
@@ -98,6 +100,11 @@ class Lab:
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
         trace_dir: keep every recorded trace as CSV part files in this folder; by default
             they live in a temporary folder removed at :meth:`stop` (download them first).
+        require_token: the page and its websocket must present the run's random token
+            (:attr:`token`, part of :attr:`url`); turning it off is allowed only on a loopback
+            host, where any other local user and any web page relying on a rebound name can
+            still reach the lab's address.
+        max_connections: websockets served at once.
 
     Example:
         >>> lab = Lab(port=0).start()
@@ -125,7 +132,13 @@ class Lab:
         plot_hz: float = PLOT_HZ,
         status_hz: float = STATUS_HZ,
         trace_dir: str | None = None,
+        require_token: bool = True,
+        max_connections: int = MAX_CONNECTIONS,
     ) -> None:
+        if not require_token and not addresses.is_loopback(host):
+            raise ValueError(
+                f"the token can be turned off only on a loopback host, not on {host!r}"
+            )
         if make_simulation is None or arenas is None or wheel_models is None:
             robot_arenas, robot_wheels, robot_errors = _robot_choices()
             arenas = robot_arenas if arenas is None else arenas
@@ -155,6 +168,8 @@ class Lab:
         self._settings = SimSettings(arena=arena, wheels=wheels)
         self._control_hz = control_hz
         self._trace_dir = trace_dir
+        self.token = Gate.new_token() if require_token else None
+        self.gate = Gate(self.token, host=host, max_connections=max_connections)
         self.server: viser.ViserServer | None = None
         self.loop: SimulationLoop | None = None
         self.scene: ScenePublisher | None = None
@@ -165,7 +180,14 @@ class Lab:
     # -- lifecycle -------------------------------------------------------------------------
 
     def start(self) -> Lab:
-        """Build the simulation, open the server and start the threads; returns self."""
+        """Build the simulation, open the server and start the threads; returns self.
+
+        Raises:
+            addresses.AddressError: the host does not resolve or cannot be bound here.
+        """
+        bind_host = addresses.bind_address(self.host)
+        addresses.check_port(bind_host, self.requested_port)
+        self.gate.allow(bind_host)
         probe = self._make_controller(SetNetwork())
         groups = dict(getattr(probe, "groups", {}))
         columns = [n for key, names in groups.items() if key != "input" for n in names]
@@ -184,8 +206,13 @@ class Lab:
                 "see and control the lab",
                 self.host,
             )
-        self.server = LocalViserServer(
-            host=self.host, port=self.requested_port, label="Trisphere lab", verbose=False
+        self.server = start_viser(
+            self.gate,
+            LocalViserServer,
+            host=bind_host,
+            port=self.requested_port,
+            label="Trisphere lab",
+            verbose=False,
         )
         self.server.gui.configure_theme(
             show_share_button=False,
@@ -205,6 +232,7 @@ class Lab:
         self.gui = LabGui(
             self.server, self.loop, self.scene, arenas=self.arenas, wheel_models=self.wheel_models
         )
+        self.gate.validator = self.gui.check_update
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()
@@ -238,11 +266,21 @@ class Lab:
         return self.server.get_port()
 
     @property
-    def url(self) -> str:
+    def address(self) -> str:
+        """``http://host:port``, the lab's origin (without the token)."""
         host = f"[{self.host}]" if ":" in self.host else self.host
         if host == "0.0.0.0":
             host = "127.0.0.1"
+        elif host == "[::]":
+            host = "[::1]"
         return f"http://{host}:{self.port}"
+
+    @property
+    def url(self) -> str:
+        """The address to open: the origin with the run's token (``/?token=...``)."""
+        if self.token is None:
+            return self.address
+        return f"{self.address}/?{TOKEN_PARAM}={self.token}"
 
     def rates(self) -> dict[str, float]:
         """Measured rates: real-time factor, scene and plot updates per second."""
@@ -264,9 +302,20 @@ def serve(
     wheels: str = "friction",
     open_browser: bool = False,
     trace_dir: str | None = None,
+    require_token: bool = True,
+    max_connections: int = MAX_CONNECTIONS,
 ) -> None:
-    """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves."""
-    lab = Lab(host=host, port=port, arena=arena, wheels=wheels, trace_dir=trace_dir).start()
+    """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves (with its token)."""
+    memory.limit_arenas()
+    lab = Lab(
+        host=host,
+        port=port,
+        arena=arena,
+        wheels=wheels,
+        trace_dir=trace_dir,
+        require_token=require_token,
+        max_connections=max_connections,
+    ).start()
     done = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:

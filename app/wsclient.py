@@ -9,9 +9,11 @@ reported its camera, as the page does on connect, so the constructor sends one.
 from __future__ import annotations
 
 import os
+import socket
 import threading
 import time
 from collections.abc import Callable
+from urllib.parse import urlsplit
 
 import msgspec
 import viser
@@ -44,19 +46,56 @@ def wait_for(predicate: Callable[[], bool], timeout: float = 5.0, poll: float = 
     return bool(predicate())
 
 
+def websocket_url(url: str) -> str:
+    """The websocket address of a lab page's URL (``http://host:port/?token=...``)."""
+    parts = urlsplit(url)
+    if parts.scheme not in ("http", "ws"):
+        raise ValueError(f"not a lab URL: {url!r}")
+    return f"ws://{parts.netloc}/" + (f"?{parts.query}" if parts.query else "")
+
+
 class ViserClient:
     """One tab's worth of websocket traffic.
 
     Args:
-        port: the lab's port on 127.0.0.1.
+        url: the lab's URL as ``Lab.url`` or ``trisphere serve`` gives it (with its token), or
+            a bare port on 127.0.0.1 (a client without a token).
         keep: keep every decoded message (tests read them back); otherwise only GUI element
             definitions and GUI value updates are kept (see :meth:`clear`) and the rest, the
             scene and plot traffic, is only counted, so a long run stays small.
+        origin: an ``Origin`` header to send, as a page of that origin would (default: none,
+            as a script).
+        host_header: connect to the URL's address but name this host in the request, as a
+            page reaching the lab through a rebound DNS name would.
+        headers: more request headers (e.g. a Cookie).
+        handshake: send the camera message a page sends on connect (GUI callbacks fire only
+            after it).
     """
 
-    def __init__(self, port: int, keep: bool = True, host: str = "127.0.0.1") -> None:
+    def __init__(
+        self,
+        url: str | int,
+        keep: bool = True,
+        *,
+        origin: str | None = None,
+        host_header: str | None = None,
+        headers: dict[str, str] | None = None,
+        handshake: bool = True,
+    ) -> None:
+        address = websocket_url(url if isinstance(url, str) else f"http://127.0.0.1:{url}")
+        sock = None
+        if host_header is not None:
+            parts = urlsplit(address)
+            sock = socket.create_connection((parts.hostname, parts.port or 80), timeout=10)
+            address = parts._replace(netloc=host_header).geturl()
         self.ws = ws_client.connect(
-            f"ws://{host}:{port}", subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=10
+            address,
+            sock=sock,
+            origin=origin,  # type: ignore[arg-type]
+            additional_headers=headers,
+            subprotocols=[SUBPROTOCOL],  # type: ignore[list-item]
+            max_size=None,
+            open_timeout=10,
         )
         self.keep = keep
         self.messages: list[dict] = []
@@ -66,7 +105,8 @@ class ViserClient:
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._receive, name="viser-client", daemon=True)
         self._thread.start()
-        self.send(_CAMERA)
+        if handshake:
+            self.send(_CAMERA)
 
     def _receive(self) -> None:
         dctx = zstandard.ZstdDecompressor()

@@ -61,7 +61,7 @@ def main() -> int:
     lab = Lab(port=0, arena="room", wheels=args.wheels, environment_map=False).start()
     samples = []
     try:
-        with ViserClient(lab.port, keep=False) as client:
+        with ViserClient(lab.url, keep=False) as client:
             client.find_gui("IR sensors drive I1/I2", timeout=30)
             assert lab.loop is not None
             lab.loop.submit(SetAutonomous(True))

@@ -1,0 +1,495 @@
+"""The gate in front of viser: who may connect to the lab, and what a connected page may send.
+
+viser 1.1.1 on its own serves any ``Host`` and any ``Origin``, accepts client messages of up
+to 50 MB, writes every key of a GUI update onto the control's state (``update_cb``,
+``sync_cb``, ...), applies updates from clients that never finished their handshake, and
+broadcasts a new value to every tab before the application has seen it. A lab on 127.0.0.1 is
+reachable from any web page its user visits (cross-site websockets, DNS rebinding), so every
+byte a client sends passes through this module first:
+
+* **Handshakes** (the page and its websocket): the ``Host`` must be the bound address or a
+  loopback name, so a rebound hostname is refused; an ``Origin``, when present, must be the
+  served origin; the run's token must be presented, in the URL (``?token=...``) or in the
+  cookie set on the first authenticated visit (``HttpOnly``, ``SameSite=Strict``), as Jupyter
+  does. Every response forbids framing. At most ``max_connections`` websockets at once.
+* **Messages**: at most :data:`MAX_MESSAGE_BYTES` each and :data:`RATE_PER_S` per client
+  (a client far above that is disconnected); only the message types the page sends, with the
+  fields and types viser expects; GUI updates only as ``{"value": v}``, only after the
+  client's handshake (its first camera message), only for enabled controls the lab offers,
+  validated by the lab (``app.requests``) and re-encoded with the validated value, so viser,
+  and every other tab, only ever sees values the lab accepted.
+* **Log**: what is dropped is counted; at most one line per client per second says how many
+  and why. Nothing a client sends can put a traceback in the log.
+
+:func:`start_viser` installs the gate: viser builds its websocket server through
+``websockets.asyncio.server.serve``, and for the duration of that call it is handed a
+``serve`` with the gate's hooks (handshake checks, response headers, size limit and a
+connection class that filters every message). This depends on viser's private server code,
+which is why viser is pinned; :func:`start_viser` refuses to return a server the gate is not
+in front of.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hmac
+import http
+import http.cookies
+import io
+import ipaddress
+import logging
+import math
+import secrets
+import threading
+import time
+import types
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+from urllib.parse import parse_qs, urlsplit
+
+import msgspec
+import viser
+import viser.infra._infra as viser_infra
+from websockets.asyncio.server import ServerConnection
+from websockets.http11 import Request, Response
+
+from app.requests import InvalidRequest
+
+log = logging.getLogger(__name__)
+
+MAX_MESSAGE_BYTES = 64 * 1024  # the page's largest message (a camera update) is ~300 B
+MAX_CONNECTIONS = 32
+# Messages per second per client. A page sends at most ~20 slider values per second per
+# control while dragging, and camera updates while the view moves; 200/s leaves room for both.
+RATE_PER_S = 200.0
+BURST = 400.0
+# A client that has this many messages dropped for its rate within one second is disconnected:
+# it is not a page, and reading its flood would cost the lab CPU.
+KICK_AFTER_DROPS = 2000
+LOG_INTERVAL_S = 1.0
+TOKEN_PARAM = "token"
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
+FORBIDDEN_TEXT = (
+    "403 Forbidden: this lab needs its access token. Open the URL that `trisphere serve` "
+    "printed when it started (it ends in ?token=...).\n"
+)
+SECURITY_HEADERS = {
+    "X-Frame-Options": "DENY",
+    "Content-Security-Policy": "frame-ancestors 'none'",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-store",
+}
+
+
+# A GUI value validator: (control uuid, raw value) -> the value to apply; raises
+# app.requests.InvalidRequest, whose message says why, for a value the lab does not accept.
+Validator = Callable[[str, Any], Any]
+
+
+# -- the messages a page may send (viser 1.1.1's wire format) ---------------------------------
+
+
+class _Camera(msgspec.Struct, tag="ViewerCameraMessage", tag_field="type"):
+    wxyz: tuple[float, float, float, float]
+    position: tuple[float, float, float]
+    fov: float
+    near: float
+    far: float
+    image_height: int
+    image_width: int
+    look_at: tuple[float, float, float]
+    up_direction: tuple[float, float, float]
+
+
+class _GuiUpdate(msgspec.Struct, tag="GuiUpdateMessage", tag_field="type"):
+    uuid: str
+    updates: dict[str, Any]
+
+
+_DECODER = msgspec.msgpack.Decoder(_Camera | _GuiUpdate)
+_ENCODER = msgspec.msgpack.Encoder()
+
+
+def _camera_problem(m: _Camera) -> str | None:
+    numbers = (*m.wxyz, *m.position, m.fov, m.near, m.far, *m.look_at, *m.up_direction)
+    if not all(math.isfinite(x) for x in numbers):
+        return "camera message with a non-finite number"
+    if not (0 < m.fov < math.pi and 0 < m.near < m.far):
+        return "camera message with an impossible field of view or clipping range"
+    if not (0 < m.image_width <= 16384 and 0 < m.image_height <= 16384):
+        return "camera message with an impossible image size"
+    return None
+
+
+def _message_type(raw: bytes) -> str:
+    """The ``type`` of a message that failed validation, for the log."""
+    try:
+        decoded = msgspec.msgpack.decode(raw)
+    except msgspec.DecodeError:
+        return "undecodable"
+    if isinstance(decoded, dict) and isinstance(decoded.get("type"), str):
+        return decoded["type"][:40]
+    return type(decoded).__name__
+
+
+# -- per-client state ------------------------------------------------------------------------
+
+
+@dataclass
+class Session:
+    """What the gate knows of one websocket client."""
+
+    number: int
+    tokens: float = BURST
+    refilled: float = field(default_factory=time.monotonic)
+    handshake_done: bool = False  # the first valid camera message has arrived
+    dropped: int = 0  # since the last log line
+    rate_dropped: int = 0  # since the last log line, for the rate alone
+    total_dropped: int = 0
+    reason: str = ""
+    logged: float = 0.0
+    kicked: bool = False
+
+    def take(self, now: float) -> bool:
+        """One message of the rate budget (token bucket); False when it is spent."""
+        self.tokens = min(BURST, self.tokens + (now - self.refilled) * RATE_PER_S)
+        self.refilled = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
+
+
+class Gate:
+    """Handshake checks and the message filter for one lab server.
+
+    Args:
+        token: the run's secret; ``None`` turns the token check off (loopback only).
+        host: the address the server is bound to; with a wildcard (``0.0.0.0``, ``::``) any
+            IP-literal Host is served (an IP literal cannot be rebound), names only if listed.
+        extra_hosts: more host names to serve (the ``--host`` the user named).
+        max_connections: websockets served at once; more are refused with HTTP 503.
+    """
+
+    def __init__(
+        self,
+        token: str | None,
+        host: str = "127.0.0.1",
+        extra_hosts: tuple[str, ...] = (),
+        max_connections: int = MAX_CONNECTIONS,
+    ) -> None:
+        self.token = token
+        self.wildcard = host in ("0.0.0.0", "::", "")
+        self.hosts = frozenset(
+            h.lower().strip("[]") for h in (*LOOPBACK_NAMES, host, *extra_hosts) if h
+        )
+        self.max_connections = max_connections
+        self.validator: Validator | None = None  # set once the GUI exists
+        self.installed = False
+        self._lock = threading.Lock()
+        self._sessions: dict[int, Session] = {}
+        self._numbers = 0
+        self._refusals: dict[str, list[float]] = {}  # reason -> [count, last logged]
+        self.counts: dict[str, int] = {}  # dropped or refused, by reason (for tests, scripts)
+
+    def allow(self, host: str) -> None:
+        """Also serve requests whose Host is ``host`` (e.g. the numeric address bound)."""
+        self.hosts = self.hosts | {host.lower().strip("[]")}
+
+    @staticmethod
+    def new_token() -> str:
+        return secrets.token_urlsafe(24)
+
+    @property
+    def connections(self) -> int:
+        with self._lock:
+            return len(self._sessions)
+
+    # -- handshakes ----------------------------------------------------------------------
+
+    def _host_allowed(self, host_header: str) -> bool:
+        host = host_header.strip().lower()
+        if host.startswith("["):
+            name = host[1:].partition("]")[0]
+        else:
+            name = host.rpartition(":")[0] if host.count(":") == 1 else host
+        if name in self.hosts:
+            return True
+        if self.wildcard:
+            try:
+                ipaddress.ip_address(name)
+            except ValueError:
+                return False
+            return True
+        return False
+
+    def _token_presented(self, request: Request, port: int) -> tuple[bool, bool]:
+        """(the token is presented, it came in the URL and a cookie should be set)."""
+        if self.token is None:
+            return True, False
+        query = parse_qs(urlsplit(request.path).query)
+        for value in query.get(TOKEN_PARAM, []):
+            if hmac.compare_digest(value.encode(), self.token.encode()):
+                return True, True
+        cookies = http.cookies.SimpleCookie()
+        for header in request.headers.get_all("Cookie"):
+            with contextlib.suppress(http.cookies.CookieError):
+                cookies.load(header)
+        morsel = cookies.get(self.cookie_name(port))
+        if morsel is not None and hmac.compare_digest(morsel.value.encode(), self.token.encode()):
+            return True, False
+        return False, False
+
+    @staticmethod
+    def cookie_name(port: int) -> str:
+        # One cookie per port: cookies are shared by every port of a host, so two labs on one
+        # machine must not overwrite each other's.
+        return f"trisphere-token-{port}"
+
+    def check_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        """``process_request``: None lets the request through to viser; else the refusal."""
+        hosts = request.headers.get_all("Host")
+        if len(hosts) != 1 or not self._host_allowed(hosts[0]):
+            return self._refuse(
+                connection,
+                http.HTTPStatus.FORBIDDEN,
+                "host",
+                f"Host {hosts[-1:]!r:.60}",
+                "403 Forbidden: this lab answers only to its own address "
+                "(http://127.0.0.1:PORT or http://localhost:PORT).\n",
+            )
+        origins = request.headers.get_all("Origin")
+        if origins and (len(origins) != 1 or origins[0] != f"http://{hosts[0]}"):
+            return self._refuse(
+                connection,
+                http.HTTPStatus.FORBIDDEN,
+                "origin",
+                f"Origin {origins!r:.60}",
+                "403 Forbidden: requests from another site are refused.\n",
+            )
+        port = connection.local_address[1] if connection.local_address else 0
+        ok, from_url = self._token_presented(request, port)
+        if not ok:
+            return self._refuse(
+                connection, http.HTTPStatus.FORBIDDEN, "token", "no valid token", FORBIDDEN_TEXT
+            )
+        websocket = request.headers.get("Upgrade", "").lower() == "websocket"
+        if websocket:
+            with self._lock:
+                full = len(self._sessions) >= self.max_connections
+                if not full:
+                    self._numbers += 1
+                    session = Session(self._numbers)
+                    self._sessions[id(connection)] = session
+            if full:
+                return self._refuse(
+                    connection,
+                    http.HTTPStatus.SERVICE_UNAVAILABLE,
+                    "connections",
+                    f"{self.max_connections} connections open",
+                    f"503 Service Unavailable: the lab already serves {self.max_connections} "
+                    "connections; close a tab and reload.\n",
+                )
+            if isinstance(connection, GatedConnection):
+                connection.session = session
+        elif from_url and isinstance(connection, GatedConnection):
+            connection.set_cookie = (self.cookie_name(port), self.token or "")
+        return None
+
+    def add_headers(
+        self, connection: ServerConnection, request: Request, response: Response
+    ) -> None:
+        """``process_response``: no framing, no sniffing, no referrer (it would carry the
+        token), and the token cookie after an authenticated visit through the URL."""
+        for name, value in SECURITY_HEADERS.items():
+            response.headers[name] = value
+        cookie = getattr(connection, "set_cookie", None)
+        if cookie is not None and response.status_code == http.HTTPStatus.OK:
+            name, value = cookie
+            response.headers["Set-Cookie"] = f"{name}={value}; Path=/; HttpOnly; SameSite=Strict"
+
+    def release(self, connection: ServerConnection) -> None:
+        with self._lock:
+            session = self._sessions.pop(id(connection), None)
+        if session is not None and session.dropped:
+            self._log_drops(session, time.monotonic())
+
+    def _refuse(
+        self,
+        connection: ServerConnection,
+        status: http.HTTPStatus,
+        kind: str,
+        detail: str,
+        text: str,
+    ) -> Response:
+        """An HTTP refusal; one log line per kind of refusal per second, with a count."""
+        now = time.monotonic()
+        with self._lock:
+            self.counts[f"refused {kind}"] = self.counts.get(f"refused {kind}", 0) + 1
+            tally = self._refusals.setdefault(kind, [0, 0.0])
+            tally[0] += 1
+            due = now - tally[1] >= LOG_INTERVAL_S
+            if due:
+                count, tally[0], tally[1] = int(tally[0]), 0, now
+        if due:
+            log.warning("refused %d request(s) (HTTP %d); last: %s", count, status, detail)
+        return connection.respond(status, text)
+
+    # -- messages ------------------------------------------------------------------------
+
+    def filter(self, session: Session | None, raw: object) -> bytes | None:
+        """The message to hand to viser (possibly re-encoded), or None to drop it."""
+        if session is None:  # not admitted by check_request: cannot happen for a websocket
+            return None
+        now = time.monotonic()
+        if not session.take(now):
+            session.rate_dropped += 1
+            if session.rate_dropped >= KICK_AFTER_DROPS:
+                session.kicked = True
+            return self._drop(session, now, "over the message rate limit")
+        if not isinstance(raw, bytes):
+            return self._drop(session, now, "text frame")
+        try:
+            message = _DECODER.decode(raw)
+        except msgspec.ValidationError as exc:
+            return self._drop(session, now, f"{_message_type(raw)}: {str(exc)[:80]}")
+        except msgspec.DecodeError:
+            return self._drop(session, now, "undecodable message")
+        if isinstance(message, _Camera):
+            problem = _camera_problem(message)
+            if problem is not None:
+                return self._drop(session, now, problem)
+            session.handshake_done = True
+            return raw
+        if not session.handshake_done:
+            return self._drop(session, now, "GUI update before the handshake")
+        if set(message.updates) != {"value"}:
+            keys = ", ".join(sorted(str(k)[:20] for k in message.updates))
+            return self._drop(session, now, f"GUI update of other properties than value: {keys}")
+        validator = self.validator
+        if validator is None:
+            return self._drop(session, now, "GUI update before the lab is ready")
+        try:
+            value = validator(message.uuid, message.updates["value"])
+        except InvalidRequest as exc:
+            return self._drop(session, now, str(exc)[:120])
+        return _ENCODER.encode(
+            {"type": "GuiUpdateMessage", "uuid": message.uuid, "updates": {"value": value}}
+        )
+
+    def _drop(self, session: Session, now: float, reason: str) -> None:
+        session.dropped += 1
+        session.total_dropped += 1
+        session.reason = reason
+        with self._lock:
+            key = reason.split(":", 1)[0]
+            self.counts[key] = self.counts.get(key, 0) + 1
+        if now - session.logged >= LOG_INTERVAL_S:
+            self._log_drops(session, now)
+        return None
+
+    def _log_drops(self, session: Session, now: float) -> None:
+        since = now - session.logged if session.logged else 0.0
+        log.warning(
+            "client %d: dropped %d message(s)%s; last: %s",
+            session.number,
+            session.dropped,
+            f" in {since:.1f} s" if session.logged and since < 60 else "",
+            session.reason,
+        )
+        session.dropped = 0
+        session.rate_dropped = 0
+        session.logged = now
+
+
+class GatedConnection(ServerConnection):
+    """A websocket connection whose every received message passes :meth:`Gate.filter`."""
+
+    gate: Gate  # set on the subclass made for each gate (see start_viser)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.session: Session | None = None
+        self.set_cookie: tuple[str, str] | None = None
+
+    async def recv(self, decode: bool | None = None) -> Any:  # type: ignore[override]
+        while True:
+            raw = await super().recv(decode)
+            passed = self.gate.filter(self.session, raw)
+            if passed is not None:
+                return passed
+            if self.session is not None and self.session.kicked:
+                log.warning(
+                    "client %d: disconnected for flooding the lab with messages",
+                    self.session.number,
+                )
+                await self.close(1008, "too many messages")
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        super().connection_lost(exc)
+        self.gate.release(self)
+
+
+# -- installing the gate into viser ------------------------------------------------------------
+
+_INSTALL_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _serving_through(gate: Gate) -> Iterator[None]:
+    """While viser starts its server, hand it a ``websockets.serve`` with the gate's hooks."""
+    real = viser_infra.websockets
+    connection_class = type("LabConnection", (GatedConnection,), {"gate": gate})
+
+    def serve(handler: Any, host: Any, port: Any, **kwargs: Any) -> Any:
+        viser_static = kwargs.pop("process_request", None)
+
+        def process_request(connection: ServerConnection, request: Request) -> Any:
+            refused = gate.check_request(connection, request)
+            if refused is not None or viser_static is None:
+                return refused
+            return viser_static(connection, request)
+
+        kwargs.update(
+            process_request=process_request,
+            process_response=gate.add_headers,
+            max_size=MAX_MESSAGE_BYTES,
+            create_connection=connection_class,
+        )
+        gate.installed = True
+        return real.asyncio.server.serve(handler, host, port, **kwargs)
+
+    shim = types.SimpleNamespace(
+        asyncio=types.SimpleNamespace(
+            server=types.SimpleNamespace(serve=serve, ServerConnection=ServerConnection)
+        ),
+        exceptions=real.exceptions,
+        datastructures=real.datastructures,
+    )
+    with _INSTALL_LOCK:
+        viser_infra.websockets = shim
+        try:
+            yield
+        finally:
+            viser_infra.websockets = real
+
+
+def start_viser(gate: Gate, server_class: type[viser.ViserServer], **kwargs: Any) -> Any:
+    """Start a viser server (``server_class(**kwargs)``) with the gate in front of it.
+
+    Raises:
+        RuntimeError: viser no longer builds its server the way the gate hooks into (a viser
+            version other than the pinned one); the server is stopped, never served ungated.
+    """
+    # viser prints a banner with its URL, which lacks the token and would only lead to a 403.
+    with _serving_through(gate), contextlib.redirect_stdout(io.StringIO()):
+        server = server_class(**kwargs)
+    if not gate.installed:
+        server.stop()
+        raise RuntimeError(
+            f"viser {viser.__version__} did not start its server through the lab's gate; "
+            "the lab needs the pinned viser version"
+        )
+    return server

@@ -1,0 +1,362 @@
+"""The gate in front of viser, tried as an attacker would: raw HTTP requests and a websocket
+client that sends what no page would (``app.wsclient``).
+
+Each test names the defect it guards against. The lab runs the toy simulation of
+``test_app_fixtures`` on a free port.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import http.client
+import logging
+import socket
+import threading
+import time
+from collections.abc import Iterator
+
+import msgspec
+import pytest
+import viser
+import websockets.exceptions
+from test_app_server import make_lab
+from viser import _messages
+
+from app import Lab, gate
+from app.wsclient import ViserClient, wait_for
+
+
+@pytest.fixture
+def lab() -> Iterator[Lab]:
+    lab = make_lab()
+    try:
+        yield lab
+    finally:
+        lab.stop()
+
+
+def get(lab: Lab, path: str, headers: dict[str, str] | None = None) -> http.client.HTTPResponse:
+    """A plain HTTP GET to the lab with exactly these headers (Host defaults to the lab's)."""
+    conn = http.client.HTTPConnection("127.0.0.1", lab.port, timeout=10)
+    headers = {"Host": f"127.0.0.1:{lab.port}", **(headers or {})}
+    conn.putrequest("GET", path, skip_host=True, skip_accept_encoding=True)
+    for name, value in headers.items():
+        conn.putheader(name, value)
+    conn.endheaders()
+    response = conn.getresponse()
+    response.body = response.read()  # type: ignore[attr-defined]
+    conn.close()
+    return response
+
+
+def refused_status(connect) -> int:
+    """The HTTP status with which the server refused a websocket handshake."""
+    with pytest.raises(websockets.exceptions.InvalidStatus) as info:
+        connect()
+    return info.value.response.status_code
+
+
+def mode_follows_i3(lab: Lab, client: ViserClient) -> bool:
+    """I3 still drives the lab through this client: legs, then wheels again."""
+    i3 = client.find_gui("I3 wheels/legs")
+    client.set_value(i3, 1.0)
+    legs = wait_for(lambda: lab.loop.latest.mode == "legged")
+    client.set_value(i3, 0.0)
+    return legs and wait_for(lambda: lab.loop.latest.mode == "wheeled")
+
+
+# -- who may connect ---------------------------------------------------------------------------
+
+
+def test_the_page_needs_the_token_and_gets_a_cookie(lab: Lab) -> None:
+    refused = get(lab, "/")
+    assert refused.status == 403
+    assert b"trisphere serve" in refused.body and b"?token=" in refused.body
+    assert get(lab, "/?token=wrong").status == 403
+    page = get(lab, f"/?token={lab.token}")
+    assert page.status == 200 and b"<html" in page.body
+    cookie = page.getheader("Set-Cookie")
+    assert cookie is not None
+    assert f"trisphere-token-{lab.port}={lab.token}" in cookie
+    assert "HttpOnly" in cookie and "SameSite=Strict" in cookie
+    # The cookie alone lets the page load again (a reload without the token in the URL).
+    again = get(lab, "/", {"Cookie": f"trisphere-token-{lab.port}={lab.token}"})
+    assert again.status == 200
+    assert get(lab, "/", {"Cookie": f"trisphere-token-{lab.port}=nope"}).status == 403
+
+
+def test_every_response_forbids_framing(lab: Lab) -> None:
+    for response in (get(lab, "/"), get(lab, f"/?token={lab.token}")):
+        assert response.getheader("X-Frame-Options") == "DENY"
+        assert response.getheader("Content-Security-Policy") == "frame-ancestors 'none'"
+        assert response.getheader("Referrer-Policy") == "no-referrer"
+
+
+def test_websocket_needs_the_token_in_the_url_or_the_cookie(lab: Lab) -> None:
+    assert refused_status(lambda: ViserClient(lab.port)) == 403
+    assert refused_status(lambda: ViserClient(f"{lab.address}/?token=x{lab.token}")) == 403
+    with ViserClient(lab.url) as client:
+        assert mode_follows_i3(lab, client)
+    cookie = {"Cookie": f"trisphere-token-{lab.port}={lab.token}"}
+    with ViserClient(lab.address, headers=cookie) as client:
+        assert client.find_gui("I3 wheels/legs")
+
+
+def test_cross_site_websocket_is_refused_even_with_the_token(lab: Lab) -> None:
+    for origin in ("http://evil.example", "null", f"http://127.0.0.1:{lab.port + 1}"):
+        assert refused_status(lambda o=origin: ViserClient(lab.url, origin=o)) == 403
+    # The lab's own page is its origin.
+    with ViserClient(lab.url, origin=f"http://127.0.0.1:{lab.port}") as client:
+        assert client.find_gui("I1 left IR")
+    with ViserClient(
+        lab.url, origin=f"http://localhost:{lab.port}", host_header=f"localhost:{lab.port}"
+    ) as client:
+        assert client.find_gui("I1 left IR")
+    assert lab.gate.counts["refused origin"] == 3
+
+
+def test_dns_rebinding_is_refused(lab: Lab) -> None:
+    """A name the attacker controls, resolving to 127.0.0.1, reaches the lab's socket with its
+    own Host header: refused for the page and for the websocket, token or not."""
+    host = f"evil.example:{lab.port}"
+    assert get(lab, f"/?token={lab.token}", {"Host": host}).status == 403
+    assert refused_status(lambda: ViserClient(lab.url, host_header=host)) == 403
+    for name in ("localhost", "127.0.0.1", "[::1]"):
+        assert get(lab, f"/?token={lab.token}", {"Host": f"{name}:{lab.port}"}).status == 200
+
+
+def test_without_token_only_on_loopback_and_still_same_origin() -> None:
+    with pytest.raises(ValueError, match="loopback"):
+        Lab(host="0.0.0.0", port=0, require_token=False)
+    lab = make_lab(require_token=False)
+    try:
+        assert lab.token is None and lab.url == lab.address
+        assert get(lab, "/").status == 200
+        with ViserClient(lab.port) as client:
+            assert mode_follows_i3(lab, client)
+        assert refused_status(lambda: ViserClient(lab.port, origin="http://evil.example")) == 403
+        assert get(lab, "/", {"Host": f"evil.example:{lab.port}"}).status == 403
+    finally:
+        lab.stop()
+
+
+def test_connections_are_capped() -> None:
+    lab = make_lab(max_connections=3)
+    clients = []
+    try:
+        clients = [ViserClient(lab.url, keep=False) for _ in range(3)]
+        assert refused_status(lambda: ViserClient(lab.url, keep=False)) == 503
+        clients.pop().close()
+        assert wait_for(lambda: lab.gate.connections == 2)
+        clients.append(ViserClient(lab.url, keep=False))
+        assert lab.gate.connections == 3
+    finally:
+        for c in clients:
+            c.close()
+        lab.stop()
+
+
+# -- what a connected client may send ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("key", ["update_cb", "sync_cb", "removed", "gui_api", "disabled"])
+def test_updates_of_anything_but_the_value_are_dropped(lab: Lab, key: str) -> None:
+    """viser 1.1.1 writes any key of an update onto the control's state: one message used to
+    disconnect I3 from the lab for every tab, break I5 or kill Speed."""
+    with ViserClient(lab.url) as attacker, ViserClient(lab.url) as user:
+        for label in ("I3 wheels/legs", "I5 step direction", "Speed"):
+            uuid = attacker.find_gui(label)
+            attacker.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {key: None}})
+            attacker.send(
+                {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": 1.0, key: 1}}
+            )
+        time.sleep(0.5)
+        assert mode_follows_i3(lab, user)
+        i5, speed = user.find_gui("I5 step direction"), user.find_gui("Speed")
+        user.set_value(i5, 1.0)
+        user.set_value(speed, 2.0)
+        assert wait_for(lambda: lab.loop.latest.inputs[4] == 1.0 and lab.loop.latest.speed == 2.0)
+        assert lab.gate.counts["GUI update of other properties than value"] == 6
+
+
+def test_updates_before_the_handshake_are_dropped(lab: Lab) -> None:
+    with ViserClient(lab.url) as user:
+        i3 = user.find_gui("I3 wheels/legs")
+        i1 = user.find_gui("I1 left IR")
+        user.clear()
+        sneaky = ViserClient(lab.url, handshake=False)
+        try:
+            sneaky.set_value(i3, 1.0)
+            sneaky.set_value(i1, "nan")
+            time.sleep(1.0)
+            assert lab.loop.latest.mode == "wheeled" and lab.loop.latest.inputs[0] == -1.0
+            assert user.updates_for(i3) == [] and user.updates_for(i1) == []
+            assert lab.gate.counts["GUI update before the handshake"] == 2
+        finally:
+            sneaky.close()
+
+
+def test_values_are_validated_before_any_other_tab_sees_them(lab: Lab) -> None:
+    with ViserClient(lab.url) as client, ViserClient(lab.url) as other:
+        i1, arena = client.find_gui("I1 left IR"), client.find_gui("Arena")
+        checkbox = client.find_gui("IR sensors drive I1/I2")
+        time.sleep(0.3)
+        other.clear()
+        for bad in (float("nan"), float("inf"), "abc", None, [1.0], {"x": 1}, True):
+            client.set_value(i1, bad)
+        client.set_value(arena, "moon")
+        client.set_value(checkbox, "false")  # bool("false") would be True
+        client.set_value("no-such-element", 1.0)
+        time.sleep(0.5)
+        assert other.updates_for(i1) == [] and other.updates_for(arena) == []
+        assert other.updates_for(checkbox) == []
+        snap = lab.loop.latest
+        assert snap.inputs[0] == -1.0 and snap.settings.arena == "flat" and not snap.autonomous
+        client.set_value(i1, 1e300)  # clamped, and every tab sees the clamped value
+        assert wait_for(lambda: other.updates_for(i1)[-1:] == [{"value": 1.0}])
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == 1.0)
+        client.set_value(checkbox, True)  # I1/I2 are now the sensors': their sliders disabled
+        assert wait_for(lambda: lab.loop.latest.autonomous)
+        assert wait_for(lambda: lab.gui.inputs["I1"].disabled)
+        client.set_value(i1, -0.3)
+        time.sleep(0.3)
+        assert all(u.get("value") != -0.3 for u in other.updates_for(i1))
+
+
+def test_other_messages_are_dropped_without_a_traceback(
+    lab: Lab, caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]
+) -> None:
+    caplog.set_level(logging.WARNING)
+    with ViserClient(lab.url) as client:
+        i1 = client.find_gui("I1 left IR")
+        client.send({"type": "ShareUrlRequest"})
+        client.send({"type": "FileTransferStartUpload", "source_component_uuid": "x"})
+        client.send({"type": "ViewerCameraMessage", "wxyz": "nope"})
+        bad_camera = dict(gate_camera(), fov=float("nan"))
+        client.send(bad_camera)
+        client.send({"no": "type"})
+        client.send([1, 2, 3])
+        client.ws.send(b"\xc1\xc1 not msgpack")
+        client.ws.send("a text frame")
+        client.send({"type": "GuiUpdateMessage", "uuid": 7, "updates": {"value": 1}})
+        time.sleep(0.5)
+        client.set_value(i1, -0.5)  # the connection still works
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == -0.5)
+    assert lab.server._share_tunnel is None
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err + caplog.text
+    assert "Task exception" not in out + err + caplog.text
+    assert sum(lab.gate.counts.values()) >= 9
+
+
+def gate_camera() -> dict:
+    return {
+        "type": "ViewerCameraMessage",
+        "wxyz": (1.0, 0.0, 0.0, 0.0),
+        "position": (1.0, 1.0, 1.0),
+        "fov": 1.0,
+        "near": 0.01,
+        "far": 100.0,
+        "image_height": 480,
+        "image_width": 640,
+        "look_at": (0.0, 0.0, 0.0),
+        "up_direction": (0.0, 0.0, 1.0),
+    }
+
+
+def test_oversized_messages_close_the_connection(lab: Lab) -> None:
+    with ViserClient(lab.url) as user:
+        big = ViserClient(lab.url)
+        try:
+            uuid = big.find_gui("I1 left IR")
+            big.send(
+                {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": "x" * 100_000}}
+            )
+            assert wait_for(lambda: big.ws.close_code == 1009)
+        finally:
+            big.close()
+        assert mode_follows_i3(lab, user)
+
+
+def test_a_flood_is_cut_off_and_logged_once_per_second(
+    lab: Lab, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.WARNING, logger="app.gate")
+    with ViserClient(lab.url) as user:
+        flooder = ViserClient(lab.url, keep=False)
+        try:
+            i2 = flooder.find_gui("I2 right IR")
+            payload = msgspec.msgpack.encode(
+                {"type": "GuiUpdateMessage", "uuid": i2, "updates": {"value": 0.5}}
+            )
+            sent = 0
+            start = time.monotonic()
+            with pytest.raises(websockets.exceptions.ConnectionClosed):
+                while time.monotonic() - start < 5.0:
+                    flooder.ws.send(payload)
+                    sent += 1
+            assert flooder.ws.close_code == 1008
+        finally:
+            flooder.close()
+        elapsed = time.monotonic() - start
+        assert sent >= gate.KICK_AFTER_DROPS
+        assert mode_follows_i3(lab, user)
+    lines = [r for r in caplog.records if r.name == "app.gate" and "dropped" in r.getMessage()]
+    assert 1 <= len(lines) <= elapsed + 2  # one line per client per second, with a count
+    assert "over the message rate limit" in lines[-1].getMessage()
+    assert lab.loop.latest.inputs[1] == 0.5  # what got through was applied, once per period
+
+
+# -- the gate and the pinned viser ---------------------------------------------------------------
+
+
+def test_the_gate_speaks_the_pinned_viser_format() -> None:
+    """The gate parses viser's private message format; a viser upgrade that changes it must
+    fail here, not open the lab."""
+    assert viser.__version__ == "1.1.1"
+    camera_fields = [f.name for f in dataclasses.fields(_messages.ViewerCameraMessage)]
+    assert camera_fields == list(gate._Camera.__struct_fields__)
+    update_fields = [f.name for f in dataclasses.fields(_messages.GuiUpdateMessage)]
+    assert update_fields == list(gate._GuiUpdate.__struct_fields__)
+    # A message as viser itself serialises it decodes through the gate.
+    message = _messages.GuiUpdateMessage("abc", {"value": 0.25})
+    raw = msgspec.msgpack.encode({"type": "GuiUpdateMessage", **message.as_serializable_dict([])})
+    decoded = gate._DECODER.decode(raw)
+    assert decoded.uuid == "abc" and decoded.updates == {"value": 0.25}
+    # viser still builds its server through the call the gate hooks into.
+    import inspect
+
+    import viser.infra._infra as infra
+
+    assert "websockets.asyncio.server.serve(" in inspect.getsource(infra)
+
+
+def test_the_gate_is_in_front_of_every_lab(lab: Lab) -> None:
+    assert lab.gate.installed
+    # Without the gate's hook, starting refuses rather than serving ungated.
+    g = gate.Gate(token="t")
+    with pytest.raises(RuntimeError, match="gate"):
+        gate.start_viser(g, _NoServer)
+
+
+class _NoServer:
+    def __init__(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+
+def test_a_slow_connection_attempt_does_not_block_others(lab: Lab) -> None:
+    silent = socket.create_connection(("127.0.0.1", lab.port))  # never sends a request
+    try:
+        done = threading.Event()
+
+        def connect() -> None:
+            with ViserClient(lab.url, keep=False):
+                done.set()
+
+        threading.Thread(target=connect, daemon=True).start()
+        assert done.wait(5.0)
+    finally:
+        silent.close()

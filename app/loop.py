@@ -278,13 +278,13 @@ class SimulationLoop(Worker):
 
     @property
     def _steps_since_anchor(self) -> int:
-        return self._steps - self._anchor_steps
+        return self._total_steps - self._anchor_steps
 
     def _anchor(self, now: float, *, dropping_backlog: bool = False) -> None:
         """Restart pacing from now. A user action (start, resume, speed, reset) also restarts
         the grace period of the "cannot keep real time" warning; dropping a backlog does not."""
         self._anchor_wall = now
-        self._anchor_steps = self._steps
+        self._anchor_steps = self._total_steps
         if not dropping_backlog:
             self._pace_start = now
 
@@ -386,10 +386,13 @@ class SimulationLoop(Worker):
         self._notify(("Simulation reset", message))
 
     def _after_reset(self) -> None:
+        # The clock is not re-anchored: pacing counts every period since the lab started, so a
+        # new run continues in step with wall time instead of losing the part of a period
+        # that had passed (which adds up when a page rebuilds the model twice a second).
         self._run += 1
         self._steps = 0
         now = time.perf_counter()
-        self._anchor(now)
+        self._pace_start = now
         self._rtf.reset(now)
         self._behind_since = None
         self.plot_window.clear()

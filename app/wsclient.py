@@ -186,3 +186,66 @@ class ViserClient:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class SilentClient:
+    """A websocket client that sends but never reads: a tab that has stopped reading, or an
+    attacker filling the server's buffers. After the handshake nothing is received, and the
+    socket's receive buffer is small, so the server's writes back up at once.
+
+    Args:
+        url: the lab's URL (with its token), as for :class:`ViserClient`.
+        handshake: send the camera message a page sends on connect.
+    """
+
+    def __init__(self, url: str, *, handshake: bool = True, receive_buffer: int = 4096) -> None:
+        import base64
+
+        parts = urlsplit(websocket_url(url))
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
+        self.sock.settimeout(10)
+        self.sock.connect((parts.hostname, parts.port or 80))
+        key = base64.b64encode(os.urandom(16)).decode()
+        target = parts.path + (f"?{parts.query}" if parts.query else "")
+        self.sock.sendall(
+            (
+                f"GET {target} HTTP/1.1\r\nHost: {parts.netloc}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                f"Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n"
+            ).encode()
+        )
+        response = b""
+        while b"\r\n\r\n" not in response:
+            chunk = self.sock.recv(1)
+            if not chunk:
+                raise ConnectionError("the server closed the connection during the handshake")
+            response += chunk
+        status = response.split(b"\r\n", 1)[0]
+        if b" 101 " not in status:
+            raise ConnectionError(f"handshake refused: {status.decode(errors='replace')}")
+        if handshake:
+            self.send(_CAMERA)
+
+    def send(self, message: dict) -> None:
+        """Send one message as a masked binary frame, as a browser does."""
+        payload = msgspec.msgpack.encode(message)
+        n = len(payload)
+        if n < 126:
+            header = bytes([0x82, 0x80 | n])
+        elif n < 65536:
+            header = bytes([0x82, 0x80 | 126]) + n.to_bytes(2, "big")
+        else:
+            header = bytes([0x82, 0x80 | 127]) + n.to_bytes(8, "big")
+        mask = os.urandom(4)
+        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+        self.sock.sendall(header + mask + masked)
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> SilentClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

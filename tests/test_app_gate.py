@@ -23,7 +23,7 @@ from test_app_server import make_lab
 from viser import _messages
 
 from app import Lab, gate
-from app.wsclient import ViserClient, wait_for
+from app.wsclient import SilentClient, ViserClient, wait_for
 
 
 @pytest.fixture
@@ -360,3 +360,48 @@ def test_a_slow_connection_attempt_does_not_block_others(lab: Lab) -> None:
         assert done.wait(5.0)
     finally:
         silent.close()
+
+
+def rss_mb() -> float:
+    import os
+
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def test_download_spam_from_a_page_that_never_reads(lab: Lab) -> None:
+    """100 presses of "Download traces" from a client that reads nothing used to queue 100
+    copies of the traces in the server (+660 MB, never returned)."""
+    import numpy as np
+
+    trace = lab.loop.trace
+    values = np.random.default_rng(1).uniform(-1, 1, (60_000, len(trace.columns)))
+    for k, row in enumerate(values):  # ~25 MB of CSV that compresses no better than traces do
+        trace.append(9, k * 0.04, "wheeled", (0.1, 0.2, 0.3), dict(zip(trace.columns, row)))
+    size, _ = trace.stream_csv()
+    assert size > 15e6
+    downloads = lab.gui.downloads
+    downloads.lag_timeout_s = 2.0
+    with ViserClient(lab.url) as reader:
+        button = reader.find_gui("Download traces (CSV)")
+    before = rss_mb()
+    silent = SilentClient(lab.url)
+    try:
+        peak = 0
+        for _ in range(100):
+            silent.send({"type": "GuiUpdateMessage", "uuid": button, "updates": {"value": True}})
+            time.sleep(0.01)
+            peak = max(peak, downloads.active)
+        assert wait_for(lambda: downloads.abandoned == 1, 10.0)
+        grown = rss_mb() - before
+        assert peak == 1 and downloads.completed == 0
+        assert grown < 50, f"server memory grew by {grown:.0f} MB"
+    finally:
+        silent.close()
+    # A page that reads gets the whole file.
+    with ViserClient(lab.url) as reader:
+        reader.set_value(button, True)
+        assert wait_for(lambda: downloads.completed == 1, 30.0)
+        with reader._lock:
+            parts = [m for m in reader.messages if m.get("type") == "FileTransferPart"]
+        assert sum(len(m["content"]) for m in parts) >= size

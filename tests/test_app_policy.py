@@ -16,11 +16,14 @@ from app.presets import PRESETS, inputs_at, phase_at
 from app.requests import (
     InvalidRequest,
     Rebuild,
+    Reset,
     RunPreset,
     SetInput,
     SetNetwork,
     SetSpeed,
     SetStart,
+    StepOnce,
+    coalesce,
     sanitize,
 )
 from app.scene import interpolate_poses, interpolation_alpha, quat_to_mat
@@ -277,3 +280,63 @@ def test_the_memoryless_network_has_no_hysteresis() -> None:
             ctrl.step([i1, -1.0, 0.0, 0.0, 0.0])
     assert full.activity["H1"] > 0.9
     assert flat.activity["H1"] == pytest.approx(math.tanh(7.0 * -0.5), abs=0.05)
+
+
+def test_coalesce_keeps_the_latest_value_of_each_control() -> None:
+    flood = [SetInput("I1", i / 1000) for i in range(1000)] + [SetInput("I2", 0.5)]
+    flood += [SetSpeed(2.0), StepOnce(), SetInput("I1", -0.25), StepOnce(), Reset(), SetSpeed(3.0)]
+    assert coalesce(flood) == [
+        SetInput("I2", 0.5),
+        SetInput("I1", -0.25),
+        StepOnce(),
+        Reset(),
+        SetSpeed(3.0),
+    ]
+    # Rebuilds are all kept, in order: the loop folds them into one new simulation.
+    rebuilds = [Rebuild(arena="corner"), SetStart("dormant", None), Rebuild(wheels="rollers")]
+    assert coalesce([*rebuilds, SetInput("I3", 1.0)]) == [*rebuilds, SetInput("I3", 1.0)]
+
+
+def test_trace_stream_reads_the_rows_recorded_when_asked(tmp_path) -> None:
+    log = TraceLog(columns=("I1", "M1"), part_rows=100, directory=tmp_path)
+    for k in range(250):
+        log.append(0, k * DT, "wheeled", (0.0, 0.0, 0.0), {"I1": k / 250, "M1": -1.0})
+    size, chunks = log.stream_csv(chunk_bytes=1000)
+    for k in range(250, 300):  # appended after the request: not part of this download
+        log.append(0, k * DT, "wheeled", (0.0, 0.0, 0.0), {"I1": 0.0})
+    data = b"".join(chunks)
+    assert len(data) == size
+    lines = data.decode().splitlines()
+    assert lines[0] == "run,time_s,mode,x_m,y_m,yaw_rad,I1,M1"
+    assert len(lines) == 1 + 150  # the two newest parts: rows 100..249
+    assert lines[1].startswith("0,4.0000,") and lines[-1].startswith("0,9.9600,")
+    log.close()
+
+
+def test_a_killed_lab_loses_no_trace_row(tmp_path) -> None:
+    """SIGKILL gives no chance to flush: every row must already be with the OS."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import sys, time\n"
+        "from app.history import TraceLog\n"
+        f"log = TraceLog(columns=('I1',), directory={str(tmp_path)!r})\n"
+        "for k in range(100000):\n"
+        "    log.append(0, k * 0.04, 'wheeled', (0.0, 0.0, 0.0), {'I1': 0.5})\n"
+        "    print(k, flush=True)\n"
+        "    time.sleep(0.004)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    last = -1
+    deadline = time.monotonic() + 30
+    while last < 200 and time.monotonic() < deadline:
+        last = int(proc.stdout.readline())
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    rows = sum(len(p.read_text().splitlines()) - 1 for p in tmp_path.glob("trace-*.csv"))
+    assert rows >= last + 1  # every row appended before the last one reported

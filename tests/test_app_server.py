@@ -438,3 +438,37 @@ def test_only_the_page_is_served(lab: Lab) -> None:
         "/assets/../../../../pyproject.toml",
     ):
         assert get(path) == 404, path
+
+
+def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
+    """100 arena changes per second used to queue 100 model builds a second (the simulation
+    froze for 23 s); now the latest choice is built at most every REBUILD_INTERVAL_S, on a
+    thread of its own, while the running simulation keeps real time."""
+    from app.loop import REBUILD_INTERVAL_S
+
+    client = ViserClient(lab.url, keep=False)
+    try:
+        arena = client.find_gui("Arena")
+        time.sleep(0.5)
+        generation, steps0, wall0 = (
+            lab.loop._generation,
+            lab.loop.latest.total_steps,
+            time.monotonic(),
+        )
+        end = wall0 + 3.0
+        k = 0
+        while time.monotonic() < end:
+            client.set_value(arena, ("corner", "flat")[k % 2])
+            k += 1
+            time.sleep(0.01)
+        client.set_value(arena, "corner")
+        assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 3.0)
+        elapsed = time.monotonic() - wall0
+        builds = lab.loop._generation - generation
+        assert k >= 200
+        assert 2 <= builds <= elapsed / REBUILD_INTERVAL_S + 2
+        simulated = (lab.loop.latest.total_steps - steps0) * lab.loop.dt
+        # Measured 1.009 with 7 builds in 3.3 s: a new run continues the lab's clock.
+        assert simulated / elapsed == pytest.approx(1.0, abs=0.05)
+    finally:
+        client.close()

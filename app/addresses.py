@@ -31,8 +31,9 @@ def _show(host: str, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 4] + "...'"
 
 
-def _unbracket(host: str) -> str:
-    """``[::1]`` -> ``::1``: users copy IPv6 addresses out of URLs, brackets and all."""
+def normalize_host(host: str) -> str:
+    """``host`` without surrounding spaces and URL brackets (``" [::1] "`` -> ``"::1"``):
+    users copy IPv6 addresses out of URLs, brackets and all, and the server adds its own."""
     text = host.strip()
     if text.startswith("[") and text.endswith("]"):
         return text[1:-1]
@@ -47,7 +48,7 @@ def is_loopback(host: str) -> bool:
     a loopback address now: its answer may change. Check what :func:`bind_address` returned
     to know what is actually bound.
     """
-    text = _unbracket(host)
+    text = normalize_host(host)
     if text.lower() == "localhost":
         return True
     try:
@@ -133,7 +134,7 @@ def bind_address(host: str, timeout: float = RESOLVE_TIMEOUT) -> str:
     """
     if not (timeout > 0 and math.isfinite(timeout)):
         raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")
-    name = _unbracket(host)
+    name = normalize_host(host)
     if not name:
         raise AddressError(
             "an empty host would listen on every interface; say 0.0.0.0 if you mean that"

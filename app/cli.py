@@ -1,20 +1,36 @@
 """The ``trisphere`` command: launch the lab, run the paper's experiments, benchmark.
 
 Every failure the user can cause (a bad flag, an unknown arena, a port in use, a broken model
-file) ends in one line on stderr and a non-zero exit status, not a traceback.
+file) ends in one line on stderr and a non-zero exit status, not a traceback: 2 for a bad
+argument, including a --host that does not resolve or cannot be bound here, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
-import ipaddress
+import math
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from app.addresses import AddressError, bind_address, check_port, is_loopback, normalize_host
+from app.gate import MAX_CONNECTIONS
 
 LOOPBACK = "127.0.0.1"
 # Listed here so that `trisphere --help` stays fast (the experiments import MuJoCo and
-# matplotlib); tests check it against robot.experiments.EXPERIMENTS.
+# matplotlib); tests check them against robot.experiments.
 EXPERIMENTS = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
+SECONDS_SCALE_RANGE = (0.01, 100.0)
+"""Valid --seconds-scale values (robot.experiments.recording.SECONDS_SCALE_RANGE)."""
+MAX_TRIALS = 10_000
+"""Trials per condition (the corner default is 100): a bound, so that a slip such as 1e9 ends in
+a message, not in a run that never finishes or runs out of memory listing its trials."""
+MAX_ANGLES = 12
+"""Corner angles per run: each adds a column of plots and a full set of trials."""
+BENCH_SECONDS_RANGE = (1.0, 3600.0)
+"""--seconds and --lab-seconds of the benchmark: the loop benchmark times whole blocks of one
+simulated second, and an hour is plenty for stable figures."""
 
 
 class CliError(Exception):
@@ -25,7 +41,7 @@ def _port(text: str) -> int:
     try:
         port = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a port number: {text[:40]!r}") from None
     if not 0 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"port must be in 0..65535 (0 = any free port): {port}")
     return port
@@ -35,20 +51,53 @@ def _positive(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not an integer: {text[:40]!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1: {value}")
     return value
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number: {text}")
+def _connections(text: str) -> int:
+    value = _positive(text)
+    if value > 1000:
+        raise argparse.ArgumentTypeError(f"at most 1000 connections: {value}")
     return value
+
+
+def _trials(text: str) -> int:
+    value = _positive(text)
+    if value > MAX_TRIALS:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_TRIALS}: {text}")
+    return value
+
+
+def _number_in(low: float, high: float) -> Callable[[str], float]:
+    """A parser for a finite number in ``low..high``: NaN and infinities parse as floats and
+    would otherwise slip past a plain comparison, or run forever."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+        if not (math.isfinite(value) and low <= value <= high):
+            raise argparse.ArgumentTypeError(f"must be in {low:g}..{high:g}: {text[:40]}")
+        return value
+
+    return parse
+
+
+def _folder(text: str) -> str:
+    """An output folder: refuses the empty string, which would silently mean the current
+    folder, and an existing file, which mkdir would only report as a cryptic error later."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            "an empty folder name would write into the current folder; say . if you mean that"
+        )
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a folder")
+    return text
 
 
 def _angles(text: str) -> tuple[float, ...]:
@@ -59,17 +108,29 @@ def _angles(text: str) -> tuple[float, ...]:
             f"not a comma-separated list of degrees: {text!r}"
         ) from None
     if not all(10 <= a <= 170 for a in angles):
-        raise argparse.ArgumentTypeError(f"corner angles must lie in 10..170 deg: {text}")
+        raise argparse.ArgumentTypeError(f"corner angles must lie in 10..170 deg: {text[:60]}")
+    if len(angles) > MAX_ANGLES:
+        raise argparse.ArgumentTypeError(f"at most {MAX_ANGLES} corner angles, got {len(angles)}")
+    # Results are keyed by the angle as printed (90 and 90.0000001 are one key).
+    if len({f"{a:g}" for a in angles}) != len(angles):
+        raise argparse.ArgumentTypeError(f"corner angles repeat: {text[:60]}")
     return angles
 
 
-def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the platform has one)."""
     try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def cap_jobs(jobs: int, cores: int) -> tuple[int, str | None]:
+    """``jobs`` limited to ``cores``, and the note to print when it was: more worker processes
+    than cores only compete for them (and each holds a MuJoCo model in memory)."""
+    if jobs <= cores:
+        return jobs, None
+    return cores, f"--jobs {jobs} is more than the {cores} core(s) here; using {cores}"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -90,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument(
         "--host",
         default=LOOPBACK,
-        help="interface to listen on (default %(default)s: this machine only)",
+        help="interface to listen on (default %(default)s: this machine only; 0.0.0.0: every "
+        "interface); a name must resolve, and the address be this machine's, or nothing starts",
     )
     serve.add_argument("--port", type=_port, default=8080, help="port (default %(default)s)")
     serve.add_argument("--arena", default="flat", help="arena to start in (default %(default)s)")
@@ -103,29 +165,52 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument(
         "--traces",
         metavar="DIR",
+        type=_folder,
         default=None,
         help="keep every recorded trace as CSV files in DIR (default: a temporary folder, "
         "removed on exit; the page's download button gives the last hour or more)",
     )
+    serve.add_argument(
+        "--no-token",
+        action="store_true",
+        help="serve without the access token (loopback hosts only): any program of any user "
+        "on this machine can then drive the lab",
+    )
+    serve.add_argument(
+        "--max-connections",
+        type=_connections,
+        default=MAX_CONNECTIONS,
+        help="browser tabs and scripts served at once (default %(default)s)",
+    )
 
     run = sub.add_parser("run", help="run one of the paper's experiments headless")
     run.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(EXPERIMENTS)}")
-    run.add_argument("--out", required=True, help="output folder (figures, CSV, summary.md)")
     run.add_argument(
-        "--jobs", type=_positive, default=1, help="worker processes (results do not depend on it)"
+        "--out", type=_folder, required=True, help="output folder (figures, CSV, summary.md)"
     )
-    run.add_argument("--trials", type=_positive, default=None, help="trials per condition")
+    run.add_argument(
+        "--jobs",
+        type=_positive,
+        default=1,
+        help="worker processes, at most one per core (results do not depend on it)",
+    )
+    run.add_argument(
+        "--trials", type=_trials, default=None, help=f"trials per condition (1..{MAX_TRIALS})"
+    )
     run.add_argument(
         "--angles",
         type=_angles,
         default=None,
-        help="corner angles in degrees for 'corner', comma-separated (default 60,90,120)",
+        help="corner angles in degrees for 'corner', comma-separated, 10..170, at most "
+        f"{MAX_ANGLES} (default 60,90,120)",
     )
+    low, high = SECONDS_SCALE_RANGE
     run.add_argument(
         "--seconds-scale",
-        type=_positive_float,
+        type=_number_in(low, high),
         default=1.0,
-        help="multiply every simulated duration (quick looks: 0.25)",
+        help=f"multiply every simulated duration, {low:g}..{high:g} (quick looks: 0.25; below "
+        "about 0.2, fig3 has too few CPG cycles to measure frequency and phase: nan)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -133,22 +218,29 @@ def build_parser() -> argparse.ArgumentParser:
         "bench", help="benchmark: control loop against bare mj_step, and the lab server's cost"
     )
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    low, high = BENCH_SECONDS_RANGE
     bench.add_argument(
         "--seconds",
-        type=_positive_float,
+        type=_number_in(low, high),
         default=30.0,
-        help="simulated seconds per wheel model for the loop benchmark (default %(default)s)",
+        help=f"simulated seconds per wheel model for the loop benchmark, {low:g}..{high:g} "
+        "(default %(default)s)",
     )
     bench.add_argument(
         "--lab-seconds",
-        type=_positive_float,
+        type=_number_in(low, high),
         default=15.0,
-        help="wall-clock seconds of the lab server benchmark (default %(default)s)",
+        help=f"wall-clock seconds of the lab server benchmark, {low:g}..{high:g} "
+        "(default %(default)s)",
     )
     return parser
 
 
 def _serve(args: argparse.Namespace) -> None:
+    # Before the server starts: viser answers an address it cannot bind by trying
+    # the next thousand ports and then waiting forever, and a name may hang in the resolver.
+    address = bind_address(args.host)
+    check_port(address, args.port)
     import robot
 
     if args.arena not in robot.ARENAS:
@@ -157,34 +249,52 @@ def _serve(args: argparse.Namespace) -> None:
         raise CliError(
             f"unknown wheel model {args.wheels!r}; choose from {', '.join(robot.WHEEL_MODELS)}"
         )
-    if not _is_loopback(args.host):
+    name = normalize_host(args.host)
+    if args.no_token:
+        if not is_loopback(address):
+            raise AddressError(
+                f"--no-token is allowed only on a loopback host, not on {name}: anyone who "
+                "can reach the address could drive the lab"
+            )
         print(
-            f"trisphere: warning: listening on {args.host}: anyone who can reach this machine "
+            "trisphere: warning: serving without an access token: any program on this "
+            "machine can open and drive the lab",
+            file=sys.stderr,
+        )
+    if not is_loopback(address):
+        shown = address if address == name else f"{name} ({address})"
+        print(
+            f"trisphere: warning: listening on {shown}: anyone who can reach this machine "
             "can open and drive the lab",
             file=sys.stderr,
         )
     from app import server
 
+    # The server checks the name again and binds the address it finds; it keeps the user's
+    # name for the URL it prints.
     server.serve(
-        host=args.host,
+        host=name,
         port=args.port,
         arena=args.arena,
         wheels=args.wheels,
         open_browser=args.open,
         trace_dir=args.traces,
+        require_token=not args.no_token,
+        max_connections=args.max_connections,
     )
 
 
 def _run(args: argparse.Namespace) -> None:
-    from pathlib import Path
-
+    jobs, note = cap_jobs(args.jobs, available_cores())
+    if note is not None:
+        print(f"trisphere: note: {note}", file=sys.stderr)
     from robot import experiments
 
     kwargs = {} if args.angles is None else {"angles": args.angles}
     summary = experiments.run(
         args.experiment,
         Path(args.out),
-        jobs=args.jobs,
+        jobs=jobs,
         trials=args.trials,
         seconds_scale=args.seconds_scale,
         progress=not args.quiet,
@@ -197,7 +307,6 @@ def _bench(args: argparse.Namespace) -> None:
     import contextlib
     import json
     import logging
-    import os
     import platform
 
     import mujoco
@@ -245,6 +354,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         {"serve": _serve, "run": _run, "bench": _bench}[args.command](args)
     except KeyboardInterrupt:
         return 130
+    except AddressError as exc:
+        print(f"trisphere: error: {exc}", file=sys.stderr)
+        return 2
     except (CliError, OSError, ValueError) as exc:
         print(f"trisphere: error: {exc}", file=sys.stderr)
         return 1

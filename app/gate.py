@@ -150,7 +150,7 @@ class Session:
     total_dropped: int = 0
     reason: str = ""
     logged: float = 0.0
-    kicked: bool = False
+    cut_off: bool = False  # disconnected for flooding: the rest of its frames are ignored
 
     def take(self, now: float) -> bool:
         """One message of the rate budget (token bucket); False when it is spent."""
@@ -343,11 +343,20 @@ class Gate:
         """The message to hand to viser (possibly re-encoded), or None to drop it."""
         if session is None:  # not admitted by check_request: cannot happen for a websocket
             return None
+        if session.cut_off:
+            return None
         now = time.monotonic()
         if not session.take(now):
             session.rate_dropped += 1
             if session.rate_dropped >= KICK_AFTER_DROPS:
-                session.kicked = True
+                session.cut_off = True
+                log.warning(
+                    "client %d: disconnected for flooding the lab (%d messages over the rate "
+                    "limit within a second)",
+                    session.number,
+                    session.rate_dropped,
+                )
+                return None
             return self._drop(session, now, "over the message rate limit")
         if not isinstance(raw, bytes):
             return self._drop(session, now, "text frame")
@@ -420,12 +429,14 @@ class GatedConnection(ServerConnection):
             passed = self.gate.filter(self.session, raw)
             if passed is not None:
                 return passed
-            if self.session is not None and self.session.kicked:
-                log.warning(
-                    "client %d: disconnected for flooding the lab with messages",
-                    self.session.number,
-                )
-                await self.close(1008, "too many messages")
+            if (
+                self.session is not None
+                and self.session.cut_off
+                and not self.transport.is_closing()
+            ):
+                # No closing handshake: a flooder would keep the connection (and its flood)
+                # alive for the close timeout. The transport is cut at once.
+                self.transport.abort()
 
     def connection_lost(self, exc: Exception | None) -> None:
         super().connection_lost(exc)

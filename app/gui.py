@@ -192,6 +192,7 @@ def status_html(snap: Snapshot) -> str:
     lines = [
         f'<div id="lab-status" data-mode="{html.escape(snap.mode)}" '
         f'data-periods="{snap.total_steps}" data-clock="{snap.wall_time:.4f}" '
+        f'data-late="{snap.late_s:.4f}" '
         f'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
         f'<b>Mode:</b> <span id="lab-mode" style="background:{color};color:white;'
         f'padding:1px 6px;border-radius:4px">{html.escape(snap.mode)}</span> '

@@ -104,6 +104,7 @@ class Snapshot:
     preset_elapsed: float  # s since the preset began
     steps: int  # control periods since the last reset
     total_steps: int  # control periods since the lab started (never reset)
+    late_s: float  # how long after its due wall time the newest period ran (0 when paused)
     run: int  # increases with every reset (a column of the CSV)
     controller_name: str
     groups: Mapping[str, tuple[str, ...]]  # neuron names by module ("input", "MRC", ...)
@@ -598,6 +599,11 @@ class SimulationLoop(Worker):
             preset_elapsed=elapsed,
             steps=self._steps,
             total_steps=self._total_steps,
+            late_s=(
+                now - self._anchor_wall - self._steps_since_anchor * self.dt / self._speed
+                if self._running
+                else 0.0
+            ),
             run=self._run,
             controller_name=self._network[0],
             groups=self._network[1],

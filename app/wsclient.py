@@ -249,3 +249,70 @@ class SilentClient:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
+
+
+def rss_mb(pid: int) -> float:
+    """Resident memory of a process, MB."""
+    with open(f"/proc/{pid}/statm") as f:
+        return int(f.read().split()[1]) * PAGE_BYTES / 1e6
+
+
+class ServedLab:
+    """``trisphere serve`` in a process of its own, for scripts that measure the server alone
+    (its memory, its log) while clients in this process load it.
+
+    Args:
+        args: extra ``trisphere serve`` arguments.
+        log: a file that receives the server's stderr (its log).
+    """
+
+    def __init__(self, args: tuple[str, ...] = (), log: object | None = None) -> None:
+        import re
+        import subprocess
+        import sys
+        from pathlib import Path
+
+        root = Path(__file__).resolve().parent.parent
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "serve", "--port", "0", *args],
+            cwd=root,
+            stdout=subprocess.PIPE,
+            stderr=log if log is not None else subprocess.DEVNULL,
+            text=True,
+        )
+        assert self.process.stdout is not None
+        self.url = ""
+        while not self.url:
+            line = self.process.stdout.readline()
+            if not line:
+                raise RuntimeError("trisphere serve did not start")
+            match = re.search(r"running at (http://\S+)", line)
+            self.url = match.group(1) if match else ""
+        self.port = int(urlsplit(self.url).port or 80)
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def rss_mb(self) -> float:
+        return rss_mb(self.pid)
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def stop(self) -> None:
+        self.process.terminate()
+        try:
+            self.process.wait(10)
+        except Exception:
+            self.process.kill()
+            self.process.wait()
+
+    def __enter__(self) -> ServedLab:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

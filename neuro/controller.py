@@ -22,13 +22,35 @@ updates, so 25 Hz gives 0.79 Hz, the paper's "approximately 0.8 Hz"."""
 MODULES = weights.MODULES
 
 
+INPUT_RANGE = ((-1.0, 1.0), (-1.0, 1.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0))
+"""``(low, high)`` of I1..I5 (see :mod:`neuro.weights`): the IR sensors I1/I2 run from -1
+(nothing seen) to +1 (touching), the switches I3..I5 from 0 to 1. :meth:`Controller.step`
+clamps every input to its range."""
+
+_LOW = np.array([low for low, _ in INPUT_RANGE])
+_HIGH = np.array([high for _, high in INPUT_RANGE])
+
+
 def _check_inputs(inputs: Sequence[float] | np.ndarray) -> np.ndarray:
-    x = np.asarray(inputs, dtype=float)
+    """I1..I5 as a new float array, each clamped to :data:`INPUT_RANGE`.
+
+    Non-finite inputs are refused rather than clamped: NaN has no place in a range, and a NaN
+    that reached the network would stay in its recurrent neurons forever. Clamping keeps every
+    neuron's input finite, since the weights are finite and the inputs of the linear VRN neurons
+    are tanh outputs: an input of 1e308 would otherwise overflow to inf, and inf times the zero
+    weights of the matrix product is NaN.
+    """
+    try:
+        x = np.asarray(inputs, dtype=float)
+    except (TypeError, ValueError, OverflowError):  # text, or an int beyond any float
+        raise ValueError(f"expected 5 finite numbers I1..I5, got {inputs!r:.80}") from None
     if x.shape != (5,):
         raise ValueError(f"expected 5 inputs I1..I5, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"inputs must be finite, got {x.tolist()}")
-    return x
+    finite = np.isfinite(x)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise ValueError(f"input {weights.INPUTS[i]} must be a finite number, got {x[i]}")
+    return np.minimum(np.maximum(x, _LOW), _HIGH)
 
 
 class Controller:
@@ -114,7 +136,17 @@ class Controller:
         self.network.reset()
 
     def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
-        """One control update. Returns M1..M7 as an array of shape (7,) in [-1, 1]."""
+        """One control update. Returns M1..M7 as an array of shape (7,) in [-1, 1].
+
+        Each input is clamped to its range (:data:`INPUT_RANGE`; the network sees, and
+        :attr:`activity` shows, the clamped value), so that no input, however large, can drive
+        the state out of the finite range in which it recovers. With finite weights, clamped
+        inputs and tanh neurons the state is always finite.
+
+        Raises:
+            ValueError: not exactly five inputs, or one of them is NaN or infinite (named in
+                the message); the state is left as it was.
+        """
         out = self.network.step(_check_inputs(inputs))
         return out[self._motor_index].copy()
 
@@ -171,6 +203,7 @@ class Braitenberg:
         self._inputs[:] = 0.0
 
     def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
+        """One update, with the inputs checked and clamped as in :meth:`Controller.step`."""
         x = _check_inputs(inputs)
         i1, i2, i3, i4, _ = x
         g = weights.MRC_INPUT

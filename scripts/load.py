@@ -20,9 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
-import subprocess
 import sys
 import tempfile
 import threading
@@ -34,18 +32,12 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from app.wsclient import ViserClient, wait_for  # noqa: E402
+from app.wsclient import ServedLab, ViserClient, wait_for  # noqa: E402
 
-PAGE = os.sysconf("SC_PAGE_SIZE")
 SPAMMERS = 5
 CHURNERS = 20
 SIM_TIME = re.compile(r"<b>t</b> = ([0-9.]+) s")
 INPUT_I5 = re.compile(r"I5=([+-][0-9.]+)")
-
-
-def rss_mb(pid: int) -> float:
-    with open(f"/proc/{pid}/statm") as f:
-        return int(f.read().split()[1]) * PAGE / 1e6
 
 
 def latest_status(client: ViserClient) -> str:
@@ -63,7 +55,7 @@ def sim_time(client: ViserClient) -> float:
 
 
 def run_round(
-    port: int, spammers: list[ViserClient], seconds: float, rate: float, seed: int, churners: int
+    url: str, spammers: list[ViserClient], seconds: float, rate: float, seed: int, churners: int
 ):
     uuids = [spammers[0].find_gui(label) for label in ("I1 left IR", "I2 right IR")]
     stop = threading.Event()
@@ -86,7 +78,7 @@ def run_round(
         end = time.monotonic() + seconds
         try:
             while time.monotonic() < end:
-                c = ViserClient(port, keep=False)
+                c = ViserClient(url, keep=False)
                 time.sleep(0.2 + 0.1 * (k % 5))
                 c.close()
         except Exception as exc:
@@ -140,42 +132,32 @@ def main() -> int:
     args = parser.parse_args()
 
     log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (read back after the server ends)
-    server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", "0"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=log,
-        text=True,
-    )
+    server = ServedLab(log=log)
     rounds = []
     try:
-        assert server.stdout is not None
-        port = None
-        while port is None:
-            line = server.stdout.readline()
-            if not line:
-                raise SystemExit("the server did not start")
-            match = re.search(r"running at http://127\.0\.0\.1:(\d+)", line)
-            port = int(match.group(1)) if match else None
-        spammers = [ViserClient(port, keep=False) for _ in range(SPAMMERS)]
+        spammers = [ViserClient(server.url, keep=False) for _ in range(SPAMMERS)]
         for c in spammers:
             c.find_gui("I3 wheels/legs", timeout=30)
         for r in range(args.rounds):
             result = run_round(
-                port, spammers, args.round_seconds, args.rate, seed=r + 1, churners=args.churners
+                server.url,
+                spammers,
+                args.round_seconds,
+                args.rate,
+                seed=r + 1,
+                churners=args.churners,
             )
             for c in spammers:
                 c.clear()
-            result["server_rss_mb"] = round(rss_mb(server.pid), 1)
-            result["server_alive"] = server.poll() is None
+            result["server_rss_mb"] = round(server.rss_mb(), 1)
+            result["server_alive"] = server.alive()
             rounds.append(result)
             if not args.json:
                 print(f"round {r + 1}: {result}", flush=True)
         for c in spammers:
             c.close()
     finally:
-        server.terminate()
-        server.wait(10)
+        server.stop()
     log.seek(0)
     logged = [ln.strip() for ln in log if "Traceback" in ln or "ERROR" in ln or "Error" in ln]
     half = rounds[len(rounds) // 2 :]

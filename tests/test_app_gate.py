@@ -295,7 +295,7 @@ def test_a_flood_is_cut_off_and_logged_once_per_second(
                 while time.monotonic() - start < 5.0:
                     flooder.ws.send(payload)
                     sent += 1
-            assert flooder.ws.close_code == 1008
+            assert flooder.ws.close_code in (1006, 1008)  # cut off, with or without a close frame
         finally:
             flooder.close()
         elapsed = time.monotonic() - start
@@ -377,7 +377,9 @@ def test_download_spam_from_a_page_that_never_reads(lab: Lab) -> None:
     trace = lab.loop.trace
     values = np.random.default_rng(1).uniform(-1, 1, (60_000, len(trace.columns)))
     for k, row in enumerate(values):  # ~25 MB of CSV that compresses no better than traces do
-        trace.append(9, k * 0.04, "wheeled", (0.1, 0.2, 0.3), dict(zip(trace.columns, row)))
+        trace.append(
+            9, k * 0.04, "wheeled", (0.1, 0.2, 0.3), dict(zip(trace.columns, row, strict=True))
+        )
     size, _ = trace.stream_csv()
     assert size > 15e6
     downloads = lab.gui.downloads

@@ -2,17 +2,36 @@
 
 from __future__ import annotations
 
+import math
+import os
+import socket
 import subprocess
 import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import pytest
 
-from app import cli
+from app import addresses, cli
+
+ROOT = Path(__file__).resolve().parent.parent
+A_FILE = "a-file.txt"
+"""A regular file in the working folder of every bad command, for --out and --traces."""
 
 
-def trisphere(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+def trisphere(
+    *args: str, timeout: float = 60, cwd: Path | None = None
+) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "app.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        env=env,
     )
 
 
@@ -29,30 +48,271 @@ def test_experiment_names_in_help_match_the_experiments():
     assert cli.EXPERIMENTS == experiments.EXPERIMENTS
 
 
-@pytest.mark.parametrize(
-    ("args", "status", "message"),
-    [
-        (("--bogus",), 2, "unrecognized arguments: --bogus"),
-        (("serve", "--port", "99999"), 2, "port must be in 0..65535"),
-        (("serve", "--port", "eighty"), 2, "not a port number"),
-        (("serve", "--arena", "moon"), 1, "unknown arena 'moon'"),
-        (("serve", "--wheels", "tracks"), 1, "unknown wheel model 'tracks'"),
-        (("run", "fig9", "--out", "x"), 1, "unknown experiment 'fig9'"),
-        (("run", "fig3", "--out", "x", "--jobs", "0"), 2, "must be >= 1"),
-        (("run", "corner", "--out", "x", "--angles", "90,abc"), 2, "comma-separated"),
-        (("run", "fig3"), 2, "--out"),
-    ],
-)
-def test_bad_input_is_one_line_and_non_zero(args, status, message):
-    out = trisphere(*args)
-    assert out.returncode == status
+BAD_INPUT = [
+    (("--bogus",), 2, "unrecognized arguments: --bogus"),
+    (("serve", "--port", "99999"), 2, "port must be in 0..65535"),
+    (("serve", "--port", "eighty"), 2, "not a port number"),
+    (("serve", "--arena", "moon"), 1, "unknown arena 'moon'"),
+    (("serve", "--wheels", "tracks"), 1, "unknown wheel model 'tracks'"),
+    (("run", "fig9", "--out", "x"), 1, "unknown experiment 'fig9'"),
+    (("run", "fig3", "--out", "x", "--jobs", "0"), 2, "must be >= 1"),
+    (("run", "corner", "--out", "x", "--angles", "90,abc"), 2, "comma-separated"),
+    (("run", "fig3"), 2, "--out"),
+    # An address viser cannot bind, or a name that does not resolve, used to hang the server.
+    (("serve", "--host", "evil.invalid", "--port", "0"), 2, "cannot resolve host 'evil.invalid'"),
+    (("serve", "--host", "10.255.255.1", "--port", "0"), 2, "cannot listen on 10.255.255.1"),
+    (("serve", "--host", ""), 2, "empty host would listen on every interface"),
+    # Used to end in an IndexError traceback deep in fig3 (segments without a single sample).
+    (("run", "fig3", "--out", "x", "--seconds-scale", "1e-300"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", "nan"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", ""), 2, "empty folder name would write into the current folder"),
+    (("run", "fig3", "--out", A_FILE), 2, f"'{A_FILE}' exists and is not a folder"),
+]
+"""Bad input run as the real command: one line on stderr, no traceback, nothing written."""
+
+JOBS = ("run", "fig3", "--out", "out", "--jobs", "999", "--seconds-scale", "0.01", "--quiet")
+
+
+@pytest.fixture(scope="module")
+def command_runs(tmp_path_factory) -> dict[tuple[str, ...], tuple]:
+    """Every command of :data:`BAD_INPUT` and :data:`JOBS`, one per core at a time (each start
+    costs a second of imports), each in a folder of its own holding :data:`A_FILE`. Maps the
+    arguments to ``(completed process, seconds until it ended, its folder)``."""
+    base = tmp_path_factory.mktemp("cli")
+
+    def one(i: int, args: tuple[str, ...]) -> tuple:
+        cwd = base / f"case{i}"
+        cwd.mkdir()
+        (cwd / A_FILE).write_text("not a folder")
+        start = time.monotonic()
+        out = trisphere(*args, cwd=cwd)
+        return out, time.monotonic() - start, cwd
+
+    cases = [JOBS] + [args for args, _, _ in BAD_INPUT]
+    with ThreadPoolExecutor(max_workers=cli.available_cores()) as pool:
+        results = list(pool.map(one, range(len(cases)), cases))
+    return dict(zip(cases, results, strict=True))
+
+
+@pytest.mark.parametrize(("args", "status", "message"), BAD_INPUT)
+def test_bad_input_is_one_line_and_non_zero(command_runs, args, status, message):
+    out, seconds, cwd = command_runs[args]
+    assert out.returncode == status, out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1, out.stderr
     assert message in lines[0]
-    assert "Traceback" not in out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+    assert sorted(p.name for p in cwd.iterdir()) == [A_FILE]  # nothing written
+    if "--host" in args:
+        assert seconds < 10  # checked before the server starts, resolver given up on
+
+
+HOSTILE = [
+    (("serve", "--host", "  "), 2, "empty host"),
+    (("serve", "--host", "\t"), 2, "empty host"),
+    (("serve", "--host", "evil.invalid"), 2, "cannot resolve host"),
+    (("serve", "--host", "10.255.255.1"), 2, "no interface of this machine has that address"),
+    (("serve", "--host", "127.0.0.1:8080"), 2, "cannot resolve host"),
+    (("serve", "--host", "x" * 5000), 2, "not a valid host name"),
+    (("serve", "--port", ""), 2, "not a port number"),
+    (("serve", "--port", "-1"), 2, "port must be in 0..65535"),
+    (("serve", "--port", "nan"), 2, "not a port number"),
+    (("serve", "--port", "9" * 5000), 2, "not a port number"),
+    (("serve", "--arena", ""), 1, "unknown arena ''"),
+    (("serve", "--wheels", " "), 1, "unknown wheel model ' '"),
+    (("serve", "--traces", ""), 2, "empty folder name"),
+    (("serve", "--traces", " "), 2, "empty folder name"),
+    (("serve", "--traces", A_FILE), 2, "exists and is not a folder"),
+    (("run", "", "--out", "x"), 1, "unknown experiment ''"),
+    (("run", "fig3", "--out", " "), 2, "empty folder name"),
+    (("run", "fig3", "--out", "\t\n"), 2, "empty folder name"),
+    (("run", "fig3", "--out", "/dev/null"), 2, "exists and is not a folder"),
+    (("run", "fig3", "--out", "x", "--jobs", ""), 2, "not an integer"),
+    (("run", "fig3", "--out", "x", "--jobs", "-3"), 2, "must be >= 1"),
+    (("run", "fig3", "--out", "x", "--jobs", "inf"), 2, "not an integer"),
+    (("run", "fig3", "--out", "x", "--jobs", "1.5"), 2, "not an integer"),
+    (("run", "corner", "--out", "x", "--trials", "0"), 2, "must be >= 1"),
+    (("run", "corner", "--out", "x", "--trials", "nan"), 2, "not an integer"),
+    (("run", "corner", "--out", "x", "--trials", "1000000000"), 2, "must be <= 10000"),
+    (("run", "corner", "--out", "x", "--trials", "9" * 5000), 2, "not an integer"),
+    (("run", "corner", "--out", "x", "--angles", ""), 2, "comma-separated"),
+    (("run", "corner", "--out", "x", "--angles", "nan"), 2, "must lie in 10..170"),
+    (("run", "corner", "--out", "x", "--angles", "90,inf"), 2, "must lie in 10..170"),
+    (("run", "corner", "--out", "x", "--angles", "90,-90"), 2, "must lie in 10..170"),
+    (("run", "corner", "--out", "x", "--angles", "90,90"), 2, "corner angles repeat"),
+    (("run", "corner", "--out", "x", "--angles", ",".join(["90"] * 13)), 2, "at most 12"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", ""), 2, "not a number"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", "inf"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", "x", "--seconds-scale=-inf"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", "-1"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", "0"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", "1e300"), 2, "must be in 0.01..100"),
+    (("run", "fig3", "--out", "x", "--seconds-scale", "fast"), 2, "not a number: 'fast'"),
+    (("bench", "--seconds", ""), 2, "not a number"),
+    (("bench", "--seconds", "nan"), 2, "must be in 1..3600"),
+    (("bench", "--seconds", "-1"), 2, "must be in 1..3600"),
+    (("bench", "--seconds", "1e300"), 2, "must be in 1..3600"),
+    (("bench", "--lab-seconds", "inf"), 2, "must be in 1..3600"),
+    (("bench", "--lab-seconds", "0"), 2, "must be in 1..3600"),
+    (("bench", "--lab-seconds", "soon"), 2, "not a number"),
+]
+"""Hostile values for every flag, through :func:`cli.main` in this process (the command's
+whole program, without the second of imports per run)."""
+
+
+@pytest.mark.parametrize(("args", "status", "message"), HOSTILE)
+def test_hostile_values_end_in_one_line(tmp_path, monkeypatch, capsys, args, status, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / A_FILE).write_text("not a folder")
+    try:
+        code = cli.main(list(args))
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == status, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert message in lines[0]
+    assert len(lines[0]) < 300
+    assert sorted(p.name for p in tmp_path.iterdir()) == [A_FILE]
+
+
+def test_jobs_above_the_core_count_are_capped_with_a_note(command_runs):
+    out, _, cwd = command_runs[JOBS]
+    assert out.returncode == 0, out.stderr
+    cores = cli.available_cores()
+    lines = out.stderr.strip().splitlines()
+    assert lines == [
+        f"trisphere: note: --jobs 999 is more than the {cores} core(s) here; using {cores}"
+    ]
+    summary = (cwd / "out" / "summary.md").read_text()
+    assert "--seconds-scale 0.01" in summary  # the smallest scale still runs to a summary
+    assert f"{cores} job(s) on {cores} core(s)" in summary
+
+
+def test_cap_jobs():
+    assert cli.cap_jobs(3, 4) == (3, None)
+    assert cli.cap_jobs(4, 4) == (4, None)
+    jobs, note = cli.cap_jobs(999, 4)
+    assert jobs == 4 and note is not None and "999" in note
+
+
+def parse_run(*args: str):
+    return cli.build_parser().parse_args(["run", "fig3", "--out", "x", *args])
+
+
+@pytest.mark.parametrize("scale", ["0.01", "1", "100"])
+def test_seconds_scale_range_is_inclusive(scale):
+    assert parse_run("--seconds-scale", scale).seconds_scale == float(scale)
+
+
+@pytest.mark.parametrize("scale", ["0.0099", "100.01"])
+def test_seconds_scale_just_outside_the_range_is_refused(scale, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        parse_run("--seconds-scale", scale)
+    assert exit_.value.code == 2
+    assert "must be in 0.01..100" in capsys.readouterr().err
+
+
+def test_cli_limits_match_the_experiments():
+    from robot.experiments import SECONDS_SCALE_RANGE
+
+    assert cli.SECONDS_SCALE_RANGE == SECONDS_SCALE_RANGE
+
+
+def experiment_runners():
+    from robot.experiments import ablation, corner, fig3, fig4, run_sections
+
+    return {
+        "run_sections": lambda out, s: run_sections("fig3", out, seconds_scale=s, progress=False),
+        "fig3": lambda out, s: fig3.run(out, s, progress=False),
+        "fig4a": fig4.run_a,
+        "fig4b": fig4.run_b,
+        "fig4c": fig4.run_c,
+        "corner": lambda out, s: corner.run(out, trials=1, seconds_scale=s, progress=False),
+        "ablation": lambda out, s: ablation.run(out, trials=1, seconds_scale=s, progress=False),
+    }
+
+
+@pytest.mark.parametrize("name", list(experiment_runners()))
+@pytest.mark.parametrize("scale", [1e-300, 0.0, -1.0, math.nan, math.inf, 1e300, "fast"])
+def test_experiments_refuse_a_seconds_scale_out_of_range(tmp_path, name, scale):
+    out = tmp_path / "out"
+    with pytest.raises(ValueError, match=r"seconds_scale must be (in 0\.01\.\.100|a number)"):
+        experiment_runners()[name](out, scale)
+    assert not out.exists()
 
 
 def test_loopback_detection():
-    assert cli._is_loopback("127.0.0.1") and cli._is_loopback("localhost")
-    assert cli._is_loopback("::1")
-    assert not cli._is_loopback("0.0.0.0") and not cli._is_loopback("192.168.1.2")
+    is_loopback = addresses.is_loopback
+    assert is_loopback("127.0.0.1") and is_loopback("localhost")
+    assert is_loopback("::1")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")
+    assert is_loopback("127.5.6.7") and is_loopback("[::1]") and is_loopback("::ffff:127.0.0.1")
+    assert not is_loopback("::") and not is_loopback("") and not is_loopback("example.com")
+
+
+def test_localhost_binds_a_loopback_address():
+    address = addresses.bind_address("localhost")
+    assert addresses.is_loopback(address)
+    assert addresses.bind_address(" 127.0.0.1 ") == "127.0.0.1"
+    assert addresses.bind_address("0.0.0.0") == "0.0.0.0"
+
+
+def ipv6_loopback() -> bool:
+    try:
+        with socket.socket(socket.AF_INET6) as s:
+            s.bind(("::1", 0))
+    except OSError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not ipv6_loopback(), reason="no IPv6 loopback on this machine")
+def test_ipv6_literals_bind():
+    assert addresses.bind_address("::1") == "::1"
+    assert addresses.bind_address("[::1]") == "::1"
+
+
+@pytest.mark.parametrize(
+    ("host", "message"),
+    [
+        ("", "empty host"),
+        (" \t", "empty host"),
+        ("evil.invalid", "cannot resolve host 'evil.invalid'"),
+        ("10.255.255.1", "cannot listen on 10.255.255.1: no interface of this machine"),
+        ("127.0.0.1:8080", "cannot resolve host"),
+        ("a" * 300, "not a valid host name"),
+    ],
+)
+def test_hosts_that_cannot_be_served_are_refused(host, message):
+    with pytest.raises(addresses.AddressError, match=message) as error:
+        addresses.bind_address(host)
+    assert "\n" not in str(error.value)
+
+
+def test_a_resolver_that_hangs_is_given_up_on(monkeypatch):
+    release = threading.Event()
+
+    def hanging(*_args, **_kwargs):
+        release.wait(30)
+        raise socket.gaierror(socket.EAI_AGAIN, "Temporary failure in name resolution")
+
+    monkeypatch.setattr(socket, "getaddrinfo", hanging)
+    start = time.monotonic()
+    try:
+        with pytest.raises(addresses.AddressError, match="did not resolve within 0.3 s"):
+            addresses.bind_address("slow.example", timeout=0.3)
+        assert time.monotonic() - start < 2
+    finally:
+        release.set()
+
+
+def test_a_busy_port_is_left_to_the_server_and_a_bad_one_refused():
+    with socket.socket() as blocker:
+        blocker.bind(("127.0.0.1", 0))
+        blocker.listen()
+        addresses.check_port("127.0.0.1", blocker.getsockname()[1])  # viser moves on from it
+    addresses.check_port("127.0.0.1", 0)
+    with pytest.raises(addresses.AddressError, match="0..65535"):
+        addresses.check_port("127.0.0.1", 70000)

@@ -278,3 +278,97 @@ def test_without_mrc_memory_the_hysteresis_is_gone_and_the_rest_unchanged():
         ("H1", "H2"),
         ("H2", "H1"),
     }
+
+
+CONTROLLERS = {
+    "mrc": neuro.Controller,
+    "no-recurrence": lambda: neuro.Controller(mrc_memory=False),
+    "brait": neuro.Braitenberg,
+}
+
+
+@pytest.mark.parametrize("make", CONTROLLERS.values(), ids=CONTROLLERS.keys())
+@pytest.mark.parametrize(
+    ("huge", "clamped"),
+    [
+        ([1e308] * 5, [1, 1, 1, 1, 1]),
+        ([-1e308] * 5, [-1, -1, 0, 0, 0]),
+        ([7.0, -3.0, 2.0, -0.5, 9.0], [1, -1, 1, 0, 1]),
+    ],
+    ids=["max", "min", "mixed"],
+)
+def test_out_of_range_inputs_act_as_their_clamped_values(make, huge, clamped):
+    a, b = make(), make()
+    with np.errstate(all="raise"):  # no overflow anywhere on the way
+        for _ in range(5):
+            np.testing.assert_array_equal(a.step(huge), b.step(clamped))
+    assert [a.activity[name] for name in weights.INPUTS] == [float(v) for v in clamped]
+
+
+@pytest.mark.parametrize("make", CONTROLLERS.values(), ids=CONTROLLERS.keys())
+def test_in_range_inputs_reach_the_network_unchanged(make):
+    ctrl = make()
+    inputs = [0.5, -0.25, 0.2, 0.0, 1.0]
+    ctrl.step(inputs)
+    assert [ctrl.activity[name] for name in weights.INPUTS] == inputs
+
+
+def test_after_huge_inputs_the_network_returns_to_its_normal_pattern():
+    hit, fresh = neuro.Controller(), neuro.Controller()
+    for _ in range(3):
+        motors = hit.step([1e308, -1e308, 1e308, -1e308, 1e308])
+        assert np.all(np.isfinite(motors))
+    # Wheels on a free path: the same settled drive as a controller that never saw them.
+    np.testing.assert_allclose(
+        settle(hit, [*FREE, 0, 0, 0]), settle(fresh, [*FREE, 0, 0, 0]), atol=1e-5
+    )
+    # Legs: the same gait (the CPG's phase may differ).
+    a, out_a = run(hit, legged(0), 400)
+    b, _ = run(fresh, legged(0), 400)
+    assert np.all(np.isfinite(out_a))
+    for motor in (2, 4):  # M3, M5
+        assert analysis.frequency(a[100:, motor], HZ) == pytest.approx(
+            analysis.frequency(b[100:, motor], HZ), rel=0.01
+        )
+        assert analysis.amplitude(a[100:, motor]) == pytest.approx(
+            analysis.amplitude(b[100:, motor]), rel=0.01
+        )
+
+
+@pytest.mark.parametrize("make", CONTROLLERS.values(), ids=CONTROLLERS.keys())
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf], ids=["nan", "inf", "-inf"])
+@pytest.mark.parametrize("position", range(5))
+def test_non_finite_input_is_refused_by_name_and_leaves_the_state(make, value, position):
+    ctrl = make()
+    ctrl.step([-1, -1, 1, 0, 0])
+    before = ctrl.output.copy()
+    inputs = [-1.0, -1.0, 1.0, 0.0, 0.0]
+    inputs[position] = value
+    with pytest.raises(ValueError, match=rf"input I{position + 1} must be a finite number"):
+        ctrl.step(inputs)
+    np.testing.assert_array_equal(ctrl.output, before)
+    assert np.all(np.isfinite(ctrl.step([-1, -1, 1, 0, 0])))
+
+
+@pytest.mark.parametrize("make", CONTROLLERS.values(), ids=CONTROLLERS.keys())
+@pytest.mark.parametrize(
+    "inputs",
+    [[], [0, 0, 0, 0], [0, 0, 0, 0, 0, 0], [[0, 0, 0, 0, 0]], 0.0],
+    ids=["none", "four", "six", "nested", "scalar"],
+)
+def test_wrong_number_of_inputs_is_refused(make, inputs):
+    with pytest.raises(ValueError, match="expected 5 inputs I1..I5"):
+        make().step(inputs)
+
+
+@pytest.mark.parametrize("make", CONTROLLERS.values(), ids=CONTROLLERS.keys())
+@pytest.mark.parametrize("first", ["a", 1 + 2j, 10**400], ids=["text", "complex", "huge-int"])
+def test_inputs_that_are_not_float_numbers_are_refused(make, first):
+    with pytest.raises(ValueError, match="expected 5 finite numbers I1..I5"):
+        make().step([first, 0, 0, 0, 0])
+
+
+def test_clamping_leaves_the_callers_inputs_alone():
+    inputs = np.array([5.0, -5.0, 2.0, -1.0, 3.0])
+    neuro.Controller().step(inputs)
+    np.testing.assert_array_equal(inputs, [5.0, -5.0, 2.0, -1.0, 3.0])

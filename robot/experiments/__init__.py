@@ -32,6 +32,7 @@ from pathlib import Path
 
 from robot.experiments import ablation, corner, fig3, fig4
 from robot.experiments.parallel import default_jobs
+from robot.experiments.recording import SECONDS_SCALE_RANGE, check_seconds_scale
 from robot.experiments.report import Section
 
 EXPERIMENTS: tuple[str, ...] = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
@@ -75,8 +76,7 @@ def run_sections(
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     if trials is not None and trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    if not seconds_scale > 0:
-        raise ValueError(f"seconds_scale must be > 0, got {seconds_scale}")
+    seconds_scale = check_seconds_scale(seconds_scale)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runners = _runners(jobs, trials, seconds_scale, progress, angles)
@@ -110,7 +110,8 @@ def run(
             not depend on it (each trial is seeded from its condition and index).
         trials: trials per condition (``corner``: default 100; ``ablation``: corner trials per
             condition, default 20); ``None`` for the defaults.
-        seconds_scale: multiplies every simulated duration (for quick runs and tests).
+        seconds_scale: multiplies every simulated duration (for quick runs and tests), within
+            :data:`SECONDS_SCALE_RANGE` (0.01..100).
         progress: show progress bars.
         angles: corner angles (deg) of the ``corner`` experiment.
 
@@ -193,4 +194,4 @@ def _anchor(title: str) -> str:
     return keep.replace(" ", "-")
 
 
-__all__ = ["EXPERIMENTS", "RESULTS", "SUMMARY", "run", "run_sections"]
+__all__ = ["EXPERIMENTS", "RESULTS", "SECONDS_SCALE_RANGE", "SUMMARY", "run", "run_sections"]

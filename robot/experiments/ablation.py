@@ -36,7 +36,7 @@ import numpy as np
 from robot.experiments import adapter, corner
 from robot.experiments.fig3 import body_frame_displacement
 from robot.experiments.parallel import run_trials, trial_seed
-from robot.experiments.recording import Segment, run_schedule
+from robot.experiments.recording import Segment, check_seconds_scale, run_schedule
 from robot.experiments.report import TRACES, Section, table, write_rows
 
 CONDITIONS = (
@@ -192,6 +192,7 @@ def run(
     seconds_scale: float = 1.0,
     progress: bool = True,
 ) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
     trials = AVOIDANCE_TRIALS if trials is None else trials
     rows = run_trials(run_one, specs(trials, seconds_scale), jobs, progress, desc="ablation")
     n: dict = {}

@@ -38,7 +38,7 @@ import numpy as np
 
 from robot.experiments import adapter, stats
 from robot.experiments.parallel import run_trials, trial_seed
-from robot.experiments.recording import DT, Segment, Trace, run_schedule
+from robot.experiments.recording import DT, Segment, Trace, check_seconds_scale, run_schedule
 from robot.experiments.report import TRACES, Section, save_figure, table, write_rows
 
 ANGLES = (60.0, 90.0, 120.0)
@@ -266,6 +266,7 @@ def run(
     progress: bool = True,
     angles=ANGLES,
 ) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
     trials = TRIALS if trials is None else trials
     rows = run_trials(
         run_trial,

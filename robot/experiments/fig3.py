@@ -19,7 +19,7 @@ import numpy as np
 import neuro
 from neuro import analysis
 from robot.experiments import adapter
-from robot.experiments.recording import DT, Segment, Trace, run_schedule
+from robot.experiments.recording import DT, Segment, Trace, check_seconds_scale, run_schedule
 from robot.experiments.report import TRACES, Section, save_figure, table, verdict
 
 SEGMENTS = (
@@ -148,6 +148,7 @@ def _label_segments(ax, trace: Trace) -> None:
 
 
 def run(out: Path, seconds_scale: float = 1.0, progress: bool = True) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
     sim = adapter.make_sim(arena="flat", controller=None, start="transformed", seed=0)
     trace = run_schedule(sim, schedule(seconds_scale))
     files = [plot(trace, out), str(trace.to_csv(out / TRACES / "fig3.csv").relative_to(out))]

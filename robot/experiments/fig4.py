@@ -17,7 +17,7 @@ import numpy as np
 from robot.experiments import adapter, stats
 from robot.experiments.corner import AUTONOMOUS, CONTROLLERS, ESCAPE_MARGIN, measure_trial
 from robot.experiments.fig3 import body_frame_displacement
-from robot.experiments.recording import DT, Segment, Trace, run_schedule
+from robot.experiments.recording import DT, Segment, Trace, check_seconds_scale, run_schedule
 from robot.experiments.report import TRACES, Section, save_figure, table
 
 # --- (a) transformation ----------------------------------------------------------------------
@@ -35,6 +35,7 @@ def _leg_plot(ax, trace: Trace) -> None:
 
 
 def run_a(out: Path, seconds_scale: float = 1.0) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
     sim = adapter.make_sim(arena="flat", controller=None, start="dormant", seed=0)
     trace = run_schedule(
         sim,
@@ -129,6 +130,7 @@ def _corner_axes(ax, angle: float) -> None:
 
 
 def run_b(out: Path, seconds_scale: float = 1.0) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
     traces: dict[str, Trace] = {}
     n: dict = {}
     x, y, yaw = CORNER_START
@@ -246,6 +248,7 @@ SIDESTEP_SECONDS = 12.0
 
 
 def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
     sim = adapter.make_sim(arena="flat", controller=None, start="transformed", seed=0)
     trace = run_schedule(
         sim, [Segment("SR", SIDESTEP_SECONDS * seconds_scale, (-1.0, -1.0, 1.0, 0.0, 0.0))]

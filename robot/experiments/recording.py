@@ -22,6 +22,27 @@ DT = 1.0 / neuro.CONTROL_HZ
 NEURONS = ("H1", "H2")
 """Hidden neurons recorded besides the motors (the MRC's memory)."""
 
+SECONDS_SCALE_RANGE = (0.01, 100.0)
+"""Valid ``seconds_scale`` of every experiment. At 0.01 the shortest scaled segment of any
+experiment (the ablation's 4 s turning test) still spans one control period, and every
+experiment runs to its summary; numbers that need longer runs (fig3's CPG frequency and phase
+below about 0.2) read NaN. Much smaller scales leave segments without a single sample (fig3
+fails on an empty trace below 0.0017). At 100, fig3 alone simulates an hour; beyond that a slip
+such as 1e30 would never finish."""
+
+
+def check_seconds_scale(seconds_scale: float) -> float:
+    """``seconds_scale`` as a float, or ValueError when it is outside
+    :data:`SECONDS_SCALE_RANGE` (NaN and infinities included), before any simulation runs."""
+    low, high = SECONDS_SCALE_RANGE
+    try:
+        value = float(seconds_scale)
+    except (TypeError, ValueError):
+        raise ValueError(f"seconds_scale must be a number, got {seconds_scale!r}") from None
+    if not low <= value <= high:
+        raise ValueError(f"seconds_scale must be in {low:g}..{high:g}, got {seconds_scale!r}")
+    return value
+
 
 @dataclass(frozen=True)
 class Segment:

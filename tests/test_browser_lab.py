@@ -6,7 +6,11 @@ more while the scene streams, so the tests are few and short.
 
 from __future__ import annotations
 
+import contextlib
+import http.server
+import json
 import os
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -166,3 +170,175 @@ def test_traces_download_as_csv(lab_page) -> None:
     assert header[:6] == ["run", "time_s", "mode", "x_m", "y_m", "yaw_rad"]
     assert {"I1", "H1", "H11", "M7"} <= set(header)
     assert len(lines) > 20
+
+
+# -- a page from another origin cannot control the lab -------------------------------------------
+
+# The attacker's script: open the lab's websocket as viser's own page does (its subprotocol),
+# and, if it opens, send a camera message (the handshake the gate waits for) and a GUI update
+# that would put the robot to sleep (I4 dormant = 1). Messages are msgpack, encoded by hand.
+ATTACK_JS = """
+window.results = {};
+function pack(value) {
+  const out = [];
+  const bytes = (n, write) => {
+    const view = new DataView(new ArrayBuffer(n));
+    write(view);
+    for (let i = 0; i < n; i++) out.push(view.getUint8(i));
+  };
+  const put = (v) => {
+    if (typeof v === "bigint") { out.push(0xcd); bytes(2, (d) => d.setUint16(0, Number(v))); }
+    else if (typeof v === "number") { out.push(0xcb); bytes(8, (d) => d.setFloat64(0, v)); }
+    else if (typeof v === "string") {
+      const s = new TextEncoder().encode(v);
+      out.push(0xd9, s.length, ...s);
+    }
+    else if (Array.isArray(v)) { out.push(0x90 | v.length); v.forEach(put); }
+    else {
+      const keys = Object.keys(v);
+      out.push(0x80 | keys.length);
+      keys.forEach((k) => { put(k); put(v[k]); });
+    }
+  };
+  put(value);
+  return new Uint8Array(out);
+}
+const camera = pack({
+  type: "ViewerCameraMessage", wxyz: [1, 0, 0, 0], position: [0.5, -0.7, 0.4], fov: 0.9,
+  near: 0.01, far: 100, image_height: 600n, image_width: 800n, look_at: [0, 0, 0.05],
+  up_direction: [0, 0, 1],
+});
+const sleep = pack({type: "GuiUpdateMessage", uuid: I4_UUID, updates: {value: 1.0}});
+function attempt(name, url) {
+  let ws;
+  try { ws = new WebSocket(url, ["viser-v1.1.1"]); }
+  catch (e) { window.results[name] = "threw"; return; }
+  ws.binaryType = "arraybuffer";
+  ws.onopen = () => { window.results[name] = "open"; ws.send(camera); ws.send(sleep); };
+  ws.onerror = () => { window.results[name] ??= "error"; };
+  ws.onclose = () => { window.results[name] ??= "closed"; };
+}
+"""
+
+
+@contextlib.contextmanager
+def serve_html(html: str) -> Iterator[str]:
+    """Serve ``html`` at ``/`` from 127.0.0.1 on a free port (another origin than the lab's)."""
+    body = html.encode()
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html; charset=utf-8")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(5.0)
+
+
+@pytest.fixture
+def lab() -> Iterator[Lab]:
+    lab = Lab(port=0, environment_map=False, shadows=False).start()
+    try:
+        yield lab
+    finally:
+        lab.stop()
+
+
+def attack_script(lab: Lab) -> str:
+    return ATTACK_JS.replace("I4_UUID", json.dumps(lab.gui.inputs["I4"]._impl.uuid))
+
+
+def test_a_page_from_another_origin_cannot_open_the_websocket_or_frame_the_lab(
+    browser, lab: Lab
+) -> None:
+    before = lab.loop.latest.inputs
+    assert before[3] == 0.0  # the attack would set I4 (dormant) to 1
+    ws = f"ws://127.0.0.1:{lab.port}/"
+    # Even the run's token, stolen, must not help: the page's Origin is not the lab's.
+    html = (
+        f"<!doctype html><html><body><script>{attack_script(lab)}\n"
+        f"attempt('with token', {json.dumps(f'{ws}?token={lab.token}')});\n"
+        f"attempt('without token', {json.dumps(ws)});\n"
+        f"</script><iframe id=lab src={json.dumps(lab.url)} width=800 height=600></iframe>"
+        "</body></html>"
+    )
+    with serve_html(html) as attacker:
+        context = browser.new_context()
+        try:
+            page = context.new_page()
+            page.goto(attacker)  # waits for the iframe's load too
+            page.wait_for_function("() => Object.keys(window.results).length == 2", timeout=10_000)
+            results = page.evaluate("() => window.results")
+            # Framing is forbidden (X-Frame-Options, CSP frame-ancestors): Chromium shows its
+            # error page in the frame instead of the lab (no viser root, no status panel).
+            frame = page.locator("#lab").element_handle().content_frame()
+            assert frame is not None
+            assert frame.url != lab.url, "the lab was rendered inside another site's page"
+            assert frame.query_selector("#root") is None
+            assert frame.query_selector("#lab-status") is None
+            time.sleep(1.5)  # time for a GUI update that got through to reach the loop
+        finally:
+            context.close()
+    # A refused handshake fires "error" (then "close"); "open" would mean the lab served it.
+    assert results.keys() == {"with token", "without token"}
+    assert set(results.values()) <= {"error", "closed"}, results
+    assert lab.gate.counts.get("refused origin", 0) >= 2
+    assert not lab.server.get_clients()
+    assert lab.loop.latest.inputs == before
+    assert lab.gui.inputs["I4"].value == 0.0
+
+
+def test_dns_rebinding_in_a_real_browser_is_refused(browser, lab: Lab) -> None:
+    # A name the attacker controls that resolves to 127.0.0.1: the browser treats
+    # http://evil.example:PORT as the attacker's own origin, so only the Host check stops it.
+    rules = "--host-resolver-rules=MAP evil.example 127.0.0.1"
+    rebound = browser.browser_type.launch(executable_path=CHROMIUM, args=[*CHROMIUM_FLAGS, rules])
+    try:
+        page = rebound.new_page()
+        origin = f"evil.example:{lab.port}"
+        response = page.goto(f"http://{origin}/?token={lab.token}")
+        assert response is not None and response.status == 403
+        assert page.query_selector("#root") is None
+        # The attacker's script, running in that origin (its Origin equals the Host it sends).
+        page.evaluate(attack_script(lab))
+        page.evaluate(
+            f"() => attempt('rebound', {json.dumps(f'ws://{origin}/?token={lab.token}')})"
+        )
+        page.wait_for_function("() => 'rebound' in window.results", timeout=10_000)
+        assert page.evaluate("() => window.results") == {"rebound": "error"}
+        assert page.query_selector("#lab-status") is None
+    finally:
+        rebound.close()
+    assert lab.gate.counts.get("refused host", 0) >= 2
+    assert lab.gate.counts.get("refused origin", 0) == 0
+    assert not lab.server.get_clients()
+    assert lab.loop.latest.inputs[3] == 0.0
+
+
+def test_the_lab_page_works_with_the_token_then_with_its_cookie(lab_page) -> None:
+    # Loaded from lab.url and #lab-status appeared. viser's page opens its websocket at the
+    # page's URL without the query, so even that first websocket was let in by the cookie.
+    lab, page = lab_page
+    cookies = {c["name"]: c for c in page.context.cookies()}
+    cookie = cookies[f"trisphere-token-{lab.port}"]
+    assert cookie["value"] == lab.token
+    assert cookie["httpOnly"] and cookie["sameSite"] == "Strict"
+    assert page.evaluate("() => document.cookie") == ""  # HttpOnly: no script can read it
+    response = page.goto(lab.address)  # no token in the URL: the cookie carries it
+    assert response is not None and response.status == 200
+    page.wait_for_selector("#lab-status", timeout=30_000)
+    assert "token" not in page.url
+    assert lab.gate.counts.get("refused token", 0) == 0

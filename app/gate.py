@@ -68,6 +68,7 @@ BURST = 400.0
 # it is not a page, and reading its flood would cost the lab CPU.
 KICK_AFTER_DROPS = 2000
 LOG_INTERVAL_S = 1.0
+MAX_COUNTED_REASONS = 64
 TOKEN_PARAM = "token"
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 FORBIDDEN_TEXT = (
@@ -394,6 +395,8 @@ class Gate:
         session.reason = reason
         with self._lock:
             key = reason.split(":", 1)[0]
+            if key not in self.counts and len(self.counts) >= MAX_COUNTED_REASONS:
+                key = "other"  # reasons quote what a client sent: keep their number bounded
             self.counts[key] = self.counts.get(key, 0) + 1
         if now - session.logged >= LOG_INTERVAL_S:
             self._log_drops(session, now)

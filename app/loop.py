@@ -55,7 +55,7 @@ RETRY_STEPS = 25
 PLOT_WINDOW_S = 10.0
 # New simulations (arena, wheels, start pose, preset) are built at most this often: a page
 # that changes the arena 100 times a second gets the latest one, not a queue of 100 builds.
-REBUILD_INTERVAL_S = 0.5
+REBUILD_INTERVAL_S = 1.0
 
 
 @dataclass(frozen=True)

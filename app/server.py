@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import math
 import signal
+import sys
 import threading
 import webbrowser
 from collections.abc import Sequence
@@ -16,7 +17,7 @@ from typing import Any
 
 import viser
 
-from app import addresses, memory
+from app import addresses
 from app.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
 from app.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
 from app.loop import (
@@ -31,6 +32,11 @@ from app.scene import SCENE_HZ, ScenePublisher
 log = logging.getLogger(__name__)
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+# How long a thread may hold the interpreter before another one gets its turn (Python's
+# default is 5 ms). Under a flood the event loop and the GUI threads are busy; with 1 ms the
+# simulation thread gets the interpreter back sooner and its periods run at most ~10 ms late
+# instead of ~35 ms (scripts/attack.py, slider flood).
+GIL_SWITCH_S = 0.001
 
 
 class LocalViserServer(viser.ViserServer):
@@ -306,7 +312,7 @@ def serve(
     max_connections: int = MAX_CONNECTIONS,
 ) -> None:
     """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves (with its token)."""
-    memory.limit_arenas()
+    sys.setswitchinterval(GIL_SWITCH_S)
     lab = Lab(
         host=host,
         port=port,

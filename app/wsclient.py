@@ -22,7 +22,7 @@ import zstandard
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 
-_CAMERA = {
+CAMERA = {  # the camera message a page sends on connect (its handshake)
     "type": "ViewerCameraMessage",
     "wxyz": (1.0, 0.0, 0.0, 0.0),
     "position": (1.0, 1.0, 1.0),
@@ -106,7 +106,7 @@ class ViserClient:
         self._thread = threading.Thread(target=self._receive, name="viser-client", daemon=True)
         self._thread.start()
         if handshake:
-            self.send(_CAMERA)
+            self.send(CAMERA)
 
     def _receive(self) -> None:
         dctx = zstandard.ZstdDecompressor()
@@ -188,6 +188,20 @@ class ViserClient:
         self.close()
 
 
+def frame(message: dict) -> bytes:
+    """One message as a client's binary websocket frame. Clients must mask their frames; an
+    all-zero mask leaves the payload as it is, so a flood can repeat one frame cheaply."""
+    payload = msgspec.msgpack.encode(message)
+    n = len(payload)
+    if n < 126:
+        header = bytes([0x82, 0x80 | n])
+    elif n < 65536:
+        header = bytes([0x82, 0x80 | 126]) + n.to_bytes(2, "big")
+    else:
+        header = bytes([0x82, 0x80 | 127]) + n.to_bytes(8, "big")
+    return header + b"\0\0\0\0" + payload
+
+
 class SilentClient:
     """A websocket client that sends but never reads: a tab that has stopped reading, or an
     attacker filling the server's buffers. After the handshake nothing is received, and the
@@ -225,21 +239,10 @@ class SilentClient:
         if b" 101 " not in status:
             raise ConnectionError(f"handshake refused: {status.decode(errors='replace')}")
         if handshake:
-            self.send(_CAMERA)
+            self.send(CAMERA)
 
     def send(self, message: dict) -> None:
-        """Send one message as a masked binary frame, as a browser does."""
-        payload = msgspec.msgpack.encode(message)
-        n = len(payload)
-        if n < 126:
-            header = bytes([0x82, 0x80 | n])
-        elif n < 65536:
-            header = bytes([0x82, 0x80 | 126]) + n.to_bytes(2, "big")
-        else:
-            header = bytes([0x82, 0x80 | 127]) + n.to_bytes(8, "big")
-        mask = os.urandom(4)
-        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-        self.sock.sendall(header + mask + masked)
+        self.sock.sendall(frame(message))
 
     def close(self) -> None:
         self.sock.close()

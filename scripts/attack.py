@@ -35,10 +35,16 @@ from urllib.parse import urlsplit
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import msgspec  # noqa: E402
 import websockets.exceptions  # noqa: E402
 
-from app.wsclient import ServedLab, SilentClient, ViserClient, rss_mb, wait_for  # noqa: E402
+from app.wsclient import (  # noqa: E402
+    ServedLab,
+    SilentClient,
+    ViserClient,
+    frame,
+    rss_mb,
+    wait_for,
+)
 
 CONTROL_DT = 0.04  # s per control period (neuro.CONTROL_HZ = 25)
 CLOCK = re.compile(r'data-periods="(\d+)" data-clock="([0-9.]+)" data-late="(-?[0-9.]+)"')
@@ -184,19 +190,6 @@ def ws_status(connect: Callable[[], object]) -> str:
         return f"failed ({type(exc).__name__})"
     client.close()  # type: ignore[attr-defined]
     return "accepted"
-
-
-def frame(message: dict) -> bytes:
-    """One masked binary websocket frame, as a browser sends it."""
-    payload = msgspec.msgpack.encode(message)
-    n = len(payload)
-    if n < 126:
-        header = bytes([0x82, 0x80 | n])
-    elif n < 65536:
-        header = bytes([0x82, 0x80 | 126]) + n.to_bytes(2, "big")
-    else:
-        header = bytes([0x82, 0x80 | 127]) + n.to_bytes(8, "big")
-    return header + b"\0\0\0\0" + payload  # an all-zero mask leaves the payload as it is
 
 
 # -- the probes -----------------------------------------------------------------------------
@@ -552,7 +545,7 @@ def main() -> int:
     checks = {
         "every probe refused or survived": all(o.ok for o in outcomes),
         "real time within 2 % in every 1 s window": all(
-            abs(o.rtf_min - 1) <= RTF_TOLERANCE and abs(o.rtf_max - 1) <= RTF_TOLERANCE
+            max(abs(x - 1) for x in (o.rtf_min, o.rtf_max, o.ran_min, o.ran_max)) <= RTF_TOLERANCE
             for o in outcomes
             if o.rss_before
         ),

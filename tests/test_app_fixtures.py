@@ -8,6 +8,7 @@ lab is tested with it so that its tests do not depend on the robot model's tunin
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -157,6 +158,20 @@ class ToySimulation:
 
 def toy_factory(settings, controller) -> ToySimulation:
     return ToySimulation(settings.arena, controller, settings.posture, settings.pose)
+
+
+def make_lab(**kwargs: Any) -> Any:
+    """A started lab on a free port that runs the toy simulation (no robot model to build)."""
+    from app import Lab
+
+    return Lab(
+        port=0,
+        make_simulation=kwargs.pop("make_simulation", toy_factory),
+        arenas=("flat", "corner"),
+        wheel_models=("friction",),
+        environment_map=False,
+        **kwargs,
+    ).start()
 
 
 def test_toy_simulation_satisfies_the_protocol() -> None:

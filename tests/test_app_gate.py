@@ -13,26 +13,16 @@ import logging
 import socket
 import threading
 import time
-from collections.abc import Iterator
 
 import msgspec
 import pytest
 import viser
 import websockets.exceptions
-from test_app_server import make_lab
+from test_app_fixtures import make_lab
 from viser import _messages
 
 from app import Lab, gate
-from app.wsclient import SilentClient, ViserClient, wait_for
-
-
-@pytest.fixture
-def lab() -> Iterator[Lab]:
-    lab = make_lab()
-    try:
-        yield lab
-    finally:
-        lab.stop()
+from app.wsclient import CAMERA, SilentClient, ViserClient, wait_for
 
 
 def get(lab: Lab, path: str, headers: dict[str, str] | None = None) -> http.client.HTTPResponse:
@@ -232,7 +222,7 @@ def test_other_messages_are_dropped_without_a_traceback(
         client.send({"type": "ShareUrlRequest"})
         client.send({"type": "FileTransferStartUpload", "source_component_uuid": "x"})
         client.send({"type": "ViewerCameraMessage", "wxyz": "nope"})
-        bad_camera = dict(gate_camera(), fov=float("nan"))
+        bad_camera = dict(CAMERA, fov=float("nan"))
         client.send(bad_camera)
         client.send({"no": "type"})
         client.send([1, 2, 3])
@@ -247,21 +237,6 @@ def test_other_messages_are_dropped_without_a_traceback(
     assert "Traceback" not in out + err + caplog.text
     assert "Task exception" not in out + err + caplog.text
     assert sum(lab.gate.counts.values()) >= 9
-
-
-def gate_camera() -> dict:
-    return {
-        "type": "ViewerCameraMessage",
-        "wxyz": (1.0, 0.0, 0.0, 0.0),
-        "position": (1.0, 1.0, 1.0),
-        "fov": 1.0,
-        "near": 0.01,
-        "far": 100.0,
-        "image_height": 480,
-        "image_width": 640,
-        "look_at": (0.0, 0.0, 0.0),
-        "up_direction": (0.0, 0.0, 1.0),
-    }
 
 
 def test_oversized_messages_close_the_connection(lab: Lab) -> None:

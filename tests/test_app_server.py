@@ -10,35 +10,14 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from test_app_fixtures import ToySimulation, toy_factory
+from test_app_fixtures import ToySimulation, make_lab, toy_factory
 
 from app import Lab
 from app.loop import Snapshot
 from app.wsclient import ViserClient, wait_for
-
-
-def make_lab(**kwargs) -> Lab:
-    return Lab(
-        port=0,
-        make_simulation=kwargs.pop("make_simulation", toy_factory),
-        arenas=("flat", "corner"),
-        wheel_models=("friction",),
-        environment_map=False,
-        **kwargs,
-    ).start()
-
-
-@pytest.fixture
-def lab() -> Iterator[Lab]:
-    lab = make_lab()
-    try:
-        yield lab
-    finally:
-        lab.stop()
 
 
 def body_angles(lab: Lab, body: str, seconds: float) -> np.ndarray:
@@ -410,7 +389,11 @@ def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
         assert proc.wait(timeout=10.0) == 0
         assert time.monotonic() - t0 < 5.0
         with socket.socket() as s:
+            # As a restarted server binds (asyncio sets SO_REUSEADDR): connections the server
+            # closed may linger in TIME_WAIT, but nothing may listen on the port any more.
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             s.bind(("127.0.0.1", port))
+            s.listen()
     finally:
         if proc.poll() is None:
             proc.kill()

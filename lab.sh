@@ -8,14 +8,16 @@ cd "$(dirname "$0")"
 PY=${PYTHON:-python3}
 
 setup_python() {
-    local extra=$1 stamp=".venv/.installed-$1"
+    # $1: "dev" for the tests' extra packages, empty for what serving and running need.
+    local extra=$1 stamp=".venv/.installed-${1:-base}" target="."
+    [ -n "$extra" ] && target=".[$extra]"
     if [ ! -x .venv/bin/python ]; then
         "$PY" -m venv .venv
     fi
     # Reinstall when pyproject.toml changed since the last install.
     if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
         .venv/bin/python -m pip install -q --upgrade pip
-        .venv/bin/python -m pip install -q -e ".[$extra]"
+        .venv/bin/python -m pip install -q -e "$target"
         touch "$stamp"
     fi
 }
@@ -32,8 +34,8 @@ setup_browser() {
 cmd=${1:-serve}
 shift || true
 case "$cmd" in
-    serve) setup_python dev; exec .venv/bin/trisphere serve "$@" ;;
+    serve) setup_python ""; exec .venv/bin/trisphere serve "$@" ;;
     test) setup_python dev; setup_browser; exec .venv/bin/python -m pytest "$@" ;;
-    run | bench) setup_python dev; exec .venv/bin/trisphere "$cmd" "$@" ;;
+    run | bench) setup_python ""; exec .venv/bin/trisphere "$cmd" "$@" ;;
     *) echo "usage: ./lab.sh {serve|test|run|bench} [args...]" >&2; exit 2 ;;
 esac

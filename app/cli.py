@@ -133,6 +133,16 @@ def cap_jobs(jobs: int, cores: int) -> tuple[int, str | None]:
     return cores, f"--jobs {jobs} is more than the {cores} core(s) here; using {cores}"
 
 
+def _version() -> str:
+    """The installed package's version (pyproject.toml is the one place it is written)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("trisphere-lab")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with errors on one line (no usage dump), exit status 2."""
 
@@ -146,6 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Interactive lab for the neural control of a three-legged reconfigurable "
         "robot with omnidirectional wheels (Manoonpong et al., CLAWAR 2013).",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     serve = sub.add_parser("serve", help="run the live lab in the browser")
     serve.add_argument(

@@ -316,3 +316,14 @@ def test_a_busy_port_is_left_to_the_server_and_a_bad_one_refused():
     addresses.check_port("127.0.0.1", 0)
     with pytest.raises(addresses.AddressError, match="0..65535"):
         addresses.check_port("127.0.0.1", 70000)
+
+
+def test_version_is_the_package_version(capsys: pytest.CaptureFixture[str]) -> None:
+    import tomllib
+    from pathlib import Path
+
+    pyproject = tomllib.loads((Path(__file__).parent.parent / "pyproject.toml").read_text())
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"trisphere {pyproject['project']['version']}"

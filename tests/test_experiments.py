@@ -175,3 +175,21 @@ def test_all_writes_every_section(tmp_path):
     for name in ("fig3", "fig4a", "fig4b", "fig4c", "corner_trajectories", "corner_measures"):
         assert f"figures/{name}.png" in text
         assert (tmp_path / "figures" / f"{name}.png").exists()
+
+
+def test_each_leg_column_follows_its_own_motor_neuron() -> None:
+    """The left front leg is driven by M5 and the right one by M3 (robot.mapping); the
+    recorded columns must say so (they once labelled the left leg "M3")."""
+    from robot.experiments.recording import LEG_MOTORS, Segment, run_schedule
+
+    sim = adapter.make_sim(arena="flat", controller=None, seed=0)
+    trace = run_schedule(sim, [Segment("legs", 8.0, (-1.0, -1.0, 1.0, 0.0, 0.0))])
+    cols = trace.columns()
+    settled = trace.t > 2.0
+    for leg in ("M3", "M5"):
+        angle = cols[f"leg_{leg}_rad"][settled]
+        corr = {m: abs(np.corrcoef(angle, cols[m][settled])[0, 1]) for m in ("M3", "M5")}
+        other = "M5" if leg == "M3" else "M3"
+        # Measured: 0.97 with its own neuron, 0.14-0.17 with the other one.
+        assert corr[leg] > 0.68 and corr[leg] - corr[other] > 0.55, corr
+    assert LEG_MOTORS == ("M1", "M5", "M3")

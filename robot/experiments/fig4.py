@@ -27,7 +27,7 @@ TRANSFORMED_MODES = ("wheeled", "legged")
 
 
 def _leg_plot(ax, trace: Trace) -> None:
-    for i, name in enumerate(("rear (M1)", "front left (M3)", "front right (M5)")):
+    for i, name in enumerate(("rear (M1)", "front left (M5)", "front right (M3)")):
         ax.plot(trace.t, np.degrees(trace.legs[:, i]), label=name)
     ax.set_ylabel("leg angle (deg)")
     ax.legend(fontsize=8)
@@ -292,7 +292,7 @@ def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
     for motor in ("M1", "M3", "M5"):
         ax.plot(trace.t, trace.motor(motor), label=motor)
     ax2 = ax.twinx()
-    for i, name in enumerate(("rear", "M3 leg", "M5 leg")):
+    for i, name in enumerate(("rear", "M5 leg", "M3 leg")):
         ax2.plot(trace.t, np.degrees(trace.legs[:, i]), ":", lw=1, label=f"{name} angle")
     ax2.set_ylabel("leg angle (deg, dotted)")
     ax.set_ylabel("motor signal")
@@ -334,7 +334,7 @@ def run_c(out: Path, seconds_scale: float = 1.0) -> Section:
                     ("displacement forward (cm)", 100 * fwd),
                     ("heading change (deg)", dyaw),
                     ("lateral speed to the right (cm/s)", 100 * n["lateral_speed_mps"]),
-                    ("leg swing amplitude, rear / M3 / M5 (deg, measured)", swing),
+                    ("leg swing amplitude, rear / M5 / M3 (deg, measured)", swing),
                     ("front leg swing amplitude commanded (deg)", n["commanded_swing_deg"]),
                 ],
             ),

@@ -14,10 +14,15 @@ from pathlib import Path
 import numpy as np
 
 import neuro
+from robot import mapping
 from robot.experiments.report import write_csv
 
 DT = 1.0 / neuro.CONTROL_HZ
 """Seconds per control period and per recorded sample."""
+
+LEG_MOTORS = tuple(neuro.MOTORS[i] for i in mapping.LEG_NEURON)
+"""The motor neuron driving each leg joint, in the model's leg order (rear, left, right):
+M1, M5, M3."""
 
 NEURONS = ("H1", "H2")
 """Hidden neurons recorded besides the motors (the MRC's memory)."""
@@ -67,7 +72,8 @@ class Trace:
         hidden: H1, H2 (NaN where the module is absent), shape (n, 2).
         pose: x (m), y (m), yaw (rad, CCW), shape (n, 3).
         height: body centre height (m), shape (n,).
-        legs: measured leg joint angles (rad), shape (n, 3) (rear, M3 side, M5 side).
+        legs: measured leg joint angles (rad), shape (n, 3), in the order of
+            :data:`LEG_MOTORS`: rear (M1), front left (M5), front right (M3).
         ir: IR proximities in [0, 1] (left, right), shape (n, 2).
         contacts: cumulative body-wall contacts, shape (n,).
         mode: robot mode per row.
@@ -116,7 +122,7 @@ class Trace:
         cols |= {name: self.motors[:, i] for i, name in enumerate(neuro.MOTORS)}
         cols |= {"x": self.pose[:, 0], "y": self.pose[:, 1], "yaw": self.pose[:, 2]}
         cols |= {"height": self.height, "ir_left": self.ir[:, 0], "ir_right": self.ir[:, 1]}
-        cols |= {f"leg_{k}": self.legs[:, i] for i, k in enumerate(("rear", "m3", "m5"))}
+        cols |= {f"leg_{m}_rad": self.legs[:, i] for i, m in enumerate(LEG_MOTORS)}
         cols |= {"wall_contacts": self.contacts}
         return cols
 

@@ -31,6 +31,7 @@ in front of.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hmac
 import http
@@ -64,10 +65,34 @@ MAX_CONNECTIONS = 32
 # control while dragging, and camera updates while the view moves; 200/s leaves room for both.
 RATE_PER_S = 200.0
 BURST = 400.0
+# A new connection starts with a small part of the burst, so that reconnecting does not buy a
+# client a fresh burst; every client together may send LAB_RATE_PER_S (32 busy pages' worth
+# is far more than the lab needs).
+FIRST_BURST = 50.0
+LAB_RATE_PER_S = 1000.0
+LAB_BURST = 2000.0
 # A client that has this many messages dropped for its rate within one second is disconnected:
 # it is not a page, and reading its flood would cost the lab CPU.
 KICK_AFTER_DROPS = 2000
+# Frames of any kind (pings and message fragments included, which never reach the message
+# filter) one client may send per second before it is cut off.
+MAX_FRAMES_PER_S = 3000
+# Bytes one client may send per second (a page sends a few kB; three messages of the largest
+# size fit). Checked before the bytes are parsed: parsing a flood of tiny frames is what costs.
+MAX_BYTES_PER_S = 3 * MAX_MESSAGE_BYTES
+# A client that has not sent its camera message (a page does at once) within this time, or
+# whose connection has taken no data for STALLED_S, holds a connection slot for nothing.
+HANDSHAKE_TIMEOUT_S = 10.0
+STALLED_S = 30.0
+WATCH_INTERVAL_S = 1.0
 LOG_INTERVAL_S = 1.0
+# Lines the gate may log per second over all clients (bursts of LOG_BURST).
+LOG_LINES_PER_S = 5.0
+LOG_BURST = 20.0
+# New websockets per second over all clients: each one is sent the whole scene and GUI state,
+# a page opens one when it loads, and a client that reconnects in a loop is refused (429).
+CONNECT_RATE_PER_S = 20.0
+CONNECT_BURST = 40.0
 MAX_COUNTED_REASONS = 64
 TOKEN_PARAM = "token"
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
@@ -92,7 +117,10 @@ Validator = Callable[[str, Any], Any]
 # -- the messages a page may send (viser 1.1.1's wire format) ---------------------------------
 
 
-class _Camera(msgspec.Struct, tag="ViewerCameraMessage", tag_field="type"):
+# forbid_unknown_fields: viser itself fails on a field it does not know (a traceback).
+class _Camera(
+    msgspec.Struct, tag="ViewerCameraMessage", tag_field="type", forbid_unknown_fields=True
+):
     wxyz: tuple[float, float, float, float]
     position: tuple[float, float, float]
     fov: float
@@ -104,9 +132,14 @@ class _Camera(msgspec.Struct, tag="ViewerCameraMessage", tag_field="type"):
     up_direction: tuple[float, float, float]
 
 
-class _GuiUpdate(msgspec.Struct, tag="GuiUpdateMessage", tag_field="type"):
+class _GuiUpdate(
+    msgspec.Struct, tag="GuiUpdateMessage", tag_field="type", forbid_unknown_fields=True
+):
     uuid: str
-    updates: dict[str, Any]
+    # Scalars only: a control's value is a number, a bool or a string, and a nested value
+    # is refused before it is parsed any deeper (2 KB of nested lists would otherwise exhaust
+    # the decoder's recursion).
+    updates: dict[str, bool | int | float | str | None]
 
 
 _DECODER = msgspec.msgpack.Decoder(_Camera | _GuiUpdate)
@@ -128,7 +161,7 @@ def _message_type(raw: bytes) -> str:
     """The ``type`` of a message that failed validation, for the log."""
     try:
         decoded = msgspec.msgpack.decode(raw)
-    except msgspec.DecodeError:
+    except Exception:  # undecodable or too deeply nested: nothing to name
         return "undecodable"
     if isinstance(decoded, dict) and isinstance(decoded.get("type"), str):
         return decoded["type"][:40]
@@ -143,8 +176,12 @@ class Session:
     """What the gate knows of one websocket client."""
 
     number: int
-    tokens: float = BURST
+    tokens: float = FIRST_BURST
     refilled: float = field(default_factory=time.monotonic)
+    started: float = field(default_factory=time.monotonic)
+    frames: int = 0  # frames received in the current second
+    received: int = 0  # bytes received in the current second
+    frames_since: float = field(default_factory=time.monotonic)
     handshake_done: bool = False  # the first valid camera message has arrived
     dropped: int = 0  # since the last log line
     rate_dropped: int = 0  # since the last log line, for the rate alone
@@ -161,6 +198,46 @@ class Session:
             return False
         self.tokens -= 1.0
         return True
+
+
+class _Bucket:
+    """A token bucket shared by every client (thread-safe enough: the event loop is its only
+    user)."""
+
+    def __init__(self, rate: float, burst: float) -> None:
+        self.rate, self.burst = rate, burst
+        self.tokens, self.refilled = burst, time.monotonic()
+
+    def take(self, now: float) -> bool:
+        self.tokens = min(self.burst, self.tokens + (now - self.refilled) * self.rate)
+        self.refilled = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
+
+
+def split_host(value: str) -> tuple[str, int | None] | None:
+    """A Host header as (name, port), or None when it is not of the form name[:port],
+    [v6address][:port]."""
+    v = value.strip().lower()
+    if v.startswith("["):
+        end = v.find("]")
+        if end < 0:
+            return None
+        name, rest = v[1:end], v[end + 1 :]
+    elif v.count(":") > 1:
+        return None  # an IPv6 address must be bracketed in a Host header
+    else:
+        name, sep, port = v.partition(":")
+        rest = sep + port
+    if not name:
+        return None
+    if not rest:
+        return name, None
+    if rest.startswith(":") and rest[1:].isdigit() and len(rest) <= 6:
+        return name, int(rest[1:])
+    return None
 
 
 class Gate:
@@ -193,7 +270,26 @@ class Gate:
         self._sessions: dict[int, Session] = {}
         self._numbers = 0
         self._refusals: dict[str, list[float]] = {}  # reason -> [count, last logged]
+        self._lab_rate = _Bucket(LAB_RATE_PER_S, LAB_BURST)
+        self._connect_rate = _Bucket(CONNECT_RATE_PER_S, CONNECT_BURST)
+        self._log_rate = _Bucket(LOG_LINES_PER_S, LOG_BURST)
+        self._suppressed = 0
         self.counts: dict[str, int] = {}  # dropped or refused, by reason (for tests, scripts)
+
+    def warn(self, message: str, *args: Any) -> None:
+        """One log line, within the gate's budget for all clients together: a client that
+        reconnects again and again is a new client each time, so the per-client limit alone
+        would let it fill the log."""
+        with self._lock:
+            allowed = self._log_rate.take(time.monotonic())
+            suppressed = self._suppressed
+            if allowed:
+                self._suppressed = 0
+            else:
+                self._suppressed += 1
+        if allowed:
+            more = f" ({suppressed} more line(s) of the gate suppressed)" if suppressed else ""
+            log.warning(message + "%s", *args, more)
 
     def allow(self, host: str) -> None:
         """Also serve requests whose Host is ``host`` (e.g. the numeric address bound)."""
@@ -210,12 +306,13 @@ class Gate:
 
     # -- handshakes ----------------------------------------------------------------------
 
-    def _host_allowed(self, host_header: str) -> bool:
-        host = host_header.strip().lower()
-        if host.startswith("["):
-            name = host[1:].partition("]")[0]
-        else:
-            name = host.rpartition(":")[0] if host.count(":") == 1 else host
+    def _host_allowed(self, host_header: str, port: int) -> bool:
+        parts = split_host(host_header)
+        if parts is None:
+            return False
+        name, named_port = parts
+        if named_port is not None and named_port != port:
+            return False
         if name in self.hosts:
             return True
         if self.wildcard:
@@ -250,9 +347,24 @@ class Gate:
         return f"trisphere-token-{port}"
 
     def check_request(self, connection: ServerConnection, request: Request) -> Response | None:
-        """``process_request``: None lets the request through to viser; else the refusal."""
+        """``process_request``: None lets the request through to viser; else the refusal.
+
+        A request the checks cannot make sense of is refused with 400, in one log line."""
+        try:
+            return self._check_request(connection, request)
+        except Exception as exc:
+            return self._refuse(
+                connection,
+                http.HTTPStatus.BAD_REQUEST,
+                "malformed",
+                f"{type(exc).__name__}: {str(exc)[:60]}",
+                "400 Bad Request\n",
+            )
+
+    def _check_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        port = connection.local_address[1] if connection.local_address else 0
         hosts = request.headers.get_all("Host")
-        if len(hosts) != 1 or not self._host_allowed(hosts[0]):
+        if len(hosts) != 1 or not self._host_allowed(hosts[0], port):
             return self._refuse(
                 connection,
                 http.HTTPStatus.FORBIDDEN,
@@ -270,14 +382,26 @@ class Gate:
                 f"Origin {origins!r:.60}",
                 "403 Forbidden: requests from another site are refused.\n",
             )
-        port = connection.local_address[1] if connection.local_address else 0
         ok, from_url = self._token_presented(request, port)
         if not ok:
             return self._refuse(
                 connection, http.HTTPStatus.FORBIDDEN, "token", "no valid token", FORBIDDEN_TEXT
             )
-        websocket = request.headers.get("Upgrade", "").lower() == "websocket"
+        upgrades = request.headers.get_all("Upgrade")
+        if len(upgrades) > 1:
+            raise ValueError("more than one Upgrade header")
+        websocket = bool(upgrades) and upgrades[0].lower() == "websocket"
         if websocket:
+            with self._lock:
+                too_fast = not self._connect_rate.take(time.monotonic())
+            if too_fast:
+                return self._refuse(
+                    connection,
+                    http.HTTPStatus.TOO_MANY_REQUESTS,
+                    "connect rate",
+                    f"more than {CONNECT_RATE_PER_S:.0f} new connections a second",
+                    "429 Too Many Requests: too many new connections; try again in a moment.\n",
+                )
             with self._lock:
                 full = len(self._sessions) >= self.max_connections
                 if not full:
@@ -294,7 +418,7 @@ class Gate:
                     "connections; close a tab and reload.\n",
                 )
             if isinstance(connection, GatedConnection):
-                connection.session = session
+                connection.admit(session)
         elif from_url and isinstance(connection, GatedConnection):
             connection.set_cookie = (self.cookie_name(port), self.token or "")
         return None
@@ -335,7 +459,7 @@ class Gate:
             if due:
                 count, tally[0], tally[1] = int(tally[0]), 0, now
         if due:
-            log.warning("refused %d request(s) (HTTP %d); last: %s", count, status, detail)
+            self.warn("refused %d request(s) (HTTP %d); last: %s", count, status, detail)
         return connection.respond(status, text)
 
     # -- messages ------------------------------------------------------------------------
@@ -351,7 +475,7 @@ class Gate:
             session.rate_dropped += 1
             if session.rate_dropped >= KICK_AFTER_DROPS:
                 session.cut_off = True
-                log.warning(
+                self.warn(
                     "client %d: disconnected for flooding the lab (%d messages over the rate "
                     "limit within a second)",
                     session.number,
@@ -359,20 +483,22 @@ class Gate:
                 )
                 return None
             return self._drop(session, now, "over the message rate limit")
+        if not self._lab_rate.take(now):
+            return self._drop(session, now, "over the lab's message rate limit")
         if not isinstance(raw, bytes):
             return self._drop(session, now, "text frame")
         try:
             message = _DECODER.decode(raw)
         except msgspec.ValidationError as exc:
             return self._drop(session, now, f"{_message_type(raw)}: {str(exc)[:80]}")
-        except msgspec.DecodeError:
+        except Exception:  # undecodable, or a decoder limit such as nesting depth
             return self._drop(session, now, "undecodable message")
         if isinstance(message, _Camera):
             problem = _camera_problem(message)
             if problem is not None:
                 return self._drop(session, now, problem)
             session.handshake_done = True
-            return raw
+            return _ENCODER.encode(message)  # exactly the fields checked, nothing else
         if not session.handshake_done:
             return self._drop(session, now, "GUI update before the handshake")
         if set(message.updates) != {"value"}:
@@ -404,7 +530,7 @@ class Gate:
 
     def _log_drops(self, session: Session, now: float) -> None:
         since = now - session.logged if session.logged else 0.0
-        log.warning(
+        self.warn(
             "client %d: dropped %d message(s)%s; last: %s",
             session.number,
             session.dropped,
@@ -425,6 +551,66 @@ class GatedConnection(ServerConnection):
         super().__init__(*args, **kwargs)
         self.session: Session | None = None
         self.set_cookie: tuple[str, str] | None = None
+        self._watchdog: asyncio.Task[None] | None = None
+
+    def admit(self, session: Session) -> None:
+        """Become a served websocket (called on the event loop during the handshake)."""
+        self.session = session
+        self._watchdog = asyncio.get_running_loop().create_task(self._watch())
+
+    def _cut(self, why: str) -> None:
+        if self.session is not None and not self.session.cut_off:
+            self.session.cut_off = True
+            self.gate.warn("client %d: disconnected: %s", self.session.number, why)
+        if not self.transport.is_closing():
+            # No closing handshake: the client would keep the connection (and whatever it
+            # is doing) alive for the close timeout.
+            self.transport.abort()
+
+    async def _watch(self) -> None:
+        """Cut a client that never finishes its handshake or has stopped taking data."""
+        stalled_since: float | None = None
+        while not self.transport.is_closing():
+            await asyncio.sleep(WATCH_INTERVAL_S)
+            session = self.session
+            if session is None:
+                return
+            now = time.monotonic()
+            if not session.handshake_done and now - session.started > HANDSHAKE_TIMEOUT_S:
+                self._cut(f"no handshake within {HANDSHAKE_TIMEOUT_S:.0f} s")
+            # Flow control pauses writing while the client does not read what it is sent.
+            stalled_since = (stalled_since or now) if self.paused else None
+            if stalled_since is not None and now - stalled_since > STALLED_S:
+                self._cut(f"it has taken no data for {STALLED_S:.0f} s")
+
+    def data_received(self, data: bytes) -> None:
+        """Drop everything from a client that was cut off, and cut one that sends more bytes
+        in a second than a page ever does, before any of it is parsed."""
+        session = self.session
+        if session is not None:
+            if session.cut_off:
+                return
+            now = time.monotonic()
+            if now - session.frames_since >= 1.0:
+                session.frames, session.received, session.frames_since = 0, 0, now
+            session.received += len(data)
+            if session.received > MAX_BYTES_PER_S:
+                self._cut(f"more than {MAX_BYTES_PER_S // 1024} kB in a second")
+                return
+        super().data_received(data)
+
+    def process_event(self, event: Any) -> None:
+        """Count every frame, control frames and fragments too, before websockets acts on it."""
+        session = self.session
+        if session is not None and not session.cut_off:
+            now = time.monotonic()
+            if now - session.frames_since >= 1.0:
+                session.frames, session.received, session.frames_since = 0, 0, now
+            session.frames += 1
+            if session.frames > MAX_FRAMES_PER_S:
+                self._cut(f"more than {MAX_FRAMES_PER_S} frames in a second")
+                return
+        super().process_event(event)
 
     async def recv(self, decode: bool | None = None) -> Any:  # type: ignore[override]
         while True:
@@ -432,17 +618,13 @@ class GatedConnection(ServerConnection):
             passed = self.gate.filter(self.session, raw)
             if passed is not None:
                 return passed
-            if (
-                self.session is not None
-                and self.session.cut_off
-                and not self.transport.is_closing()
-            ):
-                # No closing handshake: a flooder would keep the connection (and its flood)
-                # alive for the close timeout. The transport is cut at once.
-                self.transport.abort()
+            if self.session is not None and self.session.cut_off:
+                self._cut("flooding the lab with messages")
 
     def connection_lost(self, exc: Exception | None) -> None:
         super().connection_lost(exc)
+        if self._watchdog is not None:
+            self._watchdog.cancel()
         self.gate.release(self)
 
 

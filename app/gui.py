@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -45,6 +46,7 @@ from app.worker import Worker
 log = logging.getLogger(__name__)
 
 PLOT_HZ = 15.0  # the plots must refresh at >= 10 Hz even on a busy machine; more costs browser CPU
+NOTICE_INTERVAL_S = 5.0  # at most one "not started" notice per page in this time
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
 PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
 PLOT_X_LABEL = "t - now (s)"  # x: simulated seconds before the current time
@@ -241,6 +243,7 @@ class LabGui:
         self._accepted: dict[str, Any] = {}  # last value applied, by control uuid
         self._specs: dict[str, tuple[Any, ControlSpec]] = {}  # uuid -> (handle, what it takes)
         self.downloads = Downloads()
+        self._told: dict[int, float] = {}  # client id -> when it was last notified
         snap = loop.latest
         gui = server.gui
 
@@ -590,6 +593,19 @@ class LabGui:
             )
             if refused is not None:
                 log.debug("download to client %d not started: %s", target.client_id, refused)
+                self._tell_once(target, "Download not started", refused)
+
+    def _tell_once(self, client: viser.ClientHandle, title: str, body: str) -> None:
+        """A notification to one page, at most one per NOTICE_INTERVAL_S (a page pressing a
+        button 200 times a second must not queue 200 notifications)."""
+        now = time.monotonic()
+        last = self._told.get(client.client_id, -math.inf)
+        if now - last < NOTICE_INTERVAL_S:
+            return
+        self._told[client.client_id] = now
+        while len(self._told) > 64:  # forget the oldest pages
+            self._told.pop(next(iter(self._told)))
+        client.add_notification(title, body, auto_close_seconds=5.0, color="yellow")
 
     # -- publishing ------------------------------------------------------------------------
 

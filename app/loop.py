@@ -56,6 +56,7 @@ PLOT_WINDOW_S = 10.0
 # New simulations (arena, wheels, start pose, preset) are built at most this often: a page
 # that changes the arena 100 times a second gets the latest one, not a queue of 100 builds.
 REBUILD_INTERVAL_S = 1.0
+RESET_INTERVAL_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,7 @@ class SimulationLoop(Worker):
         self._steps = 0
         self._total_steps = 0
         self._last_step_request = -math.inf  # wall time of the last StepOnce applied
+        self._last_reset = -math.inf
         # Model rebuilds: requests waiting for their turn, the build in progress (on a thread
         # of its own, so the running simulation keeps real time meanwhile) and when the last
         # one began.
@@ -509,9 +511,13 @@ class SimulationLoop(Worker):
                 self._anchor(now)
                 self._rtf.reset(now)
             case Reset():
-                self._preset = None
-                self._reset_sim()
-                self._after_reset()
+                # A reset costs a few milliseconds; a page pressing Reset 200 times a second
+                # gets one per RESET_INTERVAL_S (the robot was just put back anyway).
+                if now - self._last_reset >= RESET_INTERVAL_S:
+                    self._last_reset = now
+                    self._preset = None
+                    self._reset_sim()
+                    self._after_reset()
             case Rebuild() | SetStart() | RunPreset():
                 self._pending_rebuilds.append(request)
             case SetNetwork():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -301,6 +302,26 @@ class Lab:
         }
 
 
+def open_in_browser(url: str) -> str:
+    """Open ``url`` in the user's browser without putting it on a command line.
+
+    A browser started with the URL as an argument shows the token to every user of the
+    machine (``/proc/PID/cmdline``); a file only the user can read that redirects to the URL
+    does not, as Jupyter does it.
+    """
+    import html
+    import tempfile
+
+    fd, path = tempfile.mkstemp(prefix="trisphere-open-", suffix=".html")  # mode 0600
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(
+            f'<!doctype html><meta http-equiv="refresh" content="0;url={html.escape(url)}">'
+            f'<a href="{html.escape(url)}">Open the Trisphere lab</a>'
+        )
+    webbrowser.open(f"file://{path}")
+    return path
+
+
 def serve(
     host: str = "127.0.0.1",
     port: int = 8080,
@@ -331,8 +352,7 @@ def serve(
     print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
     if trace_dir is not None:
         print(f"Recording every trace as CSV in {trace_dir}", flush=True)
-    if open_browser:
-        webbrowser.open(lab.url)
+    opener = open_in_browser(lab.url) if open_browser else None
     try:
         while not done.wait(0.5):
             pass
@@ -341,3 +361,5 @@ def serve(
     finally:
         signal.signal(signal.SIGTERM, previous)
         lab.stop()
+        if opener is not None:
+            os.unlink(opener)  # it holds the token

@@ -38,6 +38,7 @@ sys.path.insert(0, str(ROOT))
 import websockets.exceptions  # noqa: E402
 
 from app.wsclient import (  # noqa: E402
+    CAMERA,
     ServedLab,
     SilentClient,
     ViserClient,
@@ -361,6 +362,79 @@ def probe_garbage(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[s
     return "900 messages (NaN/str/None/list values, undecodable bytes, share requests) in 5 s", ok
 
 
+def probe_unknown_fields(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[str, bool]:
+    i1 = user.find_gui("I1 left IR")
+    flat = frame({"type": "GuiUpdateMessage", "uuid": i1, "updates": {"value": 0}})
+    # The same frame with its value (the last byte) replaced by 2000 nested one-element lists;
+    # the length field is rewritten for the longer payload.
+    payload = flat[6:-1] + b"\x91" * 2000 + b"\x00"
+    nested = bytes([0x82, 0x80 | 126]) + len(payload).to_bytes(2, "big") + b"\0\0\0\0" + payload
+    sent = refused = 0
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:
+        try:
+            with SilentClient(t.url, handshake=False) as client:
+                client.send({**CAMERA, "extra": 1})
+                client.sock.sendall(nested)
+                sent += 2
+        except ConnectionError:
+            refused += 1  # more new connections per second than the lab takes (429)
+        time.sleep(0.02)
+    return (
+        f"{sent} messages (cameras with an unknown field, values nested 2000 deep), one "
+        f"connection each; {refused} connections refused with 429",
+        True,
+    )
+
+
+def probe_reconnect_bursts(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[str, bool]:
+    reset = user.find_gui("Reset")
+    press = frame({"type": "GuiUpdateMessage", "uuid": reset, "updates": {"value": True}})
+    connections = 0
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:
+        try:
+            with SilentClient(t.url) as client:
+                connections += 1
+                client.sock.sendall(press * 400)
+        except OSError:
+            pass
+    return f"{connections} connections, each pressing Reset 400 times at once", True
+
+
+def probe_ping_flood(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[str, bool]:
+    ping = bytes([0x89, 0x80]) + b"\0\0\0\0"
+    sent = connections = 0
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:
+        try:
+            with SilentClient(t.url) as client:
+                connections += 1
+                while time.monotonic() < end:
+                    client.sock.sendall(ping * 500)
+                    sent += 500
+        except OSError:
+            time.sleep(0.05)
+    return f"{sent / 5:,.0f} pings/s for 5 s over {connections} connection(s)", True
+
+
+def probe_slot_holders(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[str, bool]:
+    holders = [SilentClient(t.url, handshake=k % 2 == 0) for k in range(30)]
+    try:
+        refused = ws_status(lambda: ViserClient(t.url, keep=False))
+        freed = wait_for(
+            lambda: ws_status(lambda: ViserClient(t.url, keep=False)) == "accepted", 45.0, 1.0
+        )
+    finally:
+        for h in holders:
+            h.close()
+    return (
+        f"30 clients that never read (half never handshake): a new tab first {refused}, "
+        f"then admitted: {freed}",
+        freed,
+    )
+
+
 PROBES: dict[str, Callable[[Target, ViserClient, ViserClient], tuple[str, bool]]] = {
     "cross-origin websocket": probe_cross_origin,
     "DNS rebinding": probe_rebinding,
@@ -373,6 +447,10 @@ PROBES: dict[str, Callable[[Target, ViserClient, ViserClient], tuple[str, bool]]
     "45 MB messages": probe_big_messages,
     "connection flood": probe_connection_flood,
     "malformed values": probe_garbage,
+    "unknown fields, deep nesting": probe_unknown_fields,
+    "reconnect bursts": probe_reconnect_bursts,
+    "ping flood": probe_ping_flood,
+    "slot holders": probe_slot_holders,
 }
 
 

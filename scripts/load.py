@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
+import websockets.exceptions  # noqa: E402
 
 from app.wsclient import ServedLab, ViserClient, wait_for  # noqa: E402
 
@@ -78,11 +79,22 @@ def run_round(
         end = time.monotonic() + seconds
         try:
             while time.monotonic() < end:
-                c = ViserClient(url, keep=False)
+                try:
+                    c = ViserClient(url, keep=False)
+                except websockets.exceptions.InvalidStatus as exc:
+                    if exc.response.status_code != 429:
+                        raise
+                    refused[k] += 1  # the lab's limit on new connections per second
+                    time.sleep(0.2)
+                    continue
+                connected[k] += 1
                 time.sleep(0.2 + 0.1 * (k % 5))
                 c.close()
         except Exception as exc:
             errors.append(f"churner {k}: {exc!r}")
+
+    connected = [0] * churners
+    refused = [0] * churners
 
     watcher = spammers[-1]
     wait_for(lambda: not np.isnan(sim_time(watcher)), 5.0)  # a status push after clear()
@@ -114,6 +126,8 @@ def run_round(
     return {
         "rtf": round(rtf, 4),
         "slider_messages_per_s": round(sum(sent) / seconds),
+        "connections_per_s": round(sum(connected) / seconds, 1),
+        "connections_refused_429": sum(refused),
         "errors": errors,
         "in_sync": synced,
     }

@@ -382,3 +382,99 @@ def test_download_spam_from_a_page_that_never_reads(lab: Lab) -> None:
         with reader._lock:
             parts = [m for m in reader.messages if m.get("type") == "FileTransferPart"]
         assert sum(len(m["content"]) for m in parts) >= size
+
+
+# -- found in review: each of these once put a traceback in the log or held a slot for good ----
+
+
+def test_unknown_fields_and_nesting_are_dropped_before_viser(
+    lab: Lab, caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]
+) -> None:
+    caplog.set_level(logging.WARNING)
+    with ViserClient(lab.url) as client:
+        i1 = client.find_gui("I1 left IR")
+        client.send({**CAMERA, "extra": 1})  # viser's own decoder fails on unknown fields
+        # A value nested 2000 lists deep (msgpack 0x91: an array of one), about 2 KB.
+        flat = msgspec.msgpack.encode(
+            {"type": "GuiUpdateMessage", "uuid": i1, "updates": {"value": 0}}
+        )
+        client.ws.send(flat[:-1] + b"\x91" * 2000 + b"\x00")
+        client.send({"type": "GuiUpdateMessage", "uuid": i1, "updates": {"value": 0.1}, "x": 1})
+        time.sleep(0.5)
+        client.set_value(i1, -0.25)
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == -0.25)
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err + caplog.text
+    assert lab.gate.counts["ViewerCameraMessage"] == 1
+    # The nested one is refused by type before it is parsed; naming it for the log needs an
+    # untyped parse, which hits the nesting limit, so the log calls it undecodable.
+    assert lab.gate.counts["GuiUpdateMessage"] == 1 and lab.gate.counts["undecodable"] == 1
+
+
+def test_malformed_handshakes_get_one_line_not_a_traceback(
+    lab: Lab, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.WARNING)
+    with socket.create_connection(("127.0.0.1", lab.port), timeout=10) as sock:
+        sock.sendall(
+            (
+                f"GET /?token={lab.token} HTTP/1.1\r\nHost: 127.0.0.1:{lab.port}\r\n"
+                "Upgrade: websocket\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+            ).encode()
+        )
+        assert sock.recv(100).startswith(b"HTTP/1.1 400")
+    assert "Traceback" not in caplog.text
+    # Host forms no browser sends: another port, junk after the name, a bare IPv6 address.
+    for host in (f"127.0.0.1:{lab.port + 1}", "[localhost]evil.com", "localhost:evil", "::1"):
+        assert get(lab, f"/?token={lab.token}", {"Host": host}).status == 403, host
+
+
+def test_silent_and_stalled_clients_lose_their_slot(lab: Lab, monkeypatch) -> None:
+    """30 clients that never send their handshake, or never read, used to hold their
+    connection slots for good: a token holder could lock everyone else out."""
+    monkeypatch.setattr(gate, "HANDSHAKE_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(gate, "STALLED_S", 2.0)
+    mute = SilentClient(lab.url, handshake=False)
+    stalled = SilentClient(lab.url)
+    try:
+        assert wait_for(lambda: lab.gate.connections == 2, 2.0)
+        assert wait_for(lambda: lab.gate.connections == 1, 5.0)  # the mute one is gone
+        # The one that never reads stops taking the scene and plots within seconds.
+        assert wait_for(lambda: lab.gate.connections == 0, 15.0)
+    finally:
+        mute.close()
+        stalled.close()
+
+
+def test_a_ping_flood_is_cut_off(lab: Lab) -> None:
+    with SilentClient(lab.url) as flooder:
+        ping = bytes([0x89, 0x80]) + b"\0\0\0\0"  # an empty masked ping frame
+        with pytest.raises(OSError):
+            for _ in range(200):
+                flooder.sock.sendall(ping * 100)
+                time.sleep(0.001)
+            time.sleep(0.5)
+            flooder.sock.sendall(ping)
+            flooder.sock.recv(1 << 20)
+            flooder.sock.sendall(ping)
+    assert wait_for(lambda: lab.gate.connections == 0, 3.0)
+
+
+def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
+    """Each new websocket is sent the whole scene; a client reconnecting in a loop gets 429
+    beyond CONNECT_RATE_PER_S, and its refusals and drops stay within the log's budget."""
+    caplog.set_level(logging.WARNING, logger="app.gate")
+    statuses = []
+    start = time.monotonic()
+    for _ in range(int(gate.CONNECT_BURST) + 20):
+        try:
+            with SilentClient(lab.url, handshake=False) as client:
+                client.send({**CAMERA, "extra": 1})  # one dropped message per connection
+            statuses.append(101)
+        except ConnectionError as exc:
+            statuses.append(429 if "429" in str(exc) else 0)
+    elapsed = time.monotonic() - start
+    assert statuses.count(429) >= 10 and 0 not in statuses
+    lines = [r for r in caplog.records if r.name == "app.gate"]
+    assert len(lines) <= gate.LOG_BURST + gate.LOG_LINES_PER_S * (elapsed + 2)

@@ -455,3 +455,21 @@ def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
         assert simulated / elapsed == pytest.approx(1.0, abs=0.05)
     finally:
         client.close()
+
+
+def test_open_in_browser_keeps_the_token_off_the_command_line(monkeypatch) -> None:
+    import os
+    import stat
+
+    from app import server
+
+    opened: list[str] = []
+    monkeypatch.setattr(server.webbrowser, "open", opened.append)
+    path = server.open_in_browser("http://127.0.0.1:8080/?token=secret")
+    try:
+        assert opened == [f"file://{path}"] and "secret" not in opened[0]
+        assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+        with open(path) as f:
+            assert "url=http://127.0.0.1:8080/?token=secret" in f.read()
+    finally:
+        os.unlink(path)

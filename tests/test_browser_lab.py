@@ -109,10 +109,15 @@ def test_a_plot_updates(lab_page) -> None:
     # The oscillator's plot changes all the time (its neurons run in every mode).
     cpg = page.locator(".uplot", has_text="CPG hidden neurons")
     cpg.locator("canvas").first.wait_for(timeout=10_000)
+    # A software-rendered page on a busy machine may skip frames: the chart must change
+    # within a few seconds (it is pushed at 15 Hz), not within one fixed interval.
     first = cpg.screenshot()
-    time.sleep(1.5)
-    second = cpg.screenshot()
-    assert first != second
+    changed = False
+    deadline = time.monotonic() + 10.0
+    while not changed and time.monotonic() < deadline:
+        page.wait_for_timeout(500)
+        changed = cpg.screenshot() != first
+    assert changed
     legend = page.locator(".uplot").first.inner_text()
     assert "I1" in legend and "I5" in legend
     # The x axis is simulated seconds before now, not a date: hovering near the right edge

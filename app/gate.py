@@ -171,42 +171,14 @@ def _message_type(raw: bytes) -> str:
 # -- per-client state ------------------------------------------------------------------------
 
 
-@dataclass
-class Session:
-    """What the gate knows of one websocket client."""
-
-    number: int
-    tokens: float = FIRST_BURST
-    refilled: float = field(default_factory=time.monotonic)
-    started: float = field(default_factory=time.monotonic)
-    frames: int = 0  # frames received in the current second
-    received: int = 0  # bytes received in the current second
-    frames_since: float = field(default_factory=time.monotonic)
-    handshake_done: bool = False  # the first valid camera message has arrived
-    dropped: int = 0  # since the last log line
-    rate_dropped: int = 0  # since the last log line, for the rate alone
-    total_dropped: int = 0
-    reason: str = ""
-    logged: float = 0.0
-    cut_off: bool = False  # disconnected for flooding: the rest of its frames are ignored
-
-    def take(self, now: float) -> bool:
-        """One message of the rate budget (token bucket); False when it is spent."""
-        self.tokens = min(BURST, self.tokens + (now - self.refilled) * RATE_PER_S)
-        self.refilled = now
-        if self.tokens < 1.0:
-            return False
-        self.tokens -= 1.0
-        return True
-
-
 class _Bucket:
-    """A token bucket shared by every client (thread-safe enough: the event loop is its only
-    user)."""
+    """A token bucket: ``rate`` tokens a second, at most ``burst`` saved up (used on the event
+    loop only)."""
 
-    def __init__(self, rate: float, burst: float) -> None:
+    def __init__(self, rate: float, burst: float, start: float | None = None) -> None:
         self.rate, self.burst = rate, burst
-        self.tokens, self.refilled = burst, time.monotonic()
+        self.tokens = burst if start is None else start
+        self.refilled = time.monotonic()
 
     def take(self, now: float) -> bool:
         self.tokens = min(self.burst, self.tokens + (now - self.refilled) * self.rate)
@@ -215,6 +187,24 @@ class _Bucket:
             return False
         self.tokens -= 1.0
         return True
+
+
+@dataclass
+class Session:
+    """What the gate knows of one websocket client."""
+
+    number: int
+    rate: _Bucket = field(default_factory=lambda: _Bucket(RATE_PER_S, BURST, FIRST_BURST))
+    started: float = field(default_factory=time.monotonic)
+    frames: int = 0  # frames received in the current second
+    received: int = 0  # bytes received in the current second
+    frames_since: float = field(default_factory=time.monotonic)
+    handshake_done: bool = False  # the first valid camera message has arrived
+    dropped: int = 0  # since the last log line
+    rate_dropped: int = 0  # since the last log line, for the rate alone
+    reason: str = ""
+    logged: float = 0.0
+    cut_off: bool = False  # disconnected for flooding: the rest of its frames are ignored
 
 
 def split_host(value: str) -> tuple[str, int | None] | None:
@@ -471,7 +461,7 @@ class Gate:
         if session.cut_off:
             return None
         now = time.monotonic()
-        if not session.take(now):
+        if not session.rate.take(now):
             session.rate_dropped += 1
             if session.rate_dropped >= KICK_AFTER_DROPS:
                 session.cut_off = True
@@ -517,7 +507,6 @@ class Gate:
 
     def _drop(self, session: Session, now: float, reason: str) -> None:
         session.dropped += 1
-        session.total_dropped += 1
         session.reason = reason
         with self._lock:
             key = reason.split(":", 1)[0]

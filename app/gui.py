@@ -474,25 +474,22 @@ class LabGui:
     def _describe_controls(self) -> None:
         """What every control accepts from a page (see :meth:`check_update`)."""
 
-        def spec(handle: Any, kind: str, control: str | None = None, **kw: Any) -> None:
-            self._specs[handle._impl.uuid] = (
-                handle,
-                ControlSpec(handle.label, kind, control, **kw),
-            )
+        def spec(handle: Any, kind: str, **kw: Any) -> None:
+            self._specs[handle._impl.uuid] = (handle, ControlSpec(handle.label, kind, **kw))
 
         for name, slider in self.inputs.items():
-            spec(slider, "number", name, lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
-        spec(self.speed, "number", "speed", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
-        spec(self.arena, "choice", "arena", choices=self.arenas)
-        spec(self.wheels, "choice", "wheels", choices=self.wheel_models)
-        spec(self.posture, "choice", "start", choices=START_POSTURES)
-        spec(self.controller_kind, "choice", "network", choices=tuple(CONTROLLER_CHOICES))
+            spec(slider, "number", lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
+        spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
+        spec(self.arena, "choice", choices=self.arenas)
+        spec(self.wheels, "choice", choices=self.wheel_models)
+        spec(self.posture, "choice", choices=START_POSTURES)
+        spec(self.controller_kind, "choice", choices=tuple(CONTROLLER_CHOICES))
         for handle in (self.start_x, self.start_y):
             spec(handle, "number", lo=-POSE_RANGE_M, hi=POSE_RANGE_M)
         spec(self.start_yaw, "number", lo=-180.0, hi=180.0)
-        spec(self.autonomous, "bool", "autonomous")
+        spec(self.autonomous, "bool")
         for box in (*self.remove.values(), self.optional):
-            spec(box, "bool", "network")
+            spec(box, "bool")
         for box in (self.custom_pose, self.follow, self.show_rays, self.show_trail, self.shadows):
             spec(box, "bool")
         buttons = (self.play, self.step, self.reset, self.apply_start, self.stop_preset)

@@ -27,7 +27,6 @@ from app.presets import PRESETS, Preset, inputs_at, phase_at
 from app.protocols import SimulationLike
 from app.requests import (
     INPUT_NAMES,
-    REBUILDS,
     Rebuild,
     Request,
     Reset,
@@ -266,10 +265,7 @@ class SimulationLoop(Worker):
                 pass
             for request in coalesce(batch):
                 try:
-                    if isinstance(request, REBUILDS):
-                        self._pending_rebuilds.append(request)
-                    else:
-                        self._apply(request)
+                    self._apply(request)
                 except Exception:  # a request that fails must not kill the loop
                     log.exception("request failed")
             try:
@@ -423,7 +419,12 @@ class SimulationLoop(Worker):
             self._building = None
             settings, preset, i4 = self._folded
             try:
-                self.sim = self._adopt(building.result(), settings)
+                sim = building.result()
+                if self.settings.network != settings.network:
+                    # The controller was changed while the model was being built.
+                    settings = replace(settings, network=self.settings.network)
+                    sim.controller = self._make_controller(settings.network)
+                self.sim = self._adopt(sim, settings)
                 self.settings = settings
             except Exception as exc:  # e.g. an arena the robot package does not offer after all
                 log.warning("could not build the simulation for %s: %s", settings, exc)

@@ -141,14 +141,12 @@ def _choice(what: str, value: Any, choices: Sequence[str]) -> str:
 class ControlSpec:
     """What one GUI control accepts from a page, checked before viser or any other tab sees it.
 
-    ``control`` names the :func:`sanitize` control whose request the value becomes (None for
-    controls that only change the view). Kinds: "number" (finite, clamped to [lo, hi]), "bool",
-    "choice" (one of ``choices``), "button" (a press: true).
+    Kinds: "number" (finite, clamped to [lo, hi]), "bool", "choice" (one of ``choices``),
+    "button" (a press: true).
     """
 
     label: str
     kind: str
-    control: str | None = None
     lo: float = -math.inf
     hi: float = math.inf
     choices: tuple[str, ...] = ()

@@ -32,7 +32,6 @@ from app.scene import SCENE_HZ, ScenePublisher
 
 log = logging.getLogger(__name__)
 
-LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 # How long a thread may hold the interpreter before another one gets its turn (Python's
 # default is 5 ms). Under a flood the event loop and the GUI threads are busy; with 1 ms the
 # simulation thread gets the interpreter back sooner and its periods run at most ~10 ms late
@@ -207,7 +206,7 @@ class Lab:
             divergence_errors=self._divergence_errors,
             trace_dir=self._trace_dir,
         )
-        if self.host not in LOCAL_HOSTS:
+        if not addresses.is_loopback(self.host):
             log.warning(
                 "serving on %s: anyone who can reach this machine on that interface can "
                 "see and control the lab",

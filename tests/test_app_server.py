@@ -473,3 +473,22 @@ def test_open_in_browser_keeps_the_token_off_the_command_line(monkeypatch) -> No
             assert "url=http://127.0.0.1:8080/?token=secret" in f.read()
     finally:
         os.unlink(path)
+
+
+def test_a_controller_chosen_while_a_model_builds_is_kept() -> None:
+    from app.requests import Rebuild, SetNetwork
+
+    def slow(settings, controller):
+        time.sleep(0.3)  # a model that takes a while to build, on the builder thread
+        return toy_factory(settings, controller)
+
+    lab = make_lab(make_simulation=slow)
+    try:
+        lab.loop.submit(Rebuild(arena="corner"))
+        time.sleep(0.1)
+        lab.loop.submit(SetNetwork("braitenberg"))
+        assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 3.0)
+        assert lab.loop.latest.settings.network.kind == "braitenberg"
+        assert "Braitenberg" in lab.loop.latest.controller_name
+    finally:
+        lab.stop()

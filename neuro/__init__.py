@@ -4,13 +4,21 @@ The modular network of Manoonpong et al. (CLAWAR 2013): MRC, VRN, CPG and PSN, w
 I1..I5 and motor neurons M1..M7. See :mod:`neuro.weights` for every number and its source.
 """
 
-from neuro.controller import CONTROL_HZ, MODULES, Braitenberg, Controller
+from neuro.controller import (
+    CONTROL_HZ,
+    KINDS,
+    MODULES,
+    Braitenberg,
+    Controller,
+    make_controller,
+)
 from neuro.network import Network, Neuron, Synapse
 from neuro.weights import INPUTS, MOTORS
 
 __all__ = [
     "CONTROL_HZ",
     "INPUTS",
+    "KINDS",
     "MODULES",
     "MOTORS",
     "Braitenberg",
@@ -18,4 +26,5 @@ __all__ = [
     "Network",
     "Neuron",
     "Synapse",
+    "make_controller",
 ]

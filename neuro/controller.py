@@ -53,6 +53,38 @@ def _check_inputs(inputs: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(x, _LOW), _HIGH)
 
 
+KINDS = {
+    "network": "network",
+    "no-memory": "network without MRC memory",
+    "braitenberg": "Braitenberg",
+}
+"""The controllers the lab and the experiments compare, by kind (the one name used in code,
+on the command line and in tables) with the label shown in the page and in figures:
+the paper's network; the same network without the MRC's recurrent synapses (its memory:
+``Controller(mrc_memory=False)``); and the memoryless Braitenberg baseline."""
+
+
+def make_controller(kind: str = "network", **options) -> Controller | Braitenberg:
+    """A fresh controller of ``kind`` (a key of :data:`KINDS`). ``options`` go to
+    :class:`Controller` (``without``, ``optional_synapses``); Braitenberg takes none."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown controller {kind!r}; choose from {', '.join(KINDS)}")
+    if kind == "braitenberg":
+        if options:
+            raise ValueError(f"the Braitenberg baseline takes no options, got {sorted(options)}")
+        return Braitenberg()
+    return Controller(mrc_memory=kind == "network", **options)
+
+
+def _check_state(outputs: Sequence[float] | np.ndarray, n: int) -> np.ndarray:
+    x = np.asarray(outputs, dtype=float).reshape(-1)
+    if x.shape != (n,):
+        raise ValueError(f"expected {n} neuron outputs, got {x.shape[0]}")
+    if not np.isfinite(x).all():
+        raise ValueError("neuron outputs must be finite numbers")
+    return x
+
+
 class Controller:
     """The paper's network: inputs I1..I5, hidden neurons H1..H38, motor neurons M1..M7.
 
@@ -106,10 +138,16 @@ class Controller:
         self.groups["motor"] = weights.MOTORS
 
     @property
+    def kind(self) -> str:
+        """``"network"``, or ``"no-memory"`` without the MRC's recurrent synapses (see
+        :data:`KINDS`)."""
+        return "network" if self.mrc_memory else "no-memory"
+
+    @property
     def name(self) -> str:
+        """The kind's label, followed by the modules removed (``"network without VRN+CPG"``)."""
         removed = f" without {'+'.join(sorted(self.without))}" if self.without else ""
-        memory = "" if self.mrc_memory else " without MRC recurrence"
-        return "MRC network" + removed + memory
+        return KINDS[self.kind] + removed
 
     @property
     def neurons(self) -> tuple[str, ...]:
@@ -134,6 +172,12 @@ class Controller:
     def reset(self) -> None:
         """Restore the initial state (CPG restarts from its small seed state)."""
         self.network.reset()
+
+    def set_state(self, outputs: Sequence[float] | np.ndarray) -> None:
+        """Put every neuron's output back to ``outputs`` (in the order of :attr:`neurons`, as
+        :attr:`output` gives them): the network's whole state, so the next :meth:`step`
+        continues exactly as it would have from there."""
+        self.network.output[:] = _check_state(outputs, len(self.network.names))
 
     def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
         """One control update. Returns M1..M7 as an array of shape (7,) in [-1, 1].
@@ -162,6 +206,7 @@ class Braitenberg:
     gets stuck").
     """
 
+    kind = "braitenberg"
     name = "Braitenberg"
     groups: dict[str, tuple[str, ...]] = {"input": weights.INPUTS, "motor": weights.MOTORS}
     optional_synapses = False
@@ -201,6 +246,12 @@ class Braitenberg:
     def reset(self) -> None:
         self._motors[:] = 0.0
         self._inputs[:] = 0.0
+
+    def set_state(self, outputs: Sequence[float] | np.ndarray) -> None:
+        """As :meth:`Controller.set_state`: inputs then motors, as :attr:`output`."""
+        x = _check_state(outputs, 12)
+        self._inputs[:] = x[:5]
+        self._motors[:] = x[5:]
 
     def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
         """One update, with the inputs checked and clamped as in :meth:`Controller.step`."""

@@ -7,7 +7,8 @@
 
 from robot.mapping import WHEEL_NEURON
 from robot.model import ARENAS, WHEEL_MODELS, ArenaConfig, RobotParams, build_spec
-from robot.simulation import ModelError, Simulation, SimulationDiverged, Trace
+from robot.simulation import ModelError, Simulation, SimulationDiverged
+from robot.trace import Trace
 
 __all__ = [
     "ARENAS",

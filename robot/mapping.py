@@ -59,6 +59,8 @@ and the front legs within their gait band; otherwise "transforming".
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from robot.model import RobotParams
@@ -71,7 +73,6 @@ LID_NEURON = 6  # M7
 #: Positive wheel joint speed pushes the robot clockwise (along -tangential) on every leg;
 #: forward is clockwise for the left wheel and counter-clockwise for the right one.
 WHEEL_SIGN = np.array([1.0, 1.0, -1.0])
-WHEEL_SIGN_LIST = WHEEL_SIGN.tolist()
 WHEEL_DEADBAND = 0.02
 #: Leg swing per unit of leg neuron around the stance (rad). The CPG's +-0.9 gives +-18 deg.
 LEG_SWING = 0.35
@@ -87,6 +88,11 @@ RETRACT_TOLERANCE = 0.12
 UPRIGHT_TOLERANCE = np.radians(35.0)
 LID_CLOSED_M = 0.9
 LID_TOLERANCE = 0.1  # rad
+COS_UPRIGHT = float(np.cos(UPRIGHT_TOLERANCE))
+#: The wheels held by the brake while legged: the front ones (the rear one rolls freely).
+FRONT_WHEELS = np.array([False, True, True])
+LEG_NEURON_LIST = list(LEG_NEURON)
+WHEEL_NEURON_LIST = list(WHEEL_NEURON)
 
 
 def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
@@ -98,30 +104,69 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
     return np.where(m <= LEG_GAIT_LIMIT, gait, at_limit * (1.0 - frac))
 
 
-def leg_target_scalar(m: float, p: RobotParams) -> float:
-    """:func:`leg_target` for one leg neuron output (plain float, for the control loop)."""
-    if m <= LEG_GAIT_LIMIT:
-        return p.leg_stance_angle - LEG_SWING * m
-    at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
-    return at_limit * (1.0 - min(1.0, (m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT)))
-
-
-def lid_target(m7: float, p: RobotParams) -> float:
+def lid_target(m7: np.ndarray | float, p: RobotParams) -> np.ndarray:
     """Body hinge target (rad) for M7."""
-    frac = (LID_CLOSED_M - m7) / (2 * LID_CLOSED_M)
-    return min(1.0, max(0.0, frac)) * p.lid_open_angle
+    frac = (LID_CLOSED_M - np.asarray(m7, dtype=float)) / (2 * LID_CLOSED_M)
+    return np.clip(frac, 0.0, 1.0) * p.lid_open_angle
 
 
-def wheel_controls(m: np.ndarray, p: RobotParams, brake: np.ndarray | None = None):
+def wheel_controls(
+    m: np.ndarray, p: RobotParams, brake: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Controls of the ``*_drive`` and ``*_damp`` actuators for wheel neurons ``m`` (rear,
-    left, right). ``brake`` (bool per wheel) holds a wheel whose command is zero."""
-    m = np.where(np.abs(m) < WHEEL_DEADBAND, 0.0, np.asarray(m, dtype=float))
-    target = -m * WHEEL_SIGN * p.wheel_speed_max
+    left, right; any leading batch shape). ``brake`` (bool per wheel) holds a wheel whose
+    command is zero."""
+    m = np.asarray(m, dtype=float)
+    m = np.where(np.abs(m) < WHEEL_DEADBAND, 0.0, m)
     damp = p.wheel_gain * np.abs(m)
-    drive = damp * target
+    drive = -damp * m * WHEEL_SIGN * p.wheel_speed_max
     if brake is not None:
         damp = np.where(brake & (m == 0.0), p.wheel_brake_gain, damp)
     return drive, damp
+
+
+@dataclass(frozen=True)
+class Commands:
+    """Actuator controls of one control period (leading batch shape allowed)."""
+
+    leg: np.ndarray  # (..., 3) leg joint targets, rad (rear, left, right)
+    lid: np.ndarray  # (...,) body hinge target, rad
+    drive: np.ndarray  # (..., 3) wheel feed-forward controls
+    damp: np.ndarray  # (..., 3) wheel speed-loop gains
+
+
+def commands(
+    motors: np.ndarray,
+    leg_previous: np.ndarray,
+    pots: np.ndarray,
+    accel: np.ndarray,
+    legged: np.ndarray | bool,
+    p: RobotParams,
+    control_hz: float,
+) -> Commands:
+    """The whole mapping of one control period: motor neurons M1..M7 (``(..., 7)``) to the
+    actuators, given the previous leg targets, the potentiometers (``(..., 3)``), the
+    accelerometer (``(..., 3)``, body frame) and whether the robot is legged (I3 > 0.5), as
+    described in the module docstring (slew limit, extension lead, upright gate, brake)."""
+    mo = np.asarray(motors, dtype=float)
+    prev = np.asarray(leg_previous, dtype=float)
+    pots = np.asarray(pots, dtype=float)
+    step_max = LEG_SLEW / control_hz
+    cmd = leg_target(mo[..., LEG_NEURON_LIST], p)
+    new = prev + np.clip(cmd - prev, -step_max, step_max)
+    new = np.where(new > prev, np.minimum(new, pots + LEG_EXTEND_LEAD), new)
+    lid = np.asarray(lid_target(mo[..., LID_NEURON], p), dtype=float)
+    closed = pots.max(axis=-1) < RETRACT_TOLERANCE
+    opening = (lid > 0.0) | (new > prev).any(axis=-1)
+    a = np.asarray(accel, dtype=float)
+    norm = np.linalg.norm(a, axis=-1)
+    tilted = a[..., 2] < COS_UPRIGHT * np.where(norm > 0.0, norm, 1.0)
+    hold = closed & opening & tilted
+    new = np.where(hold[..., None], np.minimum(new, prev), new)
+    lid = np.where(hold, 0.0, lid)
+    brake = np.asarray(legged)[..., None] & FRONT_WHEELS
+    drive, damp = wheel_controls(mo[..., WHEEL_NEURON_LIST], p, brake)
+    return Commands(new, lid, drive, damp)
 
 
 def proximity(distance: np.ndarray, p: RobotParams) -> np.ndarray:

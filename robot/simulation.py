@@ -8,8 +8,10 @@ map its motor neurons onto the actuators, then advance the physics by
 
 from __future__ import annotations
 
-import io
+import dataclasses
+import hashlib
 import math
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -17,6 +19,7 @@ import mujoco
 import numpy as np
 
 from robot import mapping
+from robot import trace as tr
 from robot.model import (
     LEG_NAMES,
     WALL_BIT,
@@ -36,8 +39,12 @@ DEFAULT_INPUTS = {
 }
 #: Controller updates run before t = 0 so its outputs have settled on the start inputs.
 CONTROLLER_WARMUP_STEPS = 5
-#: IR noise samples drawn at a time.
+#: IR noise samples drawn at a time. Block ``b`` of a run comes from the generator seeded with
+#: ``(seed, b)``, so the noise of any control period follows from the seed and the period's
+#: index alone, and a restored run draws the same noise as the original.
 NOISE_BLOCK = 1024
+#: The MuJoCo state a trace row keeps: everything ``mj_step`` integrates from.
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 class SimulationDiverged(RuntimeError):
@@ -47,87 +54,6 @@ class SimulationDiverged(RuntimeError):
 class ModelError(ValueError):
     """The robot model cannot be built: a mesh file of ``static_models/`` is missing or
     unreadable, or MuJoCo refuses the model."""
-
-
-class Trace:
-    """Recorded signals, one row per control period.
-
-    Attributes (N rows): ``time`` (N,) s; ``inputs`` (N, 5) I1..I5; ``motors`` (N, 7)
-    M1..M7; ``pose`` (N, 3) x, y (m), yaw (rad); ``ir_distance`` (N, 2) left, right (m,
-    -1 = nothing in range); ``proximity`` (N, 2); ``leg_angle`` (N, 3) rear, left, right (rad);
-    ``lid_angle`` (N,) rad; ``activity`` (N, K) outputs of the neurons named in ``neurons``.
-    All are views of one preallocated array that grows by doubling.
-    """
-
-    #: Column slices of the fields in the underlying array.
-    FIELDS = {
-        "time": 0,
-        "inputs": slice(1, 6),
-        "motors": slice(6, 13),
-        "pose": slice(13, 16),
-        "ir_distance": slice(16, 18),
-        "proximity": slice(18, 20),
-        "leg_angle": slice(20, 23),
-        "lid_angle": 23,
-    }
-    _FIXED = 24
-
-    def __init__(self, neurons: Sequence[str] = ()) -> None:
-        self.clear(neurons)
-
-    def clear(self, neurons: Sequence[str] = ()) -> None:
-        self.neurons = tuple(neurons)
-        self._n = 0
-        self._arr = np.zeros((256, self._FIXED + len(self.neurons)))
-
-    def _row(self) -> np.ndarray:
-        if self._n == len(self._arr):
-            self._arr = np.concatenate([self._arr, np.zeros_like(self._arr)])
-        row = self._arr[self._n]
-        self._n += 1
-        return row
-
-    def __len__(self) -> int:
-        return self._n
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        if name == "activity":
-            return self._arr[: self._n, self._FIXED :]
-        if name in Trace.FIELDS:
-            return self._arr[: self._n, Trace.FIELDS[name]]
-        raise AttributeError(name)
-
-    def columns(self) -> list[str]:
-        cols = [
-            "time",
-            *(f"I{i}" for i in range(1, 6)),
-            *(f"M{i}" for i in range(1, 8)),
-            "x",
-            "y",
-            "yaw",
-            "ir_left",
-            "ir_right",
-            "prox_left",
-            "prox_right",
-            *(f"leg_{n}" for n in LEG_NAMES),
-            "lid",
-        ]
-        return cols + [f"act_{n}" for n in self.neurons]
-
-    def to_array(self) -> np.ndarray:
-        """All signals as one (N, C) array in the order of :meth:`columns` (a copy)."""
-        return self._arr[: self._n].copy()
-
-    def to_csv(self, path: str | None = None) -> str:
-        """The trace as CSV text (written to ``path`` if given)."""
-        buf = io.StringIO()
-        buf.write(",".join(self.columns()) + "\n")
-        np.savetxt(buf, self._arr[: self._n], delimiter=",", fmt="%.6g")
-        text = buf.getvalue()
-        if path is not None:
-            with open(path, "w") as f:
-                f.write(text)
-        return text
 
 
 class Simulation:
@@ -190,8 +116,9 @@ class Simulation:
         self.substeps = max(1, round(1.0 / (self.control_hz * self.model.opt.timestep)))
         self._controller = neuro.Controller() if controller is None else controller
         self.ir_drives_inputs = False
-        self.trace = Trace()
         self._index_model()
+        self.fingerprint = _fingerprint(self.spec, self.model)
+        self.trace = self._new_trace()
         self.reset()
 
     # ------------------------------------------------------------------ setup
@@ -221,9 +148,20 @@ class Simulation:
         self._q_lid = int(m.jnt_qposadr[m.joint("body_hinge").id])
         self._wall_geom = (m.geom_bodyid == 0) & ((m.geom_contype & WALL_BIT) != 0)
         self._has_walls = bool(self._wall_geom.any())
-        #: Wheels held by the brake while legged (the front ones; the rear one rolls freely).
-        self._brake = [name != "rear" for name in LEG_NAMES]
-        self._cos_upright = math.cos(mapping.UPRIGHT_TOLERANCE)
+        self._wall_ids = np.flatnonzero(self._wall_geom)
+        # Trace columns of the sensors, in the model's leg order (rear, left, right).
+        legs = [f"leg_{tr.MOTORS[k]}_rad" for k in mapping.LEG_NEURON]
+        wheels = [f"wheel_{tr.MOTORS[k]}_rad_s" for k in mapping.WHEEL_NEURON]
+        self._sensor_columns = ["ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p", *legs,
+                                "lid_M7_rad", *wheels]  # fmt: skip
+        self._mj_state_size = mujoco.mj_stateSize(m, STATE_SPEC)
+        # State of a row: MuJoCo's, the sensor readings, the noise index, walls touched.
+        self._state_layout = {
+            "mujoco": self._mj_state_size,
+            "sensordata": m.nsensordata,
+            "noise_index": 1,
+            "walls_touching": len(self._wall_ids),
+        }
 
     @property
     def inputs(self) -> np.ndarray:
@@ -250,11 +188,20 @@ class Simulation:
         self._warm_up()
         self._clear_trace()
 
-    def _clear_trace(self) -> None:
+    def _new_trace(self) -> tr.Trace:
         names = getattr(self._controller, "neurons", None)
         if names is None:
             names = tuple(self._controller.activity)
-        self.trace.clear(tuple(names))
+        neurons = tr.neuron_columns(names)
+        trace = tr.Trace(neurons, sum(self._state_layout.values()), self.metadata())
+        self._row_index = np.array([trace.index[n] for n in (*tr.INPUTS, *neurons)], dtype=int)
+        names = tuple(names)
+        self._ctrl_order = np.array([names.index(n) for n in (*tr.INPUTS, *neurons)], dtype=int)
+        self._sensor_index = [trace.index[c] for c in self._sensor_columns]
+        return trace
+
+    def _clear_trace(self) -> None:
+        self.trace = self._new_trace()
 
     def _warm_up(self) -> None:
         for _ in range(CONTROLLER_WARMUP_STEPS):
@@ -265,7 +212,6 @@ class Simulation:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         self.inputs = np.array(DEFAULT_INPUTS[self.start], dtype=float)
-        self._rng = np.random.default_rng(self.seed)
         self._set_posture(self.start_pose)
         self._controller.reset()
         self._motors = np.zeros(7)
@@ -273,8 +219,9 @@ class Simulation:
         self._clear_trace()
         self._wall_contacts = 0
         self._walls_touching: set[int] = set()
+        self._noise_index = 0
+        self._noise_block = -1
         self._noise_buf: list[list[float]] = []
-        self._noise_i = 0
         self._warnings = self._warning_count()
 
     def _set_posture(self, pose: Sequence[float]) -> None:
@@ -289,7 +236,7 @@ class Simulation:
         d.qpos[self._q_leg] = legs
         d.qpos[self._q_lid] = lid
         d.qvel[:] = 0.0
-        self._leg_tgt = legs.tolist()
+        self._leg_tgt = legs.copy()
         d.ctrl[:] = 0.0
         d.ctrl[self._a_leg] = legs
         d.ctrl[self._a_lid] = lid
@@ -359,11 +306,13 @@ class Simulation:
 
     # ------------------------------------------------------------------- loop
     def _noise(self) -> tuple[float, float]:
-        if self._noise_i >= len(self._noise_buf):
-            self._noise_buf = self._rng.normal(0.0, IR_NOISE, (NOISE_BLOCK, 2)).tolist()
-            self._noise_i = 0
-        n = self._noise_buf[self._noise_i]
-        self._noise_i += 1
+        block, i = divmod(self._noise_index, NOISE_BLOCK)
+        if block != self._noise_block:
+            rng = np.random.default_rng((self.seed, block))
+            self._noise_buf = rng.normal(0.0, IR_NOISE, (NOISE_BLOCK, 2)).tolist()
+            self._noise_block = block
+        self._noise_index += 1
+        n = self._noise_buf[i]
         return n[0], n[1]
 
     def step(self) -> np.ndarray:
@@ -383,46 +332,20 @@ class Simulation:
         if self.ir_drives_inputs:
             inputs[0] = 2.0 * prox_l - 1.0
             inputs[1] = 2.0 * prox_r - 1.0
-        motors = self._controller.step(inputs)
+        motors = np.asarray(self._controller.step(inputs), dtype=float)
         self._motors = motors
-        mo = motors.tolist() if isinstance(motors, np.ndarray) else [float(v) for v in motors]
 
-        # Legs: slew-limited targets; extension follows the potentiometers. An expansion from
-        # the closed sphere starts only when the accelerometer says the body is upright.
+        pots = sd[self._s_pot]
+        legged = bool(inputs[2] > 0.5)
+        cmd = mapping.commands(
+            motors, self._leg_tgt, pots, sd[self._s_acc], legged, p, self.control_hz
+        )
+        self._leg_tgt = cmd.leg
         ctrl = d.ctrl
-        pots = sd[self._s_pot].tolist()
-        step_max = mapping.LEG_SLEW / self.control_hz
-        tgt = self._leg_tgt
-        new_tgt = []
-        for k in range(3):
-            cmd = mapping.leg_target_scalar(mo[mapping.LEG_NEURON[k]], p)
-            old = tgt[k]
-            new = old + min(step_max, max(-step_max, cmd - old))
-            if new > old:
-                new = min(new, pots[k] + mapping.LEG_EXTEND_LEAD)
-            new_tgt.append(new)
-        lid = mapping.lid_target(mo[mapping.LID_NEURON], p)
-        closed = max(pots) < mapping.RETRACT_TOLERANCE
-        if closed and (lid > 0.0 or any(n > o for n, o in zip(new_tgt, tgt, strict=True))):
-            ax, ay, az = sd[self._s_acc].tolist()
-            norm = math.sqrt(ax * ax + ay * ay + az * az) or 1.0
-            if az / norm < self._cos_upright:
-                new_tgt = [min(n, o) for n, o in zip(new_tgt, tgt, strict=True)]
-                lid = 0.0
-        for k in range(3):
-            tgt[k] = new_tgt[k]
-            ctrl[self._a_leg[k]] = new_tgt[k]
-        ctrl[self._a_lid] = lid
-        legged = inputs[2] > 0.5
-        for k in range(3):
-            mk = mo[mapping.WHEEL_NEURON[k]]
-            if -mapping.WHEEL_DEADBAND < mk < mapping.WHEEL_DEADBAND:
-                mk = 0.0
-            gain = p.wheel_gain * abs(mk)
-            if legged and mk == 0.0 and self._brake[k]:
-                gain = p.wheel_brake_gain
-            ctrl[self._a_drive[k]] = -gain * mk * mapping.WHEEL_SIGN_LIST[k] * p.wheel_speed_max
-            ctrl[self._a_damp[k]] = gain
+        ctrl[self._a_leg] = cmd.leg
+        ctrl[self._a_lid] = cmd.lid
+        ctrl[self._a_drive] = cmd.drive
+        ctrl[self._a_damp] = cmd.damp
 
         mujoco.mj_step(m, d, nstep=self.substeps)
 
@@ -447,20 +370,153 @@ class Simulation:
                 self._walls_touching = set()
 
         if self.record:
-            q = d.qpos
-            qw, qx, qy, qz = q[3], q[4], q[5], q[6]
-            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-            row = self.trace._row()
-            row[0] = d.time
-            row[1:6] = inputs
-            row[6:13] = mo
-            row[13:16] = (q[0], q[1], yaw)
-            row[16:20] = (ir_l, ir_r, prox_l, prox_r)
-            row[20:23] = pots
-            row[23] = sd[self._i_lid]
-            out = getattr(self._controller, "output", None)
-            row[24:] = out if out is not None else list(self._controller.activity.values())
+            self._record(ir_l, ir_r, prox_l, prox_r)
         return motors
+
+    def _record(self, ir_l: float, ir_r: float, prox_l: float, prox_r: float) -> None:
+        d = self.data
+        sd = d.sensordata
+        row, state = self.trace._append()
+        q = d.qpos
+        qw, qx, qy, qz = q[3], q[4], q[5], q[6]
+        row[0] = 0.0  # run
+        row[1] = d.time
+        row[2] = tr.MODES.index(self.mode)
+        row[3:6] = q[0:3]
+        row[6] = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        row[7] = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+        row[8] = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
+        out = getattr(self._controller, "output", None)
+        if out is None:
+            out = list(self._controller.activity.values())
+        row[self._row_index] = np.asarray(out)[self._ctrl_order]
+        row[14] = 1.0 if self.ir_drives_inputs else 0.0
+        row[self._sensor_index] = (
+            ir_l if ir_l >= 0.0 else math.nan,
+            ir_r if ir_r >= 0.0 else math.nan,
+            prox_l,
+            prox_r,
+            *sd[self._s_pot],
+            sd[self._i_lid],
+            *sd[self._s_wheel],
+        )
+        row[-1] = self._wall_contacts
+        self._get_state(state)
+
+    # ---------------------------------------------------------- state, restore
+    def _get_state(self, out: np.ndarray) -> None:
+        m, d = self.model, self.data
+        k = self._mj_state_size
+        mujoco.mj_getState(m, d, out[:k], STATE_SPEC)
+        out[k : k + m.nsensordata] = d.sensordata
+        k += m.nsensordata
+        out[k] = self._noise_index
+        touching = self._walls_touching
+        out[k + 1 :] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
+
+    def metadata(self) -> dict[str, Any]:
+        """What this run is, for a trace's :attr:`~robot.Trace.meta`: package version, model
+        fingerprint, wheels, arena and its config, robot parameters, start, seed, and the
+        controller with every synapse and bias."""
+        import neuro
+
+        ctrl = self._controller
+        network = getattr(ctrl, "network", None)
+        biases = {}
+        if network is not None:
+            biases = {
+                name: float(b)
+                for name, b in zip(network.names, network.bias.tolist(), strict=True)
+                if b != 0.0
+            }
+        return {
+            "package": _version(),
+            "model": {
+                "fingerprint": self.fingerprint,
+                "state_layout": dict(self._state_layout),
+                "timestep_s": float(self.model.opt.timestep),
+                "substeps": self.substeps,
+            },
+            "wheels": self.wheels,
+            "arena": self.arena,
+            "arena_config": dataclasses.asdict(self.arena_config),
+            "robot": dataclasses.asdict(self.params),
+            "start": self.start,
+            "start_pose": [float(v) for v in self.start_pose],
+            "seed": int(self.seed),
+            "control_hz": self.control_hz,
+            "controller": {
+                "kind": str(getattr(ctrl, "kind", type(ctrl).__name__)),
+                "name": str(getattr(ctrl, "name", type(ctrl).__name__)),
+                "neurons": list(getattr(ctrl, "neurons", ())),
+                "synapses": [[s, t, float(w)] for s, t, w in getattr(ctrl, "connections", ())],
+                "biases": biases,
+            },
+            "inputs": list(neuro.INPUTS),
+        }
+
+    def restore(self, trace: tr.Trace, row: int) -> None:
+        """Put the simulation exactly where it was at ``row`` of ``trace`` (negative counts
+        from the end) and make :attr:`trace` the rows up to and including it. Stepping on
+        with the inputs the trace had reproduces its later rows; other inputs branch the run.
+
+        Raises:
+            ValueError: the trace has no state, or was recorded on another model (arena,
+                wheels, robot parameters) or with a controller of other neurons.
+        """
+        n = len(trace)
+        if not -n <= row < n:
+            raise ValueError(f"row {row} is outside the trace's {n} rows")
+        row %= n
+        model = trace.meta.get("model", {})
+        if trace.state_size == 0 or "fingerprint" not in model:
+            raise ValueError("this trace has no simulation state (a CSV keeps only the table)")
+        if model["fingerprint"] != self.fingerprint or model.get("state_layout") != dict(
+            self._state_layout
+        ):
+            raise ValueError(
+                f"the trace was recorded on another model (arena {trace.meta.get('arena')!r}, "
+                f"wheels {trace.meta.get('wheels')!r}); this simulation is arena "
+                f"{self.arena!r}, wheels {self.wheels!r}"
+            )
+        values = trace._data[row]
+        names = tuple(getattr(self._controller, "neurons", ()) or self._controller.activity)
+        have = {c for c in trace.neurons if not math.isnan(values[trace.index[c]])}
+        want = set(tr.neuron_columns(names))
+        if have != want:
+            raise ValueError(
+                "the trace's controller has other neurons than this one "
+                f"({len(have)} against {len(want)}: {', '.join(sorted(have ^ want)[:5])} ...)"
+            )
+        m, d = self.model, self.data
+        state = trace._state[row]
+        k = self._mj_state_size
+        mujoco.mj_setState(m, d, state[:k], STATE_SPEC)
+        mujoco.mj_forward(m, d)
+        # mj_step integrates from the state alone; the sensor readings the next period starts
+        # from were taken one physics step earlier, so they come from the row, not mj_forward.
+        mujoco.mj_setState(m, d, state[:k], STATE_SPEC)
+        d.sensordata[:] = state[k : k + m.nsensordata]
+        k += m.nsensordata
+        self._noise_index = int(state[k])
+        self._walls_touching = {
+            int(g) for g, on in zip(self._wall_ids, state[k + 1 :], strict=True) if on
+        }
+        self._wall_contacts = int(values[trace.index["wall_contacts"]])
+        self._controller.set_state([values[trace.index[c]] for c in names])
+        self._inputs = np.array([values[trace.index[c]] for c in tr.INPUTS])
+        self.ir_drives_inputs = bool(values[trace.index["autonomous"]])
+        self._motors = np.array([values[trace.index[c]] for c in tr.MOTORS])
+        self._leg_tgt = d.ctrl[self._a_leg].copy()
+        self._warnings = self._warning_count()
+        if trace is self.trace:
+            trace.truncate(row + 1)
+        else:
+            kept = trace.copy(0, row + 1)
+            fresh = self._new_trace()
+            if kept.columns == fresh.columns:
+                fresh.extend(kept)
+            self.trace = fresh
 
     def run(self, seconds: float) -> None:
         """Run for ``seconds`` of simulated time (whole control periods)."""
@@ -471,3 +527,21 @@ class Simulation:
     def motors(self) -> np.ndarray:
         """Motor neuron outputs M1..M7 of the last control period."""
         return self._motors.copy()
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("trisphere-lab")
+    except PackageNotFoundError:  # pragma: no cover - run from a checkout, not installed
+        return "unknown"
+
+
+def _fingerprint(spec: mujoco.MjSpec, model: mujoco.MjModel) -> str:
+    """A short hash of everything that makes a model: its MJCF (without the machine's mesh
+    path) and the mesh vertices."""
+    xml = re.sub(r'meshdir="[^"]*"', "", spec.to_xml())
+    h = hashlib.sha256(xml.encode())
+    h.update(np.ascontiguousarray(model.mesh_vert, dtype=np.float32).tobytes())
+    return h.hexdigest()[:16]

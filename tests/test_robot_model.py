@@ -144,10 +144,6 @@ def test_leg_and_lid_mapping():
     # The CPG's swing (about +-0.9) stays in the linear gait range around the stance.
     swing = mapping.leg_target(np.array([-0.9, 0.9]), P)
     assert swing == pytest.approx(P.leg_stance_angle + np.array([0.9, -0.9]) * mapping.LEG_SWING)
-    for m in np.linspace(-1, 1, 21):
-        assert mapping.leg_target_scalar(m, P) == pytest.approx(
-            mapping.leg_target(np.array([m]), P)[0]
-        )
     assert mapping.lid_target(0.964, P) == 0.0
     assert mapping.lid_target(-0.964, P) == pytest.approx(P.lid_open_angle)
     assert mapping.ir_input(mapping.proximity(np.array([-1.0, 0.0, P.ir_range]), P)).tolist() == [

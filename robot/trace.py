@@ -1,0 +1,341 @@
+"""One recorded run: one row per control period, tidy columns with units in their names, and
+the full simulation state of every row, so a run can be rewound and branched.
+
+Columns, in order (``neurons`` are the controller's, hidden first, then M1..M7):
+
+===================== =====================================================================
+``run``               run number (the lab counts resets; a :class:`Simulation` keeps 0)
+``time_s``            simulated time at the end of the period
+``mode``              ``dormant``, ``transforming``, ``wheeled`` or ``legged``
+``x_m`` ``y_m``       body position (world frame; ``z_m`` is the height of the centre)
+``yaw_rad`` ...       heading (counter-clockwise), ``roll_rad``, ``pitch_rad`` (ZYX angles)
+``I1`` .. ``I5``      the inputs the controller saw this period (clamped to their ranges)
+``autonomous``        1 when the IR sensors drove I1/I2, else 0
+``H1`` .. ``M7``      every neuron's output after the update
+``ir_left_m`` ...     IR distance the controller saw (noise included), NaN: nothing in range
+``ir_left_p`` ...     IR proximity 0 (nothing) .. 1 (touching)
+``leg_M1_rad`` ...    leg joint angles, named after the motor neuron that drives each leg
+``lid_M7_rad``        body hinge angle
+``wheel_M2_rad_s``    wheel speeds (rad/s), named after their motor neurons
+``wall_contacts``     body-wall contacts begun since the run started
+===================== =====================================================================
+
+Missing values are NaN everywhere; booleans are 0/1. The state of a row (MuJoCo's integration
+state, its sensor readings, the IR noise generator's position, the walls being touched) is kept
+beside the table (:attr:`Trace.state`) and in Parquet files, never in CSV.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import re
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+FORMAT = 1
+"""Version of the trace format; :meth:`Trace.load` refuses files of a newer one."""
+META_KEY = b"trisphere"
+"""Parquet schema metadata key holding :attr:`Trace.meta` as JSON."""
+
+MODES = ("dormant", "transforming", "wheeled", "legged")
+POSE = ("x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad")
+INPUTS = ("I1", "I2", "I3", "I4", "I5")
+SENSORS = (
+    "ir_left_m",
+    "ir_right_m",
+    "ir_left_p",
+    "ir_right_p",
+    "leg_M1_rad",
+    "leg_M3_rad",
+    "leg_M5_rad",
+    "lid_M7_rad",
+    "wheel_M2_rad_s",
+    "wheel_M4_rad_s",
+    "wheel_M6_rad_s",
+)
+INTEGER = ("run", "wall_contacts")
+BOOLEAN = ("autonomous",)
+MOTORS = ("M1", "M2", "M3", "M4", "M5", "M6", "M7")
+
+
+def neuron_columns(neurons: Sequence[str]) -> tuple[str, ...]:
+    """The neuron columns of a controller with ``neurons``: hidden neurons in their order, then
+    M1..M7 (inputs have their own columns)."""
+    hidden = [n for n in neurons if n not in INPUTS and n not in MOTORS]
+    number = re.compile(r"(\d+)")
+    hidden.sort(key=lambda n: [int(p) if p.isdigit() else p for p in number.split(n)])
+    return (*hidden, *MOTORS)
+
+
+def columns(neurons: Sequence[str]) -> tuple[str, ...]:
+    """Every column of a trace whose neuron columns are ``neurons`` (see the module table)."""
+    return ("run", "time_s", "mode", *POSE, *INPUTS, "autonomous", *neurons, *SENSORS,
+            "wall_contacts")  # fmt: skip
+
+
+class Trace:
+    """Recorded rows of one run, growing by doubling; see the module docstring for columns.
+
+    Args:
+        neurons: the neuron columns (:func:`neuron_columns` of the controller's neurons).
+        state_size: floats of state per row (0: no state is kept).
+        meta: what the run was: package version, model, robot, arena, controller, seed.
+
+    Example:
+        >>> sim = robot.Simulation()          # doctest: +SKIP
+        >>> sim.run(2.0)                      # doctest: +SKIP
+        >>> df = sim.trace.to_pandas()        # doctest: +SKIP
+        >>> sim.trace["x_m"][-1]              # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        neurons: Sequence[str] = MOTORS,
+        state_size: int = 0,
+        meta: dict[str, Any] | None = None,
+    ) -> None:
+        self.neurons = tuple(neurons)
+        self.columns = columns(self.neurons)
+        self.index = {c: i for i, c in enumerate(self.columns)}
+        self.meta: dict[str, Any] = dict(meta or {})
+        self.state_size = int(state_size)
+        self._n = 0
+        self._data = np.full((256, len(self.columns)), np.nan)
+        self._state = np.zeros((256, self.state_size))
+
+    # ------------------------------------------------------------------ writing
+    def _append(self) -> tuple[np.ndarray, np.ndarray]:
+        """A new row and its state row to fill in place (the simulation's writer)."""
+        if self._n == len(self._data):
+            self._data = np.concatenate([self._data, np.full_like(self._data, np.nan)])
+            self._state = np.concatenate([self._state, np.zeros_like(self._state)])
+        i = self._n
+        self._n += 1
+        return self._data[i], self._state[i]
+
+    def truncate(self, rows: int) -> None:
+        """Keep the first ``rows`` rows."""
+        rows = max(0, min(int(rows), self._n))
+        self._data[rows : self._n] = np.nan
+        self._state[rows : self._n] = 0.0
+        self._n = rows
+
+    def clear(self) -> None:
+        self.truncate(0)
+
+    def extend(self, other: Trace) -> None:
+        """Append the rows of ``other``, which must have the same columns and state size."""
+        if other.columns != self.columns or other.state_size != self.state_size:
+            raise ValueError("cannot join traces with different columns or state")
+        for k in range(len(other)):
+            row, state = self._append()
+            row[:] = other._data[k]
+            state[:] = other._state[k]
+
+    # ------------------------------------------------------------------ reading
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """One column: a float view (``mode``: an array of strings)."""
+        try:
+            i = self.index[name]
+        except KeyError:
+            raise KeyError(f"no column {name!r}; columns are {', '.join(self.columns)}") from None
+        col = self._data[: self._n, i]
+        if name == "mode":
+            return np.asarray(MODES, dtype=object)[col.astype(int)]
+        return col
+
+    def values(self, *names: str) -> np.ndarray:
+        """Columns ``names`` as one (rows, len(names)) array (a copy)."""
+        return self._data[: self._n, [self.index[n] for n in names]].copy()
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state of every row, shape (rows, :attr:`state_size`) (a view)."""
+        return self._state[: self._n]
+
+    def copy(self, start: int = 0, stop: int | None = None) -> Trace:
+        """Rows ``start:stop`` as a new trace with the same columns and metadata."""
+        rows = range(self._n)[start:stop]
+        out = Trace(self.neurons, self.state_size, json.loads(json.dumps(self.meta)))
+        n = len(rows)
+        out._data = self._data[rows.start : rows.start + n].copy() if n else out._data
+        out._state = self._state[rows.start : rows.start + n].copy() if n else out._state
+        out._n = n
+        return out
+
+    def to_pandas(self):
+        """The table as a ``pandas.DataFrame`` (``mode`` categorical, counts as integers,
+        booleans as 0/1); :attr:`meta` is in ``df.attrs["trisphere"]``."""
+        import pandas as pd
+
+        data = self._data[: self._n]
+        frame = {}
+        for i, name in enumerate(self.columns):
+            col = data[:, i]
+            if name == "mode":
+                frame[name] = pd.Categorical.from_codes(col.astype(int), categories=list(MODES))
+            elif name in INTEGER:
+                frame[name] = col.astype(np.int64)
+            elif name in BOOLEAN:
+                frame[name] = col.astype(np.int8)
+            else:
+                frame[name] = col.copy()
+        df = pd.DataFrame(frame)
+        df.attrs["trisphere"] = json.loads(json.dumps(self.meta))
+        return df
+
+    def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:
+        """The table as CSV text (no state; NaN written as ``NaN``), written to ``path`` if
+        given."""
+        buf = io.StringIO()
+        buf.write(",".join(self.columns) + "\n")
+        buf.writelines(csv_lines(self._data[: self._n], self.columns))
+        text = buf.getvalue()
+        if path is not None:
+            with open(path, "w", encoding="utf-8", newline="") as f:
+                f.write(text)
+        return text
+
+    def to_parquet(self, path: str | os.PathLike[str]) -> None:
+        """Table, state (column ``state``, a fixed-size list per row) and metadata, exactly."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(self.to_pandas(), preserve_index=False)
+        state = self._state[: self._n]
+        flat = pa.array(state.reshape(-1), type=pa.float64())
+        table = table.append_column(
+            "state",
+            pa.FixedSizeListArray.from_arrays(flat, max(1, self.state_size))
+            if self.state_size
+            else pa.nulls(self._n, pa.float64()),
+        )
+        meta = dict(self.meta, format=FORMAT, neurons=list(self.neurons),
+                    state_size=self.state_size)  # fmt: skip
+        schema_meta = dict(table.schema.metadata or {})
+        schema_meta[META_KEY] = json.dumps(meta).encode()
+        pq.write_table(table.replace_schema_metadata(schema_meta), path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Trace:
+        """A trace written by :meth:`to_parquet` (with its state and metadata) or
+        :meth:`to_csv` (the table only). Raises ValueError with one sentence for a file that is
+        not a trace, is damaged, or has a newer format."""
+        path = os.fspath(path)
+        with open(path, "rb") as f:
+            magic = f.read(4)
+        if magic == b"PAR1":
+            return cls._load_parquet(path)
+        return cls._load_csv(path)
+
+    @classmethod
+    def _load_parquet(cls, path: str) -> Trace:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            table = pq.read_table(path)
+        except (pa.ArrowException, OSError) as exc:
+            raise ValueError(f"{path}: not a readable Parquet file ({_one_line(exc)})") from None
+        raw = (table.schema.metadata or {}).get(META_KEY)
+        if raw is None:
+            raise ValueError(f"{path}: a Parquet file, but not a trisphere trace")
+        try:
+            meta = json.loads(raw)
+            fmt = int(meta.pop("format"))
+            neurons = tuple(meta.pop("neurons"))
+            state_size = int(meta.pop("state_size"))
+        except (ValueError, KeyError, TypeError):
+            raise ValueError(f"{path}: the trace's metadata is damaged") from None
+        if fmt > FORMAT:
+            raise ValueError(
+                f"{path}: trace format {fmt} is newer than this version reads ({FORMAT}); "
+                "upgrade trisphere-lab"
+            )
+        trace = cls(neurons, state_size, meta)
+        missing = [c for c in trace.columns if c not in table.column_names]
+        if missing:
+            raise ValueError(f"{path}: the trace lacks columns {', '.join(missing)}")
+        n = table.num_rows
+        data = np.empty((n, len(trace.columns)))
+        for i, name in enumerate(trace.columns):
+            col = table.column(name)
+            if name == "mode":
+                names = col.to_pandas().astype(str).to_numpy()
+                codes = {m: k for k, m in enumerate(MODES)}
+                try:
+                    data[:, i] = [codes[m] for m in names]
+                except KeyError as exc:
+                    raise ValueError(f"{path}: unknown mode {exc.args[0]!r}") from None
+            else:
+                data[:, i] = col.to_numpy(zero_copy_only=False).astype(float)
+        state = np.zeros((n, state_size))
+        if state_size:
+            flat = table.column("state").combine_chunks().flatten().to_numpy()
+            if flat.size != n * state_size:
+                raise ValueError(f"{path}: the trace's state column is damaged")
+            state = flat.reshape(n, state_size).astype(float)
+        trace._data, trace._state, trace._n = data, state, n
+        return trace
+
+    @classmethod
+    def _load_csv(cls, path: str) -> Trace:
+        import pandas as pd
+
+        try:
+            df = pd.read_csv(path)
+        except (ValueError, OSError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable CSV trace ({_one_line(exc)})") from None
+        cols = tuple(df.columns)
+        try:
+            first, last = cols.index("autonomous") + 1, cols.index("ir_left_m")
+        except ValueError:
+            raise ValueError(f"{path}: not a trisphere trace (no autonomous column)") from None
+        trace = cls(cols[first:last])
+        if cols != trace.columns:
+            raise ValueError(f"{path}: the columns are not a trace's ({', '.join(cols[:6])}...)")
+        codes = {m: k for k, m in enumerate(MODES)}
+        bad = set(df["mode"].astype(str)) - set(MODES)
+        if bad:
+            raise ValueError(f"{path}: unknown mode {sorted(bad)[0]!r}")
+        df["mode"] = df["mode"].astype(str).map(codes)
+        try:
+            data = df.to_numpy(dtype=float)
+        except ValueError:
+            raise ValueError(f"{path}: a value is not a number") from None
+        trace._data, trace._n = data, len(df)
+        trace._state = np.zeros((len(df), 0))
+        return trace
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200]
+
+
+def csv_lines(data: np.ndarray, cols: Sequence[str]) -> list[str]:
+    """CSV lines of trace rows (the one formatter of every trace CSV, the lab's too)."""
+    kinds = [
+        "mode" if c == "mode" else "int" if c in INTEGER or c in BOOLEAN else "float" for c in cols
+    ]
+    lines = []
+    for row in data.tolist():
+        cells = []
+        for kind, v in zip(kinds, row, strict=True):
+            if kind == "mode":
+                cells.append(MODES[int(v)])
+            elif math.isnan(v):
+                cells.append("NaN")
+            elif kind == "int":
+                cells.append(str(int(v)))
+            else:
+                cells.append(f"{v:.9g}")
+        lines.append(",".join(cells) + "\n")
+    return lines

@@ -1,0 +1,121 @@
+"""The vectorised motor mapping that Simulation.step drives the actuators through, against a
+slow, obvious reference written from robot/mapping.py's docstring, one leg and one wheel at a
+time."""
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+import robot
+from robot import mapping
+
+P = robot.RobotParams()
+HZ = 25.0
+
+
+def reference(motors, prev, pots, accel, legged):
+    """The mapping, spelled out with scalars and ifs."""
+    step_max = mapping.LEG_SLEW / HZ
+    legs = []
+    for k, neuron in enumerate(mapping.LEG_NEURON):
+        m = motors[neuron]
+        if m <= mapping.LEG_GAIT_LIMIT:
+            cmd = P.leg_stance_angle - mapping.LEG_SWING * m
+        else:
+            at_limit = P.leg_stance_angle - mapping.LEG_SWING * mapping.LEG_GAIT_LIMIT
+            frac = (m - mapping.LEG_GAIT_LIMIT) / (mapping.LEG_RETRACTED_M - mapping.LEG_GAIT_LIMIT)
+            cmd = at_limit * (1.0 - min(1.0, frac))
+        delta = cmd - prev[k]
+        if delta > step_max:
+            delta = step_max
+        if delta < -step_max:
+            delta = -step_max
+        new = prev[k] + delta
+        if new > prev[k] and new > pots[k] + mapping.LEG_EXTEND_LEAD:
+            new = pots[k] + mapping.LEG_EXTEND_LEAD
+        legs.append(new)
+    m7 = motors[mapping.LID_NEURON]
+    if m7 >= mapping.LID_CLOSED_M:
+        lid = 0.0
+    elif m7 <= -mapping.LID_CLOSED_M:
+        lid = P.lid_open_angle
+    else:
+        lid = (mapping.LID_CLOSED_M - m7) / (2 * mapping.LID_CLOSED_M) * P.lid_open_angle
+    closed = all(p < mapping.RETRACT_TOLERANCE for p in pots)
+    opening = lid > 0.0 or any(n > o for n, o in zip(legs, prev, strict=True))
+    norm = math.sqrt(sum(a * a for a in accel)) or 1.0
+    upright = math.acos(max(-1.0, min(1.0, accel[2] / norm))) <= mapping.UPRIGHT_TOLERANCE
+    if closed and opening and not upright:
+        legs = [min(n, o) for n, o in zip(legs, prev, strict=True)]
+        lid = 0.0
+    drive, damp = [], []
+    for k, neuron in enumerate(mapping.WHEEL_NEURON):
+        m = motors[neuron]
+        if abs(m) < mapping.WHEEL_DEADBAND:
+            m = 0.0
+        gain = P.wheel_gain * abs(m)
+        front = k > 0
+        if legged and front and m == 0.0:
+            gain = P.wheel_brake_gain
+        target = -m * mapping.WHEEL_SIGN[k] * P.wheel_speed_max
+        drive.append(gain * target)
+        damp.append(gain)
+    return legs, lid, drive, damp
+
+
+def random_cases(rng, n):
+    for _ in range(n):
+        motors = rng.uniform(-1, 1, 7)
+        # Hit the special values too: dead band, dormant legs, closed lid.
+        motors[rng.random(7) < 0.15] = 0.0
+        motors[rng.random(7) < 0.1] = rng.choice([0.995, 0.95, 0.01, -0.01, 0.93])
+        pots = rng.uniform(-0.02, 1.2, 3) * (rng.random() < 0.6)
+        prev = pots + rng.uniform(-0.3, 0.3, 3)
+        accel = rng.normal(0, 1, 3) + np.array([0, 0, rng.uniform(-10, 10)])
+        yield motors, prev, pots, accel, bool(rng.random() < 0.5)
+
+
+def test_vectorised_mapping_equals_the_reference_one_period_at_a_time():
+    rng = np.random.default_rng(0)
+    gated = 0
+    for motors, prev, pots, accel, legged in random_cases(rng, 3000):
+        got = mapping.commands(motors, prev, pots, accel, legged, P, HZ)
+        legs, lid, drive, damp = reference(motors, prev, pots, accel, legged)
+        np.testing.assert_allclose(got.leg, legs, rtol=0, atol=1e-12)
+        assert float(got.lid) == pytest.approx(lid, abs=1e-12)
+        np.testing.assert_allclose(got.drive, drive, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.damp, damp, rtol=0, atol=1e-12)
+        gated += max(pots) < mapping.RETRACT_TOLERANCE and accel[2] < 0
+    assert gated > 100  # the upright gate was exercised
+
+
+def test_vectorised_mapping_over_a_batch_equals_each_row():
+    rng = np.random.default_rng(1)
+    cases = list(random_cases(rng, 200))
+    batch = [np.array([c[i] for c in cases]) for i in range(5)]
+    got = mapping.commands(*batch, P, HZ)
+    for k, case in enumerate(cases):
+        one = mapping.commands(*case, P, HZ)
+        np.testing.assert_array_equal(got.leg[k], one.leg)
+        np.testing.assert_array_equal(got.drive[k], one.drive)
+        np.testing.assert_array_equal(got.damp[k], one.damp)
+        assert got.lid[k] == one.lid
+
+
+@pytest.mark.parametrize("inputs", [[-1, -1, 1, 0, 0], [1, -1, 0, 0, 0], [0, 0, 0, 1, 0]])
+def test_the_simulation_drives_its_actuators_through_the_mapping(inputs):
+    sim = robot.Simulation()
+    sim.inputs = inputs
+    sim.run(1.0)
+    sd = sim.data.sensordata
+    prev, pots, accel = sim._leg_tgt.copy(), sd[sim._s_pot].copy(), sd[sim._s_acc].copy()
+    motors = copy.deepcopy(sim.controller).step(sim.inputs.copy())
+    sim.step()
+    want = reference(motors, prev, pots, accel, inputs[2] > 0.5)
+    ctrl = sim.data.ctrl
+    np.testing.assert_allclose(ctrl[sim._a_leg], want[0], atol=1e-12)
+    assert ctrl[sim._a_lid] == pytest.approx(want[1], abs=1e-12)
+    np.testing.assert_allclose(ctrl[sim._a_drive], want[2], atol=1e-12)
+    np.testing.assert_allclose(ctrl[sim._a_damp], want[3], atol=1e-12)

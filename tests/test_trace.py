@@ -1,0 +1,248 @@
+"""robot.Trace: the one recorded run (schema, files, metadata) and rewinding a simulation to
+any of its rows."""
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import neuro
+import robot
+from robot import trace as tr
+
+FIXED = ["run", "time_s", "mode", "x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad",
+         "I1", "I2", "I3", "I4", "I5", "autonomous"]  # fmt: skip
+SENSORS = ["ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p", "leg_M1_rad", "leg_M3_rad",
+           "leg_M5_rad", "lid_M7_rad", "wheel_M2_rad_s", "wheel_M4_rad_s", "wheel_M6_rad_s",
+           "wall_contacts"]  # fmt: skip
+POSE = ("x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad")
+
+
+def schedule(sim, k):
+    """Autonomous in the corner, then legs, a sidestep switch, and closing."""
+    if k == 0:
+        sim.ir_drives_inputs = True
+    if k == 120:
+        sim.ir_drives_inputs = False
+        sim.inputs = [-1, -1, 1, 0, 0]
+    if k == 200:
+        sim.inputs = [-1, -1, 1, 0, 1]
+    if k == 260:
+        sim.inputs = [-1, -1, 0, 1, 0]
+
+
+def run(sim, start, stop):
+    for k in range(start, stop):
+        schedule(sim, k)
+        sim.step()
+
+
+@pytest.fixture(scope="module")
+def corner_run():
+    sim = robot.Simulation(arena="corner", seed=3)
+    run(sim, 0, 320)
+    return sim, sim.trace.copy()
+
+
+def test_columns_units_and_conventions(corner_run):
+    sim, trace = corner_run
+    cols = list(trace.columns)
+    assert cols[: len(FIXED)] == FIXED
+    assert cols[-len(SENSORS) :] == SENSORS
+    neurons = cols[len(FIXED) : -len(SENSORS)]
+    hidden = [n for n in neurons if n.startswith("H")]
+    assert hidden == [f"H{i}" for i in sorted(int(n[1:]) for n in hidden)]
+    assert neurons[-7:] == [f"M{i}" for i in range(1, 8)]
+    assert set(neurons) | set(neuro.INPUTS) == set(sim.controller.neurons)
+    # One row per control period.
+    assert len(trace) == 320
+    assert np.allclose(np.diff(trace["time_s"]), 1 / neuro.CONTROL_HZ)
+    df = trace.to_pandas()
+    assert set(df["mode"].cat.categories) == set(tr.MODES)
+    assert df["wall_contacts"].dtype == np.int64 and df["run"].dtype == np.int64
+    assert set(df["autonomous"].unique()) == {0, 1}
+    assert df["wall_contacts"].is_monotonic_increasing and df["wall_contacts"].max() > 0
+    # Nothing in range reads NaN, never -1; the proximity is then 0.
+    blind = df["ir_left_m"].isna()
+    assert blind.any() and (~blind).any()
+    assert (df.loc[blind, "ir_left_p"] == 0).all()
+    seen = df.loc[~blind]
+    ir_range = sim.params.ir_range
+    assert np.allclose(seen["ir_left_p"], np.clip(1 - seen["ir_left_m"] / ir_range, 0, 1))
+    assert (df[["ir_left_m", "ir_right_m"]].dropna() > 0).all().all()
+    # I1 follows the left proximity while autonomous (the MRC's convention I = 2p - 1).
+    auto = df[df["autonomous"] == 1]
+    assert np.allclose(auto["I1"], 2 * auto["ir_left_p"] - 1)
+    assert {"wheeled", "legged"} <= set(df["mode"])
+    # The pose columns agree with the simulation's pose.
+    assert (trace["x_m"][-1], trace["y_m"][-1], trace["yaw_rad"][-1]) == pytest.approx(sim.pose)
+
+
+def test_each_leg_column_follows_its_own_motor_neuron_best():
+    sim = robot.Simulation(controller=neuro.Controller(optional_synapses=True))
+    sim.inputs = [-1, -1, 1, 0, 0]
+    sim.run(2.0)
+    sim.trace.clear()
+    sim.run(8.0)
+    t = sim.trace
+    assert (t["I3"] == 1).all()  # walking on the legs (the rear one swings too)
+    lag = 1  # the servo follows its target one control period later
+    for own in ("M1", "M3", "M5"):
+        leg = t[f"leg_{own}_rad"][lag:]
+        corr = {m: abs(np.corrcoef(leg, t[m][:-lag])[0, 1]) for m in ("M1", "M3", "M5")}
+        assert corr[own] >= 0.95, corr
+        assert all(corr[own] > c + 0.1 for m, c in corr.items() if m != own), (own, corr)
+
+
+def test_restore_reproduces_the_recorded_rows_and_truncates(corner_run):
+    _, ref = corner_run
+    sim = robot.Simulation(arena="corner", seed=3)
+    run(sim, 0, 320)
+    for row in (40, 150, 230):
+        sim.restore(sim.trace, row)
+        assert len(sim.trace) == row + 1
+        assert sim.time == pytest.approx(ref["time_s"][row], abs=1e-12)
+        run(sim, row + 1, 320)
+        assert np.abs(sim.trace.values(*POSE) - ref.values(*POSE)).max() <= 1e-9
+        assert (sim.trace["wall_contacts"] == ref["wall_contacts"]).all()
+        assert (sim.trace["mode"] == ref["mode"]).all()
+        assert np.allclose(sim.trace.values("M4", "M6", "H1"), ref.values("M4", "M6", "H1"))
+
+
+def test_restore_then_other_inputs_is_a_branch(corner_run):
+    _, ref = corner_run
+    sim = robot.Simulation(arena="corner", seed=3)
+    sim.restore(ref, 100)  # a trace of another simulation object, same model
+    assert len(sim.trace) == 101 and sim.trace is not ref
+    assert sim.ir_drives_inputs
+    sim.ir_drives_inputs = False
+    sim.inputs = [1, -1, 0, 0, 0]  # turn right instead
+    sim.run(2.0)
+    moved = np.hypot(sim.trace["x_m"][-1] - ref["x_m"][150], sim.trace["y_m"][-1] - ref["y_m"][150])
+    assert moved > 0.05
+    assert len(ref) == 320  # the source trace is untouched
+
+
+@pytest.mark.parametrize(
+    "other, message",
+    [
+        (dict(arena="flat"), "another model"),
+        (dict(arena="corner", wheels="rollers"), "another model"),
+        (dict(arena="corner", arena_config=robot.ArenaConfig(corner_angle_deg=60)), "another"),
+        (dict(arena="corner", controller=neuro.Braitenberg()), "other neurons"),
+        (dict(arena="corner", controller=neuro.Controller(without={"CPG"})), "other neurons"),
+    ],
+)
+def test_restore_refuses_a_trace_of_another_model_or_controller(corner_run, other, message):
+    _, ref = corner_run
+    sim = robot.Simulation(**other)
+    before = sim.data.qpos.copy()
+    with pytest.raises(ValueError, match=message):
+        sim.restore(ref, 10)
+    assert np.array_equal(sim.data.qpos, before)
+
+
+def test_restore_refuses_rows_outside_and_tables_without_state(corner_run, tmp_path):
+    _, ref = corner_run
+    sim = robot.Simulation(arena="corner", seed=3)
+    with pytest.raises(ValueError, match="outside"):
+        sim.restore(ref, 320)
+    ref.to_csv(tmp_path / "run.csv")
+    with pytest.raises(ValueError, match="no simulation state"):
+        sim.restore(robot.Trace.load(tmp_path / "run.csv"), 5)
+    assert sim.restore(ref, -1) is None and len(sim.trace) == 320
+
+
+def test_parquet_keeps_table_state_and_metadata_exactly(corner_run, tmp_path):
+    sim, ref = corner_run
+    path = tmp_path / "run.parquet"
+    ref.to_parquet(path)
+    back = robot.Trace.load(path)
+    assert back.columns == ref.columns
+    assert np.array_equal(back.values(*ref.columns[3:]), ref.values(*ref.columns[3:]), True)
+    assert (back["mode"] == ref["mode"]).all()
+    assert np.array_equal(back.state, ref.state)
+    meta = back.meta
+    assert meta["arena"] == "corner" and meta["wheels"] == "friction" and meta["seed"] == 3
+    assert meta["package"] and meta["model"]["fingerprint"] == sim.fingerprint
+    assert meta["arena_config"]["corner_angle_deg"] == sim.arena_config.corner_angle_deg
+    assert meta["robot"]["shell_radius"] == sim.params.shell_radius
+    synapses = {(s, t): w for s, t, w in meta["controller"]["synapses"]}
+    assert synapses[("H1", "H1")] == 5.4 and synapses[("H2", "H1")] == -3.55
+    assert meta["controller"]["kind"] == "network"
+    # A fresh simulation branches from the file and reproduces the original.
+    fresh = robot.Simulation(arena="corner", seed=3)
+    fresh.restore(back, 200)
+    run(fresh, 201, 320)
+    assert np.abs(fresh.trace.values(*POSE) - ref.values(*POSE)).max() <= 1e-9
+    # pandas reads the file directly too.
+    df = pd.read_parquet(path)
+    assert list(df.columns) == [*ref.columns, "state"] and len(df) == 320
+
+
+def test_csv_is_tidy_and_loads_back(corner_run, tmp_path):
+    _, ref = corner_run
+    path = tmp_path / "run.csv"
+    ref.to_csv(path)
+    text = path.read_text()
+    assert text.splitlines()[0] == ",".join(ref.columns)
+    assert "NaN" in text and ",nan," not in text and "True" not in text
+    df = pd.read_csv(path)
+    assert df["ir_left_m"].isna().sum() == np.isnan(ref["ir_left_m"]).sum()
+    back = robot.Trace.load(path)
+    assert back.columns == ref.columns and back.state_size == 0
+    np.testing.assert_allclose(back.values("x_m", "M4"), ref.values("x_m", "M4"), rtol=1e-8)
+
+
+def test_load_refuses_damaged_foreign_and_newer_files(corner_run, tmp_path):
+    _, ref = corner_run
+    good = tmp_path / "good.parquet"
+    ref.to_parquet(good)
+    cases = {
+        "cut.parquet": good.read_bytes()[: good.stat().st_size // 2],
+        "noise.parquet": b"PAR1" + bytes(range(256)) * 4,
+        "text.csv": b"hello,world\n1,2\n",
+        "binary.csv": bytes(range(256)),
+    }
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError, match=name) as err:
+            robot.Trace.load(tmp_path / name)
+        assert "\n" not in str(err.value)
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(good)
+    pq.write_table(table.replace_schema_metadata({}), tmp_path / "foreign.parquet")
+    with pytest.raises(ValueError, match="not a trisphere trace"):
+        robot.Trace.load(tmp_path / "foreign.parquet")
+    meta = json.loads(table.schema.metadata[tr.META_KEY])
+    meta["format"] = tr.FORMAT + 1
+    newer = table.replace_schema_metadata({tr.META_KEY: json.dumps(meta).encode()})
+    pq.write_table(newer, tmp_path / "newer.parquet")
+    with pytest.raises(ValueError, match="newer"):
+        robot.Trace.load(tmp_path / "newer.parquet")
+
+
+def test_braitenberg_and_module_ablations_record_their_own_neurons():
+    for ctrl in (neuro.Braitenberg(), neuro.Controller(without={"VRN", "CPG"})):
+        sim = robot.Simulation(controller=ctrl)
+        sim.run(0.4)
+        names = set(tr.neuron_columns(ctrl.neurons))
+        assert set(sim.trace.neurons) == names
+        assert not np.isnan(sim.trace.values(*names)).any()
+        assert sim.trace.meta["controller"]["name"] == ctrl.name
+
+
+def test_reset_and_controller_change_start_a_new_trace():
+    sim = robot.Simulation()
+    sim.run(0.4)
+    assert len(sim.trace) == 10
+    sim.reset()
+    assert len(sim.trace) == 0
+    sim.run(0.2)
+    sim.controller = neuro.Braitenberg()
+    assert len(sim.trace) == 0 and "H1" not in sim.trace.columns
+    sim.run(0.2)
+    assert not math.isnan(sim.trace["M4"][-1])

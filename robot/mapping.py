@@ -99,28 +99,31 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
     """Leg joint targets (rad) for leg neuron outputs ``m``."""
     m = np.asarray(m, dtype=float)
     gait = p.leg_stance_angle - LEG_SWING * np.minimum(m, LEG_GAIT_LIMIT)
+    beyond = m > LEG_GAIT_LIMIT
+    if not beyond.any():
+        return gait
     at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
-    frac = np.clip((m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 0.0, 1.0)
-    return np.where(m <= LEG_GAIT_LIMIT, gait, at_limit * (1.0 - frac))
+    frac = np.minimum((m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 1.0)
+    return np.where(beyond, at_limit * (1.0 - frac), gait)
 
 
 def lid_target(m7: np.ndarray | float, p: RobotParams) -> np.ndarray:
     """Body hinge target (rad) for M7."""
     frac = (LID_CLOSED_M - np.asarray(m7, dtype=float)) / (2 * LID_CLOSED_M)
-    return np.clip(frac, 0.0, 1.0) * p.lid_open_angle
+    return np.minimum(np.maximum(frac, 0.0), 1.0) * p.lid_open_angle
 
 
 def wheel_controls(
-    m: np.ndarray, p: RobotParams, brake: np.ndarray | None = None
+    m: np.ndarray, p: RobotParams, brake: np.ndarray | bool | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Controls of the ``*_drive`` and ``*_damp`` actuators for wheel neurons ``m`` (rear,
-    left, right; any leading batch shape). ``brake`` (bool per wheel) holds a wheel whose
-    command is zero."""
+    left, right; any leading batch shape). ``brake`` (bool per wheel, or one bool for all)
+    holds a wheel whose command is zero."""
     m = np.asarray(m, dtype=float)
     m = np.where(np.abs(m) < WHEEL_DEADBAND, 0.0, m)
     damp = p.wheel_gain * np.abs(m)
     drive = -damp * m * WHEEL_SIGN * p.wheel_speed_max
-    if brake is not None:
+    if brake is not None and np.any(brake):
         damp = np.where(brake & (m == 0.0), p.wheel_brake_gain, damp)
     return drive, damp
 
@@ -147,26 +150,48 @@ def commands(
     """The whole mapping of one control period: motor neurons M1..M7 (``(..., 7)``) to the
     actuators, given the previous leg targets, the potentiometers (``(..., 3)``), the
     accelerometer (``(..., 3)``, body frame) and whether the robot is legged (I3 > 0.5), as
-    described in the module docstring (slew limit, extension lead, upright gate, brake)."""
+    described in the module docstring (slew limit, extension lead, upright gate, brake).
+    The branches skip work that would change nothing (no leg extending, no closed sphere),
+    for the one-robot control loop; the results are the same either way."""
     mo = np.asarray(motors, dtype=float)
     prev = np.asarray(leg_previous, dtype=float)
     pots = np.asarray(pots, dtype=float)
     step_max = LEG_SLEW / control_hz
     cmd = leg_target(mo[..., LEG_NEURON_LIST], p)
-    new = prev + np.clip(cmd - prev, -step_max, step_max)
-    new = np.where(new > prev, np.minimum(new, pots + LEG_EXTEND_LEAD), new)
-    lid = np.asarray(lid_target(mo[..., LID_NEURON], p), dtype=float)
+    new = prev + np.minimum(np.maximum(cmd - prev, -step_max), step_max)
+    up = new > prev
+    if up.any():
+        new = np.where(up, np.minimum(new, pots + LEG_EXTEND_LEAD), new)
+    lid = lid_target(mo[..., LID_NEURON], p)
     closed = pots.max(axis=-1) < RETRACT_TOLERANCE
-    opening = (lid > 0.0) | (new > prev).any(axis=-1)
-    a = np.asarray(accel, dtype=float)
-    norm = np.linalg.norm(a, axis=-1)
-    tilted = a[..., 2] < COS_UPRIGHT * np.where(norm > 0.0, norm, 1.0)
-    hold = closed & opening & tilted
-    new = np.where(hold[..., None], np.minimum(new, prev), new)
-    lid = np.where(hold, 0.0, lid)
+    if closed.any():
+        opening = (lid > 0.0) | (new > prev).any(axis=-1)
+        a = np.asarray(accel, dtype=float)
+        norm = np.sqrt((a * a).sum(axis=-1))
+        tilted = a[..., 2] < COS_UPRIGHT * np.where(norm > 0.0, norm, 1.0)
+        hold = closed & opening & tilted
+        new = np.where(hold[..., None], np.minimum(new, prev), new)
+        lid = np.where(hold, 0.0, lid)
     brake = np.asarray(legged)[..., None] & FRONT_WHEELS
     drive, damp = wheel_controls(mo[..., WHEEL_NEURON_LIST], p, brake)
     return Commands(new, lid, drive, damp)
+
+
+def mode(pots: list[float], lid: float, legged: bool, p: RobotParams) -> str:
+    """The robot's mode from its potentiometers (rear, left, right leg; lid) and I3 (see
+    "Modes" in the module docstring)."""
+    if max(pots) < RETRACT_TOLERANCE and lid < LID_TOLERANCE:
+        return "dormant"
+    stance = p.leg_stance_angle
+    band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
+    if (
+        lid > p.lid_open_angle - LID_TOLERANCE
+        and abs(pots[0] - stance) < STANCE_TOLERANCE
+        and abs(pots[1] - stance) < band
+        and abs(pots[2] - stance) < band
+    ):
+        return "legged" if legged else "wheeled"
+    return "transforming"
 
 
 def proximity(distance: np.ndarray, p: RobotParams) -> np.ndarray:

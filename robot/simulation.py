@@ -197,7 +197,17 @@ class Simulation:
         self._row_index = np.array([trace.index[n] for n in (*tr.INPUTS, *neurons)], dtype=int)
         names = tuple(names)
         self._ctrl_order = np.array([names.index(n) for n in (*tr.INPUTS, *neurons)], dtype=int)
-        self._sensor_index = [trace.index[c] for c in self._sensor_columns]
+        first = trace.index["I1"]
+        self._col_inputs = slice(first, first + 5)
+        first = trace.index[neurons[0]]
+        self._col_neurons = slice(first, first + len(neurons))
+        self._col_auto = trace.index["autonomous"]
+        s0 = trace.index["ir_left_m"]
+        self._col_ir = slice(s0, s0 + 4)
+        self._col_legs = np.array([trace.index[c] for c in self._sensor_columns[4:7]])
+        self._col_lid = trace.index["lid_M7_rad"]
+        w0 = trace.index[self._sensor_columns[8]]
+        self._col_wheels = slice(w0, w0 + 3)
         return trace
 
     def _clear_trace(self) -> None:
@@ -275,18 +285,9 @@ class Simulation:
     @property
     def mode(self) -> str:
         """ "dormant", "transforming", "wheeled" or "legged", from the potentiometers."""
-        p = self.params
-        pots = self.data.sensordata[self._s_pot]
-        lid = self.data.sensordata[self._s_lid]
-        if np.all(pots < mapping.RETRACT_TOLERANCE) and lid < mapping.LID_TOLERANCE:
-            return "dormant"
-        lid_open = lid > p.lid_open_angle - mapping.LID_TOLERANCE
-        rear_ok = abs(pots[0] - p.leg_stance_angle) < mapping.STANCE_TOLERANCE
-        band = mapping.LEG_SWING * mapping.LEG_GAIT_LIMIT + mapping.STANCE_TOLERANCE
-        front_ok = np.all(np.abs(pots[1:] - p.leg_stance_angle) < band)
-        if lid_open and rear_ok and front_ok:
-            return "legged" if self.inputs[2] > 0.5 else "wheeled"
-        return "transforming"
+        sd = self.data.sensordata
+        return mapping.mode(sd[self._s_pot].tolist(), float(sd[self._s_lid]),
+                            bool(self._inputs[2] > 0.5), self.params)  # fmt: skip
 
     @property
     def sensors(self) -> dict[str, Any]:
@@ -389,17 +390,19 @@ class Simulation:
         out = getattr(self._controller, "output", None)
         if out is None:
             out = list(self._controller.activity.values())
-        row[self._row_index] = np.asarray(out)[self._ctrl_order]
-        row[14] = 1.0 if self.ir_drives_inputs else 0.0
-        row[self._sensor_index] = (
+        values = np.asarray(out)[self._ctrl_order]
+        row[self._col_inputs] = values[:5]
+        row[self._col_auto] = 1.0 if self.ir_drives_inputs else 0.0
+        row[self._col_neurons] = values[5:]
+        row[self._col_ir] = (
             ir_l if ir_l >= 0.0 else math.nan,
             ir_r if ir_r >= 0.0 else math.nan,
             prox_l,
             prox_r,
-            *sd[self._s_pot],
-            sd[self._i_lid],
-            *sd[self._s_wheel],
         )
+        row[self._col_legs] = sd[self._s_pot]
+        row[self._col_lid] = sd[self._i_lid]
+        row[self._col_wheels] = sd[self._s_wheel]
         row[-1] = self._wall_contacts
         self._get_state(state)
 
@@ -412,7 +415,10 @@ class Simulation:
         k += m.nsensordata
         out[k] = self._noise_index
         touching = self._walls_touching
-        out[k + 1 :] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
+        if touching:
+            out[k + 1 :] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
+        else:
+            out[k + 1 :] = 0.0
 
     def metadata(self) -> dict[str, Any]:
         """What this run is, for a trace's :attr:`~robot.Trace.meta`: package version, model

@@ -66,13 +66,15 @@ the paper's network; the same network without the MRC's recurrent synapses (its 
 
 def make_controller(kind: str = "network", **options) -> Controller | Braitenberg:
     """A fresh controller of ``kind`` (a key of :data:`KINDS`). ``options`` go to
-    :class:`Controller` (``without``, ``optional_synapses``); Braitenberg takes none."""
+    :class:`Controller` (``without``, ``optional_synapses``) or :class:`Braitenberg` (``gain``,
+    ``bias``)."""
     if kind not in KINDS:
         raise ValueError(f"unknown controller {kind!r}; choose from {', '.join(KINDS)}")
     if kind == "braitenberg":
-        if options:
-            raise ValueError(f"the Braitenberg baseline takes no options, got {sorted(options)}")
-        return Braitenberg()
+        unknown = set(options) - {"gain", "bias"}
+        if unknown:
+            raise ValueError(f"the Braitenberg baseline takes gain and bias, not {sorted(unknown)}")
+        return Braitenberg(**options)
     return Controller(mrc_memory=kind == "network", **options)
 
 
@@ -198,23 +200,41 @@ class Controller:
 class Braitenberg:
     """A Braitenberg vehicle with the controller's interface and no memory.
 
-    Each IR input drives the opposite-side behaviour directly (I1 -> M6, I2 -> M4, their
-    difference -> rear wheel M2), through the same input gain as the MRC so that the only
-    difference from the MRC is the missing recurrence. I3/I4 gate wheels and legs as in the
-    network; there is no CPG, so legs hold the stance. It is the baseline of the paper's corner
-    discussion ("without state memory the robot needs to turn several times ... or it sometimes
-    gets stuck").
+    Each IR input drives the opposite-side wheel directly (I1 -> M6, I2 -> M4, their
+    difference -> rear wheel M2): ``M4 = tanh(gain * I2 - bias)``, ``M6 = tanh(gain * I1 -
+    bias)``, ``M2 = tanh(gain * (I2 - I1) / 2)``. The default gain is the MRC's input gain, so
+    that the only difference from the MRC is the missing recurrence; ``bias`` > 0 is a forward
+    drive (-1 is forward) that keeps the robot moving where its two readings balance, which
+    otherwise stops it. I3/I4 gate wheels and legs as in the network; there is no CPG, so legs
+    hold the stance. It is the baseline of the paper's corner discussion ("without state memory
+    the robot needs to turn several times ... or it sometimes gets stuck").
+
+    Args:
+        gain: IR input gain (finite, > 0).
+        bias: forward drive of the front wheels (finite).
     """
 
     kind = "braitenberg"
-    name = "Braitenberg"
     groups: dict[str, tuple[str, ...]] = {"input": weights.INPUTS, "motor": weights.MOTORS}
     optional_synapses = False
     without: frozenset[str] = frozenset(MODULES)
 
-    def __init__(self) -> None:
+    def __init__(self, gain: float = weights.MRC_INPUT, bias: float = 0.0) -> None:
+        gain, bias = float(gain), float(bias)
+        if not (np.isfinite(gain) and gain > 0):
+            raise ValueError(f"Braitenberg gain must be a finite number > 0, got {gain}")
+        if not np.isfinite(bias):
+            raise ValueError(f"Braitenberg bias must be a finite number, got {bias}")
+        self.gain, self.bias = gain, bias
         self._motors = np.zeros(7)
         self._inputs = np.zeros(5)
+
+    @property
+    def name(self) -> str:
+        default = self.gain == weights.MRC_INPUT and self.bias == 0.0
+        return KINDS["braitenberg"] + (
+            "" if default else f" (gain {self.gain:g}, bias {self.bias:g})"
+        )
 
     @property
     def neurons(self) -> tuple[str, ...]:
@@ -222,7 +242,7 @@ class Braitenberg:
 
     @property
     def connections(self) -> list[tuple[str, str, float]]:
-        g = weights.MRC_INPUT
+        g = self.gain
         return [
             ("I1", "M6", g),
             ("I2", "M4", g),
@@ -257,16 +277,16 @@ class Braitenberg:
         """One update, with the inputs checked and clamped as in :meth:`Controller.step`."""
         x = _check_inputs(inputs)
         i1, i2, i3, i4, _ = x
-        g = weights.MRC_INPUT
+        g, b = self.gain, self.bias
         wheels_on = (1.0 - np.clip(i3, 0, 1)) * (1.0 - np.clip(i4, 0, 1))
         self._inputs[:] = x
         self._motors[:] = (
             np.tanh(weights.DORMANT_LEG * i4),
             wheels_on * np.tanh(g * (i2 - i1) / 2),
             np.tanh(weights.DORMANT_LEG * i4),
-            wheels_on * np.tanh(g * i2),
+            wheels_on * np.tanh(g * i2 - b),
             np.tanh(weights.DORMANT_LEG * i4),
-            wheels_on * np.tanh(g * i1),
+            wheels_on * np.tanh(g * i1 - b),
             np.tanh(weights.HINGE_GAIN * i4 + weights.HINGE_BIAS),
         )
         return self._motors.copy()

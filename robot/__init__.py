@@ -6,12 +6,13 @@
 """
 
 from robot.mapping import WHEEL_NEURON
-from robot.model import ARENAS, WHEEL_MODELS, ArenaConfig, RobotParams, build_spec
+from robot.model import ARENAS, MECHANICS, WHEEL_MODELS, ArenaConfig, RobotParams, build_spec
 from robot.simulation import ModelError, Simulation, SimulationDiverged
 from robot.trace import Trace
 
 __all__ = [
     "ARENAS",
+    "MECHANICS",
     "WHEEL_MODELS",
     "WHEEL_NEURON",
     "ArenaConfig",

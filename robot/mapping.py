@@ -39,9 +39,18 @@ M <= :data:`LEG_GAIT_LIMIT` (M = 0 is the stance; the CPG's +-0.9 swings the fro
 around it), then linearly down to 0 (retracted) at :data:`LEG_RETRACTED_M` and above
 (dormant, M ~ 0.995). Leg targets move at most :data:`LEG_SLEW` rad/s. During an extension
 the target runs at most :data:`LEG_EXTEND_LEAD` ahead of the potentiometer, so the expansion
-is driven until the potentiometers read the stance and stops there, as in the paper. An
-expansion from the closed sphere (legs and lid) starts only when the accelerometer says the
-body is upright (within :data:`UPRIGHT_TOLERANCE` of vertical).
+is driven until the potentiometers read the stance and stops there, as in the paper.
+
+**Orientation gate.** The accelerometer is low-pass filtered (time constant
+:data:`TILT_FILTER_S`); its angle from the body's up axis is the sensed tilt. The expansion
+from the closed sphere starts only when the sensed tilt is below :data:`UPRIGHT_TOLERANCE` and
+the body is at rest (for :data:`REST_HOLD_S`: the gyro below :data:`REST_RATE` and the
+unfiltered accelerometer upright too), as the paper's accelerometer checks at the
+onset of expansion that the robot is in a proper orientation. Whenever the sensed tilt exceeds
+:data:`UPRIGHT_TOLERANCE`, extension pauses: leg targets may only hold or retract, and the lid
+holds its angle or closes. A tipped robot recovers by closing (I4 = 1): the centre of mass
+lies below the sphere's centre, so the closed sphere rolls upright and comes to rest, and
+I4 = 0 then opens it.
 
 **Body hinge.** M7 sets the lid target linearly: M >= :data:`LID_CLOSED_M` closed (0 rad),
 M <= -:data:`LID_CLOSED_M` open (``lid_open_angle``).
@@ -51,8 +60,9 @@ proximity ``p = clip(1 - d / ir_range, 0, 1)`` (0 = nothing seen, 1 = touching),
 MRC as ``I = 2p - 1`` (the input convention of the AMOSII tutorial controller). The simulation
 adds Gaussian noise of ``robot.simulation.IR_NOISE`` to d, drawn from its seed.
 
-**Modes** (``Simulation.mode``, from the potentiometers): "dormant" when every leg reads below
-:data:`RETRACT_TOLERANCE` and the lid below :data:`LID_TOLERANCE`; "wheeled" or "legged"
+**Modes** (``Simulation.mode``, from the potentiometers and the sensed tilt): "dormant" when
+every leg reads below :data:`RETRACT_TOLERANCE` and the lid below :data:`LID_TOLERANCE`;
+otherwise "tipped" when the sensed tilt exceeds :data:`TIPPED_TILT`; "wheeled" or "legged"
 (by I3) when the lid is open, the rear leg is within :data:`STANCE_TOLERANCE` of the stance
 and the front legs within their gait band; otherwise "transforming".
 """
@@ -85,10 +95,18 @@ LEG_EXTEND_LEAD = 0.25
 #: A leg counts as "at the stance" within this angle (rad).
 STANCE_TOLERANCE = 0.06
 RETRACT_TOLERANCE = 0.12
-UPRIGHT_TOLERANCE = np.radians(35.0)
+#: The expansion runs only while the sensed tilt (of the filtered accelerometer) is below this.
+UPRIGHT_TOLERANCE = np.radians(30.0)
+#: Beyond this sensed tilt an open robot is "tipped".
+TIPPED_TILT = np.radians(50.0)
+#: The body is at rest once the gyro has read below REST_RATE (rad/s), and the unfiltered
+#: accelerometer upright, for REST_HOLD_S.
+REST_RATE = 0.15
+REST_HOLD_S = 0.5
+#: Time constant of the accelerometer's low-pass filter (s).
+TILT_FILTER_S = 0.1
 LID_CLOSED_M = 0.9
 LID_TOLERANCE = 0.1  # rad
-COS_UPRIGHT = float(np.cos(UPRIGHT_TOLERANCE))
 #: The wheels held by the brake while legged: the front ones (the rear one rolls freely).
 FRONT_WHEELS = np.array([False, True, True])
 LEG_NEURON_LIST = list(LEG_NEURON)
@@ -142,17 +160,20 @@ def commands(
     motors: np.ndarray,
     leg_previous: np.ndarray,
     pots: np.ndarray,
-    accel: np.ndarray,
+    lid_angle: np.ndarray | float,
+    tilt: np.ndarray | float,
+    at_rest: np.ndarray | bool,
     legged: np.ndarray | bool,
     p: RobotParams,
     control_hz: float,
 ) -> Commands:
     """The whole mapping of one control period: motor neurons M1..M7 (``(..., 7)``) to the
-    actuators, given the previous leg targets, the potentiometers (``(..., 3)``), the
-    accelerometer (``(..., 3)``, body frame) and whether the robot is legged (I3 > 0.5), as
-    described in the module docstring (slew limit, extension lead, upright gate, brake).
-    The branches skip work that would change nothing (no leg extending, no closed sphere),
-    for the one-robot control loop; the results are the same either way."""
+    actuators, given the previous leg targets and the potentiometers (``(..., 3)``), the lid's
+    angle, the sensed tilt (rad, :func:`tilt`), whether the body is at rest (:data:`REST_RATE`)
+    and whether the robot is legged (I3 > 0.5), as described in the module docstring (slew
+    limit, extension lead, orientation gate, brake). The branches skip work that would change
+    nothing (no leg extending, nothing to gate), for the one-robot control loop; the results
+    are the same either way."""
     mo = np.asarray(motors, dtype=float)
     prev = np.asarray(leg_previous, dtype=float)
     pots = np.asarray(pots, dtype=float)
@@ -164,24 +185,34 @@ def commands(
         new = np.where(up, np.minimum(new, pots + LEG_EXTEND_LEAD), new)
     lid = lid_target(mo[..., LID_NEURON], p)
     closed = pots.max(axis=-1) < RETRACT_TOLERANCE
-    if closed.any():
-        opening = (lid > 0.0) | (new > prev).any(axis=-1)
-        a = np.asarray(accel, dtype=float)
-        norm = np.sqrt((a * a).sum(axis=-1))
-        tilted = a[..., 2] < COS_UPRIGHT * np.where(norm > 0.0, norm, 1.0)
-        hold = closed & opening & tilted
+    hold = (np.asarray(tilt) > UPRIGHT_TOLERANCE) | (closed & ~np.asarray(at_rest))
+    if hold.any():
+        # No extension and no opening: the legs keep their targets or retract, the lid stays
+        # where it is or closes (a closed sphere stays closed).
         new = np.where(hold[..., None], np.minimum(new, prev), new)
-        lid = np.where(hold, 0.0, lid)
+        lid_hold = np.where(closed, 0.0, np.asarray(lid_angle, dtype=float))
+        lid = np.where(hold, np.minimum(lid, np.maximum(lid_hold, 0.0)), lid)
     brake = np.asarray(legged)[..., None] & FRONT_WHEELS
     drive, damp = wheel_controls(mo[..., WHEEL_NEURON_LIST], p, brake)
     return Commands(new, lid, drive, damp)
 
 
-def mode(pots: list[float], lid: float, legged: bool, p: RobotParams) -> str:
-    """The robot's mode from its potentiometers (rear, left, right leg; lid) and I3 (see
-    "Modes" in the module docstring)."""
+def tilt(accel: np.ndarray) -> np.ndarray:
+    """Angle (rad) between the body's up axis and the (filtered) accelerometer reading, which
+    at rest points up, against gravity; ``(..., 3)`` readings in the body frame."""
+    a = np.asarray(accel, dtype=float)
+    norm = np.sqrt((a * a).sum(axis=-1))
+    cos = np.where(norm > 0.0, a[..., 2] / np.where(norm > 0.0, norm, 1.0), 1.0)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def mode(pots: list[float], lid: float, legged: bool, tilt: float, p: RobotParams) -> str:
+    """The robot's mode from its potentiometers (rear, left, right leg; lid), the sensed tilt
+    (rad) and I3 (see "Modes" in the module docstring)."""
     if max(pots) < RETRACT_TOLERANCE and lid < LID_TOLERANCE:
         return "dormant"
+    if tilt > TIPPED_TILT:
+        return "tipped"
     stance = p.leg_stance_angle
     band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
     if (

@@ -24,9 +24,9 @@ Layout (body frame: x forward, y left, z up, origin at the sphere centre):
   per wheel along the axle, with direction-dependent friction against the ground through an
   explicit contact pair: low along the axle, where the rollers roll, high along the rolling
   direction) and ``"rollers"`` (explicit passive rollers on hinges around the rim).
-* **Sensors.** Two rangefinders at +-15 deg yaw on the front of the lower shell, an accelerometer,
-  a potentiometer (joint position sensor) on every leg joint and the body hinge, and the wheel
-  speeds.
+* **Sensors.** Two rangefinders at +-15 deg yaw on the front of the lower shell, an accelerometer
+  and a gyro beside it, a potentiometer (joint position sensor) on every leg joint and the body
+  hinge, and the wheel speeds.
 
 Units: SI (m, kg, s, rad, N, N*m) throughout.
 """
@@ -103,6 +103,11 @@ class RobotParams:
     roller_mass: float = 0.003  # kg
     roller_damping: float = 1e-5  # N*m*s/rad
     roller_armature: float = 1e-6  # kg*m^2
+    # The closed sphere on the floor: rolling resistance (m; c_rr = this / shell_radius, 0.033,
+    # a hard plastic ball on a hard floor) and torsional friction (m). Without rolling
+    # resistance the low centre of mass makes a tipped sphere rock for ever.
+    shell_rolling_friction: float = 0.005
+    shell_torsional_friction: float = 0.005
     # Sensors.
     ir_yaw: float = math.radians(15.0)  # rad, each IR sensor turned outwards by this
     ir_height: float = -0.02  # m, below the sphere centre
@@ -129,6 +134,24 @@ class RobotParams:
         """Height of the sphere centre above flat ground in the stance (m)."""
         tilt = self.leg_stance_angle - self.leg_retract_tilt
         return -self.hip_height + self.leg_length * math.cos(tilt) + self.wheel_radius
+
+
+MECHANICS: dict[str, dict[str, float]] = {
+    "lab": {},
+    "paper": {"hip_turn": 0.0, "wheel_toe": 0.0, "wheel_brake_gain": 0.0},
+}
+"""Two mechanical designs. ``"lab"``: the tuned model (front hips turned by ``hip_turn``, front
+axles toed in by ``wheel_toe``, front wheels braked while legged), which sidesteps. ``"paper"``:
+the paper's robot as described (legs swinging straight up and down, no toe-in, every wheel
+rolling freely at activation 0), whose legs barely move it sideways, as the paper reports of
+its real robot."""
+
+
+def with_mechanics(params: RobotParams, mechanics: str) -> RobotParams:
+    """``params`` with the constants of one of :data:`MECHANICS` applied."""
+    if mechanics not in MECHANICS:
+        raise ValueError(f"mechanics must be one of {tuple(MECHANICS)}, not {mechanics!r}")
+    return params.replace(**MECHANICS[mechanics])
 
 
 @dataclass(frozen=True)
@@ -233,7 +256,8 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         conaffinity=GROUND_BIT | WALL_BIT,
         group=3,
         rgba=[0.9, 0.5, 0.2, 0.0],
-        friction=[0.8, 0.005, 0.0001],
+        condim=6,
+        friction=[0.8, p.shell_torsional_friction, p.shell_rolling_friction],
     )
     body.add_geom(
         name="shell_lower",
@@ -473,6 +497,12 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         objtype=mujoco.mjtObj.mjOBJ_SITE,
         objname="imu",
     )
+    spec.add_sensor(
+        name="gyro",
+        type=mujoco.mjtSensor.mjSENS_GYRO,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="imu",
+    )
     for leg in legs:
         spec.add_sensor(
             name=f"pot_{leg.name}",
@@ -508,8 +538,10 @@ class ArenaConfig:
     wall_height: float = 0.3  # m
     wall_thickness: float = 0.05  # m
     room_half_size: float = 2.0  # m, the room is a square of side 2*this
-    obstacle_count: int = 14
-    obstacle_field_half_size: float = 2.0  # m
+    obstacle_count: int | None = None  # None: 8..12, drawn from obstacle_seed
+    obstacle_field_half_size: float = 2.0  # m, walls of the obstacles arena at +-this
+    obstacle_wall_margin: float = 0.35  # m, free band along the walls
+    obstacle_gap: float = 0.4  # m, least free space between two obstacles
     obstacle_clear_radius: float = 0.7  # m, free zone around the start
     obstacle_seed: int = 0
     ramp_angle_deg: float = 15.0
@@ -565,10 +597,7 @@ def _arena_corner(spec, cfg):
 
 
 def _arena_room(spec, cfg):
-    h = cfg.room_half_size
-    c = [np.array(v, float) for v in ((-h, -h), (h, -h), (h, h), (-h, h))]
-    for i in range(4):
-        _wall(spec, f"wall_room_{i}", c[i], c[(i + 1) % 4], cfg, np.zeros(2))
+    _square_walls(spec, "wall_room", cfg.room_half_size, cfg)
     spec.worldbody.add_geom(
         name="obstacle_pillar",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -581,22 +610,39 @@ def _arena_room(spec, cfg):
     return (0.0, 0.0, 0.0)
 
 
+def _square_walls(spec: mujoco.MjSpec, prefix: str, h: float, cfg: ArenaConfig) -> None:
+    c = [np.array(v, float) for v in ((-h, -h), (h, -h), (h, h), (-h, h))]
+    for i in range(4):
+        _wall(spec, f"{prefix}_{i}", c[i], c[(i + 1) % 4], cfg, np.zeros(2))
+
+
 def _arena_obstacles(spec, cfg):
+    """A walled square of side ``2 * obstacle_field_half_size`` with seeded boxes and
+    cylinders (every other one a box), apart from the walls, the start and each other."""
     rng = np.random.default_rng(cfg.obstacle_seed)
     h = cfg.obstacle_field_half_size
-    placed = 0
-    while placed < cfg.obstacle_count:
-        xy = rng.uniform(-h, h, size=2)
-        if np.linalg.norm(xy) < cfg.obstacle_clear_radius:
-            continue
+    _square_walls(spec, "wall_obstacles", h, cfg)
+    count = int(rng.integers(8, 13)) if cfg.obstacle_count is None else cfg.obstacle_count
+    placed: list[tuple[np.ndarray, float]] = []  # centre, radius of the footprint
+    inner = h - cfg.obstacle_wall_margin
+    for _ in range(10_000):
+        if len(placed) == count:
+            break
+        box = len(placed) % 2 == 0
+        size = rng.uniform(0.08, 0.25, size=2) if box else np.full(2, rng.uniform(0.06, 0.2))
+        radius = float(np.hypot(*size)) if box else float(size[0])
+        xy = rng.uniform(-(inner - radius), inner - radius, size=2)
         yaw = rng.uniform(0, math.pi)
-        name = f"obstacle_{placed}"
-        if placed % 2 == 0:
-            sx, sy = rng.uniform(0.08, 0.25, size=2)
+        if np.linalg.norm(xy) < cfg.obstacle_clear_radius + radius:
+            continue
+        if any(np.linalg.norm(xy - c) < r + radius + cfg.obstacle_gap for c, r in placed):
+            continue
+        name = f"obstacle_{len(placed)}"
+        if box:
             spec.worldbody.add_geom(
                 name=name,
                 type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[sx, sy, 0.5 * cfg.wall_height],
+                size=[size[0], size[1], 0.5 * cfg.wall_height],
                 pos=[xy[0], xy[1], 0.5 * cfg.wall_height],
                 quat=_quat_z(yaw),
                 contype=WALL_BIT,
@@ -604,17 +650,18 @@ def _arena_obstacles(spec, cfg):
                 rgba=COLORS["obstacle"],
             )
         else:
-            r = rng.uniform(0.06, 0.2)
             spec.worldbody.add_geom(
                 name=name,
                 type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[r, 0.5 * cfg.wall_height, 0],
+                size=[size[0], 0.5 * cfg.wall_height, 0],
                 pos=[xy[0], xy[1], 0.5 * cfg.wall_height],
                 contype=WALL_BIT,
                 conaffinity=0,
                 rgba=COLORS["obstacle"],
             )
-        placed += 1
+        placed.append((xy, radius))
+    if len(placed) < count:
+        raise ValueError(f"cannot place {count} obstacles in the arena; use fewer or a larger one")
     return (0.0, 0.0, 0.0)
 
 

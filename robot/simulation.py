@@ -27,6 +27,7 @@ from robot.model import (
     RobotParams,
     build_spec,
     ground_height,
+    with_mechanics,
 )
 
 STARTS = ("transformed", "dormant")
@@ -69,7 +70,9 @@ class Simulation:
         seed: seeds the IR sensor noise; equal seeds give equal runs.
         params: the robot's physical constants.
         arena_config: arena dimensions (e.g. ``ArenaConfig(corner_angle_deg=60)``).
-        record: keep a :class:`Trace`.
+        record: keep a :class:`~robot.Trace` in :attr:`trace`.
+        mechanics: ``"lab"`` (the tuned model, default) or ``"paper"`` (the paper's legs and
+            free wheels), see :data:`robot.model.MECHANICS`; applied on top of ``params``.
 
     Example:
         >>> sim = Simulation(arena="flat")
@@ -89,12 +92,14 @@ class Simulation:
         params: RobotParams | None = None,
         arena_config: ArenaConfig | None = None,
         record: bool = True,
+        mechanics: str = "lab",
     ) -> None:
         if start not in STARTS:
             raise ValueError(f"start must be one of {STARTS}, not {start!r}")
         import neuro
 
-        self.params = params or RobotParams()
+        self.mechanics = mechanics
+        self.params = with_mechanics(params or RobotParams(), mechanics)
         self.arena = arena
         self.wheels = wheels
         self.arena_config = arena_config or ArenaConfig()
@@ -132,6 +137,8 @@ class Simulation:
         self._s_ir = slice(sensor("ir_left").start, sensor("ir_right").stop)
         self._i_ir = self._s_ir.start
         self._s_acc = sensor("accelerometer")
+        self._s_gyro = sensor("gyro")
+        self._tilt_alpha = 1.0 / (1.0 + mapping.TILT_FILTER_S * self.control_hz)
         self._s_pot = slice(
             sensor(f"pot_{LEG_NAMES[0]}").start, sensor(f"pot_{LEG_NAMES[-1]}").stop
         )
@@ -153,13 +160,15 @@ class Simulation:
         legs = [f"leg_{tr.MOTORS[k]}_rad" for k in mapping.LEG_NEURON]
         wheels = [f"wheel_{tr.MOTORS[k]}_rad_s" for k in mapping.WHEEL_NEURON]
         self._sensor_columns = ["ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p", *legs,
-                                "lid_M7_rad", *wheels]  # fmt: skip
+                                "lid_M7_rad", "tilt_rad", *wheels]  # fmt: skip
         self._mj_state_size = mujoco.mj_stateSize(m, STATE_SPEC)
         # State of a row: MuJoCo's, the sensor readings, the noise index, walls touched.
         self._state_layout = {
             "mujoco": self._mj_state_size,
             "sensordata": m.nsensordata,
             "noise_index": 1,
+            "accel_filter": 3,
+            "rest_s": 1,
             "walls_touching": len(self._wall_ids),
         }
 
@@ -206,7 +215,8 @@ class Simulation:
         self._col_ir = slice(s0, s0 + 4)
         self._col_legs = np.array([trace.index[c] for c in self._sensor_columns[4:7]])
         self._col_lid = trace.index["lid_M7_rad"]
-        w0 = trace.index[self._sensor_columns[8]]
+        self._col_tilt = trace.index["tilt_rad"]
+        w0 = trace.index[self._sensor_columns[9]]
         self._col_wheels = slice(w0, w0 + 3)
         return trace
 
@@ -230,6 +240,10 @@ class Simulation:
         self._wall_contacts = 0
         self._walls_touching: set[int] = set()
         self._noise_index = 0
+        # The filtered accelerometer starts at the reading of a robot at rest, upright.
+        self._acc_filter = np.array([0.0, 0.0, -float(self.model.opt.gravity[2])])
+        self._tilt = 0.0
+        self._rest_s = 0.0  # rest is sensed, never assumed
         self._noise_block = -1
         self._noise_buf: list[list[float]] = []
         self._warnings = self._warning_count()
@@ -284,15 +298,17 @@ class Simulation:
 
     @property
     def mode(self) -> str:
-        """ "dormant", "transforming", "wheeled" or "legged", from the potentiometers."""
+        """ "dormant", "transforming", "wheeled", "legged" or "tipped", from the
+        potentiometers and the sensed tilt (see :mod:`robot.mapping`)."""
         sd = self.data.sensordata
         return mapping.mode(sd[self._s_pot].tolist(), float(sd[self._s_lid]),
-                            bool(self._inputs[2] > 0.5), self.params)  # fmt: skip
+                            bool(self._inputs[2] > 0.5), self._tilt, self.params)  # fmt: skip
 
     @property
     def sensors(self) -> dict[str, Any]:
         """Current sensor readings, without the IR noise the controller sees: IR distances
-        (m, -1 = no hit) and proximities (left, right), accelerometer (m/s^2, body frame),
+        (m, -1 = no hit) and proximities (left, right), accelerometer (m/s^2, body frame), gyro
+        (rad/s, body frame), the sensed tilt (rad, filtered accelerometer),
         leg angles (rad; rear, left, right), lid angle (rad), wheel speeds (rad/s)."""
         sd = self.data.sensordata
         ir = sd[self._s_ir].copy()
@@ -300,6 +316,8 @@ class Simulation:
             "ir_distance": ir,
             "proximity": mapping.proximity(ir, self.params),
             "accelerometer": sd[self._s_acc].copy(),
+            "gyro": sd[self._s_gyro].copy(),
+            "tilt": self._tilt,
             "leg_angles": sd[self._s_pot].copy(),
             "lid_angle": float(sd[self._s_lid]),
             "wheel_speeds": sd[self._s_wheel].copy(),
@@ -338,9 +356,11 @@ class Simulation:
 
         pots = sd[self._s_pot]
         legged = bool(inputs[2] > 0.5)
+        at_rest = self._rest_s >= mapping.REST_HOLD_S
         cmd = mapping.commands(
-            motors, self._leg_tgt, pots, sd[self._s_acc], legged, p, self.control_hz
-        )
+            motors, self._leg_tgt, pots, sd[self._i_lid], self._tilt, at_rest, legged, p,
+            self.control_hz,
+        )  # fmt: skip
         self._leg_tgt = cmd.leg
         ctrl = d.ctrl
         ctrl[self._a_leg] = cmd.leg
@@ -356,6 +376,18 @@ class Simulation:
             raise SimulationDiverged(
                 f"simulation diverged at t = {d.time:.3f} s ({warnings} MuJoCo warnings)"
             )
+        acc = self._acc_filter
+        acc += self._tilt_alpha * (sd[self._s_acc] - acc)
+        self._tilt = float(mapping.tilt(acc))
+        gyro = sd[self._s_gyro]
+        raw = sd[self._s_acc]
+        if (
+            float(gyro @ gyro) < mapping.REST_RATE**2
+            and mapping.tilt(raw) < mapping.UPRIGHT_TOLERANCE
+        ):
+            self._rest_s += 1.0 / self.control_hz
+        else:
+            self._rest_s = 0.0
         if self._has_walls:
             ncon = d.ncon
             hit = None
@@ -402,6 +434,7 @@ class Simulation:
         )
         row[self._col_legs] = sd[self._s_pot]
         row[self._col_lid] = sd[self._i_lid]
+        row[self._col_tilt] = self._tilt
         row[self._col_wheels] = sd[self._s_wheel]
         row[-1] = self._wall_contacts
         self._get_state(state)
@@ -414,11 +447,13 @@ class Simulation:
         out[k : k + m.nsensordata] = d.sensordata
         k += m.nsensordata
         out[k] = self._noise_index
+        out[k + 1 : k + 4] = self._acc_filter
+        out[k + 4] = self._rest_s
         touching = self._walls_touching
         if touching:
-            out[k + 1 :] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
+            out[k + 5 :] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
         else:
-            out[k + 1 :] = 0.0
+            out[k + 5 :] = 0.0
 
     def metadata(self) -> dict[str, Any]:
         """What this run is, for a trace's :attr:`~robot.Trace.meta`: package version, model
@@ -444,6 +479,7 @@ class Simulation:
                 "substeps": self.substeps,
             },
             "wheels": self.wheels,
+            "mechanics": self.mechanics,
             "arena": self.arena,
             "arena_config": dataclasses.asdict(self.arena_config),
             "robot": dataclasses.asdict(self.params),
@@ -505,8 +541,11 @@ class Simulation:
         d.sensordata[:] = state[k : k + m.nsensordata]
         k += m.nsensordata
         self._noise_index = int(state[k])
+        self._acc_filter = state[k + 1 : k + 4].copy()
+        self._tilt = float(mapping.tilt(self._acc_filter))
+        self._rest_s = float(state[k + 4])
         self._walls_touching = {
-            int(g) for g, on in zip(self._wall_ids, state[k + 1 :], strict=True) if on
+            int(g) for g, on in zip(self._wall_ids, state[k + 5 :], strict=True) if on
         }
         self._wall_contacts = int(values[trace.index["wall_contacts"]])
         self._controller.set_state([values[trace.index[c]] for c in names])

@@ -6,7 +6,7 @@ Columns, in order (``neurons`` are the controller's, hidden first, then M1..M7):
 ===================== =====================================================================
 ``run``               run number (the lab counts resets; a :class:`Simulation` keeps 0)
 ``time_s``            simulated time at the end of the period
-``mode``              ``dormant``, ``transforming``, ``wheeled`` or ``legged``
+``mode``              ``dormant``, ``transforming``, ``wheeled``, ``legged`` or ``tipped``
 ``x_m`` ``y_m``       body position (world frame; ``z_m`` is the height of the centre)
 ``yaw_rad`` ...       heading (counter-clockwise), ``roll_rad``, ``pitch_rad`` (ZYX angles)
 ``I1`` .. ``I5``      the inputs the controller saw this period (clamped to their ranges)
@@ -16,6 +16,7 @@ Columns, in order (``neurons`` are the controller's, hidden first, then M1..M7):
 ``ir_left_p`` ...     IR proximity 0 (nothing) .. 1 (touching)
 ``leg_M1_rad`` ...    leg joint angles, named after the motor neuron that drives each leg
 ``lid_M7_rad``        body hinge angle
+``tilt_rad``          tilt the robot senses (filtered accelerometer against its up axis)
 ``wheel_M2_rad_s``    wheel speeds (rad/s), named after their motor neurons
 ``wall_contacts``     body-wall contacts begun since the run started
 ===================== =====================================================================
@@ -42,7 +43,7 @@ FORMAT = 1
 META_KEY = b"trisphere"
 """Parquet schema metadata key holding :attr:`Trace.meta` as JSON."""
 
-MODES = ("dormant", "transforming", "wheeled", "legged")
+MODES = ("dormant", "transforming", "wheeled", "legged", "tipped")
 POSE = ("x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad")
 INPUTS = ("I1", "I2", "I3", "I4", "I5")
 SENSORS = (
@@ -54,6 +55,7 @@ SENSORS = (
     "leg_M3_rad",
     "leg_M5_rad",
     "lid_M7_rad",
+    "tilt_rad",
     "wheel_M2_rad_s",
     "wheel_M4_rad_s",
     "wheel_M6_rad_s",

@@ -21,7 +21,7 @@
     <light name="sun" castshadow="false" pos="0 0 4"/>
     <body name="body" pos="0 0 0.15">
       <joint name="root" type="free"/>
-      <geom name="body_sphere" size="0.15" contype="0" conaffinity="3" group="3" friction="0.8" rgba="0.9 0.5 0.2 0" mass="0"/>
+      <geom name="body_sphere" size="0.15" contype="0" conaffinity="3" condim="6" group="3" friction="0.8 0.005 0.005" rgba="0.9 0.5 0.2 0" mass="0"/>
       <geom name="shell_lower" pos="-1.02349e-16 -2.00333e-25 5.68989e-16" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" rgba="0.93 0.55 0.16 1" mass="0.3" mesh="shell_lower"/>
       <geom name="battery" size="0.05 0.035 0.015" pos="0 0 -0.03" type="box" contype="0" conaffinity="0" rgba="0.25 0.25 0.28 1" mass="0.9"/>
       <geom name="electronics" size="0.05 0.006" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.45 0.2 1" mass="0.3"/>
@@ -88,6 +88,7 @@
     <rangefinder site="ir_left" name="ir_left"/>
     <rangefinder site="ir_right" name="ir_right"/>
     <accelerometer site="imu" name="accelerometer"/>
+    <gyro site="imu" name="gyro"/>
     <jointpos joint="leg_rear" name="pot_rear"/>
     <jointpos joint="leg_left" name="pot_left"/>
     <jointpos joint="leg_right" name="pot_right"/>

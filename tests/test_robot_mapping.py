@@ -15,7 +15,7 @@ P = robot.RobotParams()
 HZ = 25.0
 
 
-def reference(motors, prev, pots, accel, legged):
+def reference(motors, prev, pots, lid_angle, tilt, at_rest, legged):
     """The mapping, spelled out with scalars and ifs."""
     step_max = mapping.LEG_SLEW / HZ
     legs = []
@@ -44,12 +44,10 @@ def reference(motors, prev, pots, accel, legged):
     else:
         lid = (mapping.LID_CLOSED_M - m7) / (2 * mapping.LID_CLOSED_M) * P.lid_open_angle
     closed = all(p < mapping.RETRACT_TOLERANCE for p in pots)
-    opening = lid > 0.0 or any(n > o for n, o in zip(legs, prev, strict=True))
-    norm = math.sqrt(sum(a * a for a in accel)) or 1.0
-    upright = math.acos(max(-1.0, min(1.0, accel[2] / norm))) <= mapping.UPRIGHT_TOLERANCE
-    if closed and opening and not upright:
+    if tilt > mapping.UPRIGHT_TOLERANCE or (closed and not at_rest):
+        # Nothing extends or opens: legs hold or retract, the lid holds or closes.
         legs = [min(n, o) for n, o in zip(legs, prev, strict=True)]
-        lid = 0.0
+        lid = 0.0 if closed else min(lid, max(lid_angle, 0.0))
     drive, damp = [], []
     for k, neuron in enumerate(mapping.WHEEL_NEURON):
         m = motors[neuron]
@@ -73,28 +71,30 @@ def random_cases(rng, n):
         motors[rng.random(7) < 0.1] = rng.choice([0.995, 0.95, 0.01, -0.01, 0.93])
         pots = rng.uniform(-0.02, 1.2, 3) * (rng.random() < 0.6)
         prev = pots + rng.uniform(-0.3, 0.3, 3)
-        accel = rng.normal(0, 1, 3) + np.array([0, 0, rng.uniform(-10, 10)])
-        yield motors, prev, pots, accel, bool(rng.random() < 0.5)
+        lid_angle = rng.uniform(-0.02, 1.6)
+        tilt = rng.uniform(0, math.pi)
+        yield motors, prev, pots, lid_angle, tilt, bool(rng.random() < 0.5), rng.random() < 0.5
 
 
 def test_vectorised_mapping_equals_the_reference_one_period_at_a_time():
     rng = np.random.default_rng(0)
     gated = 0
-    for motors, prev, pots, accel, legged in random_cases(rng, 3000):
-        got = mapping.commands(motors, prev, pots, accel, legged, P, HZ)
-        legs, lid, drive, damp = reference(motors, prev, pots, accel, legged)
+    for case in random_cases(rng, 3000):
+        got = mapping.commands(*case, P, HZ)
+        legs, lid, drive, damp = reference(*case)
         np.testing.assert_allclose(got.leg, legs, rtol=0, atol=1e-12)
         assert float(got.lid) == pytest.approx(lid, abs=1e-12)
         np.testing.assert_allclose(got.drive, drive, rtol=0, atol=1e-12)
         np.testing.assert_allclose(got.damp, damp, rtol=0, atol=1e-12)
-        gated += max(pots) < mapping.RETRACT_TOLERANCE and accel[2] < 0
-    assert gated > 100  # the upright gate was exercised
+        motors, prev, pots, lid_angle, tilt, at_rest, legged = case
+        gated += tilt > mapping.UPRIGHT_TOLERANCE or (max(pots) < 0.12 and not at_rest)
+    assert gated > 1000  # the orientation gate was exercised
 
 
 def test_vectorised_mapping_over_a_batch_equals_each_row():
     rng = np.random.default_rng(1)
     cases = list(random_cases(rng, 200))
-    batch = [np.array([c[i] for c in cases]) for i in range(5)]
+    batch = [np.array([c[i] for c in cases]) for i in range(7)]
     got = mapping.commands(*batch, P, HZ)
     for k, case in enumerate(cases):
         one = mapping.commands(*case, P, HZ)
@@ -110,10 +110,12 @@ def test_the_simulation_drives_its_actuators_through_the_mapping(inputs):
     sim.inputs = inputs
     sim.run(1.0)
     sd = sim.data.sensordata
-    prev, pots, accel = sim._leg_tgt.copy(), sd[sim._s_pot].copy(), sd[sim._s_acc].copy()
+    prev, pots, lid = sim._leg_tgt.copy(), sd[sim._s_pot].copy(), float(sd[sim._i_lid])
+    at_rest = sim._rest_s >= mapping.REST_HOLD_S
     motors = copy.deepcopy(sim.controller).step(sim.inputs.copy())
+    tilt = sim._tilt
     sim.step()
-    want = reference(motors, prev, pots, accel, inputs[2] > 0.5)
+    want = reference(motors, prev, pots, lid, tilt, at_rest, inputs[2] > 0.5)
     ctrl = sim.data.ctrl
     np.testing.assert_allclose(ctrl[sim._a_leg], want[0], atol=1e-12)
     assert ctrl[sim._a_lid] == pytest.approx(want[1], abs=1e-12)

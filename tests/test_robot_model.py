@@ -166,43 +166,29 @@ def test_same_seed_same_run_and_seed_changes_noise():
         sim = robot.Simulation(arena="corner", pose=(0.9, 0.05, math.pi), seed=seed)
         sim.ir_drives_inputs = True
         sim.run(4.0)
-        return sim.trace.to_array()
+        return sim.trace.values(*sim.trace.columns)
 
     a, b, c = run(3), run(3), run(4)
-    assert np.array_equal(a, b)
-    assert not np.array_equal(a, c)
+    assert np.array_equal(a, b, equal_nan=True)
+    assert not np.array_equal(a, c, equal_nan=True)
 
 
 def test_reset_restarts_identically():
     sim = robot.Simulation(arena="corner", pose=(0.9, 0.0, math.pi))
     sim.ir_drives_inputs = True
     sim.run(2.0)
-    first = sim.trace.to_array()
+    first = sim.trace.values(*sim.trace.columns)
     sim.reset()
     assert sim.time == 0.0 and len(sim.trace) == 0
     sim.run(2.0)
-    assert np.array_equal(first, sim.trace.to_array())
-
-
-def test_trace_columns_and_csv():
-    sim = robot.Simulation()
-    sim.run(0.4)
-    tr = sim.trace
-    assert tr.inputs.shape == (10, 5) and tr.motors.shape == (10, 7) and tr.pose.shape == (10, 3)
-    assert tr.activity.shape == (10, len(sim.controller.neurons))
-    assert np.allclose(np.diff(tr.time), 1 / neuro.CONTROL_HZ)
-    assert np.allclose(tr.pose[-1], sim.pose)
-    lines = tr.to_csv().splitlines()
-    assert lines[0].split(",") == tr.columns() and len(lines) == 11
-    i_m4 = tr.columns().index("M4")
-    assert float(lines[-1].split(",")[i_m4]) == pytest.approx(tr.motors[-1, 3], rel=1e-5)
+    assert np.array_equal(first, sim.trace.values(*sim.trace.columns), equal_nan=True)
 
 
 def test_controller_swap_and_pose():
     sim = robot.Simulation()
     sim.run(0.2)
     sim.controller = neuro.Braitenberg()
-    assert len(sim.trace) == 0 and sim.trace.neurons == tuple(neuro.Braitenberg().neurons)
+    assert len(sim.trace) == 0 and sim.trace.neurons == tuple(f"M{i}" for i in range(1, 8))
     sim.run(0.2)
     assert len(sim.trace) == 5
     sim.set_pose(1.0, -0.5, 1.0)

@@ -15,8 +15,8 @@ from robot import trace as tr
 FIXED = ["run", "time_s", "mode", "x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad",
          "I1", "I2", "I3", "I4", "I5", "autonomous"]  # fmt: skip
 SENSORS = ["ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p", "leg_M1_rad", "leg_M3_rad",
-           "leg_M5_rad", "lid_M7_rad", "wheel_M2_rad_s", "wheel_M4_rad_s", "wheel_M6_rad_s",
-           "wall_contacts"]  # fmt: skip
+           "leg_M5_rad", "lid_M7_rad", "tilt_rad", "wheel_M2_rad_s", "wheel_M4_rad_s",
+           "wheel_M6_rad_s", "wall_contacts"]  # fmt: skip
 POSE = ("x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad")
 
 

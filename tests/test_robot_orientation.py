@@ -1,0 +1,122 @@
+"""The transformation respects orientation: it starts only upright and at rest, it never
+reports an open mode while the body is tilted, a tipped robot says so and recovers by closing."""
+
+import math
+
+import mujoco
+import pytest
+
+import robot
+from robot import mapping
+
+LIMIT_DEG = math.degrees(mapping.UPRIGHT_TOLERANCE)
+OPEN = ("wheeled", "legged")
+
+
+def true_tilt_deg(sim):
+    """The body's real tilt (deg), from the simulator, not from the robot's sensors."""
+    zz = sim.data.xmat[sim.model.body("body").id][8]
+    return math.degrees(math.acos(max(-1.0, min(1.0, zz))))
+
+
+def speed(sim):
+    return math.hypot(*sim.data.qvel[:2])
+
+
+def open_while_rolling(sim, release_at, seconds):
+    """Hold I4 = 1, set it to 0 at ``release_at`` s, run to ``seconds``; return the worst true
+    tilt seen in an open mode, the body speed when the expansion was commanded (the lid's
+    target first leaves 0) and when the robot first reported "wheeled" (None if never)."""
+    sim.inputs = [-1, -1, 0, 1, 0]
+    worst, began, wheeled = 0.0, None, None
+    while sim.time < seconds:
+        if sim.time >= release_at:
+            sim.inputs[3] = 0.0
+        before = speed(sim)
+        sim.step()
+        mode = sim.mode
+        if began is None and sim.data.actuator("body_hinge").ctrl[0] > 0.0:
+            began = before
+        if mode in OPEN:
+            worst = max(worst, true_tilt_deg(sim))
+            if wheeled is None:
+                wheeled = sim.time
+    return worst, began, wheeled
+
+
+@pytest.mark.parametrize("release_at", [0.3, 1.0, 2.0])
+def test_rolling_down_a_10_deg_ramp_it_opens_only_upright_at_rest(release_at):
+    cfg = robot.ArenaConfig(ramp_angle_deg=10.0)
+    sim = robot.Simulation(arena="ramp", start="dormant", arena_config=cfg)
+    worst, began, wheeled = open_while_rolling(sim, release_at, 25.0)
+    # Measured: worst 0.3-5.0 deg; the sphere rolls out onto the floor and opens at 14 s.
+    assert worst < LIMIT_DEG / 4
+    assert began is not None and began < 0.05
+    assert wheeled is not None and sim.mode == "wheeled"
+
+
+def test_resting_tilted_on_an_8_deg_ramp_it_stays_closed():
+    # The low centre of mass makes the sphere rest on the slope at a tilt of about 43 deg;
+    # there is no upright rest on that ramp, so it must not open.
+    cfg = robot.ArenaConfig(ramp_angle_deg=8.0)
+    sim = robot.Simulation(arena="ramp", start="dormant", arena_config=cfg)
+    worst, began, wheeled = open_while_rolling(sim, 0.3, 20.0)
+    assert wheeled is None and began is None
+    assert sim.mode == "dormant" and true_tilt_deg(sim) > LIMIT_DEG
+    assert speed(sim) < 0.01
+
+
+@pytest.mark.parametrize("release_after", [0.04, 0.5, 1.0])
+def test_pushed_on_the_floor_it_opens_after_it_stops_rolling(release_after):
+    sim = robot.Simulation(start="dormant")
+    sim.inputs = [-1, -1, 0, 1, 0]
+    sim.run(0.5)
+    sim.data.qvel[0] = 1.2
+    sim.data.qvel[4] = 1.2 / sim.params.shell_radius
+    t0 = sim.time
+    worst, began, wheeled = open_while_rolling(sim, t0 + release_after, t0 + 16.0)
+    # Measured: worst 0.3-4.9 deg, expansion from rest, wheeled 10.6-10.8 s after the push.
+    assert worst < LIMIT_DEG / 4
+    assert began is not None and began < 0.05
+    assert wheeled is not None and wheeled - t0 < 14.0
+
+
+@pytest.mark.parametrize("roll_deg", [60, 90, 120])
+def test_a_tipped_robot_reports_it_and_recovers_by_closing(roll_deg):
+    sim = robot.Simulation()
+    a = math.radians(roll_deg)
+    sim.data.qpos[2] = 0.2
+    sim.data.qpos[3:7] = [math.cos(a / 2), math.sin(a / 2), 0.0, 0.0]
+    mujoco.mj_forward(sim.model, sim.data)
+    sim.run(3.0)
+    assert sim.mode == "tipped" and true_tilt_deg(sim) > 90
+    assert sim.trace["mode"][-1] == "tipped"
+    assert math.degrees(sim.trace["tilt_rad"][-1]) > math.degrees(mapping.TIPPED_TILT)
+    sim.inputs[3] = 1.0  # close: the sphere rolls upright on its low centre of mass
+    sim.run(2.0)
+    assert sim.mode == "dormant"
+    sim.inputs[3] = 0.0
+    t0 = sim.time
+    while sim.mode != "wheeled" and sim.time - t0 < 7.0:
+        sim.step()
+    # Measured: wheeled again 5.2 s after I4 = 0, standing within 2 deg of upright.
+    assert sim.mode == "wheeled"
+    assert true_tilt_deg(sim) < 3.0
+
+
+def test_standing_upright_the_sensed_tilt_is_small():
+    sim = robot.Simulation()
+    sim.run(1.0)
+    assert math.degrees(sim.trace["tilt_rad"][-1]) < 2.0
+    assert set(sim.trace["mode"][5:]) == {"wheeled"}
+
+
+def test_standing_on_the_15_deg_ramp_it_falls_over_and_reports_tipped():
+    sim = robot.Simulation(arena="ramp")  # transformed, on the slope
+    sim.run(3.0)
+    assert true_tilt_deg(sim) > math.degrees(mapping.TIPPED_TILT) + 20  # measured: 83 deg
+    assert sim.mode == "tipped"
+    modes = sim.trace["mode"]
+    tilts = [math.degrees(t) for t in sim.trace["tilt_rad"]]
+    limit = math.degrees(mapping.TIPPED_TILT)
+    assert all(t < limit for t, m in zip(tilts, modes, strict=True) if m in OPEN)

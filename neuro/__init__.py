@@ -12,7 +12,9 @@ from neuro.controller import (
     Controller,
     make_controller,
 )
+from neuro.files import load, save
 from neuro.network import Network, Neuron, Synapse
+from neuro.teaching import TEACHING
 from neuro.weights import INPUTS, MOTORS
 
 __all__ = [
@@ -26,5 +28,8 @@ __all__ = [
     "Network",
     "Neuron",
     "Synapse",
+    "TEACHING",
+    "load",
     "make_controller",
+    "save",
 ]

@@ -61,3 +61,38 @@ def switch_levels(levels: np.ndarray, response: np.ndarray, threshold: float = 0
     on = float(levels[up[0] + 1]) if len(up) else float("nan")
     off = float(levels[down[0] + 1]) if len(down) else float("nan")
     return on, off
+
+
+def mrc_switch_levels(ctrl, resolution: int = 2001, updates: int = 2000) -> tuple[float, float]:
+    """The left IR input I1 at which the MRC's H1 turns on (I1 rising from -1) and off (I1
+    falling from +1), with I2 = -1, computed from ``ctrl``'s current MRC weights and biases:
+    the two MRC neurons alone are run to their steady state at every level from H1 off and
+    from H1 on. Equal levels mean no hysteresis. ``on`` is NaN if H1 never turns on below
+    I1 = 1, ``off`` NaN if it stays on down to I1 = -1 (it latches); both NaN for a controller
+    without H1 and H2."""
+    if not {"H1", "H2"} <= set(getattr(ctrl, "neurons", ())):
+        return float("nan"), float("nan")
+
+    def w(source: str, target: str) -> float:
+        try:
+            return float(ctrl.weight(source, target))
+        except ValueError:
+            return 0.0
+
+    levels = np.linspace(-1.0, 1.0, resolution)
+    drive1 = w("I1", "H1") * levels + ctrl.bias("H1")
+    drive2 = w("I2", "H2") * -1.0 + ctrl.bias("H2")
+    s1, s2, c21, c12 = w("H1", "H1"), w("H2", "H2"), w("H2", "H1"), w("H1", "H2")
+
+    def steady(h1: float) -> np.ndarray:
+        o1 = np.full(resolution, h1)
+        o2 = np.full(resolution, -1.0)
+        for _ in range(updates):
+            o1, o2 = np.tanh(drive1 + s1 * o1 + c21 * o2), np.tanh(drive2 + s2 * o2 + c12 * o1)
+        return o1
+
+    from_off, from_on = steady(-1.0) > 0.0, steady(1.0) > 0.0
+    on = float(levels[np.argmax(from_off)]) if from_off.any() else float("nan")
+    off_idx = np.flatnonzero(~from_on)
+    off = float(levels[off_idx[-1]]) if len(off_idx) else float("nan")
+    return on, off

@@ -8,18 +8,21 @@ legs; five inputs select behaviour. All numbers live in :mod:`neuro.weights`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import dataclasses
+import difflib
+import math
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from neuro import weights
+from neuro import weights as weights_table
 from neuro.network import Network, Neuron, Synapse
 
 CONTROL_HZ = 25.0
 """Control updates per second. The CPG of :mod:`neuro.weights` has a period of about 31.8
 updates, so 25 Hz gives 0.79 Hz, the paper's "approximately 0.8 Hz"."""
 
-MODULES = weights.MODULES
+MODULES = weights_table.MODULES
 
 
 INPUT_RANGE = ((-1.0, 1.0), (-1.0, 1.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0))
@@ -49,7 +52,7 @@ def _check_inputs(inputs: Sequence[float] | np.ndarray) -> np.ndarray:
     finite = np.isfinite(x)
     if not finite.all():
         i = int(np.flatnonzero(~finite)[0])
-        raise ValueError(f"input {weights.INPUTS[i]} must be a finite number, got {x[i]}")
+        raise ValueError(f"input {weights_table.INPUTS[i]} must be a finite number, got {x[i]}")
     return np.minimum(np.maximum(x, _LOW), _HIGH)
 
 
@@ -87,6 +90,27 @@ def _check_state(outputs: Sequence[float] | np.ndarray, n: int) -> np.ndarray:
     return x
 
 
+Key = tuple[str, str]
+"""A synapse's key: ``(source, target)``, as in :attr:`Controller.connections`."""
+BIAS = "bias"
+"""The ``source`` of a bias in :meth:`Controller.diff`: ``("bias", neuron, old, new)``."""
+
+
+def _finite(value: float, what: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number, got {value!r:.40}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{what} must be a finite number, got {x}")
+    return x
+
+
+def _nearest(word: str, choices: Iterable[str]) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=3, cutoff=0.5)
+    return f" (nearest: {', '.join(close)})" if close else ""
+
+
 class Controller:
     """The paper's network: inputs I1..I5, hidden neurons H1..H38, motor neurons M1..M7.
 
@@ -98,9 +122,23 @@ class Controller:
         mrc_memory: keep the MRC's recurrent synapses (self 5.4, cross -3.55). ``False`` gives
             the same network without its memory (H1 = tanh(7 I1), H2 = tanh(7 I2)), the
             cleanest control for what the hysteresis does.
+        weights: new weights of existing synapses, keyed ``(source, target)``.
+        biases: new biases, keyed by neuron.
+        extra_synapses: new synapses ``(source, target, weight)`` between existing neurons.
+
+    Edited and added synapses and edited biases are tagged ``"user"``; :meth:`diff` lists
+    them against another controller, :func:`neuro.save` writes the whole network to a file.
+
+    Raises:
+        ValueError: an unknown module or neuron, a synapse that does not exist (for
+            ``weights``) or already exists (for ``extra_synapses``), a synapse onto an input,
+            or a value that is not a finite number; the message names it and the nearest
+            valid names.
 
     Example:
-        >>> ctrl = Controller()
+        >>> ctrl = Controller(weights={("H1", "H1"): 4.0}, biases={"H3": 1.5})
+        >>> ctrl.weight("H1", "H1")
+        4.0
         >>> motors = ctrl.step([-1, -1, 0, 0, 0])  # free path, wheels, transformed
     """
 
@@ -109,6 +147,9 @@ class Controller:
         without: Iterable[str] = (),
         optional_synapses: bool = False,
         mrc_memory: bool = True,
+        weights: Mapping[Key, float] | None = None,
+        biases: Mapping[str, float] | None = None,
+        extra_synapses: Iterable[tuple[str, str, float]] = (),
     ) -> None:
         self.without = frozenset(without)
         unknown = self.without - set(MODULES)
@@ -116,28 +157,194 @@ class Controller:
             raise ValueError(f"unknown module(s) {sorted(unknown)}; choose from {MODULES}")
         self.optional_synapses = bool(optional_synapses)
         self.mrc_memory = bool(mrc_memory)
-        parts = [m for m in weights.MODULE_TABLE if m not in self.without]
+        parts = [m for m in weights_table.MODULE_TABLE if m not in self.without]
         if not self.optional_synapses:
             parts.remove("optional")
-        neurons: list[Neuron] = [n for m in parts for n in weights.MODULE_TABLE[m][0]]
-        present = set(weights.INPUTS) | {n.name for n in neurons}
+        neurons: list[Neuron] = [n for m in parts for n in weights_table.MODULE_TABLE[m][0]]
+        present = set(weights_table.INPUTS) | {n.name for n in neurons}
         synapses: list[Synapse] = [
             s
             for m in parts
-            for s in weights.MODULE_TABLE[m][1]
+            for s in weights_table.MODULE_TABLE[m][1]
             if s.source in present
             and s.target in present
-            and (self.mrc_memory or s not in weights.MRC_RECURRENT)
+            and (self.mrc_memory or s not in weights_table.MRC_RECURRENT)
         ]
-        initial = {k: v for k, v in weights.INITIAL.items() if k in present}
-        self.network = Network(neurons, synapses, weights.INPUTS, initial)
-        self._motor_index = np.array([self.network.index[m] for m in weights.MOTORS])
-        self.groups: dict[str, tuple[str, ...]] = {"input": weights.INPUTS}
+        initial = {k: v for k, v in weights_table.INITIAL.items() if k in present}
+        self._setup(neurons, synapses, initial)
+        self.edit(weights=weights, biases=biases, extra_synapses=extra_synapses)
+
+    @classmethod
+    def from_parts(
+        cls,
+        neurons: Sequence[Neuron],
+        synapses: Sequence[Synapse],
+        initial: Mapping[str, float] | None = None,
+        without: Iterable[str] = (),
+        optional_synapses: bool = False,
+        mrc_memory: bool = True,
+    ) -> Controller:
+        """A controller of exactly these neurons and synapses (inputs are always I1..I5), as
+        :func:`neuro.load` reads them from a file; the options only describe it."""
+        ctrl = cls.__new__(cls)
+        ctrl.without = frozenset(without)
+        ctrl.optional_synapses = bool(optional_synapses)
+        ctrl.mrc_memory = bool(mrc_memory)
+        ctrl._setup(list(neurons), list(synapses), dict(initial or {}))
+        return ctrl
+
+    def _setup(
+        self, neurons: list[Neuron], synapses: list[Synapse], initial: dict[str, float]
+    ) -> None:
+        names = [n.name for n in neurons]
+        if len(set(names)) != len(names) or set(names) & set(weights_table.INPUTS):
+            raise ValueError("duplicate neuron names")
+        missing = set(weights_table.MOTORS) - set(names)
+        if missing:
+            raise ValueError(f"the network lacks motor neurons {sorted(missing)}")
+        self._neurons = {n.name: n for n in neurons}
+        self._synapses: dict[Key, Synapse] = {}
+        for syn in synapses:
+            key = (syn.source, syn.target)
+            if key in self._synapses:
+                raise ValueError(f"synapse {syn.source} -> {syn.target} appears twice")
+            self._synapses[key] = syn
+        self._initial = dict(initial)
+        self._compile(None)
+        self.groups: dict[str, tuple[str, ...]] = {"input": weights_table.INPUTS}
         for module in (*MODULES, "glue", "optional"):
-            names = tuple(n.name for n in neurons if n.module == module)
-            if names:
-                self.groups[module] = names
-        self.groups["motor"] = weights.MOTORS
+            group = tuple(n.name for n in neurons if n.module == module)
+            if group:
+                self.groups[module] = group
+        self.groups["motor"] = weights_table.MOTORS
+
+    def _compile(self, keep: np.ndarray | None) -> None:
+        """Build the weight matrix; ``keep`` carries the neurons' outputs over (same names)."""
+        self.network = Network(
+            list(self._neurons.values()),
+            list(self._synapses.values()),
+            weights_table.INPUTS,
+            self._initial,
+        )
+        self._motor_index = np.array([self.network.index[m] for m in weights_table.MOTORS])
+        if keep is not None:
+            self.network.output[:] = keep
+
+    # ------------------------------------------------------------------ editing
+    def _neuron(self, name: str, what: str) -> None:
+        if name not in self.network.index:
+            raise ValueError(
+                f"{what}: no neuron {name!r} in this network" + _nearest(name, self.network.index)
+            )
+
+    def _key(self, source: str, target: str) -> Key:
+        key = (str(source), str(target))
+        self._neuron(key[0], f"synapse {key[0]} -> {key[1]}")
+        self._neuron(key[1], f"synapse {key[0]} -> {key[1]}")
+        if key not in self._synapses:
+            raise ValueError(
+                f"no synapse {key[0]} -> {key[1]} in this network"
+                + _nearest(f"{key[0]} -> {key[1]}", (f"{s} -> {t}" for s, t in self._synapses))
+                + "; add one with extra_synapses"
+            )
+        return key
+
+    def edit(
+        self,
+        weights: Mapping[Key, float] | None = None,
+        biases: Mapping[str, float] | None = None,
+        extra_synapses: Iterable[tuple[str, str, float]] = (),
+        remove_synapses: Iterable[Key] = (),
+    ) -> None:
+        """Change weights and biases, add and remove synapses, all at once or not at all. The
+        neurons keep their outputs: a running controller continues from its state with the new
+        weights at its next :meth:`step`. Arguments as in the constructor; ``remove_synapses``
+        lists ``(source, target)`` keys to delete."""
+        synapses = dict(self._synapses)
+        neurons = dict(self._neurons)
+        for (source, target), value in dict(weights or {}).items():
+            key = self._key(source, target)
+            w = _finite(value, f"weight of {key[0]} -> {key[1]}")
+            synapses[key] = dataclasses.replace(synapses[key], weight=w, origin="user")
+        for name, value in dict(biases or {}).items():
+            self._neuron(str(name), "bias")
+            if name in weights_table.INPUTS:
+                raise ValueError(f"bias: {name} is an input, it has no bias")
+            b = _finite(value, f"bias of {name}")
+            neurons[name] = dataclasses.replace(neurons[name], bias=b, origin="user")
+        for item in extra_synapses:
+            try:
+                source, target, value = item
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"extra synapse must be (source, target, weight), got {item!r:.60}"
+                ) from None
+            key = (str(source), str(target))
+            self._neuron(key[0], f"synapse {key[0]} -> {key[1]}")
+            self._neuron(key[1], f"synapse {key[0]} -> {key[1]}")
+            if key[1] in weights_table.INPUTS:
+                raise ValueError(f"synapse {key[0]} -> {key[1]}: an input cannot be a target")
+            if key in synapses:
+                raise ValueError(
+                    f"synapse {key[0]} -> {key[1]} exists already; change it with weights="
+                )
+            w = _finite(value, f"weight of {key[0]} -> {key[1]}")
+            synapses[key] = Synapse(key[0], key[1], w, "user", "added")
+        for source, target in remove_synapses:
+            synapses.pop(self._key(source, target))
+        keep = self.network.output.copy()
+        self._synapses, self._neurons = synapses, neurons
+        self._compile(keep)
+
+    def weight(self, source: str, target: str) -> float:
+        """The weight of synapse ``source -> target``."""
+        return self._synapses[self._key(source, target)].weight
+
+    def bias(self, neuron: str) -> float:
+        """The bias of ``neuron`` (0 for an input)."""
+        self._neuron(neuron, "bias")
+        n = self._neurons.get(neuron)
+        return 0.0 if n is None else n.bias
+
+    @property
+    def synapses(self) -> tuple[Synapse, ...]:
+        """Every synapse with its weight, tag (``S``, ``R`` or ``user``) and note."""
+        return tuple(self._synapses.values())
+
+    @property
+    def neuron_table(self) -> tuple[Neuron, ...]:
+        """Every neuron but the inputs, with its module, role, transfer, bias and tag."""
+        return tuple(self._neurons.values())
+
+    @property
+    def initial(self) -> dict[str, float]:
+        """Initial outputs that are not 0 (the CPG's seed)."""
+        return dict(self._initial)
+
+    def diff(self, other: Controller) -> list[tuple[str, str, float | None, float | None]]:
+        """What differs from ``other``: ``(source, target, other's weight, this weight)`` per
+        synapse (``None`` where one has no such synapse) and ``("bias", neuron, other's,
+        this)`` per bias, in this network's order then ``other``'s."""
+        out: list[tuple[str, str, float | None, float | None]] = []
+        theirs = {(s.source, s.target): s.weight for s in other.synapses}
+        for key, syn in self._synapses.items():
+            old = theirs.get(key)
+            if old != syn.weight:
+                out.append((key[0], key[1], old, syn.weight))
+        out += [(s, t, w, None) for (s, t), w in theirs.items() if (s, t) not in self._synapses]
+        their_bias = {n.name: n.bias for n in other.neuron_table}
+        for name, n in self._neurons.items():
+            old = their_bias.get(name)
+            if old is not None and old != n.bias:
+                out.append((BIAS, name, old, n.bias))
+        return out
+
+    @property
+    def edits(self) -> int:
+        """Number of synapses and biases tagged ``"user"``."""
+        return sum(s.origin == "user" for s in self._synapses.values()) + sum(
+            n.origin == "user" for n in self._neurons.values()
+        )
 
     @property
     def kind(self) -> str:
@@ -147,9 +354,12 @@ class Controller:
 
     @property
     def name(self) -> str:
-        """The kind's label, followed by the modules removed (``"network without VRN+CPG"``)."""
+        """The kind's label, the modules removed and the number of edits
+        (``"network without VRN+CPG, 2 edits"``)."""
         removed = f" without {'+'.join(sorted(self.without))}" if self.without else ""
-        return KINDS[self.kind] + removed
+        n = self.edits
+        edited = "" if n == 0 else f", {n} edit{'s' if n > 1 else ''}"
+        return KINDS[self.kind] + removed + edited
 
     @property
     def neurons(self) -> tuple[str, ...]:
@@ -159,7 +369,7 @@ class Controller:
     @property
     def connections(self) -> list[tuple[str, str, float]]:
         """``(source, target, weight)`` of every synapse present."""
-        return [(s.source, s.target, s.weight) for s in self.network.synapses]
+        return [(s.source, s.target, s.weight) for s in self._synapses.values()]
 
     @property
     def activity(self) -> dict[str, float]:
@@ -215,11 +425,14 @@ class Braitenberg:
     """
 
     kind = "braitenberg"
-    groups: dict[str, tuple[str, ...]] = {"input": weights.INPUTS, "motor": weights.MOTORS}
+    groups: dict[str, tuple[str, ...]] = {
+        "input": weights_table.INPUTS,
+        "motor": weights_table.MOTORS,
+    }
     optional_synapses = False
     without: frozenset[str] = frozenset(MODULES)
 
-    def __init__(self, gain: float = weights.MRC_INPUT, bias: float = 0.0) -> None:
+    def __init__(self, gain: float = weights_table.MRC_INPUT, bias: float = 0.0) -> None:
         gain, bias = float(gain), float(bias)
         if not (np.isfinite(gain) and gain > 0):
             raise ValueError(f"Braitenberg gain must be a finite number > 0, got {gain}")
@@ -231,14 +444,14 @@ class Braitenberg:
 
     @property
     def name(self) -> str:
-        default = self.gain == weights.MRC_INPUT and self.bias == 0.0
+        default = self.gain == weights_table.MRC_INPUT and self.bias == 0.0
         return KINDS["braitenberg"] + (
             "" if default else f" (gain {self.gain:g}, bias {self.bias:g})"
         )
 
     @property
     def neurons(self) -> tuple[str, ...]:
-        return weights.INPUTS + weights.MOTORS
+        return weights_table.INPUTS + weights_table.MOTORS
 
     @property
     def connections(self) -> list[tuple[str, str, float]]:
@@ -248,10 +461,10 @@ class Braitenberg:
             ("I2", "M4", g),
             ("I1", "M2", -g / 2),
             ("I2", "M2", g / 2),
-            ("I4", "M1", weights.DORMANT_LEG),
-            ("I4", "M3", weights.DORMANT_LEG),
-            ("I4", "M5", weights.DORMANT_LEG),
-            ("I4", "M7", weights.HINGE_GAIN),
+            ("I4", "M1", weights_table.DORMANT_LEG),
+            ("I4", "M3", weights_table.DORMANT_LEG),
+            ("I4", "M5", weights_table.DORMANT_LEG),
+            ("I4", "M7", weights_table.HINGE_GAIN),
         ]
 
     @property
@@ -281,12 +494,12 @@ class Braitenberg:
         wheels_on = (1.0 - np.clip(i3, 0, 1)) * (1.0 - np.clip(i4, 0, 1))
         self._inputs[:] = x
         self._motors[:] = (
-            np.tanh(weights.DORMANT_LEG * i4),
+            np.tanh(weights_table.DORMANT_LEG * i4),
             wheels_on * np.tanh(g * (i2 - i1) / 2),
-            np.tanh(weights.DORMANT_LEG * i4),
+            np.tanh(weights_table.DORMANT_LEG * i4),
             wheels_on * np.tanh(g * i2 - b),
-            np.tanh(weights.DORMANT_LEG * i4),
+            np.tanh(weights_table.DORMANT_LEG * i4),
             wheels_on * np.tanh(g * i1 - b),
-            np.tanh(weights.HINGE_GAIN * i4 + weights.HINGE_BIAS),
+            np.tanh(weights_table.HINGE_GAIN * i4 + weights_table.HINGE_BIAS),
         )
         return self._motors.copy()

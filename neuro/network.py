@@ -19,9 +19,10 @@ from typing import Literal
 import numpy as np
 
 Transfer = Literal["tanh", "linear"]
-Origin = Literal["S", "R"]
+Origin = Literal["S", "R", "user"]
 """Where a number comes from: ``"S"`` public source (the paper or Manoonpong's AMOSII code),
-``"R"`` reconstructed here to reproduce the behaviour the paper describes."""
+``"R"`` reconstructed here to reproduce the behaviour the paper describes, ``"user"`` changed
+or added by the user."""
 
 
 @dataclass(frozen=True)

@@ -493,6 +493,10 @@ class Simulation:
                 "neurons": list(getattr(ctrl, "neurons", ())),
                 "synapses": [[s, t, float(w)] for s, t, w in getattr(ctrl, "connections", ())],
                 "biases": biases,
+                # The whole network as a file neuro.load reads (neuro.Controller only).
+                "network_toml": (
+                    neuro.files.dumps(ctrl) if isinstance(ctrl, neuro.Controller) else None
+                ),
             },
             "inputs": list(neuro.INPUTS),
         }

@@ -19,10 +19,10 @@ from app.gate import MAX_CONNECTIONS
 
 LOOPBACK = "127.0.0.1"
 # Listed here so that `trisphere --help` stays fast (the experiments import MuJoCo and
-# matplotlib); tests check them against robot.experiments.
+# matplotlib); tests check them against the experiments package.
 EXPERIMENTS = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
 SECONDS_SCALE_RANGE = (0.01, 100.0)
-"""Valid --seconds-scale values (robot.experiments.recording.SECONDS_SCALE_RANGE)."""
+"""Valid --seconds-scale values (experiments.SECONDS_SCALE_RANGE)."""
 MAX_TRIALS = 10_000
 """Trials per condition (the corner default is 100): a bound, so that a slip such as 1e9 ends in
 a message, not in a run that never finishes or runs out of memory listing its trials."""
@@ -178,8 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         type=_folder,
         default=None,
-        help="keep every recorded trace as CSV files in DIR (default: a temporary folder, "
-        "removed on exit; the page's download button gives the last hour or more)",
+        help="keep every recorded trace part in DIR: the rows as CSV and, for rewinding, each "
+        "row's simulation state (an hour: about 66 MB of CSV, 150 MB of state with the friction "
+        "wheels, 370 MB with the rollers; default: a temporary folder "
+        "holding the last one to two hours, removed on exit; the page's download button gives "
+        "that CSV)",
     )
     serve.add_argument(
         "--no-token",
@@ -299,19 +302,18 @@ def _run(args: argparse.Namespace) -> None:
     jobs, note = cap_jobs(args.jobs, available_cores())
     if note is not None:
         print(f"trisphere: note: {note}", file=sys.stderr)
-    from robot import experiments
+    import experiments
 
     kwargs = {} if args.angles is None else {"angles": args.angles}
-    summary = experiments.run(
+    result = experiments.run(
         args.experiment,
-        Path(args.out),
         jobs=jobs,
         trials=args.trials,
         seconds_scale=args.seconds_scale,
         progress=not args.quiet,
         **kwargs,
     )
-    print(f"summary: {summary}")
+    print(f"summary: {experiments.write(result, Path(args.out))}")
 
 
 def _bench(args: argparse.Namespace) -> None:

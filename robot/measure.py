@@ -1,31 +1,48 @@
-"""Measured behaviour of the closed loop (network + mapping + physics).
+"""Measured behaviour of the closed loop (network + mapping + physics), one procedure per
+measurement.
 
-Each function builds a :class:`robot.Simulation`, runs one fixed procedure and returns the
-numbers it measured. The behaviour tests assert on these results and
-``scripts/measure_robot.py`` tabulates them for both wheel models, so the figures quoted in the
-README and the tests' floors come from the same procedures.
+Each procedure builds a :class:`robot.Simulation`, runs it and returns what it measured. The
+behaviour tests assert on these results, ``scripts/measure_robot.py`` tabulates them for both
+wheel models and the headless experiments (:mod:`experiments`) run the same functions, so a
+number means the same thing wherever it is quoted.
 
 Conventions: speeds in m/s, angles in deg, yaw rates in deg/s (counter-clockwise, i.e. left,
-positive), times in s of simulated time. "Body frame" motion is measured along the heading the
-robot had at the start of each control period, so a slowly yawing robot is not penalised.
+positive), times in s of simulated time.
 
-Corner trials: the robot starts 0.6-1.2 m from the vertex of a 90 deg corner, near its
-bisector (+-0.1 m), facing the vertex within +-20 deg, with I3 = I4 = I5 = 0 and the IR sensors
-driving I1 and I2. It **escapes** when its distance from the vertex reaches the starting
-distance plus :data:`ESCAPE_MARGIN` (it has turned away and driven off) within
-:data:`TRIAL_SECONDS`; otherwise it is stuck or still turning there.
+* **Body-frame displacement** (:func:`body_frame_displacement`): each control period's
+  displacement is projected on the heading midway through that period and summed, so a robot
+  that steps sideways while slowly rotating still counts as stepping sideways.
+* **Turning episode** (:func:`turning_episodes`): a maximal run of ``|yaw rate| >``
+  :data:`TURN_RATE_DEG` in one direction lasting at least :data:`TURN_MIN_SECONDS`, where
+  same-direction runs less than :data:`TURN_MERGE_SECONDS` apart count as one.
+* **Corner trial** (:func:`corner_trial`): the robot starts in a corner of ``angle`` degrees
+  (vertex at the origin, opening towards +x) on the bisector, :data:`START_DISTANCE` from the
+  vertex (uniform), with a lateral offset up to :data:`START_OFFSET` and a heading error up to
+  :data:`START_HEADING_DEG` from facing the vertex (both uniform), wheels and open body
+  (I3 = I4 = I5 = 0), the IR sensors driving I1 and I2. Trial ``index`` of a condition draws
+  its start and its IR noise from :func:`trial_seed` of the condition and the index alone.
+  It **escapes** when its distance from the vertex reaches the starting distance plus
+  :data:`ESCAPE_MARGIN` within :data:`TRIAL_SECONDS`; the trial stops there and every measure
+  is taken up to that moment. It is **stuck** when it did not escape and ends less than
+  :data:`STUCK_DISTANCE` (straight line) from where it was :data:`STUCK_WINDOW` seconds
+  earlier.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable, Sequence
+import zlib
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+import neuro
+from robot.model import ArenaConfig, RobotParams
 from robot.simulation import Simulation
+from robot.trace import Trace
 
 #: I1..I5 for driving forward on wheels (both IR inputs clear).
 FORWARD = (-1.0, -1.0, 0.0, 0.0, 0.0)
@@ -35,27 +52,79 @@ BACKWARD = (1.0, 1.0, 0.0, 0.0, 0.0)
 TURN = {"left": (-1.0, 1.0, 0.0, 0.0, 0.0), "right": (1.0, -1.0, 0.0, 0.0, 0.0)}
 #: Seconds the inputs are held before a measurement starts.
 SETTLE_SECONDS = 1.0
+#: Seconds per control period, and per trace row.
+DT = 1.0 / neuro.CONTROL_HZ
+
+#: Yaw rate above which the robot is turning (deg/s).
+TURN_RATE_DEG = 20.0
+#: Shortest turning episode (s): a bump is not a turn.
+TURN_MIN_SECONDS = 0.2
+#: Same-direction turning runs closer than this (s) are one episode: a wobble is not a new turn.
+TURN_MERGE_SECONDS = 0.2
 
 CORNER_TRIALS = 20
+"""Corner trials per controller in the tests and ``scripts/measure_robot.py``."""
+CORNER_ANGLE = 90.0
+"""Corner angle (deg) unless another is asked for."""
 TRIAL_SECONDS = 20.0
-ESCAPE_MARGIN = 0.5  # m beyond the starting distance
+ESCAPE_MARGIN = 0.5
+"""m beyond the starting distance from the vertex that count as an escape."""
+STUCK_WINDOW = 5.0  # s
+STUCK_DISTANCE = 0.05  # m
+START_DISTANCE = (0.7, 1.2)
+"""m from the vertex along the bisector, uniform."""
+START_OFFSET = 0.15
+"""m, lateral offset from the bisector, uniform in +-; clipped to keep the robot well inside
+the narrowest corners."""
+START_HEADING_DEG = 30.0
+"""deg, heading error from facing the vertex, uniform in +-."""
+ROBOT_RADIUS = RobotParams().shell_radius
 
 
 # --------------------------------------------------------------------------- helpers
+def trial_seed(condition: str, index: int) -> int:
+    """A 32-bit seed from a condition label and a trial index, stable across runs, processes
+    and platforms (CRC32 of the label, not Python's salted ``hash``): trial ``index`` of a
+    condition is the same whatever else runs, in whatever order."""
+    if index < 0:
+        raise ValueError(f"trial index must be >= 0, got {index}")
+    return (zlib.crc32(condition.encode()) * 1_000_003 + index) % (2**32)
+
+
+def body_frame_displacement(pose: np.ndarray) -> tuple[float, float, float]:
+    """Distance travelled along the robot's own axes over a pose series ``(n, 3)`` of
+    ``x, y, yaw`` (m, m, rad; e.g. ``trace.values("x_m", "y_m", "yaw_rad")``).
+
+    Each step's displacement is projected on the heading midway through the step and summed.
+    Returns ``(forward m, left m, heading change deg)``; left is positive to the robot's left,
+    so sidestepping right gives a negative value. Fewer than two poses: no motion.
+    """
+    p = np.asarray(pose, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"pose must have shape (n, 3) of x, y, yaw, got {p.shape}")
+    if len(p) < 2:
+        return 0.0, 0.0, 0.0
+    yaw = np.unwrap(p[:, 2])
+    mid = 0.5 * (yaw[1:] + yaw[:-1])
+    dx, dy = np.diff(p[:, 0]), np.diff(p[:, 1])
+    fwd = float(np.sum(dx * np.cos(mid) + dy * np.sin(mid)))
+    left = float(np.sum(-dx * np.sin(mid) + dy * np.cos(mid)))
+    return fwd, left, math.degrees(float(yaw[-1] - yaw[0]))
+
+
 def body_frame_motion(sim: Simulation, seconds: float) -> tuple[float, float, float]:
-    """Mean forward and leftward speed (m/s), each step measured along the heading it started
-    with, and the mean yaw rate (deg/s) over ``seconds``."""
-    fwd = lat = turned = 0.0
-    x0, y0, yaw0 = sim.pose
-    for _ in range(round(seconds * sim.control_hz)):
+    """Run ``sim`` for ``seconds`` and return its mean forward and leftward speed (m/s) and mean
+    yaw rate (deg/s), from :func:`body_frame_displacement` of the poses it passed through."""
+    steps = round(seconds * sim.control_hz)
+    if steps < 1:
+        raise ValueError(f"seconds must span at least one control period, got {seconds!r}")
+    poses = [sim.pose]
+    for _ in range(steps):
         sim.step()
-        x, y, yaw = sim.pose
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        fwd += (x - x0) * c + (y - y0) * s
-        lat += -(x - x0) * s + (y - y0) * c
-        turned += math.remainder(yaw - yaw0, 2 * math.pi)
-        x0, y0, yaw0 = x, y, yaw
-    return fwd / seconds, lat / seconds, math.degrees(turned) / seconds
+        poses.append(sim.pose)
+    fwd, left, turned = body_frame_displacement(np.array(poses))
+    span = steps / sim.control_hz
+    return fwd / span, left / span, turned / span
 
 
 def settled(
@@ -89,6 +158,54 @@ def time_until_mode(
 
 def _heading_change_deg(yaw0: float, yaw: float) -> float:
     return math.degrees(math.remainder(yaw - yaw0, 2 * math.pi))
+
+
+# --------------------------------------------------------------------------- turning
+@dataclass(frozen=True)
+class Episode:
+    """One turning episode: rows ``[start, stop)`` and the signed angle turned (rad)."""
+
+    start: int
+    stop: int
+    angle: float
+
+
+def turning_episodes(yaw: np.ndarray, dt: float = DT) -> list[Episode]:
+    """The turning episodes (see the module docstring) of a heading series ``yaw`` (rad,
+    wrapped or not) sampled every ``dt`` seconds. A change of turning direction always starts
+    a new episode."""
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt!r}")
+    y = np.unwrap(np.asarray(yaw, dtype=float))
+    if len(y) < 2:
+        return []
+    rate = np.gradient(y, dt)
+    threshold = math.radians(TURN_RATE_DEG)
+    sign = np.where(rate > threshold, 1, np.where(rate < -threshold, -1, 0))
+    edges = np.flatnonzero(np.diff(sign)) + 1
+    bounds = [0, *edges.tolist(), len(sign)]
+    runs = [[a, b, int(sign[a])] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if sign[a]]
+    merged: list[list[int]] = []
+    gap = round(TURN_MERGE_SECONDS / dt)
+    for run in runs:
+        if merged and merged[-1][2] == run[2] and run[0] - merged[-1][1] <= gap:
+            merged[-1][1] = run[1]
+        else:
+            merged.append(run)
+    shortest = round(TURN_MIN_SECONDS / dt)
+    out = []
+    for start, stop, _ in merged:
+        if stop - start >= shortest:
+            last = min(stop, len(y) - 1)
+            out.append(Episode(start, stop, float(y[last] - y[start])))
+    return out
+
+
+def total_turning_deg(yaw: np.ndarray) -> float:
+    """Total absolute angle turned (deg): the path length of the unwrapped heading (turning
+    left then right by 90 deg counts 180)."""
+    y = np.unwrap(np.asarray(yaw, dtype=float))
+    return math.degrees(float(np.sum(np.abs(np.diff(y))))) if len(y) > 1 else 0.0
 
 
 # --------------------------------------------------------------------------- wheels
@@ -233,42 +350,198 @@ def transformation(
 
 
 # --------------------------------------------------------------------------- avoidance
-def corner_start(index: int) -> tuple[float, float, float]:
-    """Seeded start pose (x, y, yaw) of corner trial ``index``: x is the distance along the
-    bisector, y the offset across it (the vertex is at the origin)."""
-    rng = np.random.default_rng(1000 + index)
-    dist = rng.uniform(0.6, 1.2)
-    offset = rng.uniform(-0.1, 0.1)
-    heading = math.pi + math.radians(rng.uniform(-20.0, 20.0))
-    return dist, offset, heading
+@dataclass(frozen=True)
+class CornerStart:
+    """Where a corner trial starts: position (m), heading (rad) and distance from the vertex."""
+
+    x: float
+    y: float
+    yaw: float
+    distance: float
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.x, self.y, self.yaw
 
 
-def corner_trial(wheels: str, controller: Any, index: int) -> tuple[bool, float, int]:
-    """(escaped, time taken in s, wall contacts) of one seeded corner trial."""
-    x, y, yaw = corner_start(index)
+def corner_condition(kind: str, angle: float, without: Iterable[str] = ()) -> str:
+    """The label a corner trial's seed is made from: controller kind (with the modules
+    removed, if any) and corner angle, e.g. ``"corner/network/90"``."""
+    removed = sorted(without)
+    name = kind + (f" without {'+'.join(removed)}" if removed else "")
+    return f"corner/{name}/{float(angle):g}"
+
+
+def corner_start(angle: float, seed: int) -> CornerStart:
+    """The start of a corner trial in a corner of ``angle`` deg, drawn from ``seed`` (the
+    distribution is in the module docstring)."""
+    if not 0.0 < angle < 180.0:
+        raise ValueError(f"corner angle must be in (0, 180) deg, got {angle!r}")
+    rng = np.random.default_rng(seed)
+    dist = rng.uniform(*START_DISTANCE)
+    half = math.radians(angle) / 2
+    limit = max(0.0, dist * math.tan(half) - 2 * ROBOT_RADIUS)
+    offset = float(np.clip(rng.uniform(-START_OFFSET, START_OFFSET), -limit, limit))
+    err = math.radians(rng.uniform(-START_HEADING_DEG, START_HEADING_DEG))
+    x, y = dist, offset
+    yaw = math.atan2(-y, -x) + err
+    return CornerStart(x, y, math.atan2(math.sin(yaw), math.cos(yaw)), math.hypot(x, y))
+
+
+def escaped(distance: float | np.ndarray, start_distance: float) -> bool | np.ndarray:
+    """The escape rule: the distance from the vertex has reached the start distance plus
+    :data:`ESCAPE_MARGIN`."""
+    return np.asarray(distance) >= start_distance + ESCAPE_MARGIN
+
+
+@dataclass(frozen=True)
+class CornerMeasures:
+    """What a corner run did, up to its escape (or its end)."""
+
+    escaped: bool
+    escape_time_s: float  # NaN unless escaped
+    stuck: bool
+    episodes: int  # turning episodes
+    largest_turn_deg: float  # largest |angle| of one episode, 0 without any
+    total_turn_deg: float  # total_turning_deg
+    net_turn_deg: float  # signed heading change
+    wall_contacts: int
+    min_distance_m: float  # closest approach to the vertex
+    final_front_drive: float  # mean |M4|, |M6| over the last STUCK_WINDOW s
+    final_ir_p: float  # mean IR proximity (both sides) over the last STUCK_WINDOW s
+
+    @property
+    def single_turn(self) -> bool:
+        """Escaped with at most one turning episode: the paper's "one large turn"."""
+        return self.escaped and self.episodes <= 1
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every measure by name, :attr:`single_turn` included."""
+        return dataclasses.asdict(self) | {"single_turn": self.single_turn}
+
+
+def corner_measures(trace: Trace | Any, start_distance: float) -> CornerMeasures:
+    """The corner measures of a recorded run in a corner arena (vertex at the origin) that
+    started ``start_distance`` m from the vertex: escape and stuck rules, turning episodes and
+    the rest of :class:`CornerMeasures`, each taken up to the first row that escapes.
+    ``trace`` is a :class:`robot.Trace` or its ``to_pandas()`` table (one row per period)."""
+
+    def col(name: str) -> np.ndarray:
+        return np.asarray(trace[name], dtype=float)
+
+    x, y, yaw = col("x_m"), col("y_m"), col("yaw_rad")
+    n = len(x)
+    if n == 0:
+        raise ValueError("the trace has no rows to measure")
+    dist = np.hypot(x, y)
+    hit = np.flatnonzero(escaped(dist, start_distance))
+    out = len(hit) > 0
+    end = int(hit[0]) + 1 if out else n
+    episodes = turning_episodes(yaw[:end], DT)
+    window = max(1, round(STUCK_WINDOW / DT))
+    before = max(0, end - 1 - window)  # the row STUCK_WINDOW s before the last one
+    moved = math.hypot(x[end - 1] - x[before], y[end - 1] - y[before])
+    tail = slice(max(0, end - window), end)
+    front = np.abs(np.concatenate([col("M4")[tail], col("M6")[tail]]))
+    ir = np.concatenate([col("ir_left_p")[tail], col("ir_right_p")[tail]])
+    return CornerMeasures(
+        escaped=bool(out),
+        escape_time_s=float(col("time_s")[end - 1]) if out else math.nan,
+        stuck=bool(not out and moved < STUCK_DISTANCE),
+        episodes=len(episodes),
+        largest_turn_deg=max((abs(math.degrees(e.angle)) for e in episodes), default=0.0),
+        total_turn_deg=total_turning_deg(yaw[:end]),
+        net_turn_deg=math.degrees(float(np.unwrap(yaw[:end])[-1] - yaw[0])),
+        wall_contacts=int(col("wall_contacts")[end - 1]),
+        min_distance_m=float(dist[:end].min()),
+        final_front_drive=float(front.mean()),
+        final_ir_p=float(ir.mean()),
+    )
+
+
+@dataclass(frozen=True)
+class CornerTrial:
+    """One seeded corner trial: its condition, start, measures and (optionally) its trace."""
+
+    kind: str
+    without: tuple[str, ...]
+    angle_deg: float
+    index: int
+    seed: int
+    wheels: str
+    start: CornerStart
+    measures: CornerMeasures
+    trace: Trace | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    def row(self) -> dict[str, Any]:
+        """The trial as one flat table row (booleans as bool; the modules removed and the
+        trace left out)."""
+        row: dict[str, Any] = {
+            "controller": self.kind,
+            "angle_deg": self.angle_deg,
+            "index": self.index,
+            "seed": self.seed,
+            "wheels": self.wheels,
+            "start_x_m": self.start.x,
+            "start_y_m": self.start.y,
+            "start_yaw_deg": math.degrees(self.start.yaw),
+            "start_distance_m": self.start.distance,
+        }
+        return row | self.measures.as_dict()
+
+
+def corner_trial(
+    kind: str = "network",
+    angle: float = CORNER_ANGLE,
+    index: int = 0,
+    *,
+    without: Iterable[str] = (),
+    wheels: str = "friction",
+    seconds: float = TRIAL_SECONDS,
+    keep_trace: bool = True,
+) -> CornerTrial:
+    """Corner trial ``index`` of controller ``kind`` (a key of ``neuro.KINDS``, with the
+    network's modules ``without`` removed) in a corner of ``angle`` deg: the start, the stop at
+    the escape and the measures of the module docstring. ``keep_trace=False`` drops the
+    recorded trace from the result (for many trials)."""
+    if not seconds > 0:
+        raise ValueError(f"seconds must be > 0, got {seconds!r}")
+    removed = tuple(sorted(without))
+    seed = trial_seed(corner_condition(kind, angle, removed), index)
+    start = corner_start(angle, seed)
+    options = {"without": set(removed)} if removed else {}
     sim = Simulation(
         arena="corner",
         wheels=wheels,
-        controller=controller,
-        pose=(x, y, yaw),
-        seed=index,
-        record=False,
+        controller=neuro.make_controller(kind, **options),
+        pose=start.pose,
+        seed=seed,
+        arena_config=ArenaConfig(corner_angle_deg=float(angle)),
     )
     sim.ir_drives_inputs = True
-    goal = math.hypot(x, y) + ESCAPE_MARGIN
-    for _ in range(round(TRIAL_SECONDS * sim.control_hz)):
+    for _ in range(max(1, round(seconds * sim.control_hz))):
         sim.step()
-        px, py, _ = sim.pose
-        if math.hypot(px, py) >= goal:
-            return True, sim.time, sim.wall_contacts
-    return False, sim.time, sim.wall_contacts
+        x, y, _ = sim.pose
+        if escaped(math.hypot(x, y), start.distance):
+            break
+    return CornerTrial(
+        kind=kind,
+        without=removed,
+        angle_deg=float(angle),
+        index=index,
+        seed=seed,
+        wheels=wheels,
+        start=start,
+        measures=corner_measures(sim.trace, start.distance),
+        trace=sim.trace if keep_trace else None,
+    )
 
 
 @dataclass(frozen=True)
 class Corner:
-    """Results of ``n`` seeded corner trials, one ``(escaped, seconds, wall contacts)`` each."""
+    """Seeded corner trials of one controller."""
 
-    trials: tuple[tuple[bool, float, int], ...]
+    trials: tuple[CornerTrial, ...]
 
     @property
     def n(self) -> int:
@@ -276,11 +549,20 @@ class Corner:
 
     @property
     def escapes(self) -> int:
-        return sum(t[0] for t in self.trials)
+        return sum(t.measures.escaped for t in self.trials)
+
+    @property
+    def single_turns(self) -> int:
+        """Trials that escaped in one turning episode (or none)."""
+        return sum(t.measures.single_turn for t in self.trials)
+
+    @property
+    def stuck(self) -> int:
+        return sum(t.measures.stuck for t in self.trials)
 
     @property
     def escape_times(self) -> list[float]:
-        return [t[1] for t in self.trials if t[0]]
+        return [t.measures.escape_time_s for t in self.trials if t.measures.escaped]
 
     @property
     def mean_time(self) -> float:
@@ -294,13 +576,29 @@ class Corner:
         times = self.escape_times
         return max(times) if times else math.nan
 
+    @property
+    def mean_episodes(self) -> float:
+        """Mean turning episodes per trial (nan without trials)."""
+        if not self.trials:
+            return math.nan
+        return sum(t.measures.episodes for t in self.trials) / self.n
 
-def corner(wheels: str, controller: Callable[[], Any], n: int = CORNER_TRIALS) -> Corner:
-    """Corner trials 0..n-1 (see the module docstring), each with a fresh
-    ``controller()`` (e.g. ``neuro.Controller`` or ``neuro.Braitenberg``)."""
-    return Corner(tuple(corner_trial(wheels, controller(), i) for i in range(n)))
+
+def corner(
+    wheels: str = "friction",
+    kind: str = "network",
+    n: int = CORNER_TRIALS,
+    angle: float = CORNER_ANGLE,
+) -> Corner:
+    """Corner trials ``0..n-1`` of controller ``kind`` (:func:`corner_trial`), without traces."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    return Corner(
+        tuple(corner_trial(kind, angle, i, wheels=wheels, keep_trace=False) for i in range(n))
+    )
 
 
+# --------------------------------------------------------------------------- roaming
 @dataclass(frozen=True)
 class Roam:
     """Autonomous roaming in the room arena."""
@@ -315,43 +613,66 @@ def roam(
 ) -> Roam:
     """Let the IR sensors drive I1 and I2 in the room for ``seconds`` and measure how little
     the robot moved in any ``window`` and how much of the floor it covered."""
+    if not 0 < window < seconds:
+        raise ValueError(f"window must be in (0, seconds), got {window!r} of {seconds!r}")
     sim = Simulation(arena="room", wheels=wheels, seed=seed)
     sim.ir_drives_inputs = True
     sim.run(seconds)
-    pose = sim.trace.pose
+    xy = sim.trace.values("x_m", "y_m")
     k = round(window * sim.control_hz)
-    moved = np.linalg.norm(pose[k:, :2] - pose[:-k, :2], axis=1)
-    cells = {(int(x // cell), int(y // cell)) for x, y in pose[:, :2]}
+    moved = np.linalg.norm(xy[k:] - xy[:-k], axis=1)
+    cells = {(int(x // cell), int(y // cell)) for x, y in xy}
     return Roam(
         least_travel=float(moved.min()),
         cells=len(cells),
-        extent=float(np.abs(pose[:, :2]).max()),
+        extent=float(np.abs(xy).max()),
     )
 
 
 __all__ = [
     "BACKWARD",
+    "CORNER_ANGLE",
     "CORNER_TRIALS",
+    "DT",
     "ESCAPE_MARGIN",
     "FORWARD",
+    "START_DISTANCE",
+    "START_HEADING_DEG",
+    "START_OFFSET",
+    "STUCK_DISTANCE",
+    "STUCK_WINDOW",
     "TRIAL_SECONDS",
     "TURN",
+    "TURN_MERGE_SECONDS",
+    "TURN_MIN_SECONDS",
+    "TURN_RATE_DEG",
     "Backward",
     "Corner",
+    "CornerMeasures",
+    "CornerStart",
+    "CornerTrial",
+    "Episode",
     "Forward",
     "Roam",
     "Sidestep",
     "Transformation",
     "backward",
+    "body_frame_displacement",
     "body_frame_motion",
     "corner",
+    "corner_condition",
+    "corner_measures",
     "corner_start",
     "corner_trial",
+    "escaped",
     "forward",
     "roam",
     "settled",
     "sidestep",
     "time_until_mode",
+    "total_turning_deg",
     "transformation",
+    "trial_seed",
     "turn_rate",
+    "turning_episodes",
 ]

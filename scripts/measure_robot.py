@@ -1,9 +1,9 @@
 """Measure the robot's behaviour for both wheel models and print it as a markdown table.
 
-Runs every procedure of :mod:`robot.measure` (the ones the behaviour tests assert on) for the
-"friction" and the "rollers" wheel model, one after the other: forward and backward driving,
-turning, sidestepping, transformation, 90 deg corner trials with the MRC network and with the
-Braitenberg baseline, and a minute of roaming in the room.
+Runs every procedure of :mod:`robot.measure` (the ones the behaviour tests and the experiments
+use) for the "friction" and the "rollers" wheel model, one after the other: forward and backward
+driving, turning, sidestepping, transformation, 90 deg corner trials (``measure.corner_trial``)
+with each controller of ``neuro.KINDS``, and a minute of roaming in the room.
 
 Usage: .venv/bin/python scripts/measure_robot.py [--json] [--trials 20]
 """
@@ -31,8 +31,7 @@ def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
     back = measure.backward(wheels)
     side = {i5: measure.sidestep(wheels, float(i5)) for i5 in (0, 1)}
     trans = measure.transformation(wheels)
-    mrc = measure.corner(wheels, neuro.Controller, n=trials)
-    brait = measure.corner(wheels, neuro.Braitenberg, n=trials)
+    corners = {kind: measure.corner(wheels, kind, n=trials) for kind in neuro.KINDS}
     room = measure.roam(wheels)
     return {
         "forward_speed": fwd.speed,
@@ -52,11 +51,18 @@ def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
         },
         "transform_open_s": trans.open_seconds,
         "transform_close_s": trans.close_seconds,
-        "corner_trials": mrc.n,
-        "corner_mrc_escapes": mrc.escapes,
-        "corner_mrc_mean_s": mrc.mean_time,
-        "corner_braitenberg_escapes": brait.escapes,
-        "corner_braitenberg_mean_s": brait.mean_time,
+        "corner_trials": trials,
+        **{
+            f"corner_{kind}_{key}": value
+            for kind, c in corners.items()
+            for key, value in (
+                ("escapes", c.escapes),
+                ("single_turns", c.single_turns),
+                ("stuck", c.stuck),
+                ("mean_s", c.mean_time),
+                ("mean_episodes", c.mean_episodes),
+            )
+        },
         "room_least_5s_travel": room.least_travel,
     }
 
@@ -65,8 +71,14 @@ def _sideways(v: float) -> str:
     return f"{abs(v):.3f} m/s {'left' if v >= 0 else 'right'}"
 
 
-def _escapes(escapes: int, n: int, mean: float) -> str:
-    return f"{escapes}/{n}" + ("" if math.isnan(mean) else f", mean {mean:.1f} s")
+def _corner(m: dict[str, Any], kind: str) -> str:
+    n, mean = m["corner_trials"], m[f"corner_{kind}_mean_s"]
+    return (
+        f"{m[f'corner_{kind}_escapes']}/{n}"
+        + ("" if math.isnan(mean) else f" (mean {mean:.1f} s)")
+        + f", {m[f'corner_{kind}_single_turns']} in one turn, {m[f'corner_{kind}_stuck']} stuck, "
+        f"{m[f'corner_{kind}_mean_episodes']:.1f} turning episodes"
+    )
 
 
 ROWS = [
@@ -100,15 +112,9 @@ ROWS = [
         "transformation: I4 1 -> 0 until wheeled; 0 -> 1 until closed",
         lambda m: f"{m['transform_open_s']:.2f} s; {m['transform_close_s']:.2f} s",
     ),
-    (
-        "90 deg corner, {n} seeded starts, MRC escapes",
-        lambda m: _escapes(m["corner_mrc_escapes"], m["corner_trials"], m["corner_mrc_mean_s"]),
-    ),
-    (
-        "same starts, Braitenberg escapes",
-        lambda m: _escapes(
-            m["corner_braitenberg_escapes"], m["corner_trials"], m["corner_braitenberg_mean_s"]
-        ),
+    *(
+        (f"90 deg corner, {{n}} seeded trials, {label}: escapes", lambda m, k=kind: _corner(m, k))
+        for kind, label in neuro.KINDS.items()
     ),
     (
         "room, 60 s autonomous: least travel in any 5 s",
@@ -136,6 +142,8 @@ def main() -> int:
         "--trials", type=int, default=measure.CORNER_TRIALS, help="corner trials per controller"
     )
     args = parser.parse_args()
+    if args.trials < 1:
+        parser.error(f"--trials must be >= 1, got {args.trials}")
     t0 = time.perf_counter()
     results = {w: measure_wheels(w, args.trials) for w in robot.WHEEL_MODELS}
     elapsed = time.perf_counter() - t0

@@ -43,7 +43,7 @@ def test_help_lists_the_commands():
 
 
 def test_experiment_names_in_help_match_the_experiments():
-    from robot import experiments
+    import experiments
 
     assert cli.EXPERIMENTS == experiments.EXPERIMENTS
 
@@ -215,32 +215,31 @@ def test_seconds_scale_just_outside_the_range_is_refused(scale, capsys):
 
 
 def test_cli_limits_match_the_experiments():
-    from robot.experiments import SECONDS_SCALE_RANGE
+    from experiments import SECONDS_SCALE_RANGE
 
     assert cli.SECONDS_SCALE_RANGE == SECONDS_SCALE_RANGE
 
 
 def experiment_runners():
-    from robot.experiments import ablation, corner, fig3, fig4, run_sections
+    import experiments
+    from experiments import ablation, corner, fig3, fig4
 
     return {
-        "run_sections": lambda out, s: run_sections("fig3", out, seconds_scale=s, progress=False),
-        "fig3": lambda out, s: fig3.run(out, s, progress=False),
+        "run": lambda s: experiments.run("fig3", seconds_scale=s, progress=False),
+        "fig3": lambda s: fig3.run(s, progress=False),
         "fig4a": fig4.run_a,
         "fig4b": fig4.run_b,
         "fig4c": fig4.run_c,
-        "corner": lambda out, s: corner.run(out, trials=1, seconds_scale=s, progress=False),
-        "ablation": lambda out, s: ablation.run(out, trials=1, seconds_scale=s, progress=False),
+        "corner": lambda s: corner.run(trials=1, seconds_scale=s, progress=False),
+        "ablation": lambda s: ablation.run(trials=1, seconds_scale=s, progress=False),
     }
 
 
 @pytest.mark.parametrize("name", list(experiment_runners()))
 @pytest.mark.parametrize("scale", [1e-300, 0.0, -1.0, math.nan, math.inf, 1e300, "fast"])
-def test_experiments_refuse_a_seconds_scale_out_of_range(tmp_path, name, scale):
-    out = tmp_path / "out"
+def test_experiments_refuse_a_seconds_scale_out_of_range(name, scale):
     with pytest.raises(ValueError, match=r"seconds_scale must be (in 0\.01\.\.100|a number)"):
-        experiment_runners()[name](out, scale)
-    assert not out.exists()
+        experiment_runners()[name](scale)
 
 
 def test_loopback_detection():

@@ -1,159 +1,241 @@
-"""The headless experiments on short configurations: their summaries' numbers, checked
-against the paper's statements with tolerances that can fail."""
+"""The headless experiments on short configurations: their tables and numbers, checked against
+the paper's statements with tolerances that can fail, and the files they write."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
+from matplotlib.figure import Figure
 
-from robot import experiments
-from robot.experiments import ablation, adapter, corner, fig3, fig4
+import experiments
+import robot
+from experiments import ablation, corner, fig4, stats
+from robot import measure
 
 
 @pytest.fixture(scope="module")
-def fig3_numbers(tmp_path_factory):
+def fig3_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fig3")
-    (section,) = experiments.run_sections("fig3", out, seconds_scale=0.5, progress=False)
-    assert (out / "figures" / "fig3.png").stat().st_size > 10_000
-    assert (out / "traces" / "fig3.csv").read_text().startswith("t,segment,mode,I1")
-    return section.numbers
+    result = experiments.run("fig3", seconds_scale=0.5, progress=False)
+    assert not any(out.iterdir())  # running writes nothing
+    assert experiments.write(result, out) == out / "summary.md"
+    return result, out
 
 
-def test_fig3_cpg_frequency_and_phase(fig3_numbers):
-    n = fig3_numbers
+def test_fig3_cpg_frequency_and_phase(fig3_run):
+    n = fig3_run[0].numbers
+    # Measured: 0.785 Hz, +90.8 and -88.0 deg, amplitudes 0.90.
     assert n["frequency_hz"] == pytest.approx(0.8, rel=0.05)
     assert n["lead_SR_deg"] == pytest.approx(90, abs=15)
     assert n["lead_SL_deg"] == pytest.approx(-90, abs=15)
-    assert n["amp_M3_SR"] > 0.5 and n["amp_M5_SL"] > 0.5
+    assert n["amp_M3_SR"] > 0.63 and n["amp_M5_SL"] > 0.63
 
 
-def test_fig3_wheel_levels_and_motion(fig3_numbers):
-    n = fig3_numbers
+def test_fig3_wheel_levels_and_motion(fig3_run):
+    result = fig3_run[0]
+    n = result.numbers
     for seg in ("F", "F2"):
         assert n[f"M4_{seg}"] == pytest.approx(-1, abs=0.1)
         assert n[f"M6_{seg}"] == pytest.approx(-1, abs=0.1)
         assert abs(n[f"M2_{seg}"]) < 0.05
-        # about 0.19 m/s straight ahead on wheels
-        assert n[f"speed_{seg}_mps"] > 0.1
-    assert abs(n["turn_F_deg"]) < 10
-    # F2 starts with the legs settling back from the gait into the stance, which turns it a bit
-    assert abs(n["turn_F2_deg"]) < 30
+        assert n[f"speed_{seg}_mps"] > 0.11  # measured 0.166 and 0.176 m/s
+    assert abs(n["turn_F_deg"]) < 5
+    # F2 starts with the legs settling back from the gait into the stance (measured -7 deg).
+    assert abs(n["turn_F2_deg"]) < 10
     for seg in ("SR", "SL"):
         for motor in ("M2", "M4", "M6"):
             assert abs(n[f"{motor}_{seg}"]) < 0.05
-    # The legs move the robot (which way is reported, not asserted: see the summary).
-    for seg in ("SR", "SL"):
-        assert math.hypot(n[f"left_{seg}_m"], n[f"forward_{seg}_m"]) > 0.02
+        # Measured 0.54 and 0.44 m, mostly sideways (the direction is asserted by the
+        # behaviour tests and reported in the summary).
+        assert math.hypot(n[f"left_{seg}_m"], n[f"forward_{seg}_m"]) > 0.3
+    claims = result.tables["fig3"]
+    assert claims["agrees"].dtype == np.int8 and claims["agrees"].tolist() == [1] * len(claims)
+    segments = result.tables["fig3_segments"].set_index("segment")
+    assert segments.loc["SR", "left_m"] == n["left_SR_m"]
 
 
-def test_fig4a_transformation(tmp_path):
-    n = fig4.run_a(tmp_path, seconds_scale=0.5).numbers
+def test_fig3_files(fig3_run):
+    result, out = fig3_run
+    assert (out / "figures" / "fig3.png").stat().st_size > 10_000
+    assert "<svg" in (out / "figures" / "fig3.svg").read_text()[:2000]
+    summary = (out / "summary.md").read_text()
+    assert summary == result.markdown
+    for path in ("figures/fig3.png", "traces/fig3.csv", "tables/fig3.csv"):
+        assert path in summary and (out / path).exists()
+    assert pd.read_csv(out / "tables" / "fig3_segments.csv")["segment"].tolist() == [
+        "F",
+        "SR",
+        "SL",
+        "F2",
+    ]
+
+
+def test_traces_are_robot_traces_plus_a_segment(fig3_run):
+    result, out = fig3_run
+    trace = result.traces["fig3"]
+    columns = robot.Simulation(record=True).trace.columns
+    assert tuple(trace.columns) == (*columns, "segment")
+    assert trace.attrs["trisphere"]["controller"]["kind"] == "network"
+    assert trace["segment"].astype(str).unique().tolist() == ["F", "SR", "SL", "F2"]
+    assert len(trace) == round(18.0 * robot.Simulation().control_hz)
+    text = (out / "traces" / "fig3.csv").read_text().splitlines()
+    assert text[0] == ",".join((*columns, "segment"))
+    first = dict(zip(text[0].split(","), text[1].split(","), strict=True))
+    assert first["ir_left_m"] == "NaN"  # nothing in range on flat ground
+    assert first["autonomous"] == "0" and first["mode"] == "wheeled" and first["segment"] == "F"
+    back = pd.read_csv(out / "traces" / "fig3.csv")
+    assert np.allclose(back["x_m"], trace["x_m"], rtol=1e-8, atol=1e-12)
+
+
+def test_fig4a_transformation():
+    result = experiments.run("fig4a", seconds_scale=0.5, progress=False)
+    n = result.numbers
     assert n["transformed"]
     assert 0 < n["transform_time_s"] < 2.0
     assert np.allclose(n["legs_end_deg"], n["stance_deg"], atol=5)
     assert np.all(np.asarray(n["legs_start_deg"]) < 10)
     assert n["height_end_m"] > n["height_start_m"]
+    assert isinstance(result.figures["fig4a"], Figure)
+    values = result.tables["fig4a"].set_index("metric")["value"]
+    assert values["transformed"] == 1 and values["transform_time"] == n["transform_time_s"]
+    assert result.markdown.startswith("# Experiment `fig4a`")
 
 
-def test_fig4b_mrc_turns_left_once_and_escapes(tmp_path):
-    n = fig4.run_b(tmp_path).numbers
-    assert n["MRC/first_seen_side"] == "right"
-    assert n["MRC/first_turn"] == "left"
-    assert n["MRC/escaped"] and n["MRC/episodes"] == 1
-    assert n["MRC/largest_turn_deg"] > 90
-    assert n["mrc_memory_s"] > 0.1  # the turn outlasts the IR stimulus
-    assert not n["Braitenberg/escaped"]
-    assert not n[f"{adapter.NO_RECURRENCE}/escaped"]
+def test_fig4b_network_turns_left_once_and_escapes():
+    section = fig4.run_b()
+    n = section.numbers
+    assert n["network/first_seen_side"] == "right"
+    assert n["network/first_turn"] == "left"
+    assert n["network/escaped"] and n["network/episodes"] == 1
+    assert n["network/largest_turn_deg"] > 90  # measured 129 deg
+    assert n["memory_s"] > 0.6  # the turn outlasts the IR stimulus (measured 0.88 s)
+    assert not n["braitenberg/escaped"]
+    assert not n["no-memory/escaped"]
+    assert n["no-memory/episodes"] > 15  # measured 24
+    table = section.tables["fig4b"]
+    assert table["controller"].tolist() == list(corner.CONTROLLERS)
+    assert table["escaped"].tolist() == [1, 0, 0]
+    assert set(section.traces) == {"fig4b_network", "fig4b_no-memory", "fig4b_braitenberg"}
+    assert (
+        "H1" in section.traces["fig4b_network"] and "H1" not in section.traces["fig4b_braitenberg"]
+    )
 
 
-def test_fig4c_legs_swing_and_move(tmp_path):
-    n = fig4.run_c(tmp_path, seconds_scale=0.5).numbers
+def test_fig4c_legs_swing_and_move():
+    n = fig4.run_c(seconds_scale=0.5).numbers
     assert n["leg_swing_deg"][1] == pytest.approx(n["commanded_swing_deg"], rel=0.3)
     assert n["leg_swing_deg"][2] == pytest.approx(n["commanded_swing_deg"], rel=0.3)
-    assert math.hypot(n["left_m"], n["forward_m"]) > 0.02
+    assert math.hypot(n["left_m"], n["forward_m"]) > 0.33  # measured 0.47 m
 
 
 @pytest.fixture(scope="module")
 def corner_runs(tmp_path_factory):
-    out1 = tmp_path_factory.mktemp("corner1")
-    out2 = tmp_path_factory.mktemp("corner2")
     kw = {"trials": 4, "progress": False, "angles": (90.0,)}
-    (one,) = experiments.run_sections("corner", out1, jobs=1, **kw)
-    (two,) = experiments.run_sections("corner", out2, jobs=2, **kw)
-    return one, two, out1, out2
+    one = experiments.run("corner", jobs=1, **kw)
+    two = experiments.run("corner", jobs=2, **kw)
+    outs = [tmp_path_factory.mktemp(f"corner{i}") for i in (1, 2)]
+    for result, out in zip((one, two), outs, strict=True):
+        experiments.write(result, out)
+    return one, two, *outs
 
 
 def test_corner_identical_for_any_number_of_jobs(corner_runs):
     one, two, out1, out2 = corner_runs
-    assert repr(one.numbers["rows"]) == repr(two.numbers["rows"])  # NaN-safe equality
-    a = (out1 / "traces" / "corner_trials.csv").read_text()
-    assert a == (out2 / "traces" / "corner_trials.csv").read_text()
-    assert len(a.splitlines()) == 1 + len(corner.CONTROLLERS) * 4
+    for name in ("corner_trials", "corner_summary", "corner_tests"):
+        pd.testing.assert_frame_equal(one.tables[name], two.tables[name])
+        a = (out1 / "tables" / f"{name}.csv").read_text()
+        assert a == (out2 / "tables" / f"{name}.csv").read_text()
+    assert len(one.tables["corner_trials"]) == len(corner.CONTROLLERS) * 4
+
+
+def test_corner_trials_are_the_measure_procedure(corner_runs):
+    trials = corner_runs[0].tables["corner_trials"]
+    row = trials[(trials["controller"] == "no-memory") & (trials["index"] == 2)].iloc[0]
+    same = measure.corner_trial("no-memory", 90.0, 2, keep_trace=False).row()
+    assert row["seed"] == measure.trial_seed("corner/no-memory/90", 2) == same["seed"]
+    for key, value in same.items():
+        assert row[key] == (int(value) if isinstance(value, bool) else value) or (
+            isinstance(value, float) and math.isnan(value) and math.isnan(row[key])
+        ), key
+    for column in ("escaped", "stuck", "single_turn"):
+        assert trials[column].dtype == np.int8
 
 
 def test_corner_summary_numbers(corner_runs):
-    n = corner_runs[0].numbers
-    for c in corner.CONTROLLERS:
-        key = f"{c}/90"
-        assert 0 <= n[f"{key}/success_rate"] <= 1
-        low, high = n[f"{key}/success_ci"]
-        assert 0 <= low <= n[f"{key}/success_rate"] <= high <= 1
-    assert n["MRC/90/success_rate"] >= n["Braitenberg/90/success_rate"]
-    assert n["MRC/90/success_rate"] == 1.0
-    assert n["MRC/90/single_turn"] >= 3
-    mean, low, high = n["MRC/90/t_escape"]
-    assert low <= mean <= high < corner.TRIAL_SECONDS
-    assert "Wilson" in corner_runs[0].markdown
-    # Without its recurrent synapses the same network dithers: many short turns, no one-turn
-    # escape (the paper: "needs to turn several times").
-    norec = f"{adapter.NO_RECURRENCE}/90"
-    assert n[f"{norec}/episodes"][0] > 5 * n["MRC/90/episodes"][0]
-    assert n[f"{norec}/single_turn"] == 0
-    assert n[f"{norec}/largest_turn_deg"][0] < 0.5 * n["MRC/90/largest_turn_deg"][0]
+    result = corner_runs[0]
+    s = result.tables["corner_summary"]
+    rates = s[s["interval"] == "wilson"]
+    assert ((rates["ci_low"] <= rates["estimate"]) & (rates["estimate"] <= rates["ci_high"])).all()
+    assert rates["ci_low"].min() >= 0 and rates["ci_high"].max() <= 1
+    n = result.numbers
+    # Measured with these 4 trials: the network escaped 4/4, 3 in one turn, in 1.25 turning
+    # episodes with a largest turn of 134 deg; without its memory 0/4, 26 turning episodes
+    # with a largest turn of 24 deg.
+    assert n["network/90/escaped"] == 1.0
+    assert n["network/90/single_turn"] >= 0.75
+    assert n["network/90/escaped"] >= n["braitenberg/90/escaped"]
+    assert n["no-memory/90/episodes"] > 14 * n["network/90/episodes"]
+    assert n["no-memory/90/single_turn"] == 0
+    assert n["no-memory/90/largest_turn_deg"] < 0.25 * n["network/90/largest_turn_deg"]
+    t = s.set_index(["controller", "metric"]).loc[("network", "escape_time_s")]
+    assert t["ci_low"] <= t["estimate"] <= t["ci_high"] < measure.TRIAL_SECONDS
+    assert "Wilson" in result.markdown and "Fisher" in result.markdown
 
 
-def test_corner_trials_are_seeded_by_condition_and_index():
-    a = corner.start_pose(90.0, corner.TrialSpec("MRC", 90.0, 0).seed)
-    b = corner.start_pose(90.0, corner.TrialSpec("MRC", 90.0, 1).seed)
-    assert a != b
-    assert a == corner.start_pose(90.0, corner.TrialSpec("MRC", 90.0, 0).seed)
-    for i in range(50):
-        x, y, yaw, d = corner.start_pose(60.0, corner.TrialSpec("MRC", 60.0, i).seed)
-        assert corner.START_DISTANCE[0] - 0.2 < d < corner.START_DISTANCE[1] + 0.2
-        assert abs(math.degrees(math.atan2(y, x))) < 30  # inside the 60 deg sector
+def test_corner_tests_are_fisher_tests_bonferroni_adjusted(corner_runs):
+    tests = corner_runs[0].tables["corner_tests"]
+    assert len(tests) == len(corner.BASELINES) * len(corner.OUTCOMES)
+    for r in tests.itertuples():
+        _, p = stats.fisher(r.network_count, r.network_n, r.baseline_count, r.baseline_n)
+        assert r.p_value == p
+        assert r.p_adjusted == min(1.0, p * len(tests))
+    # 4/4 against 0/4 escapes: p = 2/70, not significant once adjusted over 4 tests.
+    escaped = tests[(tests["outcome"] == "escaped") & (tests["baseline"] == "braitenberg")]
+    assert escaped["p_value"].iloc[0] == pytest.approx(2 / 70)
+    assert escaped["network_better"].iloc[0] == 0
+    assert "Against Braitenberg: the claim is not shown at 90 deg." in corner_runs[0].markdown
 
 
-def test_ablation_table(tmp_path):
-    section = ablation.run(tmp_path, trials=2, progress=False)
+def test_ablation_tables():
+    section = ablation.run(trials=2, progress=False)
     n = section.numbers
     for b in ("forward", "turning", "obstacle avoidance", "transformation"):
-        assert n[f"full/{b}"], b
-    assert not n["without:MRC/forward"] and not n["without:MRC/turning"]
-    assert n["without:MRC/transformation"]
-    assert n["without:VRN/forward"] and n["without:VRN/turning"]
-    assert n[f"{adapter.NO_RECURRENCE}/sidestepping"] and n[f"{adapter.NO_RECURRENCE}/turning"]
-    for c in ("without:CPG", "without:PSN", "Braitenberg"):
+        assert n[f"network/{b}"], b
+    assert not n["without MRC/forward"] and not n["without MRC/turning"]
+    assert n["without MRC/transformation"]
+    assert n["without VRN/forward"] and n["without VRN/turning"]
+    assert n["no-memory/sidestepping"] and n["no-memory/turning"]
+    for c in ("without CPG", "without PSN", "braitenberg"):
         assert not n[f"{c}/sidestepping"]
         assert n[f"{c}/forward"]
     for c in ablation.REMOVALS:
-        assert 0 < n[f"{c}/survive"] < len(ablation.BEHAVIOURS) or c == "without:VRN"
-    assert "| without MRC |" in section.markdown
+        assert 0 < n[f"{c}/survive"] < len(ablation.BEHAVIOURS) or c == "without VRN"
+    assert "| without MRC |" in section.body and "| Braitenberg |" in section.body
+    summary = section.tables["ablation"]
+    assert len(summary) == len(ablation.CONDITIONS) * len(ablation.BEHAVIOURS)
+    assert (summary["survives"] == summary["expected"]).all()
+    tests = section.tables["ablation_tests"]
+    assert list(tests.columns) == ["condition", "behaviour", "trial", "metric", "value"]
+    assert not summary.isna().any().any() and not tests.isna().any().any()
+    escaped = tests[tests["metric"] == "escaped"]
+    assert len(escaped) == 2 * len(ablation.CONDITIONS) and set(escaped["value"]) <= {0.0, 1.0}
 
 
-def test_run_writes_summary_and_rejects_unknown(tmp_path):
-    with pytest.raises(ValueError, match="unknown experiment"):
-        experiments.run("fig5", tmp_path)
-    with pytest.raises(ValueError):
-        experiments.run("fig3", tmp_path, jobs=0)
-    path = experiments.run("fig4a", tmp_path, seconds_scale=0.5, progress=False)
-    assert path == tmp_path / "summary.md"
-    text = path.read_text()
-    assert "Fig. 4(a)" in text and "figures/fig4a.png" in text
-    assert (tmp_path / "figures" / "fig4a.png").exists()
+def test_run_rejects_bad_arguments_before_running():
+    for kwargs, message in (
+        ({"name": "fig5"}, "unknown experiment 'fig5'"),
+        ({"name": "fig3", "jobs": 0}, "jobs must be >= 1"),
+        ({"name": "corner", "trials": 0}, "trials must be >= 1"),
+        ({"name": "corner", "angles": (90.0, 200.0)}, "corner angles must be in"),
+        ({"name": "fig3", "seconds_scale": 0}, "seconds_scale must be in"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            experiments.run(**kwargs)
     assert set(experiments.EXPERIMENTS) == {
-        *fig3.__name__.split(".")[-1:],
+        "fig3",
         "fig4a",
         "fig4b",
         "fig4c",
@@ -164,9 +246,8 @@ def test_run_writes_summary_and_rejects_unknown(tmp_path):
 
 
 def test_all_writes_every_section(tmp_path):
-    path = experiments.run(
-        "all", tmp_path, trials=1, seconds_scale=0.25, progress=False, angles=(90.0,)
-    )
+    result = experiments.run("all", trials=1, seconds_scale=0.25, progress=False, angles=(90.0,))
+    path = experiments.write(result, tmp_path)
     assert path == tmp_path / "results.md"
     text = path.read_text()
     assert "--seconds-scale 0.25" in text and "--angles 90" in text
@@ -175,21 +256,12 @@ def test_all_writes_every_section(tmp_path):
     for name in ("fig3", "fig4a", "fig4b", "fig4c", "corner_trajectories", "corner_measures"):
         assert f"figures/{name}.png" in text
         assert (tmp_path / "figures" / f"{name}.png").exists()
-
-
-def test_each_leg_column_follows_its_own_motor_neuron() -> None:
-    """The left front leg is driven by M5 and the right one by M3 (robot.mapping); the
-    recorded columns must say so (they once labelled the left leg "M3")."""
-    from robot.experiments.recording import LEG_MOTORS, Segment, run_schedule
-
-    sim = adapter.make_sim(arena="flat", controller=None, seed=0)
-    trace = run_schedule(sim, [Segment("legs", 8.0, (-1.0, -1.0, 1.0, 0.0, 0.0))])
-    cols = trace.columns()
-    settled = trace.t > 2.0
-    for leg in ("M3", "M5"):
-        angle = cols[f"leg_{leg}_rad"][settled]
-        corr = {m: abs(np.corrcoef(angle, cols[m][settled])[0, 1]) for m in ("M3", "M5")}
-        other = "M5" if leg == "M3" else "M3"
-        # Measured: 0.97 with its own neuron, 0.14-0.17 with the other one.
-        assert corr[leg] > 0.68 and corr[leg] - corr[other] > 0.55, corr
-    assert LEG_MOTORS == ("M1", "M5", "M3")
+        assert (tmp_path / "figures" / f"{name}.svg").exists()
+    for name, df in result.tables.items():
+        assert f"tables/{name}.csv" in text, name
+        assert (tmp_path / "tables" / f"{name}.csv").exists()
+        assert not df.empty
+    assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == sorted(
+        f"{name}.csv" for name in result.traces
+    )
+    assert result.numbers["corner/network/90/escaped"] in (0.0, 1.0)

@@ -1,56 +1,93 @@
 """Autonomous obstacle avoidance with the IR sensors driving I1 and I2.
 
-Corner trials and their escape criterion are :mod:`robot.measure`'s: the robot starts
-0.6-1.2 m from the vertex of a 90 deg corner, near its bisector (+-0.1 m), facing the vertex
-within +-20 deg, with I3 = I4 = I5 = 0. It **escapes** when its distance from the vertex reaches
-the starting distance plus 0.5 m (it has turned away and driven off) within 20 s; otherwise it
-is stuck or still turning there.
+Corner trials are :func:`robot.measure.corner_trial` (start distribution, escape and stuck
+rules, turning episodes: see :mod:`robot.measure`), the procedure the experiments and
+``scripts/measure_robot.py`` run too. Thresholds are about 70 % of what was measured, in 20
+trials per controller at 90 deg: the network escaped 20/20 with both wheel models, 19 of them
+in one turn, in 10.2 s (friction) and 10.6 s (rollers) on average, with 1.05 turning episodes
+per trial; the network without MRC memory and Braitenberg escaped 0/20, both stuck in 20/20,
+the memoryless network after 25.1 (friction) and 22.2 (rollers) turning episodes per trial.
 """
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import pytest
 
-import neuro
 import robot
+from experiments.stats import fisher
 from robot import measure
-from robot.measure import corner_start
 
-TRIALS = 20
-SUCCESS_RATE = 0.9
+TRIALS = measure.CORNER_TRIALS
 
 
-def test_corner_starts_are_spread():
-    starts = np.array([corner_start(i) for i in range(TRIALS)])
-    assert starts[:, 0].min() >= 0.6 and starts[:, 0].max() <= 1.2
-    assert np.ptp(starts[:, 0]) > 0.4
-    assert np.all(np.abs(np.degrees(starts[:, 2] - math.pi)) <= 20.0)
+@pytest.fixture(scope="module")
+def corners() -> dict[tuple[str, str], measure.Corner]:
+    out = {(w, "network"): measure.corner(w, "network", n=TRIALS) for w in robot.WHEEL_MODELS}
+    for kind in ("no-memory", "braitenberg"):
+        out["friction", kind] = measure.corner("friction", kind, n=TRIALS)
+    return out
 
 
 @pytest.mark.parametrize("wheels", robot.WHEEL_MODELS)
-def test_mrc_escapes_the_corner(wheels):
-    results = measure.corner(wheels, neuro.Controller, n=TRIALS).trials
-    escaped = sum(r[0] for r in results)
-    assert escaped >= SUCCESS_RATE * TRIALS, f"{escaped}/{TRIALS} escaped"
-    # One large turn, as in the paper: no trial needs long.
-    assert max(r[1] for r in results if r[0]) < 15.0
+def test_network_escapes_the_corner_in_one_large_turn(corners, wheels):
+    c = corners[wheels, "network"]
+    assert c.escapes >= 14, f"{c.escapes}/{c.n} escaped"
+    assert c.single_turns >= 13, f"{c.single_turns}/{c.n} in one turn"
+    assert c.stuck == 0
+    assert c.mean_time < 15.0
+    assert c.mean_episodes < 1.5
 
 
-def test_braitenberg_baseline_does_no_better_in_the_corner():
-    """The paper's claim: without memory the robot turns back and forth or gets stuck."""
-    mrc = measure.corner("friction", neuro.Controller, n=TRIALS).escapes
-    brait = measure.corner("friction", neuro.Braitenberg, n=TRIALS).escapes
-    assert brait <= mrc
-    assert brait < SUCCESS_RATE * TRIALS
+@pytest.mark.parametrize("kind", ["no-memory", "braitenberg"])
+def test_without_memory_the_robot_turns_back_and_forth_or_gets_stuck(corners, kind):
+    """The paper's claim: without memory the robot "needs to turn several times ... or
+    sometimes gets stuck"; its one-turn escapes are significantly fewer than the network's."""
+    net, base = corners["friction", "network"], corners["friction", kind]
+    _, p = fisher(net.single_turns, net.n, base.single_turns, base.n)
+    assert p < 1e-3, (net.single_turns, base.single_turns, p)
+    assert base.escapes <= 6 and base.stuck >= 14
+    if kind == "no-memory":
+        assert base.mean_episodes > 15  # dithering: many short turns
+
+
+def test_trials_are_seeded_by_condition_and_index(corners):
+    trial = corners["friction", "network"].trials[3]
+    again = measure.corner_trial("network", measure.CORNER_ANGLE, 3, keep_trace=False)
+    assert again == trial  # the same start, noise and outcome, whatever ran before
+    assert trial.seed == measure.trial_seed("corner/network/90", 3)
+    assert trial.start == measure.corner_start(90.0, trial.seed)
+    other = corners["friction", "braitenberg"].trials[3]
+    assert other.start != trial.start
+
+
+def test_a_trial_keeps_its_trace_up_to_the_escape():
+    trial = measure.corner_trial("network", 90.0, 0)
+    assert trial.measures.escaped
+    trace = trial.trace
+    assert trace["time_s"][-1] == pytest.approx(trial.measures.escape_time_s)
+    assert measure.corner_measures(trace, trial.start.distance) == trial.measures
+    row = trial.row()
+    assert row["controller"] == "network" and row["escaped"] is True
+    assert row["start_distance_m"] == trial.start.distance
+
+
+def test_corner_trial_refuses_bad_arguments():
+    with pytest.raises(ValueError, match="unknown controller 'mrc'"):
+        measure.corner_trial("mrc")
+    with pytest.raises(ValueError, match="seconds must be > 0"):
+        measure.corner_trial("network", seconds=0.0)
+    with pytest.raises(ValueError, match="corner angle"):
+        measure.corner_trial("network", angle=0.0)
+    with pytest.raises(ValueError, match="index must be >= 0"):
+        measure.corner_trial("network", index=-1)
+    with pytest.raises(ValueError, match="n must be >= 1"):
+        measure.corner("friction", "network", n=0)
 
 
 @pytest.mark.parametrize("wheels", robot.WHEEL_MODELS)
 def test_roams_the_room_for_a_minute_without_getting_stuck(wheels):
     r = measure.roam(wheels, seconds=60.0, window=5.0, seed=3, cell=0.5)
-    assert r.least_travel > 0.1  # m in every 5 s window
-    assert r.cells >= 10  # it explores, rather than circling in one place
+    assert r.least_travel > 0.25  # m in every 5 s window (measured 0.41 and 0.37)
+    assert r.cells >= 17  # it explores, rather than circling in one place (25 and 24)
     half = robot.ArenaConfig().room_half_size
     assert r.extent < half

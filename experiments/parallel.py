@@ -1,15 +1,15 @@
 """Run independent trials over local cores, with results in trial order.
 
 Each trial is a picklable spec handed to a module-level function; its random seed is part of
-the spec (see :func:`trial_seed`), never drawn from shared state, so the results are identical
-for any number of jobs. ``jobs=1`` runs in this process (no pool, easy to debug and profile).
+the spec (:func:`robot.measure.trial_seed` of its condition and index), never drawn from shared
+state, so the results are identical for any number of jobs. ``jobs=1`` runs in this process (no
+pool, easy to debug and profile).
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
@@ -18,12 +18,6 @@ from tqdm import tqdm
 
 S = TypeVar("S")
 R = TypeVar("R")
-
-
-def trial_seed(condition: str, index: int) -> int:
-    """A 32-bit seed from a condition label and a trial index, stable across runs and
-    platforms (CRC32 of the label, not Python's salted ``hash``)."""
-    return (zlib.crc32(condition.encode()) * 1_000_003 + index) % (2**32)
 
 
 def default_jobs() -> int:
@@ -51,24 +45,21 @@ def run_trials(
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     specs = list(specs)
+    bar = {"total": len(specs), "desc": desc, "disable": not progress, "leave": False}
     if jobs == 1 or len(specs) <= 1:
         results = []
-        with tqdm(
-            total=len(specs), desc=desc, disable=not progress, leave=False, unit="trial"
-        ) as bar:
+        with tqdm(unit="trial", **bar) as shown:
             for spec in specs:
                 results.append(fn(spec))
-                bar.update()
+                shown.update()
         return results
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
     with ProcessPoolExecutor(max_workers=min(jobs, len(specs)), mp_context=ctx) as pool:
         futures = [pool.submit(fn, spec) for spec in specs]
-        with tqdm(
-            total=len(specs), desc=desc, disable=not progress, leave=False, unit="trial"
-        ) as bar:
+        with tqdm(unit="trial", **bar) as shown:
             results = []
             for future in futures:
                 results.append(future.result())
-                bar.update()
+                shown.update()
         return results

@@ -1,0 +1,247 @@
+"""Headless experiments that reproduce the paper's figures and test its claims.
+
+Each experiment returns its results as data: tidy tables (pandas DataFrames), recorded traces
+(the rows of :class:`robot.Trace` plus a ``segment`` column), figures
+(:class:`matplotlib.figure.Figure`, built without pyplot, so importing or running an experiment
+never touches the matplotlib backend) and a markdown summary with the measured numbers next to
+what the paper states. :func:`write` puts them on disk (``trisphere run`` calls both):
+
+========== ==================================================================================
+fig3       the input schedule of Fig. 3: CPG frequency, M3/M5 phase per sidestep direction,
+           wheel signal levels and displacement per segment
+fig4a      transformation from dormant: leg angles and body height over time
+fig4b      obstacle avoidance in a corner: trajectory, IR readings, H1/H2 (network and the two
+           controllers without memory)
+fig4c      sidestepping to the right: trajectory and leg signals
+corner     many seeded corner trials, the network against the network without MRC memory
+           and the Braitenberg baseline, at 60, 90 and 120 deg: success rate, time to escape,
+           turning episodes, total turning angle, wall contacts, with 95 % intervals and
+           Fisher's exact tests
+ablation   each module removed in turn; which of five behaviours survive
+all        all of the above, into one ``results.md``
+========== ==================================================================================
+
+Example:
+    >>> import experiments
+    >>> result = experiments.run("corner", trials=20)            # doctest: +SKIP
+    >>> result.tables["corner_summary"].query("metric == 'escaped'")  # doctest: +SKIP
+    >>> result.figures["corner_trajectories"]                     # doctest: +SKIP
+    >>> experiments.write(result, "out")                          # doctest: +SKIP
+    PosixPath('out/summary.md')
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from experiments import ablation, corner, fig3, fig4
+from experiments.parallel import default_jobs
+from experiments.report import Section, table, write_section_files
+from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
+
+EXPERIMENTS: tuple[str, ...] = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
+
+SUMMARY = "summary.md"
+"""File name of the summary of a single experiment."""
+RESULTS = "results.md"
+"""File name of the summary written for ``all`` (``docs/results.md`` in the repository)."""
+
+
+@dataclass
+class Result:
+    """What :func:`run` measured: one :class:`~experiments.report.Section` per experiment
+    (one, or six for ``"all"``) and the markdown summary of them all.
+
+    ``tables``, ``traces`` and ``figures`` gather every section's by name; ``numbers`` is the
+    section's numbers for one experiment, and for ``"all"`` every section's with its name as a
+    prefix (``"corner/network/90/escaped"``).
+    """
+
+    name: str
+    sections: list[Section]
+    markdown: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def _gather(self, attr: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for s in self.sections:
+            out |= getattr(s, attr)
+        return out
+
+    @property
+    def tables(self) -> dict[str, pd.DataFrame]:
+        return self._gather("tables")
+
+    @property
+    def traces(self) -> dict[str, pd.DataFrame]:
+        return self._gather("traces")
+
+    @property
+    def figures(self) -> dict[str, Figure]:
+        return self._gather("figures")
+
+    @property
+    def numbers(self) -> dict[str, Any]:
+        if len(self.sections) == 1:
+            return dict(self.sections[0].numbers)
+        return {f"{s.name}/{k}": v for s in self.sections for k, v in s.numbers.items()}
+
+    @property
+    def seconds(self) -> float:
+        """Wall-clock seconds of all sections."""
+        return sum(s.seconds for s in self.sections)
+
+
+def _runners(
+    jobs: int, trials: int | None, seconds_scale: float, progress: bool, angles: Sequence[float]
+) -> dict[str, Callable[[], Section]]:
+    return {
+        "fig3": lambda: fig3.run(seconds_scale, progress),
+        "fig4a": lambda: fig4.run_a(seconds_scale),
+        "fig4b": lambda: fig4.run_b(seconds_scale),
+        "fig4c": lambda: fig4.run_c(seconds_scale),
+        "corner": lambda: corner.run(trials, jobs, seconds_scale, progress, angles),
+        "ablation": lambda: ablation.run(trials, jobs, seconds_scale, progress),
+    }
+
+
+def run(
+    name: str,
+    trials: int | None = None,
+    jobs: int = 1,
+    seconds_scale: float = 1.0,
+    progress: bool = True,
+    angles: Sequence[float] = corner.ANGLES,
+) -> Result:
+    """Run experiment ``name`` headless and return its results (nothing is written).
+
+    Args:
+        name: one of :data:`EXPERIMENTS`.
+        trials: trials per condition (``corner``: default 100; ``ablation``: corner trials per
+            condition, default 20); ``None`` for the defaults.
+        jobs: worker processes for the trials of ``corner`` and ``ablation``; the results do
+            not depend on it (each trial is seeded from its condition and index).
+        seconds_scale: multiplies every simulated duration (for quick runs and tests), within
+            :data:`SECONDS_SCALE_RANGE` (0.01..100).
+        progress: show progress bars.
+        angles: corner angles (deg) of the ``corner`` experiment.
+
+    Raises:
+        ValueError: unknown experiment name or invalid argument, before anything runs.
+    """
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if trials is not None and trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    seconds_scale = check_seconds_scale(seconds_scale)
+    angles = tuple(float(a) for a in angles)
+    for a in angles:
+        if not 0.0 < a < 180.0:
+            raise ValueError(f"corner angles must be in (0, 180) deg, got {a:g}")
+    runners = _runners(jobs, trials, seconds_scale, progress, angles)
+    names = list(runners) if name == "all" else [name]
+    sections = []
+    for n in names:
+        if progress and name == "all":
+            print(f"[{n}]", flush=True)
+        start = time.perf_counter()
+        section = runners[n]()
+        section.seconds = time.perf_counter() - start
+        sections.append(section)
+    options = {"jobs": jobs, "trials": trials, "seconds_scale": seconds_scale, "angles": angles}
+    return Result(name, sections, render(name, sections, **options), options)
+
+
+def write(result: Result, out: str | os.PathLike[str]) -> Path:
+    """Write ``result`` into folder ``out`` (created if missing): figures as
+    ``figures/*.png`` and ``.svg``, tables as ``tables/*.csv``, traces as ``traces/*.csv`` and
+    the summary as ``summary.md`` (``results.md`` for ``all``), whose links point at them.
+    Returns the summary's path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for section in result.sections:
+        write_section_files(section, out)
+    path = out / (RESULTS if result.name == "all" else SUMMARY)
+    path.write_text(result.markdown, encoding="utf-8")
+    return path
+
+
+def render(
+    name: str,
+    sections: list[Section],
+    jobs: int = 1,
+    trials: int | None = None,
+    seconds_scale: float = 1.0,
+    angles: Sequence[float] = corner.ANGLES,
+) -> str:
+    """The markdown summary of ``sections``."""
+    command = (
+        f"`trisphere run {name}"
+        + (f" --jobs {jobs}" if jobs != 1 else "")
+        + (f" --trials {trials}" if trials is not None else "")
+        + (f" --seconds-scale {seconds_scale:g}" if seconds_scale != 1.0 else "")
+        + (
+            " --angles " + ",".join(f"{a:g}" for a in angles)
+            if tuple(map(float, angles)) != corner.ANGLES and name in ("corner", "all")
+            else ""
+        )
+        + "`"
+    )
+    lines = [
+        "# Reproducing the paper's experiments" if name == "all" else f"# Experiment `{name}`",
+        "",
+        "Manoonpong et al., *Neural Control of a Three-Legged Reconfigurable Robot With "
+        "Omnidirectional Wheels* (CLAWAR 2013), reproduced on this repository's MuJoCo model "
+        f"and neural controller. Generated by {command}; every number below is measured in "
+        "that run. Figures are in `figures/` (PNG and SVG), tables in `tables/` and traces in "
+        "`traces/` (CSV, NaN for missing values, 0/1 for booleans).",
+        "",
+    ]
+    if name == "all":
+        lines += [
+            "Contents: "
+            + ", ".join(f"[{s.title.split(':')[0]}](#{_anchor(s.title)})" for s in sections),
+            "",
+        ]
+    lines += [s.render(2) for s in sections]
+    lines += ["## Run", "", table_runtime(sections, jobs)]
+    return "\n".join(lines)
+
+
+def table_runtime(sections: list[Section], jobs: int) -> str:
+    rows = [(s.name, f"{s.seconds:.1f}") for s in sections]
+    rows.append(("total", f"{sum(s.seconds for s in sections):.1f}"))
+    return (
+        table(("experiment", "wall-clock (s)"), rows)
+        + f"\n{jobs} job(s) on {default_jobs()} core(s), {platform.machine()}, "
+        f"{platform.python_implementation()} {platform.python_version()}; other processes may "
+        "have shared the cores.\n"
+    )
+
+
+def _anchor(title: str) -> str:
+    keep = "".join(c for c in title.lower() if c.isalnum() or c in " -")
+    return keep.replace(" ", "-")
+
+
+__all__ = [
+    "EXPERIMENTS",
+    "RESULTS",
+    "SECONDS_SCALE_RANGE",
+    "SUMMARY",
+    "Result",
+    "Section",
+    "run",
+    "write",
+]

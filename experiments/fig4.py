@@ -1,0 +1,426 @@
+"""Fig. 4 of the paper, in simulation: (a) transformation, (b) obstacle avoidance in a
+corner, (c) sidestepping to the right.
+
+The paper shows these on its real prototype; here they run on the MuJoCo model with the same
+inputs: (a) I4 from 1 to 0 with the other inputs 0, (b) I1/I2 from the IR sensors with
+I3 = I4 = I5 = 0, (c) I1 = I2 = -1, I3 = 1, I4 = I5 = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from matplotlib.patches import Circle
+
+import neuro
+from experiments.corner import CONTROLLERS, corner_axes
+from experiments.report import (
+    Section,
+    figure_file,
+    frame,
+    new_figure,
+    table,
+    table_file,
+    trace_file,
+)
+from experiments.schedule import (
+    AUTONOMOUS,
+    DT,
+    Segment,
+    check_seconds_scale,
+    make_sim,
+    pose,
+    run_schedule,
+)
+from robot import mapping, measure
+from robot.model import RobotParams
+
+PARAMS = RobotParams()
+LEGS = (
+    ("leg_M1_rad", "rear (M1)"),
+    ("leg_M5_rad", "front left (M5)"),
+    ("leg_M3_rad", "front right (M3)"),
+)
+"""Leg joint columns with their labels, in the model's leg order: the rear leg follows M1, the
+left front leg M5, the right front leg M3 (robot.mapping.LEG_NEURON)."""
+
+
+def metrics(rows: list[tuple[str, float, str]]) -> pd.DataFrame:
+    """A table of one experiment's scalar results: one row per metric (name, value, unit)."""
+    return frame({"metric": m, "value": float(v), "unit": u} for m, v, u in rows)
+
+
+def _leg_plot(ax, trace: pd.DataFrame) -> None:
+    for column, name in LEGS:
+        ax.plot(trace["time_s"], np.degrees(trace[column]), label=name)
+    ax.set_ylabel("leg angle (deg)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+
+
+# --- (a) transformation ----------------------------------------------------------------------
+DORMANT_SECONDS = 1.0
+TRANSFORM_SECONDS = 6.0
+TRANSFORMED_MODES = ("wheeled", "legged")
+
+
+def run_a(seconds_scale: float = 1.0) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
+    sim = make_sim("flat", "network", start="dormant", seed=0)
+    trace = run_schedule(
+        sim,
+        [
+            Segment("dormant", DORMANT_SECONDS, (0.0, 0.0, 0.0, 1.0, 0.0)),
+            Segment("transform", TRANSFORM_SECONDS * seconds_scale, (0.0, 0.0, 0.0, 0.0, 0.0)),
+        ],
+    )
+    t = trace["time_s"].to_numpy()
+    mode = trace["mode"].astype(str).to_numpy()
+    legs = np.degrees(trace[[c for c, _ in LEGS]].to_numpy())
+    z = trace["z_m"].to_numpy()
+    done = np.flatnonzero(np.isin(mode, TRANSFORMED_MODES))
+    start = t[np.flatnonzero((trace["segment"] == "transform").to_numpy())[0]] - DT
+    n: dict = {
+        "transformed": bool(len(done)),
+        "transform_time_s": float(t[done[0]] - start) if len(done) else math.nan,
+        "final_mode": str(mode[-1]),
+        "legs_start_deg": legs[0].tolist(),
+        "legs_end_deg": legs[-1].tolist(),
+        "height_start_m": float(z[0]),
+        "height_end_m": float(z[-1]),
+        "stance_deg": math.degrees(PARAMS.leg_stance_angle),
+        "drift_m": float(np.hypot(*(pose(trace)[-1, :2] - pose(trace)[0, :2]))),
+    }
+    fig = new_figure(8, 7)
+    axes = fig.subplots(3, 1, sharex=True)
+    axes[0].plot(t, trace["I4"], label="I4")
+    axes[0].plot(t, trace["M7"], label="M7 (hinge)")
+    axes[0].plot(t, trace["M1"], "--", label="M1")
+    axes[0].set_ylabel("signal")
+    axes[0].legend(fontsize=8)
+    axes[0].grid(alpha=0.3)
+    _leg_plot(axes[1], trace)
+    axes[1].axhline(n["stance_deg"], color="k", lw=0.6, ls=":")
+    axes[2].plot(t, z * 100)
+    axes[2].set_ylabel("body centre height (cm)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].grid(alpha=0.3)
+    if len(done):
+        for ax in axes:
+            ax.axvline(t[done[0]], color="g", lw=0.8, alpha=0.6)
+    fig.suptitle("Fig. 4(a): transformation, dormant to transformed (I4: 1 -> 0)")
+    names = [name.split(" (")[0].replace(" ", "_") for _, name in LEGS]
+    values = metrics(
+        [
+            ("transformed", n["transformed"], ""),
+            ("transform_time", n["transform_time_s"], "s"),
+            *((f"leg_end_{k}", v, "deg") for k, v in zip(names, n["legs_end_deg"], strict=True)),
+            ("stance", n["stance_deg"], "deg"),
+            ("height_start", n["height_start_m"], "m"),
+            ("height_end", n["height_end_m"], "m"),
+            ("drift", n["drift_m"], "m"),
+        ]
+    )
+    legs_end = ", ".join(f"{v:.1f}" for v in n["legs_end_deg"])
+    md = "\n".join(
+        [
+            f"Start dormant with I4 = 1 for {DORMANT_SECONDS:g} s, then I4 = 0 (other inputs 0, as "
+            "in the paper). The extension stops when the leg potentiometers reach the stance.",
+            "",
+            table(
+                ("quantity", "measured"),
+                [
+                    ("transformed", n["transformed"]),
+                    ("time from I4 = 0 to transformed mode (s)", n["transform_time_s"]),
+                    ("mode at the end", n["final_mode"]),
+                    (
+                        f"leg angles at the end, rear / M5 / M3 (deg; stance "
+                        f"{n['stance_deg']:.0f})",
+                        legs_end,
+                    ),
+                    (
+                        "body centre height, dormant -> transformed (cm)",
+                        f"{100 * n['height_start_m']:.1f} -> {100 * n['height_end_m']:.1f}",
+                    ),
+                    ("horizontal drift during the run (cm)", 100 * n["drift_m"]),
+                ],
+            ),
+            "With I1 = I2 = 0 the MRC stays in its free-path state (H1, H2 < 0), so once the body "
+            "is open the front wheels drive (I3 = 0); any drift is that wheeled motion, not "
+            "part of the transformation.",
+            "",
+            f"![Fig. 4a]({figure_file('fig4a')})",
+            "",
+            f"Trace: `{trace_file('fig4a')}`; table: `{table_file('fig4a')}`.",
+        ]
+    )
+    return Section(
+        "fig4a",
+        "Fig. 4(a): transformation",
+        md,
+        n,
+        tables={"fig4a": values},
+        traces={"fig4a": trace},
+        figures={"fig4a": fig},
+    )
+
+
+# --- (b) obstacle avoidance in a corner -------------------------------------------------------
+CORNER_ANGLE = 90.0
+CORNER_SECONDS = 20.0
+CORNER_START = (1.0, 0.15, math.pi - math.radians(12.0))
+"""Start 1 m from the vertex, facing it, a little to the robot's right of the bisector
+(+y is on its right) and turned towards that wall, so that the right IR sensor sees the wall
+first, as in the paper's description ("turned left since its IR sensor detected the right
+wall")."""
+
+
+def run_b(seconds_scale: float = 1.0) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
+    traces: dict[str, pd.DataFrame] = {}
+    n: dict = {}
+    rows = []
+    x, y, yaw = CORNER_START
+    d0 = math.hypot(x, y)
+    for kind in CONTROLLERS:
+        sim = make_sim("corner", kind, pose=CORNER_START, seed=0, angle=CORNER_ANGLE)
+        trace = run_schedule(sim, [Segment("corner", CORNER_SECONDS * seconds_scale, AUTONOMOUS)])
+        traces[kind] = trace
+        row = {"controller": kind}
+        row |= measure.corner_measures(trace, d0).as_dict()
+        row["first_seen_side"] = _first_seen(trace)
+        row["first_turn"] = _first_turn(trace)
+        rows.append(row)
+        for k, v in row.items():
+            n[f"{kind}/{k}"] = v
+    n["memory_s"] = _memory_seconds(traces["network"])
+
+    fig = new_figure(11, 7.5)
+    grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.4))
+    ax = fig.add_subplot(grid[:, 0])
+    corner_axes(ax, CORNER_ANGLE)
+    for kind, style in zip(CONTROLLERS, ("-", "-.", "--"), strict=True):
+        p = pose(traces[kind])
+        ax.plot(p[:, 0], p[:, 1], style, label=neuro.KINDS[kind])
+    ax.plot(x, y, "ko", ms=4)
+    ax.add_patch(Circle((0, 0), d0 + measure.ESCAPE_MARGIN, fill=False, ls=":", color="gray"))
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("top view (dotted: escape distance)", fontsize=9)
+    tr = traces["network"]
+    t = tr["time_s"]
+    ax1 = fig.add_subplot(grid[0, 1])
+    ax1.plot(t, tr["ir_left_p"], label="IR left (p)")
+    ax1.plot(t, tr["ir_right_p"], label="IR right (p)")
+    ax1.set_ylabel("proximity")
+    ax2 = fig.add_subplot(grid[1, 1], sharex=ax1)
+    ax2.plot(t, tr["H1"], label="H1")
+    ax2.plot(t, tr["H2"], label="H2")
+    ax2.set_ylabel("MRC")
+    ax3 = fig.add_subplot(grid[2, 1], sharex=ax1)
+    for motor in ("M2", "M4", "M6"):
+        ax3.plot(t, tr[motor], label=motor)
+    ax3.set_ylabel("wheels")
+    ax3.set_xlabel("time (s)")
+    for a in (ax1, ax2, ax3):
+        a.legend(fontsize=8, loc="upper right")
+        a.grid(alpha=0.3)
+    ax1.set_title(f"{neuro.KINDS['network']}: IR readings, H1/H2, wheel signals", fontsize=9)
+    fig.suptitle(f"Fig. 4(b): obstacle avoidance in a {CORNER_ANGLE:g} deg corner")
+
+    def col(k):
+        return [n[f"{c}/{k}"] for c in CONTROLLERS]
+
+    rows_md = [
+        ("first wall seen by", *col("first_seen_side")),
+        ("first turn", *col("first_turn")),
+        ("escaped", *col("escaped")),
+        ("time to escape (s)", *col("escape_time_s")),
+        ("turning episodes", *col("episodes")),
+        ("largest single turn (deg)", *col("largest_turn_deg")),
+        ("total turning (deg)", *col("total_turn_deg")),
+        ("wall contacts", *col("wall_contacts")),
+        ("closest approach to the vertex (m)", *col("min_distance_m")),
+    ]
+    names = {kind: f"fig4b_{kind}" for kind in CONTROLLERS}
+    md = "\n".join(
+        [
+            f"One run into a {CORNER_ANGLE:g} deg corner from ({x:g}, {y:g}) m, heading "
+            f"{math.degrees(yaw):.0f} deg, with the network and, from the same start, the two "
+            "controllers without memory (see Corner below). IR sensors drive I1, I2; "
+            "I3 = I4 = I5 = 0. The measures are the corner trial's "
+            "(`robot.measure.corner_measures`).",
+            "",
+            table(("", *(neuro.KINDS[c] for c in CONTROLLERS)), rows_md),
+            f"MRC memory: H1 or H2 stayed active for {n['memory_s']:.2f} s in total while both "
+            'IR proximities were 0 (the turn outlasting the stimulus; paper: "keep on turning for '
+            'longer than the stimulus itself").',
+            "",
+            f"![Fig. 4b]({figure_file('fig4b')})",
+            "",
+            "Traces: "
+            + ", ".join(f"`{trace_file(v)}`" for v in names.values())
+            + f"; table: `{table_file('fig4b')}` (one row per controller).",
+        ]
+    )
+    return Section(
+        "fig4b",
+        "Fig. 4(b): obstacle avoidance in a corner",
+        md,
+        n,
+        tables={"fig4b": frame(rows)},
+        traces={names[k]: v for k, v in traces.items()},
+        figures={"fig4b": fig},
+    )
+
+
+def _first_seen(trace: pd.DataFrame) -> str:
+    ir = trace[["ir_left_p", "ir_right_p"]].to_numpy()
+    seen = np.flatnonzero(ir.max(axis=1) > 0)
+    if not len(seen):
+        return "none"
+    return "left" if ir[seen[0], 0] >= ir[seen[0], 1] else "right"
+
+
+def _first_turn(trace: pd.DataFrame) -> str:
+    eps = measure.turning_episodes(trace["yaw_rad"].to_numpy())
+    if not eps:
+        return "none"
+    return "left" if eps[0].angle > 0 else "right"
+
+
+def _memory_seconds(trace: pd.DataFrame) -> float:
+    """Seconds during which an MRC neuron is on (> 0) although neither IR sensor sees anything."""
+    on = trace[["H1", "H2"]].to_numpy().max(axis=1) > 0
+    blind = trace[["ir_left_p", "ir_right_p"]].to_numpy().max(axis=1) <= 0
+    return float(np.sum(on & blind) * DT)
+
+
+# --- (c) sidestepping -------------------------------------------------------------------------
+SIDESTEP_SECONDS = 12.0
+
+
+def commanded_swing_deg(m: np.ndarray) -> float:
+    """Half the peak-to-peak leg joint target (deg) that leg neuron outputs ``m`` command."""
+    if len(m) == 0:
+        return math.nan
+    return float(np.degrees(np.ptp(mapping.leg_target(m, PARAMS))) / 2)
+
+
+def run_c(seconds_scale: float = 1.0) -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
+    sim = make_sim("flat", "network", start="transformed", seed=0)
+    trace = run_schedule(
+        sim, [Segment("SR", SIDESTEP_SECONDS * seconds_scale, (-1.0, -1.0, 1.0, 0.0, 0.0))]
+    )
+    p = pose(trace)
+    t = trace["time_s"].to_numpy()
+    fwd, left, dyaw = measure.body_frame_displacement(p)
+    seconds = t[-1] - t[0] + DT
+    settle = t >= t[0] + 2.0
+    legs = trace[[c for c, _ in LEGS]].to_numpy()
+    n = {
+        "forward_m": fwd,
+        "left_m": left,
+        "turn_deg": dyaw,
+        "lateral_speed_mps": -left / seconds,
+        "leg_swing_deg": [
+            float(np.degrees(np.ptp(legs[settle, i])) / 2) if settle.any() else math.nan
+            for i in range(3)
+        ],
+        "commanded_swing_deg": commanded_swing_deg(trace["M3"].to_numpy()[settle]),
+    }
+    fig = new_figure(11, 4.2)
+    axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": (1, 1.6)})
+    ax = axes[0]
+    ax.plot(p[:, 0] * 100, p[:, 1] * 100)
+    ax.plot(p[0, 0] * 100, p[0, 1] * 100, "ko", ms=4)
+    step = max(1, len(p) // 12)
+    ax.quiver(
+        p[::step, 0] * 100,
+        p[::step, 1] * 100,
+        np.cos(p[::step, 2]),
+        np.sin(p[::step, 2]),
+        scale=20,
+        width=0.004,
+        color="gray",
+    )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_title("top view (arrows: heading)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    for motor in ("M1", "M3", "M5"):
+        ax.plot(t, trace[motor], label=motor)
+    ax2 = ax.twinx()
+    for column, name in LEGS:
+        ax2.plot(t, np.degrees(trace[column]), ":", lw=1, label=f"{name} angle")
+    ax2.set_ylabel("leg angle (deg, dotted)")
+    ax.set_ylabel("motor signal")
+    ax.set_xlabel("time (s)")
+    ax.legend(fontsize=8, loc="upper left")
+    ax2.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+    fig.suptitle("Fig. 4(c): sidestepping to the right (I3 = 1, I5 = 0)")
+    names = [name.split(" (")[0].replace(" ", "_") for _, name in LEGS]
+    values = metrics(
+        [
+            ("right", -left, "m"),
+            ("forward", fwd, "m"),
+            ("heading_change", dyaw, "deg"),
+            ("lateral_speed_right", n["lateral_speed_mps"], "m/s"),
+            *((f"leg_swing_{k}", v, "deg") for k, v in zip(names, n["leg_swing_deg"], strict=True)),
+            ("front_leg_swing_commanded", n["commanded_swing_deg"], "deg"),
+        ]
+    )
+    swing = ", ".join(f"{v:.1f}" for v in n["leg_swing_deg"])
+    if left < -0.02:
+        sentence = "The robot steps to the right, as the paper's simulation shows."
+        if abs(dyaw) > 30:
+            sentence += (
+                f" Its heading also changes by {dyaw:+.0f} deg, so the path over the ground "
+                "curves (top view)."
+            )
+    elif left > 0.02:
+        sentence = (
+            f"The robot moves {100 * left:.1f} cm to the **left**, not to the right: in this "
+            "model the paper's phase relation for I5 = 0 steps the other way (see Fig. 3)."
+        )
+    else:
+        sentence = (
+            "The robot does not clearly step sideways in this model (the paper's prototype "
+            'could not either: "sidestepping using its legs cannot be effectively performed").'
+        )
+    md = "\n".join(
+        [
+            f"Legs (I3 = 1), I5 = 0, for {seconds:.0f} s; I1 = I2 = -1.",
+            "",
+            table(
+                ("quantity", "measured"),
+                [
+                    ("displacement to the right (cm)", -100 * left),
+                    ("displacement forward (cm)", 100 * fwd),
+                    ("heading change (deg)", dyaw),
+                    ("lateral speed to the right (cm/s)", 100 * n["lateral_speed_mps"]),
+                    ("leg swing amplitude, rear / M5 / M3 (deg, measured)", swing),
+                    ("front leg swing amplitude commanded (deg)", n["commanded_swing_deg"]),
+                ],
+            ),
+            sentence,
+            "",
+            f"![Fig. 4c]({figure_file('fig4c')})",
+            "",
+            f"Trace: `{trace_file('fig4c')}`; table: `{table_file('fig4c')}`.",
+        ]
+    )
+    return Section(
+        "fig4c",
+        "Fig. 4(c): sidestepping to the right",
+        md,
+        n,
+        tables={"fig4c": values},
+        traces={"fig4c": trace},
+        figures={"fig4c": fig},
+    )

@@ -65,6 +65,9 @@ class RobotParams:
     battery_mass: float = 0.90  # kg, box low in the lower shell
     battery_size: tuple[float, float, float] = (0.10, 0.07, 0.03)  # m, full extents
     battery_height: float = -0.03  # m, centre below the sphere centre
+    # m, centre ahead of the sphere centre: balances the folded legs and the lid hinge at the
+    # rear, so that the closed sphere's centre of mass lies on its vertical axis.
+    battery_forward: float = 0.0117
     electronics_mass: float = 0.30  # kg, disc above the battery
     electronics_height: float = 0.0  # m
     lid_open_angle: float = math.radians(
@@ -273,7 +276,7 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         name="battery",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[bx / 2, by / 2, bz / 2],
-        pos=[0, 0, p.battery_height],
+        pos=[p.battery_forward, 0, p.battery_height],
         mass=p.battery_mass,
         contype=0,
         conaffinity=0,

@@ -23,7 +23,7 @@
       <joint name="root" type="free"/>
       <geom name="body_sphere" size="0.15" contype="0" conaffinity="3" condim="6" group="3" friction="0.8 0.005 0.005" rgba="0.9 0.5 0.2 0" mass="0"/>
       <geom name="shell_lower" pos="-1.02349e-16 -2.00333e-25 5.68989e-16" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" rgba="0.93 0.55 0.16 1" mass="0.3" mesh="shell_lower"/>
-      <geom name="battery" size="0.05 0.035 0.015" pos="0 0 -0.03" type="box" contype="0" conaffinity="0" rgba="0.25 0.25 0.28 1" mass="0.9"/>
+      <geom name="battery" size="0.05 0.035 0.015" pos="0.0117 0 -0.03" type="box" contype="0" conaffinity="0" rgba="0.25 0.25 0.28 1" mass="0.9"/>
       <geom name="electronics" size="0.05 0.006" type="cylinder" contype="0" conaffinity="0" rgba="0.1 0.45 0.2 1" mass="0.3"/>
       <geom name="hip_rear" size="0.012 0.014 0.012" pos="-0.125282 0 0.04" quat="0 0 0 1" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
       <geom name="hip_left" size="0.012 0.014 0.012" pos="-0.00154555 0.119815 0.04" quat="0.866025 0 0 0.5" type="box" contype="0" conaffinity="0" rgba="0.2 0.2 0.22 1" mass="0.05"/>
@@ -183,10 +183,10 @@
   </worldbody>
 
   <actuator>
-    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.815597"/>
-    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.813325"/>
-    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.813325"/>
-    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.546409"/>
+    <general name="leg_rear" joint="leg_rear" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.816612"/>
+    <general name="leg_left" joint="leg_left" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.814284"/>
+    <general name="leg_right" joint="leg_right" ctrlrange="-0.05 1.36794" ctrllimited="true" forcelimited="true" forcerange="-3 3" input="pos" biastype="affine" gainprm="25" biasprm="0 -25 -0.814284"/>
+    <general name="body_hinge" joint="body_hinge" forcelimited="true" forcerange="-2 2" input="pos" biastype="affine" gainprm="8" biasprm="0 -8 -0.549454"/>
     <general name="wheel_rear_drive" joint="wheel_rear"/>
     <general name="wheel_rear_damp" joint="wheel_rear" ctrlrange="0 1" ctrllimited="true" gaintype="affine" gainprm="0 0 -1"/>
     <general name="wheel_left_drive" joint="wheel_left"/>

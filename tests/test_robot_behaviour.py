@@ -145,12 +145,12 @@ def test_closed_sphere_rolls_on_after_a_push_and_comes_to_rest_upright(wheels):
     for _ in range(round(12.0 * sim.control_hz)):
         sim.step()
         travel = max(travel, sim.pose[0] - x0)
-    # Measured: it rolls 1.19 m (friction) or 0.37 m (rollers) before the low centre of mass
-    # and the rolling resistance stop it; it rocks to rest, tilted 7 deg, within 11 s.
+    # Measured: it rolls 1.2 m (friction) or 0.39 m (rollers) before the low centre of mass
+    # and the rolling resistance stop it; it rocks to rest, tilted 0.3-0.5 deg, within 12 s.
     assert travel > 0.25
     assert np.linalg.norm(sim.data.qvel[:2]) < 0.01
     zz = sim.data.xmat[sim.model.body("body").id][8]
-    assert zz > math.cos(math.radians(10.0))
+    assert zz > math.cos(math.radians(2.0))
 
 
 @pytest.mark.parametrize("wheels", WHEELS)

@@ -1,0 +1,863 @@
+"""Batched simulation: many trials of one model in one process, stepped together.
+
+A :class:`Batch` runs N trials side by side with the results of running each one alone in a
+:class:`robot.Simulation`, bit for bit:
+
+* **one model** per process and arena: :func:`compiled` builds it once and keeps it (with a
+  template :class:`~robot.Simulation` that knows where every sensor and actuator is), each
+  trial has its own ``MjData``;
+* **one controller update for all N** (:class:`BatchController`): the networks' weight
+  matrices are stacked and multiplied with the ``(N, neurons)`` state in one ``np.matmul``
+  call (one matrix-vector product per trial inside numpy's loop, the very BLAS call
+  :class:`neuro.Network` makes, so the sums are added in the same order); trials may have
+  networks of their own weights; the Braitenberg baseline is vectorised the same way;
+* **the physics of the N MjData in parallel threads**: ``mj_step`` releases the GIL, and a
+  small thread pool hands the trials out one at a time (the slow ones do not hold up a whole
+  chunk);
+* **the per-trial Python work as array operations** over the leading batch axis: IR noise
+  (drawn per ``(seed, block)`` exactly as :meth:`Simulation._noise`), proximities,
+  :func:`robot.mapping.commands`, the accelerometer filter, tilt, the rest timer, the trace
+  columns. The few scalar functions whose numpy versions round differently (``math.hypot``,
+  ``math.atan2``, BLAS ``ddot``) are called the scalar way.
+
+:func:`corner_trials` is :func:`robot.measure.corner_trial` for many trials: the same start,
+seed, stop rule and measures (``robot.measure``'s functions, not copies of them), returning
+the same :class:`~robot.measure.CornerTrial` rows. ``tests/test_batch.py`` checks both against
+the one-by-one runs.
+
+Memory is bounded: a batch holds at most :data:`MAX_BATCH` trials, and its recorded columns
+(:data:`COLUMNS`, one float per control period) at most :data:`MAX_RECORD_BYTES`;
+:func:`corner_trials` splits larger sets into batches.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+import neuro
+from neuro import weights as weights_table
+from robot import mapping, measure
+from robot.model import ArenaConfig, RobotParams
+from robot.simulation import (
+    CONTROLLER_WARMUP_STEPS,
+    DEFAULT_INPUTS,
+    IR_NOISE,
+    NOISE_BLOCK,
+    STARTS,
+    Simulation,
+)
+
+MAX_BATCH = 1024
+"""Trials per :class:`Batch` at most."""
+MAX_RECORD_BYTES = 256 * 2**20
+"""Bytes of recorded columns per batch at most (:func:`batch_limit`)."""
+MODEL_CACHE = 8
+"""Compiled models kept per process (least recently used dropped)."""
+COLUMNS = (
+    "time_s",
+    "x_m",
+    "y_m",
+    "yaw_rad",
+    "I1",
+    "I2",
+    "M1",
+    "M2",
+    "M3",
+    "M4",
+    "M5",
+    "M6",
+    "M7",
+    "ir_left_m",
+    "ir_right_m",
+    "ir_left_p",
+    "ir_right_p",
+    "tilt_rad",
+    "wall_contacts",
+)
+"""What a batch records per trial and control period, with the values and names of
+:class:`robot.Trace`'s columns."""
+_INPUT_LOW = np.array([low for low, _ in neuro.controller.INPUT_RANGE])
+_INPUT_HIGH = np.array([high for _, high in neuro.controller.INPUT_RANGE])
+
+
+def default_threads() -> int:
+    """Cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def batch_limit(steps: int) -> int:
+    """Trials per batch for trials of ``steps`` control periods: :data:`MAX_BATCH`, fewer
+    where the recorded columns would pass :data:`MAX_RECORD_BYTES`."""
+    per_trial = max(1, steps) * len(COLUMNS) * 8
+    return max(1, min(MAX_BATCH, MAX_RECORD_BYTES // per_trial))
+
+
+# --------------------------------------------------------------------------- models
+@dataclass(frozen=True)
+class ModelKey:
+    """What a compiled model is made of."""
+
+    arena: str = "flat"
+    wheels: str = "friction"
+    mechanics: str = "lab"
+    arena_config: ArenaConfig = ArenaConfig()
+    params: RobotParams | None = None
+
+
+class CompiledModel:
+    """One compiled model and a template :class:`~robot.Simulation` on it, which sets every
+    trial's start state (its :meth:`~robot.Simulation.reset`) and names the sensor and
+    actuator addresses, so that they are defined once, in ``robot.simulation``."""
+
+    def __init__(self, key: ModelKey) -> None:
+        self.key = key
+        self.template = Simulation(
+            arena=key.arena,
+            wheels=key.wheels,
+            controller=neuro.Controller(),
+            params=key.params,
+            arena_config=key.arena_config,
+            record=False,
+            mechanics=key.mechanics,
+        )
+        self.model = self.template.model
+        self.params = self.template.params
+        self.substeps = self.template.substeps
+        self.control_hz = self.template.control_hz
+        self._lock = threading.Lock()
+
+    def initial_data(self, start: str, pose: Sequence[float]) -> mujoco.MjData:
+        """A fresh ``MjData`` in the state a new ``Simulation(start=, pose=)`` starts from."""
+        tmpl = self.template
+        with self._lock:
+            # The physics half of Simulation.reset (the rest is the loop state, which the
+            # batch keeps as arrays).
+            tmpl.start = start
+            mujoco.mj_resetData(self.model, tmpl.data)
+            tmpl._set_posture(pose)
+            data = mujoco.MjData(self.model)
+            mujoco.mj_copyData(data, self.model, tmpl.data)
+        return data
+
+
+_models: OrderedDict[tuple[int, ModelKey], CompiledModel] = OrderedDict()
+_models_lock = threading.Lock()
+
+
+def compiled(key: ModelKey) -> CompiledModel:
+    """The model of ``key``, compiled once per process and kept (:data:`MODEL_CACHE`)."""
+    cache_key = (os.getpid(), key)
+    with _models_lock:
+        model = _models.get(cache_key)
+        if model is not None:
+            _models.move_to_end(cache_key)
+            return model
+    model = CompiledModel(key)
+    with _models_lock:
+        _models[cache_key] = model
+        while len(_models) > MODEL_CACHE:
+            _models.popitem(last=False)
+    return model
+
+
+_pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
+_pools_lock = threading.Lock()
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """A thread pool of ``threads`` workers, made once per process (a forked child makes its
+    own: a parent's threads do not exist in it)."""
+    key = (os.getpid(), threads)
+    with _pools_lock:
+        pool = _pools.get(key)
+        if pool is None:
+            pool = _pools[key] = ThreadPoolExecutor(threads, thread_name_prefix="batch-physics")
+        return pool
+
+
+# --------------------------------------------------------------------------- controllers
+class _NetworkGroup:
+    """Trials whose networks have the same neurons in the same order: one matmul for all."""
+
+    def __init__(self, rows: np.ndarray, controllers: Sequence[neuro.Controller]) -> None:
+        net0 = controllers[0].network
+        self.rows = rows
+        self.n_in = len(net0.inputs)
+        self.tanh = np.array([n.transfer == "tanh" for n in net0.neurons])
+        self.all_tanh = bool(self.tanh.all())
+        self.motor_index = np.array([net0.index[m] for m in weights_table.MOTORS])
+        mats = [c.network.weights[self.n_in :] for c in controllers]
+        if all(np.array_equal(mats[0], w) for w in mats[1:]):
+            # One matrix broadcast over the batch: numpy's matmul loop still makes one
+            # matrix-vector product per trial, the call Network.step makes.
+            self.weights = np.ascontiguousarray(mats[0])
+        else:
+            self.weights = np.ascontiguousarray(np.stack(mats))
+        self.bias = np.stack([c.network.bias[self.n_in :] for c in controllers])
+        for c in controllers:
+            c.reset()
+        self.output = np.stack([c.output for c in controllers]).astype(float, copy=True)
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.output = self.output[mask]
+        self.bias = self.bias[mask]
+        if self.weights.ndim == 3:
+            self.weights = self.weights[mask]
+
+    def step(self, inputs: np.ndarray) -> np.ndarray:
+        o = self.output
+        o[:, : self.n_in] = inputs
+        a = np.matmul(self.weights, o[:, :, None])[:, :, 0]
+        a += self.bias
+        if self.all_tanh:
+            np.tanh(a, out=a)
+        else:
+            a[:, self.tanh] = np.tanh(a[:, self.tanh])
+        o[:, self.n_in :] = a
+        return o[:, self.motor_index]
+
+
+class _BraitenbergGroup:
+    """Braitenberg baselines, their gains and biases as arrays (as :meth:`Braitenberg.step`)."""
+
+    def __init__(self, rows: np.ndarray, controllers: Sequence[neuro.Braitenberg]) -> None:
+        self.rows = rows
+        self.gain = np.array([c.gain for c in controllers])
+        self.bias = np.array([c.bias for c in controllers])
+        self.output = np.zeros((len(controllers), 12))
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.gain, self.bias, self.output = self.gain[mask], self.bias[mask], self.output[mask]
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        i1, i2, i3, i4 = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
+        g, b = self.gain, self.bias
+        wheels_on = (1.0 - np.clip(i3, 0, 1)) * (1.0 - np.clip(i4, 0, 1))
+        leg = np.tanh(weights_table.DORMANT_LEG * i4)
+        m = self.output[:, 5:]
+        m[:, 0] = leg
+        m[:, 1] = wheels_on * np.tanh(g * (i2 - i1) / 2)
+        m[:, 2] = leg
+        m[:, 3] = wheels_on * np.tanh(g * i2 - b)
+        m[:, 4] = leg
+        m[:, 5] = wheels_on * np.tanh(g * i1 - b)
+        m[:, 6] = np.tanh(weights_table.HINGE_GAIN * i4 + weights_table.HINGE_BIAS)
+        self.output[:, :5] = x
+        return m
+
+
+class _ScalarGroup:
+    """Any other controller (``step(inputs) -> (7,)``), stepped one by one."""
+
+    def __init__(self, rows: np.ndarray, controllers: Sequence[Any]) -> None:
+        self.rows = rows
+        self.controllers = list(controllers)
+        for c in self.controllers:
+            c.reset()
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.controllers = [c for c, k in zip(self.controllers, mask, strict=True) if k]
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        return np.array(
+            [np.asarray(c.step(xi), dtype=float) for c, xi in zip(self.controllers, x, strict=True)]
+        )
+
+
+class BatchController:
+    """The controllers of N trials, updated at once: ``step(inputs (N, 5)) -> (N, 7)``.
+
+    :class:`neuro.Controller` networks with the same neurons share one matrix product
+    (each trial may have weights and biases of its own), :class:`neuro.Braitenberg` baselines
+    are vectorised, anything else is stepped one by one. Inputs are clamped to
+    ``neuro.controller.INPUT_RANGE`` as :meth:`neuro.Controller.step` does. The controllers
+    given are reset (as :class:`~robot.Simulation` resets its controller) and then only read.
+    """
+
+    def __init__(self, controllers: Sequence[Any]) -> None:
+        self.n = len(controllers)
+        buckets: dict[Any, list[int]] = {}
+        for i, c in enumerate(controllers):
+            if isinstance(c, neuro.Controller):
+                net = c.network
+                key = ("network", net.names, tuple(n.transfer for n in net.neurons))
+            elif type(c) is neuro.Braitenberg:
+                key = ("braitenberg",)
+            else:
+                key = ("scalar",)
+            buckets.setdefault(key, []).append(i)
+        self.groups: list[Any] = []
+        for key, rows in buckets.items():
+            members = [controllers[i] for i in rows]
+            cls = {"network": _NetworkGroup, "braitenberg": _BraitenbergGroup}.get(
+                key[0], _ScalarGroup
+            )
+            self.groups.append(cls(np.array(rows), members))
+        self._single = self.groups[0] if len(self.groups) == 1 else None
+
+    def keep(self, mask: np.ndarray) -> None:
+        """Keep the trials where ``mask`` is true (in order)."""
+        mask = np.asarray(mask, dtype=bool)
+        position = np.cumsum(mask) - 1
+        groups = []
+        for g in self.groups:
+            mine = mask[g.rows]
+            if mine.any():
+                g.keep(mine)
+                g.rows = position[g.rows[mine]]
+                groups.append(g)
+        self.groups = groups
+        self.n = int(mask.sum())
+        self._single = self.groups[0] if len(self.groups) == 1 else None
+
+    def step(self, inputs: np.ndarray) -> np.ndarray:
+        x = np.minimum(np.maximum(np.asarray(inputs, dtype=float), _INPUT_LOW), _INPUT_HIGH)
+        if self._single is not None:
+            return np.array(self._single.step(x))
+        motors = np.empty((self.n, 7))
+        for g in self.groups:
+            motors[g.rows] = g.step(x[g.rows])
+        return motors
+
+
+# --------------------------------------------------------------------------- the batch
+@dataclass
+class Finished:
+    """A trial that left the batch: its position in the batch's input, the control periods
+    it ran, its recorded :data:`COLUMNS` (one value per period), its final MuJoCo state and,
+    if the physics diverged, the error."""
+
+    trial: int
+    steps: int
+    columns: dict[str, np.ndarray]
+    qpos: np.ndarray
+    qvel: np.ndarray
+    error: str | None = None
+
+
+class Batch:
+    """N trials on one compiled model, one control period at a time for all of them.
+
+    Args:
+        model: from :func:`compiled`.
+        controllers: one per trial (see :class:`BatchController`).
+        poses: start ``(x, y, yaw)`` per trial.
+        seeds: IR noise seed per trial (as ``Simulation(seed=)``).
+        max_steps: control periods recorded at most (the trials' length).
+        start: ``"transformed"`` or ``"dormant"``.
+        ir_drives_inputs: the IR sensors drive I1 and I2 (as ``Simulation.ir_drives_inputs``).
+        threads: physics threads (default: the cores available).
+
+    :meth:`step` advances every trial still in the batch; :meth:`retire` takes trials out and
+    returns what they recorded. A trial whose physics diverges is marked in :attr:`error`
+    (the message :class:`~robot.SimulationDiverged` would carry) and should be retired.
+    """
+
+    def __init__(
+        self,
+        model: CompiledModel,
+        controllers: Sequence[Any],
+        poses: Sequence[Sequence[float]],
+        seeds: Sequence[int],
+        max_steps: int,
+        start: str = "transformed",
+        ir_drives_inputs: bool = True,
+        threads: int | None = None,
+    ) -> None:
+        n = len(controllers)
+        if not (n == len(poses) == len(seeds)):
+            raise ValueError("controllers, poses and seeds must have one entry per trial")
+        if not 1 <= n <= MAX_BATCH:
+            raise ValueError(f"a batch holds 1..{MAX_BATCH} trials, got {n}")
+        if max_steps < 1 or n > batch_limit(max_steps):
+            raise ValueError(
+                f"{n} trials of {max_steps} periods exceed a batch (at most "
+                f"{batch_limit(max(1, max_steps))}; see robot.batch.batch_limit)"
+            )
+        if start not in STARTS:
+            raise ValueError(f"start must be one of {STARTS}, not {start!r}")
+        self.model = model
+        tmpl = model.template
+        m = model.model
+        self._m = m
+        self.substeps = model.substeps
+        self.control_hz = model.control_hz
+        self.params = model.params
+        self.max_steps = int(max_steps)
+        self.ir_drives_inputs = bool(ir_drives_inputs)
+        self.threads = max(1, int(threads or default_threads()))
+        self.trial = np.arange(n)
+        self.seeds = np.array([int(s) for s in seeds], dtype=np.int64)
+        self.steps = 0
+        # Addresses, from the template simulation.
+        self._s_ir = tmpl._s_ir
+        self._s_acc, self._s_gyro = tmpl._s_acc, tmpl._s_gyro
+        self._s_pot, self._i_lid = tmpl._s_pot, tmpl._i_lid
+        self._tilt_alpha = tmpl._tilt_alpha
+        self._a_leg, self._a_lid = tmpl._a_leg, tmpl._a_lid
+        self._a_drive, self._a_damp = tmpl._a_drive, tmpl._a_damp
+        self._wall_geom = tmpl._wall_geom
+        self._has_walls = tmpl._has_walls
+        # Per-trial MuJoCo data, and views into them (made once: each access builds one).
+        self._datas = [model.initial_data(start, pose) for pose in poses]
+        self._views = [_Views(d) for d in self._datas]
+        self._sensors = np.array([v.sensordata for v in self._views])
+        self._qpos = np.array([v.qpos for v in self._views])
+        self._time = np.array([d.time for d in self._datas])
+        self._ctrl = np.array([v.ctrl for v in self._views])
+        self._qacc = np.array([v.qacc for v in self._views])
+        self._warnings = np.array([sum(v.warnings.tolist()) for v in self._views])
+        self._warn_now = self._warnings.copy()
+        self._wall_set = frozenset(tmpl._wall_ids.tolist())
+        self.error: list[str | None] = [None] * n
+        self._touching: list[set[int]] = [set() for _ in range(n)]
+        self.wall_contacts = np.zeros(n)
+        # Loop state, as Simulation.reset leaves it.
+        self.inputs = np.tile(np.array(DEFAULT_INPUTS[start], dtype=float), (n, 1))
+        self._leg_tgt = self._ctrl[:, self._a_leg].copy()
+        self.tilt = np.zeros(n)
+        self._acc = np.tile([0.0, 0.0, -float(m.opt.gravity[2])], (n, 1))
+        self._rest_s = np.zeros(n)
+        self._noise = np.zeros((n, NOISE_BLOCK, 2))
+        self._noise_block = -1
+        self.controller = BatchController(controllers)
+        for _ in range(CONTROLLER_WARMUP_STEPS):
+            self.motors = self.controller.step(self.inputs)
+        self._record = {c: np.full((n, self.max_steps), np.nan) for c in COLUMNS}
+
+    @property
+    def n(self) -> int:
+        """Trials still in the batch."""
+        return len(self.trial)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """``(x, y, yaw)`` of every trial, as :attr:`Simulation.pose`, shape (n, 3)."""
+        q = self._qpos
+        out = np.empty((self.n, 3))
+        out[:, :2] = q[:, :2]
+        out[:, 2] = _yaw(q)
+        return out
+
+    def distance(self) -> np.ndarray:
+        """Distance from the origin (m) of every trial: ``math.hypot`` of the pose's x, y,
+        exactly as the scalar procedures compute it."""
+        return np.array([math.hypot(x, y) for x, y in self._qpos[:, :2].tolist()])
+
+    # -------------------------------------------------------------- one period
+    def _draw_noise(self, block: int) -> None:
+        for i, seed in enumerate(self.seeds.tolist()):
+            rng = np.random.default_rng((seed, block))
+            self._noise[i] = rng.normal(0.0, IR_NOISE, (NOISE_BLOCK, 2))
+        self._noise_block = block
+
+    def step(self) -> None:
+        """One control period for every trial in the batch (see :meth:`Simulation.step`)."""
+        if self.steps >= self.max_steps:
+            raise RuntimeError(f"the batch has run its {self.max_steps} control periods")
+        if self.n == 0:
+            return
+        p = self.params
+        sd = self._sensors
+        block, j = divmod(self.steps, NOISE_BLOCK)
+        if block != self._noise_block:
+            self._draw_noise(block)
+        raw = sd[:, self._s_ir]
+        ir = np.where(raw >= 0.0, raw + self._noise[:, j], -1.0)
+        prox = np.where(ir < 0.0, 0.0, np.minimum(1.0, np.maximum(0.0, 1.0 - ir / p.ir_range)))
+        inputs = self.inputs
+        if self.ir_drives_inputs:
+            inputs[:, 0:2] = 2.0 * prox - 1.0
+        motors = self.controller.step(inputs)
+        self.motors = motors
+
+        at_rest = self._rest_s >= mapping.REST_HOLD_S
+        cmd = mapping.commands(
+            motors, self._leg_tgt, sd[:, self._s_pot], sd[:, self._i_lid], self.tilt, at_rest,
+            inputs[:, 2] > 0.5, p, self.control_hz,
+        )  # fmt: skip
+        self._leg_tgt = cmd.leg
+        ctrl = self._ctrl
+        ctrl[:, self._a_leg] = cmd.leg
+        ctrl[:, self._a_lid] = cmd.lid
+        ctrl[:, self._a_drive] = cmd.drive
+        ctrl[:, self._a_damp] = cmd.damp
+
+        self._physics()
+        self._check()
+
+        acc = self._acc
+        acc += self._tilt_alpha * (sd[:, self._s_acc] - acc)
+        self.tilt = mapping.tilt(acc)
+        gyro = np.ascontiguousarray(sd[:, self._s_gyro])
+        # ddot per trial, as `gyro @ gyro` (a summed square rounds differently).
+        spin = np.matmul(gyro[:, None, :], gyro[:, :, None])[:, 0, 0]
+        rest = (spin < mapping.REST_RATE**2) & (
+            mapping.tilt(sd[:, self._s_acc]) < mapping.UPRIGHT_TOLERANCE
+        )
+        self._rest_s = np.where(rest, self._rest_s + 1.0 / self.control_hz, 0.0)
+
+        k = self.steps
+        rec = self._record
+        rec["time_s"][:, k] = self._time
+        rec["x_m"][:, k] = self._qpos[:, 0]
+        rec["y_m"][:, k] = self._qpos[:, 1]
+        rec["yaw_rad"][:, k] = _yaw(self._qpos)
+        seen = np.minimum(np.maximum(inputs[:, :2], _INPUT_LOW[:2]), _INPUT_HIGH[:2])
+        rec["I1"][:, k] = seen[:, 0]
+        rec["I2"][:, k] = seen[:, 1]
+        for c, name in enumerate(weights_table.MOTORS):
+            rec[name][:, k] = motors[:, c]
+        rec["ir_left_m"][:, k] = np.where(ir[:, 0] >= 0.0, ir[:, 0], np.nan)
+        rec["ir_right_m"][:, k] = np.where(ir[:, 1] >= 0.0, ir[:, 1], np.nan)
+        rec["ir_left_p"][:, k] = prox[:, 0]
+        rec["ir_right_p"][:, k] = prox[:, 1]
+        rec["tilt_rad"][:, k] = self.tilt
+        rec["wall_contacts"][:, k] = self.wall_contacts
+        self.steps += 1
+
+    def _physics(self) -> None:
+        """``mj_step`` every trial, in :attr:`threads` threads that take the next trial
+        when they are free."""
+        n = self.n
+        if self.threads == 1 or n == 1:
+            for i in range(n):
+                self._advance(i)
+            return
+        todo = iter(range(n))  # next() on one iterator is atomic under the GIL
+
+        def work() -> None:
+            for i in todo:
+                self._advance(i)
+
+        futures = [_pool(self.threads).submit(work) for _ in range(min(self.threads, n))]
+        for f in futures:
+            f.result()
+
+    def _advance(self, i: int) -> None:
+        d, v = self._datas[i], self._views[i]
+        np.copyto(v.ctrl, self._ctrl[i])
+        mujoco.mj_step(self._m, d, nstep=self.substeps)
+        self._sensors[i] = v.sensordata
+        self._qpos[i] = v.qpos
+        self._qacc[i] = v.qacc
+        self._time[i] = d.time
+        self._warn_now[i] = sum(v.warnings.tolist())
+        if self._has_walls:
+            ncon = d.ncon
+            hit = None
+            if ncon:
+                walls = self._wall_set
+                hit = {g for pair in d.contact.geom[:ncon].tolist() for g in pair if g in walls}
+            if hit:
+                self.wall_contacts[i] += len(hit - self._touching[i])
+                self._touching[i] = hit
+            elif self._touching[i]:
+                self._touching[i] = set()
+
+    def _check(self) -> None:
+        """Mark the trials whose physics diverged: a new MuJoCo warning, or a non-finite
+        acceleration (as :meth:`Simulation.step` checks)."""
+        bad = (self._warn_now != self._warnings) | ~np.isfinite(self._qacc).all(axis=1)
+        if bad.any():
+            for i in np.flatnonzero(bad).tolist():
+                if self.error[i] is None:
+                    self.error[i] = (
+                        f"simulation diverged at t = {self._time[i]:.3f} s "
+                        f"({int(self._warn_now[i])} MuJoCo warnings)"
+                    )
+            self._warnings = self._warn_now.copy()
+
+    # -------------------------------------------------------------- leaving
+    def retire(self, mask: np.ndarray) -> list[Finished]:
+        """Take the trials where ``mask`` (shape (n,)) is true out of the batch and return
+        what they recorded, in batch order."""
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.n,):
+            raise ValueError(f"mask must have shape ({self.n},), got {mask.shape}")
+        if not mask.any():
+            return []
+        out = []
+        k = self.steps
+        for i in np.flatnonzero(mask).tolist():
+            out.append(
+                Finished(
+                    trial=int(self.trial[i]),
+                    steps=k,
+                    columns={c: col[i, :k].copy() for c, col in self._record.items()},
+                    qpos=self._views[i].qpos.copy(),
+                    qvel=self._views[i].qvel.copy(),
+                    error=self.error[i],
+                )
+            )
+        keep = ~mask
+        index = np.flatnonzero(keep).tolist()
+        self.trial = self.trial[keep]
+        self.seeds = self.seeds[keep]
+        self._datas = [self._datas[i] for i in index]
+        self._views = [self._views[i] for i in index]
+        self.error = [self.error[i] for i in index]
+        self._touching = [self._touching[i] for i in index]
+        for name in _PER_TRIAL:
+            setattr(self, name, getattr(self, name)[keep])
+        self._record = {c: col[keep] for c, col in self._record.items()}
+        self.controller.keep(keep)
+        return out
+
+    @property
+    def physics_steps(self) -> int:
+        """``mj_step`` substeps one :meth:`step` costs now (trials x substeps)."""
+        return self.n * self.substeps
+
+
+_PER_TRIAL = (
+    "_sensors", "_qpos", "_qacc", "_time", "_ctrl", "_warnings", "_warn_now", "wall_contacts",
+    "inputs", "_leg_tgt", "tilt", "_acc", "_rest_s", "_noise", "motors",
+)  # fmt: skip
+"""The :class:`Batch` arrays with one row per trial."""
+
+
+class _Views:
+    """Numpy views into one ``MjData`` (the bindings build a new one on every access)."""
+
+    __slots__ = ("ctrl", "qacc", "qpos", "qvel", "sensordata", "warnings")
+
+    def __init__(self, d: mujoco.MjData) -> None:
+        self.ctrl = d.ctrl
+        self.qacc = d.qacc
+        self.qpos = d.qpos
+        self.qvel = d.qvel
+        self.sensordata = d.sensordata
+        self.warnings = d.warning.number
+
+
+def _yaw(q: np.ndarray) -> np.ndarray:
+    """Heading of quaternions ``q[:, 3:7]``, as :attr:`Simulation.pose` computes it (the
+    arguments as arrays, ``math.atan2`` per trial: numpy's rounds differently)."""
+    w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+    num = (2.0 * (w * z + x * y)).tolist()
+    den = (1.0 - 2.0 * (y * y + z * z)).tolist()
+    return np.array([math.atan2(a, b) for a, b in zip(num, den, strict=True)])
+
+
+# --------------------------------------------------------------------------- corner trials
+@dataclass(frozen=True)
+class CornerSpec:
+    """One corner trial (:func:`robot.measure.corner_trial`), with the controller's weights,
+    biases or whole network changed if asked, and the robot's mechanics.
+
+    ``network`` is the TOML text of a network file (:func:`neuro.files.loads`); without it the
+    controller is ``neuro.make_controller(kind, without=...)``. ``weights`` and ``biases``
+    (``((source, target), weight)`` and ``(neuron, bias)`` pairs) are applied on top. The seed
+    is ``trial_seed(corner_condition(kind, angle, without), index)`` as in ``corner_trial``
+    (for a network file: its kind and its modules removed), so the starts and the IR noise of
+    a trial are the same whatever the weights: trial ``i`` of every weight setting starts in
+    the same place (common random numbers)."""
+
+    kind: str = "network"
+    angle: float = measure.CORNER_ANGLE
+    index: int = 0
+    wheels: str = "friction"
+    mechanics: str = "lab"
+    seconds: float = measure.TRIAL_SECONDS
+    without: tuple[str, ...] = ()
+    weights: tuple[tuple[tuple[str, str], float], ...] = ()
+    biases: tuple[tuple[str, float], ...] = ()
+    network: str | None = None
+
+    def controller(self) -> Any:
+        """A fresh controller of this trial."""
+        if self.network is not None:
+            ctrl = neuro.files.loads(self.network)
+        else:
+            options = {"without": set(self.without)} if self.without else {}
+            ctrl = neuro.make_controller(self.kind, **options)
+        if self.weights or self.biases:
+            if not isinstance(ctrl, neuro.Controller):
+                raise ValueError(f"the {self.kind} controller has no weights or biases to set")
+            ctrl.edit(weights=dict(self.weights), biases=dict(self.biases))
+        return ctrl
+
+    @property
+    def seed(self) -> int:
+        removed = tuple(sorted(self.without))
+        return measure.trial_seed(measure.corner_condition(self.kind, self.angle, removed),
+                                  self.index)  # fmt: skip
+
+    @property
+    def steps(self) -> int:
+        return max(1, round(self.seconds * neuro.CONTROL_HZ))
+
+    @property
+    def model_key(self) -> ModelKey:
+        return ModelKey(
+            arena="corner",
+            wheels=self.wheels,
+            mechanics=self.mechanics,
+            arena_config=ArenaConfig(corner_angle_deg=float(self.angle)),
+        )
+
+
+def corner_spec(spec: CornerSpec | Mapping[str, Any]) -> CornerSpec:
+    """``spec`` as a :class:`CornerSpec` (a mapping of its fields is accepted), checked."""
+    if not isinstance(spec, CornerSpec):
+        spec = CornerSpec(**dict(spec))
+    if not spec.seconds > 0:
+        raise ValueError(f"seconds must be > 0, got {spec.seconds!r}")
+    if not 0.0 < spec.angle < 180.0:
+        raise ValueError(f"corner angle must be in (0, 180) deg, got {spec.angle!r}")
+    return spec
+
+
+def corner_trials(
+    specs: Iterable[CornerSpec | Mapping[str, Any]],
+    threads: int | None = None,
+    batch_size: int | None = None,
+    keep_columns: bool = False,
+    on_done: Callable[[int], None] | None = None,
+) -> list[measure.CornerTrial]:
+    """Many :func:`robot.measure.corner_trial` s, batched: the same trials, the same results.
+
+    Trials of one model (wheels, mechanics, angle) run in batches of at most ``batch_size``
+    (default: as many as :func:`batch_limit` allows, at most :data:`MAX_BATCH`) with
+    ``threads`` physics threads. Returns one :class:`~robot.measure.CornerTrial` per spec, in
+    the order given; ``keep_columns`` attaches the recorded :data:`COLUMNS` as its ``trace``
+    (a dict of arrays, which :func:`~robot.measure.corner_measures` also reads).
+    ``on_done(k)`` is called as each batch finishes with the number of trials it finished.
+
+    Raises:
+        robot.SimulationDiverged: a trial's physics diverged (as ``corner_trial`` raises);
+            :func:`run_corner_batch` returns such trials instead.
+    """
+    from robot.simulation import SimulationDiverged
+
+    results = run_corner_batches(specs, threads, batch_size, keep_columns, on_done)
+    for spec, _, error in results:
+        if error is not None:
+            raise SimulationDiverged(f"corner trial {spec}: {error}")
+    return [trial for _, trial, _ in results]
+
+
+def run_corner_batches(
+    specs: Iterable[CornerSpec | Mapping[str, Any]],
+    threads: int | None = None,
+    batch_size: int | None = None,
+    keep_columns: bool = False,
+    on_done: Callable[[int], None] | None = None,
+) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
+    """As :func:`corner_trials`, but a diverged trial does not stop the others: each result
+    is ``(spec, trial, error)``, with ``error`` the divergence message (and the trial's
+    measures taken up to it) or ``None``."""
+    specs = [corner_spec(s) for s in specs]
+    groups: dict[tuple[ModelKey, int], list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault((s.model_key, s.steps), []).append(i)
+    out: list[Any] = [None] * len(specs)
+    for (_, steps), members in groups.items():
+        size = min(batch_limit(steps), batch_size or MAX_BATCH)
+        for lo in range(0, len(members), size):
+            chunk = members[lo : lo + size]
+            done = run_corner_batch([specs[i] for i in chunk], threads, keep_columns)
+            for i, result in zip(chunk, done, strict=True):
+                out[i] = result
+            if on_done is not None:
+                on_done(len(chunk))
+    return out
+
+
+def run_corner_batch(
+    specs: Sequence[CornerSpec],
+    threads: int | None = None,
+    keep_columns: bool = False,
+    each_step: Callable[[Batch], None] | None = None,
+) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
+    """One batch of corner trials of one model and one length (see :func:`run_corner_batches`).
+    ``each_step(batch)`` runs after every control period, before the finished trials leave
+    (the benchmark samples the physics there)."""
+    specs = [corner_spec(s) for s in specs]
+    if not specs:
+        return []
+    keys = {(s.model_key, s.steps) for s in specs}
+    if len(keys) != 1:
+        raise ValueError("a corner batch needs trials of one model (wheels, mechanics, angle) "
+                         "and one length")  # fmt: skip
+    steps = specs[0].steps
+    model = compiled(specs[0].model_key)
+    seeds = [s.seed for s in specs]
+    starts = [measure.corner_start(s.angle, seed) for s, seed in zip(specs, seeds, strict=True)]
+    batch = Batch(
+        model,
+        [s.controller() for s in specs],
+        [st.pose for st in starts],
+        seeds,
+        max_steps=steps,
+        ir_drives_inputs=True,
+        threads=threads,
+    )
+    start_distance = np.array([st.distance for st in starts])
+    finished: list[Finished] = []
+    while batch.n:
+        batch.step()
+        if each_step is not None:
+            each_step(batch)
+        done = measure.escaped(batch.distance(), start_distance[batch.trial])
+        done |= np.array([e is not None for e in batch.error], dtype=bool)
+        if batch.steps >= steps:
+            done[:] = True
+        finished += batch.retire(done)
+    finished.sort(key=lambda f: f.trial)
+    out = []
+    for f, spec, seed, start in zip(finished, specs, seeds, starts, strict=True):
+        trial = measure.CornerTrial(
+            kind=spec.kind,
+            without=tuple(sorted(spec.without)),
+            angle_deg=float(spec.angle),
+            index=spec.index,
+            seed=seed,
+            wheels=spec.wheels,
+            start=start,
+            measures=measure.corner_measures(f.columns, start.distance),
+            trace=_columns(f) if keep_columns else None,
+        )
+        out.append((spec, trial, f.error))
+    return out
+
+
+def _columns(f: Finished) -> dict[str, np.ndarray]:
+    cols = dict(f.columns)
+    cols["qpos_final"] = f.qpos
+    cols["qvel_final"] = f.qvel
+    return cols
+
+
+__all__ = [
+    "COLUMNS",
+    "MAX_BATCH",
+    "MAX_RECORD_BYTES",
+    "Batch",
+    "BatchController",
+    "CompiledModel",
+    "CornerSpec",
+    "Finished",
+    "ModelKey",
+    "batch_limit",
+    "compiled",
+    "corner_spec",
+    "corner_trials",
+    "default_threads",
+    "run_corner_batch",
+    "run_corner_batches",
+]

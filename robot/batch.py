@@ -32,6 +32,7 @@ Memory is bounded: a batch holds at most :data:`MAX_BATCH` trials, and its recor
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import threading
@@ -431,7 +432,7 @@ class Batch:
         self.tilt = np.zeros(n)
         self._acc = np.tile([0.0, 0.0, -float(m.opt.gravity[2])], (n, 1))
         self._rest_s = np.zeros(n)
-        self._noise = np.zeros((n, NOISE_BLOCK, 2))
+        self._noise = np.zeros((n, NOISE_BLOCK, 2))  # rows: trials in input order
         self._noise_block = -1
         self.controller = BatchController(controllers)
         for _ in range(CONTROLLER_WARMUP_STEPS):
@@ -459,7 +460,7 @@ class Batch:
 
     # -------------------------------------------------------------- one period
     def _draw_noise(self, block: int) -> None:
-        for i, seed in enumerate(self.seeds.tolist()):
+        for i, seed in zip(self.trial.tolist(), self.seeds.tolist(), strict=True):
             rng = np.random.default_rng((seed, block))
             self._noise[i] = rng.normal(0.0, IR_NOISE, (NOISE_BLOCK, 2))
         self._noise_block = block
@@ -476,7 +477,7 @@ class Batch:
         if block != self._noise_block:
             self._draw_noise(block)
         raw = sd[:, self._s_ir]
-        ir = np.where(raw >= 0.0, raw + self._noise[:, j], -1.0)
+        ir = np.where(raw >= 0.0, raw + self._noise[self.trial, j], -1.0)
         prox = np.where(ir < 0.0, 0.0, np.minimum(1.0, np.maximum(0.0, 1.0 - ir / p.ir_range)))
         inputs = self.inputs
         if self.ir_drives_inputs:
@@ -511,22 +512,26 @@ class Batch:
         self._rest_s = np.where(rest, self._rest_s + 1.0 / self.control_hz, 0.0)
 
         k = self.steps
-        rec = self._record
-        rec["time_s"][:, k] = self._time
-        rec["x_m"][:, k] = self._qpos[:, 0]
-        rec["y_m"][:, k] = self._qpos[:, 1]
-        rec["yaw_rad"][:, k] = _yaw(self._qpos)
+        rows = self.trial  # the recorded columns keep one row per trial, in input order
         seen = np.minimum(np.maximum(inputs[:, :2], _INPUT_LOW[:2]), _INPUT_HIGH[:2])
-        rec["I1"][:, k] = seen[:, 0]
-        rec["I2"][:, k] = seen[:, 1]
+        values = {
+            "time_s": self._time,
+            "x_m": self._qpos[:, 0],
+            "y_m": self._qpos[:, 1],
+            "yaw_rad": _yaw(self._qpos),
+            "I1": seen[:, 0],
+            "I2": seen[:, 1],
+            "ir_left_m": np.where(ir[:, 0] >= 0.0, ir[:, 0], np.nan),
+            "ir_right_m": np.where(ir[:, 1] >= 0.0, ir[:, 1], np.nan),
+            "ir_left_p": prox[:, 0],
+            "ir_right_p": prox[:, 1],
+            "tilt_rad": self.tilt,
+            "wall_contacts": self.wall_contacts,
+        }
         for c, name in enumerate(weights_table.MOTORS):
-            rec[name][:, k] = motors[:, c]
-        rec["ir_left_m"][:, k] = np.where(ir[:, 0] >= 0.0, ir[:, 0], np.nan)
-        rec["ir_right_m"][:, k] = np.where(ir[:, 1] >= 0.0, ir[:, 1], np.nan)
-        rec["ir_left_p"][:, k] = prox[:, 0]
-        rec["ir_right_p"][:, k] = prox[:, 1]
-        rec["tilt_rad"][:, k] = self.tilt
-        rec["wall_contacts"][:, k] = self.wall_contacts
+            values[name] = motors[:, c]
+        for name, col in self._record.items():
+            col[rows, k] = values[name]
         self.steps += 1
 
     def _physics(self) -> None:
@@ -597,7 +602,7 @@ class Batch:
                 Finished(
                     trial=int(self.trial[i]),
                     steps=k,
-                    columns={c: col[i, :k].copy() for c, col in self._record.items()},
+                    columns={c: col[self.trial[i], :k].copy() for c, col in self._record.items()},
                     qpos=self._views[i].qpos.copy(),
                     qvel=self._views[i].qvel.copy(),
                     error=self.error[i],
@@ -613,7 +618,6 @@ class Batch:
         self._touching = [self._touching[i] for i in index]
         for name in _PER_TRIAL:
             setattr(self, name, getattr(self, name)[keep])
-        self._record = {c: col[keep] for c, col in self._record.items()}
         self.controller.keep(keep)
         return out
 
@@ -625,7 +629,7 @@ class Batch:
 
 _PER_TRIAL = (
     "_sensors", "_qpos", "_qacc", "_time", "_ctrl", "_warnings", "_warn_now", "wall_contacts",
-    "inputs", "_leg_tgt", "tilt", "_acc", "_rest_s", "_noise", "motors",
+    "inputs", "_leg_tgt", "tilt", "_acc", "_rest_s", "motors",
 )  # fmt: skip
 """The :class:`Batch` arrays with one row per trial."""
 
@@ -677,13 +681,17 @@ class CornerSpec:
     weights: tuple[tuple[tuple[str, str], float], ...] = ()
     biases: tuple[tuple[str, float], ...] = ()
     network: str | None = None
+    options: tuple[tuple[str, float], ...] = ()
+    stage: str | None = None
 
     def controller(self) -> Any:
         """A fresh controller of this trial."""
         if self.network is not None:
             ctrl = neuro.files.loads(self.network)
         else:
-            options = {"without": set(self.without)} if self.without else {}
+            options: dict[str, Any] = dict(self.options)
+            if self.without:
+                options["without"] = set(self.without)
             ctrl = neuro.make_controller(self.kind, **options)
         if self.weights or self.biases:
             if not isinstance(ctrl, neuro.Controller):
@@ -692,10 +700,16 @@ class CornerSpec:
         return ctrl
 
     @property
-    def seed(self) -> int:
+    def condition(self) -> str:
+        """The label of the seed (:func:`robot.measure.corner_condition`)."""
         removed = tuple(sorted(self.without))
-        return measure.trial_seed(measure.corner_condition(self.kind, self.angle, removed),
-                                  self.index)  # fmt: skip
+        if self.stage is None:
+            return measure.corner_condition(self.kind, self.angle, removed)
+        return measure.corner_condition(self.kind, self.angle, removed, self.stage)
+
+    @property
+    def seed(self) -> int:
+        return measure.trial_seed(self.condition, self.index)
 
     @property
     def steps(self) -> int:
@@ -736,7 +750,7 @@ def corner_trials(
     ``threads`` physics threads. Returns one :class:`~robot.measure.CornerTrial` per spec, in
     the order given; ``keep_columns`` attaches the recorded :data:`COLUMNS` as its ``trace``
     (a dict of arrays, which :func:`~robot.measure.corner_measures` also reads).
-    ``on_done(k)`` is called as each batch finishes with the number of trials it finished.
+    ``on_done(k)`` is called whenever ``k`` trials finish.
 
     Raises:
         robot.SimulationDiverged: a trial's physics diverged (as ``corner_trial`` raises);
@@ -770,11 +784,11 @@ def run_corner_batches(
         size = min(batch_limit(steps), batch_size or MAX_BATCH)
         for lo in range(0, len(members), size):
             chunk = members[lo : lo + size]
-            done = run_corner_batch([specs[i] for i in chunk], threads, keep_columns)
+            done = run_corner_batch(
+                [specs[i] for i in chunk], threads, keep_columns, on_done=on_done
+            )
             for i, result in zip(chunk, done, strict=True):
                 out[i] = result
-            if on_done is not None:
-                on_done(len(chunk))
     return out
 
 
@@ -783,10 +797,11 @@ def run_corner_batch(
     threads: int | None = None,
     keep_columns: bool = False,
     each_step: Callable[[Batch], None] | None = None,
+    on_done: Callable[[int], None] | None = None,
 ) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
     """One batch of corner trials of one model and one length (see :func:`run_corner_batches`).
     ``each_step(batch)`` runs after every control period, before the finished trials leave
-    (the benchmark samples the physics there)."""
+    (the benchmark samples the physics there); ``on_done(k)`` whenever ``k`` trials finish."""
     specs = [corner_spec(s) for s in specs]
     if not specs:
         return []
@@ -817,10 +832,20 @@ def run_corner_batch(
         done |= np.array([e is not None for e in batch.error], dtype=bool)
         if batch.steps >= steps:
             done[:] = True
-        finished += batch.retire(done)
+        gone = batch.retire(done)
+        if gone:
+            finished += gone
+            if on_done is not None:
+                on_done(len(gone))
     finished.sort(key=lambda f: f.trial)
     out = []
+    fields = {f.name for f in dataclasses.fields(measure.CornerTrial)}
     for f, spec, seed, start in zip(finished, specs, seeds, starts, strict=True):
+        extra = {
+            "options": tuple(sorted((str(k), float(v)) for k, v in spec.options)),
+            "stage": spec.stage,
+            "mechanics": spec.mechanics,
+        }
         trial = measure.CornerTrial(
             kind=spec.kind,
             without=tuple(sorted(spec.without)),
@@ -831,6 +856,8 @@ def run_corner_batch(
             start=start,
             measures=measure.corner_measures(f.columns, start.distance),
             trace=_columns(f) if keep_columns else None,
+            # The fields this robot.measure's CornerTrial has (options, stage, mechanics).
+            **{k: v for k, v in extra.items() if k in fields},
         )
         out.append((spec, trial, f.error))
     return out

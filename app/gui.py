@@ -22,6 +22,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
+import neuro
 from app import memory, pacing
 from app.diagram import layout, network_svg, phase_svg
 from app.downloads import Downloads
@@ -101,12 +102,8 @@ and watch the network in the *Plots* and *Network* tabs. *Paper experiments* rep
 experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
 With Omnidirectional Wheels".
 """
-# Controller dropdown: label shown -> kind in app.requests.CONTROLLER_KINDS.
-CONTROLLER_CHOICES = {
-    "neural network (MRC)": "neural",
-    "network without MRC memory": "no_recurrence",
-    "Braitenberg (no memory)": "braitenberg",
-}
+# Controller dropdown: label shown -> kind in app.requests.CONTROLLER_KINDS (both from neuro).
+CONTROLLER_CHOICES = {label: kind for kind, label in neuro.KINDS.items()}
 MODULE_HINTS = {
     "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
     "an obstacle for a while (hysteresis), so the robot completes its turn.",
@@ -123,12 +120,17 @@ MODE_COLORS = {
     "transforming": "#e69f00",
     "wheeled": "#0072b2",
     "legged": "#009e73",
+    "tipped": "#d55e00",
 }
 
 
 def plot_groups(groups: dict[str, tuple[str, ...]]) -> list[tuple[str, tuple[str, ...]]]:
-    """The plots to show: inputs, each hidden module of the paper, then the motor neurons."""
-    plots = [("Inputs I1..I5", tuple(INPUT_NAMES))]
+    """The plots to show (trace columns): inputs, what the IR sensors see, each hidden module
+    of the paper, then the motor neurons."""
+    plots = [
+        ("Inputs I1..I5", tuple(INPUT_NAMES)),
+        ("IR proximity (0 nothing .. 1 touching)", ("ir_left_p", "ir_right_p")),
+    ]
     for module in NETWORK_MODULES:
         if groups.get(module):
             plots.append((f"{module} hidden neurons", tuple(groups[module])))
@@ -152,6 +154,7 @@ def plot_data(
 ) -> tuple[np.ndarray, ...]:
     """Arrays (t, y1, ...) for one plot: the last ``span_s`` of simulated time.
 
+    ``window`` holds trace rows in ``columns`` (which include ``time_s``), oldest first.
     x is simulated time relative to now, from -``span_s`` to 0 s, on a fixed grid one control
     period apart; slots without data (before the first step, after a reset) are NaN. The
     page keeps each plot's zoom as a fraction of its data's x range and rescales whenever that
@@ -159,16 +162,18 @@ def plot_data(
     sometimes ends up showing a one-second sliver of the window. A fixed x range avoids that.
     """
     n = max(2, round(span_s / dt))
-    end = max(sim_time, float(window[-1, 0])) if len(window) else sim_time
     ago = -dt * np.arange(n - 1, -1, -1)
     ys = [np.full(n, np.nan) for _ in names]
     if len(window):
+        index = {c: i for i, c in enumerate(columns)}
+        times = window[:, index["time_s"]]
+        end = max(sim_time, float(times[-1]))
         # Rows whose time matches a slot (to half a period); the window is sorted by time.
-        slot = np.round((window[:, 0] - end) / dt).astype(int) + n - 1
+        slot = np.round((times - end) / dt).astype(int) + n - 1
         ok = (slot >= 0) & (slot < n)
         for y, name in zip(ys, names, strict=True):
-            if name in columns:
-                y[slot[ok]] = window[ok, 1 + list(columns).index(name)]
+            if name in index:
+                y[slot[ok]] = window[ok, index[name]]
     return (ago, *ys)
 
 
@@ -358,8 +363,9 @@ class LabGui:
                 self.download = gui.add_button(
                     "Download traces (CSV)",
                     icon=viser.Icon.DOWNLOAD,
-                    hint="Every control period since the lab started: time, mode, pose and the "
-                    "output of every neuron.",
+                    hint="The last one to two hours, one row per control period: time, mode, "
+                    "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
+                    "and wall contacts.",
                 )
 
         with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
@@ -371,10 +377,11 @@ class LabGui:
             self.controller_kind = gui.add_dropdown(
                 "Controller",
                 tuple(CONTROLLER_CHOICES),
-                initial_value=next(iter(CONTROLLER_CHOICES)),
-                hint="The paper's network; the same network with the MRC's recurrent synapses "
-                "removed, so it has no memory; or a Braitenberg vehicle, the sensors wired "
-                "straight to the wheels (the paper's comparison). Try them in the corner.",
+                initial_value=neuro.KINDS[snap.settings.network.kind],
+                hint=f"{neuro.KINDS['network']}: the paper's. {neuro.KINDS['no-memory']}: the "
+                "same network with the MRC's recurrent synapses removed, so it has no memory. "
+                f"{neuro.KINDS['braitenberg']}: the sensors wired straight to the wheels (the "
+                "paper's comparison). Try them in the corner.",
             )
             self.remove: dict[str, viser.GuiCheckboxHandle] = {}
             for module in NETWORK_MODULES:
@@ -401,7 +408,7 @@ class LabGui:
         for i, n in enumerate(names):
             series.append(uplot.Series(label=n, stroke=PALETTE[i % len(PALETTE)], width=1.5))
         return self.server.gui.add_uplot(
-            data=plot_data(np.zeros((0, 1)), (), names, 0.0, dt=self.loop.dt),
+            data=plot_data(np.zeros((0, 0)), (), names, 0.0, dt=self.loop.dt),
             series=tuple(series),
             title=title,
             scales={
@@ -586,7 +593,7 @@ class LabGui:
         targets = [client] if client is not None else list(self.server.get_clients().values())
         for target in targets:
             refused = self.downloads.start(
-                target, "trisphere_traces.csv", self.loop.trace.stream_csv
+                target, "trisphere_traces.csv", self.loop.spool.stream_csv
             )
             if refused is not None:
                 log.debug("download to client %d not started: %s", target.client_id, refused)
@@ -624,10 +631,10 @@ class LabGui:
         if len(cpg) < 2:
             return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
         _, data = self.loop.plot_window.arrays()
-        cols = self.loop.plot_window.columns
+        index = self.loop.plot_window.index
         n = max(2, int(PHASE_WINDOW_S / snap.dt))
-        x = data[-n:, 1 + cols.index(cpg[0])] if cpg[0] in cols else np.zeros(0)
-        y = data[-n:, 1 + cols.index(cpg[1])] if cpg[1] in cols else np.zeros(0)
+        x = data[-n:, index[cpg[0]]] if cpg[0] in index else np.zeros(0)
+        y = data[-n:, index[cpg[1]]] if cpg[1] in index else np.zeros(0)
         return (
             "<div style='font-size:0.8em;font-family:sans-serif'><b>CPG phase plot</b>: the "
             "two oscillator outputs against each other; a circle means a steady rhythm.</div>"

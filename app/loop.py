@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from app import pacing
-from app.history import RollingWindow, TraceLog
+from app.history import RollingWindow, TraceSpool
 from app.presets import PRESETS, Preset, inputs_at, phase_at
 from app.protocols import SimulationLike
 from app.requests import (
@@ -105,7 +105,7 @@ class Snapshot:
     steps: int  # control periods since the last reset
     total_steps: int  # control periods since the lab started (never reset)
     late_s: float  # how long after its due wall time the newest period ran (0 when paused)
-    run: int  # increases with every reset (a column of the CSV)
+    run: int  # increases with every reset (the trace's run column)
     controller_name: str
     groups: Mapping[str, tuple[str, ...]]  # neuron names by module ("input", "MRC", ...)
     connections: tuple[tuple[str, str, float], ...]  # (source, target, weight)
@@ -172,7 +172,6 @@ class SimulationLoop(Worker):
         *,
         control_hz: float = 25.0,
         plot_window_s: float = PLOT_WINDOW_S,
-        plot_columns: Sequence[str] = (),
         divergence_errors: tuple[type[BaseException], ...] = (),
         trace_dir: str | None = None,
     ) -> None:
@@ -215,11 +214,12 @@ class SimulationLoop(Worker):
         self._anchor_wall = self._pace_start = time.perf_counter()
         self._anchor_steps = 0
 
+        # Every row the simulation records goes to the spool (disk) and, in the same columns,
+        # to the plots' rolling window; sim.trace itself is cleared after each period.
+        self.spool = TraceSpool(directory=trace_dir)
         self.plot_window = RollingWindow(
-            ("I1", "I2", "I3", "I4", "I5", *plot_columns),
-            capacity=max(2, round(plot_window_s * control_hz)),
+            self.spool.columns, capacity=max(2, round(plot_window_s * control_hz))
         )
-        self.trace = TraceLog(directory=trace_dir)
         self.sim = self._build(settings)
         self._latest = self._snapshot(time.perf_counter())
 
@@ -241,7 +241,7 @@ class SimulationLoop(Worker):
     def stop(self, timeout: float = 2.0) -> None:
         super().stop(timeout)
         self._builder.shutdown(wait=False, cancel_futures=True)
-        self.trace.close()
+        self.spool.close()
 
     # -- loop thread ---------------------------------------------------------------------
 
@@ -332,13 +332,27 @@ class SimulationLoop(Worker):
         self._total_steps += 1
         now = time.perf_counter()
         self._rtf.add(now, self.dt)
-        activity = self._activity()
-        fed = self._fed_inputs(activity)
-        values = dict(activity)
-        values.update(zip(INPUT_NAMES, fed, strict=True))
-        self.plot_window.append(sim.time, values)
-        self.trace.append(self._run, sim.time, sim.mode, self._pose(), values)
+        self._record()
         return True
+
+    def _record(self) -> None:
+        """Hand the rows the simulation recorded this period (``sim.trace``, numbered with the
+        lab's run) to the spool and the plots, and clear them from the simulation."""
+        trace = self.sim.trace
+        if not len(trace):
+            return
+        trace["run"][:] = self._run
+        failed = self.spool.error
+        self.plot_window.append(self.spool.write(trace))
+        trace.clear()
+        if self.spool.error and not failed:
+            self._notify(
+                (
+                    "Recording stopped",
+                    f"The traces could not be written ({self.spool.error}); the simulation "
+                    "goes on, and the download holds the rows recorded until now.",
+                )
+            )
 
     def _activity(self) -> dict[str, float]:
         controller = self.sim.controller
@@ -356,14 +370,6 @@ class SimulationLoop(Worker):
             values = [activity.get(n, self._inputs[n]) for n in INPUT_NAMES]
         return tuple(values)
 
-    def _pose(self) -> tuple[float, float, float]:
-        pose = getattr(self.sim, "pose", None)
-        try:
-            x, y, yaw = (float(v) for v in pose)  # type: ignore[union-attr]
-            return x, y, yaw
-        except (TypeError, ValueError):
-            return (math.nan, math.nan, math.nan)
-
     def _recover(self, message: str) -> None:
         """Reset to a safe state after a divergence; traces are kept.
 
@@ -372,6 +378,7 @@ class SimulationLoop(Worker):
         """
         log.warning("%s (t = %.2f s)", message, getattr(self.sim, "time", math.nan))
         self._preset = None
+        self.sim.trace.clear()  # the failed period's row is not recorded
         repeated = self._run == self._recovered_run and self._steps < RETRY_STEPS
         try:
             self.sim = self._build(self.settings)
@@ -406,7 +413,7 @@ class SimulationLoop(Worker):
 
     def _adopt(self, sim: SimulationLike, settings: SimSettings) -> SimulationLike:
         self._generation += 1
-        self._describe(sim.controller, settings.network)
+        self._describe(sim.controller)
         return sim
 
     def _rebuild_when_due(self) -> None:
@@ -467,15 +474,13 @@ class SimulationLoop(Worker):
                     i4 = None
         return settings, preset, i4
 
-    def _describe(self, controller: Any, network: SetNetwork) -> None:
-        """Cache the controller's static structure for the diagram and the plots."""
+    def _describe(self, controller: Any) -> None:
+        """Cache the controller's name and static structure for the status, diagram, plots."""
         groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
         connections = tuple(
             (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
         )
         name = str(getattr(controller, "name", type(controller).__name__))
-        if network.kind == "no_recurrence":
-            name += ", no MRC recurrence (no memory)"
         self._network = (name, groups, connections)
 
     def _apply(self, request: Request) -> None:
@@ -525,7 +530,7 @@ class SimulationLoop(Worker):
                 self.settings = replace(self.settings, network=request)
                 controller = self._make_controller(request)
                 self.sim.controller = controller
-                self._describe(controller, request)
+                self._describe(controller)
                 self._publish(now)
             case StopPreset():
                 self._preset = None

@@ -39,6 +39,9 @@ class SimulationLike(Protocol):
     inputs: Any
     ir_drives_inputs: bool
     controller: Any
+    trace: Any
+    """A :class:`robot.Trace` that gains one row per ``step`` (the lab takes and clears them);
+    a new one on ``reset`` and on a controller change."""
 
     def step(self) -> Any: ...
 

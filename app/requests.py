@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import neuro
+
 # Paper's input neurons: index in the controller's input vector, range, and meaning.
 INPUT_NAMES = ("I1", "I2", "I3", "I4", "I5")
 INPUT_RANGES: dict[str, tuple[float, float]] = {
@@ -26,7 +28,7 @@ INPUT_RANGES: dict[str, tuple[float, float]] = {
 SPEED_RANGE = (0.1, 4.0)  # simulated seconds per wall second
 POSE_RANGE_M = 5.0  # start position limit (m), well beyond the arenas
 NETWORK_MODULES = ("MRC", "VRN", "CPG", "PSN")
-CONTROLLER_KINDS = ("neural", "no_recurrence", "braitenberg")
+CONTROLLER_KINDS = tuple(neuro.KINDS)  # "network", "no-memory", "braitenberg"
 START_POSTURES = ("transformed", "dormant")
 
 
@@ -81,7 +83,7 @@ class SetStart:
 
 @dataclass(frozen=True)
 class SetNetwork:
-    kind: str = "neural"
+    kind: str = "network"  # one of CONTROLLER_KINDS
     without: frozenset[str] = field(default_factory=frozenset)
     optional_synapses: bool = False
 

@@ -53,16 +53,17 @@ class LocalViserServer(viser.ViserServer):
 
 
 def default_controller(network: SetNetwork) -> Any:
-    """The paper's controller (``neuro.Controller``), the same network without the MRC's
-    recurrent synapses (no memory), or the Braitenberg baseline."""
+    """``neuro.make_controller`` of the request's kind (a key of ``neuro.KINDS``). The module
+    switches and the optional synapses belong to the network; the Braitenberg baseline has
+    neither, so they are left out for it."""
     import neuro
 
     if network.kind == "braitenberg":
-        return neuro.Braitenberg()
-    return neuro.Controller(
+        return neuro.make_controller(network.kind)
+    return neuro.make_controller(
+        network.kind,
         without=set(network.without),
         optional_synapses=network.optional_synapses,
-        mrc_memory=network.kind != "no_recurrence",
     )
 
 
@@ -74,14 +75,13 @@ def default_simulation(settings: SimSettings, controller: Any) -> Any:
     if settings.pose is not None:
         x, y, yaw_deg = settings.pose
         pose = (x, y, math.radians(yaw_deg))
-    # The lab keeps its own bounded log (app.history), so the simulation need not record.
+    # The simulation records its trace; the loop moves each period's rows to its spool.
     return robot.Simulation(
         arena=settings.arena,
         wheels=settings.wheels,
         controller=controller,
         start=settings.posture,
         pose=pose,
-        record=False,
     )
 
 
@@ -104,8 +104,9 @@ class Lab:
         environment_map: the HDRI lighting; turn it off under software rendering.
         shadows: shadows of the default lights (the page can switch them too).
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
-        trace_dir: keep every recorded trace as CSV part files in this folder; by default
-            they live in a temporary folder removed at :meth:`stop` (download them first).
+        trace_dir: keep every recorded trace part (CSV, and the state of every row) in this
+            folder; by default they live in a temporary folder removed at :meth:`stop`
+            (download them first).
         require_token: the page and its websocket must present the run's random token
             (:attr:`token`, part of :attr:`url`); turning it off is allowed only on a loopback
             host, where any other local user and any web page relying on a rebound name can
@@ -194,15 +195,11 @@ class Lab:
         bind_host = addresses.bind_address(self.host)
         addresses.check_port(bind_host, self.requested_port)
         self.gate.allow(bind_host)
-        probe = self._make_controller(SetNetwork())
-        groups = dict(getattr(probe, "groups", {}))
-        columns = [n for key, names in groups.items() if key != "input" for n in names]
         self.loop = SimulationLoop(
             self._make_simulation,
             self._make_controller,
             self._settings,
             control_hz=self._control_hz,
-            plot_columns=columns,
             divergence_errors=self._divergence_errors,
             trace_dir=self._trace_dir,
         )
@@ -350,7 +347,7 @@ def serve(
     previous = signal.signal(signal.SIGTERM, on_signal)
     print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
     if trace_dir is not None:
-        print(f"Recording every trace as CSV in {trace_dir}", flush=True)
+        print(f"Recording every trace (CSV and state) in {trace_dir}", flush=True)
     opener = open_in_browser(lab.url) if open_browser else None
     try:
         while not done.wait(0.5):

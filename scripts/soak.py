@@ -71,6 +71,9 @@ def main() -> int:
             start = wall0
             while time.monotonic() < end:
                 time.sleep(args.sample)
+                # The client keeps every GUI update it receives (tests read them back), the
+                # plots' 120 a second among them; they are this script's memory, not the lab's.
+                client.clear()
                 snap = lab.loop.latest
                 sim1, wall1 = snap.sim_time, time.perf_counter()
                 samples.append(

@@ -1,8 +1,9 @@
 """A small stand-in for ``robot.Simulation`` built with MjSpec, for the lab's own tests.
 
 It satisfies ``app.protocols.SimulationLike``: a free-floating ball with one leg, one wheel and
-two rangefinders, stepped one control period at a time with the real neural controller. The
-lab is tested with it so that its tests do not depend on the robot model's tuning.
+two rangefinders, stepped one control period at a time with the real neural controller, and
+recording a ``robot.Trace`` row (with its MuJoCo state) per period as ``robot.Simulation`` does.
+The lab is tested with it so that its tests do not depend on the robot model's tuning.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import mujoco
 import numpy as np
 
 from app.protocols import SimulationLike
+from robot import trace as tr
 
 CONTROL_DT = 0.04  # s, one control period at 25 Hz
 PHYSICS_DT = 0.004  # s
@@ -100,6 +102,7 @@ class ToySimulation:
         self.arena = arena
         self.model = toy_model(arena)
         self.data = mujoco.MjData(self.model)
+        self._state_size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_INTEGRATION)
         self.controller = controller
         self.inputs = [-1.0, -1.0, 0.0, 0.0, 0.0]
         self.ir_drives_inputs = False
@@ -109,11 +112,26 @@ class ToySimulation:
         self.diverge_at: float | None = None  # tests set this to provoke a divergence
         self.reset()
 
+    @property
+    def controller(self) -> Any:
+        return self._controller
+
+    @controller.setter
+    def controller(self, controller: Any) -> None:
+        """As robot.Simulation: a new controller starts a new trace."""
+        self._controller = controller
+        self._new_trace()
+
+    def _new_trace(self) -> None:
+        names = getattr(self._controller, "neurons", tr.MOTORS)
+        self.trace = tr.Trace(tr.neuron_columns(names), self._state_size, {"toy": self.arena})
+
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
         if self.pose0 is not None:
             self.data.qpos[0:2] = self.pose0[:2]
         mujoco.mj_forward(self.model, self.data)
+        self._new_trace()
 
     @property
     def time(self) -> float:
@@ -153,7 +171,30 @@ class ToySimulation:
             mujoco.mj_step(self.model, self.data)
         if self.diverge_at is not None and self.data.time >= self.diverge_at:
             self.data.qpos[0] = np.nan
+        self._record()
         return self.motors
+
+    def _record(self) -> None:
+        row, state = self.trace._append()  # a Trace's writer, as robot.Simulation uses it
+        index = self.trace.index
+        x, y, yaw = self.pose
+        row[index["run"]] = 0
+        row[index["time_s"]] = self.time
+        row[index["mode"]] = tr.MODES.index(self.mode)
+        row[index["x_m"]], row[index["y_m"]] = x, y
+        row[index["z_m"]], row[index["yaw_rad"]] = self.data.qpos[2], yaw
+        for name, value in zip(tr.INPUTS, self.inputs, strict=True):
+            row[index[name]] = value
+        row[index["autonomous"]] = 1.0 if self.ir_drives_inputs else 0.0
+        activity = getattr(self._controller, "activity", {})
+        for name in self.trace.neurons:
+            row[index[name]] = activity.get(name, np.nan)
+        for k, side in enumerate(("left", "right")):
+            d = float(self.data.sensordata[k])
+            row[index[f"ir_{side}_m"]] = d if d >= 0 else np.nan
+            row[index[f"ir_{side}_p"]] = 0.0 if d < 0 else max(0.0, 1.0 - d / IR_CUTOFF_M)
+        row[index["wall_contacts"]] = 0
+        mujoco.mj_getState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
 def toy_factory(settings, controller) -> ToySimulation:
@@ -183,3 +224,7 @@ def test_toy_simulation_satisfies_the_protocol() -> None:
     sim.step()
     assert sim.time - t0 == __import__("pytest").approx(CONTROL_DT)
     assert len(sim.data.sensordata) == 2
+    assert len(sim.trace) == 1 and sim.trace["time_s"][0] == sim.time
+    assert sim.trace["mode"][0] == "wheeled" and sim.trace["ir_left_p"][0] == 0.0
+    sim.controller = neuro.Braitenberg()
+    assert len(sim.trace) == 0 and sim.trace.neurons == tr.MOTORS

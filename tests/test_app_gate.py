@@ -349,13 +349,17 @@ def test_download_spam_from_a_page_that_never_reads(lab: Lab) -> None:
     copies of the traces in the server (+660 MB, never returned)."""
     import numpy as np
 
-    trace = lab.loop.trace
-    values = np.random.default_rng(1).uniform(-1, 1, (60_000, len(trace.columns)))
-    for k, row in enumerate(values):  # ~25 MB of CSV that compresses no better than traces do
-        trace.append(
-            9, k * 0.04, "wheeled", (0.1, 0.2, 0.3), dict(zip(trace.columns, row, strict=True))
-        )
-    size, _ = trace.stream_csv()
+    import neuro
+    from robot import trace as tr
+
+    spool = lab.loop.spool
+    trace = tr.Trace(tr.neuron_columns(neuro.Controller(optional_synapses=True).neurons))
+    values = np.random.default_rng(1).uniform(-1, 1, (30_000, len(trace.columns)))
+    for row in values:  # ~27 MB of CSV that compresses no better than traces do
+        trace._append()[0][:] = row
+    trace["mode"][:] = 2
+    spool.write(trace)
+    size, _ = spool.stream_csv()
     assert size > 15e6
     downloads = lab.gui.downloads
     downloads.lag_timeout_s = 2.0

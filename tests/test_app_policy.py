@@ -11,7 +11,7 @@ import pytest
 
 from app import pacing
 from app.diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phase_svg
-from app.history import RollingWindow, TraceLog
+from app.history import RollingWindow, TraceSpool, lab_columns, read_last
 from app.presets import PRESETS, inputs_at, phase_at
 from app.requests import (
     InvalidRequest,
@@ -91,7 +91,8 @@ def test_behind_uses_the_tolerance() -> None:
         ("preset", "fig3", RunPreset("fig3")),
         ("start", ("dormant", 0.1, 9.0, 540.0), SetStart("dormant", (0.1, 5.0, -180.0))),
         ("start", ("transformed", None, None, None), SetStart("transformed", None)),
-        ("network", ("neural", ["CPG"], True), SetNetwork("neural", frozenset({"CPG"}), True)),
+        ("network", ("network", ["CPG"], True), SetNetwork("network", frozenset({"CPG"}), True)),
+        ("network", ("no-memory", [], False), SetNetwork("no-memory", frozenset(), False)),
     ],
 )
 def test_sanitize_accepts_and_clamps(control: str, value: object, expected: object) -> None:
@@ -110,7 +111,9 @@ def test_sanitize_accepts_and_clamps(control: str, value: object, expected: obje
         ("autonomous", 1, "true/false"),
         ("arena", "moon", "not one of"),
         ("preset", "fig9", "not one of"),
-        ("network", ("neural", ["XYZ"], False), "not one of"),
+        ("network", ("network", ["XYZ"], False), "not one of"),
+        ("network", ("no_recurrence", [], False), "not one of"),
+        ("network", ("neural", [], False), "not one of"),
         ("start", ("dormant", math.nan, 0, 0), "finite"),
         ("teleport", 1.0, "unknown control"),
     ],
@@ -164,41 +167,76 @@ def test_interpolation_is_between_and_at_the_ends() -> None:
 
 
 def test_rolling_window_keeps_the_last_rows_in_order() -> None:
-    window = RollingWindow(("a", "b"), capacity=5)
+    window = RollingWindow(("time_s", "a"), capacity=5)
     for k in range(12):
-        window.append(k * DT, {"a": k, "b": -k, "unknown": 0})
+        window.append(np.array([[k * DT, k]]))
+    window.append(np.array([[12 * DT, 12], [13 * DT, 13]]))  # two periods at once
     count, data = window.arrays()
-    assert count == 12
-    np.testing.assert_allclose(data[:, 1], [7, 8, 9, 10, 11])
-    np.testing.assert_allclose(data[:, 0], np.arange(7, 12) * DT)
+    assert count == 14
+    np.testing.assert_allclose(data[:, 1], [9, 10, 11, 12, 13])
+    np.testing.assert_allclose(data[:, 0], np.arange(9, 14) * DT)
+    window.append(np.arange(16.0).reshape(8, 2))  # more rows than it holds: the newest
+    np.testing.assert_allclose(window.arrays()[1][:, 1], [7, 9, 11, 13, 15])
 
 
-def test_trace_csv_has_a_column_per_neuron() -> None:
-    log = TraceLog(columns=("I1", "H1", "M7"), part_rows=3)
+def toy_trace(rows: int, neurons=("M1", "M2", "M3", "M4", "M5", "M6", "M7"), state_size=3):
+    """A robot.Trace of ``rows`` rows: time k * DT, x = k, M1 = -k, state (k, k, k)."""
+    from robot import Trace
+
+    trace = Trace(neurons, state_size, {"what": "toy"})
+    for k in range(rows):
+        row, state = trace._append()
+        row[trace.index["time_s"]] = k * DT
+        row[trace.index["mode"]] = 2
+        row[trace.index["x_m"]] = k
+        row[trace.index["M1"]] = -k
+        row[trace.index["run"]] = 4
+        state[:] = k
+    return trace
+
+
+def test_the_spool_writes_the_trace_schema_over_every_lab_neuron(tmp_path) -> None:
+    import robot
+
+    spool = TraceSpool(part_rows=3)
     try:
-        for k in range(8):
-            log.append(0, k * DT, "wheeled", (k, 0.0, 0.0), {"I1": -1.0, "H1": 0.5 * k})
-        lines = log.to_csv().strip().splitlines()
-        assert lines[0] == "run,time_s,mode,x_m,y_m,yaw_rad,I1,H1,M7"
+        for k in range(8):  # one row per period, as the loop hands them over
+            spool.write(toy_trace(k + 1).copy(k, k + 1))
+        text = spool.to_csv()
+        lines = text.strip().splitlines()
+        assert lines[0] == ",".join(lab_columns())
+        assert {"H1", "H38", "ir_left_m", "leg_M5_rad", "wall_contacts"} <= set(lab_columns())
         # The two newest parts: rows 3..5 and 6..7; older parts are gone from disk.
         assert [round(float(line.split(",")[1]) / DT) for line in lines[1:]] == [3, 4, 5, 6, 7]
-        assert lines[-1].split(",")[-2:] == ["3.5", ""]
-        assert len(list(log.directory.iterdir())) == 2
-        assert len(log) == 8
+        cells = dict(zip(lab_columns(), lines[-1].split(","), strict=True))
+        got = (cells["run"], cells["mode"], cells["x_m"], cells["M1"])
+        assert got == ("4", "wheeled", "7", "-7")
+        assert cells["H1"] == "NaN"  # a neuron this controller lacks
+        assert len(list(spool.directory.iterdir())) == 2 * 3  # CSV, state, segment index
+        assert len(spool) == 8
+        # The download is a trace file: robot.Trace reads it back with the same columns.
+        path = tmp_path / "download.csv"
+        path.write_text(text)
+        loaded = robot.Trace.load(path)
+        assert loaded.columns == lab_columns()
+        np.testing.assert_array_equal(loaded["x_m"], [3, 4, 5, 6, 7])
     finally:
-        log.close()
-    assert not log.directory.exists()
+        spool.close()
+    assert not spool.directory.exists()
 
 
-def test_trace_log_in_a_named_folder_keeps_every_part(tmp_path) -> None:
-    log = TraceLog(columns=("I1",), part_rows=2, directory=tmp_path)
-    for k in range(5):
-        log.append(1, k * DT, "legged", (0.0, 0.0, 0.0), {"I1": k})
-    log.close()
-    parts = sorted(tmp_path.iterdir())
-    assert len(parts) == 3
+def test_the_spool_in_a_named_folder_keeps_every_part(tmp_path) -> None:
+    spool = TraceSpool(part_rows=2, directory=tmp_path)
+    spool.write(toy_trace(5))
+    spool.close()
+    parts = sorted(tmp_path.glob("*.csv"))
+    assert len(parts) == 3 and len(list(tmp_path.iterdir())) == 9
     rows = [line for p in parts for line in p.read_text().splitlines()[1:]]
-    assert [r.split(",")[-1] for r in rows] == ["0", "1", "2", "3", "4"]
+    assert [r.split(",")[3] for r in rows] == ["0", "1", "2", "3", "4"]
+    # Each part's state file holds its rows: the source trace's row and its state, float64.
+    width = len(toy_trace(0).columns) + 3
+    sizes = [p.with_suffix(".state").stat().st_size for p in parts]
+    assert sizes == [2 * width * 8, 2 * width * 8, 1 * width * 8]
 
 
 def test_diagram_draws_every_neuron_inside_the_picture() -> None:
@@ -236,19 +274,20 @@ def test_phase_plot_is_well_formed() -> None:
 def test_plot_data_always_spans_the_window() -> None:
     from app.gui import plot_data
 
-    empty = plot_data(np.zeros((0, 3)), ("I1", "H1"), ("I1", "H1", "H99"), 5.0, span_s=1.0)
+    cols = ("time_s", "I1", "H1")
+    empty = plot_data(np.zeros((0, 3)), cols, ("I1", "H1", "H99"), 5.0, span_s=1.0)
     assert len(empty) == 4 and all(len(a) == 25 for a in empty)
     assert empty[0][-1] == 0.0 and empty[0][0] == pytest.approx(-0.96)
     assert np.all(np.isnan(empty[1]))
     window = np.array([[0.0, -1.0, 0.5], [0.04, -1.0, 0.6], [0.08, -0.9, 0.7]])
-    t, i1, h1, h99 = plot_data(window, ("I1", "H1"), ("I1", "H1", "H99"), 0.04, span_s=0.4)
+    t, i1, h1, h99 = plot_data(window, cols, ("I1", "H1", "H99"), 0.04, span_s=0.4)
     assert len(t) == 10 and t[-1] == 0.0  # the window's last row is the newest
     np.testing.assert_allclose(np.diff(t), DT)
     np.testing.assert_allclose(h1[-3:], [0.5, 0.6, 0.7])
     assert np.all(np.isnan(h1[:-3])) and np.all(np.isnan(h99))
     np.testing.assert_allclose(i1[-3:], [-1.0, -1.0, -0.9])
     # The x values are the same in every update, whatever the time.
-    later = plot_data(window + [[100.0, 0, 0]], ("I1", "H1"), ("I1",), 100.08, span_s=0.4)
+    later = plot_data(window + [[100.0, 0, 0]], cols, ("I1",), 100.08, span_s=0.4)
     np.testing.assert_array_equal(later[0], t)
 
 
@@ -264,8 +303,9 @@ def test_the_memoryless_network_has_no_hysteresis() -> None:
     from app.requests import SetNetwork
     from app.server import default_controller
 
-    full = default_controller(SetNetwork("neural"))
-    flat = default_controller(SetNetwork("no_recurrence"))
+    full = default_controller(SetNetwork("network"))
+    flat = default_controller(SetNetwork("no-memory"))
+    assert (full.name, flat.name) == ("network", "network without MRC memory")
     removed = set(full.connections) - set(flat.connections)
     assert {(s, t) for s, t, _ in removed} == {
         ("H1", "H1"),
@@ -298,19 +338,84 @@ def test_coalesce_keeps_the_latest_value_of_each_control() -> None:
 
 
 def test_trace_stream_reads_the_rows_recorded_when_asked(tmp_path) -> None:
-    log = TraceLog(columns=("I1", "M1"), part_rows=100, directory=tmp_path)
-    for k in range(250):
-        log.append(0, k * DT, "wheeled", (0.0, 0.0, 0.0), {"I1": k / 250, "M1": -1.0})
-    size, chunks = log.stream_csv(chunk_bytes=1000)
-    for k in range(250, 300):  # appended after the request: not part of this download
-        log.append(0, k * DT, "wheeled", (0.0, 0.0, 0.0), {"I1": 0.0})
+    spool = TraceSpool(columns=("run", "time_s", "mode", "x_m"), part_rows=100, directory=tmp_path)
+    trace = toy_trace(300)
+    spool.write(trace.copy(0, 250))
+    size, chunks = spool.stream_csv(chunk_bytes=1000)
+    spool.write(trace.copy(250, 300))  # written after the request: not part of this download
     data = b"".join(chunks)
     assert len(data) == size
     lines = data.decode().splitlines()
-    assert lines[0] == "run,time_s,mode,x_m,y_m,yaw_rad,I1,M1"
+    assert lines[0] == "run,time_s,mode,x_m"
     assert len(lines) == 1 + 150  # the two newest parts: rows 100..249
-    assert lines[1].startswith("0,4.0000,") and lines[-1].startswith("0,9.9600,")
-    log.close()
+    assert lines[1] == "4,4,wheeled,100" and lines[-1] == "4,9.96,wheeled,249"
+    spool.close()
+
+
+def test_the_newest_rows_come_back_with_their_state(tmp_path) -> None:
+    spool = TraceSpool(part_rows=40, directory=tmp_path)
+    first, second = toy_trace(100), toy_trace(30, neurons=("H1", *toy_trace(0).neurons))
+    spool.write(first.copy(0, 50))  # another trace object than `first`: a segment of its own
+    spool.write(first)  # rows 50..149 of the spool, in the parts of rows 40..79, 80..119, 120..
+    last = spool.last(70)
+    assert len(last) == 70 and last.neurons == first.neurons and last.meta == {"what": "toy"}
+    np.testing.assert_array_equal(last["x_m"], np.arange(30, 100))
+    np.testing.assert_array_equal(last.state, np.repeat(np.arange(30, 100), 3).reshape(70, 3))
+    assert len(spool.last(1000)) == 100  # not more than the segment has
+    spool.write(second)
+    assert spool.last(10).neurons == second.neurons and len(spool.last(50)) == 30
+    spool.close()
+    again = read_last(tmp_path, 50)  # the same from the folder, after the lab is gone
+    assert len(again) == 30 and again.neurons == second.neurons
+    np.testing.assert_array_equal(again["M1"], -np.arange(30))
+    with pytest.raises(ValueError, match="no trace parts"):
+        read_last(tmp_path / "nothing", 5)
+
+
+def test_a_simulation_restored_from_the_spool_runs_on_as_recorded(tmp_path) -> None:
+    import robot
+
+    sim = robot.Simulation(arena="corner", seed=3)
+    sim.ir_drives_inputs = True
+    spool = TraceSpool(part_rows=40, directory=tmp_path)
+    rows = []
+    for _ in range(100):  # as the lab's loop does it
+        sim.step()
+        rows.append(spool.write(sim.trace))
+        sim.trace.clear()
+    reference = np.vstack(rows)
+    pose = [spool.index[c] for c in ("x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad")]
+    last = spool.last(70)  # rows 30..99, from three parts
+    spool.close()
+    np.testing.assert_array_equal(last["time_s"], reference[30:, spool.index["time_s"]])
+    fresh = robot.Simulation(arena="corner", seed=3)
+    fresh.restore(last, 9)  # row 39
+    for _ in range(60):
+        fresh.step()
+    replayed = fresh.trace.values("x_m", "y_m", "z_m", "yaw_rad", "roll_rad", "pitch_rad")
+    assert np.abs(replayed[-60:] - reference[40:, pose]).max() <= 1e-9
+    # The robot drove up to the wall and turned meanwhile, so the match means something.
+    assert np.ptp(reference[40:, spool.index["x_m"]]) > 0.1
+    with pytest.raises(ValueError, match="another model"):
+        robot.Simulation(arena="flat", seed=3).restore(last, 9)
+
+
+def test_a_failed_write_stops_recording_with_one_warning(tmp_path, caplog) -> None:
+    spool = TraceSpool(part_rows=2, directory=tmp_path)
+    spool.write(toy_trace(2))
+    # The next part's state file is the full device: its first write fails (ENOSPC).
+    nxt = spool._parts[-1].name.replace("-0000.csv", "-0001.state")
+    (tmp_path / nxt).symlink_to("/dev/full")
+    with caplog.at_level("WARNING", logger="app.history"):
+        for k in range(5):
+            rows = spool.write(toy_trace(7).copy(2 + k, 3 + k))
+    assert "No space left" in (spool.error or "")
+    assert rows[0, spool.index["x_m"]] == 6  # the rows still come back (for the plots)
+    assert len([r for r in caplog.records if "recording stopped" in r.getMessage()]) == 1
+    assert len(spool) == 2
+    lines = spool.to_csv().splitlines()
+    assert len(lines) == 1 + 2  # what was recorded stays downloadable
+    spool.close()
 
 
 def test_a_killed_lab_loses_no_trace_row(tmp_path) -> None:
@@ -323,10 +428,13 @@ def test_a_killed_lab_loses_no_trace_row(tmp_path) -> None:
 
     script = (
         "import sys, time\n"
-        "from app.history import TraceLog\n"
-        f"log = TraceLog(columns=('I1',), directory={str(tmp_path)!r})\n"
+        "sys.path.insert(0, 'tests')\n"
+        "from test_app_policy import toy_trace\n"
+        "from app.history import TraceSpool\n"
+        f"spool = TraceSpool(directory={str(tmp_path)!r})\n"
+        "trace = toy_trace(1)\n"
         "for k in range(100000):\n"
-        "    log.append(0, k * 0.04, 'wheeled', (0.0, 0.0, 0.0), {'I1': 0.5})\n"
+        "    spool.write(trace)\n"
         "    print(k, flush=True)\n"
         "    time.sleep(0.004)\n"
     )
@@ -339,4 +447,8 @@ def test_a_killed_lab_loses_no_trace_row(tmp_path) -> None:
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     rows = sum(len(p.read_text().splitlines()) - 1 for p in tmp_path.glob("trace-*.csv"))
-    assert rows >= last + 1  # every row appended before the last one reported
+    assert rows >= last + 1  # every row written before the last one reported
+    # The state of each of them too (whole float64 records).
+    record = 8 * (len(toy_trace(0).columns) + 3)
+    states = sum(p.stat().st_size for p in tmp_path.glob("trace-*.state"))
+    assert states % record == 0 and states // record >= last + 1

@@ -64,7 +64,8 @@ def test_setting_i3_makes_the_legs_oscillate(lab: Lab) -> None:
     time.sleep(1.0)
     swinging = body_angles(lab, "leg", 2.5)
     assert np.ptp(swinging) > 5 * max(np.ptp(still), 1e-3)
-    m3 = [row.get("M3", 0.0) for row in lab.loop.trace.tail(60)]
+    _, rows = lab.loop.plot_window.arrays()
+    m3 = rows[-60:, lab.loop.plot_window.index["M3"]]
     assert max(m3) > 0.5 and min(m3) < -0.5  # the CPG drives the leg motor both ways
 
 
@@ -147,11 +148,17 @@ def test_network_switches_replace_the_controller(lab: Lab) -> None:
     assert wait_for(lambda: "CPG" in lab.loop.latest.controller_name)
     assert "H11" not in lab.loop.latest.activity
     assert "CPG" not in lab.loop.latest.groups
-    lab.gui.controller_kind.value = "Braitenberg (no memory)"
+    # The dropdown offers neuro.KINDS by their labels, and the status names each once.
+    labels = ("network", "network without MRC memory", "Braitenberg")
+    assert lab.gui.controller_kind.options == labels
+    lab.gui.controller_kind.value = "Braitenberg"
     assert wait_for(lambda: lab.loop.latest.controller_name == "Braitenberg")
+    assert lab.loop.latest.settings.network.kind == "braitenberg"
     lab.gui.remove["CPG"].value = False
     lab.gui.controller_kind.value = "network without MRC memory"
-    assert wait_for(lambda: "no MRC recurrence" in lab.loop.latest.controller_name)
+    assert wait_for(lambda: lab.loop.latest.controller_name == "network without MRC memory")
+    assert wait_for(lambda: "Controller:</b> network without MRC memory;" in lab.gui.status.content)
+    assert lab.gui.status.content.count("MRC") == 1
     mrc = {(s, t) for s, t, _ in lab.loop.latest.connections if {s, t} <= {"H1", "H2"}}
     assert not mrc
     assert "H11" in lab.loop.latest.activity
@@ -179,8 +186,10 @@ def test_divergence_resets_to_a_safe_state_and_keeps_traces() -> None:
     lab = make_lab(make_simulation=factory)
     try:
         assert wait_for(lambda: lab.loop.latest.run == 1, 4.0)
-        rows = len(lab.loop.trace)
+        rows = len(lab.loop.spool)
         assert rows >= 20  # the second before the divergence is still in the log
+        diverged = lab.loop.spool.to_csv().splitlines()[1 : rows + 1]
+        assert all("nan" not in line.lower().split(",")[3] for line in diverged)  # x_m
         assert wait_for(lambda: lab.loop.latest.sim_time > 0.3)
         assert np.all(np.isfinite(lab.loop.latest.xpos))
         assert any("diverged" in body for _, body in lab.loop.notices)
@@ -193,13 +202,27 @@ def test_share_tunnel_is_refused_on_the_server(lab: Lab) -> None:
     assert lab.server._share_tunnel is None
 
 
-def test_csv_download_contains_the_traces(lab: Lab) -> None:
+def test_csv_download_is_the_simulation_s_trace(lab: Lab, tmp_path) -> None:
+    import robot
+    from app.history import lab_columns
+
     time.sleep(0.5)
-    text = lab.loop.trace.to_csv()
-    header = text.splitlines()[0].split(",")
-    assert header[:3] == ["run", "time_s", "mode"]
-    assert {"I1", "H1", "M7"} <= set(header)
-    assert len(text.splitlines()) > 5
+    lab.gui.submit("reset", None)
+    assert wait_for(lambda: lab.loop.latest.run == 1 and lab.loop.latest.steps > 10)
+    path = tmp_path / "download.csv"
+    path.write_text(lab.loop.spool.to_csv())
+    trace = robot.Trace.load(path)
+    assert trace.columns == lab_columns()  # the trace schema over every lab neuron
+    assert len(trace) > 20 and set(trace["run"]) == {0, 1}  # the lab's run counter
+    assert np.all(np.diff(trace["time_s"][trace["run"] == 1]) > 0)
+    # What the toy simulation recorded, and NaN where it has nothing (no legs, lid, wheels).
+    assert np.isfinite(trace.values("x_m", "I1", "H1", "M7", "ir_left_p")).all()
+    assert np.isnan(trace["leg_M5_rad"]).all()
+    # The plots are fed the same rows; the simulation keeps at most the period in progress.
+    _, window = lab.loop.plot_window.arrays()
+    assert lab.loop.plot_window.columns == trace.columns
+    assert window[-1, trace.index["time_s"]] >= trace["time_s"][-1]
+    assert len(lab.loop.sim.trace) <= 1
 
 
 def test_stop_leaves_no_threads_and_frees_the_port() -> None:

@@ -171,6 +171,9 @@ def decode_png(data: bytes) -> np.ndarray:
 
 
 def test_traces_download_as_csv(lab_page) -> None:
+    import robot
+    from app.history import lab_columns
+
     lab, page = lab_page
     time.sleep(1.0)
     with page.expect_download(timeout=20_000) as info:
@@ -178,10 +181,13 @@ def test_traces_download_as_csv(lab_page) -> None:
     download = info.value
     assert download.suggested_filename == "trisphere_traces.csv"
     lines = Path(download.path()).read_text().splitlines()
-    header = lines[0].split(",")
-    assert header[:6] == ["run", "time_s", "mode", "x_m", "y_m", "yaw_rad"]
-    assert {"I1", "H1", "H11", "M7"} <= set(header)
+    assert lines[0].split(",") == list(lab_columns())  # the trace schema, every lab neuron
+    assert {"x_m", "yaw_rad", "I1", "H1", "H11", "M7", "ir_left_m", "leg_M5_rad"} <= set(
+        lab_columns()
+    )
     assert len(lines) > 20
+    trace = robot.Trace.load(download.path())  # a trace file, as robot writes them
+    assert np.isfinite(trace.values("x_m", "H11", "M7", "leg_M5_rad")).all()
 
 
 # -- a page from another origin cannot control the lab -------------------------------------------

@@ -363,7 +363,7 @@ class LabGui:
                 self.download = gui.add_button(
                     "Download traces (CSV)",
                     icon=viser.Icon.DOWNLOAD,
-                    hint="The last one to two hours, one row per control period: time, mode, "
+                    hint="The last hour, one row per control period: time, mode, "
                     "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
                     "and wall contacts.",
                 )

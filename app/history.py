@@ -41,10 +41,13 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-# Rows per trace part: one hour at 25 Hz (about 60 MB of CSV and, with the friction wheels,
-# 150 MB of state). The download holds the last one to two hours; older parts are removed
-# unless the user asked to keep traces.
-MAX_LOG_ROWS = 90_000
+# Rows per trace part: ten minutes at 25 Hz (11 MB of CSV and, with the friction wheels, 26 MB
+# of state; 62 MB with the roller wheels). Unless the user asked to keep traces, the newest
+# CSV_PARTS parts keep their CSV (the download: the last 60-70 minutes) and the newest
+# STATE_PARTS their state (the last 10-20 minutes can be rewound); older files are removed.
+MAX_LOG_ROWS = 15_000
+CSV_PARTS = 7
+STATE_PARTS = 2
 _FLOAT = np.dtype("<f8")
 
 
@@ -114,8 +117,9 @@ class TraceSpool:
     Rows reach the operating system as they are written (the CSV is line-buffered, the state
     file unbuffered), so a lab killed even with SIGKILL loses no row it had recorded; only a
     crash of the machine itself can lose the newest rows. In a folder of its own
-    (``directory=None``) the spool keeps only the two newest parts on disk and removes them on
-    :meth:`close`; in a folder the user named, every part is kept.
+    (``directory=None``) the spool keeps the CSV of the ``csv_parts`` newest parts and the state
+    of the ``state_parts`` newest, and removes them on :meth:`close`; in a folder the user
+    named, every part is kept.
 
     Args:
         columns: the CSV columns (default :func:`lab_columns`); a source trace's columns that
@@ -129,7 +133,12 @@ class TraceSpool:
         columns: Sequence[str] | None = None,
         part_rows: int = MAX_LOG_ROWS,
         directory: str | os.PathLike[str] | None = None,
+        csv_parts: int = CSV_PARTS,
+        state_parts: int = STATE_PARTS,
     ) -> None:
+        if not 1 <= state_parts <= csv_parts:
+            raise ValueError(f"need 1 <= state_parts <= csv_parts, got {state_parts}, {csv_parts}")
+        self.csv_parts, self.state_parts = int(csv_parts), int(state_parts)
         self.columns = tuple(lab_columns() if columns is None else columns)
         self.index = {c: i for i, c in enumerate(self.columns)}
         self.header_line = ",".join(self.columns) + "\n"
@@ -172,9 +181,10 @@ class TraceSpool:
         if self._segment is not None:
             self._declare(self._segment)  # the segment goes on in the new part
         if not self.keep_all:
-            while len(self._parts) > 2:
-                old = self._parts.pop(0)
-                for p in (old, _state_path(old), _segments_path(old)):
+            while len(self._parts) > self.csv_parts:
+                self._parts.pop(0).unlink(missing_ok=True)
+            for old in self._parts[: -self.state_parts]:
+                for p in (_state_path(old), _segments_path(old)):
                     p.unlink(missing_ok=True)
 
     def _declare(self, segment: _Segment) -> None:
@@ -261,7 +271,7 @@ class TraceSpool:
         header = self.header_line.encode()
         with self._lock:
             sources = []
-            for path in self._parts[-2:]:
+            for path in self._parts[-self.csv_parts :]:
                 f = open(path, "rb")  # noqa: SIM115 (closed by the generator)
                 f.readline()  # each part repeats the header
                 start = f.tell()
@@ -297,7 +307,7 @@ class TraceSpool:
         Raises:
             ValueError: the part files cannot be read."""
         with self._lock:
-            parts = list(self._parts)
+            parts = list(self._parts) if self.keep_all else self._parts[-self.state_parts :]
             # Parts in the user's folder stay: open them as they are needed. A temporary spool
             # removes its older part as it writes: open both now.
             opened = None if self.keep_all else list(_open_parts(parts))
@@ -391,14 +401,10 @@ def _read_last(sources: Iterable[_Source], rows: int) -> Any:
             break  # enough rows, or the segment began in this part
     if found is None:
         return Trace()
-    trace = Trace(tuple(found["neurons"]), int(found["state_size"]), found["meta"])
-    ncols = len(trace.columns)
-    for chunk in chunks:
-        for record in chunk:
-            row, state = trace._append()  # a Trace's writer, as the simulation uses it
-            row[:] = record[:ncols]
-            state[:] = record[ncols:]
-    return trace
+    neurons = tuple(found["neurons"])
+    ncols = len(_columns(neurons))
+    records = np.concatenate(chunks) if chunks else np.zeros((0, ncols + int(found["state_size"])))
+    return Trace.from_arrays(neurons, records[:, :ncols], records[:, ncols:], found["meta"])
 
 
 def _columns(neurons: tuple[str, ...]) -> tuple[str, ...]:

@@ -110,6 +110,29 @@ class Trace:
         self._data = np.full((256, len(self.columns)), np.nan)
         self._state = np.zeros((256, self.state_size))
 
+    @classmethod
+    def from_arrays(
+        cls,
+        neurons: Sequence[str],
+        data: np.ndarray,
+        state: np.ndarray | None = None,
+        meta: dict[str, Any] | None = None,
+    ) -> Trace:
+        """A trace of recorded rows: ``data`` (rows, columns) in the order of
+        :func:`columns` (``mode`` as its index in :data:`MODES`) and ``state`` (rows,
+        state size) or ``None``."""
+        data = np.array(data, dtype=float, ndmin=2)
+        state = np.zeros((len(data), 0)) if state is None else np.array(state, dtype=float)
+        trace = cls(neurons, state.shape[1] if state.ndim == 2 else 0, meta)
+        if data.shape[1] != len(trace.columns) or len(state) != len(data):
+            raise ValueError(
+                f"expected {len(trace.columns)} columns and one state row per row, got "
+                f"{data.shape} and {state.shape}"
+            )
+        if len(data):
+            trace._data, trace._state, trace._n = data, state.reshape(len(data), -1), len(data)
+        return trace
+
     # ------------------------------------------------------------------ writing
     def _append(self) -> tuple[np.ndarray, np.ndarray]:
         """A new row and its state row to fill in place (the simulation's writer)."""

@@ -198,7 +198,7 @@ def toy_trace(rows: int, neurons=("M1", "M2", "M3", "M4", "M5", "M6", "M7"), sta
 def test_the_spool_writes_the_trace_schema_over_every_lab_neuron(tmp_path) -> None:
     import robot
 
-    spool = TraceSpool(part_rows=3)
+    spool = TraceSpool(part_rows=3, csv_parts=2, state_parts=1)
     try:
         for k in range(8):  # one row per period, as the loop hands them over
             spool.write(toy_trace(k + 1).copy(k, k + 1))
@@ -212,7 +212,8 @@ def test_the_spool_writes_the_trace_schema_over_every_lab_neuron(tmp_path) -> No
         got = (cells["run"], cells["mode"], cells["x_m"], cells["M1"])
         assert got == ("4", "wheeled", "7", "-7")
         assert cells["H1"] == "NaN"  # a neuron this controller lacks
-        assert len(list(spool.directory.iterdir())) == 2 * 3  # CSV, state, segment index
+        # The two newest CSV parts; the state (and segment index) of the newest only.
+        assert len(list(spool.directory.iterdir())) == 2 + 2
         assert len(spool) == 8
         # The download is a trace file: robot.Trace reads it back with the same columns.
         path = tmp_path / "download.csv"
@@ -338,7 +339,9 @@ def test_coalesce_keeps_the_latest_value_of_each_control() -> None:
 
 
 def test_trace_stream_reads_the_rows_recorded_when_asked(tmp_path) -> None:
-    spool = TraceSpool(columns=("run", "time_s", "mode", "x_m"), part_rows=100, directory=tmp_path)
+    spool = TraceSpool(
+        columns=("run", "time_s", "mode", "x_m"), part_rows=100, directory=tmp_path, csv_parts=2
+    )
     trace = toy_trace(300)
     spool.write(trace.copy(0, 250))
     size, chunks = spool.stream_csv(chunk_bytes=1000)

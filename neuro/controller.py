@@ -355,11 +355,14 @@ class Controller:
     @property
     def name(self) -> str:
         """The kind's label, the modules removed and the number of edits
-        (``"network without VRN+CPG, 2 edits"``)."""
-        removed = f" without {'+'.join(sorted(self.without))}" if self.without else ""
+        (``"network without CPG+VRN, 2 edits"``, ``"network without CPG and MRC memory"``)."""
         n = self.edits
         edited = "" if n == 0 else f", {n} edit{'s' if n > 1 else ''}"
-        return KINDS[self.kind] + removed + edited
+        if not self.without:
+            return KINDS[self.kind] + edited
+        removed = "+".join(sorted(self.without))
+        memory = "" if self.mrc_memory else " and MRC memory"
+        return f"{KINDS['network']} without {removed}{memory}{edited}"
 
     @property
     def neurons(self) -> tuple[str, ...]:

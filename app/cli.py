@@ -57,6 +57,13 @@ def _positive(text: str) -> int:
     return value
 
 
+def _batch_trials(text: str) -> int:
+    value = _positive(text)
+    if not 3 <= value <= 1024:
+        raise argparse.ArgumentTypeError(f"must be in 3..1024: {value}")
+    return value
+
+
 def _connections(text: str) -> int:
     value = _positive(text)
     if value > 1000:
@@ -247,6 +254,98 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"wall-clock seconds of the lab server benchmark, {low:g}..{high:g} "
         "(default %(default)s)",
     )
+    bench.add_argument(
+        "--batch-trials",
+        type=_batch_trials,
+        default=60,
+        help="corner trials of the batched-engine benchmark, 3..1024, a third per controller "
+        "(default %(default)s)",
+    )
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="seeded trials over a grid of weights, biases, controllers, wheels, mechanics "
+        "and corner angles (batched; here or on a Ray cluster)",
+        description="Run every trial of a grid (see the README's Sweeps section): results "
+        "go to OUT/results.parquet, one row per trial; the table does not depend on the "
+        "engine or the workers.",
+    )
+    sweep.add_argument("experiment", metavar="EXPERIMENT", help="corner or avoidance")
+    sweep.add_argument(
+        "--weight",
+        action="append",
+        metavar="SRC>TGT=V1,V2,...",
+        help="a weight axis: the synapse from SRC to TGT (H1>H1: H1's self connection) takes "
+        "each value, listed or as lo:hi:n; repeatable",
+    )
+    sweep.add_argument(
+        "--bias",
+        action="append",
+        metavar="NEURON=V1,V2,...",
+        help="a bias axis (as --weight); repeatable",
+    )
+    sweep.add_argument(
+        "--controller",
+        default=None,
+        help="controllers, comma-separated: network, no-memory, braitenberg (default network; "
+        "weights and biases apply to the networks, braitenberg runs once per other setting)",
+    )
+    sweep.add_argument(
+        "--wheels", default=None, help="wheel models, comma-separated (default friction)"
+    )
+    sweep.add_argument(
+        "--mechanics", default=None, help="lab and/or paper, comma-separated (default lab)"
+    )
+    sweep.add_argument(
+        "--angles",
+        default=None,
+        help="corner angles in degrees, comma-separated, 10..170 (default 90)",
+    )
+    sweep.add_argument(
+        "--trials", type=_positive, default=20, help="trials per grid point (default %(default)s)"
+    )
+    sweep.add_argument(
+        "--seconds",
+        default=None,
+        help="trial length, simulated s (default: the experiment's, 20 for a corner trial)",
+    )
+    sweep.add_argument(
+        "--network",
+        metavar="FILE",
+        default=None,
+        help="a network file (neuro.save) in place of the built-in network",
+    )
+    sweep.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help="local (this process, physics in threads) or ray (default %(default)s)",
+    )
+    sweep.add_argument(
+        "--address",
+        default=None,
+        help="the Ray cluster to join: HOST:PORT of its head, or auto (default: start a local one)",
+    )
+    sweep.add_argument(
+        "--workers",
+        type=_positive,
+        default=None,
+        help="local: physics threads (default the cores); ray: tasks at once (default the "
+        "cluster's CPUs)",
+    )
+    sweep.add_argument(
+        "--out",
+        type=_folder,
+        required=True,
+        help="folder of results.parquet, summary.csv/.md and figures/",
+    )
+    sweep.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in --out: the trials already there are skipped",
+    )
+    sweep.add_argument("--yes", action="store_true", help="allow a grid of more than 20,000 trials")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -328,6 +427,7 @@ def _bench(args: argparse.Namespace) -> None:
     from robot import bench as loop_bench
 
     loops = [loop_bench.measure(w, args.seconds) for w in robot.WHEEL_MODELS]
+    batched = loop_bench.measure_batch(args.batch_trials)
     logging.getLogger("viser").setLevel(logging.WARNING)
     from app import bench as lab_bench
 
@@ -345,6 +445,7 @@ def _bench(args: argparse.Namespace) -> None:
             "machine": machine,
             "loop": [r.as_dict() for r in loops],
             "lab": [r.as_dict() for r in labs],
+            "batch": batched.as_dict(),
         }
         print(json.dumps(report, indent=2))
         return
@@ -355,6 +456,46 @@ def _bench(args: argparse.Namespace) -> None:
     print(loop_bench.format_table(loops))
     print("\nLab server with one headless websocket client:")
     print(lab_bench.format_table(labs))
+    print(
+        "\nBatched corner trials (robot.batch: one model, N MjData, physics in threads) against "
+        "bare mj_step on copies of the same trials:"
+    )
+    print(loop_bench.format_batch(batched))
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    workers = args.workers
+    if args.engine == "local" and workers is not None:
+        workers, note = cap_jobs(workers, available_cores())
+        if note is not None:
+            print(f"trisphere: note: {note.replace('--jobs', '--workers')}", file=sys.stderr)
+    from experiments.sweep import SweepError, sweep
+
+    try:
+        df = sweep(
+            args.experiment,
+            weights=args.weight,
+            biases=args.bias,
+            controllers=args.controller,
+            wheels=args.wheels,
+            mechanics=args.mechanics,
+            angles=args.angles,
+            trials=args.trials,
+            seconds=args.seconds,
+            network=args.network,
+            engine=args.engine,
+            address=args.address,
+            workers=workers,
+            out=args.out,
+            resume=args.resume,
+            yes=args.yes,
+            progress=not args.quiet,
+        )
+    except SweepError as exc:  # bad input: one line, exit 2, nothing written
+        print(f"trisphere: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    out = Path(args.out)
+    print(f"results: {out / 'results.parquet'} ({len(df)} trials); summary: {out / 'summary.md'}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -364,7 +505,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        {"serve": _serve, "run": _run, "bench": _bench}[args.command](args)
+        {"serve": _serve, "run": _run, "bench": _bench, "sweep": _sweep}[args.command](args)
     except KeyboardInterrupt:
         return 130
     except AddressError as exc:

@@ -47,6 +47,7 @@ from experiments import ablation, corner, fig3, fig4
 from experiments.parallel import default_jobs
 from experiments.report import Section, table, write_section_files
 from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
+from experiments.sweep import sweep
 
 EXPERIMENTS: tuple[str, ...] = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
 
@@ -243,5 +244,6 @@ __all__ = [
     "Result",
     "Section",
     "run",
+    "sweep",
     "write",
 ]

@@ -87,3 +87,116 @@ def format_table(results: list[LoopBench]) -> str:
             f"{r.loop_us_per_period:.0f} |"
         )
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- batch
+BATCH_TRIALS = 60
+"""Corner trials of the batch benchmark (a third per controller kind)."""
+BARE_EVERY = 5
+"""The batch benchmark times bare ``mj_step`` on a copy of one trial every this many periods."""
+
+
+@dataclass(frozen=True)
+class BatchBench:
+    """The batched engine (:mod:`robot.batch`) on corner trials against bare ``mj_step``.
+
+    ``steps_per_s`` is the batch's physics steps (trials x substeps, summed over its control
+    periods) per wall-clock second, setup and measures included; ``bare_steps_per_s`` is one
+    thread's ``mj_step`` on copies of the batch's own trials, sampled as it runs; ``ratio``
+    is ``steps_per_s / (cores * bare_steps_per_s)`` (1.0 = every core steps physics all the
+    time). ``cpu_ratio`` is the same in CPU time (bare CPU per step over the batch's CPU per
+    step): what the batch's own work costs, whatever else runs on the machine, which
+    ``load_average`` (1 min, before the run) shows.
+    """
+
+    trials: int
+    cores: int
+    seconds_per_trial: float
+    wall_s: float
+    steps_per_s: float
+    trials_per_s: float
+    bare_steps_per_s: float
+    ratio: float
+    cpu_ratio: float
+    load_average: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+def measure_batch(
+    trials: int = BATCH_TRIALS,
+    seconds: float = 20.0,
+    angle: float = 90.0,
+    threads: int | None = None,
+) -> BatchBench:
+    """Run ``trials`` corner trials (:func:`robot.batch.run_corner_batch`, the three
+    controller kinds in turn, up to ``seconds`` each) as one batch and time them."""
+    import os
+
+    import neuro
+    from robot import batch
+
+    if trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    cores = threads or batch.default_threads()
+    kinds = tuple(neuro.KINDS)
+    specs = [
+        batch.CornerSpec(kind=kinds[i % len(kinds)], angle=angle, index=i // len(kinds),
+                         seconds=seconds)
+        for i in range(trials)
+    ]  # fmt: skip
+    model = batch.compiled(specs[0].model_key)
+    scratch = mujoco.MjData(model.model)
+    bare = {"steps": 0, "wall": 0.0, "cpu": 0.0}
+    spent = {"wall": 0.0, "cpu": 0.0, "steps": 0, "period": 0}
+
+    def sample(b: batch.Batch) -> None:
+        w0, c0 = time.perf_counter(), time.process_time()
+        spent["steps"] += b.physics_steps
+        spent["period"] += 1
+        if spent["period"] % BARE_EVERY == 0:
+            i = spent["period"] // BARE_EVERY % b.n
+            mujoco.mj_copyData(scratch, model.model, b._datas[i])
+            w1, c1 = time.perf_counter(), time.process_time()
+            mujoco.mj_step(model.model, scratch, nstep=b.substeps)
+            # Weighted by the trials stepped in this period, as the batch's steps are.
+            bare["wall"] += (time.perf_counter() - w1) * b.n
+            bare["cpu"] += (time.process_time() - c1) * b.n
+            bare["steps"] += b.substeps * b.n
+        spent["wall"] += time.perf_counter() - w0
+        spent["cpu"] += time.process_time() - c0
+
+    load = os.getloadavg()[0]
+    w0, c0 = time.perf_counter(), time.process_time()
+    batch.run_corner_batch(specs, threads=cores, each_step=sample)
+    wall = time.perf_counter() - w0 - spent["wall"]
+    cpu = time.process_time() - c0 - spent["cpu"]
+    steps_per_s = spent["steps"] / wall
+    bare_per_s = bare["steps"] / bare["wall"]
+    return BatchBench(
+        trials=trials,
+        cores=cores,
+        seconds_per_trial=seconds,
+        wall_s=wall,
+        steps_per_s=steps_per_s,
+        trials_per_s=trials / wall,
+        bare_steps_per_s=bare_per_s,
+        ratio=steps_per_s / (cores * bare_per_s),
+        cpu_ratio=(bare["cpu"] / bare["steps"]) / (cpu / spent["steps"]),
+        load_average=load,
+    )
+
+
+def format_batch(r: BatchBench) -> str:
+    """A markdown table of one :func:`measure_batch` result."""
+    return "\n".join(
+        [
+            "| trials | cores | batch steps/s | bare mj_step steps/s | ratio | CPU ratio "
+            "| trials/s | wall s | load avg |",
+            "|---|---|---|---|---|---|---|---|---|",
+            f"| {r.trials} | {r.cores} | {r.steps_per_s:,.0f} | {r.bare_steps_per_s:,.0f} | "
+            f"{r.ratio:.3f} | {r.cpu_ratio:.3f} | {r.trials_per_s:.2f} | {r.wall_s:.1f} | "
+            f"{r.load_average:.2f} |",
+        ]
+    )

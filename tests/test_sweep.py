@@ -1,0 +1,247 @@
+"""experiments.sweep and `trisphere sweep`: grids, seeds, identical tables for any engine and
+any number of workers, resume, outputs, bad input (one line, exit 2, nothing written), Ray."""
+
+from __future__ import annotations
+
+import importlib
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from app.cli import main
+from robot import measure
+
+sw = importlib.import_module("experiments.sweep")  # experiments.sweep is also the function
+
+TINY = {
+    "weights": {"H1>H1": [2.0, 5.4], "H1>H2": "-3.55,-1"},
+    "controllers": "network,braitenberg",
+    "angles": [60, 90],
+    "trials": 2,
+    "seconds": 1.5,
+    "progress": False,
+}
+"""(4 weight cells x 2 angles + 2 baseline cells) x 2 trials = 20 short trials."""
+
+
+@pytest.fixture(scope="module")
+def tiny() -> pd.DataFrame:
+    return sw.sweep("corner", workers=2, **TINY)
+
+
+# ----------------------------------------------------------------------- axes and grids
+def test_axis_syntax():
+    assert sw.parse_weight("H1>H1=2,4,5.4") == (("H1", "H1"), (2.0, 4.0, 5.4))
+    assert sw.parse_weight(" H1 > H2 = -6:-1:3") == (("H1", "H2"), (-6.0, -3.5, -1.0))
+    assert sw.parse_bias("H3=0.5") == ("H3", (0.5,))
+    assert sw.parse_values("0:1:11")[3] == 0.3  # printed values, not 0.30000000000000004
+    for bad, message in [
+        ("H1H1=1", "expected SRC>TGT"),
+        ("H1>H1=", "no values"),
+        ("H1>H1=1,x", "not a number"),
+        ("H1>H1=1,nan", "finite"),
+        ("H1>H1=1,1", "repeat"),
+        ("H1>H1=0:1", "lo:hi:n"),
+        ("H1>H1=0:1:0", "1..1000"),
+        ("H1>H1=0:1:2.5", "whole number"),
+    ]:
+        with pytest.raises(sw.SweepError, match=message):
+            sw.parse_weight(bad)
+    with pytest.raises(sw.SweepError, match="expected NEURON="):
+        sw.parse_bias("H3")
+
+
+def test_grid_order_columns_and_baseline():
+    grid = sw.make_grid("corner", **{k: v for k, v in TINY.items() if k != "progress"})
+    conds = grid.conditions()
+    assert len(conds) == 4 * 2 + 2 and grid.size == 20
+    # The last axis varies fastest; braitenberg has no weight axes.
+    assert [c.weights for c in conds[:2]] == [
+        ((("H1", "H1"), 2.0), (("H1", "H2"), -3.55)),
+        ((("H1", "H1"), 2.0), (("H1", "H2"), -1.0)),
+    ]
+    assert conds[-1].controller == "braitenberg" and conds[-1].weights == ()
+    assert len({c.id for c in conds}) == len(conds)
+    cols = grid.columns(conds[-1])
+    assert math.isnan(cols["w:H1>H1"]) and cols["angle_deg"] == 90.0
+    # The paper's weights are the base values marked on the heat maps.
+    assert [(a[0], a[2]) for a in grid.axes()][:2] == [("w:H1>H1", 5.4), ("w:H1>H2", -3.55)]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"weights": ["H1>H99=1"]}, "no neuron 'H99'"),
+        ({"weights": ["H1>H9=1"]}, "no synapse H1 -> H9"),
+        ({"weights": ["H1>H1=1"], "controllers": "no-memory"}, "no synapse H1 -> H1"),
+        ({"biases": ["H1=1"], "controllers": "braitenberg"}, "no weights or biases"),
+        ({"biases": ["I1=1"]}, "I1 is an input"),
+        ({"weights": ["H1>H1=1", "H1>H1=2"]}, "given twice"),
+        ({"controllers": "network,robot"}, "unknown controller 'robot'"),
+        ({"wheels": "tracks"}, "unknown wheel model"),
+        ({"mechanics": "lab,lab"}, "repeat"),
+        ({"angles": "90,200"}, "10..170"),
+        ({"trials": 0}, "trials must be"),
+        ({"seconds": 0}, "seconds must be"),
+        ({"weights": ["H1>H1=0:8:200", "H1>H2=-8:0:200"]}, "add --yes"),
+        ({"network": "no/such/file.toml"}, "--network"),
+    ],
+)
+def test_bad_grids_are_refused_with_one_clear_message(kwargs, message):
+    with pytest.raises(sw.SweepError, match=message):
+        sw.make_grid("corner", **kwargs)
+
+
+def test_a_big_grid_runs_with_yes_and_unknown_experiments_are_refused():
+    grid = sw.make_grid("corner", weights=["H1>H1=0:8:200", "H1>H2=-8:0:200"], yes=True)
+    assert grid.size == 200 * 200 * 20
+    with pytest.raises(sw.SweepError, match="unknown experiment"):
+        sw.make_grid("maze")
+
+
+# ----------------------------------------------------------------------- results
+def test_the_table_has_a_row_per_trial_with_every_parameter(tiny):
+    assert len(tiny) == 20
+    for column in ("experiment", "condition", "controller", "wheels", "mechanics", "angle_deg",
+                   "seconds", "w:H1>H1", "w:H1>H2", "index", "seed", "escaped", "single_turn",
+                   "error"):  # fmt: skip
+        assert column in tiny.columns
+    assert tiny["error"].isna().all()
+    assert tiny.groupby("condition").size().eq(2).all()
+
+
+def test_seeds_come_from_condition_and_index_alone(tiny):
+    """Every weight cell meets the same starts (common random numbers), and the cell of the
+    paper's weights is corner_trial itself, trial for trial."""
+    net = tiny[tiny["controller"] == "network"]
+    assert net.groupby(["angle_deg", "index"])["seed"].nunique().eq(1).all()
+    assert net.groupby(["angle_deg", "index"])["start_x_m"].nunique().eq(1).all()
+    paper = net[(net["w:H1>H1"] == 5.4) & (net["w:H1>H2"] == -3.55)]
+    for row in paper.to_dict("records"):
+        ref = measure.corner_trial("network", row["angle_deg"], row["index"], seconds=1.5)
+        for key, value in ref.row().items():
+            assert row[key] == value or (value != value and row[key] != row[key]), key
+
+
+def test_identical_table_for_any_workers_and_batch_size(tiny):
+    one = sw.sweep("corner", workers=1, batch_size=3, **TINY)
+    pd.testing.assert_frame_equal(one, tiny)
+
+
+def test_resume_skips_what_is_there_and_ends_with_the_same_table(tmp_path, tiny, monkeypatch):
+    out = tmp_path / "s"
+    first = sw.sweep("corner", out=out, **TINY | {"trials": 1})
+    assert len(first) == 10
+    with pytest.raises(sw.SweepError, match="add --resume"):
+        sw.sweep("corner", out=out, **TINY)
+    ran = []
+    real = sw.CornerSweep.run
+
+    def counting(self, specs, threads=None, on_done=None):
+        ran.extend(s.index for s in specs)
+        return real(self, specs, threads, on_done)
+
+    monkeypatch.setattr(sw.CornerSweep, "run", counting)
+    again = sw.sweep("corner", out=out, resume=True, **TINY)
+    assert sorted(set(ran)) == [1] and len(ran) == 10  # only trial 1 of each condition ran
+    pd.testing.assert_frame_equal(again, tiny)
+    # On disk: the same table, read back by pandas as one dataset.
+    disk = pd.read_parquet(out / "results.parquet")
+    assert len(disk) == 20 and set(disk.columns) == set(tiny.columns)
+    # A resume with nothing left to do runs nothing and returns the table.
+    ran.clear()
+    pd.testing.assert_frame_equal(sw.sweep("corner", out=out, resume=True, **TINY), tiny)
+    assert ran == []
+    # Results of another grid are refused.
+    with pytest.raises(sw.SweepError, match="another grid"):
+        sw.sweep("corner", out=out, resume=True, **TINY | {"weights": {"H2>H2": [1.0, 2.0]}})
+
+
+def test_outputs_summary_and_heat_maps(tmp_path):
+    out = tmp_path / "o"
+    sw.sweep("corner", out=out, **TINY)
+    summary = pd.read_csv(out / "summary.csv")
+    assert len(summary) == 10 and (summary["n"] == 2).all()
+    assert {"single_turn_rate", "single_turn_low", "escaped_count"} <= set(summary.columns)
+    assert "| w:H1>H1 |" in (out / "summary.md").read_text()
+    for name in ("sweep_single_turn", "sweep_escaped"):
+        for ext in ("png", "svg"):
+            assert (out / "figures" / f"{name}.{ext}").stat().st_size > 1000
+    assert (out / "sweep.json").exists()
+
+
+def test_a_store_part_is_written_whole_and_a_trial_is_counted_once(tmp_path, tiny):
+    store = sw.Store(tmp_path)
+    part = tiny.head(4)
+    store.write(part, {"code": "x"})
+    store.write(part, {"code": "x"})  # the same batch again: the same file, no duplicates
+    store.write(tiny.iloc[2:6], {"code": "x"})  # overlapping rows: counted once
+    assert len(store.parts()) == 2
+    assert not list((tmp_path / "results.parquet").glob(".*"))
+    back = store.read()
+    assert len(back) == 6
+    np.testing.assert_array_equal(back["seed"], tiny["seed"].iloc[:6])
+
+
+# ----------------------------------------------------------------------- command line
+def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "never"
+    cases = [
+        ["--weight", "H1>H99=1,2"],
+        ["--weight", "H1H1=1"],
+        ["--weight", "H1>H1=0:10:200", "--weight", "H1>H2=0:-10:200"],
+        ["--controller", "brain"],
+        ["--engine", "ray", "--address", "127.0.0.1:1"],
+        ["--engine", "spark"],
+        ["--trials", "0"],
+        ["--workers", "0"],
+        ["--controller", ","],
+        ["--angles", "90,90"],
+        ["--seconds", "inf"],
+    ]
+    for extra in cases:
+        with pytest.raises(SystemExit) as exc:
+            main(["sweep", "corner", "--out", str(out), *extra])
+        assert exc.value.code == 2, extra
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "error" in err, (extra, err)
+        assert not out.exists(), extra
+
+
+def test_cli_runs_a_sweep(tmp_path, capsys):
+    out = tmp_path / "cli"
+    argv = ["sweep", "corner", "--out", str(out), "--weight", "H1>H1=3,5.4", "--trials", "1",
+            "--seconds", "1", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    assert "results:" in capsys.readouterr().out
+    df = pd.read_parquet(out / "results.parquet")
+    assert sorted(df["w:H1>H1"]) == [3.0, 5.4]
+    assert main([*argv, "--resume"]) == 0
+
+
+def test_network_file_sweep(tmp_path):
+    import neuro
+
+    path = tmp_path / "mine.toml"
+    neuro.save(neuro.Controller(weights={("H1", "H1"): 4.0}), path)
+    df = sw.sweep("corner", network=path, biases=["H1=0,0.2"], trials=1, seconds=1.0,
+                  progress=False)  # fmt: skip
+    assert set(df["network"]) == {"mine.toml"} and df["network_sha"].str.len().eq(16).all()
+    with pytest.raises(sw.SweepError, match="--network replaces"):
+        sw.make_grid("corner", network=path, controllers="no-memory")
+
+
+# ----------------------------------------------------------------------- Ray
+def test_ray_engine_gives_the_identical_table_and_retries_a_dead_worker(
+    tiny, tmp_path, monkeypatch
+):
+    pytest.importorskip("ray", reason="Ray is not installed (pip install 'trisphere-lab[ray]')")
+    marker = tmp_path / "crashed"
+    monkeypatch.setenv(sw.CRASH_ENV, str(marker))  # the first task's worker dies
+    out = tmp_path / "ray"
+    df = sw.sweep("corner", engine="ray", workers=2, out=out, **TINY)
+    assert marker.exists()  # a worker did die, and its batch was run again
+    pd.testing.assert_frame_equal(df, tiny)
+    assert len(pd.read_parquet(out / "results.parquet")) == len(tiny)

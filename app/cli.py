@@ -258,8 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--batch-trials",
         type=_batch_trials,
         default=60,
-        help="corner trials of the batched-engine benchmark, 3..1024, a third per controller "
-        "(default %(default)s)",
+        help="corner trials of the batched-engine benchmark (a third per controller, up to "
+        "min(--seconds, 20) simulated s each), 3..1024 (default %(default)s)",
     )
 
     sweep = sub.add_parser(
@@ -427,7 +427,7 @@ def _bench(args: argparse.Namespace) -> None:
     from robot import bench as loop_bench
 
     loops = [loop_bench.measure(w, args.seconds) for w in robot.WHEEL_MODELS]
-    batched = loop_bench.measure_batch(args.batch_trials)
+    batched = loop_bench.measure_batch(args.batch_trials, min(args.seconds, 20.0))
     logging.getLogger("viser").setLevel(logging.WARNING)
     from app import bench as lab_bench
 

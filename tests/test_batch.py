@@ -219,3 +219,15 @@ def test_limits_and_bad_input():
         b.step()
     with pytest.raises(ValueError, match="shape"):
         b.retire(np.array([True, True]))
+
+
+def test_the_batch_benchmark_reports_its_figures():
+    """`trisphere bench` reports these (speed is measured by the benchmark, never asserted)."""
+    from robot import bench
+
+    r = bench.measure_batch(trials=3, seconds=1.0, threads=2)
+    figures = r.as_dict()
+    for key in ("trials", "cores", "steps_per_s", "trials_per_s", "ratio", "bare_steps_per_s"):
+        assert math.isfinite(figures[key]) and figures[key] > 0, key
+    assert (r.trials, r.cores) == (3, 2)
+    assert "| 3 | 2 |" in bench.format_batch(r)

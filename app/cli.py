@@ -469,7 +469,7 @@ def _sweep(args: argparse.Namespace) -> None:
         workers, note = cap_jobs(workers, available_cores())
         if note is not None:
             print(f"trisphere: note: {note.replace('--jobs', '--workers')}", file=sys.stderr)
-    from experiments.sweep import SweepError, sweep
+    from experiments.sweep import SweepError, SweepFailed, sweep
 
     try:
         df = sweep(
@@ -494,6 +494,9 @@ def _sweep(args: argparse.Namespace) -> None:
     except SweepError as exc:  # bad input: one line, exit 2, nothing written
         print(f"trisphere: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
+    except SweepFailed as exc:  # stopped part-way: what finished is saved
+        print(f"trisphere: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
     out = Path(args.out)
     print(f"results: {out / 'results.parquet'} ({len(df)} trials); summary: {out / 'summary.md'}")
 

@@ -78,6 +78,8 @@ RAY_BATCH = (4, 128)
 RAY_RETRIES = 3
 """Times a Ray task is retried when its worker process dies."""
 RESULTS = "results.parquet"
+MAX_PANELS = 24
+"""Panels of a heat-map figure at most (the summary has every condition)."""
 FORMAT = 1
 """Version of the sweep dataset; the Parquet files carry it in their metadata."""
 META_KEY = b"trisphere.sweep"
@@ -90,6 +92,11 @@ class SweepError(ValueError):
     """Bad input to a sweep: a malformed axis, an unknown neuron or synapse, an empty grid,
     a grid over :data:`TRIAL_LIMIT`, an unreachable cluster, results of another grid in the
     output folder. Raised before anything is written or run."""
+
+
+class SweepFailed(RuntimeError):
+    """A sweep stopped part-way (a Ray task failed after its retries); what finished is on disk
+    and ``resume`` continues from there."""
 
 
 # --------------------------------------------------------------------------- axes
@@ -747,7 +754,14 @@ def _run_ray(grid, tasks, workers, address, on_rows, bar) -> None:
                 pending[ref] = task
             done, _ = ray.wait(list(pending), num_returns=1)
             task = pending.pop(done[0])
-            rows, theirs = ray.get(done[0])
+            try:
+                rows, theirs = ray.get(done[0])
+            except ray.exceptions.RayError as exc:
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise SweepFailed(
+                    f"a Ray task failed after {RAY_RETRIES} retries ({type(exc).__name__}: "
+                    f"{first[:200]}); the finished batches are saved, --resume continues"
+                ) from exc
             if theirs != mine:
                 raise SweepError(
                     f"a Ray worker runs other code (fingerprint {theirs}, here {mine}): install "
@@ -924,21 +938,24 @@ def summarize(df: pd.DataFrame, grid: Grid) -> pd.DataFrame:
     """One row per condition: its parameters, ``n``, the errors, each rate with its count and
     Wilson 95 % interval, and each mean (``escape_time_s`` over the escaped trials)."""
     runner = grid.runner
+    groups = dict(tuple(df.groupby("condition", sort=False))) if len(df) else {}
+    empty = df.iloc[:0]
     out = []
     for cond in grid.conditions():
-        sel = df[df["condition"] == cond.id]
+        sel = groups.get(cond.id, empty)
+        n = len(sel)
         row = grid.columns(cond)
-        row["n"] = len(sel)
+        row["n"] = n
         row["errors"] = int(sel["error"].notna().sum()) if "error" in sel else 0
         for rate in runner.rates:
-            k = int(sel[rate].sum()) if len(sel) else 0
-            low, high = stats.wilson(k, len(sel))
+            k = int(sel[rate].sum()) if n else 0
+            low, high = stats.wilson(k, n)
             row[f"{rate}_count"] = k
-            row[f"{rate}_rate"] = k / len(sel) if len(sel) else math.nan
+            row[f"{rate}_rate"] = k / n if n else math.nan
             row[f"{rate}_low"], row[f"{rate}_high"] = low, high
         for mean in runner.means:
-            values = sel[mean]
-            if mean == "escape_time_s":
+            values = sel[mean] if n else pd.Series(dtype=float)
+            if mean == "escape_time_s" and n:
                 values = values[sel["escaped"].astype(bool)]
             row[f"{mean}_mean"] = float(values.mean()) if len(values) else math.nan
         out.append(row)
@@ -1000,15 +1017,16 @@ def heatmaps(df: pd.DataFrame, grid: Grid) -> dict[str, Any]:
     summary = summary[summary[x_col].notna()]
     facets = list(summary.groupby(facet_cols, dropna=False, sort=False).groups)
     facets = [f if isinstance(f, tuple) else (f,) for f in facets]
+    shown = facets[:MAX_PANELS]
     out = {}
     for metric in runner.heat:
         is_rate = metric in runner.rates
         value = f"{metric}_rate" if is_rate else f"{metric}_mean"
-        ncol = min(3, len(facets))
-        nrow = math.ceil(len(facets) / ncol)
+        ncol = min(3, len(shown))
+        nrow = math.ceil(len(shown) / ncol)
         fig = new_figure(4.6 * ncol, 3.9 * nrow)
         panels = fig.subplots(nrow, ncol, squeeze=False)
-        for k, facet in enumerate(facets):
+        for k, facet in enumerate(shown):
             ax = panels[k // ncol][k % ncol]
             sel = summary
             for col, v in zip(facet_cols, facet, strict=True):
@@ -1098,6 +1116,7 @@ __all__ = [
     "Grid",
     "Store",
     "SweepError",
+    "SweepFailed",
     "check_address",
     "code_fingerprint",
     "heatmaps",

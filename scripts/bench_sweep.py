@@ -1,0 +1,114 @@
+"""Sweep throughput: the corner set batched, and scaling with workers, local and on Ray.
+
+    .venv/bin/python scripts/bench_sweep.py                 # everything (about 6-10 min on 2 cores)
+    .venv/bin/python scripts/bench_sweep.py --skip-ray --corner-trials 20
+
+1. The corner set of `trisphere run corner` (3 controllers x 60/90/120 deg x --corner-trials
+   trials, 20 s each at most) as one sweep on the local engine with every core: wall time,
+   trials/s, CPU time.
+2. Scaling: --scaling-trials trials per controller at 90 deg with 1 and 2 local physics threads,
+   and on a local Ray cluster with 1 and 2 workers (Ray's start-up, about 10 s, reported apart).
+
+Every figure is wall-clock time on this machine as it is; the 1-minute load average before each
+run says how busy it was. The tables are checked to be identical across runs (they must be:
+seeds come from the trial's condition and index alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import pandas as pd  # noqa: E402
+
+from experiments.sweep import sweep  # noqa: E402
+from robot.batch import default_threads  # noqa: E402
+
+CONTROLLERS = "network,no-memory,braitenberg"
+
+
+def timed(**kw) -> tuple[pd.DataFrame, dict]:
+    load = os.getloadavg()[0]
+    w0, c0 = time.perf_counter(), time.process_time()
+    df = sweep("corner", progress=False, **kw)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    return df, {"trials": len(df), "wall_s": wall, "trials_per_s": len(df) / wall,
+                "cpu_s_this_process": cpu, "load_before": load}  # fmt: skip
+
+
+def ray_start_seconds(workers: int) -> float:
+    import ray
+
+    t0 = time.perf_counter()
+    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+             configure_logging=False)  # fmt: skip
+    ray.get(ray.remote(lambda: 0).remote())
+    elapsed = time.perf_counter() - t0
+    ray.shutdown()
+    return elapsed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--corner-trials", type=int, default=100)
+    ap.add_argument("--scaling-trials", type=int, default=20)
+    ap.add_argument("--skip-ray", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    cores = default_threads()
+    report: dict = {"machine": {"cpus": os.cpu_count(), "cores_here": cores,
+                                "python": platform.python_version()}}  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        _, report["corner_set"] = timed(
+            controllers=CONTROLLERS, angles=[60, 90, 120], trials=args.corner_trials,
+            workers=cores, out=Path(tmp) / "corner",
+        )  # fmt: skip
+    runs = {}
+    tables = []
+    small = {"controllers": CONTROLLERS, "angles": [90], "trials": args.scaling_trials}
+    for workers in (1, 2):
+        df, runs[f"local, {workers} thread(s)"] = timed(workers=workers, **small)
+        tables.append(df)
+    if not args.skip_ray:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print("ray is not installed: skipping the Ray runs", file=sys.stderr)
+        else:
+            for workers in (1, 2):
+                start = ray_start_seconds(workers)
+                df, fig = timed(engine="ray", workers=workers, **small)
+                fig["ray_start_s"] = start
+                fig["trials_per_s_after_start"] = fig["trials"] / max(1e-9, fig["wall_s"] - start)
+                runs[f"ray, {workers} worker(s)"] = fig
+                tables.append(df)
+    for df in tables[1:]:
+        pd.testing.assert_frame_equal(df, tables[0])
+    report["scaling"] = runs
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    c = report["corner_set"]
+    print(f"machine: {report['machine']}")
+    print(f"\ncorner set ({c['trials']} trials, {cores} threads): {c['wall_s']:.1f} s, "
+          f"{c['trials_per_s']:.2f} trials/s, load before {c['load_before']:.2f}")  # fmt: skip
+    print("\n| engine | trials | wall s | trials/s | Ray start s | trials/s after start | load |")
+    print("|---|---|---|---|---|---|---|")
+    for name, r in runs.items():
+        start = f"{r['ray_start_s']:.1f}" if "ray_start_s" in r else "-"
+        after = r.get("trials_per_s_after_start", r["trials_per_s"])
+        print(f"| {name} | {r['trials']} | {r['wall_s']:.1f} | {r['trials_per_s']:.2f} | "
+              f"{start} | {after:.2f} | {r['load_before']:.2f} |")  # fmt: skip
+    print("\nidentical tables: yes")
+
+
+if __name__ == "__main__":
+    main()

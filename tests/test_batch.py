@@ -231,3 +231,31 @@ def test_the_batch_benchmark_reports_its_figures():
         assert math.isfinite(figures[key]) and figures[key] > 0, key
     assert (r.trials, r.cores) == (3, 2)
     assert "| 3 | 2 |" in bench.format_batch(r)
+
+
+def test_a_dormant_start_opening_on_flat_ground_equals_simulation():
+    """Another arena, start and inputs: the expansion from the closed sphere waits for rest
+    and an upright tilt (the orientation gate), so the rest timer and the filter are exercised."""
+    from robot import Simulation
+
+    key = batch.ModelKey(arena="flat", wheels="rollers")
+    model = batch.compiled(key)
+    poses = [(0.0, 0.0, 0.3), (0.5, -0.2, -1.0)]
+    b = batch.Batch(model, [neuro.Controller(), neuro.Controller()], poses, [4, 5],
+                    max_steps=80, start="dormant", ir_drives_inputs=False)  # fmt: skip
+    sims = [Simulation(arena="flat", wheels="rollers", start="dormant", pose=p, seed=s)
+            for p, s in zip(poses, [4, 5], strict=True)]  # fmt: skip
+    for k in range(80):
+        if k == 10:  # open: I4 1 -> 0
+            b.inputs[:, 3] = 0.0
+            for sim in sims:
+                sim.inputs[3] = 0.0
+        b.step()
+        for sim in sims:
+            sim.step()
+    assert all(sim.mode == "wheeled" for sim in sims)
+    done = b.retire(np.array([True, True]))
+    for f, sim in zip(done, sims, strict=True):
+        for column in batch.COLUMNS:
+            np.testing.assert_array_equal(f.columns[column], sim.trace[column], err_msg=column)
+        np.testing.assert_array_equal(f.qpos, sim.data.qpos)

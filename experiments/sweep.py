@@ -988,9 +988,9 @@ def summary_markdown(summary: pd.DataFrame, grid: Grid, elapsed: float | None = 
         f"# Sweep `{grid.experiment}`",
         "",
         f"{len(summary)} conditions x {grid.trials} trials of {grid.seconds:g} s at most. "
-        "Rates with Wilson 95 % intervals; "
-        + ("time to escape over the escaped trials. " if "escaped" in runner.rates else "")
-        + "Every trial's row is in `results.parquet`.",
+        "Rates with Wilson 95 % intervals"
+        + ("; time to escape over the escaped trials" if "escaped" in runner.rates else "")
+        + ". Every trial's row is in `results.parquet`.",
         "",
         table(header, rows),
     ]

@@ -245,3 +245,16 @@ def test_ray_engine_gives_the_identical_table_and_retries_a_dead_worker(
     assert marker.exists()  # a worker did die, and its batch was run again
     pd.testing.assert_frame_equal(df, tiny)
     assert len(pd.read_parquet(out / "results.parquet")) == len(tiny)
+
+
+@pytest.mark.skipif(not hasattr(measure, "avoidance_run"), reason="no robot.measure.avoidance_run")
+def test_avoidance_sweeps_over_controllers_but_not_weights(tmp_path):
+    df = sw.sweep("avoidance", controllers="network,braitenberg", trials=1, seconds=1.0,
+                  progress=False, out=tmp_path)  # fmt: skip
+    assert list(df["controller"]) == ["network", "braitenberg"]
+    assert df["angle_deg"].isna().all() and "contacts_per_min" in df.columns
+    assert (tmp_path / "summary.md").exists()
+    with pytest.raises(sw.SweepError, match="cannot sweep weights"):
+        sw.make_grid("avoidance", weights=["H1>H1=1"])
+    with pytest.raises(sw.SweepError, match="no corner angles"):
+        sw.make_grid("avoidance", angles="90")

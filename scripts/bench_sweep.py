@@ -4,8 +4,10 @@
     .venv/bin/python scripts/bench_sweep.py --skip-ray --corner-trials 20
 
 1. The corner set of `trisphere run corner` (3 controllers x 60/90/120 deg x --corner-trials
-   trials, 20 s each at most) as one sweep on the local engine with every core: wall time,
-   trials/s, CPU time.
+   trials, 20 s each at most): first through the batched engine alone, one batch per angle
+   (`robot.bench.measure_batch`, which also times bare `mj_step` on copies of the same trials,
+   so it gives the physics floor: the set's physics steps over every core at bare speed), then
+   as one `trisphere sweep` (Parquet, summary and figures included).
 2. Scaling: --scaling-trials trials per controller at 90 deg with 1 and 2 local physics threads,
    and on a local Ray cluster with 1 and 2 workers (Ray's start-up, about 10 s, reported apart).
 
@@ -66,6 +68,19 @@ def main() -> None:
     cores = default_threads()
     report: dict = {"machine": {"cpus": os.cpu_count(), "cores_here": cores,
                                 "python": platform.python_version()}}  # fmt: skip
+    from robot import bench
+
+    per_angle = [bench.measure_batch(3 * args.corner_trials, 20.0, a, cores) for a in (60, 90, 120)]
+    steps = sum(r.steps_per_s * r.wall_s for r in per_angle)
+    bare = sum(r.bare_steps_per_s * r.wall_s for r in per_angle) / sum(r.wall_s for r in per_angle)
+    report["corner_set_engine"] = {
+        "trials": sum(r.trials for r in per_angle),
+        "wall_s": sum(r.wall_s for r in per_angle),
+        "physics_steps": steps,
+        "physics_floor_s": steps / (cores * bare),
+        "ratio": steps / sum(r.wall_s for r in per_angle) / (cores * bare),
+        "per_angle": [r.as_dict() for r in per_angle],
+    }
     with tempfile.TemporaryDirectory() as tmp:
         _, report["corner_set"] = timed(
             controllers=CONTROLLERS, angles=[60, 90, 120], trials=args.corner_trials,
@@ -97,9 +112,18 @@ def main() -> None:
         print(json.dumps(report, indent=2))
         return
     c = report["corner_set"]
+    e = report["corner_set_engine"]
     print(f"machine: {report['machine']}")
-    print(f"\ncorner set ({c['trials']} trials, {cores} threads): {c['wall_s']:.1f} s, "
-          f"{c['trials_per_s']:.2f} trials/s, load before {c['load_before']:.2f}")  # fmt: skip
+    print(f"\ncorner set, batched engine ({e['trials']} trials, {cores} threads): "
+          f"{e['wall_s']:.1f} s; physics {e['physics_steps']:,.0f} steps, floor at bare speed on "
+          f"{cores} cores {e['physics_floor_s']:.1f} s; ratio {e['ratio']:.3f}")  # fmt: skip
+    print(bench.format_batch(per_angle[0]).splitlines()[0])
+    print(bench.format_batch(per_angle[0]).splitlines()[1])
+    for r in per_angle:
+        print(bench.format_batch(r).splitlines()[-1])
+    print(f"\ncorner set, trisphere sweep ({c['trials']} trials, {cores} threads): "
+          f"{c['wall_s']:.1f} s, {c['trials_per_s']:.2f} trials/s, "
+          f"load before {c['load_before']:.2f}")  # fmt: skip
     print("\n| engine | trials | wall s | trials/s | Ray start s | trials/s after start | load |")
     print("|---|---|---|---|---|---|---|")
     for name, r in runs.items():

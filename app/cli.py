@@ -20,7 +20,11 @@ from app.gate import MAX_CONNECTIONS
 LOOPBACK = "127.0.0.1"
 # Listed here so that `trisphere --help` stays fast (the experiments import MuJoCo and
 # matplotlib); tests check them against the experiments package.
-EXPERIMENTS = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
+EXPERIMENTS = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "avoidance", "ablation", "all")
+WHEELS = ("friction", "rollers")
+"""Wheel models (robot.WHEEL_MODELS)."""
+MECHANICS = ("lab", "paper")
+"""Mechanics (robot.MECHANICS)."""
 SECONDS_SCALE_RANGE = (0.01, 100.0)
 """Valid --seconds-scale values (experiments.SECONDS_SCALE_RANGE)."""
 MAX_TRIALS = 10_000
@@ -124,6 +128,26 @@ def _angles(text: str) -> tuple[float, ...]:
     return angles
 
 
+def _wheels(text: str) -> tuple[str, ...]:
+    names = tuple(WHEELS) if text.strip() == "both" else tuple(t.strip() for t in text.split(","))
+    for name in names:
+        if name not in WHEELS:
+            raise argparse.ArgumentTypeError(
+                f"unknown wheel model {name[:40]!r}; choose from {', '.join(WHEELS)} or both"
+            )
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"wheel models repeat: {text[:60]}")
+    return names
+
+
+def _mechanics(text: str) -> str:
+    if text not in MECHANICS:
+        raise argparse.ArgumentTypeError(
+            f"unknown mechanics {text[:40]!r}; choose from {', '.join(MECHANICS)}"
+        )
+    return text
+
+
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity where the platform has one)."""
     try:
@@ -216,14 +240,39 @@ def build_parser() -> argparse.ArgumentParser:
         help="worker processes, at most one per core (results do not depend on it)",
     )
     run.add_argument(
-        "--trials", type=_trials, default=None, help=f"trials per condition (1..{MAX_TRIALS})"
+        "--trials",
+        type=_trials,
+        default=None,
+        help=f"trials per condition (1..{MAX_TRIALS}; corner: evaluation trials, default 20; "
+        "avoidance: runs, default 6; ablation: corner trials, default 20)",
+    )
+    run.add_argument(
+        "--tuning-trials",
+        type=_trials,
+        default=None,
+        help="tuning trials of the Braitenberg family per member (corner: per angle and wheel "
+        "model, default 2; avoidance: per wheel model, default 2)",
     )
     run.add_argument(
         "--angles",
         type=_angles,
         default=None,
         help="corner angles in degrees for 'corner', comma-separated, 10..170, at most "
-        f"{MAX_ANGLES} (default 60,90,120)",
+        f"{MAX_ANGLES} (default 45,60,90,120,150)",
+    )
+    run.add_argument(
+        "--wheels",
+        type=_wheels,
+        default=None,
+        help="wheel models, comma-separated, or both: corner and avoidance run each (default "
+        "both), the other experiments the first (default friction)",
+    )
+    run.add_argument(
+        "--mechanics",
+        type=_mechanics,
+        default="lab",
+        help="the robot's mechanics: lab (the tuned model) or paper (legs straight up and "
+        "down, no toe-in, free wheels); fig4c always shows both (default %(default)s)",
     )
     low, high = SECONDS_SCALE_RANGE
     run.add_argument(
@@ -410,6 +459,9 @@ def _run(args: argparse.Namespace) -> None:
         trials=args.trials,
         seconds_scale=args.seconds_scale,
         progress=not args.quiet,
+        wheels=args.wheels,
+        mechanics=args.mechanics,
+        tuning_trials=args.tuning_trials,
         **kwargs,
     )
     print(f"summary: {experiments.write(result, Path(args.out))}")

@@ -12,11 +12,15 @@ fig3       the input schedule of Fig. 3: CPG frequency, M3/M5 phase per sidestep
 fig4a      transformation from dormant: leg angles and body height over time
 fig4b      obstacle avoidance in a corner: trajectory, IR readings, H1/H2 (network and the two
            controllers without memory)
-fig4c      sidestepping to the right: trajectory and leg signals
-corner     many seeded corner trials, the network against the network without MRC memory
-           and the Braitenberg baseline, at 60, 90 and 120 deg: success rate, time to escape,
-           turning episodes, total turning angle, wall contacts, with 95 % intervals and
-           Fisher's exact tests
+fig4c      sidestepping to the right: trajectory and leg signals, the lab's and the paper's
+           mechanics side by side
+corner     many seeded corner trials at 45, 60, 90, 120 and 150 deg on both wheel models, the
+           network against the network without MRC memory and the best member of a
+           Braitenberg family (tuned on seeds of its own): success rate, one-turn escapes, time
+           to escape, turning episodes, total turning angle, wall contacts, with 95 % intervals
+           and one-sided Fisher exact tests of the claim
+avoidance  a minute of autonomous runs in the walled obstacles arena, the same three
+           controllers: contacts per minute (walls, obstacles), area covered, time stuck
 ablation   each module removed in turn; which of five behaviours survive
 all        all of the above, into one ``results.md``
 ========== ==================================================================================
@@ -43,13 +47,29 @@ from typing import Any
 import pandas as pd
 from matplotlib.figure import Figure
 
-from experiments import ablation, corner, fig3, fig4
+import robot
+from experiments import ablation, avoidance, corner, fig3, fig4
 from experiments.parallel import default_jobs
 from experiments.report import Section, table, write_section_files
 from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
 from experiments.sweep import sweep
 
-EXPERIMENTS: tuple[str, ...] = ("fig3", "fig4a", "fig4b", "fig4c", "corner", "ablation", "all")
+EXPERIMENTS: tuple[str, ...] = (
+    "fig3",
+    "fig4a",
+    "fig4b",
+    "fig4c",
+    "corner",
+    "avoidance",
+    "ablation",
+    "all",
+)
+MECHANICS = tuple(robot.MECHANICS)
+"""``lab`` (default) and ``paper``: the mechanics every experiment's robot is built with (Fig. 4c
+always shows both)."""
+WHEELS = tuple(robot.WHEEL_MODELS)
+"""Wheel models: ``corner`` and ``avoidance`` run each one asked for (default both); the other
+experiments run on the first (default friction)."""
 
 SUMMARY = "summary.md"
 """File name of the summary of a single experiment."""
@@ -60,7 +80,7 @@ RESULTS = "results.md"
 @dataclass
 class Result:
     """What :func:`run` measured: one :class:`~experiments.report.Section` per experiment
-    (one, or six for ``"all"``) and the markdown summary of them all.
+    (one, or seven for ``"all"``) and the markdown summary of them all.
 
     ``tables``, ``traces`` and ``figures`` gather every section's by name; ``numbers`` is the
     section's numbers for one experiment, and for ``"all"`` every section's with its name as a
@@ -103,16 +123,52 @@ class Result:
 
 
 def _runners(
-    jobs: int, trials: int | None, seconds_scale: float, progress: bool, angles: Sequence[float]
+    jobs: int,
+    trials: int | None,
+    seconds_scale: float,
+    progress: bool,
+    angles: Sequence[float],
+    wheels: tuple[str, ...] | None,
+    mechanics: str,
+    tuning_trials: int | None,
 ) -> dict[str, Callable[[], Section]]:
+    one = "friction" if wheels is None else wheels[0]
+    both = WHEELS if wheels is None else wheels
+    common = {"mechanics": mechanics}
     return {
-        "fig3": lambda: fig3.run(seconds_scale, progress),
-        "fig4a": lambda: fig4.run_a(seconds_scale),
-        "fig4b": lambda: fig4.run_b(seconds_scale),
-        "fig4c": lambda: fig4.run_c(seconds_scale),
-        "corner": lambda: corner.run(trials, jobs, seconds_scale, progress, angles),
-        "ablation": lambda: ablation.run(trials, jobs, seconds_scale, progress),
+        "fig3": lambda: fig3.run(seconds_scale, progress, wheels=one, **common),
+        "fig4a": lambda: fig4.run_a(seconds_scale, wheels=one, **common),
+        "fig4b": lambda: fig4.run_b(seconds_scale, wheels=one, **common),
+        "fig4c": lambda: fig4.run_c(seconds_scale, wheels=one, **common),
+        "corner": lambda: corner.run(
+            trials,
+            jobs,
+            seconds_scale,
+            progress,
+            angles,
+            wheels=both,
+            tuning_trials=tuning_trials,
+            **common,
+        ),
+        "avoidance": lambda: avoidance.run(
+            trials,
+            jobs,
+            seconds_scale,
+            progress,
+            wheels=both,
+            tuning_trials=tuning_trials,
+            **common,
+        ),
+        "ablation": lambda: ablation.run(
+            trials, jobs, seconds_scale, progress, wheels=one, **common
+        ),
     }
+
+
+def check_mechanics(mechanics: str) -> str:
+    if mechanics not in MECHANICS:
+        raise ValueError(f"unknown mechanics {mechanics!r}; choose from {', '.join(MECHANICS)}")
+    return mechanics
 
 
 def run(
@@ -122,19 +178,28 @@ def run(
     seconds_scale: float = 1.0,
     progress: bool = True,
     angles: Sequence[float] = corner.ANGLES,
+    wheels: Sequence[str] | str | None = None,
+    mechanics: str = "lab",
+    tuning_trials: int | None = None,
 ) -> Result:
     """Run experiment ``name`` headless and return its results (nothing is written).
 
     Args:
         name: one of :data:`EXPERIMENTS`.
-        trials: trials per condition (``corner``: default 100; ``ablation``: corner trials per
-            condition, default 20); ``None`` for the defaults.
-        jobs: worker processes for the trials of ``corner`` and ``ablation``; the results do
-            not depend on it (each trial is seeded from its condition and index).
+        trials: trials per condition (``corner``: evaluation trials, default 20; ``avoidance``:
+            runs, default 6; ``ablation``: corner trials per condition, default 20); ``None``
+            for the defaults.
+        jobs: worker processes for the trials of ``corner``, ``avoidance`` and ``ablation``;
+            the results do not depend on it (each trial is seeded from its condition and index).
         seconds_scale: multiplies every simulated duration (for quick runs and tests), within
             :data:`SECONDS_SCALE_RANGE` (0.01..100).
         progress: show progress bars.
         angles: corner angles (deg) of the ``corner`` experiment.
+        wheels: wheel models (see :data:`WHEELS`); ``None``: both for ``corner`` and
+            ``avoidance``, friction for the others.
+        mechanics: ``"lab"`` or ``"paper"`` (see :data:`MECHANICS`).
+        tuning_trials: tuning trials of the Braitenberg family per member (``corner``: per
+            angle and wheel model, default 2; ``avoidance``: per wheel model, default 2).
 
     Raises:
         ValueError: unknown experiment name or invalid argument, before anything runs.
@@ -145,12 +210,20 @@ def run(
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     if trials is not None and trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
+    if tuning_trials is not None and tuning_trials < 1:
+        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
     seconds_scale = check_seconds_scale(seconds_scale)
     angles = tuple(float(a) for a in angles)
+    if not angles:
+        raise ValueError("angles must name at least one corner angle")
     for a in angles:
         if not 0.0 < a < 180.0:
             raise ValueError(f"corner angles must be in (0, 180) deg, got {a:g}")
-    runners = _runners(jobs, trials, seconds_scale, progress, angles)
+    wheels = None if wheels is None else corner.check_wheels(wheels)
+    mechanics = check_mechanics(mechanics)
+    runners = _runners(
+        jobs, trials, seconds_scale, progress, angles, wheels, mechanics, tuning_trials
+    )
     names = list(runners) if name == "all" else [name]
     sections = []
     for n in names:
@@ -160,7 +233,15 @@ def run(
         section = runners[n]()
         section.seconds = time.perf_counter() - start
         sections.append(section)
-    options = {"jobs": jobs, "trials": trials, "seconds_scale": seconds_scale, "angles": angles}
+    options = {
+        "jobs": jobs,
+        "trials": trials,
+        "seconds_scale": seconds_scale,
+        "angles": angles,
+        "wheels": wheels,
+        "mechanics": mechanics,
+        "tuning_trials": tuning_trials,
+    }
     return Result(name, sections, render(name, sections, **options), options)
 
 
@@ -185,18 +266,24 @@ def render(
     trials: int | None = None,
     seconds_scale: float = 1.0,
     angles: Sequence[float] = corner.ANGLES,
+    wheels: Sequence[str] | None = None,
+    mechanics: str = "lab",
+    tuning_trials: int | None = None,
 ) -> str:
     """The markdown summary of ``sections``."""
     command = (
         f"`trisphere run {name}"
         + (f" --jobs {jobs}" if jobs != 1 else "")
         + (f" --trials {trials}" if trials is not None else "")
+        + (f" --tuning-trials {tuning_trials}" if tuning_trials is not None else "")
         + (f" --seconds-scale {seconds_scale:g}" if seconds_scale != 1.0 else "")
         + (
             " --angles " + ",".join(f"{a:g}" for a in angles)
             if tuple(map(float, angles)) != corner.ANGLES and name in ("corner", "all")
             else ""
         )
+        + (" --wheels " + ",".join(wheels) if wheels is not None else "")
+        + (f" --mechanics {mechanics}" if mechanics != "lab" else "")
         + "`"
     )
     lines = [
@@ -238,6 +325,8 @@ def _anchor(title: str) -> str:
 
 __all__ = [
     "EXPERIMENTS",
+    "MECHANICS",
+    "WHEELS",
     "RESULTS",
     "SECONDS_SCALE_RANGE",
     "SUMMARY",

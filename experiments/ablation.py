@@ -88,12 +88,22 @@ class AblationSpec:
     behaviour: str
     index: int = 0
     seconds_scale: float = 1.0
+    wheels: str = "friction"
+    mechanics: str = "lab"
 
 
 def _manual(spec: AblationSpec, start: str, segments: list[Segment]) -> pd.DataFrame:
     kind, without = CONDITIONS[spec.condition]
     seed = measure.trial_seed(f"ablation/{spec.condition}/{spec.behaviour}", spec.index)
-    sim = make_sim("flat", kind, without=without, start=start, seed=seed)
+    sim = make_sim(
+        "flat",
+        kind,
+        without=without,
+        start=start,
+        seed=seed,
+        wheels=spec.wheels,
+        mechanics=spec.mechanics,
+    )
     return run_schedule(sim, segments)
 
 
@@ -122,6 +132,8 @@ def run_one(spec: AblationSpec) -> dict[str, float]:
             without=without,
             seconds=measure.TRIAL_SECONDS * s,
             keep_trace=False,
+            wheels=spec.wheels,
+            mechanics=spec.mechanics,
         )
         return {"escaped": float(trial.measures.escaped), "episodes": trial.measures.episodes}
     if b == "sidestepping":
@@ -200,12 +212,14 @@ def _cell(behaviour: str, tests: list[dict[str, float]]) -> str:
     return f"legs {r['final_leg_deg']:.0f} deg" + ("" if r["transformed"] else ", not open")
 
 
-def specs(trials: int, seconds_scale: float) -> list[AblationSpec]:
+def specs(
+    trials: int, seconds_scale: float, wheels: str = "friction", mechanics: str = "lab"
+) -> list[AblationSpec]:
     out = []
     for c in CONDITIONS:
         for b in BEHAVIOURS:
             n = trials if b == "obstacle avoidance" else 1
-            out += [AblationSpec(c, b, i, seconds_scale) for i in range(n)]
+            out += [AblationSpec(c, b, i, seconds_scale, wheels, mechanics) for i in range(n)]
     return out
 
 
@@ -218,6 +232,8 @@ def run(
     jobs: int = 1,
     seconds_scale: float = 1.0,
     progress: bool = True,
+    wheels: str = "friction",
+    mechanics: str = "lab",
 ) -> Section:
     """Every condition through every behaviour test; ``trials`` corner trials per condition
     for obstacle avoidance (default :data:`AVOIDANCE_TRIALS`)."""
@@ -225,7 +241,7 @@ def run(
     trials = AVOIDANCE_TRIALS if trials is None else trials
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    todo = specs(trials, seconds_scale)
+    todo = specs(trials, seconds_scale, wheels, mechanics)
     results = run_trials(run_one, todo, jobs, progress, desc="ablation")
     long = frame(
         {

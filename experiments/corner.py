@@ -1,50 +1,58 @@
 """The corner claim: the MRC's memory escapes a corner in one large turn, a controller
 without memory "needs to turn several times ... or sometimes gets stuck".
 
-Two memoryless controllers stand against the network (``neuro.KINDS``): the same network
-without the MRC's recurrent synapses (``"no-memory"``, the memory ablation proper) and the
-Braitenberg baseline (``"braitenberg"``, the paper's "classical Braitenberg control").
+Three controllers per wheel model and corner angle (:mod:`experiments.baselines`): the network,
+the same network without the MRC's recurrent synapses (``"no-memory"``) and the best member of
+the Braitenberg family (``neuro.Braitenberg(gain, bias)`` over :data:`baselines.GRID`), chosen
+per wheel model on tuning trials whose seeds are never used for the evaluation.
 
-Many seeded trials per condition (controller x corner angle), each one
-:func:`robot.measure.corner_trial`: the start distribution, the escape rule, the stuck rule and
-the turning episodes are defined there, once, for the tests, ``scripts/measure_robot.py`` and
-this experiment.
+Every trial is :func:`robot.measure.corner_trial`: the start distribution, the escape rule,
+the stuck rule and the turning episodes are defined there, once, for the tests,
+``scripts/measure_robot.py`` and this experiment.
 
-Intervals: Wilson 95 % for rates, seeded percentile bootstrap 95 % for means; the claim is
-tested with Fisher's exact test per angle and baseline, Bonferroni-corrected over the summary's
-tests (:mod:`experiments.stats`).
+Statistics (:mod:`experiments.stats`): Wilson 95 % intervals for rates, seeded percentile
+bootstrap 95 % intervals for means; the claim is tested per wheel model, angle and baseline
+with a one-sided Fisher exact test (H1: the network escapes in one turn more often), the p
+values Holm-adjusted over the family of those tests.
 """
 
 from __future__ import annotations
 
 import math
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from matplotlib.lines import Line2D
 
-import neuro
-from experiments import stats
+import robot
+from experiments import baselines, stats
+from experiments.baselines import BASELINES, CONTROLLERS
 from experiments.parallel import run_trials
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
 from experiments.schedule import check_seconds_scale
 from robot import measure
 from robot.model import ArenaConfig
 
-ANGLES = (60.0, 90.0, 120.0)
-CONTROLLERS = tuple(neuro.KINDS)
-"""``network``, ``no-memory``, ``braitenberg``."""
-BASELINES = CONTROLLERS[1:]
-TRIALS = 100
+ANGLES = (45.0, 60.0, 90.0, 120.0, 150.0)
+WHEELS = tuple(robot.WHEEL_MODELS)
+TRIALS = 20
+"""Evaluation trials per wheel model, angle and controller. With 20 against 20, a one-sided
+Fisher test reaches p < 0.001 for 18 against 7 one-turn escapes, and the default run of ``all``
+stays within about 15 minutes on two cores."""
+TUNING_TRIALS = 2
+"""Tuning trials per grid member, wheel model and angle (10 per member at the five angles)."""
 SAMPLE_TRAJECTORIES = 8
 """Trials per condition drawn in the trajectory figure."""
 PATH_POINTS = 200
 """Points kept of each trial's path for the figure."""
 OUTCOMES = ("single_turn", "escaped")
-"""The per-trial outcomes compared between the network and each baseline; ``single_turn``
-(escaped with at most one turning episode) is the paper's claim."""
+"""The per-trial outcomes compared between the network and each baseline: ``single_turn``
+(escaped with at most one turning episode) is the paper's claim and the primary family of
+tests; ``escaped`` is secondary."""
+PRIMARY = OUTCOMES[0]
 RATES = ("escaped", "single_turn", "stuck")
 MEANS = (
     ("escape_time_s", True),
@@ -55,6 +63,9 @@ MEANS = (
     ("wall_contacts", False),
 )
 """Means in the summary, and whether each is over the escaped trials only."""
+TUNING_KEYS = (("escaped", False), ("episodes", True), ("escape_time_s", True))
+"""How the best Braitenberg member is chosen on the tuning trials: most escapes, then fewer
+turning episodes per trial, then a shorter mean time to escape (then grid order)."""
 
 
 @dataclass(frozen=True)
@@ -63,104 +74,216 @@ class TrialSpec:
     angle: float
     index: int
     seconds: float = measure.TRIAL_SECONDS
+    wheels: str = "friction"
+    options: tuple[tuple[str, float], ...] = ()
+    stage: str | None = None
+    mechanics: str = "lab"
 
 
 def run_trial(spec: TrialSpec) -> tuple[dict, np.ndarray]:
     """One corner trial (module-level so that worker processes can run it): its table row and
     its path (x, y), thinned to at most about :data:`PATH_POINTS` points."""
-    trial = measure.corner_trial(spec.kind, spec.angle, spec.index, seconds=spec.seconds)
+    trial = measure.corner_trial(
+        spec.kind,
+        spec.angle,
+        spec.index,
+        seconds=spec.seconds,
+        wheels=spec.wheels,
+        options=dict(spec.options),
+        stage=spec.stage,
+        mechanics=spec.mechanics,
+    )
     path = trial.trace.values("x_m", "y_m")
     step = max(1, len(path) // PATH_POINTS)
     return trial.row(), path[::step].copy()
 
 
-def specs(trials: int, angles: Sequence[float], seconds: float) -> list[TrialSpec]:
+def _items(options: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:
+    return tuple(sorted((options or {}).items()))
+
+
+def tuning_specs(
+    grid: Sequence[Mapping[str, float]],
+    trials: int,
+    angles: Sequence[float],
+    wheels: Sequence[str],
+    seconds: float,
+    mechanics: str = "lab",
+) -> list[TrialSpec]:
+    """Every grid member on trials ``0..trials-1`` of the tuning stage (the same starts for
+    every member)."""
     return [
-        TrialSpec(c, float(a), i, seconds)
+        TrialSpec("braitenberg", float(a), i, seconds, w, _items(m), measure.TUNING, mechanics)
+        for w in wheels
+        for m in grid
+        for a in angles
+        for i in range(trials)
+    ]
+
+
+def specs(
+    trials: int,
+    angles: Sequence[float],
+    seconds: float,
+    wheels: Sequence[str] = ("friction",),
+    best: Mapping[str, Mapping[str, float]] | None = None,
+    mechanics: str = "lab",
+) -> list[TrialSpec]:
+    """The evaluation trials: each controller, angle and wheel model; ``best[wheels]`` is the
+    Braitenberg member evaluated (the default member without it)."""
+    best = best or {}
+    return [
+        TrialSpec(
+            c,
+            float(a),
+            i,
+            seconds,
+            w,
+            _items(best.get(w)) if c == "braitenberg" else (),
+            None,
+            mechanics,
+        )
+        for w in wheels
         for a in angles
         for c in CONTROLLERS
         for i in range(trials)
     ]
 
 
-def _select(trials: pd.DataFrame, kind: str, angle: float) -> pd.DataFrame:
-    return trials[(trials["controller"] == kind) & (trials["angle_deg"] == angle)]
+def _select(trials: pd.DataFrame, kind: str, angle: float, wheels: str) -> pd.DataFrame:
+    return trials[
+        (trials["controller"] == kind)
+        & (trials["angle_deg"] == angle)
+        & (trials["wheels"] == wheels)
+    ]
 
 
-def summarize(trials: pd.DataFrame, angles: Sequence[float]) -> pd.DataFrame:
-    """Per condition and metric: rates with Wilson intervals, means with bootstrap intervals
-    (one row per controller, angle and metric)."""
+def tuning_summary(tuning: pd.DataFrame, grid: Sequence[Mapping[str, float]]) -> pd.DataFrame:
+    """One row per wheel model and grid member: its tuning trials' escapes, one-turn escapes,
+    stuck trials, mean turning episodes and mean time to escape, ranked by
+    :data:`TUNING_KEYS` within each wheel model (``rank``, ``chosen``)."""
     out = []
-    for a in angles:
-        for kind in CONTROLLERS:
-            sel = _select(trials, kind, a)
-            key = {"angle_deg": a, "controller": kind}
-            for metric in RATES:
-                k, n = int(sel[metric].sum()), len(sel)
-                low, high = stats.wilson(k, n)
-                out.append(
-                    key
-                    | {
-                        "metric": metric,
-                        "n": n,
-                        "count": k,
-                        "estimate": k / n if n else math.nan,
-                        "ci_low": low,
-                        "ci_high": high,
-                        "interval": "wilson",
-                    }
-                )
-            seed = measure.trial_seed(f"bootstrap/{kind}/{a:g}", 0)
+    for w in dict.fromkeys(tuning["wheels"]):
+        rows = []
+        for m in grid:
+            sel = tuning[
+                (tuning["wheels"] == w)
+                & (tuning["gain"] == m["gain"])
+                & (tuning["bias"] == m["bias"])
+            ]
             ok = sel[sel["escaped"] == 1]
-            for metric, escaped_only in MEANS:
-                rows = ok if escaped_only else sel
-                column = "episodes" if metric == "episodes_escaped" else metric
-                mean, low, high = stats.bootstrap_mean(rows[column].to_numpy(float), seed)
-                out.append(
-                    key
-                    | {
-                        "metric": metric,
-                        "n": len(rows),
-                        "count": math.nan,
-                        "estimate": mean,
-                        "ci_low": low,
-                        "ci_high": high,
-                        "interval": "bootstrap",
-                    }
-                )
+            rows.append(
+                {
+                    "wheels": w,
+                    "gain": m["gain"],
+                    "bias": m["bias"],
+                    "n": len(sel),
+                    "escaped": int(sel["escaped"].sum()),
+                    "single_turn": int(sel["single_turn"].sum()),
+                    "stuck": int(sel["stuck"].sum()),
+                    "episodes": float(sel["episodes"].mean()),
+                    "escape_time_s": float(ok["escape_time_s"].mean()) if len(ok) else math.nan,
+                    "wall_contacts": float(sel["wall_contacts"].mean()),
+                }
+            )
+        out.append(baselines.rank(frame(rows), TUNING_KEYS))
+    return pd.concat(out, ignore_index=True)
+
+
+def best_members(summary: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """The chosen member per wheel model."""
+    chosen = summary[summary["chosen"] == 1]
+    return {r["wheels"]: baselines.options_of(r) for _, r in chosen.iterrows()}
+
+
+def summarize(
+    trials: pd.DataFrame, angles: Sequence[float], wheels: Sequence[str] = ("friction",)
+) -> pd.DataFrame:
+    """Per condition and metric: rates with Wilson intervals, means with bootstrap intervals
+    (one row per wheel model, angle, controller and metric)."""
+    out = []
+    for w in wheels:
+        for a in angles:
+            for kind in CONTROLLERS:
+                sel = _select(trials, kind, a, w)
+                key = {"wheels": w, "angle_deg": a, "controller": kind}
+                for metric in RATES:
+                    k, n = int(sel[metric].sum()), len(sel)
+                    low, high = stats.wilson(k, n)
+                    out.append(
+                        key
+                        | {
+                            "metric": metric,
+                            "n": n,
+                            "count": k,
+                            "estimate": k / n if n else math.nan,
+                            "ci_low": low,
+                            "ci_high": high,
+                            "interval": "wilson",
+                        }
+                    )
+                seed = measure.trial_seed(f"bootstrap/{w}/{kind}/{a:g}", 0)
+                ok = sel[sel["escaped"] == 1]
+                for metric, escaped_only in MEANS:
+                    rows = ok if escaped_only else sel
+                    column = "episodes" if metric == "episodes_escaped" else metric
+                    mean, low, high = stats.bootstrap_mean(rows[column].to_numpy(float), seed)
+                    out.append(
+                        key
+                        | {
+                            "metric": metric,
+                            "n": len(rows),
+                            "count": math.nan,
+                            "estimate": mean,
+                            "ci_low": low,
+                            "ci_high": high,
+                            "interval": "bootstrap",
+                        }
+                    )
     return frame(out)
 
 
-def compare(trials: pd.DataFrame, angles: Sequence[float]) -> pd.DataFrame:
-    """Fisher's exact test of each outcome, network against each baseline, per angle; p
-    Bonferroni-adjusted over every row. ``network_better`` is 1 where the adjusted p is below
-    :data:`stats.ALPHA` and the network's rate is the higher one."""
+def compare(
+    trials: pd.DataFrame, angles: Sequence[float], wheels: Sequence[str] = ("friction",)
+) -> pd.DataFrame:
+    """One-sided Fisher exact tests, network against each baseline, per wheel model, angle and
+    outcome (H1: the network's rate is higher); ``p_adjusted`` is Holm's over the tests of the
+    same outcome (a family: every wheel model, angle and baseline), and ``network_better`` is 1
+    where it is below :data:`stats.ALPHA`."""
     out = []
-    for a in angles:
-        net = _select(trials, "network", a)
-        for base in BASELINES:
-            other = _select(trials, base, a)
-            for outcome in OUTCOMES:
-                k1, n1 = int(net[outcome].sum()), len(net)
-                k2, n2 = int(other[outcome].sum()), len(other)
-                odds, p = stats.fisher(k1, n1, k2, n2)
-                out.append(
-                    {
-                        "angle_deg": a,
-                        "baseline": base,
-                        "outcome": outcome,
-                        "network_count": k1,
-                        "network_n": n1,
-                        "baseline_count": k2,
-                        "baseline_n": n2,
-                        "odds_ratio": odds,
-                        "p_value": p,
-                    }
-                )
+    for w in wheels:
+        for a in angles:
+            net = _select(trials, "network", a, w)
+            for base in BASELINES:
+                other = _select(trials, base, a, w)
+                for outcome in OUTCOMES:
+                    k1, n1 = int(net[outcome].sum()), len(net)
+                    k2, n2 = int(other[outcome].sum()), len(other)
+                    odds, p = stats.fisher(k1, n1, k2, n2, alternative="greater")
+                    out.append(
+                        {
+                            "wheels": w,
+                            "angle_deg": a,
+                            "baseline": base,
+                            "gain": float(other["gain"].iloc[0]) if "gain" in other else math.nan,
+                            "bias": float(other["bias"].iloc[0]) if "bias" in other else math.nan,
+                            "outcome": outcome,
+                            "family": "primary" if outcome == PRIMARY else "secondary",
+                            "network_count": k1,
+                            "network_n": n1,
+                            "baseline_count": k2,
+                            "baseline_n": n2,
+                            "odds_ratio": odds,
+                            "alternative": "greater",
+                            "p_value": p,
+                        }
+                    )
     df = frame(out)
-    df["p_adjusted"] = np.minimum(1.0, df["p_value"] * len(df))
-    better = df["network_count"] / df["network_n"] > df["baseline_count"] / df["baseline_n"]
-    df["network_better"] = ((df["p_adjusted"] < stats.ALPHA) & better).astype(np.int8)
+    df["p_adjusted"] = np.nan
+    for outcome in OUTCOMES:
+        sel = df["outcome"] == outcome
+        df.loc[sel, "p_adjusted"] = stats.holm(df.loc[sel, "p_value"].to_numpy())
+    df["network_better"] = (df["p_adjusted"] < stats.ALPHA).astype(np.int8)
     return df
 
 
@@ -181,59 +304,117 @@ def corner_axes(ax, angle: float) -> None:
     ax.grid(alpha=0.3)
 
 
-def plot_trajectories(trials: pd.DataFrame, paths: list[np.ndarray], angles: Sequence[float]):
-    fig = new_figure(3.6 * len(angles), 3.6 * len(CONTROLLERS))
-    axes = fig.subplots(len(CONTROLLERS), len(angles), squeeze=False)
+def _names(trials: pd.DataFrame, wheels: str) -> dict[str, str]:
+    """Controller labels for one wheel model (the Braitenberg member with its gain and bias)."""
+    out = {}
+    for kind in CONTROLLERS:
+        sel = trials[(trials["controller"] == kind) & (trials["wheels"] == wheels)]
+        opts = (
+            baselines.options_of(sel.iloc[0])
+            if kind == "braitenberg" and len(sel) and "gain" in sel
+            else None
+        )
+        out[kind] = baselines.label(kind, opts)
+    return out
+
+
+def plot_trajectories(
+    trials: pd.DataFrame,
+    paths: list[np.ndarray],
+    angles: Sequence[float],
+    wheels: Sequence[str] = ("friction",),
+):
+    rows = [(w, k) for w in wheels for k in CONTROLLERS]
+    fig = new_figure(2.8 * len(angles), 2.8 * len(rows))
+    axes = fig.subplots(len(rows), len(angles), squeeze=False)
     for j, a in enumerate(angles):
-        for i, kind in enumerate(CONTROLLERS):
+        for i, (w, kind) in enumerate(rows):
             ax = axes[i][j]
             corner_axes(ax, a)
-            sel = _select(trials, kind, a).head(SAMPLE_TRAJECTORIES)
+            sel = _select(trials, kind, a, w).head(SAMPLE_TRAJECTORIES)
             for k, escaped in zip(sel.index, sel["escaped"], strict=True):
                 p = paths[k]
                 (line,) = ax.plot(p[:, 0], p[:, 1], "-" if escaped else ":", lw=1)
                 ax.plot(p[0, 0], p[0, 1], "o", ms=3, color=line.get_color())
                 if not escaped:
                     ax.plot(p[-1, 0], p[-1, 1], "x", ms=5, color=line.get_color())
-            ax.set_title(f"{neuro.KINDS[kind]}, {a:g} deg", fontsize=9)
+            name = textwrap.fill(_names(trials, w)[kind], 30)
+            ax.set_title(f"{name}\n{w}, {a:g} deg", fontsize=7)
+            ax.tick_params(labelsize=6)
     fig.suptitle("Corner trials (first trials of each condition; dotted, x = not escaped)")
+    fig.tight_layout()
     return fig
 
 
-def plot_measures(trials: pd.DataFrame, summary: pd.DataFrame, angles: Sequence[float]):
+def plot_measures(
+    trials: pd.DataFrame,
+    summary: pd.DataFrame,
+    angles: Sequence[float],
+    wheels: Sequence[str] = ("friction",),
+):
     """Every trial's value (dots, jittered sideways) and the summary's mean with its bootstrap
-    95 % interval (black bar) per controller and angle, for four measures."""
+    95 % interval (black bar) per controller and angle, for four measures, one row of panels
+    per wheel model."""
     measures = (
         ("episodes", "turning episodes"),
         ("total_turn_deg", "total turning (deg)"),
         ("escape_time_s", "time to escape (s), escaped trials"),
         ("wall_contacts", "wall contacts"),
     )
-    means = summary.set_index(["controller", "angle_deg", "metric"])
+    means = summary.set_index(["wheels", "controller", "angle_deg", "metric"])
     jitter = np.random.default_rng(0)
-    fig = new_figure(12, 8)
-    axes = fig.subplots(2, 2)
-    for ax, (m, title) in zip(axes.ravel(), measures, strict=True):
-        names = []
-        for i, (a, kind) in enumerate((a, k) for a in angles for k in CONTROLLERS):
-            vals = _select(trials, kind, a)[m].to_numpy(float)
-            vals = vals[np.isfinite(vals)]
-            color = f"C{CONTROLLERS.index(kind)}"
-            ax.plot(
-                i + jitter.uniform(-0.25, 0.25, len(vals)), vals, ".", ms=3, alpha=0.4, color=color
-            )
-            r = means.loc[(kind, a, m)]
-            if np.isfinite(r["estimate"]):
-                low, high = r["ci_low"], r["ci_high"]
-                err = [[r["estimate"] - low], [high - r["estimate"]]] if np.isfinite(low) else None
-                ax.errorbar([i], [r["estimate"]], yerr=err, fmt="_", ms=14, color="k", capsize=4)
-            names.append(textwrap.fill(neuro.KINDS[kind], 14) + f"\n{a:g} deg")
-        ax.set_xticks(range(len(names)), names)
-        ax.set_xlim(-0.5, len(names) - 0.5)
-        ax.set_title(title, fontsize=9)
-        ax.tick_params(labelsize=6)
-        ax.grid(alpha=0.3)
+    fig = new_figure(16, 3.6 * len(wheels))
+    axes = fig.subplots(len(wheels), len(measures), squeeze=False)
+    for row, w in enumerate(wheels):
+        for ax, (m, title) in zip(axes[row], measures, strict=True):
+            names = []
+            for i, (a, kind) in enumerate((a, k) for a in angles for k in CONTROLLERS):
+                vals = _select(trials, kind, a, w)[m].to_numpy(float)
+                vals = vals[np.isfinite(vals)]
+                color = f"C{CONTROLLERS.index(kind)}"
+                x = i + jitter.uniform(-0.25, 0.25, len(vals))
+                ax.plot(x, vals, ".", ms=3, alpha=0.4, color=color)
+                r = means.loc[(w, kind, a, m)]
+                if np.isfinite(r["estimate"]):
+                    low, high = r["ci_low"], r["ci_high"]
+                    err = (
+                        [[r["estimate"] - low], [high - r["estimate"]]]
+                        if np.isfinite(low)
+                        else None
+                    )
+                    ax.errorbar(
+                        [i], [r["estimate"]], yerr=err, fmt="_", ms=10, color="k", capsize=3
+                    )
+                names.append(kind)
+            k = len(CONTROLLERS)
+            ax.set_xticks([j * k + (k - 1) / 2 for j in range(len(angles))])
+            ax.set_xticklabels([f"{a:g} deg" for a in angles])
+            for j in range(1, len(angles)):
+                ax.axvline(j * k - 0.5, color="0.8", lw=0.8)
+            ax.set_xlim(-0.5, len(names) - 0.5)
+            ax.set_title(f"{title}, {w}", fontsize=9)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3, axis="y")
+    handles = [
+        Line2D([], [], ls="", marker="o", color=f"C{i}", label=kind)
+        for i, kind in enumerate(CONTROLLERS)
+    ]
+    fig.legend(handles=handles, loc="upper right", fontsize=8, ncols=len(CONTROLLERS))
     fig.suptitle("Corner trials: every trial (dots) and the mean with its 95 % interval (black)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_tuning(summary: pd.DataFrame):
+    """Escapes of every grid member on the tuning trials, per wheel model (red: chosen)."""
+    wheels = list(dict.fromkeys(summary["wheels"]))
+    fig = new_figure(4.2 * len(wheels), 3.4)
+    axes = fig.subplots(1, len(wheels), squeeze=False)[0]
+    for ax, w in zip(axes, wheels, strict=True):
+        sel = summary[summary["wheels"] == w]
+        n = int(sel["n"].iloc[0])
+        baselines.heatmap(ax, sel, "escaped", f"{w}: escapes of {n} tuning trials", "{:.0f}")
+    fig.suptitle("Braitenberg family on the tuning trials (red frame: the member evaluated)")
     fig.tight_layout()
     return fig
 
@@ -244,92 +425,246 @@ def run(
     seconds_scale: float = 1.0,
     progress: bool = True,
     angles: Sequence[float] = ANGLES,
+    wheels: Sequence[str] = WHEELS,
+    mechanics: str = "lab",
+    tuning_trials: int | None = None,
+    grid: Sequence[Mapping[str, float]] | None = None,
 ) -> Section:
-    """``trials`` seeded corner trials (default :data:`TRIALS`) per controller and angle."""
+    """Tune the Braitenberg family on ``tuning_trials`` per member, angle and wheel model
+    (default :data:`TUNING_TRIALS`), then run ``trials`` evaluation trials (default
+    :data:`TRIALS`) per controller, angle and wheel model."""
     seconds_scale = check_seconds_scale(seconds_scale)
     trials = TRIALS if trials is None else trials
+    tuning_trials = TUNING_TRIALS if tuning_trials is None else tuning_trials
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
+    if tuning_trials < 1:
+        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
     angles = tuple(float(a) for a in angles)
     if not angles:
         raise ValueError("angles must name at least one corner angle")
+    wheels = check_wheels(wheels)
+    members = baselines.check_grid(grid)
     seconds = measure.TRIAL_SECONDS * seconds_scale
-    results = run_trials(run_trial, specs(trials, angles, seconds), jobs, progress, "corner")
+
+    todo = tuning_specs(members, tuning_trials, angles, wheels, seconds, mechanics)
+    tuned = run_trials(run_trial, todo, jobs, progress, "corner tuning")
+    table_tuning = frame(row for row, _ in tuned)
+    tuning = tuning_summary(table_tuning, members)
+    best = best_members(tuning)
+
+    todo = specs(trials, angles, seconds, wheels, best, mechanics)
+    results = run_trials(run_trial, todo, jobs, progress, "corner")
     table_trials = frame(row for row, _ in results)
     paths = [path for _, path in results]
-    summary = summarize(table_trials, angles)
-    tests = compare(table_trials, angles)
+    summary = summarize(table_trials, angles, wheels)
+    tests = compare(table_trials, angles, wheels)
     numbers = {
-        f"{r.controller}/{r.angle_deg:g}/{r.metric}": r.estimate for r in summary.itertuples()
+        f"{r.wheels}/{r.controller}/{r.angle_deg:g}/{r.metric}": r.estimate
+        for r in summary.itertuples()
     }
     numbers |= {
-        f"p/{r.baseline}/{r.angle_deg:g}/{r.outcome}": r.p_adjusted for r in tests.itertuples()
+        f"p/{r.wheels}/{r.baseline}/{r.angle_deg:g}/{r.outcome}": r.p_value
+        for r in tests.itertuples()
     }
+    numbers |= {
+        f"p_adjusted/{r.wheels}/{r.baseline}/{r.angle_deg:g}/{r.outcome}": r.p_adjusted
+        for r in tests.itertuples()
+    }
+    for w, m in best.items():
+        numbers[f"best/{w}/gain"], numbers[f"best/{w}/bias"] = m["gain"], m["bias"]
+    stuck = stuck_claim(table_trials, wheels)
+    numbers |= {f"stuck_claim/{k}": v for k, v in stuck.items()}
     section = Section(
         "corner",
-        "Corner: the network (memory) against controllers without memory",
+        "Corner: the network (memory) against the best controllers without memory",
         "",
         numbers,
-        tables={"corner_trials": table_trials, "corner_summary": summary, "corner_tests": tests},
+        tables={
+            "corner_tuning": table_tuning,
+            "corner_tuning_summary": tuning,
+            "corner_trials": table_trials,
+            "corner_summary": summary,
+            "corner_tests": tests,
+        },
         figures={
-            "corner_trajectories": plot_trajectories(table_trials, paths, angles),
-            "corner_measures": plot_measures(table_trials, summary, angles),
+            "corner_tuning": plot_tuning(tuning),
+            "corner_trajectories": plot_trajectories(table_trials, paths, angles, wheels),
+            "corner_measures": plot_measures(table_trials, summary, angles, wheels),
         },
     )
-    section.body = _markdown(section, trials, angles, seconds)
+    section.body = _markdown(section, trials, tuning_trials, angles, wheels, seconds, mechanics)
     return section
 
 
-def _markdown(section: Section, trials: int, angles: Sequence[float], seconds: float) -> str:
-    summary = section.tables["corner_summary"].set_index(["controller", "angle_deg", "metric"])
-    per_trial = section.tables["corner_trials"]
+def check_wheels(wheels: Sequence[str] | str) -> tuple[str, ...]:
+    """``wheels`` as a tuple of wheel models (a single name allowed); ValueError for an
+    unknown or repeated one, or none."""
+    out = (wheels,) if isinstance(wheels, str) else tuple(wheels)
+    if not out:
+        raise ValueError("wheels must name at least one wheel model")
+    for w in out:
+        if w not in robot.WHEEL_MODELS:
+            raise ValueError(
+                f"unknown wheel model {w!r}; choose from {', '.join(robot.WHEEL_MODELS)}"
+            )
+    if len(set(out)) != len(out):
+        raise ValueError(f"wheel models repeat: {', '.join(out)}")
+    return out
 
-    def rate(kind, a, m):
-        r = summary.loc[(kind, a, m)]
+
+def best_memoryless(trials: pd.DataFrame, wheels: str) -> str:
+    """The baseline that escaped most often over every angle on ``wheels`` (ties: fewer stuck
+    trials, then the order of :data:`BASELINES`)."""
+    scores = []
+    for i, base in enumerate(BASELINES):
+        sel = trials[(trials["controller"] == base) & (trials["wheels"] == wheels)]
+        scores.append((-int(sel["escaped"].sum()), int(sel["stuck"].sum()), i, base))
+    return min(scores)[-1]
+
+
+def stuck_claim(trials: pd.DataFrame, wheels: Sequence[str]) -> dict[str, float | str]:
+    """The numbers behind "without memory it sometimes gets stuck", per wheel model, for the
+    best memoryless controller (:func:`best_memoryless`): its stuck and escaped trials over
+    every angle, the angles where it got stuck at least once, and the turning episodes of its
+    escapes."""
+    out: dict[str, float | str] = {}
+    for w in wheels:
+        base = best_memoryless(trials, w)
+        sel = trials[(trials["controller"] == base) & (trials["wheels"] == w)]
+        ok = sel[sel["escaped"] == 1]
+        by_angle = sel.groupby("angle_deg")["stuck"].mean()
+        out[f"{w}/controller"] = base
+        out[f"{w}/n"] = len(sel)
+        out[f"{w}/stuck"] = int(sel["stuck"].sum())
+        out[f"{w}/escaped"] = int(sel["escaped"].sum())
+        out[f"{w}/single_turn"] = int(sel["single_turn"].sum())
+        out[f"{w}/angles_stuck"] = int((by_angle > 0).sum())
+        out[f"{w}/angles"] = len(by_angle)
+        out[f"{w}/stuck_min"] = float(by_angle.min())
+        out[f"{w}/stuck_max"] = float(by_angle.max())
+        out[f"{w}/episodes_escaped"] = float(ok["episodes"].mean()) if len(ok) else math.nan
+        out[f"{w}/several_turns"] = int((ok["episodes"] > 1).sum())
+        out[f"{w}/neither"] = int(((sel["escaped"] == 0) & (sel["stuck"] == 0)).sum())
+    return out
+
+
+def _markdown(
+    section: Section,
+    trials: int,
+    tuning_trials: int,
+    angles: Sequence[float],
+    wheels: Sequence[str],
+    seconds: float,
+    mechanics: str,
+) -> str:
+    summary = section.tables["corner_summary"].set_index(
+        ["wheels", "controller", "angle_deg", "metric"]
+    )
+    per_trial = section.tables["corner_trials"]
+    tuning = section.tables["corner_tuning_summary"]
+
+    def rate(w, kind, a, m):
+        r = summary.loc[(w, kind, a, m)]
         return stats.fmt_rate(int(r["count"]), int(r["n"]))
 
-    def mean(kind, a, m, digits):
-        r = summary.loc[(kind, a, m)]
+    def mean(w, kind, a, m, digits):
+        r = summary.loc[(w, kind, a, m)]
         return stats.fmt_ci(r["estimate"], r["ci_low"], r["ci_high"], digits=digits)
 
     rows = [
         (
+            w,
             f"{a:g}",
-            neuro.KINDS[c],
-            rate(c, a, "escaped"),
-            rate(c, a, "single_turn"),
-            int(summary.loc[(c, a, "stuck")]["count"]),
-            mean(c, a, "escape_time_s", 1),
-            mean(c, a, "episodes", 1),
-            mean(c, a, "episodes_escaped", 1),
-            mean(c, a, "largest_turn_deg", 0),
-            mean(c, a, "total_turn_deg", 0),
-            mean(c, a, "wall_contacts", 1),
+            _names(per_trial, w)[c],
+            rate(w, c, a, "escaped"),
+            rate(w, c, a, "single_turn"),
+            int(summary.loc[(w, c, a, "stuck")]["count"]),
+            mean(w, c, a, "escape_time_s", 1),
+            mean(w, c, a, "episodes", 1),
+            mean(w, c, a, "episodes_escaped", 1),
+            mean(w, c, a, "total_turn_deg", 0),
+            mean(w, c, a, "wall_contacts", 1),
         )
+        for w in wheels
         for a in angles
         for c in CONTROLLERS
     ]
     lo, hi = measure.START_DISTANCE
+    n_grid = len(tuning) // len(wheels)
+    tuning_rows = [
+        (
+            r.wheels,
+            f"{r.gain:g}",
+            f"{r.bias:g}",
+            f"{r.escaped}/{r.n}",
+            f"{r.single_turn}/{r.n}",
+            f"{r.stuck}/{r.n}",
+            r.episodes,
+            r.escape_time_s,
+            r.rank,
+        )
+        for r in tuning.sort_values(["wheels", "rank"], kind="stable").itertuples()
+        if r.rank <= 4
+    ]
     text = [
-        f"{trials} seeded trials per controller and corner angle, {seconds:g} s each at most "
-        "(`robot.measure.corner_trial`). Start on the bisector "
+        f"{trials} seeded evaluation trials per wheel model, corner angle and controller, "
+        f"{seconds:g} s each at most (`robot.measure.corner_trial`, mechanics "
+        f'"{mechanics}"). Start on the bisector '
         f"{lo:g}-{hi:g} m from the vertex, lateral offset up to +-{measure.START_OFFSET:g} m, "
         f"heading error up to +-{measure.START_HEADING_DEG:g} deg, facing the vertex; IR "
         "sensors drive I1 and I2. Trial i of a condition draws its start and its IR noise from "
-        "a seed made of the condition and i alone, so the results do not depend on `--jobs`.",
+        "a seed made of the condition's label (controller and angle) and i alone, so the "
+        "results do not depend on `--jobs`, and the two wheel models meet the same starts.",
         "",
         "**Escaped**: distance from the vertex reaches the starting distance + "
         f"{measure.ESCAPE_MARGIN:g} m. **Single turn**: escaped with at most one turning "
         f"episode. **Stuck**: not escaped and moved less than {measure.STUCK_DISTANCE * 100:g} "
         f"cm in the last {measure.STUCK_WINDOW:g} s. **Turning episode**: a run of |yaw rate| "
         f"> {measure.TURN_RATE_DEG:g} deg/s in one direction for at least "
-        f"{measure.TURN_MIN_SECONDS:g} s (gaps under {measure.TURN_MERGE_SECONDS:g} s merged). "
-        "Time to escape and turning episodes (escaped) are over escaped trials; the other means "
-        "over all trials, up to escape or the end. Rates with Wilson 95 % intervals, means with "
-        "bootstrap 95 % intervals (scipy).",
+        f"{measure.TURN_MIN_SECONDS:g} s (gaps under {measure.TURN_MERGE_SECONDS:g} s merged).",
+        "",
+        "### The baselines, tuned on seeds of their own",
+        "",
+        f"Two memoryless controllers stand against the network. The "
+        f"{baselines.label('no-memory')} is the paper's network with the MRC's self (5.4) and "
+        "cross (-3.55) synapses removed and nothing else changed: it isolates the memory. The "
+        "Braitenberg family `neuro.Braitenberg(gain, bias)` drives each front wheel from the "
+        "opposite IR signal, M4 = tanh(gain I2 - bias), M6 = tanh(gain I1 - bias), with "
+        f"bias > 0 a forward drive. All {n_grid} members of the grid (gain "
+        f"{', '.join(f'{g:g}' for g in sorted(tuning['gain'].unique()))} x bias "
+        f"{', '.join(f'{b:g}' for b in sorted(tuning['bias'].unique()))}) ran "
+        f"{tuning_trials} tuning trial(s) per angle and wheel model "
+        f"({int(tuning['n'].iloc[0])} per member and wheel model), from seeds labelled "
+        "`tuning/corner/...` that no evaluation trial uses; the best member per wheel model "
+        "(most escapes, then fewer turning episodes, then a shorter time to escape) is the "
+        "Braitenberg baseline evaluated below. The best four members per wheel model:",
         "",
         table(
             (
+                "wheels",
+                "gain",
+                "bias",
+                "escaped",
+                "single turn",
+                "stuck",
+                "turning episodes",
+                "time to escape (s)",
+                "rank",
+            ),
+            tuning_rows,
+        ),
+        f"![corner tuning]({figure_file('corner_tuning')})",
+        "",
+        "### Evaluation",
+        "",
+        "Rates with Wilson 95 % intervals; means with bootstrap 95 % intervals (time to escape "
+        "and turning episodes (escaped) over escaped trials, the others over all trials, up to "
+        "the escape or the end).",
+        "",
+        table(
+            (
+                "wheels",
                 "angle",
                 "controller",
                 "escaped",
@@ -338,95 +673,129 @@ def _markdown(section: Section, trials: int, angles: Sequence[float], seconds: f
                 "time to escape (s)",
                 "turning episodes",
                 "turning episodes (escaped)",
-                "largest turn (deg)",
                 "total turning (deg)",
                 "wall contacts",
             ),
             rows,
         ),
-        _verdict(section.tables["corner_tests"], summary, angles),
+        _verdict(section.tables["corner_tests"], per_trial, wheels),
         "",
-        _stuck_sentence(per_trial, angles),
+        _stuck_paragraph(section.numbers, per_trial, wheels),
         "",
         f"![corner trajectories]({figure_file('corner_trajectories')})",
         "",
         f"![corner measures]({figure_file('corner_measures')})",
         "",
-        f"Tables: `{table_file('corner_trials')}` (one row per trial), "
+        f"Tables: `{table_file('corner_trials')}` (one row per evaluation trial), "
         f"`{table_file('corner_summary')}` (one row per condition and metric), "
-        f"`{table_file('corner_tests')}` (the tests).",
+        f"`{table_file('corner_tests')}` (the tests), `{table_file('corner_tuning')}` (one row "
+        f"per tuning trial), `{table_file('corner_tuning_summary')}` (one row per wheel model "
+        "and grid member).",
     ]
     return "\n".join(t for t in text if t is not None)
 
 
-def _verdict(tests: pd.DataFrame, summary: pd.DataFrame, angles: Sequence[float]) -> str:
-    m = len(tests)
+def _verdict(tests: pd.DataFrame, trials: pd.DataFrame, wheels: Sequence[str]) -> str:
+    primary = tests[tests["outcome"] == PRIMARY]
+    m = len(primary)
     lines = [
-        "The claim, tested angle by angle: *one large turn* = escaped with at most one turning "
-        "episode. Fisher's exact test (two-sided) compares the network's count with each "
-        f"baseline's; p is Bonferroni-adjusted over the summary's {m} tests (both outcomes, "
-        f"every angle and baseline), and a baseline is beaten where the adjusted p < "
-        f"{stats.ALPHA:g} and the network's rate is higher.",
+        "**What is tested.** Per wheel model, angle and baseline, H0: the network escapes in "
+        "one turn (escaped with at most one turning episode) no more often than the baseline; "
+        "H1: more often. One-sided Fisher exact test on the 2 x 2 table of one-turn escapes "
+        '(`scipy.stats.fisher_exact(..., alternative="greater")`); p is shown raw and '
+        f"Holm-adjusted over the family of all {m} such tests (every wheel model, angle and "
+        f"baseline), and the claim holds against a baseline where the adjusted p < "
+        f"{stats.ALPHA:g}. The same test of plain escapes is a secondary family, adjusted on "
+        "its own.",
         "",
         table(
             (
+                "wheels",
                 "angle",
                 "baseline",
                 "outcome",
                 "network",
                 "baseline",
-                "p (adjusted)",
-                "network better",
+                "p (one-sided)",
+                "p (Holm)",
+                "network more often",
             ),
             [
                 (
+                    r.wheels,
                     f"{r.angle_deg:g}",
-                    neuro.KINDS[r.baseline],
+                    _names(trials, r.wheels)[r.baseline],
                     r.outcome.replace("_", " "),
                     f"{r.network_count}/{r.network_n}",
                     f"{r.baseline_count}/{r.baseline_n}",
+                    stats.fmt_p(r.p_value),
                     stats.fmt_p(r.p_adjusted),
                     "yes" if r.network_better else "no",
                 )
-                for r in tests.itertuples()
+                for r in tests.sort_values(
+                    ["outcome", "wheels"], ascending=[False, True], kind="stable"
+                ).itertuples()
             ],
         ),
     ]
-    claim = tests[tests["outcome"] == "single_turn"]
-    for base in BASELINES:
-        sel = claim[claim["baseline"] == base]
-        label = neuro.KINDS[base]
-        if len(sel) and sel["network_better"].all():
-            worst = stats.fmt_p(sel["p_adjusted"].max())
-            lines.append(
-                f"Against {label}: the claim holds at every angle tested; the network escapes "
-                f"in one large turn significantly more often (adjusted p <= {worst})."
-            )
-        else:
-            bad = ", ".join(f"{a:g}" for a in sel[sel["network_better"] == 0]["angle_deg"])
-            lines.append(f"Against {label}: the claim is not shown at {bad} deg.")
-    lines += [
-        "",
-        f"The {neuro.KINDS['no-memory']} is the paper's network with the MRC's self (5.4) and "
-        "cross (-3.55) synapses removed and nothing else changed, so it isolates the memory: H1 "
-        "and H2 follow the IR signals, and the robot switches between turning and driving as the "
-        "readings change. Braitenberg is `neuro.Braitenberg` (each IR signal reverses the "
-        "opposite front wheel through the MRC's input gain). Other memoryless designs (a forward "
-        "bias, other gains) are not tested here. A stuck robot turns little, so turning counts "
-        "over all trials can be lower for a baseline than for the network.",
-    ]
+    for w in wheels:
+        names = _names(trials, w)
+        for base in BASELINES:
+            sel = primary[(primary["baseline"] == base) & (primary["wheels"] == w)]
+            if len(sel) and sel["network_better"].all():
+                worst = stats.fmt_p(sel["p_adjusted"].max())
+                lines.append(
+                    f"- {w}, against {names[base]}: the claim holds at every angle; the "
+                    f"network escapes in one turn more often (Holm-adjusted p <= {worst})."
+                )
+            else:
+                bad = ", ".join(f"{a:g}" for a in sel[sel["network_better"] == 0]["angle_deg"])
+                lines.append(f"- {w}, against {names[base]}: the claim is not shown at {bad} deg.")
     return "\n".join(lines)
 
 
-def _stuck_sentence(trials: pd.DataFrame, angles: Sequence[float]) -> str | None:
-    for a in angles:
-        stuck = _select(trials, "braitenberg", a)
-        stuck = stuck[stuck["stuck"] == 1]
-        if len(stuck):
-            return (
-                f"Stuck Braitenberg trials ({a:g} deg) end with the front wheels at |M4|, |M6| = "
-                f"{stuck['final_front_drive'].mean():.2f} and IR proximity "
-                f"{stuck['final_ir_p'].mean():.2f}: the two IR signals balance and the robot "
-                "stops in front of the corner."
+def _stuck_paragraph(numbers: Mapping, trials: pd.DataFrame, wheels: Sequence[str]) -> str:
+    """Whether "without memory it sometimes gets stuck" holds for the best memoryless
+    controller, in numbers."""
+    lines = [
+        '**"Without state memory the robot needs to turn several times ... or it sometimes '
+        'gets stuck."** For the best memoryless controller per wheel model (the baseline with '
+        "the most escapes over every angle, ties by fewer stuck trials):",
+        "",
+    ]
+    for w in wheels:
+        prefix = f"stuck_claim/{w}/"
+        c = {k[len(prefix) :]: v for k, v in numbers.items() if k.startswith(prefix)}
+        n, k = int(c["n"]), int(c["stuck"])
+        share = k / n
+        low, high = stats.wilson(k, n)
+        if k == 0:
+            verdict = "does not hold: it never got stuck"
+        elif share <= 0.5:
+            verdict = "holds: it got stuck, though not in most trials"
+        else:
+            verdict = (
+                'holds, and understates it: it got stuck in most trials, more than "sometimes"'
             )
-    return None
+        esc = int(c["escaped"])
+        several = int(c["several_turns"])
+        turns = (
+            f"; of its {esc} escapes, {several} took more than one turning episode (mean "
+            f"{c['episodes_escaped']:.1f})"
+            if esc
+            else "; it never escaped"
+        )
+        neither = int(c["neither"])
+        if neither:
+            turns += (
+                f"; {neither} more neither escaped nor got stuck (still turning back and forth "
+                "at the end)"
+            )
+        name = _names(trials, w)[str(c["controller"])]
+        lines.append(
+            f"- {w}, {name}: stuck in {k}/{n} trials = {share:.0%} [{low:.0%}, {high:.0%}], at "
+            f"{c['angles_stuck']} of {c['angles']} angles (per angle "
+            f'{c["stuck_min"]:.0%}-{c["stuck_max"]:.0%}){turns}. "Sometimes gets stuck" '
+            f"{verdict}."
+        )
+    return "\n".join(lines)

@@ -222,10 +222,17 @@ def label_segments(ax, trace: pd.DataFrame) -> None:
         )
 
 
-def run(seconds_scale: float = 1.0, progress: bool = True) -> Section:
-    """Run the schedule once (network controller, friction wheels, seed 0)."""
+def run(
+    seconds_scale: float = 1.0,
+    progress: bool = True,
+    wheels: str = "friction",
+    mechanics: str = "lab",
+) -> Section:
+    """Run the schedule once (network controller, seed 0)."""
     seconds_scale = check_seconds_scale(seconds_scale)
-    sim = make_sim("flat", "network", start="transformed", seed=0)
+    sim = make_sim(
+        "flat", "network", start="transformed", seed=0, wheels=wheels, mechanics=mechanics
+    )
     trace = run_schedule(sim, schedule(seconds_scale))
     n = measure_trace(trace, settle=min(SETTLE, 6.0 * seconds_scale / 3))
     section = Section(

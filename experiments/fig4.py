@@ -15,6 +15,7 @@ import pandas as pd
 from matplotlib.patches import Circle
 
 import neuro
+import robot
 from experiments.corner import CONTROLLERS, corner_axes
 from experiments.report import (
     Section,
@@ -66,16 +67,39 @@ TRANSFORM_SECONDS = 6.0
 TRANSFORMED_MODES = ("wheeled", "legged")
 
 
-def run_a(seconds_scale: float = 1.0) -> Section:
-    seconds_scale = check_seconds_scale(seconds_scale)
-    sim = make_sim("flat", "network", start="dormant", seed=0)
-    trace = run_schedule(
+CLEAR = -1.0
+"""I1 = I2 of Fig. 4a: the IR inputs at "nothing seen". The paper sets every input but I4 to
+0, but I = 0 is an IR proximity of 0.5 on both sides, which the MRC reads as a balanced
+obstacle; -1 is what the sensors give on open ground."""
+DRIFT_MAX_M = 0.03
+"""The body may drift at most this far (m) from dormant until the transformed mode."""
+
+
+def _transformation(ir: float, seconds_scale: float, wheels: str, mechanics: str) -> pd.DataFrame:
+    sim = make_sim("flat", "network", start="dormant", seed=0, wheels=wheels, mechanics=mechanics)
+    return run_schedule(
         sim,
         [
-            Segment("dormant", DORMANT_SECONDS, (0.0, 0.0, 0.0, 1.0, 0.0)),
-            Segment("transform", TRANSFORM_SECONDS * seconds_scale, (0.0, 0.0, 0.0, 0.0, 0.0)),
+            Segment("dormant", DORMANT_SECONDS, (ir, ir, 0.0, 1.0, 0.0)),
+            Segment("transform", TRANSFORM_SECONDS * seconds_scale, (ir, ir, 0.0, 0.0, 0.0)),
         ],
     )
+
+
+def drift_until_transformed(trace: pd.DataFrame) -> float:
+    """Horizontal distance (m) of the body centre from the first row to the first row in a
+    transformed mode (NaN if it never got there)."""
+    done = np.flatnonzero(np.isin(trace["mode"].astype(str).to_numpy(), TRANSFORMED_MODES))
+    if not len(done):
+        return math.nan
+    p = pose(trace)
+    return float(np.hypot(*(p[done[0], :2] - p[0, :2])))
+
+
+def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
+    seconds_scale = check_seconds_scale(seconds_scale)
+    trace = _transformation(CLEAR, seconds_scale, wheels, mechanics)
+    paper_inputs = _transformation(0.0, seconds_scale, wheels, mechanics)
     t = trace["time_s"].to_numpy()
     mode = trace["mode"].astype(str).to_numpy()
     legs = np.degrees(trace[[c for c, _ in LEGS]].to_numpy())
@@ -92,7 +116,17 @@ def run_a(seconds_scale: float = 1.0) -> Section:
         "height_end_m": float(z[-1]),
         "stance_deg": math.degrees(PARAMS.leg_stance_angle),
         "drift_m": float(np.hypot(*(pose(trace)[-1, :2] - pose(trace)[0, :2]))),
+        "drift_until_transformed_m": drift_until_transformed(trace),
+        "zero_ir_drift_until_transformed_m": drift_until_transformed(paper_inputs),
+        "zero_ir_drift_m": float(
+            np.hypot(*(pose(paper_inputs)[-1, :2] - pose(paper_inputs)[0, :2]))
+        ),
     }
+    opening = (trace["segment"] == "transform").to_numpy() & ~np.isin(mode, TRANSFORMED_MODES)
+    before = np.flatnonzero(opening)
+    before = before[before < done[0]] if len(done) else before
+    front = trace[["M4", "M6"]].to_numpy()[before]
+    n["front_drive_while_opening"] = float(np.abs(front).mean()) if len(front) else math.nan
     fig = new_figure(8, 7)
     axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(t, trace["I4"], label="I4")
@@ -120,14 +154,19 @@ def run_a(seconds_scale: float = 1.0) -> Section:
             ("stance", n["stance_deg"], "deg"),
             ("height_start", n["height_start_m"], "m"),
             ("height_end", n["height_end_m"], "m"),
+            ("drift_until_transformed", n["drift_until_transformed_m"], "m"),
             ("drift", n["drift_m"], "m"),
         ]
     )
+    drift = n["drift_until_transformed_m"]
     legs_end = ", ".join(f"{v:.1f}" for v in n["legs_end_deg"])
     md = "\n".join(
         [
-            f"Start dormant with I4 = 1 for {DORMANT_SECONDS:g} s, then I4 = 0 (other inputs 0, as "
-            "in the paper). The extension stops when the leg potentiometers reach the stance.",
+            f"Start dormant with I4 = 1 for {DORMANT_SECONDS:g} s, then I4 = 0, with "
+            f"I1 = I2 = {CLEAR:g} (IR clear) and I3 = I5 = 0. The paper sets the other inputs "
+            "to 0, but I1 = I2 = 0 stands for an IR proximity of 0.5 on both sides; -1 is what "
+            "the sensors give on open ground. The extension stops when the leg potentiometers "
+            "reach the stance.",
             "",
             table(
                 ("quantity", "measured"),
@@ -144,12 +183,27 @@ def run_a(seconds_scale: float = 1.0) -> Section:
                         "body centre height, dormant -> transformed (cm)",
                         f"{100 * n['height_start_m']:.1f} -> {100 * n['height_end_m']:.1f}",
                     ),
-                    ("horizontal drift during the run (cm)", 100 * n["drift_m"]),
+                    ("horizontal drift until the transformed mode (cm)", 100 * drift),
+                    ("horizontal travel over the whole run (cm)", 100 * n["drift_m"]),
                 ],
             ),
-            "With I1 = I2 = 0 the MRC stays in its free-path state (H1, H2 < 0), so once the body "
-            "is open the front wheels drive (I3 = 0); any drift is that wheeled motion, not "
-            "part of the transformation.",
+            (
+                f"The body moved {100 * drift:.1f} cm from dormant until the transformed mode: "
+                + (
+                    f"within the {100 * DRIFT_MAX_M:g} cm allowed."
+                    if drift < DRIFT_MAX_M
+                    else f"**more than the {100 * DRIFT_MAX_M:g} cm allowed**."
+                )
+                + " With the paper's I1 = I2 = 0 it moved "
+                f"{100 * n['zero_ir_drift_until_transformed_m']:.1f} cm until transformed and "
+                f"{100 * n['zero_ir_drift_m']:.0f} cm over the run: the MRC is in its free-path "
+                "state (H1, H2 < 0) for both inputs, so the IR inputs are not the cause. The "
+                "front wheel neurons command forward drive from the start of the expansion "
+                f"(mean |M4|, |M6| = {n['front_drive_while_opening']:.2f} before the transformed "
+                "mode) and the mapping applies it while the legs extend, so the robot rolls as "
+                "soon as its wheels touch the ground. Once open, I3 = 0 and the IR clear "
+                "command driving forward; the travel after that is wheeled motion."
+            ),
             "",
             f"![Fig. 4a]({figure_file('fig4a')})",
             "",
@@ -177,7 +231,7 @@ first, as in the paper's description ("turned left since its IR sensor detected 
 wall")."""
 
 
-def run_b(seconds_scale: float = 1.0) -> Section:
+def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
     seconds_scale = check_seconds_scale(seconds_scale)
     traces: dict[str, pd.DataFrame] = {}
     n: dict = {}
@@ -185,7 +239,15 @@ def run_b(seconds_scale: float = 1.0) -> Section:
     x, y, yaw = CORNER_START
     d0 = math.hypot(x, y)
     for kind in CONTROLLERS:
-        sim = make_sim("corner", kind, pose=CORNER_START, seed=0, angle=CORNER_ANGLE)
+        sim = make_sim(
+            "corner",
+            kind,
+            pose=CORNER_START,
+            seed=0,
+            angle=CORNER_ANGLE,
+            wheels=wheels,
+            mechanics=mechanics,
+        )
         trace = run_schedule(sim, [Segment("corner", CORNER_SECONDS * seconds_scale, AUTONOMOUS)])
         traces[kind] = trace
         row = {"controller": kind}
@@ -248,7 +310,9 @@ def run_b(seconds_scale: float = 1.0) -> Section:
         [
             f"One run into a {CORNER_ANGLE:g} deg corner from ({x:g}, {y:g}) m, heading "
             f"{math.degrees(yaw):.0f} deg, with the network and, from the same start, the two "
-            "controllers without memory (see Corner below). IR sensors drive I1, I2; "
+            "controllers without memory: the network without MRC memory and the classical "
+            "Braitenberg vehicle (gain 7, bias 0; the Corner section tunes the family). IR "
+            "sensors drive I1, I2; "
             "I3 = I4 = I5 = 0. The measures are the corner trial's "
             "(`robot.measure.corner_measures`).",
             "",
@@ -308,9 +372,14 @@ def commanded_swing_deg(m: np.ndarray) -> float:
     return float(np.degrees(np.ptp(mapping.leg_target(m, PARAMS))) / 2)
 
 
-def run_c(seconds_scale: float = 1.0) -> Section:
-    seconds_scale = check_seconds_scale(seconds_scale)
-    sim = make_sim("flat", "network", start="transformed", seed=0)
+MECHANICS = tuple(robot.MECHANICS)
+"""``lab`` and ``paper``: Fig. 4c runs both, side by side."""
+
+
+def _sidestep(mechanics: str, seconds_scale: float, wheels: str) -> tuple[pd.DataFrame, dict]:
+    sim = make_sim(
+        "flat", "network", start="transformed", seed=0, wheels=wheels, mechanics=mechanics
+    )
     trace = run_schedule(
         sim, [Segment("SR", SIDESTEP_SECONDS * seconds_scale, (-1.0, -1.0, 1.0, 0.0, 0.0))]
     )
@@ -324,103 +393,147 @@ def run_c(seconds_scale: float = 1.0) -> Section:
         "forward_m": fwd,
         "left_m": left,
         "turn_deg": dyaw,
-        "lateral_speed_mps": -left / seconds,
+        "lateral_speed_mps": float(-left / seconds),
+        "yaw_rate_deg_s": float(dyaw / seconds),
+        "seconds": float(seconds),
         "leg_swing_deg": [
             float(np.degrees(np.ptp(legs[settle, i])) / 2) if settle.any() else math.nan
             for i in range(3)
         ],
         "commanded_swing_deg": commanded_swing_deg(trace["M3"].to_numpy()[settle]),
     }
-    fig = new_figure(11, 4.2)
-    axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": (1, 1.6)})
-    ax = axes[0]
-    ax.plot(p[:, 0] * 100, p[:, 1] * 100)
-    ax.plot(p[0, 0] * 100, p[0, 1] * 100, "ko", ms=4)
-    step = max(1, len(p) // 12)
-    ax.quiver(
-        p[::step, 0] * 100,
-        p[::step, 1] * 100,
-        np.cos(p[::step, 2]),
-        np.sin(p[::step, 2]),
-        scale=20,
-        width=0.004,
-        color="gray",
-    )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (cm)")
-    ax.set_ylabel("y (cm)")
-    ax.set_title("top view (arrows: heading)", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax = axes[1]
-    for motor in ("M1", "M3", "M5"):
-        ax.plot(t, trace[motor], label=motor)
-    ax2 = ax.twinx()
-    for column, name in LEGS:
-        ax2.plot(t, np.degrees(trace[column]), ":", lw=1, label=f"{name} angle")
-    ax2.set_ylabel("leg angle (deg, dotted)")
-    ax.set_ylabel("motor signal")
-    ax.set_xlabel("time (s)")
-    ax.legend(fontsize=8, loc="upper left")
-    ax2.legend(fontsize=8, loc="upper right")
-    ax.grid(alpha=0.3)
-    fig.suptitle("Fig. 4(c): sidestepping to the right (I3 = 1, I5 = 0)")
-    names = [name.split(" (")[0].replace(" ", "_") for _, name in LEGS]
-    values = metrics(
-        [
-            ("right", -left, "m"),
-            ("forward", fwd, "m"),
-            ("heading_change", dyaw, "deg"),
-            ("lateral_speed_right", n["lateral_speed_mps"], "m/s"),
-            *((f"leg_swing_{k}", v, "deg") for k, v in zip(names, n["leg_swing_deg"], strict=True)),
-            ("front_leg_swing_commanded", n["commanded_swing_deg"], "deg"),
-        ]
-    )
-    swing = ", ".join(f"{v:.1f}" for v in n["leg_swing_deg"])
+    return trace, n
+
+
+def _sentence(n: dict) -> str:
+    left, dyaw = n["left_m"], n["turn_deg"]
     if left < -0.02:
-        sentence = "The robot steps to the right, as the paper's simulation shows."
+        out = "steps to the right, as the paper's simulation shows"
         if abs(dyaw) > 30:
-            sentence += (
-                f" Its heading also changes by {dyaw:+.0f} deg, so the path over the ground "
-                "curves (top view)."
-            )
-    elif left > 0.02:
-        sentence = (
-            f"The robot moves {100 * left:.1f} cm to the **left**, not to the right: in this "
-            "model the paper's phase relation for I5 = 0 steps the other way (see Fig. 3)."
+            out += f", while its heading changes by {dyaw:+.0f} deg (the path curves)"
+        return out + "."
+    if left > 0.02:
+        return (
+            f"moves {100 * left:.1f} cm to the **left**, not to the right (the phase relation "
+            "for I5 = 0 steps the other way with these mechanics)."
         )
-    else:
-        sentence = (
-            "The robot does not clearly step sideways in this model (the paper's prototype "
-            'could not either: "sidestepping using its legs cannot be effectively performed").'
+    return (
+        "does not clearly step sideways (the paper's prototype could not either: "
+        '"sidestepping using its legs cannot be effectively performed").'
+    )
+
+
+def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
+    """Sidestepping to the right with both mechanics (``mechanics`` is accepted for a uniform
+    signature; Fig. 4c always shows ``lab`` and ``paper`` side by side)."""
+    seconds_scale = check_seconds_scale(seconds_scale)
+    robot.model.with_mechanics(PARAMS, mechanics)  # refuses an unknown name
+    traces, n = {}, {}
+    for mech in MECHANICS:
+        traces[mech], got = _sidestep(mech, seconds_scale, wheels)
+        n |= {f"{mech}/{k}": v for k, v in got.items()}
+    fig = new_figure(11, 4.0 * len(MECHANICS))
+    axes = fig.subplots(len(MECHANICS), 2, gridspec_kw={"width_ratios": (1, 1.6)}, squeeze=False)
+    for row, mech in enumerate(MECHANICS):
+        trace = traces[mech]
+        p = pose(trace)
+        t = trace["time_s"].to_numpy()
+        ax = axes[row][0]
+        ax.plot(p[:, 0] * 100, p[:, 1] * 100)
+        ax.plot(p[0, 0] * 100, p[0, 1] * 100, "ko", ms=4)
+        step = max(1, len(p) // 12)
+        ax.quiver(
+            p[::step, 0] * 100,
+            p[::step, 1] * 100,
+            np.cos(p[::step, 2]),
+            np.sin(p[::step, 2]),
+            scale=20,
+            width=0.004,
+            color="gray",
         )
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        ax.set_title(f'mechanics "{mech}": top view (arrows: heading)', fontsize=9)
+        ax.grid(alpha=0.3)
+        ax = axes[row][1]
+        for motor in ("M1", "M3", "M5"):
+            ax.plot(t, trace[motor], label=motor)
+        ax2 = ax.twinx()
+        for column, name in LEGS:
+            ax2.plot(t, np.degrees(trace[column]), ":", lw=1, label=f"{name} angle")
+        ax2.set_ylabel("leg angle (deg, dotted)")
+        ax.set_ylabel("motor signal")
+        ax.set_xlabel("time (s)")
+        ax.set_title(f'mechanics "{mech}": leg signals and angles', fontsize=9)
+        ax.legend(fontsize=7, loc="upper left")
+        ax2.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Fig. 4(c): sidestepping to the right (I3 = 1, I5 = 0), both mechanics")
+    fig.tight_layout()
+    names = [name.split(" (")[0].replace(" ", "_") for _, name in LEGS]
+    values = frame(
+        {"mechanics": mech, "metric": m, "value": float(v), "unit": u}
+        for mech in MECHANICS
+        for m, v, u in (
+            ("right", -n[f"{mech}/left_m"], "m"),
+            ("forward", n[f"{mech}/forward_m"], "m"),
+            ("heading_change", n[f"{mech}/turn_deg"], "deg"),
+            ("lateral_speed_right", n[f"{mech}/lateral_speed_mps"], "m/s"),
+            ("yaw_rate", n[f"{mech}/yaw_rate_deg_s"], "deg/s"),
+            *(
+                (f"leg_swing_{k}", v, "deg")
+                for k, v in zip(names, n[f"{mech}/leg_swing_deg"], strict=True)
+            ),
+            ("front_leg_swing_commanded", n[f"{mech}/commanded_swing_deg"], "deg"),
+        )
+    )
+
+    def col(key, scale=1.0, fmt="{:.1f}"):
+        return [fmt.format(scale * n[f"{m}/{key}"]) for m in MECHANICS]
+
+    rows = [
+        ("displacement to the right (cm)", *col("left_m", -100)),
+        ("displacement forward (cm)", *col("forward_m", 100)),
+        ("heading change (deg)", *col("turn_deg")),
+        ("lateral speed to the right (cm/s)", *col("lateral_speed_mps", 100, "{:.2f}")),
+        ("yaw rate (deg/s)", *col("yaw_rate_deg_s", 1, "{:.2f}")),
+        (
+            "leg swing amplitude, rear / M5 / M3 (deg, measured)",
+            *(", ".join(f"{v:.1f}" for v in n[f"{m}/leg_swing_deg"]) for m in MECHANICS),
+        ),
+        ("front leg swing amplitude commanded (deg)", *col("commanded_swing_deg")),
+    ]
+    seconds = n[f"{MECHANICS[0]}/seconds"]
     md = "\n".join(
         [
-            f"Legs (I3 = 1), I5 = 0, for {seconds:.0f} s; I1 = I2 = -1.",
+            f"Legs (I3 = 1), I5 = 0, for {seconds:.0f} s; I1 = I2 = -1; {wheels} wheels. Two "
+            'mechanics side by side: "lab" (the default: front hips turned 40 deg, front '
+            'wheels braked while legged, 22 deg toe-in; see the README\'s "Mechanics") and '
+            '"paper" (the paper\'s robot as described: legs swinging straight up and down, no '
+            "toe-in, every wheel free at activation 0). `--mechanics` does not change this "
+            "section: it always runs both.",
             "",
-            table(
-                ("quantity", "measured"),
-                [
-                    ("displacement to the right (cm)", -100 * left),
-                    ("displacement forward (cm)", 100 * fwd),
-                    ("heading change (deg)", dyaw),
-                    ("lateral speed to the right (cm/s)", 100 * n["lateral_speed_mps"]),
-                    ("leg swing amplitude, rear / M5 / M3 (deg, measured)", swing),
-                    ("front leg swing amplitude commanded (deg)", n["commanded_swing_deg"]),
-                ],
-            ),
-            sentence,
+            table(("quantity", *(f'"{m}"' for m in MECHANICS)), rows),
+            *(
+                f'- "{m}": the robot '
+                + _sentence({k.split("/", 1)[1]: v for k, v in n.items() if k.startswith(f"{m}/")})
+                for m in MECHANICS
+            ),  # fmt: skip
             "",
             f"![Fig. 4c]({figure_file('fig4c')})",
             "",
-            f"Trace: `{trace_file('fig4c')}`; table: `{table_file('fig4c')}`.",
+            "Traces: "
+            + ", ".join(f"`{trace_file(f'fig4c_{m}')}`" for m in MECHANICS)
+            + f"; table: `{table_file('fig4c')}` (one row per mechanics and metric).",
         ]
     )
     return Section(
         "fig4c",
-        "Fig. 4(c): sidestepping to the right",
+        "Fig. 4(c): sidestepping to the right, the lab's and the paper's mechanics",
         md,
         n,
         tables={"fig4c": values},
-        traces={"fig4c": trace},
+        traces={f"fig4c_{m}": traces[m] for m in MECHANICS},
         figures={"fig4c": fig},
     )

@@ -65,10 +65,12 @@ def make_sim(
     pose: Sequence[float] | None = None,
     seed: int = 0,
     angle: float | None = None,
+    wheels: str = "friction",
+    mechanics: str = "lab",
 ) -> robot.Simulation:
-    """A recording simulation on friction wheels with a fresh controller of ``kind`` (a key of
-    ``neuro.KINDS``, with the network's modules ``without`` removed); ``angle`` sets the corner
-    arena's angle (deg)."""
+    """A recording simulation (friction wheels and the lab's mechanics unless asked otherwise)
+    with a fresh controller of ``kind`` (a key of ``neuro.KINDS``, with the network's modules
+    ``without`` removed); ``angle`` sets the corner arena's angle (deg)."""
     removed = set(without)
     kwargs = {}
     if angle is not None:
@@ -77,10 +79,11 @@ def make_sim(
         kwargs["pose"] = tuple(float(v) for v in pose)
     return robot.Simulation(
         arena=arena,
-        wheels="friction",
+        wheels=wheels,
         controller=neuro.make_controller(kind, **({"without": removed} if removed else {})),
         start=start,
         seed=seed,
+        mechanics=mechanics,
         **kwargs,
     )
 

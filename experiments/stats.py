@@ -4,8 +4,11 @@
 * means: a seeded percentile bootstrap (``scipy.stats.bootstrap``, :data:`BOOTSTRAP_RESAMPLES`
   resamples; the percentile method, since per-trial counts are often all equal, where BCa is
   undefined);
-* two rates: Fisher's exact test (``scipy.stats.fisher_exact``, two-sided) on the 2 x 2 table of
-  counts.
+* two rates: Fisher's exact test (``scipy.stats.fisher_exact``) on the 2 x 2 table of counts,
+  one-sided (``alternative="greater"``: the first rate is higher) for a directional claim;
+* several tests: Holm's step-down adjustment (``scipy.stats.false_discovery_control`` has no
+  Holm, so it is written out here), which controls the family-wise error as Bonferroni does and
+  rejects at least as often.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 2000
 """Resamples for bootstrap intervals: enough for stable 2.5/97.5 percentiles at two digits."""
 ALPHA = 0.05
-"""Family-wise significance level of a summary's tests (Bonferroni over its tests)."""
+"""Family-wise significance level of a summary's tests (Holm over each family of tests)."""
 
 
 def wilson(successes: int, n: int) -> tuple[float, float]:
@@ -59,15 +62,40 @@ def bootstrap_mean(
     return mean, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def fisher(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
-    """Fisher's exact two-sided test of ``k1/n1`` against ``k2/n2``: ``(odds ratio, p)``.
+ALTERNATIVES = ("two-sided", "greater", "less")
+
+
+def fisher(
+    k1: int, n1: int, k2: int, n2: int, alternative: str = "two-sided"
+) -> tuple[float, float]:
+    """Fisher's exact test of ``k1/n1`` against ``k2/n2``: ``(odds ratio, p)``.
+    ``alternative="greater"`` tests whether the first rate is higher (p is the probability,
+    given the margins, of ``k1`` or more successes in the first sample), ``"less"`` lower.
     The odds ratio is the sample one (``inf`` or NaN where a cell is 0); p is 1 for two empty
-    or identical-looking tables."""
+    or identical-looking tables (two-sided)."""
+    if alternative not in ALTERNATIVES:
+        raise ValueError(f"alternative must be one of {', '.join(ALTERNATIVES)}")
     for k, n in ((k1, n1), (k2, n2)):
         if n < 1 or not 0 <= k <= n:
             raise ValueError(f"need 0 <= successes <= n and n >= 1, got {k} of {n}")
-    res = st.fisher_exact([[k1, n1 - k1], [k2, n2 - k2]], alternative="two-sided")
+    res = st.fisher_exact([[k1, n1 - k1], [k2, n2 - k2]], alternative=alternative)
     return float(res.statistic), float(res.pvalue)
+
+
+def holm(pvalues: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Holm's step-down adjusted p-values, in the order given (NaNs stay NaN and do not count
+    as tests): the i-th smallest of m p-values is multiplied by ``m - i + 1`` (i from 1), then
+    made non-decreasing along that order and capped at 1. Reject where adjusted p < alpha."""
+    p = np.asarray(pvalues, dtype=float)
+    out = np.full(p.shape, np.nan)
+    ok = np.flatnonzero(np.isfinite(p))
+    m = len(ok)
+    if m == 0:
+        return out
+    order = ok[np.argsort(p[ok], kind="stable")]
+    scaled = p[order] * (m - np.arange(m))
+    out[order] = np.minimum(1.0, np.maximum.accumulate(scaled))
+    return out
 
 
 def fmt_ci(mean: float, low: float, high: float, digits: int = 2) -> str:

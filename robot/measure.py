@@ -25,7 +25,16 @@ positive), times in s of simulated time.
   :data:`ESCAPE_MARGIN` within :data:`TRIAL_SECONDS`; the trial stops there and every measure
   is taken up to that moment. It is **stuck** when it did not escape and ends less than
   :data:`STUCK_DISTANCE` (straight line) from where it was :data:`STUCK_WINDOW` seconds
-  earlier.
+  earlier. Tuning trials of a baseline (``stage=TUNING``) draw from labels of their own
+  (:func:`corner_condition`), never shared with the evaluation trials.
+* **Avoidance run** (:func:`avoidance_run`): :data:`AVOIDANCE_SECONDS` of autonomous wheeled
+  motion in the walled obstacles arena (a 4 m square, 8-12 seeded boxes and cylinders) from a
+  start within :data:`AVOIDANCE_START_RADIUS` of the centre; run ``index`` draws its start, its
+  obstacles and its IR noise from :func:`trial_seed` of ``"avoidance"`` and the index, the same
+  for every controller. Measured: wall and obstacle contacts (per minute), the area covered
+  (:data:`AVOIDANCE_CELL` cells visited, :func:`cells_visited`), the time stuck
+  (:func:`stuck_seconds`: seconds within :data:`STUCK_WINDOW` windows of moving less than
+  :data:`STUCK_DISTANCE`) and whether it left the square.
 """
 
 from __future__ import annotations
@@ -33,10 +42,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import mujoco
 import numpy as np
 
 import neuro
@@ -79,6 +89,18 @@ the narrowest corners."""
 START_HEADING_DEG = 30.0
 """deg, heading error from facing the vertex, uniform in +-."""
 ROBOT_RADIUS = RobotParams().shell_radius
+TUNING = "tuning"
+"""The stage of trials a baseline is tuned on (their seeds' labels start with it)."""
+STAGES = (None, TUNING)
+"""``None``: evaluation trials; :data:`TUNING`: tuning trials."""
+
+AVOIDANCE_SECONDS = 60.0
+"""Length of one autonomous run in the walled obstacles arena (s)."""
+AVOIDANCE_CELL = 0.25
+"""m, side of the floor cells counted for the area covered."""
+AVOIDANCE_START_RADIUS = 0.25
+"""m, the start lies uniformly in a disc of this radius around the arena's centre (inside the
+obstacle-free zone, ``ArenaConfig.obstacle_clear_radius``), heading uniform."""
 
 
 # --------------------------------------------------------------------------- helpers
@@ -364,12 +386,24 @@ class CornerStart:
         return self.x, self.y, self.yaw
 
 
-def corner_condition(kind: str, angle: float, without: Iterable[str] = ()) -> str:
+def _stage(stage: str | None) -> str:
+    if stage not in STAGES:
+        raise ValueError(f"stage must be one of {', '.join(map(str, STAGES))}, got {stage!r}")
+    return "" if stage is None else f"{stage}/"
+
+
+def corner_condition(
+    kind: str, angle: float, without: Iterable[str] = (), stage: str | None = None
+) -> str:
     """The label a corner trial's seed is made from: controller kind (with the modules
-    removed, if any) and corner angle, e.g. ``"corner/network/90"``."""
+    removed, if any) and corner angle, e.g. ``"corner/network/90"``; a ``stage`` of
+    :data:`TUNING` puts it first (``"tuning/corner/braitenberg/90"``), so that the trials a
+    baseline is tuned on never share a seed with the trials it is evaluated on. A controller's
+    options (a Braitenberg gain and bias) are not part of the label: every member of a family
+    meets the same starts."""
     removed = sorted(without)
     name = kind + (f" without {'+'.join(removed)}" if removed else "")
-    return f"corner/{name}/{float(angle):g}"
+    return f"{_stage(stage)}corner/{name}/{float(angle):g}"
 
 
 def corner_start(angle: float, seed: int) -> CornerStart:
@@ -472,22 +506,34 @@ class CornerTrial:
     start: CornerStart
     measures: CornerMeasures
     trace: Trace | None = dataclasses.field(default=None, repr=False, compare=False)
+    options: tuple[tuple[str, float], ...] = ()
+    stage: str | None = None
+    mechanics: str = "lab"
 
     def row(self) -> dict[str, Any]:
         """The trial as one flat table row (booleans as bool; the modules removed and the
-        trace left out)."""
+        trace left out; the controller's options, e.g. ``gain`` and ``bias``, as columns)."""
         row: dict[str, Any] = {
             "controller": self.kind,
+            **dict(self.options),
+            "wheels": self.wheels,
+            "mechanics": self.mechanics,
             "angle_deg": self.angle_deg,
             "index": self.index,
             "seed": self.seed,
-            "wheels": self.wheels,
             "start_x_m": self.start.x,
             "start_y_m": self.start.y,
             "start_yaw_deg": math.degrees(self.start.yaw),
             "start_distance_m": self.start.distance,
         }
         return row | self.measures.as_dict()
+
+
+def _options(kind: str, options: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:
+    """A controller's options as sorted ``(name, value)`` pairs (checked by building it)."""
+    items = tuple(sorted((str(k), float(v)) for k, v in (options or {}).items()))
+    neuro.make_controller(kind, **dict(items))  # refuses unknown kinds and options here
+    return items
 
 
 def corner_trial(
@@ -499,24 +545,31 @@ def corner_trial(
     wheels: str = "friction",
     seconds: float = TRIAL_SECONDS,
     keep_trace: bool = True,
+    options: Mapping[str, float] | None = None,
+    stage: str | None = None,
+    mechanics: str = "lab",
 ) -> CornerTrial:
     """Corner trial ``index`` of controller ``kind`` (a key of ``neuro.KINDS``, with the
-    network's modules ``without`` removed) in a corner of ``angle`` deg: the start, the stop at
-    the escape and the measures of the module docstring. ``keep_trace=False`` drops the
-    recorded trace from the result (for many trials)."""
+    network's modules ``without`` removed and ``options`` passed on, e.g. a Braitenberg
+    ``{"gain": 7, "bias": 1}``) in a corner of ``angle`` deg: the start, the stop at the escape
+    and the measures of the module docstring. ``stage`` = :data:`TUNING` draws the seed from
+    the tuning label (:func:`corner_condition`). ``keep_trace=False`` drops the recorded trace
+    from the result (for many trials)."""
     if not seconds > 0:
         raise ValueError(f"seconds must be > 0, got {seconds!r}")
     removed = tuple(sorted(without))
-    seed = trial_seed(corner_condition(kind, angle, removed), index)
+    items = _options(kind, options)
+    seed = trial_seed(corner_condition(kind, angle, removed, stage), index)
     start = corner_start(angle, seed)
-    options = {"without": set(removed)} if removed else {}
+    kw: dict[str, Any] = dict(items) | ({"without": set(removed)} if removed else {})
     sim = Simulation(
         arena="corner",
         wheels=wheels,
-        controller=neuro.make_controller(kind, **options),
+        controller=neuro.make_controller(kind, **kw),
         pose=start.pose,
         seed=seed,
         arena_config=ArenaConfig(corner_angle_deg=float(angle)),
+        mechanics=mechanics,
     )
     sim.ir_drives_inputs = True
     for _ in range(max(1, round(seconds * sim.control_hz))):
@@ -534,6 +587,9 @@ def corner_trial(
         start=start,
         measures=corner_measures(sim.trace, start.distance),
         trace=sim.trace if keep_trace else None,
+        options=items,
+        stage=stage,
+        mechanics=mechanics,
     )
 
 
@@ -589,12 +645,19 @@ def corner(
     kind: str = "network",
     n: int = CORNER_TRIALS,
     angle: float = CORNER_ANGLE,
+    options: Mapping[str, float] | None = None,
+    stage: str | None = None,
 ) -> Corner:
     """Corner trials ``0..n-1`` of controller ``kind`` (:func:`corner_trial`), without traces."""
     if n < 1:
         raise ValueError(f"n must be >= 1, got {n}")
     return Corner(
-        tuple(corner_trial(kind, angle, i, wheels=wheels, keep_trace=False) for i in range(n))
+        tuple(
+            corner_trial(
+                kind, angle, i, wheels=wheels, keep_trace=False, options=options, stage=stage
+            )
+            for i in range(n)
+        )
     )
 
 
@@ -629,7 +692,248 @@ def roam(
     )
 
 
+# --------------------------------------------------------------------------- avoidance arena
+@dataclass(frozen=True)
+class Obstacle:
+    """One obstacle of the obstacles arena, for plots: footprint centre (m), half sizes (m; a
+    cylinder's radius twice) and yaw (rad)."""
+
+    name: str
+    shape: str  # "box" or "cylinder"
+    x: float
+    y: float
+    half_x: float
+    half_y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class AvoidanceStart:
+    """Where an avoidance run starts and which obstacles it meets."""
+
+    x: float
+    y: float
+    yaw: float
+    obstacle_seed: int
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.x, self.y, self.yaw
+
+
+def avoidance_condition(stage: str | None = None) -> str:
+    """The label an avoidance run's seed is made from: ``"avoidance"`` (``"tuning/avoidance"``
+    for :data:`TUNING`). The controller is not part of it: run ``index`` puts every controller
+    in the same arena at the same start (a paired comparison)."""
+    return f"{_stage(stage)}avoidance"
+
+
+def avoidance_start(seed: int) -> AvoidanceStart:
+    """The start of an avoidance run, drawn from ``seed``: uniform in the disc of radius
+    :data:`AVOIDANCE_START_RADIUS` around the centre, heading uniform; the obstacle layout
+    (``ArenaConfig.obstacle_seed``) is ``seed`` itself."""
+    rng = np.random.default_rng(seed)
+    r = AVOIDANCE_START_RADIUS * math.sqrt(rng.uniform())
+    a = rng.uniform(-math.pi, math.pi)
+    yaw = rng.uniform(-math.pi, math.pi)
+    return AvoidanceStart(r * math.cos(a), r * math.sin(a), yaw, int(seed))
+
+
+def stuck_seconds(xy: np.ndarray, dt: float = DT) -> float:
+    """Seconds spent in :data:`STUCK_WINDOW`-long spells of getting nowhere: the length of the
+    union of every window ``[t, t + STUCK_WINDOW]`` whose ends lie less than
+    :data:`STUCK_DISTANCE` apart (straight line, the corner trial's stuck rule), over a
+    position series ``(n, 2)`` sampled every ``dt`` s. A run shorter than one window: 0."""
+    p = np.asarray(xy, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"xy must have shape (n, 2), got {p.shape}")
+    k = round(STUCK_WINDOW / dt)
+    if len(p) <= k:
+        return 0.0
+    still = np.linalg.norm(p[k:] - p[:-k], axis=1) < STUCK_DISTANCE  # window starts
+    cover = np.zeros(len(p), dtype=int)  # steps [j, j + 1) covered, by a difference array
+    starts = np.flatnonzero(still)
+    np.add.at(cover, starts, 1)
+    np.add.at(cover, starts + k, -1)
+    return float(np.count_nonzero(np.cumsum(cover)[: len(p) - 1]) * dt)
+
+
+def cells_visited(xy: np.ndarray, cell: float = AVOIDANCE_CELL) -> int:
+    """Floor cells of side ``cell`` (m, a grid aligned with the origin) the positions
+    ``(n, 2)`` pass through."""
+    p = np.floor(np.asarray(xy, dtype=float) / cell).astype(np.int64)
+    return len(np.unique(p, axis=0)) if len(p) else 0
+
+
+@dataclass(frozen=True)
+class AvoidanceMeasures:
+    """What an autonomous run in the walled obstacles arena did."""
+
+    seconds: float
+    contacts: int  # wall and obstacle contacts (sim.wall_contacts)
+    wall_contacts: int  # of them, with the four walls
+    obstacle_contacts: int  # of them, with the obstacles
+    contacts_per_min: float
+    wall_contacts_per_min: float
+    obstacle_contacts_per_min: float
+    cells: int  # AVOIDANCE_CELL cells visited
+    area_m2: float  # cells * AVOIDANCE_CELL**2
+    stuck_s: float  # stuck_seconds
+    path_m: float  # length of the path of the body centre
+    max_extent_m: float  # largest |x| or |y| of the body centre
+    left_arena: bool  # the body centre went beyond the walls' inner faces
+    final_mode: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class AvoidanceRun:
+    """One seeded avoidance run: its condition, start, obstacles, measures and trace."""
+
+    kind: str
+    options: tuple[tuple[str, float], ...]
+    index: int
+    seed: int
+    wheels: str
+    stage: str | None
+    mechanics: str
+    start: AvoidanceStart
+    obstacles: tuple[Obstacle, ...]
+    measures: AvoidanceMeasures
+    trace: Trace | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    def row(self) -> dict[str, Any]:
+        """The run as one flat table row (booleans as bool)."""
+        return {
+            "controller": self.kind,
+            **dict(self.options),
+            "wheels": self.wheels,
+            "mechanics": self.mechanics,
+            "index": self.index,
+            "seed": self.seed,
+            "obstacle_seed": self.start.obstacle_seed,
+            "obstacles": len(self.obstacles),
+            "start_x_m": self.start.x,
+            "start_y_m": self.start.y,
+            "start_yaw_deg": math.degrees(self.start.yaw),
+        } | self.measures.as_dict()
+
+
+def _obstacles(sim: Simulation) -> tuple[Obstacle, ...]:
+    m = sim.model
+    out = []
+    for g in range(m.ngeom):
+        name = m.geom(g).name
+        if not name.startswith("obstacle_"):
+            continue
+        box = m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+        w, _, _, z = m.geom_quat[g]
+        sx, sy = (m.geom_size[g][0], m.geom_size[g][1]) if box else (m.geom_size[g][0],) * 2
+        out.append(
+            Obstacle(
+                name,
+                "box" if box else "cylinder",
+                float(m.geom_pos[g][0]),
+                float(m.geom_pos[g][1]),
+                float(sx),
+                float(sy),
+                2.0 * math.atan2(float(z), float(w)),
+            )
+        )
+    return tuple(out)
+
+
+def avoidance_run(
+    kind: str = "network",
+    index: int = 0,
+    *,
+    options: Mapping[str, float] | None = None,
+    wheels: str = "friction",
+    seconds: float = AVOIDANCE_SECONDS,
+    stage: str | None = None,
+    mechanics: str = "lab",
+    keep_trace: bool = True,
+) -> AvoidanceRun:
+    """Avoidance run ``index``: controller ``kind`` (with ``options``) roams the walled
+    obstacles arena (``arena="obstacles"``: a 4 m square, 8-12 boxes and cylinders) for
+    ``seconds`` with the IR sensors driving I1 and I2 and I3 = I4 = I5 = 0, from
+    :func:`avoidance_start` of :func:`trial_seed` ``(avoidance_condition(stage), index)``; the
+    same seed draws the obstacles and the IR noise. Contacts are ``sim.wall_contacts`` (a robot
+    part starting to touch a wall or an obstacle), split by the geom touched."""
+    if not seconds > 0:
+        raise ValueError(f"seconds must be > 0, got {seconds!r}")
+    items = _options(kind, options)
+    seed = trial_seed(avoidance_condition(stage), index)
+    start = avoidance_start(seed)
+    config = ArenaConfig(obstacle_seed=start.obstacle_seed)
+    sim = Simulation(
+        arena="obstacles",
+        wheels=wheels,
+        controller=neuro.make_controller(kind, **dict(items)),
+        pose=start.pose,
+        seed=seed,
+        arena_config=config,
+        mechanics=mechanics,
+    )
+    m = sim.model
+    obstacle = {g: m.geom(g).name.startswith("obstacle_") for g in range(m.ngeom)}
+    sim.ir_drives_inputs = True
+    counts = {True: 0, False: 0}
+    before: frozenset[int] = frozenset()
+    for _ in range(max(1, round(seconds * sim.control_hz))):
+        sim.step()
+        # The geoms touching now (the set sim.wall_contacts counts new members of).
+        now = frozenset(sim._walls_touching)
+        for g in now - before:
+            counts[obstacle[g]] += 1
+        before = now
+    if counts[True] + counts[False] != sim.wall_contacts:  # pragma: no cover - a broken count
+        raise RuntimeError("the contact split does not add up to sim.wall_contacts")
+    xy = sim.trace.values("x_m", "y_m")
+    span = len(xy) / sim.control_hz
+    per_min = 60.0 / span
+    cells = cells_visited(xy)
+    half = config.obstacle_field_half_size
+    extent = float(np.abs(xy).max())
+    measures = AvoidanceMeasures(
+        seconds=span,
+        contacts=sim.wall_contacts,
+        wall_contacts=counts[False],
+        obstacle_contacts=counts[True],
+        contacts_per_min=sim.wall_contacts * per_min,
+        wall_contacts_per_min=counts[False] * per_min,
+        obstacle_contacts_per_min=counts[True] * per_min,
+        cells=cells,
+        area_m2=cells * AVOIDANCE_CELL**2,
+        stuck_s=stuck_seconds(xy),
+        path_m=float(
+            np.linalg.norm(np.diff(np.vstack([start.pose[:2], xy]), axis=0), axis=1).sum()
+        ),
+        max_extent_m=extent,
+        left_arena=extent > half,
+        final_mode=sim.mode,
+    )
+    return AvoidanceRun(
+        kind=kind,
+        options=items,
+        index=index,
+        seed=seed,
+        wheels=wheels,
+        stage=stage,
+        mechanics=mechanics,
+        start=start,
+        obstacles=_obstacles(sim),
+        measures=measures,
+        trace=sim.trace if keep_trace else None,
+    )
+
+
 __all__ = [
+    "AVOIDANCE_CELL",
+    "AVOIDANCE_SECONDS",
+    "AVOIDANCE_START_RADIUS",
     "BACKWARD",
     "CORNER_ANGLE",
     "CORNER_TRIALS",
@@ -646,6 +950,10 @@ __all__ = [
     "TURN_MERGE_SECONDS",
     "TURN_MIN_SECONDS",
     "TURN_RATE_DEG",
+    "TUNING",
+    "AvoidanceMeasures",
+    "AvoidanceRun",
+    "AvoidanceStart",
     "Backward",
     "Corner",
     "CornerMeasures",
@@ -653,11 +961,16 @@ __all__ = [
     "CornerTrial",
     "Episode",
     "Forward",
+    "Obstacle",
     "Roam",
     "Sidestep",
     "Transformation",
+    "avoidance_condition",
+    "avoidance_run",
+    "avoidance_start",
     "backward",
     "body_frame_displacement",
+    "cells_visited",
     "body_frame_motion",
     "corner",
     "corner_condition",
@@ -669,6 +982,7 @@ __all__ = [
     "roam",
     "settled",
     "sidestep",
+    "stuck_seconds",
     "time_until_mode",
     "total_turning_deg",
     "transformation",

@@ -3,7 +3,9 @@
 Runs every procedure of :mod:`robot.measure` (the ones the behaviour tests and the experiments
 use) for the "friction" and the "rollers" wheel model, one after the other: forward and backward
 driving, turning, sidestepping, transformation, 90 deg corner trials (``measure.corner_trial``)
-with each controller of ``neuro.KINDS``, and a minute of roaming in the room.
+with each controller of ``neuro.KINDS``, a minute of roaming in the room and
+``AVOIDANCE_RUNS`` minutes of the network in the walled obstacles arena
+(``measure.avoidance_run``).
 
 Usage: .venv/bin/python scripts/measure_robot.py [--json] [--trials 20]
 """
@@ -24,6 +26,10 @@ import neuro  # noqa: E402
 import robot  # noqa: E402
 from robot import measure  # noqa: E402
 
+AVOIDANCE_RUNS = 3
+"""Obstacles-arena runs of the network per wheel model (runs 0..2 of ``trisphere run
+avoidance``)."""
+
 
 def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
     """All measurements for one wheel model, as plain numbers."""
@@ -33,6 +39,10 @@ def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
     trans = measure.transformation(wheels)
     corners = {kind: measure.corner(wheels, kind, n=trials) for kind in neuro.KINDS}
     room = measure.roam(wheels)
+    arena = [
+        measure.avoidance_run("network", i, wheels=wheels, keep_trace=False).measures
+        for i in range(AVOIDANCE_RUNS)
+    ]
     return {
         "forward_speed": fwd.speed,
         "forward_heading_change_deg": fwd.heading_change_deg,
@@ -64,6 +74,11 @@ def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
             )
         },
         "room_least_5s_travel": room.least_travel,
+        "arena_runs": len(arena),
+        "arena_contacts_per_min": sum(a.contacts_per_min for a in arena) / len(arena),
+        "arena_area_m2": sum(a.area_m2 for a in arena) / len(arena),
+        "arena_stuck_s": sum(a.stuck_s for a in arena) / len(arena),
+        "arena_max_extent_m": max(a.max_extent_m for a in arena),
     }
 
 
@@ -119,6 +134,13 @@ ROWS = [
     (
         "room, 60 s autonomous: least travel in any 5 s",
         lambda m: f"{m['room_least_5s_travel']:.2f} m",
+    ),
+    (
+        "obstacles arena, network, 60 s x 3 runs: contacts/min, area, time stuck, largest |x|, |y|",
+        lambda m: (
+            f"{m['arena_contacts_per_min']:.1f}/min, {m['arena_area_m2']:.2f} m^2, "
+            f"{m['arena_stuck_s']:.1f} s, {m['arena_max_extent_m']:.2f} m"
+        ),
     ),
 ]
 

@@ -46,6 +46,17 @@ def test_experiment_names_in_help_match_the_experiments():
     import experiments
 
     assert cli.EXPERIMENTS == experiments.EXPERIMENTS
+    assert cli.WHEELS == experiments.WHEELS and cli.MECHANICS == experiments.MECHANICS
+
+
+def test_run_options_parse_to_what_the_experiments_take():
+    parse = cli.build_parser().parse_args
+    args = parse(["run", "corner", "--out", "x", "--wheels", "both", "--mechanics", "paper"])
+    assert args.wheels == ("friction", "rollers") and args.mechanics == "paper"
+    args = parse(["run", "avoidance", "--out", "x", "--wheels", "rollers", "--tuning-trials", "3"])
+    assert args.wheels == ("rollers",) and args.tuning_trials == 3
+    args = parse(["run", "all", "--out", "x"])
+    assert args.wheels is None and args.mechanics == "lab" and args.tuning_trials is None
 
 
 BAD_INPUT = [
@@ -67,6 +78,10 @@ BAD_INPUT = [
     (("run", "fig3", "--out", "x", "--seconds-scale", "nan"), 2, "must be in 0.01..100"),
     (("run", "fig3", "--out", ""), 2, "empty folder name would write into the current folder"),
     (("run", "fig3", "--out", A_FILE), 2, f"'{A_FILE}' exists and is not a folder"),
+    (("run", "corner", "--out", "x", "--wheels", "tracks"), 2, "unknown wheel model 'tracks'"),
+    (("run", "corner", "--out", "x", "--wheels", "rollers,rollers"), 2, "wheel models repeat"),
+    (("run", "fig4c", "--out", "x", "--mechanics", "yars"), 2, "unknown mechanics 'yars'"),
+    (("run", "corner", "--out", "x", "--tuning-trials", "0"), 2, "must be >= 1"),
 ]
 """Bad input run as the real command: one line on stderr, no traceback, nothing written."""
 
@@ -103,8 +118,15 @@ def test_bad_input_is_one_line_and_non_zero(command_runs, args, status, message)
     assert message in lines[0]
     assert "Traceback" not in out.stderr + out.stdout
     assert sorted(p.name for p in cwd.iterdir()) == [A_FILE]  # nothing written
-    if "--host" in args:
-        assert seconds < 10  # checked before the server starts, resolver given up on
+
+
+@pytest.mark.timing
+@pytest.mark.parametrize("args", [args for args, _, _ in BAD_INPUT if "--host" in args])
+def test_bad_hosts_are_refused_before_the_server_starts(command_runs, args):
+    """Coarse wall-clock bound: a host that cannot be served is refused within seconds (the
+    server never starts, the resolver is given up on)."""
+    _, seconds, _ = command_runs[args]
+    assert seconds < 10
 
 
 HOSTILE = [
@@ -298,9 +320,26 @@ def test_a_resolver_that_hangs_is_given_up_on(monkeypatch):
         raise socket.gaierror(socket.EAI_AGAIN, "Temporary failure in name resolution")
 
     monkeypatch.setattr(socket, "getaddrinfo", hanging)
-    start = time.monotonic()
     try:
         with pytest.raises(addresses.AddressError, match="did not resolve within 0.3 s"):
+            addresses.bind_address("slow.example", timeout=0.3)
+    finally:
+        release.set()
+
+
+@pytest.mark.timing
+def test_a_hanging_resolver_is_given_up_on_within_its_timeout(monkeypatch):
+    """Coarse wall-clock bound of the resolver timeout (0.3 s asked, 2 s allowed)."""
+    release = threading.Event()
+
+    def hanging(*_args, **_kwargs):
+        release.wait(30)
+        raise socket.gaierror(socket.EAI_AGAIN, "Temporary failure in name resolution")
+
+    monkeypatch.setattr(socket, "getaddrinfo", hanging)
+    start = time.monotonic()
+    try:
+        with pytest.raises(addresses.AddressError):
             addresses.bind_address("slow.example", timeout=0.3)
         assert time.monotonic() - start < 2
     finally:

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 import experiments
 import robot
-from experiments import ablation, corner, fig4, stats
+from experiments import ablation, avoidance, corner, fig4, stats
 from robot import measure
 
 
@@ -90,18 +90,45 @@ def test_traces_are_robot_traces_plus_a_segment(fig3_run):
     assert np.allclose(back["x_m"], trace["x_m"], rtol=1e-8, atol=1e-12)
 
 
-def test_fig4a_transformation():
-    result = experiments.run("fig4a", seconds_scale=0.5, progress=False)
+@pytest.fixture(scope="module")
+def fig4a_run():
+    return experiments.run("fig4a", seconds_scale=0.5, progress=False)
+
+
+def test_fig4a_transformation(fig4a_run):
+    result = fig4a_run
     n = result.numbers
     assert n["transformed"]
-    assert 0 < n["transform_time_s"] < 2.0
+    assert 0 < n["transform_time_s"] < 0.86  # measured 0.60 s
     assert np.allclose(n["legs_end_deg"], n["stance_deg"], atol=5)
     assert np.all(np.asarray(n["legs_start_deg"]) < 10)
-    assert n["height_end_m"] > n["height_start_m"]
+    assert n["height_end_m"] > n["height_start_m"] + 0.007  # measured 15.0 -> 16.1 cm
     assert isinstance(result.figures["fig4a"], Figure)
     values = result.tables["fig4a"].set_index("metric")["value"]
     assert values["transformed"] == 1 and values["transform_time"] == n["transform_time_s"]
-    assert result.markdown.startswith("# Experiment `fig4a`")
+    assert values["drift_until_transformed"] == n["drift_until_transformed_m"]
+    trace = result.traces["fig4a"]
+    assert (trace[["I1", "I2"]].to_numpy() == fig4.CLEAR).all()  # the IR inputs clear
+
+
+def test_fig4a_drift_is_not_the_ir_inputs(fig4a_run):
+    """With the IR inputs clear (-1) the body still rolls 13 cm before the transformed mode,
+    exactly as with the paper's 0: the front wheels are driven while the legs extend."""
+    n = fig4a_run.numbers
+    assert n["drift_until_transformed_m"] < 0.19  # measured 0.132 m
+    assert n["zero_ir_drift_until_transformed_m"] == pytest.approx(
+        n["drift_until_transformed_m"], abs=0.005
+    )
+    assert n["front_drive_while_opening"] > 0.5  # measured 0.80: the wheels drive
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the mapping drives the front wheels while the legs extend (measured 13 cm); "
+    "robot/mapping.py would have to leave them free until the stance",
+)
+def test_fig4a_drift_until_transformed_under_3_cm(fig4a_run):
+    assert fig4a_run.numbers["drift_until_transformed_m"] < fig4.DRIFT_MAX_M
 
 
 def test_fig4b_network_turns_left_once_and_escapes():
@@ -114,7 +141,7 @@ def test_fig4b_network_turns_left_once_and_escapes():
     assert n["memory_s"] > 0.28  # the turn outlasts the IR stimulus (measured 0.40 s)
     assert not n["braitenberg/escaped"]
     assert not n["no-memory/escaped"]
-    assert n["no-memory/episodes"] > 15  # measured 24
+    assert n["no-memory/episodes"] > 16  # measured 24
     table = section.tables["fig4b"]
     assert table["controller"].tolist() == list(corner.CONTROLLERS)
     assert table["escaped"].tolist() == [1, 0, 0]
@@ -124,31 +151,57 @@ def test_fig4b_network_turns_left_once_and_escapes():
     )
 
 
-def test_fig4c_legs_swing_and_move():
-    n = fig4.run_c(seconds_scale=0.5).numbers
-    assert n["leg_swing_deg"][1] == pytest.approx(n["commanded_swing_deg"], rel=0.3)
-    assert n["leg_swing_deg"][2] == pytest.approx(n["commanded_swing_deg"], rel=0.3)
-    assert math.hypot(n["left_m"], n["forward_m"]) > 0.33  # measured 0.47 m
+def test_fig4c_shows_both_mechanics_side_by_side():
+    section = fig4.run_c(seconds_scale=0.5)
+    n = section.numbers
+    for mech in ("lab", "paper"):
+        swing = n[f"{mech}/leg_swing_deg"]
+        assert swing[1] == pytest.approx(n[f"{mech}/commanded_swing_deg"], rel=0.3)
+        assert swing[2] == pytest.approx(n[f"{mech}/commanded_swing_deg"], rel=0.3)
+    # Measured over 6 s: lab 0.078 m/s to the right, paper 0.023 m/s (0.30 of it).
+    assert n["lab/lateral_speed_mps"] > 0.054
+    assert 0.016 < n["paper/lateral_speed_mps"] < 0.42 * n["lab/lateral_speed_mps"]
+    assert abs(n["lab/left_m"]) > 15 * abs(n["lab/forward_m"])  # measured 22 times
+    table = section.tables["fig4c"]
+    assert list(table.columns) == ["mechanics", "metric", "value", "unit"]
+    assert table.groupby("mechanics").size().to_dict() == {"lab": 9, "paper": 9}
+    right = table[table["metric"] == "right"].set_index("mechanics")["value"]
+    assert right["paper"] == -n["paper/left_m"] and right["lab"] == -n["lab/left_m"]
+    assert set(section.traces) == {"fig4c_lab", "fig4c_paper"}
+    for name in ("fig4c_lab", "fig4c_paper"):
+        meta = section.traces[name].attrs["trisphere"]
+        assert meta["mechanics"] == name.removeprefix("fig4c_")
+
+
+SMALL_GRID = ({"gain": 7.0, "bias": 0.0}, {"gain": 3.5, "bias": 1.0})
 
 
 @pytest.fixture(scope="module")
 def corner_runs(tmp_path_factory):
-    kw = {"trials": 4, "progress": False, "angles": (90.0,)}
-    one = experiments.run("corner", jobs=1, **kw)
-    two = experiments.run("corner", jobs=2, **kw)
+    kw = {
+        "trials": 4,
+        "progress": False,
+        "angles": (90.0,),
+        "wheels": ("friction",),
+        "tuning_trials": 2,
+        "grid": SMALL_GRID,
+    }
+    one = corner.run(jobs=1, **kw)
+    two = corner.run(jobs=2, **kw)
     outs = [tmp_path_factory.mktemp(f"corner{i}") for i in (1, 2)]
-    for result, out in zip((one, two), outs, strict=True):
-        experiments.write(result, out)
+    for section, out in zip((one, two), outs, strict=True):
+        experiments.write(experiments.Result("corner", [section], section.render()), out)
     return one, two, *outs
 
 
 def test_corner_identical_for_any_number_of_jobs(corner_runs):
     one, two, out1, out2 = corner_runs
-    for name in ("corner_trials", "corner_summary", "corner_tests"):
+    for name in one.tables:
         pd.testing.assert_frame_equal(one.tables[name], two.tables[name])
         a = (out1 / "tables" / f"{name}.csv").read_text()
         assert a == (out2 / "tables" / f"{name}.csv").read_text()
     assert len(one.tables["corner_trials"]) == len(corner.CONTROLLERS) * 4
+    assert len(one.tables["corner_tuning"]) == len(SMALL_GRID) * 2
 
 
 def test_corner_trials_are_the_measure_procedure(corner_runs):
@@ -160,43 +213,163 @@ def test_corner_trials_are_the_measure_procedure(corner_runs):
         assert row[key] == (int(value) if isinstance(value, bool) else value) or (
             isinstance(value, float) and math.isnan(value) and math.isnan(row[key])
         ), key
+    assert math.isnan(row["gain"]) and math.isnan(row["bias"])  # not a Braitenberg
     for column in ("escaped", "stuck", "single_turn"):
         assert trials[column].dtype == np.int8
 
 
+def test_corner_baseline_is_tuned_on_seeds_of_its_own(corner_runs):
+    section = corner_runs[0]
+    tuning = section.tables["corner_tuning"]
+    trials = section.tables["corner_trials"]
+    # Every member met the same tuning starts, from the tuning labels ...
+    for m in SMALL_GRID:
+        sel = tuning[(tuning["gain"] == m["gain"]) & (tuning["bias"] == m["bias"])]
+        assert sel["seed"].tolist() == [
+            measure.trial_seed("tuning/corner/braitenberg/90", i) for i in range(2)
+        ]
+    # ... which no evaluation trial uses.
+    assert set(tuning["seed"]).isdisjoint(trials["seed"])
+    # The member evaluated is the one the criterion ranks first on the tuning trials.
+    summary = section.tables["corner_tuning_summary"]
+    key = [(-r.escaped, r.episodes, r.escape_time_s if r.escaped else math.inf, i)
+           for i, r in enumerate(summary.itertuples())]  # fmt: skip
+    first = summary.iloc[min(key)[-1]]
+    assert summary["chosen"].tolist() == [int(i == min(key)[-1]) for i in range(len(summary))]
+    evaluated = trials[trials["controller"] == "braitenberg"]
+    assert set(evaluated["gain"]) == {first["gain"]} and set(evaluated["bias"]) == {first["bias"]}
+    assert section.numbers["best/friction/gain"] == first["gain"]
+    n = first["n"]
+    assert n == 2 and summary["escaped"].between(0, n).all()
+
+
+def test_tuning_and_evaluation_seeds_never_overlap_at_the_defaults():
+    grid_labels = {
+        measure.corner_condition("braitenberg", a, stage=measure.TUNING) for a in corner.ANGLES
+    }
+    tuning = {measure.trial_seed(c, i) for c in grid_labels for i in range(corner.TUNING_TRIALS)}
+    evaluation = {
+        measure.trial_seed(measure.corner_condition(k, a), i)
+        for k in corner.CONTROLLERS
+        for a in corner.ANGLES
+        for i in range(corner.TRIALS)
+    }
+    assert len(evaluation) == len(corner.CONTROLLERS) * len(corner.ANGLES) * corner.TRIALS
+    assert tuning.isdisjoint(evaluation)
+    runs = {measure.trial_seed(measure.avoidance_condition(), i) for i in range(avoidance.RUNS)}
+    tuned = {
+        measure.trial_seed(measure.avoidance_condition(measure.TUNING), i)
+        for i in range(avoidance.TUNING_RUNS)
+    }
+    assert runs.isdisjoint(tuned)
+
+
 def test_corner_summary_numbers(corner_runs):
-    result = corner_runs[0]
-    s = result.tables["corner_summary"]
-    rates = s[s["interval"] == "wilson"]
-    assert ((rates["ci_low"] <= rates["estimate"]) & (rates["estimate"] <= rates["ci_high"])).all()
-    assert rates["ci_low"].min() >= 0 and rates["ci_high"].max() <= 1
-    n = result.numbers
+    section = corner_runs[0]
+    n = section.numbers
     # Measured with these 4 trials: the network escaped 4/4, 3 in one turn, in 1.25 turning
-    # episodes with a largest turn of 134 deg; without its memory 0/4, 26 turning episodes
-    # with a largest turn of 24 deg.
-    assert n["network/90/escaped"] == 1.0
-    assert n["network/90/single_turn"] >= 0.75
-    assert n["network/90/escaped"] >= n["braitenberg/90/escaped"]
-    assert n["no-memory/90/episodes"] > 14 * n["network/90/episodes"]
-    assert n["no-memory/90/single_turn"] == 0
-    assert n["no-memory/90/largest_turn_deg"] < 0.25 * n["network/90/largest_turn_deg"]
-    t = s.set_index(["controller", "metric"]).loc[("network", "escape_time_s")]
-    assert t["ci_low"] <= t["estimate"] <= t["ci_high"] < measure.TRIAL_SECONDS
-    assert "Wilson" in result.markdown and "Fisher" in result.markdown
+    # episodes with a largest turn of 135 deg, in 10.9 s on average; without its memory 0/4,
+    # stuck 4/4, 24.3 turning episodes (19 times as many) with a largest turn of 25 deg.
+    net, nomem = "friction/network/90/", "friction/no-memory/90/"
+    assert n[net + "escaped"] == 1.0
+    assert n[net + "single_turn"] >= 0.5
+    assert n[net + "escape_time_s"] < 15.5
+    assert n[nomem + "episodes"] > 13.5 * n[net + "episodes"]
+    assert n[nomem + "single_turn"] == 0
+    assert n[nomem + "largest_turn_deg"] < 0.26 * n[net + "largest_turn_deg"]
+    s = section.tables["corner_summary"]
+    rates = s[s["interval"] == "wilson"].set_index(["controller", "metric"])
+    # 4/4 escapes: the Wilson interval of 4 of 4 (0.51, 1).
+    assert rates.loc[("network", "escaped"), "ci_low"] == pytest.approx(0.5101, abs=1e-4)
 
 
-def test_corner_tests_are_fisher_tests_bonferroni_adjusted(corner_runs):
-    tests = corner_runs[0].tables["corner_tests"]
+def test_corner_tests_are_one_sided_fisher_tests_holm_adjusted(corner_runs):
+    section = corner_runs[0]
+    tests = section.tables["corner_tests"]
     assert len(tests) == len(corner.BASELINES) * len(corner.OUTCOMES)
+    assert set(tests["alternative"]) == {"greater"}
     for r in tests.itertuples():
-        _, p = stats.fisher(r.network_count, r.network_n, r.baseline_count, r.baseline_n)
+        _, p = stats.fisher(
+            r.network_count, r.network_n, r.baseline_count, r.baseline_n, alternative="greater"
+        )
         assert r.p_value == p
-        assert r.p_adjusted == min(1.0, p * len(tests))
-    # 4/4 against 0/4 escapes: p = 2/70, not significant once adjusted over 4 tests.
-    escaped = tests[(tests["outcome"] == "escaped") & (tests["baseline"] == "braitenberg")]
-    assert escaped["p_value"].iloc[0] == pytest.approx(2 / 70)
-    assert escaped["network_better"].iloc[0] == 0
-    assert "Against Braitenberg: the claim is not shown at 90 deg." in corner_runs[0].markdown
+    for outcome in corner.OUTCOMES:
+        sel = tests[tests["outcome"] == outcome]
+        assert np.array_equal(sel["p_adjusted"], stats.holm(sel["p_value"]))
+    # 4/4 against 0/4 escapes: one-sided p = 1/70 (two-sided it would be 2/70); Holm over the
+    # two baselines: 2/70 for both, below 0.05.
+    escaped = tests[(tests["outcome"] == "escaped") & (tests["baseline"] == "no-memory")]
+    assert escaped["p_value"].iloc[0] == pytest.approx(1 / 70)
+    assert escaped["p_adjusted"].iloc[0] == pytest.approx(2 / 70)
+    assert escaped["network_better"].iloc[0] == 1
+    # The summary reports the one-sided p of that test in its row.
+    row = (
+        "| friction | 90 | network without MRC memory | escaped | 4/4 | 0/4 | 0.014 | 0.029 | yes |"
+    )
+    assert row in section.body
+
+
+def test_corner_states_whether_the_memoryless_robot_sometimes_gets_stuck(corner_runs):
+    section = corner_runs[0]
+    n = section.numbers
+    trials = section.tables["corner_trials"]
+    base = n["stuck_claim/friction/controller"]
+    assert base == corner.best_memoryless(trials, "friction")
+    sel = trials[trials["controller"] == base]
+    assert n["stuck_claim/friction/stuck"] == sel["stuck"].sum()
+    k, total = int(sel["stuck"].sum()), len(sel)
+    # Measured: both baselines stuck in 4/4 at 90 deg.
+    assert k >= 3
+    assert f"stuck in {k}/{total} trials" in section.body
+
+
+@pytest.fixture(scope="module")
+def avoidance_run():
+    return avoidance.run(
+        trials=2,
+        tuning_trials=1,
+        wheels=("friction",),
+        grid=SMALL_GRID,
+        seconds_scale=0.5,
+        progress=False,
+    )
+
+
+def test_avoidance_runs_are_paired_and_the_measure_procedure(avoidance_run):
+    runs = avoidance_run.tables["avoidance_runs"]
+    assert len(runs) == len(corner.CONTROLLERS) * 2
+    # Every controller meets the same arena and start in run i.
+    for i in (0, 1):
+        sel = runs[runs["index"] == i]
+        assert sel["obstacle_seed"].nunique() == 1 and sel["start_x_m"].nunique() == 1
+        assert sel["seed"].iloc[0] == measure.trial_seed("avoidance", i)
+    row = runs[(runs["controller"] == "network") & (runs["index"] == 1)].iloc[0]
+    same = measure.avoidance_run("network", 1, seconds=30.0, keep_trace=False).row()
+    for key, value in same.items():
+        assert row[key] == (int(value) if isinstance(value, bool) else value), key
+    assert (runs["contacts"] == runs["wall_contacts"] + runs["obstacle_contacts"]).all()
+    assert runs["left_arena"].dtype == np.int8 and runs["left_arena"].sum() == 0
+
+
+def test_avoidance_network_against_the_baselines(avoidance_run):
+    n = avoidance_run.numbers
+    # Measured over these two 30 s runs: the network 13 contacts/min, the memoryless network
+    # 96 and the tuned Braitenberg 106; the network never stuck, the baselines 10.6 and 10.4 s.
+    net = n["friction/network/contacts_per_min"]
+    assert net < 0.2 * n["friction/no-memory/contacts_per_min"]
+    assert net < 0.2 * n["friction/braitenberg/contacts_per_min"]
+    assert n["friction/network/stuck_s"] == 0
+    assert n["friction/no-memory/stuck_s"] > 7 and n["friction/braitenberg/stuck_s"] > 7
+    tuning = avoidance_run.tables["avoidance_tuning"]
+    runs = avoidance_run.tables["avoidance_runs"]
+    assert set(tuning["seed"]).isdisjoint(runs["seed"])
+    chosen = avoidance_run.tables["avoidance_tuning_summary"].query("chosen == 1").iloc[0]
+    evaluated = runs[runs["controller"] == "braitenberg"]
+    assert set(evaluated["gain"]) == {chosen["gain"]} and set(evaluated["bias"]) == {chosen["bias"]}
+    diff = avoidance_run.tables["avoidance_paired"].set_index(["baseline", "metric"])
+    assert diff.loc[("no-memory", "contacts_per_min"), "difference"] == pytest.approx(
+        n["friction/network/contacts_per_min"] - n["friction/no-memory/contacts_per_min"]
+    )
 
 
 def test_ablation_tables():
@@ -229,8 +402,14 @@ def test_run_rejects_bad_arguments_before_running():
         ({"name": "fig5"}, "unknown experiment 'fig5'"),
         ({"name": "fig3", "jobs": 0}, "jobs must be >= 1"),
         ({"name": "corner", "trials": 0}, "trials must be >= 1"),
+        ({"name": "corner", "tuning_trials": 0}, "tuning trials must be >= 1"),
         ({"name": "corner", "angles": (90.0, 200.0)}, "corner angles must be in"),
+        ({"name": "corner", "angles": ()}, "at least one corner angle"),
         ({"name": "fig3", "seconds_scale": 0}, "seconds_scale must be in"),
+        ({"name": "corner", "wheels": ("tracks",)}, "unknown wheel model 'tracks'"),
+        ({"name": "corner", "wheels": ("friction", "friction")}, "wheel models repeat"),
+        ({"name": "corner", "wheels": ()}, "at least one wheel model"),
+        ({"name": "fig4c", "mechanics": "yars"}, "unknown mechanics 'yars'"),
     ):
         with pytest.raises(ValueError, match=message):
             experiments.run(**kwargs)
@@ -240,20 +419,53 @@ def test_run_rejects_bad_arguments_before_running():
         "fig4b",
         "fig4c",
         "corner",
+        "avoidance",
         "ablation",
         "all",
     }
+    with pytest.raises(ValueError, match="repeats a member"):
+        corner.run(grid=SMALL_GRID * 2)
+    with pytest.raises(ValueError, match="gain must be a finite number > 0"):
+        avoidance.run(grid=[{"gain": 0.0, "bias": 0.0}])
 
 
 def test_all_writes_every_section(tmp_path):
-    result = experiments.run("all", trials=1, seconds_scale=0.25, progress=False, angles=(90.0,))
+    result = experiments.run(
+        "all",
+        trials=1,
+        tuning_trials=1,
+        seconds_scale=0.25,
+        progress=False,
+        angles=(90.0,),
+        wheels=("friction",),
+        mechanics="paper",
+    )
     path = experiments.write(result, tmp_path)
     assert path == tmp_path / "results.md"
     text = path.read_text()
     assert "--seconds-scale 0.25" in text and "--angles 90" in text
-    for title in ("Fig. 3", "Fig. 4(a)", "Fig. 4(b)", "Fig. 4(c)", "Corner", "Ablation"):
+    assert "--wheels friction" in text and "--mechanics paper" in text
+    for title in (
+        "Fig. 3",
+        "Fig. 4(a)",
+        "Fig. 4(b)",
+        "Fig. 4(c)",
+        "Corner",
+        "Obstacle",
+        "Ablation",
+    ):
         assert f"## {title}" in text
-    for name in ("fig3", "fig4a", "fig4b", "fig4c", "corner_trajectories", "corner_measures"):
+    for name in (
+        "fig3",
+        "fig4a",
+        "fig4b",
+        "fig4c",
+        "corner_tuning",
+        "corner_trajectories",
+        "corner_measures",
+        "avoidance",
+        "avoidance_tuning",
+    ):
         assert f"figures/{name}.png" in text
         assert (tmp_path / "figures" / f"{name}.png").exists()
         assert (tmp_path / "figures" / f"{name}.svg").exists()
@@ -264,4 +476,8 @@ def test_all_writes_every_section(tmp_path):
     assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == sorted(
         f"{name}.csv" for name in result.traces
     )
-    assert result.numbers["corner/network/90/escaped"] in (0.0, 1.0)
+    # --mechanics reaches every simulation: the traces and the trials say "paper".
+    assert result.traces["fig3"].attrs["trisphere"]["mechanics"] == "paper"
+    assert result.traces["fig4a"].attrs["trisphere"]["mechanics"] == "paper"
+    for name in ("corner_trials", "corner_tuning", "avoidance_runs", "avoidance_tuning"):
+        assert set(result.tables[name]["mechanics"]) == {"paper"}, name

@@ -68,6 +68,52 @@ def test_fisher_matches_the_hypergeometric_law(counts):
     assert odds == pytest.approx(expected)
 
 
+def _upper_tail(k1: int, n1: int, k2: int, n2: int) -> float:
+    """One-sided Fisher p (first rate higher): P(X >= k1) for the hypergeometric count X of
+    successes in the first sample, given the margins."""
+    total, k = n1 + n2, k1 + k2
+    top = min(k, n1)
+    return sum(
+        math.comb(n1, a) * math.comb(n2, k - a) / math.comb(total, k) for a in range(k1, top + 1)
+    )
+
+
+@pytest.mark.parametrize(
+    "counts", [(3, 4, 1, 4), (8, 10, 2, 10), (19, 20, 0, 20), (5, 9, 4, 12), (1, 10, 6, 10)]
+)
+def test_one_sided_fisher_is_the_upper_tail(counts):
+    _, p = stats.fisher(*counts, alternative="greater")
+    assert p == pytest.approx(_upper_tail(*counts), rel=1e-9)
+    k1, n1, k2, n2 = counts
+    _, lower = stats.fisher(k2, n2, k1, n1, alternative="less")
+    assert lower == pytest.approx(p, rel=1e-9)  # the same tail seen from the other sample
+
+
+def test_one_sided_fisher_known_values():
+    assert stats.fisher(4, 4, 0, 4, alternative="greater")[1] == pytest.approx(1 / 70)
+    assert stats.fisher(4, 4, 0, 4)[1] == pytest.approx(2 / 70)
+    # A baseline doing better gives no evidence for the network: p close to 1.
+    assert stats.fisher(0, 10, 6, 10, alternative="greater")[1] == 1.0
+    with pytest.raises(ValueError, match="alternative must be one of"):
+        stats.fisher(1, 2, 1, 2, alternative="bigger")
+
+
+def test_holm_known_values():
+    # Holm (1979): sorted p times m, m-1, ...; made monotone; capped at 1; order kept.
+    p = [0.01, 0.04, 0.03, 0.005]
+    assert stats.holm(p) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert stats.holm([0.5, 0.6]) == pytest.approx([1.0, 1.0])
+    out = stats.holm([0.01, math.nan, 0.02])
+    assert out[0] == pytest.approx(0.02) and math.isnan(out[1]) and out[2] == pytest.approx(0.02)
+    assert len(stats.holm([])) == 0
+    # Never more conservative than Bonferroni, never below the raw p.
+    rng = np.random.default_rng(3)
+    raw = rng.uniform(0, 0.1, 20)
+    adj = stats.holm(raw)
+    assert np.all(adj <= np.minimum(1, raw * 20) + 1e-15) and np.all(adj >= raw)
+    assert np.sum(adj < 0.05) >= np.sum(raw * 20 < 0.05)
+
+
 def test_fisher_known_value_and_bad_counts():
     assert stats.fisher(3, 4, 1, 4)[1] == pytest.approx(0.4857, abs=1e-4)  # the tea tasting
     assert stats.fisher(0, 4, 0, 4)[1] == 1.0

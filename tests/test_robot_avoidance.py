@@ -7,6 +7,8 @@ trials per controller at 90 deg: the network escaped 20/20 with both wheel model
 in one turn, in 10.2 s (friction) and 10.6 s (rollers) on average, with 1.05 turning episodes
 per trial; the network without MRC memory and Braitenberg escaped 0/20, both stuck in 20/20,
 the memoryless network after 25.1 (friction) and 22.2 (rollers) turning episodes per trial.
+In the walled obstacles arena (runs 0 and 1 of ``measure.avoidance_run``) the network touched
+walls and obstacles 29 / 14.5 times per minute, covered 2.22 / 2.13 m^2 and was never stuck.
 """
 
 from __future__ import annotations
@@ -43,11 +45,11 @@ def test_without_memory_the_robot_turns_back_and_forth_or_gets_stuck(corners, ki
     """The paper's claim: without memory the robot "needs to turn several times ... or
     sometimes gets stuck"; its one-turn escapes are significantly fewer than the network's."""
     net, base = corners["friction", "network"], corners["friction", kind]
-    _, p = fisher(net.single_turns, net.n, base.single_turns, base.n)
-    assert p < 1e-3, (net.single_turns, base.single_turns, p)
-    assert base.escapes <= 6 and base.stuck >= 14
+    _, p = fisher(net.single_turns, net.n, base.single_turns, base.n, alternative="greater")
+    assert p < 1e-3, (net.single_turns, base.single_turns, p)  # measured 19 against 0 of 20
+    assert base.escapes <= 2 and base.stuck >= 14  # measured 0 escapes, 20 stuck
     if kind == "no-memory":
-        assert base.mean_episodes > 15  # dithering: many short turns
+        assert base.mean_episodes > 17  # dithering: many short turns (measured 24.4)
 
 
 def test_trials_are_seeded_by_condition_and_index(corners):
@@ -84,10 +86,56 @@ def test_corner_trial_refuses_bad_arguments():
         measure.corner("friction", "network", n=0)
 
 
+@pytest.fixture(scope="module")
+def arena_runs() -> dict[str, list[measure.AvoidanceRun]]:
+    return {
+        w: [measure.avoidance_run("network", i, wheels=w, keep_trace=False) for i in range(2)]
+        for w in robot.WHEEL_MODELS
+    }
+
+
+@pytest.mark.parametrize("wheels", robot.WHEEL_MODELS)
+def test_the_network_avoids_walls_and_obstacles_for_a_minute(arena_runs, wheels):
+    runs = [r.measures for r in arena_runs[wheels]]
+    # Measured (runs 0 and 1): friction 31 and 27 contacts per minute, 2.44 and 2.0 m^2;
+    # rollers 19 and 10, 2.19 and 2.06 m^2; never stuck.
+    contacts = {"friction": 41.0, "rollers": 21.0}  # at most: the measured means / 0.7
+    area = {"friction": 1.55, "rollers": 1.49}  # at least: 70 % of the measured means
+    assert all(m.stuck_s == 0 for m in runs)
+    assert sum(m.contacts_per_min for m in runs) / len(runs) <= contacts[wheels]
+    assert sum(m.area_m2 for m in runs) / len(runs) >= area[wheels]
+
+
+@pytest.mark.parametrize(
+    ("kind", "options"),
+    [("network", None), ("braitenberg", {"gain": 3.5, "bias": 2.0})],
+    ids=["network", "braitenberg-pushing"],
+)
+def test_the_walled_arena_holds_for_a_minute(arena_runs, kind, options):
+    """The obstacles arena is walled: in 60 s the robot never leaves the 4 m square, even the
+    Braitenberg member that presses hardest on the walls (tuning run 0: 200 contacts per minute,
+    191 of them with the walls; largest |x| or |y| 1.84 m)."""
+    half = robot.ArenaConfig().obstacle_field_half_size
+    runs = (
+        arena_runs["friction"]
+        if kind == "network"
+        else [
+            measure.avoidance_run(kind, 0, options=options, stage=measure.TUNING, keep_trace=False)
+        ]
+    )
+    for r in runs:
+        assert r.measures.seconds == pytest.approx(measure.AVOIDANCE_SECONDS)
+        assert not r.measures.left_arena
+        # The shell (radius 0.15 m) keeps the centre off the walls' inner faces.
+        assert r.measures.max_extent_m < half - 0.1
+        assert r.measures.contacts == r.measures.wall_contacts + r.measures.obstacle_contacts
+        assert 8 <= len(r.obstacles) <= 12
+
+
 @pytest.mark.parametrize("wheels", robot.WHEEL_MODELS)
 def test_roams_the_room_for_a_minute_without_getting_stuck(wheels):
     r = measure.roam(wheels, seconds=60.0, window=5.0, seed=3, cell=0.5)
-    assert r.least_travel > 0.25  # m in every 5 s window (measured 0.41 and 0.37)
+    assert r.least_travel > 0.27  # m in every 5 s window (measured 0.44 and 0.39)
     assert r.cells >= 17  # it explores, rather than circling in one place (25 and 24)
     half = robot.ArenaConfig().room_half_size
     assert r.extent < half

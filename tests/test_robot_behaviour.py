@@ -1,9 +1,11 @@
 """Locomotion behaviours of the closed loop (network + mapping + physics), for both omni
 wheel models. The measurements are :mod:`robot.measure`'s procedures (tabulated in the README
 by ``scripts/measure_robot.py``); speeds, distances and turn rates must reach about 70 % of what
-they measured (friction / rollers): forward 0.168 / 0.161 m/s, backward 0.67 / 0.64 m in 4 s,
-turning 59 / 57 deg/s, sidestepping 0.089-0.092 / 0.086-0.089 m/s (8 s), 0.078-0.095 m/s when
-switched on the fly; a sidestep yaws at most 2.4 deg/s."""
+they measured, and errors (heading changes, yaw while sidestepping, times) stay within the
+measured value / 0.7 (friction / rollers): forward 0.168 / 0.160 m/s turning 0.0 / 0.3 deg over
+2 m; backward 0.138 / 0.161 m/s, 0.55 / 0.64 m in 4 s, 0.005 / 0.23 deg per 0.5 m; turning 59 /
+57 deg/s; sidestepping 0.089 / 0.097-0.102 m/s (8 s) at 21-24 times the forward drift and 1.1-1.4
+deg/s of yaw, 0.086-0.098 m/s when switched on the fly; opening 0.64 / 0.40 s, closing 0.24 s."""
 
 from __future__ import annotations
 
@@ -28,17 +30,17 @@ def test_forward_is_fast_and_straight_over_two_metres(wheels):
     r = measure.forward(wheels, distance=2.0, timeout=20.0)
     assert r.reached, "did not cover 2 m in 20 s"
     assert r.speed >= 0.11
-    assert abs(r.heading_change_deg) <= 5.0
-    assert r.alignment > 0.99  # along the heading
+    assert abs(r.heading_change_deg) <= 0.5
+    assert r.alignment > 0.9999  # along the heading (cos 0.8 deg)
     assert r.mode == "wheeled"
 
 
 @pytest.mark.parametrize("wheels", WHEELS)
 def test_backward_is_mostly_straight(wheels):
     r = measure.backward(wheels, seconds=4.0)
-    assert r.velocity < -0.11  # m/s, backwards
-    assert r.distance > 0.45
-    assert r.heading_change_deg <= 30.0 * r.distance / 0.5
+    assert r.velocity < -0.096  # m/s, backwards
+    assert r.distance > 0.385
+    assert r.heading_change_per_half_metre <= 0.35  # deg
 
 
 @pytest.mark.parametrize("wheels", WHEELS)
@@ -57,9 +59,9 @@ def test_turning_away_from_the_high_input(wheels, side, sign):
 def test_sidestep_direction_follows_i5(wheels, i5, sign):
     r = measure.sidestep(wheels, i5, settle=1.0, seconds=8.0)
     assert r.mode == "legged"
-    assert sign * r.lateral >= 0.06  # m/s
-    assert abs(r.lateral) > 15 * abs(r.forward)
-    assert abs(r.yaw_rate) < 4.0  # deg/s: a sidestep, not a turn
+    assert sign * r.lateral >= 0.062  # m/s
+    assert abs(r.lateral) > 14.5 * abs(r.forward)
+    assert abs(r.yaw_rate) < 2.0  # deg/s: a sidestep, not a turn
 
 
 @pytest.mark.parametrize("wheels", WHEELS)
@@ -69,7 +71,7 @@ def test_sidestep_switches_direction_on_the_fly(wheels):
     sim.inputs[4] = 1.0
     sim.run(1.0)
     _, left, _ = measure.body_frame_motion(sim, 6.0)
-    assert right < -0.055 and left > 0.055
+    assert right < -0.06 and left > 0.06
 
 
 @pytest.mark.parametrize("wheels", WHEELS)
@@ -95,12 +97,12 @@ def test_transformation_opens_lifts_and_closes_without_collisions(wheels):
     t_open = r.open_seconds
     assert t_open <= 3.0, f"still {r.mode} after 3 s"
     assert r.close_seconds <= 3.0, f"still {r.mode} after 3 s"
+    assert t_open < 0.92 and r.close_seconds < 0.35
     sim = r.sim
     assert clashes == set()
     assert max_part_radius(sim.model, sim.data, P) < P.shell_radius
     assert abs(sim.sensors["lid_angle"]) < 0.05
     assert sim.data.qpos[2] == pytest.approx(P.shell_radius, abs=0.004)  # resting on the shell
-    assert t_open < 3.0
 
 
 def test_expansion_waits_for_an_upright_body():
@@ -115,11 +117,10 @@ def test_expansion_waits_for_an_upright_body():
     assert np.all(sim.sensors["leg_angles"] < 0.05)
     assert sim.sensors["lid_angle"] < 0.05
     # Upright again: once the sphere has stopped rocking, the expansion runs (measured: wheeled
-    # 2.8 s later).
+    # 2.1 s later).
     sim.data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
     mujoco.mj_forward(sim.model, sim.data)
-    sim.run(4.0)
-    assert sim.mode == "wheeled"
+    assert measure.time_until_mode(sim, "wheeled", 3.0) <= 3.0
 
 
 @pytest.mark.parametrize("wheels", WHEELS)
@@ -129,8 +130,10 @@ def test_closed_sphere_rolls_down_the_ramp_and_on(wheels):
     assert x0 < -0.5  # on the slope
     sim.run(4.0)
     x = sim.pose[0]
-    assert x > 1.0  # past the foot of the ramp (x = 0) and on across the flat
-    assert np.linalg.norm(sim.data.qvel[:2]) > 0.3
+    # Past the foot of the ramp (x = 0) and on across the flat: measured 3.45 / 3.34 m, still
+    # rolling at 0.93 / 0.69 m/s.
+    assert x > 2.3
+    assert np.linalg.norm(sim.data.qvel[:2]) > 0.48
     assert sim.mode == "dormant"
 
 
@@ -146,11 +149,11 @@ def test_closed_sphere_rolls_on_after_a_push_and_comes_to_rest_upright(wheels):
         sim.step()
         travel = max(travel, sim.pose[0] - x0)
     # Measured: it rolls 1.2 m (friction) or 0.39 m (rollers) before the low centre of mass
-    # and the rolling resistance stop it; it rocks to rest, tilted 0.3-0.5 deg, within 12 s.
-    assert travel > 0.25
+    # and the rolling resistance stop it; it rocks to rest, tilted 0.34 / 0.46 deg, within 12 s.
+    assert travel > 0.27
     assert np.linalg.norm(sim.data.qvel[:2]) < 0.01
     zz = sim.data.xmat[sim.model.body("body").id][8]
-    assert zz > math.cos(math.radians(2.0))
+    assert zz > math.cos(math.radians(0.7))
 
 
 @pytest.mark.parametrize("wheels", WHEELS)
@@ -160,7 +163,7 @@ def test_stable_at_ten_times_the_wheel_speed(wheels):
     sim.inputs = FORWARD
     sim.run(0.8)
     speed = np.linalg.norm(sim.data.qvel[:2])
-    assert speed > 1.0  # m/s, it really drives fast (and hits the wall 2 m ahead soon)
+    assert speed > 1.1  # m/s (measured 1.69 / 1.59), it really drives fast into the wall ahead
     sim.run(1.0)
     sim.inputs = [1.0, -1.0, 0.0, 0.0, 0.0]
     sim.run(1.0)

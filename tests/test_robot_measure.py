@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+import robot
 from robot import measure
 
 DT = measure.DT
@@ -166,3 +167,69 @@ def test_stuck_rule():
     assert not measure.corner_measures(_run(creep), 1.0).stuck
     with pytest.raises(ValueError, match="no rows"):
         measure.corner_measures(_run([]), 1.0)
+
+
+def test_tuning_labels_are_their_own():
+    assert measure.corner_condition("braitenberg", 90, stage=measure.TUNING) == (
+        "tuning/corner/braitenberg/90"
+    )
+    assert measure.avoidance_condition() == "avoidance"
+    assert measure.avoidance_condition(measure.TUNING) == "tuning/avoidance"
+    with pytest.raises(ValueError, match="stage must be one of"):
+        measure.corner_condition("network", 90, stage="eval")
+    tuning = {measure.trial_seed("tuning/corner/braitenberg/90", i) for i in range(100)}
+    evaluation = {measure.trial_seed("corner/braitenberg/90", i) for i in range(100)}
+    assert tuning.isdisjoint(evaluation)
+
+
+def test_stuck_seconds_is_the_union_of_still_windows():
+    k = round(measure.STUCK_WINDOW / DT)
+    moving = np.column_stack([np.linspace(0, 3, 400), np.zeros(400)])
+    assert measure.stuck_seconds(moving) == 0.0
+    still = np.zeros((400, 2))
+    assert measure.stuck_seconds(still) == pytest.approx(399 * DT)
+    # Drive 2 s, stand 10 s, drive 4 s: stuck for the 10 s standing still and the 0.25 s on
+    # either side over which it covers less than 5 cm (windows that reach into the stop).
+    speed = 0.2  # m/s
+    x = np.concatenate(
+        [
+            np.linspace(0, speed * 2, round(2 / DT), endpoint=False),
+            np.full(round(10 / DT), speed * 2),
+            speed * 2 + np.linspace(0, speed * 4, round(4 / DT)),
+        ]
+    )
+    got = measure.stuck_seconds(np.column_stack([x, np.zeros_like(x)]))
+    assert got == pytest.approx(10.0 + 2 * measure.STUCK_DISTANCE / speed, abs=2 * DT)
+    # Dithering back and forth over 20 cm, ending where it was 5 s before: stuck.
+    wobble = 0.1 * np.sin(np.arange(400) * DT * 2 * math.pi / measure.STUCK_WINDOW)
+    assert measure.stuck_seconds(np.column_stack([wobble, np.zeros(400)])) > 10
+    assert measure.stuck_seconds(np.zeros((k, 2))) == 0.0  # shorter than one window
+    with pytest.raises(ValueError, match=r"shape \(n, 2\)"):
+        measure.stuck_seconds(np.zeros((10, 3)))
+
+
+def test_cells_visited():
+    cell = measure.AVOIDANCE_CELL
+    assert measure.cells_visited(np.zeros((5, 2))) == 1
+    line = np.column_stack([np.linspace(0.01, 1.0 - 0.01, 100), np.full(100, 0.1)])
+    assert measure.cells_visited(line) == round(1.0 / cell)
+    across = np.array([[-0.01, -0.01], [0.01, 0.01]])  # either side of the origin's corner
+    assert measure.cells_visited(across) == 2
+    assert measure.cells_visited(np.zeros((0, 2))) == 0
+
+
+def test_avoidance_starts_lie_in_the_clear_disc():
+    starts = [measure.avoidance_start(measure.trial_seed("avoidance", i)) for i in range(400)]
+    r = np.hypot([s.x for s in starts], [s.y for s in starts])
+    yaw = np.array([s.yaw for s in starts])
+    assert r.max() <= measure.AVOIDANCE_START_RADIUS and r.max() > 0.95 * (
+        measure.AVOIDANCE_START_RADIUS
+    )
+    # Uniform in the disc: half of them within 1/sqrt(2) of the radius.
+    assert np.mean(r < measure.AVOIDANCE_START_RADIUS / math.sqrt(2)) == pytest.approx(
+        0.5, abs=0.08
+    )
+    assert yaw.min() < -0.95 * math.pi and yaw.max() > 0.95 * math.pi
+    assert len({s.obstacle_seed for s in starts}) == 400
+    clear = robot.ArenaConfig().obstacle_clear_radius  # no obstacle nearer the centre
+    assert clear > measure.AVOIDANCE_START_RADIUS + 2 * measure.ROBOT_RADIUS

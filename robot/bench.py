@@ -118,6 +118,8 @@ class BatchBench:
     bare_steps_per_s: float
     ratio: float
     cpu_ratio: float
+    parallel_bare_steps_per_s: float
+    parallel_ratio: float
     load_average: float
 
     def as_dict(self) -> dict[str, float | int]:
@@ -148,8 +150,26 @@ def measure_batch(
     ]  # fmt: skip
     model = batch.compiled(specs[0].model_key)
     scratch = mujoco.MjData(model.model)
+    copies = [mujoco.MjData(model.model) for _ in range(4 * cores)]
     bare = {"steps": 0, "wall": 0.0, "cpu": 0.0}
+    parallel = {"steps": 0, "wall": 0.0}
     spent = {"wall": 0.0, "cpu": 0.0, "steps": 0, "period": 0}
+
+    def bare_parallel(b: batch.Batch, first: int) -> None:
+        k = min(b.n, len(copies))
+        for j in range(k):
+            mujoco.mj_copyData(copies[j], model.model, b._datas[(first + j) % b.n])
+
+        def work(mine: list) -> None:
+            for d in mine:
+                mujoco.mj_step(model.model, d, nstep=b.substeps)
+
+        pool = batch._pool(cores)
+        w1 = time.perf_counter()
+        for f in [pool.submit(work, copies[t:k:cores]) for t in range(min(cores, k))]:
+            f.result()
+        parallel["wall"] += (time.perf_counter() - w1) * b.n
+        parallel["steps"] += k * b.substeps * b.n
 
     def sample(b: batch.Batch) -> None:
         w0, c0 = time.perf_counter(), time.process_time()
@@ -164,6 +184,7 @@ def measure_batch(
             bare["wall"] += (time.perf_counter() - w1) * b.n
             bare["cpu"] += (time.process_time() - c1) * b.n
             bare["steps"] += b.substeps * b.n
+            bare_parallel(b, i)
         spent["wall"] += time.perf_counter() - w0
         spent["cpu"] += time.process_time() - c0
 
@@ -184,6 +205,8 @@ def measure_batch(
         bare_steps_per_s=bare_per_s,
         ratio=steps_per_s / (cores * bare_per_s),
         cpu_ratio=(bare["cpu"] / bare["steps"]) / (cpu / spent["steps"]),
+        parallel_bare_steps_per_s=parallel["steps"] / parallel["wall"],
+        parallel_ratio=steps_per_s / (parallel["steps"] / parallel["wall"]),
         load_average=load,
     )
 
@@ -192,11 +215,11 @@ def format_batch(r: BatchBench) -> str:
     """A markdown table of one :func:`measure_batch` result."""
     return "\n".join(
         [
-            "| trials | cores | batch steps/s | bare mj_step steps/s | ratio | CPU ratio "
-            "| trials/s | wall s | load avg |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| trials | cores | batch steps/s | bare mj_step steps/s (1 thread) | ratio "
+            "| CPU ratio | parallel ratio | trials/s | wall s | load avg |",
+            "|---|---|---|---|---|---|---|---|---|---|",
             f"| {r.trials} | {r.cores} | {r.steps_per_s:,.0f} | {r.bare_steps_per_s:,.0f} | "
-            f"{r.ratio:.3f} | {r.cpu_ratio:.3f} | {r.trials_per_s:.2f} | {r.wall_s:.1f} | "
-            f"{r.load_average:.2f} |",
+            f"{r.ratio:.3f} | {r.cpu_ratio:.3f} | {r.parallel_ratio:.3f} | {r.trials_per_s:.2f} | "
+            f"{r.wall_s:.1f} | {r.load_average:.2f} |",
         ]
     )

@@ -104,9 +104,12 @@ class BatchBench:
     periods) per wall-clock second, setup and measures included; ``bare_steps_per_s`` is one
     thread's ``mj_step`` on copies of the batch's own trials, sampled as it runs; ``ratio``
     is ``steps_per_s / (cores * bare_steps_per_s)`` (1.0 = every core steps physics all the
-    time). ``cpu_ratio`` is the same in CPU time (bare CPU per step over the batch's CPU per
-    step): what the batch's own work costs, whatever else runs on the machine, which
-    ``load_average`` (1 min, before the run) shows.
+    time). Two more figures tell the engine's own cost from the machine's load (which
+    ``load_average``, 1 min before the run, shows): ``cpu_ratio``, the same in CPU time (bare
+    CPU per step over the batch's CPU per step), and ``parallel_ratio``, the batch against
+    ``parallel_bare_steps_per_s``: bare ``mj_step`` on copies of ``4 * cores`` of its trials
+    in ``cores`` threads, at the same moments, i.e. what the cores give pure physics now,
+    however busy the machine is.
     """
 
     trials: int

@@ -1,4 +1,5 @@
-"""The control panel: inputs, simulation controls, presets, network switches, plots, status.
+"""The control panel: inputs, simulation controls, presets, network switches, plots, status;
+and, through ``app.editor``, the network panel and the controls that edit the network.
 
 Callbacks run on viser's thread pool. They never touch the simulation: each one turns the new
 value into a validated request (``requests.sanitize``) and queues it for the loop. The
@@ -10,12 +11,13 @@ viser runs synchronously in the writing thread, do not queue them again.
 
 from __future__ import annotations
 
+import contextlib
 import html
 import logging
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,8 +26,8 @@ import viser.uplot as uplot
 
 import neuro
 from app import memory, pacing
-from app.diagram import layout, network_svg, phase_svg
 from app.downloads import Downloads
+from app.editor import NetworkEditor
 from app.loop import SimulationLoop, Snapshot
 from app.presets import PRESETS
 from app.requests import (
@@ -37,7 +39,10 @@ from app.requests import (
     START_POSTURES,
     ControlSpec,
     InvalidRequest,
+    LoadNetwork,
     Request,
+    SetNetwork,
+    check_upload,
     check_value,
     sanitize,
 )
@@ -51,7 +56,6 @@ NOTICE_INTERVAL_S = 5.0  # at most one "not started" notice per page in this tim
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
 PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
 PLOT_X_LABEL = "t - now (s)"  # x: simulated seconds before the current time
-PHASE_WINDOW_S = 3.0  # the CPG phase plot shows about two and a half cycles
 
 # Inputs: (paper name, label, range, marks, hint). The hints explain each input in plain words.
 INPUT_CONTROLS: dict[str, tuple[str, tuple[float, float], tuple[tuple[float, str], ...], str]] = {
@@ -98,7 +102,8 @@ on the wheels or step sideways with the legs.
 
 A small neural network drives its seven motors (M1..M7) from five inputs (I1..I5): two
 infrared sensors and three switches. Move the inputs below, or let the sensors drive I1/I2,
-and watch the network in the *Plots* and *Network* tabs. *Paper experiments* replays the
+and watch the network in the *Plots* tab and the *Network* panel; change its weights in the
+*Network* tab. *Paper experiments* replays the
 experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
 With Omnidirectional Wheels".
 """
@@ -209,7 +214,8 @@ def status_html(snap: Snapshot) -> str:
         f"<br/><b>Inputs:</b> <code>{inputs}</code>"
         + (" (I1/I2 from IR)" if snap.autonomous else ""),
         f"<br/><b>Controller:</b> {html.escape(snap.controller_name)}; arena "
-        f"{html.escape(snap.settings.arena)}, wheels {html.escape(snap.settings.wheels)}",
+        f"{html.escape(snap.settings.arena)}, wheels {html.escape(snap.settings.wheels)}, "
+        f"mechanics {html.escape(snap.settings.mechanics)}",
     ]
     if snap.preset:
         lines.append(
@@ -238,18 +244,21 @@ class LabGui:
         *,
         arenas: Sequence[str],
         wheel_models: Sequence[str],
+        mechanics: Sequence[str] = ("lab",),
     ) -> None:
         self.server = server
         self.loop = loop
         self.scene = scene
         self.arenas = tuple(arenas)
         self.wheel_models = tuple(wheel_models)
+        self.mechanics = tuple(mechanics)
         self._local = threading.local()
         self._accepted: dict[str, Any] = {}  # last value applied, by control uuid
         self._specs: dict[str, tuple[Any, ControlSpec]] = {}  # uuid -> (handle, what it takes)
         self.downloads = Downloads()
         self._told: dict[int, float] = {}  # client id -> when it was last notified
         snap = loop.latest
+        self._mirrored_network: SetNetwork | None = None  # shown by the first push
         gui = server.gui
 
         self.status = gui.add_html(status_html(snap), order=0)
@@ -317,6 +326,14 @@ class LabGui:
                     initial_value=snap.settings.wheels,
                     hint="How the omnidirectional wheels are simulated; changing it rebuilds "
                     "the MuJoCo model.",
+                )
+                self.mechanics_choice = gui.add_dropdown(
+                    "Mechanics",
+                    self.mechanics,
+                    initial_value=snap.settings.mechanics,
+                    hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
+                    "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
+                    "network and its edits stay. Try Fig. 4c (sidestep) with both.",
                 )
                 self.follow = gui.add_checkbox(
                     "Camera follows robot",
@@ -394,10 +411,7 @@ class LabGui:
                 hint="The paper's dashed 'additional synapses' (here the oscillator also "
                 "swings the rear leg in legged mode).",
             )
-            self._layout_key: tuple[Any, ...] | None = None
-            self._positions: dict[str, tuple[float, float]] = {}
-            self.diagram = gui.add_html(self._diagram_html(snap))
-            self.phase = gui.add_html(self._phase_html())
+            self.editor = NetworkEditor(self, snap)
 
         self._connect()
 
@@ -427,6 +441,7 @@ class LabGui:
             self.speed,
             self.arena,
             self.wheels,
+            self.mechanics_choice,
             self.posture,
             self.controller_kind,
             self.optional,
@@ -441,6 +456,9 @@ class LabGui:
         self.speed.on_update(self._forward("speed", lambda: self.speed.value))
         self.arena.on_update(self._forward("arena", lambda: self.arena.value))
         self.wheels.on_update(self._forward("wheels", lambda: self.wheels.value))
+        self.mechanics_choice.on_update(
+            self._forward("mechanics", lambda: self.mechanics_choice.value)
+        )
         self.step.on_click(self._forward("step", lambda: None))
         self.reset.on_click(self._forward("reset", lambda: None))
         self.stop_preset.on_click(self._forward("stop_preset", lambda: None))
@@ -478,17 +496,26 @@ class LabGui:
         def _(_: Any) -> None:
             self.scene.shadows = bool(self.shadows.value)
 
+    def spec(self, handle: Any, kind: str, **kw: Any) -> None:
+        """Register what a control accepts from a page (see :meth:`check_update`); a control
+        without a spec cannot be changed from a page at all."""
+        self._specs[handle._impl.uuid] = (handle, ControlSpec(handle.label, kind, **kw))
+
+    def forget(self, handle: Any) -> None:
+        """A control that is removed takes nothing from a page any more."""
+        self._specs.pop(handle._impl.uuid, None)
+        self._accepted.pop(handle._impl.uuid, None)
+
     def _describe_controls(self) -> None:
         """What every control accepts from a page (see :meth:`check_update`)."""
-
-        def spec(handle: Any, kind: str, **kw: Any) -> None:
-            self._specs[handle._impl.uuid] = (handle, ControlSpec(handle.label, kind, **kw))
+        spec = self.spec
 
         for name, slider in self.inputs.items():
             spec(slider, "number", lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
         spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
         spec(self.arena, "choice", choices=self.arenas)
         spec(self.wheels, "choice", choices=self.wheel_models)
+        spec(self.mechanics_choice, "choice", choices=self.mechanics)
         spec(self.posture, "choice", choices=START_POSTURES)
         spec(self.controller_kind, "choice", choices=tuple(CONTROLLER_CHOICES))
         for handle in (self.start_x, self.start_y):
@@ -518,6 +545,22 @@ class LabGui:
             raise InvalidRequest(f"{spec.label}: disabled")
         return check_value(spec, value)
 
+    def check_upload(self, uuid: str, size_bytes: int) -> int:
+        """The size of a file a page may send to an upload control (the gate calls this for
+        every upload a client begins).
+
+        Raises:
+            InvalidRequest: no such control, it is disabled, it takes no file, or the file is
+                too large for it.
+        """
+        entry = self._specs.get(uuid)
+        if entry is None:
+            raise InvalidRequest(f"no control {uuid!r:.40}")
+        handle, spec = entry
+        if handle.disabled:
+            raise InvalidRequest(f"{spec.label}: disabled")
+        return check_upload(spec, size_bytes)
+
     def _start_value(self) -> tuple[Any, ...]:
         if not self.custom_pose.value:
             return (self.posture.value, None, None, None)
@@ -527,6 +570,25 @@ class LabGui:
         kind = CONTROLLER_CHOICES.get(self.controller_kind.value, self.controller_kind.value)
         removed = tuple(m for m, box in self.remove.items() if box.value)
         return (kind, removed, bool(self.optional.value))
+
+    @property
+    def mirroring(self) -> bool:
+        """Whether this thread is showing the loop's own values (see :meth:`mirrored`)."""
+        return bool(getattr(self._local, "mirroring", False))
+
+    @contextlib.contextmanager
+    def mirrored(self) -> Iterator[None]:
+        """Set controls to values the loop already has: their callbacks request nothing."""
+        before = self.mirroring
+        self._local.mirroring = True
+        try:
+            yield
+        finally:
+            self._local.mirroring = before
+
+    def forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
+        """See :meth:`_forward`."""
+        return self._forward(control, value)
 
     def _forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
         """A callback that validates the control's value and queues it for the loop.
@@ -555,11 +617,10 @@ class LabGui:
 
     def _show(self, handle: Any, value: Any) -> None:
         """Set a control's value without requesting anything from the loop."""
-        self._local.mirroring = True
-        try:
+        with self.mirrored():
             handle.value = value
-        finally:
-            self._local.mirroring = False
+
+    show = _show
 
     def submit(
         self, control: str, value: Any, client: viser.ClientHandle | None = None
@@ -568,13 +629,17 @@ class LabGui:
 
         Returns the queued request, or None if the value was refused.
         """
+        view = self.loop.latest.network
         try:
             request = sanitize(
                 control,
                 value,
                 arenas=self.arenas,
                 wheel_models=self.wheel_models,
+                mechanics=self.mechanics,
                 presets=tuple(PRESETS),
+                neurons=view.names,
+                synapses={(s.source, s.target) for s in view.synapses},
             )
         except InvalidRequest as exc:
             log.warning("refused GUI value: %s", exc)
@@ -585,6 +650,10 @@ class LabGui:
             return None
         self.loop.submit(request)
         return request
+
+    def queue_network(self, controller: Any, source: str) -> None:
+        """Run a network read from a file (validated already) from the next period on."""
+        self.loop.submit(LoadNetwork(controller, source))
 
     def _send_csv(self, event: Any) -> None:
         """Stream the traces to the page that asked. A page gets one download at a time;
@@ -599,6 +668,10 @@ class LabGui:
                 log.debug("download to client %d not started: %s", target.client_id, refused)
                 self._tell_once(target, "Download not started", refused)
 
+    def tell_once(self, client: viser.ClientHandle, title: str, body: str) -> None:
+        """See :meth:`_tell_once`."""
+        self._tell_once(client, title, body)
+
     def _tell_once(self, client: viser.ClientHandle, title: str, body: str) -> None:
         """A notification to one page, at most one per NOTICE_INTERVAL_S (a page pressing a
         button 200 times a second must not queue 200 notifications)."""
@@ -612,34 +685,6 @@ class LabGui:
         client.add_notification(title, body, auto_close_seconds=5.0, color="yellow")
 
     # -- publishing ------------------------------------------------------------------------
-
-    def _diagram_html(self, snap: Snapshot) -> str:
-        key = (snap.controller_name, snap.connections)
-        if key != self._layout_key:
-            self._layout_key = key
-            self._positions = layout(snap.groups, snap.connections)
-        return network_svg(
-            snap.groups,
-            snap.connections,
-            snap.activity,
-            self._positions,
-        )
-
-    def _phase_html(self) -> str:
-        snap = self.loop.latest
-        cpg = tuple(snap.groups.get("CPG", ()))
-        if len(cpg) < 2:
-            return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
-        _, data = self.loop.plot_window.arrays()
-        index = self.loop.plot_window.index
-        n = max(2, int(PHASE_WINDOW_S / snap.dt))
-        x = data[-n:, index[cpg[0]]] if cpg[0] in index else np.zeros(0)
-        y = data[-n:, index[cpg[1]]] if cpg[1] in index else np.zeros(0)
-        return (
-            "<div style='font-size:0.8em;font-family:sans-serif'><b>CPG phase plot</b>: the "
-            "two oscillator outputs against each other; a circle means a steady rhythm.</div>"
-            + phase_svg(x, y, (cpg[0], cpg[1]))
-        )
 
     def push_plots(self) -> bool:
         """Send the rolling window to every plot; False if nothing new."""
@@ -657,9 +702,8 @@ class LabGui:
     def push_status(self) -> None:
         snap = self.loop.latest
         self.status.content = status_html(snap)
-        self.diagram.content = self._diagram_html(snap)
-        self.phase.content = self._phase_html()
         self._mirror(snap)
+        self.editor.publish(snap)
         while True:
             try:
                 title, body = self.loop.events.get_nowait()
@@ -669,9 +713,9 @@ class LabGui:
                 client.add_notification(title, body, auto_close_seconds=6.0)
 
     def _mirror(self, snap: Snapshot) -> None:
-        """Show values the loop set by itself (sensors, presets, rebuilds) in the controls."""
-        self._local.mirroring = True
-        try:
+        """Show values the loop set by itself (sensors, presets, rebuilds, a network file) in
+        the controls."""
+        with self.mirrored():
             for i, name in enumerate(INPUT_NAMES):
                 slider = self.inputs[name]
                 driven = snap.autonomous and name in ("I1", "I2")
@@ -683,13 +727,29 @@ class LabGui:
             self.autonomous.value = snap.autonomous
             self.arena.value = snap.settings.arena
             self.wheels.value = snap.settings.wheels
+            self.mechanics_choice.value = snap.settings.mechanics
             self.posture.value = snap.settings.posture
+            self._mirror_network(snap.settings.network)
             label = "Pause" if snap.running else "Play"
             if self.play.label != label:
                 self.play.label = label
                 self.play.icon = viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY
-        finally:
-            self._local.mirroring = False
+
+    def _mirror_network(self, network: SetNetwork) -> None:
+        """The controller switches as the running network has them (a file may set them),
+        written only when the loop's network settings changed: a page switching two boxes in
+        a row must not see the first one put back before the loop has applied it."""
+        if network == self._mirrored_network:
+            return
+        self._mirrored_network = network
+        label = neuro.KINDS.get(network.kind)
+        if label is not None and self.controller_kind.value != label:
+            self.controller_kind.value = label
+        for module, box in self.remove.items():
+            box.value = module in network.without
+        self.optional.value = network.optional_synapses
+        for handle in (self.controller_kind, *self.remove.values(), self.optional):
+            self._accepted[handle._impl.uuid] = handle.value
 
 
 class PanelPublisher(Worker):

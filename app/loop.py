@@ -4,6 +4,11 @@ GUI callbacks never touch the simulation. They put validated requests (see ``req
 into a queue; the loop drains it before every control period, so a request takes effect within
 one period. After each batch of periods the loop publishes an immutable :class:`Snapshot`;
 the scene and plot publishers read only snapshots, at their own rates.
+
+The network is changed the same way: an edit (a weight, a bias, a synapse, a teaching preset, a
+revert, a network file) builds a new controller (``app.network``), which the loop installs
+between two periods with the neurons' outputs carried over, so the simulation goes on without a
+reset. An installed controller is only stepped, never edited, so a snapshot can share it.
 """
 
 from __future__ import annotations
@@ -21,15 +26,23 @@ from typing import Any
 import mujoco
 import numpy as np
 
+import neuro
+from app import network as net
 from app import pacing
 from app.history import RollingWindow, TraceSpool
 from app.presets import PRESETS, Preset, inputs_at, phase_at
 from app.protocols import SimulationLike
 from app.requests import (
     INPUT_NAMES,
+    NETWORK_EDITS,
+    AddSynapse,
+    ApplyTeaching,
+    LoadNetwork,
     Rebuild,
+    RemoveSynapse,
     Request,
     Reset,
+    Revert,
     RunPreset,
     SetAutonomous,
     SetInput,
@@ -37,6 +50,7 @@ from app.requests import (
     SetRunning,
     SetSpeed,
     SetStart,
+    SetWeight,
     StepOnce,
     StopPreset,
     coalesce,
@@ -64,6 +78,7 @@ class SimSettings:
 
     arena: str = "flat"
     wheels: str = "friction"
+    mechanics: str = "lab"
     posture: str = "transformed"
     pose: tuple[float, float, float] | None = None  # x (m), y (m), yaw (deg); None = default
     network: SetNetwork = field(default_factory=SetNetwork)
@@ -109,6 +124,8 @@ class Snapshot:
     controller_name: str
     groups: Mapping[str, tuple[str, ...]]  # neuron names by module ("input", "MRC", ...)
     connections: tuple[tuple[str, str, float], ...]  # (source, target, weight)
+    network: net.NetworkView  # the running network, its changes from the paper's
+    network_since: float  # simulated time (s) since which the current network runs
 
 
 def _rangefinders(model: mujoco.MjModel) -> list[tuple[str, int, int, float]]:
@@ -174,7 +191,10 @@ class SimulationLoop(Worker):
         plot_window_s: float = PLOT_WINDOW_S,
         divergence_errors: tuple[type[BaseException], ...] = (),
         trace_dir: str | None = None,
+        network: Any = None,
     ) -> None:
+        """``network``: the controller to start with (a network file); ``settings.network``
+        should then describe its structure. Default: ``make_controller(settings.network)``."""
         super().__init__()
         self._make_simulation = make_simulation
         self._make_controller = make_controller
@@ -209,6 +229,11 @@ class SimulationLoop(Worker):
         self._building: concurrent.futures.Future | None = None
         self._builder = concurrent.futures.ThreadPoolExecutor(1, "trisphere-build")
         self._last_rebuild = -math.inf
+        # The network: its version (one per installed controller), since when it runs, and an
+        # edit built from this period's requests, installed once they are all applied.
+        self._network_version = 0
+        self._network_since = 0.0
+        self._edited: Any = None
         self._rtf = pacing.RateMeter()
         self._behind_since: float | None = None
         self._anchor_wall = self._pace_start = time.perf_counter()
@@ -220,7 +245,7 @@ class SimulationLoop(Worker):
         self.plot_window = RollingWindow(
             self.spool.columns, capacity=max(2, round(plot_window_s * control_hz))
         )
-        self.sim = self._build(settings)
+        self.sim = self._build(settings, network)
         self._latest = self._snapshot(time.perf_counter())
 
     # -- public, thread-safe -------------------------------------------------------------
@@ -268,6 +293,12 @@ class SimulationLoop(Worker):
                     self._apply(request)
                 except Exception:  # a request that fails must not kill the loop
                     log.exception("request failed")
+            if self._edited is not None:
+                try:
+                    self._install(self._edited)
+                except Exception:
+                    log.exception("installing the edited network failed")
+                self._edited = None
             try:
                 self._rebuild_when_due()
                 self._advance()
@@ -381,7 +412,7 @@ class SimulationLoop(Worker):
         self.sim.trace.clear()  # the failed period's row is not recorded
         repeated = self._run == self._recovered_run and self._steps < RETRY_STEPS
         try:
-            self.sim = self._build(self.settings)
+            self.sim = self._build(self.settings, self.sim.controller)
         except Exception:
             log.exception("rebuilding the simulation failed")
         if repeated:
@@ -397,6 +428,7 @@ class SimulationLoop(Worker):
         # that had passed (which adds up when a page rebuilds the model twice a second).
         self._run += 1
         self._steps = 0
+        self._network_since = float(self.sim.time)
         now = time.perf_counter()
         self._pace_start = now
         self._rtf.reset(now)
@@ -408,8 +440,13 @@ class SimulationLoop(Worker):
         """A new simulation and controller for the settings (on any thread: touches no state)."""
         return self._make_simulation(settings, self._make_controller(settings.network))
 
-    def _build(self, settings: SimSettings) -> SimulationLike:
-        return self._adopt(self._construct(settings), settings)
+    def _build(self, settings: SimSettings, controller: Any = None) -> SimulationLike:
+        """A new simulation; with ``controller``, driven by it (restarted) instead of a new one:
+        a rebuilt world keeps the network and its edits."""
+        sim = self._construct(settings)
+        if controller is not None:
+            sim.controller = controller
+        return self._adopt(sim, settings)
 
     def _adopt(self, sim: SimulationLike, settings: SimSettings) -> SimulationLike:
         self._generation += 1
@@ -427,10 +464,10 @@ class SimulationLoop(Worker):
             settings, preset, i4 = self._folded
             try:
                 sim = building.result()
-                if self.settings.network != settings.network:
-                    # The controller was changed while the model was being built.
-                    settings = replace(settings, network=self.settings.network)
-                    sim.controller = self._make_controller(settings.network)
+                # The new world runs the network that runs now, with its edits (it may have
+                # been changed while the model was being built).
+                settings = replace(settings, network=self.settings.network)
+                sim.controller = self.sim.controller
                 self.sim = self._adopt(sim, settings)
                 self.settings = settings
             except Exception as exc:  # e.g. an arena the robot package does not offer after all
@@ -457,9 +494,12 @@ class SimulationLoop(Worker):
         settings, preset, i4 = self.settings, None, None
         for request in requests:
             match request:
-                case Rebuild(arena, wheels):
+                case Rebuild(arena, wheels, mechanics):
                     settings = replace(
-                        settings, arena=arena or settings.arena, wheels=wheels or settings.wheels
+                        settings,
+                        arena=arena or settings.arena,
+                        wheels=wheels or settings.wheels,
+                        mechanics=mechanics or settings.mechanics,
                     )
                     preset = None
                 case SetStart(posture, pose):
@@ -475,13 +515,83 @@ class SimulationLoop(Worker):
         return settings, preset, i4
 
     def _describe(self, controller: Any) -> None:
-        """Cache the controller's name and static structure for the status, diagram, plots."""
+        """Cache the controller's name and static structure for the status, diagram, plots;
+        a new network version begins here."""
         groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
         connections = tuple(
             (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
         )
         name = str(getattr(controller, "name", type(controller).__name__))
         self._network = (name, groups, connections)
+        self._network_version += 1
+        self._view = net.make_view(controller, self._network_version)
+        self._network_since = float(getattr(getattr(self, "sim", None), "time", 0.0))
+
+    def _install(self, controller: Any, *, keep_state: bool = True) -> None:
+        """Drive the simulation with ``controller`` from the next period on. With
+        ``keep_state`` its neurons take the outputs of the running network's (same names),
+        so the robot goes on as it was, only with the new weights; the simulation begins a
+        new trace segment whose metadata names the new network."""
+        old = self.sim.controller
+        self.sim.controller = controller  # restarts it (and the trace segment)
+        if keep_state:
+            net.carry_state(old, controller)
+        self._describe(controller)
+        self._publish(time.perf_counter())
+
+    def _edit(self, request: Request) -> None:
+        """Fold one network edit into the network installed after this period's requests; a
+        refused edit changes nothing and says why on every page."""
+        base = self._edited if self._edited is not None else self.sim.controller
+        if isinstance(request, LoadNetwork):
+            self._load(request)
+            return
+        if not net.editable(base):
+            self._notify(("Edit refused", f"The {self._network[0]} controller has no weights."))
+            return
+        try:
+            match request:
+                case SetWeight(source, target, value) if source == net.BIAS:
+                    new = net.edited(base, biases={target: value})
+                case SetWeight(source, target, value):
+                    new = net.edited(base, weights={(source, target): value})
+                case AddSynapse(source, target, weight):
+                    new = net.edited(base, extra_synapses=[(source, target, weight)])
+                case RemoveSynapse(source, target):
+                    new = net.edited(base, remove_synapses=[(source, target)])
+                case Revert(key):
+                    new = net.reverted(base, None if key is None else [key])
+                case ApplyTeaching(name):
+                    new = net.edited(base, **neuro.TEACHING[name])
+                case _:
+                    return
+        except ValueError as exc:
+            self._notify(("Edit refused", str(exc)))
+            return
+        self._edited = new
+
+    def _load(self, request: LoadNetwork) -> None:
+        """Run a network read from a file from now on (restarted: its neurons may differ)."""
+        self._edited = None
+        controller = request.controller
+        kind, without, optional = net.structure(controller)
+        self.settings = replace(
+            self.settings,
+            network=SetNetwork(kind, without, optional),
+        )
+        self._install(controller, keep_state=False)
+        count = len(self._view.changes)
+        self._notify(
+            (
+                "Network loaded",
+                f"{request.source}: {controller.name}"
+                + (
+                    f" ({count} change{'s' if count != 1 else ''} from the paper's)"
+                    if count
+                    else ""
+                ),
+            )
+        )
 
     def _apply(self, request: Request) -> None:
         log.debug("applying %s", request)
@@ -529,9 +639,23 @@ class SimulationLoop(Worker):
             case SetNetwork():
                 self.settings = replace(self.settings, network=request)
                 controller = self._make_controller(request)
-                self.sim.controller = controller
-                self._describe(controller)
-                self._publish(now)
+                old = self._edited if self._edited is not None else self.sim.controller
+                self._edited = None
+                if net.editable(old) and net.editable(controller) and net.changes(old):
+                    # The edits go on in the new structure, where they still apply.
+                    controller, skipped = net.carried(old, controller)
+                    if skipped:
+                        self._notify(
+                            (
+                                "Some edits do not apply",
+                                f"{controller.name} has no place for: "
+                                + "; ".join(skipped[:5])
+                                + (" ..." if len(skipped) > 5 else ""),
+                            )
+                        )
+                self._install(controller, keep_state=False)
+            case _ if isinstance(request, NETWORK_EDITS):
+                self._edit(request)
             case StopPreset():
                 self._preset = None
                 self._publish(now)
@@ -620,4 +744,6 @@ class SimulationLoop(Worker):
             controller_name=self._network[0],
             groups=self._network[1],
             connections=self._network[2],
+            network=self._view,
+            network_since=self._network_since,
         )

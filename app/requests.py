@@ -10,11 +10,12 @@ refused, and choices must be one of the offered options. Refusals raise
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import neuro
+import neuro.controller as neuro_controller
 
 # Paper's input neurons: index in the controller's input vector, range, and meaning.
 INPUT_NAMES = ("I1", "I2", "I3", "I4", "I5")
@@ -30,6 +31,8 @@ POSE_RANGE_M = 5.0  # start position limit (m), well beyond the arenas
 NETWORK_MODULES = ("MRC", "VRN", "CPG", "PSN")
 CONTROLLER_KINDS = tuple(neuro.KINDS)  # "network", "no-memory", "braitenberg"
 START_POSTURES = ("transformed", "dormant")
+WEIGHT_RANGE = (-20.0, 20.0)  # a weight or bias set in the page; the paper's largest |w| is 8
+BIAS = neuro_controller.BIAS  # the source of a bias in an edit: ("bias", neuron)
 
 
 class InvalidRequest(ValueError):
@@ -69,10 +72,11 @@ class SetSpeed:
 
 @dataclass(frozen=True)
 class Rebuild:
-    """Build a new simulation (arena, wheel model or start pose changed)."""
+    """Build a new simulation (arena, wheel model, mechanics or start pose changed)."""
 
     arena: str | None = None
     wheels: str | None = None
+    mechanics: str | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,50 @@ class SetNetwork:
     kind: str = "network"  # one of CONTROLLER_KINDS
     without: frozenset[str] = field(default_factory=frozenset)
     optional_synapses: bool = False
+
+
+@dataclass(frozen=True)
+class SetWeight:
+    """Change one weight (``source -> target``) or, with ``source == "bias"``, the bias of
+    ``target``, in the running network; the neurons keep their state."""
+
+    source: str
+    target: str
+    value: float
+
+
+@dataclass(frozen=True)
+class AddSynapse:
+    source: str
+    target: str
+    weight: float
+
+
+@dataclass(frozen=True)
+class RemoveSynapse:
+    source: str
+    target: str
+
+
+@dataclass(frozen=True)
+class Revert:
+    """Undo one change from the paper's network (``("bias", neuron)`` for a bias), or every
+    change when ``key`` is None."""
+
+    key: tuple[str, str] | None = None
+
+
+@dataclass(frozen=True)
+class ApplyTeaching:
+    name: str  # a key of neuro.TEACHING
+
+
+@dataclass(frozen=True, eq=False)
+class LoadNetwork:
+    """Run this network (a ``neuro.Controller`` read from a file) from now on."""
+
+    controller: Any
+    source: str  # the file's name, for the notice
 
 
 @dataclass(frozen=True)
@@ -108,9 +156,17 @@ Request = (
     | Rebuild
     | SetStart
     | SetNetwork
+    | SetWeight
+    | AddSynapse
+    | RemoveSynapse
+    | Revert
+    | ApplyTeaching
+    | LoadNetwork
     | RunPreset
     | StopPreset
 )
+NETWORK_EDITS = (SetWeight, AddSynapse, RemoveSynapse, Revert, ApplyTeaching, LoadNetwork)
+"""Requests that change the running network (applied without a reset)."""
 
 
 def _finite_number(what: str, value: Any) -> float:
@@ -144,7 +200,8 @@ class ControlSpec:
     """What one GUI control accepts from a page, checked before viser or any other tab sees it.
 
     Kinds: "number" (finite, clamped to [lo, hi]), "bool", "choice" (one of ``choices``),
-    "button" (a press: true).
+    "button" (a press: true), "upload" (a file of at most ``hi`` bytes, sent with viser's
+    file-transfer messages; a value update is refused).
     """
 
     label: str
@@ -165,13 +222,75 @@ def check_value(spec: ControlSpec, value: Any) -> Any:
     raise InvalidRequest(f"{spec.label}: not a control a page can change")
 
 
+def check_upload(spec: ControlSpec, size_bytes: Any) -> int:
+    """The size of a file a page may upload to this control, or :class:`InvalidRequest`."""
+    if spec.kind != "upload":
+        raise InvalidRequest(f"{spec.label}: takes no file")
+    if isinstance(size_bytes, bool) or not isinstance(size_bytes, int) or size_bytes < 1:
+        raise InvalidRequest(f"{spec.label}: a file must have a size of at least one byte")
+    if size_bytes > spec.hi:
+        raise InvalidRequest(
+            f"{spec.label}: {size_bytes} bytes is larger than {int(spec.hi) // 1000} kB"
+        )
+    return size_bytes
+
+
+MAX_NETWORK_BYTES = neuro.files.MAX_BYTES  # a network file is about 10 kB
+# neuro.files.loads looks up each synapse's line from the top of the file, so reading takes
+# time growing with the square of the synapses (0.1 s for 180, 15 s for 2000): a page's file
+# is read on a thread of the lab's, so it may have this many at most (about 0.7 s).
+MAX_FILE_SYNAPSES = 500
+
+
+def parse_network(filename: Any, content: Any) -> Any:
+    """A network file uploaded from a page, read as ``neuro.load`` reads one.
+
+    Raises:
+        InvalidRequest: too large, not UTF-8 text, or not a valid network file; the message
+            is one line naming the file (and the line, where ``neuro.files`` knows it).
+    """
+    name = _file_name(filename)
+    if not isinstance(content, bytes | bytearray):
+        raise InvalidRequest(f"{name}: no file content")
+    if len(content) > MAX_NETWORK_BYTES:
+        raise InvalidRequest(
+            f"{name}: larger than {MAX_NETWORK_BYTES // 1000} kB, not a network file"
+        )
+    try:
+        text = bytes(content).decode("utf-8")
+    except UnicodeDecodeError:
+        raise InvalidRequest(f"{name}: not a text file (not UTF-8)") from None
+    if text.count("source") > MAX_FILE_SYNAPSES:  # an upper bound of the synapses
+        raise InvalidRequest(
+            f"{name}: more than {MAX_FILE_SYNAPSES} synapses; the lab reads networks of up to "
+            f"{MAX_FILE_SYNAPSES} (the paper's has 85)"
+        )
+    try:
+        return neuro.files.loads(text, name)
+    except ValueError as exc:
+        raise InvalidRequest(" ".join(str(exc).split())[:300]) from None
+    except RecursionError:  # tomllib recurses into nested arrays
+        raise InvalidRequest(f"{name}: not valid TOML (nested too deeply)") from None
+
+
+def _file_name(filename: Any) -> str:
+    """A client's file name as it may be shown and logged: its last part, printable, short."""
+    text = filename if isinstance(filename, str) else ""
+    text = text.replace("\\", "/").rsplit("/", 1)[-1]
+    text = "".join(c for c in text if c.isprintable())[:60]
+    return text or "the file"
+
+
 def sanitize(
     control: str,
     value: Any = None,
     *,
     arenas: Sequence[str] = (),
     wheel_models: Sequence[str] = (),
+    mechanics: Sequence[str] = (),
     presets: Sequence[str] = (),
+    neurons: Sequence[str] = (),
+    synapses: Collection[tuple[str, str]] | None = None,
 ) -> Request:
     """Turn a raw GUI value into a request the loop can apply, or refuse it.
 
@@ -181,8 +300,14 @@ def sanitize(
             "stop_preset".
         value: the raw value from the GUI; its expected type depends on ``control``. For
             "start" a tuple (posture, x, y, yaw_deg) with x = y = yaw = None for the arena's
-            default; for "network" a tuple (kind, removed modules, optional synapses).
-        arenas, wheel_models, presets: the choices currently offered.
+            default; for "network" a tuple (kind, removed modules, optional synapses); for
+            "weight" (source, target, value) with source "bias" for a bias; for
+            "add_synapse" (source, target, weight); for "remove_synapse" and "revert"
+            (source, target); for "teaching" a name of ``neuro.TEACHING``.
+        arenas, wheel_models, mechanics, presets: the choices currently offered.
+        neurons: the running network's neurons, inputs first (what an edit may name).
+        synapses: its synapses ``(source, target)``, if known: a synapse to add must not
+            exist, one to change or remove must.
 
     Raises:
         InvalidRequest: the value has the wrong type, is not finite, or is not offered.
@@ -206,8 +331,16 @@ def sanitize(
         return Rebuild(arena=_choice(control, value, arenas))
     if control == "wheels":
         return Rebuild(wheels=_choice(control, value, wheel_models))
+    if control == "mechanics":
+        return Rebuild(mechanics=_choice(control, value, mechanics))
     if control == "preset":
         return RunPreset(_choice(control, value, presets))
+    if control == "revert_all":
+        return Revert(None)
+    if control == "teaching":
+        return ApplyTeaching(_choice("teaching preset", value, tuple(neuro.TEACHING)))
+    if control in ("weight", "add_synapse", "remove_synapse", "revert"):
+        return _network_edit(control, value, tuple(neurons), synapses)
     if control == "start":
         if not isinstance(value, tuple | list) or len(value) != 4:
             raise InvalidRequest("start: expected (posture, x, y, yaw)")
@@ -232,12 +365,51 @@ def sanitize(
     raise InvalidRequest(f"unknown control {control!r:.40}")
 
 
+def _network_edit(
+    control: str,
+    value: Any,
+    neurons: tuple[str, ...],
+    synapses: Collection[tuple[str, str]] | None,
+) -> Request:
+    size = 2 if control in ("remove_synapse", "revert") else 3
+    if not isinstance(value, tuple | list) or len(value) != size:
+        fields = "(source, target)" if size == 2 else "(source, target, value)"
+        raise InvalidRequest(f"{control}: expected {fields}")
+    source, target = value[0], value[1]
+    inputs = tuple(neuro.INPUTS)
+    if control in ("weight", "revert") and source == BIAS:
+        _choice("neuron", target, tuple(n for n in neurons if n not in inputs))
+    else:
+        _choice("source neuron", source, neurons)
+        _choice("target neuron", target, tuple(n for n in neurons if n not in inputs))
+    if synapses is not None and source != BIAS and control != "revert":
+        exists = (source, target) in synapses
+        if control == "add_synapse" and exists:
+            raise InvalidRequest(f"synapse {source} -> {target} exists already; change its weight")
+        if control != "add_synapse" and not exists:
+            raise InvalidRequest(f"no synapse {source} -> {target} in the running network")
+    if control == "remove_synapse":
+        return RemoveSynapse(source, target)
+    if control == "revert":
+        return Revert((source, target))
+    w = clamp_number("weight" if source != BIAS else "bias", value[2], *WEIGHT_RANGE)
+    if control == "weight":
+        return SetWeight(source, target, w)
+    return AddSynapse(source, target, w)
+
+
 REBUILDS = (Rebuild, SetStart, RunPreset)  # requests that build a new simulation
 
 
 def _key(request: Request) -> tuple[Any, ...]:
     if isinstance(request, SetInput):
         return (SetInput, request.name)
+    if isinstance(request, SetWeight | AddSynapse | RemoveSynapse):
+        return (type(request), request.source, request.target)  # the last value of each wins
+    if isinstance(request, Revert):
+        return (Revert, request.key)
+    if isinstance(request, ApplyTeaching):
+        return (ApplyTeaching, request.name)
     return (type(request),)
 
 

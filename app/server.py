@@ -14,6 +14,7 @@ import sys
 import threading
 import webbrowser
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import viser
@@ -82,14 +83,30 @@ def default_simulation(settings: SimSettings, controller: Any) -> Any:
         controller=controller,
         start=settings.posture,
         pose=pose,
+        mechanics=settings.mechanics,
     )
 
 
-def _robot_choices() -> tuple[tuple[str, ...], tuple[str, ...], tuple[type[BaseException], ...]]:
-    """Arenas, wheel models and the divergence exception offered by the robot package."""
+def _robot_choices() -> tuple[
+    tuple[str, ...], tuple[str, ...], tuple[str, ...], tuple[type[BaseException], ...]
+]:
+    """Arenas, wheel models, mechanics and the divergence exception the robot package offers."""
     import robot
 
-    return tuple(robot.ARENAS), tuple(robot.WHEEL_MODELS), (robot.SimulationDiverged,)
+    return (
+        tuple(robot.ARENAS),
+        tuple(robot.WHEEL_MODELS),
+        tuple(robot.MECHANICS),
+        (robot.SimulationDiverged,),
+    )
+
+
+def network_settings(controller: Any) -> SetNetwork:
+    """The page's controller switches for a controller (e.g. read from a network file)."""
+    from app.network import structure
+
+    kind, without, optional = structure(controller)
+    return SetNetwork(kind, without, optional)
 
 
 class Lab:
@@ -98,9 +115,11 @@ class Lab:
     Args:
         host: interface to bind; 127.0.0.1 keeps the lab on this machine.
         port: TCP port; 0 picks a free one (see :attr:`port`).
-        arena, wheels: the initial arena and wheel model.
+        arena, wheels, mechanics: the initial arena, wheel model and mechanics.
+        network: the controller to start with (``neuro.load(FILE)``); default the paper's.
         make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
-        arenas, wheel_models: choices offered in the GUI (defaults: from ``robot``).
+        arenas, wheel_models, mechanics_models: choices offered in the GUI (defaults: from
+            ``robot``).
         environment_map: the HDRI lighting; turn it off under software rendering.
         shadows: shadows of the default lights (the page can switch them too).
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
@@ -127,10 +146,13 @@ class Lab:
         arena: str = "flat",
         wheels: str = "friction",
         *,
+        mechanics: str = "lab",
+        network: Any = None,
         make_simulation: SimulationFactory | None = None,
         make_controller: ControllerFactory | None = None,
         arenas: Sequence[str] | None = None,
         wheel_models: Sequence[str] | None = None,
+        mechanics_models: Sequence[str] | None = None,
         divergence_errors: tuple[type[BaseException], ...] | None = None,
         environment_map: bool = True,
         shadows: bool = True,
@@ -147,10 +169,14 @@ class Lab:
                 f"the token can be turned off only on a loopback host, not on {host!r}"
             )
         if make_simulation is None or arenas is None or wheel_models is None:
-            robot_arenas, robot_wheels, robot_errors = _robot_choices()
+            robot_arenas, robot_wheels, robot_mechanics, robot_errors = _robot_choices()
             arenas = robot_arenas if arenas is None else arenas
             wheel_models = robot_wheels if wheel_models is None else wheel_models
+            if mechanics_models is None:
+                mechanics_models = robot_mechanics
             divergence_errors = robot_errors if divergence_errors is None else divergence_errors
+        if mechanics_models is None:
+            mechanics_models = (mechanics,)
         if control_hz is None:
             import neuro
 
@@ -161,10 +187,15 @@ class Lab:
             raise ValueError(
                 f"unknown wheel model {wheels!r}; choose from {', '.join(wheel_models)}"
             )
+        if mechanics not in mechanics_models:
+            raise ValueError(
+                f"unknown mechanics {mechanics!r}; choose from {', '.join(mechanics_models)}"
+            )
         self.host = host
         self.requested_port = port
         self.arenas = tuple(arenas)
         self.wheel_models = tuple(wheel_models)
+        self.mechanics_models = tuple(mechanics_models)
         self.environment_map = environment_map
         self.shadows = shadows
         self.scene_hz, self.plot_hz, self.status_hz = scene_hz, plot_hz, status_hz
@@ -172,7 +203,10 @@ class Lab:
         self._make_controller = make_controller
         self._make_simulation = make_simulation or default_simulation
         self._divergence_errors = divergence_errors or ()
-        self._settings = SimSettings(arena=arena, wheels=wheels)
+        self._network = network
+        self._settings = SimSettings(arena=arena, wheels=wheels, mechanics=mechanics)
+        if network is not None:
+            self._settings = replace(self._settings, network=network_settings(network))
         self._control_hz = control_hz
         self._trace_dir = trace_dir
         self.token = Gate.new_token() if require_token else None
@@ -202,6 +236,7 @@ class Lab:
             control_hz=self._control_hz,
             divergence_errors=self._divergence_errors,
             trace_dir=self._trace_dir,
+            network=self._network,
         )
         if not addresses.is_loopback(self.host):
             log.warning(
@@ -233,9 +268,15 @@ class Lab:
             shadows=self.shadows,
         )
         self.gui = LabGui(
-            self.server, self.loop, self.scene, arenas=self.arenas, wheel_models=self.wheel_models
+            self.server,
+            self.loop,
+            self.scene,
+            arenas=self.arenas,
+            wheel_models=self.wheel_models,
+            mechanics=self.mechanics_models,
         )
         self.gate.validator = self.gui.check_update
+        self.gate.upload_validator = self.gui.check_upload
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()
@@ -252,6 +293,8 @@ class Lab:
         for part in (self.panel, self.scene, self.loop):
             if part is not None:
                 part.stop()
+        if self.gui is not None:
+            self.gui.editor.close()
         if self.server is not None:
             self.server.stop()
 
@@ -323,6 +366,8 @@ def serve(
     port: int = 8080,
     arena: str = "flat",
     wheels: str = "friction",
+    mechanics: str = "lab",
+    network: Any = None,
     open_browser: bool = False,
     trace_dir: str | None = None,
     require_token: bool = True,
@@ -335,6 +380,8 @@ def serve(
         port=port,
         arena=arena,
         wheels=wheels,
+        mechanics=mechanics,
+        network=network,
         trace_dir=trace_dir,
         require_token=require_token,
         max_connections=max_connections,
@@ -346,6 +393,8 @@ def serve(
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
+    if network is not None:
+        print(f"Running the network {network.name!r}", flush=True)
     if trace_dir is not None:
         print(f"Recording every trace (CSV and state) in {trace_dir}", flush=True)
     opener = open_in_browser(lab.url) if open_browser else None

@@ -1,0 +1,534 @@
+"""The network in the page: its own panel (the live diagram, the quantities that show what an
+edit does, the CPG's phase plot) and the controls that change it (in the control panel's
+*Network* tab).
+
+Every control turns into a request for the loop (``app.requests``), validated like every other
+GUI value; the loop builds the changed network and installs it at its next control period,
+without a reset (``app.network``). The publisher thread calls :meth:`NetworkEditor.publish`
+a few times a second to show the installed network: the list of neurons and synapses, the
+changes from the paper's network with a revert button each, the selected element's value.
+"""
+
+from __future__ import annotations
+
+import html
+import logging
+import math
+import threading
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+
+import neuro
+from app import network as net
+from app.diagram import Marks, layout, network_svg, phase_svg
+from app.requests import MAX_NETWORK_BYTES, WEIGHT_RANGE, InvalidRequest, parse_network
+
+if TYPE_CHECKING:
+    from app.gui import LabGui
+    from app.loop import Snapshot
+
+log = logging.getLogger(__name__)
+
+NETWORK_PANEL_PX = 620  # wide enough for the diagram's labels at about 1:1
+PHASE_WINDOW_S = 3.0  # the CPG phase plot shows about two and a half cycles
+# After a page moves the value slider, the publisher leaves the slider alone this long: the
+# loop's snapshot lags the page by a period or two, and writing it back would make the slider
+# jump back while it is dragged.
+SLIDER_QUIET_S = 1.0
+FIRST_SHOWN = ("H1", "H1")  # the MRC's self-connection: what makes its memory
+MAX_REVERT_BUTTONS = 24  # more changes than this are listed, and undone with "Revert all"
+NETWORK_FILE = "trisphere_network.toml"
+TAGS = {
+    "S": "S: from a public source (the paper or Manoonpong's AMOSII code)",
+    "R": "R: reconstructed here to reproduce what the paper describes",
+    "user": "user: changed in this lab or in a network file",
+}
+TEACHING_HINTS = {
+    "MRC without self-connections": "H1 and H2 forget an obstacle at once: no hysteresis, the "
+    "switching levels meet. Try the corner.",
+    "MRC with weak cross inhibition": "H1 and H2 no longer suppress each other: in a corner "
+    "both may turn on.",
+    "MRC with strong self-connections": "A wider hysteresis: the robot keeps turning longer "
+    "after the obstacle is gone.",
+    "faster CPG (angle x1.5)": "The oscillator's rotation angle x1.5: the legs step about "
+    "1.5 times as often (watch the CPG frequency).",
+    "slower CPG (angle x0.8)": "The rotation angle x0.8: slower steps.",
+    "CPG that dies out (gain x0.6)": "Gain below 1: the oscillation decays and the legs stop.",
+    "rear wheel off (VRN output cut)": "The VRN's output to the rear wheel M2 is cut: turns "
+    "lose their rear-wheel steering.",
+}
+
+
+def element_label(key: net.Key, module: str = "") -> str:
+    """A neuron's bias or a synapse as the searchable list names it."""
+    if key[0] == net.BIAS:
+        return f"{key[1]} bias ({module})" if module else f"{key[1]} bias"
+    return f"{key[0]} → {key[1]}"
+
+
+def element_options(view: net.NetworkView) -> dict[str, net.Key]:
+    """The list of what can be changed: every neuron's bias, then every synapse."""
+    options = {
+        element_label((net.BIAS, n.name), n.module): (net.BIAS, n.name) for n in view.neurons
+    }
+    for s in view.synapses:
+        options[element_label((s.source, s.target))] = (s.source, s.target)
+    return options
+
+
+def element_html(view: net.NetworkView, key: net.Key | None) -> str:
+    """What the selected neuron or synapse is: its value, the paper's, its tag and modules."""
+    if key is None or not view.editable:
+        text = (
+            "This controller has no weights to change; choose the network above."
+            if not view.editable
+            else "Choose a neuron or a synapse."
+        )
+        return f'<div id="lab-element" style="font-size:0.85em">{text}</div>'
+    modules = {n.name: n for n in view.neurons}
+    paper = view.paper_value(key)
+
+    def who(name: str) -> str:
+        n = modules.get(name)
+        if n is None:
+            return f"input {html.escape(name)}"
+        return f"{html.escape(n.module)} neuron {html.escape(name)} ({html.escape(n.role)})"
+
+    if key[0] == net.BIAS:
+        n = modules.get(key[1])
+        if n is None:
+            return '<div id="lab-element">no such neuron</div>'
+        value, tag, note = n.bias, n.origin, f"transfer {n.transfer}"
+        head = f"<b>{html.escape(key[1])}</b> bias"
+        where = who(key[1])
+    else:
+        syn = next((s for s in view.synapses if (s.source, s.target) == key), None)
+        if syn is None:
+            return '<div id="lab-element">no such synapse</div>'
+        value, tag, note = syn.weight, syn.origin, syn.note
+        head = f"<b>{html.escape(key[0])} → {html.escape(key[1])}</b> weight"
+        where = f"from {who(key[0])} to {who(key[1])}"
+    paper_text = "not in the paper's network" if paper is None else f"paper's {paper:.4g}"
+    return (
+        f'<div id="lab-element" data-value="{value:.6g}" data-tag="{html.escape(tag)}" '
+        'style="font-size:0.85em;line-height:1.45">'
+        f"{head} <b>{value:.4g}</b> ({paper_text}); tag {html.escape(TAGS.get(tag, tag))}"
+        f"<br/>{where}" + (f"; {html.escape(note)}" if note else "") + "</div>"
+    )
+
+
+def live_html(snap: Snapshot, rhythm: net.Rhythm, levels: tuple[float, float] | None) -> str:
+    """The quantities that show an edit's effect: the CPG's frequency and the legs' phase
+    (measured since the network last changed), the MRC's switching levels (computed from the
+    current weights)."""
+    view = snap.network
+    f, lead = rhythm.frequency_hz, rhythm.lead_deg
+    if "CPG" not in snap.groups:
+        cpg = "no CPG in this controller"
+    elif math.isfinite(f):
+        cpg = (
+            f"<b>{f:.3f} Hz</b> (a cycle every {1 / f:.2f} s), measured over the "
+            f"{rhythm.seconds:.1f} s since the network last changed"
+        )
+    else:
+        cpg = "measuring... (needs a cycle and a half since the last change)"
+    if math.isfinite(lead):
+        legs = f"M5 leads M3 by <b>{lead:+.0f}°</b>"
+    else:
+        legs = "legs still (set I3 = 1, legs, to see their phase)"
+    if not view.editable or not {"H1", "H2"} <= set(view.names):
+        mrc = "no MRC in this controller"
+    elif levels is None:
+        mrc = "computing..."
+    else:
+        on, off = levels
+        if math.isnan(on) and math.isnan(off):
+            mrc = "H1 never switches"
+        elif math.isnan(on):
+            mrc = f"H1 never turns on below I1 = 1; off below I1 = {off:+.2f}"
+        elif math.isnan(off):
+            mrc = f"H1 turns on at I1 = {on:+.2f} and then stays on (latches)"
+        else:
+            mrc = (
+                f"H1 turns on at I1 = <b>{on:+.2f}</b>, off at I1 = <b>{off:+.2f}</b> "
+                f"(hysteresis {on - off:.2f})"
+            )
+
+    def attr(x: float | None) -> str:
+        return "nan" if x is None or not math.isfinite(x) else f"{x:.5g}"
+
+    on, off = levels if levels is not None else (None, None)
+    return (
+        f'<div id="lab-live" data-cpg-hz="{attr(f)}" data-lead-deg="{attr(lead)}" '
+        f'data-mrc-on="{attr(on)}" data-mrc-off="{attr(off)}" data-version="{view.version}" '
+        'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
+        f"<b>{html.escape(view.name)}</b>"
+        f"<br/><b>CPG:</b> {cpg}<br/><b>Legs:</b> {legs}<br/><b>MRC:</b> {mrc}</div>"
+    )
+
+
+def changes_html(view: net.NetworkView) -> str:
+    count = len(view.changes)
+    if not view.editable:
+        text = "This controller has no weights."
+    elif not count:
+        text = "None: this is the paper's network."
+    else:
+        more = count - MAX_REVERT_BUTTONS
+        text = (
+            f"{count} change{'s' if count != 1 else ''} from the paper's network"
+            + (f" ({more} more than the buttons below; Revert all undoes them)" if more > 0 else "")
+            + ". Press one to undo it."
+        )
+    return f'<div id="lab-changes" data-count="{count}" style="font-size:0.85em">{text}</div>'
+
+
+class NetworkEditor:
+    """The network panel and the editing controls of the *Network* tab (built inside it)."""
+
+    def __init__(self, gui: LabGui, snap: Snapshot) -> None:
+        self.gui = gui
+        self.server = gui.server
+        self.levels = net.SwitchLevels()
+        self._reading = threading.Lock()
+        api = self.server.gui
+        view = snap.network
+        self._options = element_options(view)
+        first = element_label(FIRST_SHOWN)
+        if first not in self._options:
+            first = next(iter(self._options))
+        self._selected: net.Key = self._options[first]
+        self._shown_version = -1
+        self._slider_touched = -math.inf
+        self._revert_buttons: dict[net.Key, viser.GuiButtonHandle] = {}
+        self._layout_key: tuple[Any, ...] | None = None
+        self._positions: dict[str, tuple[float, float]] = {}
+        lo, hi = WEIGHT_RANGE
+
+        with api.add_folder("Change a weight or bias"):
+            self.element = api.add_dropdown(
+                "Neuron or synapse",
+                tuple(self._options),
+                initial_value=first,
+                hint="Type to search, e.g. 'H1' or 'I1 → H1'. A neuron's entry changes its "
+                "bias, a synapse's its weight. The diagram marks the one chosen.",
+            )
+            self.info = api.add_html(element_html(view, self._selected))
+            self.value = api.add_slider(
+                "Bias",
+                lo,
+                hi,
+                0.01,
+                self._value_of(view, self._selected),
+                marks=tuple((float(x), f"{x:g}") for x in np.linspace(lo, hi, 5)),
+                hint="Drag or type a value: it applies at the next control period and the "
+                "robot goes on (no reset), in every open page. The paper's weights lie in "
+                "-8..8.",
+            )
+            self.revert_one = api.add_button(
+                "Back to the paper's value",
+                icon=viser.Icon.ARROW_BACK_UP,
+                hint="Undo the change of this neuron or synapse (an added synapse goes).",
+            )
+            self.remove_synapse = api.add_button(
+                "Remove this synapse",
+                icon=viser.Icon.TRASH,
+                color="red",
+                hint="Delete the synapse; 'Changes from the paper' can bring it back.",
+            )
+        with api.add_folder("Add a synapse", expand_by_default=False):
+            names = view.names
+            targets = tuple(n for n in names if n not in view.inputs)
+            self.add_source = api.add_dropdown("From", names, initial_value=names[0])
+            self.add_target = api.add_dropdown("To", targets, initial_value=targets[-1])
+            self.add_weight = api.add_number("Weight", 0.5, min=lo, max=hi, step=0.01)
+            self.add = api.add_button(
+                "Add synapse",
+                icon=viser.Icon.PLUS,
+                hint="A new synapse between two neurons of the network (an input cannot be its "
+                "target); it is tagged 'user' and drawn dashed.",
+            )
+        with api.add_folder("Teaching presets"):
+            self.teaching: dict[str, viser.GuiButtonHandle] = {
+                name: api.add_button(name, hint=TEACHING_HINTS.get(name, "A named edit."))
+                for name in neuro.TEACHING
+            }
+        with api.add_folder("Changes from the paper's network") as self.changes_folder:
+            self.changes = api.add_html(changes_html(view), order=0.0)
+            self.revert_all = api.add_button(
+                "Revert all",
+                icon=viser.Icon.ARROW_BACK_UP,
+                order=1000.0,
+                hint="Back to the paper's network (with the modules and options chosen above); "
+                "the robot goes on.",
+            )
+        with api.add_folder("Network file"):
+            self.download = api.add_button(
+                "Download network (TOML)",
+                icon=viser.Icon.DOWNLOAD,
+                hint="Every neuron and synapse of the running network as a commented TOML file "
+                "(neuro.load reads it; `trisphere serve --network FILE` starts with it).",
+            )
+            self.upload = api.add_upload_button(
+                "Upload network (TOML)",
+                icon=viser.Icon.UPLOAD,
+                mime_type=".toml,text/plain",
+                hint="Run a network file from now on. A file that is not a valid network "
+                f"(at most {MAX_NETWORK_BYTES // 1000} kB) changes nothing and says why.",
+            )
+
+        self.panel = api.add_panel()
+        with self.panel.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
+            self.live = api.add_html(live_html(snap, net.Rhythm(math.nan, math.nan, 0.0), None))
+            self.diagram = api.add_html(self._diagram_html(snap))
+            self.phase = api.add_html(self._phase_html(snap))
+        self.panel.dock_left()
+        self.panel.set_width(NETWORK_PANEL_PX)
+        self._connect()
+
+    # -- controls --------------------------------------------------------------------------
+
+    def _connect(self) -> None:
+        gui = self.gui
+        forward_weight = gui.forward("weight", self._weight_value)
+
+        def weight(event: Any) -> None:
+            if gui.mirroring:
+                return
+            self._slider_touched = time.monotonic()
+            forward_weight(event)
+
+        self.value.on_update(weight)
+        self.element.on_update(self._select)
+        self.revert_one.on_click(gui.forward("revert", lambda: self._selected))
+        self.remove_synapse.on_click(gui.forward("remove_synapse", lambda: self._selected))
+        self.add.on_click(
+            gui.forward(
+                "add_synapse",
+                lambda: (self.add_source.value, self.add_target.value, self.add_weight.value),
+            )
+        )
+        for name, button in self.teaching.items():
+            button.on_click(gui.forward("teaching", lambda n=name: n))
+        self.revert_all.on_click(gui.forward("revert_all", lambda: None))
+        self.download.on_click(self._send_file)
+        self.upload.on_upload(self._uploaded)
+        self._describe()
+
+    def _describe(self) -> None:
+        spec = self.gui.spec
+        lo, hi = WEIGHT_RANGE
+        spec(self.element, "choice", choices=tuple(self._options))
+        spec(self.value, "number", lo=lo, hi=hi)
+        spec(self.add_weight, "number", lo=lo, hi=hi)
+        spec(self.add_source, "choice", choices=tuple(self.add_source.options))
+        spec(self.add_target, "choice", choices=tuple(self.add_target.options))
+        for button in (
+            self.revert_one,
+            self.remove_synapse,
+            self.add,
+            self.revert_all,
+            self.download,
+            *self.teaching.values(),
+            *self._revert_buttons.values(),
+        ):
+            spec(button, "button")
+        spec(self.upload, "upload", hi=float(MAX_NETWORK_BYTES))
+
+    def _weight_value(self) -> tuple[str, str, float]:
+        source, target = self._selected
+        return (source, target, self.value.value)
+
+    def _select(self, _: Any) -> None:
+        """A page chose another neuron or synapse: show it (nothing is requested)."""
+        key = self._options.get(self.element.value)
+        if key is None:
+            return
+        self._selected = key
+        self._show_selection(self.gui.loop.latest.network, force=True)
+
+    def _show_selection(self, view: net.NetworkView, force: bool = False) -> None:
+        key = self._selected
+        self.info.content = element_html(view, key)
+        bias = key[0] == net.BIAS
+        label = "Bias" if bias else "Weight"
+        if self.value.label != label:
+            self.value.label = label
+        self.remove_synapse.disabled = bias or not view.editable
+        self.revert_one.disabled = key not in view.changed
+        value = self._value_of(view, key)
+        quiet = time.monotonic() - self._slider_touched > SLIDER_QUIET_S
+        if (force or quiet) and value is not None and self.value.value != round(value, 2):
+            self.gui.show(self.value, round(float(np.clip(value, *WEIGHT_RANGE)), 2))
+
+    @staticmethod
+    def _value_of(view: net.NetworkView, key: net.Key) -> float:
+        if key[0] == net.BIAS:
+            return next((float(n.bias) for n in view.neurons if n.name == key[1]), 0.0)
+        w = view.weight(*key)
+        return 0.0 if w is None else w
+
+    def _send_file(self, event: Any) -> None:
+        """The running network as a TOML file, to the page that asked."""
+        view = self.gui.loop.latest.network
+        client = getattr(event, "client", None)
+        if client is None or not view.editable:
+            return
+        data = neuro.files.dumps(view.controller).encode()
+        refused = self.gui.downloads.start(client, NETWORK_FILE, lambda: (len(data), iter([data])))
+        if refused is not None:
+            self.gui.tell_once(client, "Download not started", refused)
+
+    def _uploaded(self, event: Any) -> None:
+        """A network file arrived (through the gate, within its size): read it, and run it or
+        say in one line why not. Nothing changes for a bad file."""
+        client = getattr(event, "client", None)
+        target = getattr(event, "target", self.upload)
+        uploaded = target.value  # the last file (viser keeps it; at most MAX_NETWORK_BYTES)
+        # One file is read at a time (a large one takes a second of CPU): a page uploading
+        # while another file is read is told to try again.
+        if not self._reading.acquire(blocking=False):
+            if client is not None:
+                self.gui.tell_once(
+                    client,
+                    "Network file not read",
+                    "Another file is being read; upload it again in a moment.",
+                )
+            return
+        try:
+            controller = parse_network(uploaded.name, uploaded.content)
+        except InvalidRequest as exc:
+            log.warning("refused a network file: %s", exc)
+            if client is not None:
+                client.add_notification(
+                    "Network file refused", str(exc), auto_close_seconds=12.0, color="red"
+                )
+            return
+        finally:
+            self._reading.release()
+        self.gui.queue_network(controller, uploaded.name)
+
+    # -- publishing ------------------------------------------------------------------------
+
+    def publish(self, snap: Snapshot) -> None:
+        """Show the installed network (rebuilt lists only when it changed), the live
+        quantities and the diagram."""
+        view = snap.network
+        if view.version != self._shown_version:
+            self._shown_version = view.version
+            self._show_network(view)
+        else:
+            self._show_selection(view)
+        window = self.gui.loop.plot_window
+        _, rows = window.arrays()
+        rhythm = net.rhythm(rows, window.index, snap.network_since, 1.0 / snap.dt)
+        levels = self.levels.get(view) if view.editable else None
+        self.live.content = live_html(snap, rhythm, levels)
+        self.diagram.content = self._diagram_html(snap)
+        self.phase.content = self._phase_html(snap)
+
+    def _show_network(self, view: net.NetworkView) -> None:
+        gui = self.gui
+        options = element_options(view)
+        with gui.mirrored():
+            if tuple(options) != tuple(self._options):
+                self._options = options
+                if self._selected not in options.values():
+                    self._selected = next(iter(options.values()))
+                self.element.options = tuple(options)
+                wanted = next(k for k, v in options.items() if v == self._selected)
+                self.element.value = wanted
+                names = view.names
+                targets = tuple(n for n in names if n not in view.inputs)
+                if tuple(self.add_source.options) != names:
+                    self.add_source.options = names
+                if tuple(self.add_target.options) != targets:
+                    self.add_target.options = targets
+            editing = (
+                self.element,
+                self.value,
+                self.revert_one,
+                self.add,
+                self.add_source,
+                self.add_target,
+                self.add_weight,
+                self.revert_all,
+                self.download,
+                *self.teaching.values(),
+            )
+            for handle in editing:
+                handle.disabled = not view.editable
+            self.revert_all.disabled = not view.changes
+            self.changes.content = changes_html(view)
+            self._show_revert_buttons(view)
+        self._show_selection(view, force=True)
+        self._describe()
+
+    def _show_revert_buttons(self, view: net.NetworkView) -> None:
+        """One button per change (the first MAX_REVERT_BUTTONS), labelled with the change;
+        buttons are kept while their change lasts and relabelled when it changes."""
+        wanted = {net.key_of(c): c for c in view.changes[:MAX_REVERT_BUTTONS]}
+        for key in [k for k in self._revert_buttons if k not in wanted]:
+            button = self._revert_buttons.pop(key)
+            self.gui.forget(button)
+            button.remove()
+        api = self.server.gui
+        for i, (key, change) in enumerate(wanted.items()):
+            label = "Undo " + net.change_text(change)
+            button = self._revert_buttons.get(key)
+            if button is None:
+                with self.changes_folder:
+                    button = api.add_button(label, icon=viser.Icon.ARROW_BACK_UP, order=1.0 + i)
+                button.on_click(self.gui.forward("revert", lambda k=key: k))
+                self._revert_buttons[key] = button
+            elif button.label != label:
+                button.label = label
+            button.order = 1.0 + i
+
+    def _diagram_html(self, snap: Snapshot) -> str:
+        view = snap.network
+        removed = tuple((s.source, s.target, s.weight) for s in view.removed)
+        synapses = frozenset((s, t) for s, t, _ in snap.connections)
+        key = (tuple(snap.groups.items()), synapses, removed)
+        if key != self._layout_key:
+            self._layout_key = key
+            self._positions = layout(snap.groups, (*snap.connections, *removed))
+        kinds: dict[str, set[net.Key]] = {"changed": set(), "added": set(), "biases": set()}
+        for source, target, old, new in view.changes:
+            if source == net.BIAS:
+                kinds["biases"].add((source, target))
+            elif old is None:
+                kinds["added"].add((source, target))
+            elif new is not None:
+                kinds["changed"].add((source, target))
+        marks = Marks(
+            changed=frozenset(kinds["changed"]),
+            added=frozenset(kinds["added"]),
+            removed=removed,
+            biases=frozenset(n for _, n in kinds["biases"]),
+            selected=self._selected if view.editable else None,
+        )
+        return network_svg(
+            snap.groups, snap.connections, snap.activity, self._positions, marks=marks
+        )
+
+    def _phase_html(self, snap: Snapshot) -> str:
+        cpg = tuple(snap.groups.get("CPG", ()))
+        if len(cpg) < 2:
+            return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
+        _, data = self.gui.loop.plot_window.arrays()
+        index = self.gui.loop.plot_window.index
+        n = max(2, int(PHASE_WINDOW_S / snap.dt))
+        x = data[-n:, index[cpg[0]]] if cpg[0] in index else np.zeros(0)
+        y = data[-n:, index[cpg[1]]] if cpg[1] in index else np.zeros(0)
+        return (
+            "<div style='font-size:0.8em;font-family:sans-serif'><b>CPG phase plot</b>: the "
+            "two oscillator outputs against each other; a circle means a steady rhythm.</div>"
+            + phase_svg(x, y, (cpg[0], cpg[1]))
+        )
+
+    def close(self) -> None:
+        self.levels.close()

@@ -12,12 +12,20 @@ byte a client sends passes through this module first:
   served origin; the run's token must be presented, in the URL (``?token=...``) or in the
   cookie set on the first authenticated visit (``HttpOnly``, ``SameSite=Strict``), as Jupyter
   does. Every response forbids framing. At most ``max_connections`` websockets at once.
-* **Messages**: at most :data:`MAX_MESSAGE_BYTES` each and :data:`RATE_PER_S` per client
-  (a client far above that is disconnected); only the message types the page sends, with the
-  fields and types viser expects; GUI updates only as ``{"value": v}``, only after the
-  client's handshake (its first camera message), only for enabled controls the lab offers,
-  validated by the lab (``app.requests``) and re-encoded with the validated value, so viser,
-  and every other tab, only ever sees values the lab accepted.
+* **Messages**: at most :data:`MAX_MESSAGE_BYTES` each (a larger one closes the connection)
+  and :data:`RATE_PER_S` per client (a client far above that is disconnected); only the
+  message types the page sends, with the fields and types viser expects; GUI updates only as
+  ``{"value": v}``, only after the client's handshake (its first camera message), only for
+  enabled controls the lab offers, validated by the lab (``app.requests``) and re-encoded with
+  the validated value, so viser, and every other tab, only ever sees values the lab accepted.
+* **Uploads** (viser's ``FileTransferStartUpload`` and ``FileTransferPart``): only to an
+  upload button the lab offers and of a size it accepts (``upload_validator``), one transfer
+  per client at a time, :data:`UPLOADS_PER_MINUTE` per client, :data:`MAX_UPLOADS_IN_FLIGHT`
+  over the lab; each part must belong to the client's transfer, be new and have exactly the
+  size the declared file size implies, so the parts viser assembles are the file declared. A
+  part is the only message larger than :data:`MAX_MESSAGE_BYTES` (up to
+  :data:`MAX_FRAME_BYTES`); every client's bytes pass a token bucket of
+  :data:`MAX_BYTES_PER_S` with room for one upload (:data:`BYTE_BURST`).
 * **Log**: what is dropped is counted; at most one line per client per second says how many
   and why. Nothing a client sends can put a traceback in the log.
 
@@ -60,6 +68,13 @@ from app.requests import InvalidRequest
 log = logging.getLogger(__name__)
 
 MAX_MESSAGE_BYTES = 64 * 1024  # the page's largest message (a camera update) is ~300 B
+# viser's page sends an uploaded file in parts of 512 KiB: one part is the largest frame.
+UPLOAD_PART_BYTES = 512 * 1024
+MAX_FRAME_BYTES = UPLOAD_PART_BYTES + 4096  # a part and its message around it
+MAX_UPLOAD_BYTES = 1_000_000  # the gate's own ceiling; the lab's controls accept less or equal
+UPLOADS_PER_MINUTE = 6  # per client, in a burst of UPLOAD_BURST
+UPLOAD_BURST = 3.0
+MAX_UPLOADS_IN_FLIGHT = 4  # over every client: each may hold up to a file in viser's memory
 MAX_CONNECTIONS = 32
 # Messages per second per client. A page sends at most ~20 slider values per second per
 # control while dragging, and camera updates while the view moves; 200/s leaves room for both.
@@ -78,8 +93,11 @@ KICK_AFTER_DROPS = 2000
 # filter) one client may send per second before it is cut off.
 MAX_FRAMES_PER_S = 3000
 # Bytes one client may send per second (a page sends a few kB; three messages of the largest
-# size fit). Checked before the bytes are parsed: parsing a flood of tiny frames is what costs.
+# size fit), saved up to one upload's worth. A new connection starts with a second's worth:
+# reconnecting buys no upload allowance. Checked before the bytes are parsed: parsing a flood
+# of tiny frames is what costs.
 MAX_BYTES_PER_S = 3 * MAX_MESSAGE_BYTES
+BYTE_BURST = MAX_UPLOAD_BYTES + MAX_FRAME_BYTES
 # A client that has not sent its camera message (a page does at once) within this time, or
 # whose connection has taken no data for STALLED_S, holds a connection slot for nothing.
 HANDSHAKE_TIMEOUT_S = 10.0
@@ -112,6 +130,9 @@ SECURITY_HEADERS = {
 # A GUI value validator: (control uuid, raw value) -> the value to apply; raises
 # app.requests.InvalidRequest, whose message says why, for a value the lab does not accept.
 Validator = Callable[[str, Any], Any]
+# An upload validator: (upload button uuid, declared size in bytes) -> the size; raises
+# InvalidRequest for a control that takes no file or a file too large for it.
+UploadValidator = Callable[[str, int], int]
 
 
 # -- the messages a page may send (viser 1.1.1's wire format) ---------------------------------
@@ -142,8 +163,30 @@ class _GuiUpdate(
     updates: dict[str, bool | int | float | str | None]
 
 
-_DECODER = msgspec.msgpack.Decoder(_Camera | _GuiUpdate)
+class _UploadStart(
+    msgspec.Struct, tag="FileTransferStartUpload", tag_field="type", forbid_unknown_fields=True
+):
+    source_component_uuid: str
+    transfer_uuid: str
+    filename: str
+    mime_type: str
+    part_count: int
+    size_bytes: int
+
+
+class _UploadPart(
+    msgspec.Struct, tag="FileTransferPart", tag_field="type", forbid_unknown_fields=True
+):
+    source_component_uuid: str | None
+    transfer_uuid: str
+    part_index: int
+    content: bytes
+
+
+_DECODER = msgspec.msgpack.Decoder(_Camera | _GuiUpdate | _UploadStart | _UploadPart)
+_PART_DECODER = msgspec.msgpack.Decoder(_UploadPart)  # the one message that may be large
 _ENCODER = msgspec.msgpack.Encoder()
+MAX_NAME_CHARS = 255  # an uploaded file's name, its MIME type, a transfer's id
 
 
 def _camera_problem(m: _Camera) -> str | None:
@@ -180,13 +223,30 @@ class _Bucket:
         self.tokens = burst if start is None else start
         self.refilled = time.monotonic()
 
-    def take(self, now: float) -> bool:
+    def take(self, now: float, amount: float = 1.0) -> bool:
         self.tokens = min(self.burst, self.tokens + (now - self.refilled) * self.rate)
         self.refilled = now
-        if self.tokens < 1.0:
+        if self.tokens < amount:
             return False
-        self.tokens -= 1.0
+        self.tokens -= amount
         return True
+
+
+@dataclass
+class Upload:
+    """A file a client is sending: what it declared and which parts have passed."""
+
+    component: str
+    transfer: str
+    size: int
+    parts: int
+    passed: set[int] = field(default_factory=set)
+
+    def part_size(self, index: int) -> int:
+        """The exact size of part ``index`` of a file of :attr:`size` bytes."""
+        if index < self.parts - 1:
+            return UPLOAD_PART_BYTES
+        return self.size - UPLOAD_PART_BYTES * (self.parts - 1)
 
 
 @dataclass
@@ -197,8 +257,15 @@ class Session:
     rate: _Bucket = field(default_factory=lambda: _Bucket(RATE_PER_S, BURST, FIRST_BURST))
     started: float = field(default_factory=time.monotonic)
     frames: int = 0  # frames received in the current second
-    received: int = 0  # bytes received in the current second
     frames_since: float = field(default_factory=time.monotonic)
+    received: _Bucket = field(
+        default_factory=lambda: _Bucket(MAX_BYTES_PER_S, BYTE_BURST, MAX_BYTES_PER_S)
+    )  # bytes
+    uploads: _Bucket = field(
+        default_factory=lambda: _Bucket(UPLOADS_PER_MINUTE / 60.0, UPLOAD_BURST)
+    )
+    upload: Upload | None = None  # the transfer in progress
+    too_big: bool = False  # sent a message above MAX_MESSAGE_BYTES that is not an upload part
     handshake_done: bool = False  # the first valid camera message has arrived
     dropped: int = 0  # since the last log line
     rate_dropped: int = 0  # since the last log line, for the rate alone
@@ -255,6 +322,8 @@ class Gate:
         )
         self.max_connections = max_connections
         self.validator: Validator | None = None  # set once the GUI exists
+        self.upload_validator: UploadValidator | None = None  # likewise
+        self._uploads_in_flight = 0
         self.installed = False
         self._lock = threading.Lock()
         self._sessions: dict[int, Session] = {}
@@ -428,6 +497,9 @@ class Gate:
     def release(self, connection: ServerConnection) -> None:
         with self._lock:
             session = self._sessions.pop(id(connection), None)
+            if session is not None and session.upload is not None:
+                session.upload = None  # viser drops the client's unfinished transfers too
+                self._uploads_in_flight -= 1
         if session is not None and session.dropped:
             self._log_drops(session, time.monotonic())
 
@@ -477,9 +549,15 @@ class Gate:
             return self._drop(session, now, "over the lab's message rate limit")
         if not isinstance(raw, bytes):
             return self._drop(session, now, "text frame")
+        decoder = _DECODER
+        if len(raw) > MAX_MESSAGE_BYTES:
+            decoder = _PART_DECODER
         try:
-            message = _DECODER.decode(raw)
+            message = decoder.decode(raw)
         except msgspec.ValidationError as exc:
+            if decoder is _PART_DECODER:
+                session.too_big = True
+                return self._drop(session, now, f"message of {len(raw)} bytes")
             return self._drop(session, now, f"{_message_type(raw)}: {str(exc)[:80]}")
         except Exception:  # undecodable, or a decoder limit such as nesting depth
             return self._drop(session, now, "undecodable message")
@@ -491,6 +569,10 @@ class Gate:
             return _ENCODER.encode(message)  # exactly the fields checked, nothing else
         if not session.handshake_done:
             return self._drop(session, now, "GUI update before the handshake")
+        if isinstance(message, _UploadStart):
+            return self._start_upload(session, now, message)
+        if isinstance(message, _UploadPart):
+            return self._upload_part(session, now, message)
         if set(message.updates) != {"value"}:
             keys = ", ".join(sorted(str(k)[:20] for k in message.updates))
             return self._drop(session, now, f"GUI update of other properties than value: {keys}")
@@ -504,6 +586,52 @@ class Gate:
         return _ENCODER.encode(
             {"type": "GuiUpdateMessage", "uuid": message.uuid, "updates": {"value": value}}
         )
+
+    def _start_upload(self, session: Session, now: float, m: _UploadStart) -> bytes | None:
+        texts = (m.source_component_uuid, m.transfer_uuid, m.filename, m.mime_type)
+        if any(len(t) > MAX_NAME_CHARS for t in texts) or not m.transfer_uuid:
+            return self._drop(session, now, "upload with an overlong name or no transfer id")
+        validator = self.upload_validator
+        if validator is None:
+            return self._drop(session, now, "upload before the lab is ready")
+        if m.size_bytes > MAX_UPLOAD_BYTES:
+            return self._drop(session, now, f"upload refused: larger than {MAX_UPLOAD_BYTES} B")
+        try:
+            size = validator(m.source_component_uuid, m.size_bytes)
+        except InvalidRequest as exc:
+            return self._drop(session, now, f"upload refused: {str(exc)[:100]}")
+        parts = math.ceil(size / UPLOAD_PART_BYTES)
+        if m.part_count != parts:
+            return self._drop(session, now, f"upload of {size} B declared in {m.part_count} parts")
+        if session.upload is not None:
+            return self._drop(session, now, "upload refused: another one is in progress")
+        with self._lock:
+            busy = self._uploads_in_flight >= MAX_UPLOADS_IN_FLIGHT
+        if busy:
+            return self._drop(session, now, "upload refused: the lab is receiving other files")
+        if not session.uploads.take(now):
+            return self._drop(session, now, f"over {UPLOADS_PER_MINUTE} uploads a minute")
+        with self._lock:
+            self._uploads_in_flight += 1
+        session.upload = Upload(m.source_component_uuid, m.transfer_uuid, size, parts)
+        return _ENCODER.encode(m)
+
+    def _upload_part(self, session: Session, now: float, m: _UploadPart) -> bytes | None:
+        upload = session.upload
+        if upload is None or m.transfer_uuid != upload.transfer:
+            return self._drop(session, now, "upload part of no transfer in progress")
+        if m.source_component_uuid != upload.component:
+            return self._drop(session, now, "upload part for another control")
+        if not 0 <= m.part_index < upload.parts or m.part_index in upload.passed:
+            return self._drop(session, now, f"upload part {m.part_index} out of place")
+        if len(m.content) != upload.part_size(m.part_index):
+            return self._drop(session, now, f"upload part of {len(m.content)} B, not the size due")
+        upload.passed.add(m.part_index)
+        if len(upload.passed) == upload.parts:
+            session.upload = None
+            with self._lock:
+                self._uploads_in_flight -= 1
+        return _ENCODER.encode(m)
 
     def _drop(self, session: Session, now: float, reason: str) -> None:
         session.dropped += 1
@@ -579,12 +707,8 @@ class GatedConnection(ServerConnection):
         if session is not None:
             if session.cut_off:
                 return
-            now = time.monotonic()
-            if now - session.frames_since >= 1.0:
-                session.frames, session.received, session.frames_since = 0, 0, now
-            session.received += len(data)
-            if session.received > MAX_BYTES_PER_S:
-                self._cut(f"more than {MAX_BYTES_PER_S // 1024} kB in a second")
+            if not session.received.take(time.monotonic(), len(data)):
+                self._cut(f"more than {MAX_BYTES_PER_S // 1024} kB a second")
                 return
         super().data_received(data)
 
@@ -594,7 +718,7 @@ class GatedConnection(ServerConnection):
         if session is not None and not session.cut_off:
             now = time.monotonic()
             if now - session.frames_since >= 1.0:
-                session.frames, session.received, session.frames_since = 0, 0, now
+                session.frames, session.frames_since = 0, now
             session.frames += 1
             if session.frames > MAX_FRAMES_PER_S:
                 self._cut(f"more than {MAX_FRAMES_PER_S} frames in a second")
@@ -609,6 +733,9 @@ class GatedConnection(ServerConnection):
                 return passed
             if self.session is not None and self.session.cut_off:
                 self._cut("flooding the lab with messages")
+            elif self.session is not None and self.session.too_big:
+                # As websockets itself closes a connection over its size limit.
+                await self.close(1009, f"message larger than {MAX_MESSAGE_BYTES} bytes")
 
     def connection_lost(self, exc: Exception | None) -> None:
         super().connection_lost(exc)
@@ -640,7 +767,7 @@ def _serving_through(gate: Gate) -> Iterator[None]:
         kwargs.update(
             process_request=process_request,
             process_response=gate.add_headers,
-            max_size=MAX_MESSAGE_BYTES,
+            max_size=MAX_FRAME_BYTES,
             create_connection=connection_class,
         )
         gate.installed = True

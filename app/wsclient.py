@@ -20,6 +20,8 @@ import viser
 import websockets.sync.client as ws_client
 import zstandard
 
+from app.gate import UPLOAD_PART_BYTES
+
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 
 CAMERA = {  # the camera message a page sends on connect (its handshake)
@@ -160,6 +162,47 @@ class ViserClient:
     def set_value(self, uuid: str, value: object) -> None:
         """Send a GUI change exactly as the page does when a control moves."""
         self.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
+
+    def upload(
+        self,
+        uuid: str,
+        filename: str,
+        content: bytes,
+        *,
+        transfer: str | None = None,
+        size: int | None = None,
+    ) -> str:
+        """Send a file to an upload button exactly as the page does: a start message, then
+        parts of UPLOAD_PART_BYTES (``size`` declares another size, as a lying client would).
+        Returns the transfer's id."""
+        import uuid as uuids
+
+        transfer = transfer or str(uuids.uuid4())
+        parts = [
+            content[i : i + UPLOAD_PART_BYTES] for i in range(0, len(content), UPLOAD_PART_BYTES)
+        ]
+        self.send(
+            {
+                "type": "FileTransferStartUpload",
+                "source_component_uuid": uuid,
+                "transfer_uuid": transfer,
+                "filename": filename,
+                "mime_type": "",
+                "size_bytes": len(content) if size is None else size,
+                "part_count": len(parts),
+            }
+        )
+        for i, part in enumerate(parts):
+            self.send(
+                {
+                    "type": "FileTransferPart",
+                    "source_component_uuid": uuid,
+                    "transfer_uuid": transfer,
+                    "part_index": i,
+                    "content": part,
+                }
+            )
+        return transfer
 
     def cpu_seconds(self) -> float:
         """CPU time used so far by this client's own threads (receiving and decoding), so that

@@ -7,6 +7,7 @@ Each test names the defect it guards against. The lab runs the toy simulation of
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import http.client
 import logging
@@ -293,6 +294,11 @@ def test_the_gate_speaks_the_pinned_viser_format() -> None:
     assert camera_fields == list(gate._Camera.__struct_fields__)
     update_fields = [f.name for f in dataclasses.fields(_messages.GuiUpdateMessage)]
     assert update_fields == list(gate._GuiUpdate.__struct_fields__)
+    for theirs, ours in (
+        (_messages.FileTransferStartUpload, gate._UploadStart),
+        (_messages.FileTransferPart, gate._UploadPart),
+    ):
+        assert [f.name for f in dataclasses.fields(theirs)] == list(ours.__struct_fields__)
     # A message as viser itself serialises it decodes through the gate.
     message = _messages.GuiUpdateMessage("abc", {"value": 0.25})
     raw = msgspec.msgpack.encode({"type": "GuiUpdateMessage", **message.as_serializable_dict([])})
@@ -469,9 +475,12 @@ def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
     """Each new websocket is sent the whole scene; a client reconnecting in a loop gets 429
     beyond CONNECT_RATE_PER_S, and its refusals and drops stay within the log's budget."""
     caplog.set_level(logging.WARNING, logger="app.gate")
+    # A connection takes this machine about 1/20 s, as long as the refill at the lab's rate
+    # gives back: a slower refill shows the limit whatever the machine's speed.
+    lab.gate._connect_rate.rate = 2.0
     statuses = []
     start = time.monotonic()
-    for _ in range(int(gate.CONNECT_BURST) + 20):
+    for _ in range(int(gate.CONNECT_BURST) + 30):
         try:
             with SilentClient(lab.url, handshake=False) as client:
                 client.send({**CAMERA, "extra": 1})  # one dropped message per connection
@@ -482,3 +491,172 @@ def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
     assert statuses.count(429) >= 10 and 0 not in statuses
     lines = [r for r in caplog.records if r.name == "app.gate"]
     assert len(lines) <= gate.LOG_BURST + gate.LOG_LINES_PER_S * (elapsed + 2)
+
+
+# -- uploads: only network files, to the upload button, within limits ----------------------------
+
+
+def network_bytes(**edits: object) -> bytes:
+    import neuro
+
+    return neuro.files.dumps(neuro.Controller(**edits)).encode()
+
+
+def upload_states(lab: Lab) -> int:
+    """Transfers viser is holding in memory (each up to a file)."""
+    return len(lab.server.gui._current_file_upload_states)
+
+
+def test_a_network_file_uploads_through_the_gate(lab: Lab) -> None:
+    with ViserClient(lab.url) as page:
+        button = page.find_gui("Upload network (TOML)")
+        page.upload(button, "net.toml", network_bytes(weights={("H1", "H1"): 2.0}))
+        assert wait_for(lambda: lab.loop.latest.controller_name == "network, 1 edit")
+        assert lab.loop.sim.controller.weight("H1", "H1") == 2.0
+    assert upload_states(lab) == 0 and lab.gate._uploads_in_flight == 0
+
+
+def test_oversize_and_foreign_uploads_are_refused_and_never_crash_the_lab(
+    lab: Lab, caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]
+) -> None:
+    caplog.set_level(logging.WARNING)
+    name = lab.loop.latest.controller_name
+    good = network_bytes(weights={("H1", "H1"): 2.0})
+    with ViserClient(lab.url) as page, ViserClient(lab.url) as user:
+        button = page.find_gui("Upload network (TOML)")
+        slider = page.find_gui("I1 left IR")
+        # Too large, declared or for the control; to a control that takes no file; to none.
+        page.upload(button, "big.toml", good, size=2_000_000)
+        page.upload(button, "big.toml", b"#" * 1000, size=1_000_001)
+        page.upload(slider, "net.toml", good)
+        page.upload("no-such-button", "net.toml", good)
+        time.sleep(0.5)
+        counts = dict(lab.gate.counts)
+        assert counts["upload refused"] == 4
+        assert counts["upload part of no transfer in progress"] == 4
+        # Parts that do not belong to the transfer: another id, another size, twice, late.
+        transfer = "t-1"
+        page.send(
+            {
+                "type": "FileTransferStartUpload",
+                "source_component_uuid": button,
+                "transfer_uuid": transfer,
+                "filename": "x.toml",
+                "mime_type": "",
+                "size_bytes": len(good),
+                "part_count": 1,
+            }
+        )
+
+        def part(content: bytes, index: int = 0, tid: str = transfer) -> dict:
+            return {
+                "type": "FileTransferPart",
+                "source_component_uuid": button,
+                "transfer_uuid": tid,
+                "part_index": index,
+                "content": content,
+            }
+
+        page.send(part(good, tid="t-other"))
+        page.send(part(good[:-1]))
+        page.send(part(good, index=1))
+        page.upload(button, "second.toml", good)  # one transfer at a time
+        time.sleep(0.5)
+        assert lab.loop.latest.controller_name == name  # nothing arrived whole
+        assert lab.gate.counts["upload refused"] == 5  # "another one is in progress"
+        page.send(part(good))  # the transfer's own part completes it
+        assert wait_for(lambda: lab.loop.latest.controller_name == "network, 1 edit")
+        page.send(part(good))  # a part after the end
+        # A file declared in the wrong number of parts is refused at the start.
+        page.send(
+            {
+                "type": "FileTransferStartUpload",
+                "source_component_uuid": button,
+                "transfer_uuid": "t-2",
+                "filename": "x.toml",
+                "mime_type": "",
+                "size_bytes": 10,
+                "part_count": 3,
+            }
+        )
+        time.sleep(0.3)
+        assert any("declared in 3 parts" in k for k in lab.gate.counts)
+        assert mode_follows_i3(lab, user)
+        assert upload_states(lab) == 0
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err + caplog.text
+    assert "Task exception" not in out + err + caplog.text
+
+
+def test_a_large_message_that_is_not_an_upload_part_closes_the_connection(lab: Lab) -> None:
+    with ViserClient(lab.url) as user:
+        big = ViserClient(lab.url)
+        try:
+            button = big.find_gui("Upload network (TOML)")
+            big.send(  # larger than any message but a part, within a second's bytes
+                {"type": "GuiUpdateMessage", "uuid": button, "updates": {"value": "x" * 150_000}}
+            )
+            assert wait_for(lambda: big.ws.close_code == 1009)
+        finally:
+            big.close()
+        assert mode_follows_i3(lab, user)
+
+
+def test_uploads_are_limited_per_client_and_over_the_lab(lab: Lab) -> None:
+    good = network_bytes()
+    with ViserClient(lab.url) as page:
+        button = page.find_gui("Upload network (TOML)")
+        for i in range(int(gate.UPLOAD_BURST) + 2):
+            page.upload(button, f"n{i}.toml", good)
+        time.sleep(0.5)
+        assert lab.gate.counts[f"over {gate.UPLOADS_PER_MINUTE} uploads a minute"] == 2
+    # Unfinished transfers: one per client, a few over the lab, and freed when a page leaves.
+    pages = [ViserClient(lab.url) for _ in range(gate.MAX_UPLOADS_IN_FLIGHT + 1)]
+    try:
+        for p in pages:
+            p.upload(p.find_gui("Upload network (TOML)"), "half.toml", good, size=len(good) + 1)
+            time.sleep(0.1)
+        time.sleep(0.3)
+        assert lab.gate._uploads_in_flight == gate.MAX_UPLOADS_IN_FLIGHT
+        assert upload_states(lab) <= gate.MAX_UPLOADS_IN_FLIGHT
+        assert lab.gate.counts["upload refused"] == 1  # the lab is receiving other files
+    finally:
+        for p in pages:
+            p.close()
+    assert wait_for(lambda: lab.gate._uploads_in_flight == 0)
+    assert wait_for(lambda: upload_states(lab) == 0)
+
+
+def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
+    lab: Lab, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.WARNING, logger="app.gate")
+    with ViserClient(lab.url) as page:
+        button = page.find_gui("Upload network (TOML)")
+        # A page's allowance grows by MAX_BYTES_PER_S up to one upload; here it is full.
+        for session in lab.gate._sessions.values():
+            session.received.tokens = session.received.burst
+        page.upload(button, "huge.toml", b"# " + b"x" * (gate.MAX_UPLOAD_BYTES - 2))  # 2 parts
+
+        def refused() -> list[dict]:
+            with page._lock:
+                return [
+                    m["props"]
+                    for m in page.messages
+                    if m.get("type") == "NotificationShowMessage"
+                    and m["props"]["title"] == "Network file refused"
+                ]
+
+        assert wait_for(lambda: bool(refused()), 10.0)  # it arrived, and is no network
+        assert refused()[0]["body"].startswith("huge.toml: ")
+        assert lab.gate._uploads_in_flight == 0 and upload_states(lab) == 0
+    flood = ViserClient(lab.url)
+    try:  # a new connection has a second's allowance of bytes, not an upload's
+        button = flood.find_gui("Upload network (TOML)")
+        with contextlib.suppress(Exception):
+            flood.upload(button, "huge.toml", b"x" * gate.MAX_UPLOAD_BYTES)
+        assert wait_for(lambda: not flood._thread.is_alive(), 5.0)  # disconnected
+    finally:
+        flood.close()
+    assert "kB a second" in caplog.text
+    assert wait_for(lambda: lab.gate._uploads_in_flight == 0 and upload_states(lab) == 0)

@@ -25,6 +25,8 @@ WHEELS = ("friction", "rollers")
 """Wheel models (robot.WHEEL_MODELS)."""
 MECHANICS = ("lab", "paper")
 """Mechanics (robot.MECHANICS)."""
+NOT_WITH_A_NETWORK = ("ablation", "all")
+"""Experiments a network file cannot be run in (experiments.network_file.NOT_WITH_A_FILE)."""
 SECONDS_SCALE_RANGE = (0.01, 100.0)
 """Valid --seconds-scale values (experiments.SECONDS_SCALE_RANGE)."""
 MAX_TRIALS = 10_000
@@ -39,6 +41,10 @@ simulated second, and an hour is plenty for stable figures."""
 
 class CliError(Exception):
     """An error worth one line to the user."""
+
+
+class CliArgumentError(CliError):
+    """A bad combination of arguments: one line, exit status 2."""
 
 
 def _port(text: str) -> int:
@@ -148,6 +154,19 @@ def _mechanics(text: str) -> str:
     return text
 
 
+def _network_file(text: str) -> object:
+    """A network file (``neuro.save``) read as ``neuro.load`` reads it; its one-line message
+    (with the line of the mistake) otherwise."""
+    import neuro
+
+    try:
+        return neuro.load(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(" ".join(str(exc).split())) from None
+    except RecursionError:  # tomllib recurses into nested arrays
+        raise argparse.ArgumentTypeError(f"{text}: not valid TOML (nested too deeply)") from None
+
+
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity where the platform has one)."""
     try:
@@ -203,6 +222,21 @@ def build_parser() -> argparse.ArgumentParser:
         default="friction",
         help="omni-wheel model: friction or rollers (default %(default)s)",
     )
+    serve.add_argument(
+        "--mechanics",
+        type=_mechanics,
+        default="lab",
+        help="the robot's mechanics: lab (the tuned model) or paper (legs straight up and "
+        "down, no toe-in, free wheels); the page can switch it (default %(default)s)",
+    )
+    serve.add_argument(
+        "--network",
+        metavar="FILE",
+        type=_network_file,
+        default=None,
+        help="start with this network file (neuro.save, or the page's Download network) "
+        "instead of the paper's network",
+    )
     serve.add_argument("--open", action="store_true", help="also open the lab in a browser")
     serve.add_argument(
         "--traces",
@@ -211,9 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="keep every recorded trace part in DIR: the rows as CSV and, for rewinding, each "
         "row's simulation state (an hour: about 66 MB of CSV, 150 MB of state with the friction "
-        "wheels, 370 MB with the rollers; default: a temporary folder "
-        "holding the last one to two hours, removed on exit; the page's download button gives "
-        "that CSV)",
+        "wheels, 370 MB with the rollers; default: a temporary folder holding the CSV of the "
+        "last 60-70 minutes and the state of the last 10-20, removed on exit; the page's "
+        "download button gives that CSV)",
     )
     serve.add_argument(
         "--no-token",
@@ -281,6 +315,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help=f"multiply every simulated duration, {low:g}..{high:g} (quick looks: 0.25; below "
         "about 0.2, fig3 has too few CPG cycles to measure frequency and phase: nan)",
+    )
+    run.add_argument(
+        "--network",
+        metavar="FILE",
+        type=_network_file,
+        default=None,
+        help="a network file (neuro.save) run wherever the experiment runs the paper's network; "
+        "the baselines stay the paper's (not for ablation and all)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -439,6 +481,8 @@ def _serve(args: argparse.Namespace) -> None:
         port=args.port,
         arena=args.arena,
         wheels=args.wheels,
+        mechanics=args.mechanics,
+        network=args.network,
         open_browser=args.open,
         trace_dir=args.traces,
         require_token=not args.no_token,
@@ -453,6 +497,15 @@ def _run(args: argparse.Namespace) -> None:
     import experiments
 
     kwargs = {} if args.angles is None else {"angles": args.angles}
+    if args.network is not None:
+        if args.experiment in NOT_WITH_A_NETWORK:
+            raise CliArgumentError(
+                f"--network cannot be used with {args.experiment}: the ablation removes "
+                "modules from the paper's network"
+            )
+        import neuro
+
+        kwargs["network"] = neuro.files.dumps(args.network)
     result = experiments.run(
         args.experiment,
         jobs=jobs,
@@ -563,7 +616,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         {"serve": _serve, "run": _run, "bench": _bench, "sweep": _sweep}[args.command](args)
     except KeyboardInterrupt:
         return 130
-    except AddressError as exc:
+    except (AddressError, CliArgumentError) as exc:
         print(f"trisphere: error: {exc}", file=sys.stderr)
         return 2
     except (CliError, OSError, ValueError) as exc:

@@ -134,3 +134,94 @@ def test_freed_memory_can_be_handed_back_to_the_os():
     from app import memory
 
     assert memory.release_free_memory() is True
+
+
+def broken_network(tmp_path: Path) -> tuple[Path, int]:
+    """A network file with a word for a weight, and the line of that weight."""
+    import neuro
+
+    text = neuro.files.dumps(neuro.Controller())
+    line = text[: text.index("weight = 5.4")].count("\n") + 1
+    path = tmp_path / "net.toml"
+    path.write_text(text.replace("weight = 5.4", 'weight = "strong"', 1))
+    return path, line
+
+
+def test_a_bad_network_file_is_one_line_and_exit_2(tmp_path):
+    bad, line = broken_network(tmp_path)
+    runs = {
+        "serve": ["serve", "--port", "0", "--network", str(bad)],
+        "run": ["run", "fig3", "--out", str(tmp_path / "out"), "--network", str(bad)],
+    }
+    for command, args in runs.items():
+        out = subprocess.run(
+            [sys.executable, "-m", "app.cli", *args],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert out.returncode == 2, out.stderr
+        (message,) = out.stderr.strip().splitlines()
+        assert message == (
+            f"trisphere {command}: error: argument --network: {bad}:{line}: synapse H1 -> H1: "
+            f"weight must be a number, got 'strong' (see trisphere {command} --help)"
+        )
+    assert not (tmp_path / "out").exists()
+
+
+def test_serve_starts_with_a_network_file_and_the_paper_s_mechanics(tmp_path):
+    import neuro
+    from app.wsclient import ViserClient, wait_for
+
+    path = tmp_path / "fast.toml"
+    neuro.save(neuro.Controller(**neuro.TEACHING["faster CPG (angle x1.5)"]), path)
+    server = Server("--port", "0", "--network", str(path), "--mechanics", "paper")
+    try:
+        assert server.proc.stdout is not None
+        assert server.proc.stdout.readline().strip() == "Running the network 'network, 4 edits'"
+        url = re.search(r"http://\S+", "".join(server.output)).group(0)
+        with ViserClient(url) as page:
+
+            def status() -> str:
+                with page._lock:
+                    found = [
+                        m["props"]["content"]
+                        for m in page.messages
+                        if m.get("type") == "GuiHtmlMessage"
+                        and "lab-status" in m["props"].get("content", "")
+                    ]
+                return found[-1] if found else ""
+
+            assert wait_for(lambda: "mechanics paper" in status(), 20.0), status()
+            assert "network, 4 edits" in status()
+        assert server.stop(signal.SIGTERM) < 2.0
+    finally:
+        server.kill()
+
+
+def test_run_measures_the_network_of_a_file(tmp_path):
+    import neuro
+
+    path = tmp_path / "fast.toml"
+    neuro.save(neuro.Controller(**neuro.TEACHING["faster CPG (angle x1.5)"]), path)
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "app.cli", "run", *args, "--network", str(path), "--quiet"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
+    out = run("fig3", "--seconds-scale", "0.5", "--out", str(tmp_path / "fig3"))
+    assert out.returncode == 0, out.stderr
+    summary = (tmp_path / "fig3" / "summary.md").read_text()
+    row = next(line for line in summary.splitlines() if line.startswith("| CPG frequency"))
+    assert float(row.split("|")[3].strip().split()[0]) == pytest.approx(1.41, abs=0.03)
+    assert "**Network:** a network file (`network, 4 edits`" in summary
+    refused = run("ablation", "--out", str(tmp_path / "ablation"))
+    assert refused.returncode == 2
+    (line,) = refused.stderr.strip().splitlines()
+    assert "--network cannot be used with ablation" in line

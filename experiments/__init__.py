@@ -48,7 +48,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 import robot
-from experiments import ablation, avoidance, corner, fig3, fig4
+from experiments import ablation, avoidance, corner, fig3, fig4, network_file
 from experiments.parallel import default_jobs
 from experiments.report import Section, table, write_section_files
 from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
@@ -181,6 +181,7 @@ def run(
     wheels: Sequence[str] | str | None = None,
     mechanics: str = "lab",
     tuning_trials: int | None = None,
+    network: str | None = None,
 ) -> Result:
     """Run experiment ``name`` headless and return its results (nothing is written).
 
@@ -200,6 +201,9 @@ def run(
         mechanics: ``"lab"`` or ``"paper"`` (see :data:`MECHANICS`).
         tuning_trials: tuning trials of the Braitenberg family per member (``corner``: per
             angle and wheel model, default 2; ``avoidance``: per wheel model, default 2).
+        network: the TOML text of a network file (``neuro.files.dumps``) run wherever the
+            experiment runs the paper's network; the baselines stay the paper's
+            (:mod:`experiments.network_file`; not for ``ablation`` and ``all``).
 
     Raises:
         ValueError: unknown experiment name or invalid argument, before anything runs.
@@ -221,6 +225,7 @@ def run(
             raise ValueError(f"corner angles must be in (0, 180) deg, got {a:g}")
     wheels = None if wheels is None else corner.check_wheels(wheels)
     mechanics = check_mechanics(mechanics)
+    network_file.check(name, network, jobs)
     runners = _runners(
         jobs, trials, seconds_scale, progress, angles, wheels, mechanics, tuning_trials
     )
@@ -230,7 +235,8 @@ def run(
         if progress and name == "all":
             print(f"[{n}]", flush=True)
         start = time.perf_counter()
-        section = runners[n]()
+        with network_file.network_file(network):
+            section = runners[n]()
         section.seconds = time.perf_counter() - start
         sections.append(section)
     options = {
@@ -242,7 +248,10 @@ def run(
         "mechanics": mechanics,
         "tuning_trials": tuning_trials,
     }
-    return Result(name, sections, render(name, sections, **options), options)
+    markdown = render(name, sections, **options)
+    if network is not None:
+        markdown += network_file.note(network)
+    return Result(name, sections, markdown, options)
 
 
 def write(result: Result, out: str | os.PathLike[str]) -> Path:

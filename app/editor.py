@@ -129,10 +129,12 @@ def live_html(snap: Snapshot, rhythm: net.Rhythm, levels: tuple[float, float] | 
     if "CPG" not in snap.groups:
         cpg = "no CPG in this controller"
     elif math.isfinite(f):
-        cpg = (
-            f"<b>{f:.3f} Hz</b> (a cycle every {1 / f:.2f} s), measured over the "
-            f"{rhythm.seconds:.1f} s since the network last changed"
+        span = (
+            f"the last {rhythm.seconds:.1f} s"
+            if snap.sim_time - snap.network_since > rhythm.seconds + 2 * snap.dt
+            else f"the {rhythm.seconds:.1f} s since the network last changed"
         )
+        cpg = f"<b>{f:.3f} Hz</b> (a cycle every {1 / f:.2f} s), measured over {span}"
     else:
         cpg = "measuring... (needs a cycle and a half since the last change)"
     if math.isfinite(lead):

@@ -360,3 +360,72 @@ def test_the_lab_page_works_with_the_token_then_with_its_cookie(lab_page) -> Non
     page.wait_for_selector("#lab-status", timeout=30_000)
     assert "token" not in page.url
     assert lab.gate.counts.get("refused token", 0) == 0
+
+
+# -- the network, changed through the page ----------------------------------------------------
+
+
+def open_network_tab(page) -> None:
+    page.get_by_role("tab", name="Network").nth(1).click()  # the control panel's; 0 is the panel
+
+
+def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) -> None:
+    lab, page = lab_page
+    editor = lab.gui.editor
+    open_network_tab(page)
+    # Pick the synapse from the searchable list, as a person types it.
+    chooser = page.locator(f"[id='{editor.element._impl.uuid}']")
+    chooser.click()
+    chooser.fill("H2 → H1")
+    page.get_by_role("option", name="H2 → H1").click()
+    assert wait_text(page, lambda: "H2 → H1" in page.locator("#lab-element").inner_text())
+    assert lab.loop.sim.controller.weight("H2", "H1") == -3.55
+    run, clock = lab.loop.latest.run, lab.loop.latest.sim_time
+    slider = page.locator(f"[id='{editor.value._impl.uuid}']")
+    box = slider.locator("xpath=..").locator(".mantine-NumberInput-input")
+    assert wait_text(page, lambda: box.input_value() == "-3.55")  # the server set it
+    box.fill("-1.25")
+    box.press("Enter")
+    assert wait_text(page, lambda: lab.loop.sim.controller.weight("H2", "H1") == -1.25, 10.0)
+    snap = lab.loop.latest
+    assert snap.run == run and snap.sim_time > clock  # no reset: the robot went on
+    assert snap.controller_name == "network, 1 edit"
+    # The page shows it: the diagram marks the synapse, the list offers to undo it.
+    changed = page.locator("#network-diagram [data-change='changed']")
+    assert wait_text(page, lambda: changed.count() == 1)
+    assert changed.first.get_attribute("data-synapse") == "H2>H1"
+    undo = page.get_by_role("button", name="Undo H2 → H1: -3.55 → -1.25")
+    undo.click()
+    assert wait_text(page, lambda: lab.loop.sim.controller.weight("H2", "H1") == -3.55, 10.0)
+    assert wait_text(page, lambda: changed.count() == 0)
+    assert lab.loop.latest.run == run
+
+
+def test_a_network_file_goes_down_and_up_through_the_page(lab_page) -> None:
+    import neuro
+
+    lab, page = lab_page
+    editor = lab.gui.editor
+    open_network_tab(page)
+    page.get_by_role("button", name="faster CPG (angle x1.5)").click()
+    assert wait_text(page, lambda: lab.loop.latest.network.changes != (), 10.0)
+    with page.expect_download(timeout=20_000) as info:
+        page.get_by_role("button", name="Download network (TOML)").click()
+    saved = Path(info.value.path()).read_text()
+    assert info.value.suggested_filename == "trisphere_network.toml"
+    assert neuro.files.loads(saved).diff(lab.loop.sim.controller) == []
+    # A bad file: one line in the page, nothing changed.
+    version = lab.loop.latest.network.version
+    chooser = f"#file_upload_{editor.upload._impl.uuid}"
+    bad = saved.replace("format = 1", "format = 1\n[[oops").encode()
+    page.set_input_files(chooser, {"name": "bad.toml", "mimeType": "text/plain", "buffer": bad})
+    notice = page.get_by_text("Network file refused")
+    notice.wait_for(timeout=10_000)
+    assert page.get_by_text("bad.toml:").count() >= 1
+    time.sleep(0.5)
+    assert lab.loop.latest.network.version == version
+    # The paper's network from a file runs from now on.
+    paper = neuro.files.dumps(neuro.Controller()).encode()
+    page.set_input_files(chooser, {"name": "paper.toml", "mimeType": "text/plain", "buffer": paper})
+    assert wait_text(page, lambda: lab.loop.latest.controller_name == "network", 10.0)
+    assert lab.loop.latest.network.changes == ()

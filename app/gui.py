@@ -451,23 +451,23 @@ class LabGui:
         ):
             self._accepted[handle._impl.uuid] = handle.value
         for name, slider in self.inputs.items():
-            slider.on_update(self._forward(name, lambda h=slider: h.value))
-        self.autonomous.on_update(self._forward("autonomous", lambda: self.autonomous.value))
-        self.speed.on_update(self._forward("speed", lambda: self.speed.value))
-        self.arena.on_update(self._forward("arena", lambda: self.arena.value))
-        self.wheels.on_update(self._forward("wheels", lambda: self.wheels.value))
+            slider.on_update(self.forward(name, lambda h=slider: h.value))
+        self.autonomous.on_update(self.forward("autonomous", lambda: self.autonomous.value))
+        self.speed.on_update(self.forward("speed", lambda: self.speed.value))
+        self.arena.on_update(self.forward("arena", lambda: self.arena.value))
+        self.wheels.on_update(self.forward("wheels", lambda: self.wheels.value))
         self.mechanics_choice.on_update(
-            self._forward("mechanics", lambda: self.mechanics_choice.value)
+            self.forward("mechanics", lambda: self.mechanics_choice.value)
         )
-        self.step.on_click(self._forward("step", lambda: None))
-        self.reset.on_click(self._forward("reset", lambda: None))
-        self.stop_preset.on_click(self._forward("stop_preset", lambda: None))
+        self.step.on_click(self.forward("step", lambda: None))
+        self.reset.on_click(self.forward("reset", lambda: None))
+        self.stop_preset.on_click(self.forward("stop_preset", lambda: None))
         for name, button in self.presets.items():
-            button.on_click(self._forward("preset", lambda n=name: n))
-        self.play.on_click(self._forward("running", lambda: not self.loop.latest.running))
-        self.apply_start.on_click(self._forward("start", self._start_value))
-        self.posture.on_update(self._forward("start", self._start_value))
-        network = self._forward("network", self._network_value)
+            button.on_click(self.forward("preset", lambda n=name: n))
+        self.play.on_click(self.forward("running", lambda: not self.loop.latest.running))
+        self.apply_start.on_click(self.forward("start", self._start_value))
+        self.posture.on_update(self.forward("start", self._start_value))
+        network = self.forward("network", self._network_value)
         self.controller_kind.on_update(network)
         self.optional.on_update(network)
         for box in self.remove.values():
@@ -587,10 +587,6 @@ class LabGui:
             self._local.mirroring = before
 
     def forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
-        """See :meth:`_forward`."""
-        return self._forward(control, value)
-
-    def _forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
         """A callback that validates the control's value and queues it for the loop.
 
         A refused value is put back to the last accepted one and a clamped value is shown
@@ -606,21 +602,19 @@ class LabGui:
                 return
             key = target._impl.uuid
             if request is None:
-                self._show(target, self._accepted.get(key, target.value))
+                self.show(target, self._accepted.get(key, target.value))
                 return
             shown = getattr(request, "value", getattr(request, "speed", None))
             if isinstance(shown, float) and shown != target.value:
-                self._show(target, shown)
+                self.show(target, shown)
             self._accepted[key] = target.value
 
         return callback
 
-    def _show(self, handle: Any, value: Any) -> None:
+    def show(self, handle: Any, value: Any) -> None:
         """Set a control's value without requesting anything from the loop."""
         with self.mirrored():
             handle.value = value
-
-    show = _show
 
     def submit(
         self, control: str, value: Any, client: viser.ClientHandle | None = None
@@ -666,13 +660,9 @@ class LabGui:
             )
             if refused is not None:
                 log.debug("download to client %d not started: %s", target.client_id, refused)
-                self._tell_once(target, "Download not started", refused)
+                self.tell_once(target, "Download not started", refused)
 
     def tell_once(self, client: viser.ClientHandle, title: str, body: str) -> None:
-        """See :meth:`_tell_once`."""
-        self._tell_once(client, title, body)
-
-    def _tell_once(self, client: viser.ClientHandle, title: str, body: str) -> None:
         """A notification to one page, at most one per NOTICE_INTERVAL_S (a page pressing a
         button 200 times a second must not queue 200 notifications)."""
         now = time.monotonic()

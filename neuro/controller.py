@@ -210,6 +210,7 @@ class Controller:
                 raise ValueError(f"synapse {syn.source} -> {syn.target} appears twice")
             self._synapses[key] = syn
         self._initial = dict(initial)
+        self._removed = 0
         self._compile(None)
         self.groups: dict[str, tuple[str, ...]] = {"input": weights_table.INPUTS}
         for module in (*MODULES, "glue", "optional"):
@@ -290,10 +291,12 @@ class Controller:
                 )
             w = _finite(value, f"weight of {key[0]} -> {key[1]}")
             synapses[key] = Synapse(key[0], key[1], w, "user", "added")
+        removed = 0
         for source, target in remove_synapses:
-            synapses.pop(self._key(source, target))
+            removed += synapses.pop(self._key(source, target)).origin != "user"
         keep = self.network.output.copy()
         self._synapses, self._neurons = synapses, neurons
+        self._removed += removed
         self._compile(keep)
 
     def weight(self, source: str, target: str) -> float:
@@ -341,9 +344,12 @@ class Controller:
 
     @property
     def edits(self) -> int:
-        """Number of synapses and biases tagged ``"user"``."""
-        return sum(s.origin == "user" for s in self._synapses.values()) + sum(
-            n.origin == "user" for n in self._neurons.values()
+        """Number of synapses and biases tagged ``"user"``, plus the synapses of the paper
+        removed by :meth:`edit`."""
+        return (
+            sum(s.origin == "user" for s in self._synapses.values())
+            + sum(n.origin == "user" for n in self._neurons.values())
+            + self._removed
         )
 
     @property

@@ -104,13 +104,16 @@ class _Lines:
 
     def synapse(self, index: int) -> int:
         """Line of the ``index``-th ``source = ...`` entry of the synapses array."""
-        seen = -1
-        start = self._find(re.compile(r"^\s*synapses\s*="))
-        for i in range(max(0, start - 1), len(self.lines)):
-            seen += len(re.findall(r"\bsource\s*=", self.lines[i]))
-            if seen >= index:
-                return i + 1
-        return start
+        if not hasattr(self, "_synapse_lines"):
+            start = self._find(re.compile(r"^\s*synapses\s*="))
+            self._start = start
+            self._synapse_lines = [
+                i + 1
+                for i in range(max(0, start - 1), len(self.lines))
+                for _ in re.findall(r"\bsource\s*=", self.lines[i])
+            ]
+        lines = self._synapse_lines
+        return lines[index] if 0 <= index < len(lines) else self._start
 
     def key(self, name: str) -> int:
         return self._find(re.compile(rf"^\s*{re.escape(name)}\s*="))
@@ -130,6 +133,8 @@ def loads(text: str, where: str = "<network>") -> Controller:
     """A controller from TOML text (see :func:`load`)."""
     try:
         doc = tomllib.loads(text)
+    except RecursionError:
+        raise ValueError(f"{where}: not valid TOML (nested too deeply)") from None
     except tomllib.TOMLDecodeError as exc:
         # tomllib's message ends with "(at line L, column C)".
         detail = str(exc)

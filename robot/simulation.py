@@ -9,6 +9,7 @@ map its motor neurons onto the actuators, then advance the physics by
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import math
 import re
@@ -578,6 +579,7 @@ class Simulation:
         return self._motors.copy()
 
 
+@functools.cache
 def _version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 

@@ -609,6 +609,7 @@ def code_fingerprint() -> str:
 
 
 _FINGERPRINT: str | None = None
+code_fingerprint()  # at import, when the code it describes is loaded (files may change later)
 
 
 class Store:

@@ -42,8 +42,10 @@ def timed(**kw) -> tuple[pd.DataFrame, dict]:
     w0, c0 = time.perf_counter(), time.process_time()
     df = sweep("corner", progress=False, **kw)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    return df, {"trials": len(df), "wall_s": wall, "trials_per_s": len(df) / wall,
-                "cpu_s_this_process": cpu, "load_before": load}  # fmt: skip
+    fig = {"trials": len(df), "wall_s": wall, "trials_per_s": len(df) / wall,
+           "cpu_s_this_process": cpu, "load_before": load}  # fmt: skip
+    print(f"{kw.get('engine', 'local')} {kw.get('workers')}: {fig}", file=sys.stderr)
+    return df, fig
 
 
 def ray_start_seconds(workers: int) -> float:
@@ -70,7 +72,10 @@ def main() -> None:
                                 "python": platform.python_version()}}  # fmt: skip
     from robot import bench
 
-    per_angle = [bench.measure_batch(3 * args.corner_trials, 20.0, a, cores) for a in (60, 90, 120)]
+    per_angle = []
+    for angle in (60, 90, 120):
+        per_angle.append(bench.measure_batch(3 * args.corner_trials, 20.0, angle, cores))
+        print(bench.format_batch(per_angle[-1]).splitlines()[-1], file=sys.stderr)
     steps = sum(r.steps_per_s * r.wall_s for r in per_angle)
     bare = sum(r.bare_steps_per_s * r.wall_s for r in per_angle) / sum(r.wall_s for r in per_angle)
     report["corner_set_engine"] = {

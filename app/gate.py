@@ -788,6 +788,37 @@ def _serving_through(gate: Gate) -> Iterator[None]:
             viser_infra.websockets = real
 
 
+class _LostWritesFilter(logging.Filter):
+    """asyncio logs "socket.send() raised exception." for every write to a connection that is
+    already gone (a flooding client cut off while replies to its frames were queued): at most
+    one such line a second, with the count of those left out."""
+
+    MESSAGE = "socket.send() raised exception."
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._last = -math.inf
+        self._skipped = 0
+        self._lock = threading.Lock()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.getMessage() != self.MESSAGE:
+            return True
+        now = time.monotonic()
+        with self._lock:
+            if now - self._last < 1.0:
+                self._skipped += 1
+                return False
+            self._last, skipped, self._skipped = now, self._skipped, 0
+        if skipped:
+            record.msg = f"{self.MESSAGE} ({skipped} more in the last second left out)"
+            record.args = ()
+        return True
+
+
+_ASYNCIO_FILTER = _LostWritesFilter()
+
+
 def start_viser(gate: Gate, server_class: type[viser.ViserServer], **kwargs: Any) -> Any:
     """Start a viser server (``server_class(**kwargs)``) with the gate in front of it.
 
@@ -795,6 +826,9 @@ def start_viser(gate: Gate, server_class: type[viser.ViserServer], **kwargs: Any
         RuntimeError: viser no longer builds its server the way the gate hooks into (a viser
             version other than the pinned one); the server is stopped, never served ungated.
     """
+    asyncio_log = logging.getLogger("asyncio")
+    if _ASYNCIO_FILTER not in asyncio_log.filters:
+        asyncio_log.addFilter(_ASYNCIO_FILTER)
     # viser prints a banner with its URL, which lacks the token and would only lead to a 403.
     with _serving_through(gate), contextlib.redirect_stdout(io.StringIO()):
         server = server_class(**kwargs)

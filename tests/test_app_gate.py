@@ -660,3 +660,18 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
         flood.close()
     assert "kB a second" in caplog.text
     assert wait_for(lambda: lab.gate._uploads_in_flight == 0 and upload_states(lab) == 0)
+
+
+def test_writes_to_lost_connections_log_at_most_a_line_a_second():
+    import logging
+
+    from app.gate import _LostWritesFilter
+
+    f = _LostWritesFilter()
+
+    def record(msg):
+        return logging.LogRecord("asyncio", logging.WARNING, __file__, 1, msg, (), None)
+
+    passed = [f.filter(record("socket.send() raised exception.")) for _ in range(500)]
+    assert sum(passed) == 1
+    assert f.filter(record("something else"))

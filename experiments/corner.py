@@ -791,7 +791,15 @@ def _stuck_paragraph(numbers: Mapping, trials: pd.DataFrame, wheels: Sequence[st
                 f"; {neither} more neither escaped nor got stuck (still turning back and forth "
                 "at the end)"
             )
-        name = _names(trials, w)[str(c["controller"])]
+        names = _names(trials, w)
+        name = names[str(c["controller"])]
+        other = [b for b in BASELINES if b != c["controller"]]
+        for b in other:
+            sel = trials[(trials["controller"] == b) & (trials["wheels"] == w)]
+            turns += (
+                f"; the other baseline, {names[b]}, got stuck in "
+                f"{int(sel['stuck'].sum())}/{len(sel)} and escaped {int(sel['escaped'].sum())}"
+            )
         lines.append(
             f"- {w}, {name}: stuck in {k}/{n} trials = {share:.0%} [{low:.0%}, {high:.0%}], at "
             f"{c['angles_stuck']} of {c['angles']} angles (per angle "

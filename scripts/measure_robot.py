@@ -136,7 +136,7 @@ ROWS = [
         lambda m: f"{m['room_least_5s_travel']:.2f} m",
     ),
     (
-        "obstacles arena, network, 60 s x 3 runs: contacts/min, area, time stuck, largest |x|, |y|",
+        "obstacles arena, network, 60 s x 3 runs: contacts, area, time stuck, extent",
         lambda m: (
             f"{m['arena_contacts_per_min']:.1f}/min, {m['arena_area_m2']:.2f} m^2, "
             f"{m['arena_stuck_s']:.1f} s, {m['arena_max_extent_m']:.2f} m"

@@ -601,6 +601,8 @@ def code_fingerprint() -> str:
         roots.append(Path(static_models.__file__).parent)
         for root in roots:
             for path in sorted(root.rglob("*")):
+                if path.name in _NOT_FINGERPRINTED:
+                    continue
                 if path.is_file() and path.suffix in (".py", ".xml", ".stl", ".obj"):
                     h.update(str(path.relative_to(root.parent)).encode())
                     h.update(path.read_bytes())
@@ -609,6 +611,8 @@ def code_fingerprint() -> str:
 
 
 _FINGERPRINT: str | None = None
+_NOT_FINGERPRINTED = ("bench.py",)
+"""Files of those packages that no trial runs (robot/bench.py times the engine)."""
 code_fingerprint()  # at import, when the code it describes is loaded (files may change later)
 
 

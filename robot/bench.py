@@ -13,6 +13,7 @@ bare throughput (1.0 = no overhead).
 from __future__ import annotations
 
 import statistics
+import threading
 import time
 from dataclasses import asdict, dataclass
 
@@ -160,18 +161,25 @@ def measure_batch(
 
     def bare_parallel(b: batch.Batch, first: int) -> None:
         k = min(b.n, len(copies))
-        for j in range(k):
-            mujoco.mj_copyData(copies[j], model.model, b._datas[(first + j) % b.n])
+        threads = min(cores, k)
+        gate = threading.Barrier(threads)
+        spans: list[tuple[float, float]] = []
 
-        def work(mine: list) -> None:
-            for d in mine:
-                mujoco.mj_step(model.model, d, nstep=b.substeps)
+        def work(t: int) -> None:
+            mine = list(range(t, k, threads))
+            for j in mine:  # copied by the thread that steps them, as the single bare is
+                mujoco.mj_copyData(copies[j], model.model, b._datas[(first + j) % b.n])
+            gate.wait()
+            t0 = time.perf_counter()
+            for j in mine:
+                mujoco.mj_step(model.model, copies[j], nstep=b.substeps)
+            spans.append((t0, time.perf_counter()))
 
         pool = batch._pool(cores)
-        w1 = time.perf_counter()
-        for f in [pool.submit(work, copies[t:k:cores]) for t in range(min(cores, k))]:
+        for f in [pool.submit(work, t) for t in range(threads)]:
             f.result()
-        parallel["wall"] += (time.perf_counter() - w1) * b.n
+        wall = max(e for _, e in spans) - min(s for s, _ in spans)
+        parallel["wall"] += wall * b.n
         parallel["steps"] += k * b.substeps * b.n
 
     def sample(b: batch.Batch) -> None:

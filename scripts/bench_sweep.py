@@ -65,6 +65,7 @@ def main() -> None:
     ap.add_argument("--corner-trials", type=int, default=100)
     ap.add_argument("--scaling-trials", type=int, default=20)
     ap.add_argument("--skip-ray", action="store_true")
+    ap.add_argument("--skip-corner", action="store_true", help="only the scaling runs")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     cores = default_threads()
@@ -73,24 +74,26 @@ def main() -> None:
     from robot import bench
 
     per_angle = []
-    for angle in (60, 90, 120):
-        per_angle.append(bench.measure_batch(3 * args.corner_trials, 20.0, angle, cores))
-        print(bench.format_batch(per_angle[-1]).splitlines()[-1], file=sys.stderr)
-    steps = sum(r.steps_per_s * r.wall_s for r in per_angle)
-    bare = sum(r.bare_steps_per_s * r.wall_s for r in per_angle) / sum(r.wall_s for r in per_angle)
-    report["corner_set_engine"] = {
-        "trials": sum(r.trials for r in per_angle),
-        "wall_s": sum(r.wall_s for r in per_angle),
-        "physics_steps": steps,
-        "physics_floor_s": steps / (cores * bare),
-        "ratio": steps / sum(r.wall_s for r in per_angle) / (cores * bare),
-        "per_angle": [r.as_dict() for r in per_angle],
-    }
-    with tempfile.TemporaryDirectory() as tmp:
-        _, report["corner_set"] = timed(
-            controllers=CONTROLLERS, angles=[60, 90, 120], trials=args.corner_trials,
-            workers=cores, out=Path(tmp) / "corner",
-        )  # fmt: skip
+    if not args.skip_corner:
+        for angle in (60, 90, 120):
+            per_angle.append(bench.measure_batch(3 * args.corner_trials, 20.0, angle, cores))
+            print(bench.format_batch(per_angle[-1]).splitlines()[-1], file=sys.stderr)
+        wall = sum(r.wall_s for r in per_angle)
+        steps = sum(r.steps_per_s * r.wall_s for r in per_angle)
+        bare = sum(r.bare_steps_per_s * r.wall_s for r in per_angle) / wall
+        report["corner_set_engine"] = {
+            "trials": sum(r.trials for r in per_angle),
+            "wall_s": wall,
+            "physics_steps": steps,
+            "physics_floor_s": steps / (cores * bare),
+            "ratio": steps / wall / (cores * bare),
+            "per_angle": [r.as_dict() for r in per_angle],
+        }
+        with tempfile.TemporaryDirectory() as tmp:
+            _, report["corner_set"] = timed(
+                controllers=CONTROLLERS, angles=[60, 90, 120], trials=args.corner_trials,
+                workers=cores, out=Path(tmp) / "corner",
+            )  # fmt: skip
     runs = {}
     tables = []
     small = {"controllers": CONTROLLERS, "angles": [90], "trials": args.scaling_trials}
@@ -116,19 +119,20 @@ def main() -> None:
     if args.json:
         print(json.dumps(report, indent=2))
         return
-    c = report["corner_set"]
-    e = report["corner_set_engine"]
     print(f"machine: {report['machine']}")
-    print(f"\ncorner set, batched engine ({e['trials']} trials, {cores} threads): "
-          f"{e['wall_s']:.1f} s; physics {e['physics_steps']:,.0f} steps, floor at bare speed on "
-          f"{cores} cores {e['physics_floor_s']:.1f} s; ratio {e['ratio']:.3f}")  # fmt: skip
-    print(bench.format_batch(per_angle[0]).splitlines()[0])
-    print(bench.format_batch(per_angle[0]).splitlines()[1])
-    for r in per_angle:
-        print(bench.format_batch(r).splitlines()[-1])
-    print(f"\ncorner set, trisphere sweep ({c['trials']} trials, {cores} threads): "
-          f"{c['wall_s']:.1f} s, {c['trials_per_s']:.2f} trials/s, "
-          f"load before {c['load_before']:.2f}")  # fmt: skip
+    if per_angle:
+        c, e = report["corner_set"], report["corner_set_engine"]
+        print(f"\ncorner set, batched engine ({e['trials']} trials, {cores} threads): "
+              f"{e['wall_s']:.1f} s; physics {e['physics_steps']:,.0f} steps, floor at bare "
+              f"speed on {cores} cores {e['physics_floor_s']:.1f} s; "
+              f"ratio {e['ratio']:.3f}")  # fmt: skip
+        for line in bench.format_batch(per_angle[0]).splitlines()[:2]:
+            print(line)
+        for r in per_angle:
+            print(bench.format_batch(r).splitlines()[-1])
+        print(f"\ncorner set, trisphere sweep ({c['trials']} trials, {cores} threads): "
+              f"{c['wall_s']:.1f} s, {c['trials_per_s']:.2f} trials/s, "
+              f"load before {c['load_before']:.2f}")  # fmt: skip
     print("\n| engine | trials | wall s | trials/s | Ray start s | trials/s after start | load |")
     print("|---|---|---|---|---|---|---|")
     for name, r in runs.items():

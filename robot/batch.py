@@ -38,7 +38,7 @@ import os
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -64,6 +64,11 @@ MAX_RECORD_BYTES = 256 * 2**20
 """Bytes of recorded columns per batch at most (:func:`batch_limit`)."""
 MODEL_CACHE = 8
 """Compiled models kept per process (least recently used dropped)."""
+TURNS = 1
+"""Batches that take turns in the threads in :func:`run_corner_batch`. With 2, one batch's
+physics runs while the other's controllers and measures do, and queues behind it; measured on
+2 cores (60 trials, 3 runs each) it was no faster than one batch (ratio 0.76-0.88 either way)
+and cost 2 % more CPU, so one batch it is; the option stays, tested."""
 COLUMNS = (
     "time_s",
     "x_m",
@@ -438,6 +443,7 @@ class Batch:
         for _ in range(CONTROLLER_WARMUP_STEPS):
             self.motors = self.controller.step(self.inputs)
         self._record = {c: np.full((n, self.max_steps), np.nan) for c in COLUMNS}
+        self._pending: tuple[np.ndarray, ...] | None = None
 
     @property
     def n(self) -> int:
@@ -467,14 +473,21 @@ class Batch:
 
     def step(self) -> None:
         """One control period for every trial in the batch (see :meth:`Simulation.step`)."""
+        self.prepare()
+        self.complete(self.launch())
+
+    def prepare(self) -> None:
+        """The first half of :meth:`step`: sensors, IR noise, controller and mapping, up to
+        the actuator controls. :meth:`launch` then starts the physics, :meth:`complete`
+        waits for it and does the rest; a driver may prepare another batch meanwhile."""
         if self.steps >= self.max_steps:
             raise RuntimeError(f"the batch has run its {self.max_steps} control periods")
-        if self.n == 0:
-            return
+        if self._pending is not None:
+            raise RuntimeError("prepare() twice without complete()")
         p = self.params
         sd = self._sensors
         block, j = divmod(self.steps, NOISE_BLOCK)
-        if block != self._noise_block:
+        if self.n and block != self._noise_block:
             self._draw_noise(block)
         raw = sd[:, self._s_ir]
         ir = np.where(raw >= 0.0, raw + self._noise[self.trial, j], -1.0)
@@ -482,7 +495,7 @@ class Batch:
         inputs = self.inputs
         if self.ir_drives_inputs:
             inputs[:, 0:2] = 2.0 * prox - 1.0
-        motors = self.controller.step(inputs)
+        motors = self.controller.step(inputs) if self.n else np.zeros((0, 7))
         self.motors = motors
 
         at_rest = self._rest_s >= mapping.REST_HOLD_S
@@ -496,8 +509,39 @@ class Batch:
         ctrl[:, self._a_lid] = cmd.lid
         ctrl[:, self._a_drive] = cmd.drive
         ctrl[:, self._a_damp] = cmd.damp
+        seen = np.minimum(np.maximum(inputs[:, :2], _INPUT_LOW[:2]), _INPUT_HIGH[:2])
+        self._pending = (ir, prox, motors, seen)
 
-        self._physics()
+    def launch(self) -> list[Future]:
+        """Start the physics of the prepared period: ``mj_step`` every trial in
+        :attr:`threads` threads that take the next trial when they are free (with one
+        thread, or one trial, here and now). Returns what :meth:`complete` waits for."""
+        if self._pending is None:
+            raise RuntimeError("launch() before prepare()")
+        n = self.n
+        if self.threads == 1 or n <= 1:
+            for i in range(n):
+                self._advance(i)
+            return []
+        todo = iter(range(n))  # next() on one iterator is atomic under the GIL
+
+        def work() -> None:
+            for i in todo:
+                self._advance(i)
+
+        pool = _pool(self.threads)
+        return [pool.submit(work) for _ in range(min(self.threads, n))]
+
+    def complete(self, futures: Iterable[Future]) -> None:
+        """Wait for the physics :meth:`launch` started and finish the period: divergence,
+        accelerometer filter, tilt, rest timer, recorded columns."""
+        for f in futures:
+            f.result()
+        if self._pending is None:
+            raise RuntimeError("complete() before prepare()")
+        ir, prox, motors, seen = self._pending
+        self._pending = None
+        sd = self._sensors
         self._check()
 
         acc = self._acc
@@ -513,7 +557,6 @@ class Batch:
 
         k = self.steps
         rows = self.trial  # the recorded columns keep one row per trial, in input order
-        seen = np.minimum(np.maximum(inputs[:, :2], _INPUT_LOW[:2]), _INPUT_HIGH[:2])
         values = {
             "time_s": self._time,
             "x_m": self._qpos[:, 0],
@@ -533,24 +576,6 @@ class Batch:
         for name, col in self._record.items():
             col[rows, k] = values[name]
         self.steps += 1
-
-    def _physics(self) -> None:
-        """``mj_step`` every trial, in :attr:`threads` threads that take the next trial
-        when they are free."""
-        n = self.n
-        if self.threads == 1 or n == 1:
-            for i in range(n):
-                self._advance(i)
-            return
-        todo = iter(range(n))  # next() on one iterator is atomic under the GIL
-
-        def work() -> None:
-            for i in todo:
-                self._advance(i)
-
-        futures = [_pool(self.threads).submit(work) for _ in range(min(self.threads, n))]
-        for f in futures:
-            f.result()
 
     def _advance(self, i: int) -> None:
         d, v = self._datas[i], self._views[i]
@@ -590,6 +615,8 @@ class Batch:
     def retire(self, mask: np.ndarray) -> list[Finished]:
         """Take the trials where ``mask`` (shape (n,)) is true out of the batch and return
         what they recorded, in batch order."""
+        if self._pending is not None:
+            raise RuntimeError("retire() between prepare() and complete()")
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self.n,):
             raise ValueError(f"mask must have shape ({self.n},), got {mask.shape}")
@@ -800,8 +827,13 @@ def run_corner_batch(
     on_done: Callable[[int], None] | None = None,
 ) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
     """One batch of corner trials of one model and one length (see :func:`run_corner_batches`).
-    ``each_step(batch)`` runs after every control period, before the finished trials leave
-    (the benchmark samples the physics there); ``on_done(k)`` whenever ``k`` trials finish."""
+    With :data:`TURNS` = 2, several threads and at least four trials per thread it runs as two
+    batches in turn: one batch's physics runs in the threads while the other's controllers,
+    mapping and measures run, and queues behind it, so that no thread waits at the end of a
+    period.
+    ``each_step(batch)`` runs after each batch's control period, before its finished trials
+    leave (the other batch's physics may be running then); ``on_done(k)`` whenever ``k``
+    trials finish."""
     specs = [corner_spec(s) for s in specs]
     if not specs:
         return []
@@ -813,30 +845,52 @@ def run_corner_batch(
     model = compiled(specs[0].model_key)
     seeds = [s.seed for s in specs]
     starts = [measure.corner_start(s.angle, seed) for s, seed in zip(specs, seeds, strict=True)]
-    batch = Batch(
-        model,
-        [s.controller() for s in specs],
-        [st.pose for st in starts],
-        seeds,
-        max_steps=steps,
-        ir_drives_inputs=True,
-        threads=threads,
-    )
     start_distance = np.array([st.distance for st in starts])
+    threads = max(1, int(threads or default_threads()))
+    # Two halves in turn keep the threads busy: one half's physics runs while the other's
+    # controllers and measures are computed (and queues behind it, so no thread waits).
+    parts = TURNS if threads > 1 and len(specs) >= 4 * threads else 1
+    bounds = np.linspace(0, len(specs), parts + 1).round().astype(int).tolist()
+    batches = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        b = Batch(
+            model,
+            [s.controller() for s in specs[lo:hi]],
+            [st.pose for st in starts[lo:hi]],
+            seeds[lo:hi],
+            max_steps=steps,
+            ir_drives_inputs=True,
+            threads=threads,
+        )
+        batches.append((b, lo))
     finished: list[Finished] = []
-    while batch.n:
-        batch.step()
-        if each_step is not None:
-            each_step(batch)
-        done = measure.escaped(batch.distance(), start_distance[batch.trial])
-        done |= np.array([e is not None for e in batch.error], dtype=bool)
-        if batch.steps >= steps:
-            done[:] = True
-        gone = batch.retire(done)
-        if gone:
-            finished += gone
-            if on_done is not None:
-                on_done(len(gone))
+    running = {}
+    for b, _ in batches:
+        b.prepare()
+        running[id(b)] = b.launch()
+    live = list(batches)
+    while live:
+        for item in list(live):
+            b, lo = item
+            b.complete(running.pop(id(b)))
+            if each_step is not None:
+                each_step(b)
+            done = measure.escaped(b.distance(), start_distance[lo + b.trial])
+            done |= np.array([e is not None for e in b.error], dtype=bool)
+            if b.steps >= steps:
+                done[:] = True
+            gone = b.retire(done)
+            for f in gone:
+                f.trial += lo
+            if gone:
+                finished += gone
+                if on_done is not None:
+                    on_done(len(gone))
+            if b.n:
+                b.prepare()
+                running[id(b)] = b.launch()
+            else:
+                live.remove(item)
     finished.sort(key=lambda f: f.trial)
     out = []
     fields = {f.name for f in dataclasses.fields(measure.CornerTrial)}

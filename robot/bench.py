@@ -18,6 +18,7 @@ import time
 from dataclasses import asdict, dataclass
 
 import mujoco
+import numpy as np
 
 from robot.simulation import Simulation
 
@@ -93,8 +94,9 @@ def format_table(results: list[LoopBench]) -> str:
 # --------------------------------------------------------------------------- batch
 BATCH_TRIALS = 60
 """Corner trials of the batch benchmark (a third per controller kind)."""
-BARE_EVERY = 5
-"""The batch benchmark times bare ``mj_step`` on a copy of one trial every this many periods."""
+BARE_SAMPLES = 400
+"""States the batch benchmark keeps of its trials (evenly over their control periods) to time
+bare ``mj_step`` from."""
 
 
 @dataclass(frozen=True)
@@ -103,14 +105,14 @@ class BatchBench:
 
     ``steps_per_s`` is the batch's physics steps (trials x substeps, summed over its control
     periods) per wall-clock second, setup and measures included; ``bare_steps_per_s`` is one
-    thread's ``mj_step`` on copies of the batch's own trials, sampled as it runs; ``ratio``
+    thread's ``mj_step`` (a control period's steps at a time) from states of the batch's own
+    trials, sampled evenly over their periods as it runs, and timed right after it; ``ratio``
     is ``steps_per_s / (cores * bare_steps_per_s)`` (1.0 = every core steps physics all the
     time). Two more figures tell the engine's own cost from the machine's load (which
     ``load_average``, 1 min before the run, shows): ``cpu_ratio``, the same in CPU time (bare
     CPU per step over the batch's CPU per step), and ``parallel_ratio``, the batch against
-    ``parallel_bare_steps_per_s``: bare ``mj_step`` on copies of ``4 * cores`` of its trials
-    in ``cores`` threads, at the same moments, i.e. what the cores give pure physics now,
-    however busy the machine is.
+    ``parallel_bare_steps_per_s``: bare ``mj_step`` from the same states in ``cores`` threads,
+    i.e. what the cores give pure physics at about the same time, however busy the machine.
     """
 
     trials: int
@@ -137,7 +139,8 @@ def measure_batch(
     threads: int | None = None,
 ) -> BatchBench:
     """Run ``trials`` corner trials (:func:`robot.batch.run_corner_batch`, the three
-    controller kinds in turn, up to ``seconds`` each) as one batch and time them."""
+    controller kinds in turn, up to ``seconds`` each) and time them; then time bare
+    ``mj_step`` from states of those trials, sampled evenly over their steps as they ran."""
     import os
 
     import neuro
@@ -153,59 +156,62 @@ def measure_batch(
         for i in range(trials)
     ]  # fmt: skip
     model = batch.compiled(specs[0].model_key)
-    scratch = mujoco.MjData(model.model)
-    copies = [mujoco.MjData(model.model) for _ in range(4 * cores)]
-    bare = {"steps": 0, "wall": 0.0, "cpu": 0.0}
-    parallel = {"steps": 0, "wall": 0.0}
-    spent = {"wall": 0.0, "cpu": 0.0, "steps": 0, "period": 0}
-
-    def bare_parallel(b: batch.Batch, first: int) -> None:
-        k = min(b.n, len(copies))
-        threads = min(cores, k)
-        gate = threading.Barrier(threads)
-        spans: list[tuple[float, float]] = []
-
-        def work(t: int) -> None:
-            mine = list(range(t, k, threads))
-            for j in mine:  # copied by the thread that steps them, as the single bare is
-                mujoco.mj_copyData(copies[j], model.model, b._datas[(first + j) % b.n])
-            gate.wait()
-            t0 = time.perf_counter()
-            for j in mine:
-                mujoco.mj_step(model.model, copies[j], nstep=b.substeps)
-            spans.append((t0, time.perf_counter()))
-
-        pool = batch._pool(cores)
-        for f in [pool.submit(work, t) for t in range(threads)]:
-            f.result()
-        wall = max(e for _, e in spans) - min(s for s, _ in spans)
-        parallel["wall"] += wall * b.n
-        parallel["steps"] += k * b.substeps * b.n
+    m = model.model
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    size = mujoco.mj_stateSize(m, spec)
+    every = max(1, trials * specs[0].steps // BARE_SAMPLES)
+    states: list = []
+    counted = {"steps": 0, "trial_periods": 0, "next": 0}
 
     def sample(b: batch.Batch) -> None:
-        w0, c0 = time.perf_counter(), time.process_time()
-        spent["steps"] += b.physics_steps
-        spent["period"] += 1
-        if spent["period"] % BARE_EVERY == 0:
-            i = spent["period"] // BARE_EVERY % b.n
-            mujoco.mj_copyData(scratch, model.model, b._datas[i])
-            w1, c1 = time.perf_counter(), time.process_time()
-            mujoco.mj_step(model.model, scratch, nstep=b.substeps)
-            # Weighted by the trials stepped in this period, as the batch's steps are.
-            bare["wall"] += (time.perf_counter() - w1) * b.n
-            bare["cpu"] += (time.process_time() - c1) * b.n
-            bare["steps"] += b.substeps * b.n
-            bare_parallel(b, i)
-        spent["wall"] += time.perf_counter() - w0
-        spent["cpu"] += time.process_time() - c0
+        # Cheap, as the other batch's physics may be running: a state now and then, evenly
+        # over the trials' control periods; the bare steps are timed after the run.
+        counted["steps"] += b.physics_steps
+        counted["trial_periods"] += b.n
+        while counted["next"] < counted["trial_periods"]:
+            i = counted["next"] // every % b.n
+            state = np.empty(size)
+            mujoco.mj_getState(m, b._datas[i], state, spec)
+            states.append(state)
+            counted["next"] += every
 
     load = os.getloadavg()[0]
     w0, c0 = time.perf_counter(), time.process_time()
     batch.run_corner_batch(specs, threads=cores, each_step=sample)
-    wall = time.perf_counter() - w0 - spent["wall"]
-    cpu = time.process_time() - c0 - spent["cpu"]
-    steps_per_s = spent["steps"] / wall
-    bare_per_s = bare["steps"] / bare["wall"]
+    wall = time.perf_counter() - w0
+    cpu = time.process_time() - c0
+    substeps = model.substeps
+
+    scratch = mujoco.MjData(m)
+    bare_wall = bare_cpu = 0.0
+    for state in states:
+        mujoco.mj_setState(m, scratch, state, spec)
+        w1, c1 = time.perf_counter(), time.process_time()
+        mujoco.mj_step(m, scratch, nstep=substeps)
+        bare_wall += time.perf_counter() - w1
+        bare_cpu += time.process_time() - c1
+    bare_steps = len(states) * substeps
+
+    datas = [mujoco.MjData(m) for _ in range(cores)]
+    gate = threading.Barrier(cores)
+    spans: list[tuple[float, float]] = []
+
+    def work(t: int) -> None:
+        d = datas[t]
+        gate.wait()
+        t0 = time.perf_counter()
+        for state in states[t::cores]:
+            mujoco.mj_setState(m, d, state, spec)
+            mujoco.mj_step(m, d, nstep=substeps)
+        spans.append((t0, time.perf_counter()))
+
+    pool = batch._pool(cores)
+    for f in [pool.submit(work, t) for t in range(cores)]:
+        f.result()
+    parallel_per_s = bare_steps / (max(e for _, e in spans) - min(s for s, _ in spans))
+
+    steps_per_s = counted["steps"] / wall
+    bare_per_s = bare_steps / bare_wall
     return BatchBench(
         trials=trials,
         cores=cores,
@@ -215,9 +221,9 @@ def measure_batch(
         trials_per_s=trials / wall,
         bare_steps_per_s=bare_per_s,
         ratio=steps_per_s / (cores * bare_per_s),
-        cpu_ratio=(bare["cpu"] / bare["steps"]) / (cpu / spent["steps"]),
-        parallel_bare_steps_per_s=parallel["steps"] / parallel["wall"],
-        parallel_ratio=steps_per_s / (parallel["steps"] / parallel["wall"]),
+        cpu_ratio=(bare_cpu / bare_steps) / (cpu / counted["steps"]),
+        parallel_bare_steps_per_s=parallel_per_s,
+        parallel_ratio=steps_per_s / parallel_per_s,
         load_average=load,
     )
 

@@ -259,3 +259,20 @@ def test_a_dormant_start_opening_on_flat_ground_equals_simulation():
         for column in batch.COLUMNS:
             np.testing.assert_array_equal(f.columns[column], sim.trace[column], err_msg=column)
         np.testing.assert_array_equal(f.qpos, sim.data.qpos)
+
+
+def test_two_batches_in_turn_give_the_same_trials(monkeypatch):
+    """Enough trials of one model for run_corner_batch to split them into two batches that
+    take turns in the threads: the same rows as one thread, one batch, and as corner_trial."""
+    monkeypatch.setattr(batch, "TURNS", 2)
+    specs = [
+        batch.CornerSpec(kind=kind, angle=60.0, index=i, seconds=3.0)
+        for kind in ("network", "braitenberg")
+        for i in range(5)
+    ]
+    turns = batch.run_corner_batch(specs, threads=2)  # 10 >= 4 * 2: two batches
+    one = batch.run_corner_batch(specs, threads=1)
+    assert [t.row() for _, t, _ in turns] == [t.row() for _, t, _ in one]
+    for spec, trial, _ in (turns[0], turns[-1]):
+        ref = measure.corner_trial(spec.kind, spec.angle, spec.index, seconds=spec.seconds)
+        assert trial.row() == ref.row()

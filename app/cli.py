@@ -348,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--batch-trials",
         type=_batch_trials,
-        default=60,
+        default=150,
         help="corner trials of the batched-engine benchmark (a third per controller, up to "
         "min(--seconds, 20) simulated s each), 3..1024 (default %(default)s)",
     )

@@ -12,6 +12,7 @@ bare throughput (1.0 = no overhead).
 
 from __future__ import annotations
 
+import math
 import statistics
 import threading
 import time
@@ -92,11 +93,11 @@ def format_table(results: list[LoopBench]) -> str:
 
 
 # --------------------------------------------------------------------------- batch
-BATCH_TRIALS = 60
+BATCH_TRIALS = 150
 """Corner trials of the batch benchmark (a third per controller kind)."""
 BARE_SAMPLES = 400
-"""States the batch benchmark keeps of its trials (evenly over their control periods) to time
-bare ``mj_step`` from."""
+"""States of its trials the batch benchmark times bare ``mj_step`` from (evenly over their
+control periods)."""
 
 
 @dataclass(frozen=True)
@@ -106,13 +107,14 @@ class BatchBench:
     ``steps_per_s`` is the batch's physics steps (trials x substeps, summed over its control
     periods) per wall-clock second, setup and measures included; ``bare_steps_per_s`` is one
     thread's ``mj_step`` (a control period's steps at a time) from states of the batch's own
-    trials, sampled evenly over their periods as it runs, and timed right after it; ``ratio``
+    trials, sampled evenly over their periods and timed as it runs; ``ratio``
     is ``steps_per_s / (cores * bare_steps_per_s)`` (1.0 = every core steps physics all the
     time). Two more figures tell the engine's own cost from the machine's load (which
     ``load_average``, 1 min before the run, shows): ``cpu_ratio``, the same in CPU time (bare
     CPU per step over the batch's CPU per step), and ``parallel_ratio``, the batch against
-    ``parallel_bare_steps_per_s``: bare ``mj_step`` from the same states in ``cores`` threads,
-    i.e. what the cores give pure physics at about the same time, however busy the machine.
+    ``parallel_bare_steps_per_s``: bare ``mj_step`` from the same states in ``cores`` threads
+    at once, i.e. what the cores give pure physics at the same moments, however busy the
+    machine.
     """
 
     trials: int
@@ -139,8 +141,10 @@ def measure_batch(
     threads: int | None = None,
 ) -> BatchBench:
     """Run ``trials`` corner trials (:func:`robot.batch.run_corner_batch`, the three
-    controller kinds in turn, up to ``seconds`` each) and time them; then time bare
-    ``mj_step`` from states of those trials, sampled evenly over their steps as they ran."""
+    controller kinds in turn, up to ``seconds`` each) and time them, and bare ``mj_step``
+    from states of those trials: a state now and then, evenly over the trials' control
+    periods, stepped on one thread and on ``threads`` threads at once while the batch waits
+    (that time is left out of the batch's), so that both see the machine as it is then."""
     import os
 
     import neuro
@@ -148,6 +152,8 @@ def measure_batch(
 
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
+    if batch.TURNS != 1:
+        raise ValueError("measure_batch times bare mj_step between the periods of one batch")
     cores = threads or batch.default_threads()
     kinds = tuple(neuro.KINDS)
     specs = [
@@ -158,60 +164,62 @@ def measure_batch(
     model = batch.compiled(specs[0].model_key)
     m = model.model
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    group = 4 * cores  # states per sample: one thread steps them all, then the threads share
+    every = max(1, trials * specs[0].steps * group // BARE_SAMPLES)
     size = mujoco.mj_stateSize(m, spec)
-    every = max(1, trials * specs[0].steps // BARE_SAMPLES)
-    states: list = []
-    counted = {"steps": 0, "trial_periods": 0, "next": 0}
+    states = np.empty((group, size))
+    datas = [mujoco.MjData(m) for _ in range(group)]
+    gate = threading.Barrier(cores)
+    spans: list[tuple[float, float]] = []
+    got = {"steps": 0, "periods": 0, "next": 0, "skip_wall": 0.0, "skip_cpu": 0.0,
+           "bare_wall": 0.0, "bare_cpu": 0.0, "bare_steps": 0, "par_wall": 0.0,
+           "par_steps": 0}  # fmt: skip
+
+    def parallel(t: int, k: int, substeps: int) -> None:
+        gate.wait()
+        t0 = time.perf_counter()
+        for j in range(t, k, cores):
+            mujoco.mj_step(m, datas[j], nstep=substeps)
+        spans.append((t0, time.perf_counter()))
 
     def sample(b: batch.Batch) -> None:
-        # Cheap, as the other batch's physics may be running: a state now and then, evenly
-        # over the trials' control periods; the bare steps are timed after the run.
-        counted["steps"] += b.physics_steps
-        counted["trial_periods"] += b.n
-        while counted["next"] < counted["trial_periods"]:
-            i = counted["next"] // every % b.n
-            state = np.empty(size)
-            mujoco.mj_getState(m, b._datas[i], state, spec)
-            states.append(state)
-            counted["next"] += every
+        w0, c0 = time.perf_counter(), time.process_time()
+        got["steps"] += b.physics_steps
+        got["periods"] += b.n
+        while got["next"] < got["periods"]:
+            first = got["next"] // every % b.n
+            got["next"] += every
+            k = min(b.n, group)
+            for j in range(k):
+                mujoco.mj_getState(m, b._datas[(first + j) % b.n], states[j], spec)
+                mujoco.mj_setState(m, datas[j], states[j], spec)
+            w1, c1 = time.perf_counter(), time.process_time()
+            for j in range(k):
+                mujoco.mj_step(m, datas[j], nstep=b.substeps)
+            got["bare_wall"] += time.perf_counter() - w1
+            got["bare_cpu"] += time.process_time() - c1
+            got["bare_steps"] += k * b.substeps
+            for j in range(k):
+                mujoco.mj_setState(m, datas[j], states[j], spec)
+            spans.clear()
+            threads = min(cores, k)
+            if threads == cores:
+                pool = batch._pool(cores)
+                for f in [pool.submit(parallel, t, k, b.substeps) for t in range(cores)]:
+                    f.result()
+                got["par_wall"] += max(e for _, e in spans) - min(s for s, _ in spans)
+                got["par_steps"] += k * b.substeps
+        got["skip_wall"] += time.perf_counter() - w0
+        got["skip_cpu"] += time.process_time() - c0
 
     load = os.getloadavg()[0]
     w0, c0 = time.perf_counter(), time.process_time()
     batch.run_corner_batch(specs, threads=cores, each_step=sample)
-    wall = time.perf_counter() - w0
-    cpu = time.process_time() - c0
-    substeps = model.substeps
-
-    scratch = mujoco.MjData(m)
-    bare_wall = bare_cpu = 0.0
-    for state in states:
-        mujoco.mj_setState(m, scratch, state, spec)
-        w1, c1 = time.perf_counter(), time.process_time()
-        mujoco.mj_step(m, scratch, nstep=substeps)
-        bare_wall += time.perf_counter() - w1
-        bare_cpu += time.process_time() - c1
-    bare_steps = len(states) * substeps
-
-    datas = [mujoco.MjData(m) for _ in range(cores)]
-    gate = threading.Barrier(cores)
-    spans: list[tuple[float, float]] = []
-
-    def work(t: int) -> None:
-        d = datas[t]
-        gate.wait()
-        t0 = time.perf_counter()
-        for state in states[t::cores]:
-            mujoco.mj_setState(m, d, state, spec)
-            mujoco.mj_step(m, d, nstep=substeps)
-        spans.append((t0, time.perf_counter()))
-
-    pool = batch._pool(cores)
-    for f in [pool.submit(work, t) for t in range(cores)]:
-        f.result()
-    parallel_per_s = bare_steps / (max(e for _, e in spans) - min(s for s, _ in spans))
-
-    steps_per_s = counted["steps"] / wall
-    bare_per_s = bare_steps / bare_wall
+    wall = time.perf_counter() - w0 - got["skip_wall"]
+    cpu = time.process_time() - c0 - got["skip_cpu"]
+    steps_per_s = got["steps"] / wall
+    bare_per_s = got["bare_steps"] / got["bare_wall"]
+    parallel_per_s = got["par_steps"] / got["par_wall"] if got["par_wall"] else math.nan
     return BatchBench(
         trials=trials,
         cores=cores,
@@ -221,7 +229,7 @@ def measure_batch(
         trials_per_s=trials / wall,
         bare_steps_per_s=bare_per_s,
         ratio=steps_per_s / (cores * bare_per_s),
-        cpu_ratio=(bare_cpu / bare_steps) / (cpu / counted["steps"]),
+        cpu_ratio=(got["bare_cpu"] / got["bare_steps"]) / (cpu / got["steps"]),
         parallel_bare_steps_per_s=parallel_per_s,
         parallel_ratio=steps_per_s / parallel_per_s,
         load_average=load,

@@ -147,17 +147,23 @@ def parse_values(text: str | Iterable[float], what: str = "values") -> tuple[flo
     return values
 
 
-def parse_weight(text: str) -> tuple[tuple[str, str], tuple[float, ...]]:
+def parse_weight(text: str) -> tuple[tuple[tuple[str, str], ...], tuple[float, ...]]:
     """``"SRC>TGT=v1,v2,..."`` (the synapse from SRC to TGT; ``H1>H1`` is H1's self
-    connection) to ``((SRC, TGT), values)``."""
-    m = re.fullmatch(rf"\s*({_NAME})\s*>\s*({_NAME})\s*=(.*)", text, flags=re.S)
+    connection) to ``(((SRC, TGT),), values)``. Several synapses before the ``=``
+    (``"H1>H1,H2>H2=0:8:9"``) form one axis: they all take each value together."""
+    syn = rf"{_NAME}\s*>\s*{_NAME}"
+    m = re.fullmatch(rf"\s*({syn}(?:\s*,\s*{syn})*)\s*=(.*)", text, flags=re.S)
     if not m:
         raise SweepError(
-            f"--weight {text.strip()[:40]!r}: expected SRC>TGT=v1,v2,... (e.g. H1>H1=2,4,5.4) "
-            "or SRC>TGT=lo:hi:n"
+            f"--weight {text.strip()[:40]!r}: expected SRC>TGT=v1,v2,... (e.g. H1>H1=2,4,5.4), "
+            "SRC>TGT=lo:hi:n, or SRC>TGT,SRC>TGT=... for synapses that take each value together"
         )
-    src, tgt, values = m.groups()
-    return (src, tgt), parse_values(values, f"--weight {src}>{tgt}")
+    left, values = m.groups()
+    keys = tuple(tuple(part.strip() for part in item.split(">")) for item in left.split(","))
+    if len(set(keys)) != len(keys):
+        raise SweepError(f"--weight {left.strip()}: a synapse is named twice")
+    label = ",".join(f"{a}>{b}" for a, b in keys)
+    return keys, parse_values(values, f"--weight {label}")  # type: ignore[return-value]
 
 
 def parse_bias(text: str) -> tuple[str, tuple[float, ...]]:
@@ -171,9 +177,9 @@ def parse_bias(text: str) -> tuple[str, tuple[float, ...]]:
     return name, parse_values(values, f"--bias {name}")
 
 
-def weight_column(key: tuple[str, str]) -> str:
-    """The table column of a weight axis: ``"w:H1>H1"``."""
-    return f"w:{key[0]}>{key[1]}"
+def weight_column(keys: Sequence[tuple[str, str]]) -> str:
+    """The table column of a weight axis: ``"w:H1>H1"``, ``"w:H1>H1,H2>H2"``."""
+    return "w:" + ",".join(f"{a}>{b}" for a, b in keys)
 
 
 def bias_column(name: str) -> str:
@@ -318,7 +324,7 @@ class Grid:
     wheels: tuple[str, ...]
     mechanics: tuple[str, ...]
     angles: tuple[float, ...]
-    weights: tuple[tuple[tuple[str, str], tuple[float, ...]], ...]
+    weights: tuple[tuple[tuple[tuple[str, str], ...], tuple[float, ...]], ...]
     biases: tuple[tuple[str, tuple[float, ...]], ...]
     trials: int
     seconds: float
@@ -365,7 +371,9 @@ class Grid:
                             seconds=self.seconds,
                             without=without,
                             weights=tuple(
-                                (k, float(v)) for (k, _), v in zip(axes_w, combo[:nw], strict=True)
+                                (k, float(v))
+                                for (keys, _), v in zip(axes_w, combo[:nw], strict=True)
+                                for k in keys
                             ),
                             biases=tuple(
                                 (k, float(v)) for (k, _), v in zip(axes_b, combo[nw:], strict=True)
@@ -394,8 +402,8 @@ class Grid:
             "seconds": cond.seconds,
         }
         weights, biases = dict(cond.weights), dict(cond.biases)
-        for key, _ in self.weights:
-            row[weight_column(key)] = float(weights.get(key, math.nan))
+        for keys, _ in self.weights:
+            row[weight_column(keys)] = float(weights.get(keys[0], math.nan))
         for name, _ in self.biases:
             row[bias_column(name)] = float(biases.get(name, math.nan))
         return row
@@ -408,9 +416,12 @@ class Grid:
         if network_kinds:
             base = self.base(network_kinds[0])
         out: list[tuple[str, tuple[float, ...], float | None]] = []
-        for key, values in self.weights:
-            ref = base.weight(*key) if base is not None else None
-            out.append((weight_column(key), values, ref))
+        for keys, values in self.weights:
+            ref = None
+            if base is not None:
+                refs = {base.weight(*k) for k in keys}
+                ref = refs.pop() if len(refs) == 1 else None
+            out.append((weight_column(keys), values, ref))
         for name, values in self.biases:
             ref = base.bias(name) if base is not None else None
             out.append((bias_column(name), values, ref))
@@ -425,7 +436,7 @@ class Grid:
             "wheels": list(self.wheels),
             "mechanics": list(self.mechanics),
             "angles": [None if math.isnan(a) else a for a in self.angles],
-            "weights": {f"{s}>{t}": list(v) for (s, t), v in self.weights},
+            "weights": {weight_column(k)[2:]: list(v) for k, v in self.weights},
             "biases": {n: list(v) for n, v in self.biases},
             "trials": self.trials,
             "seconds": self.seconds,
@@ -461,18 +472,23 @@ def _axes(items, parse, what):
             if what == "weight":
                 if isinstance(key, str):
                     key, _ = parse(f"{key}=0")
-                key = (str(key[0]), str(key[1]))
-                label = f"--weight {key[0]}>{key[1]}"
+                elif isinstance(key[0], str):  # one (SRC, TGT)
+                    key = (key,)
+                key = tuple((str(a), str(b)) for a, b in key)
+                label = f"--weight {weight_column(key)[2:]}"
             else:
                 key = str(key)
                 label = f"--bias {key}"
             pairs.append((key, parse_values(values, label)))
     else:
         pairs = [parse(text) for text in items]
+    seen: set[Any] = set()
     for key, values in pairs:
-        if key in out:
-            name = f"{key[0]}>{key[1]}" if what == "weight" else key
-            raise SweepError(f"--{what} {name} is given twice")
+        for one in key if what == "weight" else (key,):
+            if one in seen:
+                name = f"{one[0]}>{one[1]}" if what == "weight" else one
+                raise SweepError(f"--{what} {name} is given twice")
+            seen.add(one)
         out[key] = values
     return tuple(out.items())
 
@@ -570,7 +586,10 @@ def make_grid(
             continue
         base = grid.base(kind)
         try:
-            base.edit(weights={k: v[0] for k, v in w_axes}, biases={n: v[0] for n, v in b_axes})
+            base.edit(
+                weights={k: v[0] for keys, v in w_axes for k in keys},
+                biases={n: v[0] for n, v in b_axes},
+            )
         except ValueError as exc:
             raise SweepError(f"{exc} (controller {kind})") from None
     if (w_axes or b_axes) and set(kinds) == {"braitenberg"}:

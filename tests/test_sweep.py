@@ -33,8 +33,10 @@ def tiny() -> pd.DataFrame:
 
 # ----------------------------------------------------------------------- axes and grids
 def test_axis_syntax():
-    assert sw.parse_weight("H1>H1=2,4,5.4") == (("H1", "H1"), (2.0, 4.0, 5.4))
-    assert sw.parse_weight(" H1 > H2 = -6:-1:3") == (("H1", "H2"), (-6.0, -3.5, -1.0))
+    assert sw.parse_weight("H1>H1=2,4,5.4") == ((("H1", "H1"),), (2.0, 4.0, 5.4))
+    assert sw.parse_weight(" H1 > H2 = -6:-1:3") == ((("H1", "H2"),), (-6.0, -3.5, -1.0))
+    # Synapses that take each value together: the MRC's two self connections.
+    assert sw.parse_weight("H1>H1, H2>H2=0,8") == ((("H1", "H1"), ("H2", "H2")), (0.0, 8.0))
     assert sw.parse_bias("H3=0.5") == ("H3", (0.5,))
     assert sw.parse_values("0:1:11")[3] == 0.3  # printed values, not 0.30000000000000004
     for bad, message in [
@@ -46,6 +48,8 @@ def test_axis_syntax():
         ("H1>H1=0:1", "lo:hi:n"),
         ("H1>H1=0:1:0", "1..1000"),
         ("H1>H1=0:1:2.5", "whole number"),
+        ("H1>H1,H1>H1=1", "named twice"),
+        ("H1>H1,=1", "expected SRC>TGT"),
     ]:
         with pytest.raises(sw.SweepError, match=message):
             sw.parse_weight(bad)
@@ -92,6 +96,23 @@ def test_grid_order_columns_and_baseline():
 def test_bad_grids_are_refused_with_one_clear_message(kwargs, message):
     with pytest.raises(sw.SweepError, match=message):
         sw.make_grid("corner", **kwargs)
+
+
+def test_tied_synapses_form_one_axis():
+    grid = sw.make_grid("corner", weights=["H1>H1,H2>H2=2,5.4", "H1>H2,H2>H1=-3.55,-1"], trials=1)
+    conds = grid.conditions()
+    assert len(conds) == 4
+    assert dict(conds[1].weights) == {("H1", "H1"): 2.0, ("H2", "H2"): 2.0,
+                                      ("H1", "H2"): -1.0, ("H2", "H1"): -1.0}  # fmt: skip
+    assert [a[0] for a in grid.axes()] == ["w:H1>H1,H2>H2", "w:H1>H2,H2>H1"]
+    assert [a[2] for a in grid.axes()] == [5.4, -3.55]  # the paper's, marked on the maps
+    with pytest.raises(sw.SweepError, match="H1>H1 is given twice"):
+        sw.make_grid("corner", weights=["H1>H1,H2>H2=1", "H1>H1=2"])
+    df = sw.sweep("corner", weights={"H1>H1,H2>H2": [5.4]}, trials=1, seconds=1.0,
+                  progress=False)  # fmt: skip
+    ref = measure.corner_trial("network", 90.0, 0, seconds=1.0)
+    assert df.loc[0, "w:H1>H1,H2>H2"] == 5.4 and df.loc[0, "seed"] == ref.seed
+    assert df.loc[0, "total_turn_deg"] == ref.measures.total_turn_deg
 
 
 def test_a_big_grid_runs_with_yes_and_unknown_experiments_are_refused():

@@ -367,7 +367,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="SRC>TGT=V1,V2,...",
         help="a weight axis: the synapse from SRC to TGT (H1>H1: H1's self connection) takes "
-        "each value, listed or as lo:hi:n; repeatable",
+        "each value, listed or as lo:hi:n; SRC>TGT,SRC>TGT=... ties synapses to one axis "
+        "(H1>H1,H2>H2: both self connections); repeatable",
     )
     sweep.add_argument(
         "--bias",

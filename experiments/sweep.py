@@ -3,7 +3,8 @@ mechanics and corner angles, batched, on this machine or a Ray cluster, into a P
 dataset that a later run resumes.
 
 A **grid** is the product of its axes: ``controllers x wheels x mechanics x angles x`` one
-value per ``--weight`` axis ``x`` one value per ``--bias`` axis. Each point is a
+value per ``--weight`` axis ``x`` one value per ``--bias`` axis (a weight axis may name several
+synapses, ``H1>H1,H2>H2``, that take each value together). Each point is a
 **condition**; each condition runs ``trials`` trials, ``0 .. trials-1``. The weight and bias
 axes apply to the network controllers; the Braitenberg baseline has neither, so it runs once
 per other setting (its weight columns are empty), as the reference.
@@ -35,9 +36,9 @@ the base network's values marked; ``OUT/sweep.json`` the grid.
 Example:
     >>> import experiments
     >>> df = experiments.sweep(                                   # doctest: +SKIP
-    ...     "corner", weights={"H1>H1": [2, 4, 5.4, 7], "H1>H2": [-6, -3.55, -1]},
+    ...     "corner", weights={"H1>H1,H2>H2": [2, 4, 5.4, 7], "H1>H2,H2>H1": [-6, -3.55, -1]},
     ...     angles=[90], trials=20, out="sweeps/mrc")
-    >>> df.groupby(["w:H1>H1", "w:H1>H2"])["single_turn"].mean()  # doctest: +SKIP
+    >>> df.pivot_table("single_turn", "w:H1>H2,H2>H1", "w:H1>H1,H2>H2")  # doctest: +SKIP
 """
 
 from __future__ import annotations

@@ -197,12 +197,13 @@ def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
                 + " With the paper's I1 = I2 = 0 it moved "
                 f"{100 * n['zero_ir_drift_until_transformed_m']:.1f} cm until transformed and "
                 f"{100 * n['zero_ir_drift_m']:.0f} cm over the run: the MRC is in its free-path "
-                "state (H1, H2 < 0) for both inputs, so the IR inputs are not the cause. The "
-                "front wheel neurons command forward drive from the start of the expansion "
-                f"(mean |M4|, |M6| = {n['front_drive_while_opening']:.2f} before the transformed "
-                "mode) and the mapping applies it while the legs extend, so the robot rolls as "
-                "soon as its wheels touch the ground. Once open, I3 = 0 and the IR clear "
-                "command driving forward; the travel after that is wheeled motion."
+                "state (H1, H2 < 0) for both inputs. The front wheel neurons command forward "
+                f"drive from the start of the expansion (mean |M4|, |M6| = "
+                f"{n['front_drive_while_opening']:.2f} before the transformed mode), but the "
+                "mapping leaves every wheel free until the robot stands transformed, and the "
+                f"hinge opens at most {mapping.LID_SLEW:g} rad/s; driven wheels rolled the body "
+                "13 cm and a hinge at full servo speed rocked it 20 deg. Once open, I3 = 0 and "
+                "the IR clear command driving forward; the travel after that is wheeled motion."
             ),
             "",
             f"![Fig. 4a]({figure_file('fig4a')})",

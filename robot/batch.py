@@ -500,8 +500,8 @@ class Batch:
 
         at_rest = self._rest_s >= mapping.REST_HOLD_S
         cmd = mapping.commands(
-            motors, self._leg_tgt, sd[:, self._s_pot], sd[:, self._i_lid], self.tilt, at_rest,
-            inputs[:, 2] > 0.5, p, self.control_hz,
+            motors, self._leg_tgt, self._ctrl[:, self._a_lid], sd[:, self._s_pot],
+            sd[:, self._i_lid], self.tilt, at_rest, inputs[:, 2] > 0.5, p, self.control_hz,
         )  # fmt: skip
         self._leg_tgt = cmd.leg
         ctrl = self._ctrl

@@ -31,7 +31,10 @@ M = -1 drives forward at full wheel speed, M = +1 backwards, and M = 0 gives exa
 torque: the wheel rolls freely, no braking. Below :data:`WHEEL_DEADBAND` the command counts as
 0. While the robot is legged (I3 = 1), the front wheels, whose neurons are then 0, are held
 by a brake (speed feedback of gain ``wheel_brake_gain``) so the feet grip in their rolling
-direction; the rear wheel keeps rolling freely.
+direction; the rear wheel keeps rolling freely. Until the robot stands transformed (the lid
+open and the legs at the stance, :func:`transformed`) every wheel rolls freely whatever its
+neuron says: a wheel driven in the air or inside the shell would roll the body by its
+reaction torque (13 cm during Fig. 4a's expansion), and the expansion is to happen in place.
 
 **Legs.** A leg neuron M sets a joint target ``leg_target(M)`` (rad; 0 = folded inside the
 lower shell, ``leg_stance_angle`` = stance): ``stance - LEG_SWING * M`` for
@@ -53,7 +56,9 @@ lies below the sphere's centre, so the closed sphere rolls upright and comes to 
 I4 = 0 then opens it.
 
 **Body hinge.** M7 sets the lid target linearly: M >= :data:`LID_CLOSED_M` closed (0 rad),
-M <= -:data:`LID_CLOSED_M` open (``lid_open_angle``).
+M <= -:data:`LID_CLOSED_M` open (``lid_open_angle``); the target moves at most
+:data:`LID_SLEW` rad/s, so the upper shell swings open in about 0.8 s instead of throwing the
+body (a 20 deg rock and 4 cm of roll at the servo's full speed).
 
 **IR sensors.** A rangefinder distance d (m; "no hit" within range reads -1) becomes a
 proximity ``p = clip(1 - d / ir_range, 0, 1)`` (0 = nothing seen, 1 = touching), fed to the
@@ -106,6 +111,7 @@ REST_HOLD_S = 0.5
 #: Time constant of the accelerometer's low-pass filter (s).
 TILT_FILTER_S = 0.1
 LID_CLOSED_M = 0.9
+LID_SLEW = 2.0  # rad/s, hinge target speed limit
 LID_TOLERANCE = 0.1  # rad
 #: The wheels held by the brake while legged: the front ones (the rear one rolls freely).
 FRONT_WHEELS = np.array([False, True, True])
@@ -156,9 +162,24 @@ class Commands:
     damp: np.ndarray  # (..., 3) wheel speed-loop gains
 
 
+def transformed(pots: np.ndarray, lid: np.ndarray | float, p: RobotParams) -> np.ndarray:
+    """Whether the robot stands transformed: the lid open and the rear leg at the stance, the
+    front legs within their gait band (``pots``: ``(..., 3)`` rear, left, right)."""
+    pots = np.asarray(pots, dtype=float)
+    off = np.abs(pots - p.leg_stance_angle)
+    band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
+    return (
+        (np.asarray(lid) > p.lid_open_angle - LID_TOLERANCE)
+        & (off[..., 0] < STANCE_TOLERANCE)
+        & (off[..., 1] < band)
+        & (off[..., 2] < band)
+    )
+
+
 def commands(
     motors: np.ndarray,
     leg_previous: np.ndarray,
+    lid_previous: np.ndarray | float,
     pots: np.ndarray,
     lid_angle: np.ndarray | float,
     tilt: np.ndarray | float,
@@ -168,10 +189,10 @@ def commands(
     control_hz: float,
 ) -> Commands:
     """The whole mapping of one control period: motor neurons M1..M7 (``(..., 7)``) to the
-    actuators, given the previous leg targets and the potentiometers (``(..., 3)``), the lid's
-    angle, the sensed tilt (rad, :func:`tilt`), whether the body is at rest (:data:`REST_RATE`)
+    actuators, given the previous leg and lid targets, the potentiometers (``(..., 3)``), the
+    lid's angle, the sensed tilt (rad, :func:`tilt`), whether the body is at rest (:data:`REST_RATE`)
     and whether the robot is legged (I3 > 0.5), as described in the module docstring (slew
-    limit, extension lead, orientation gate, brake). The branches skip work that would change
+    limits, extension lead, orientation gate, free wheels until transformed, brake). The branches skip work that would change
     nothing (no leg extending, nothing to gate), for the one-robot control loop; the results
     are the same either way."""
     mo = np.asarray(motors, dtype=float)
@@ -183,7 +204,10 @@ def commands(
     up = new > prev
     if up.any():
         new = np.where(up, np.minimum(new, pots + LEG_EXTEND_LEAD), new)
+    lid_prev = np.asarray(lid_previous, dtype=float)
+    lid_step = LID_SLEW / control_hz
     lid = lid_target(mo[..., LID_NEURON], p)
+    lid = lid_prev + np.minimum(np.maximum(lid - lid_prev, -lid_step), lid_step)
     closed = pots.max(axis=-1) < RETRACT_TOLERANCE
     hold = (np.asarray(tilt) > UPRIGHT_TOLERANCE) | (closed & ~np.asarray(at_rest))
     if hold.any():
@@ -194,6 +218,10 @@ def commands(
         lid = np.where(hold, np.minimum(lid, np.maximum(lid_hold, 0.0)), lid)
     brake = np.asarray(legged)[..., None] & FRONT_WHEELS
     drive, damp = wheel_controls(mo[..., WHEEL_NEURON_LIST], p, brake)
+    standing = transformed(pots, lid_angle, p)
+    if not standing.all():
+        drive = np.where(standing[..., None], drive, 0.0)
+        damp = np.where(standing[..., None], damp, 0.0)
     return Commands(new, lid, drive, damp)
 
 
@@ -213,14 +241,7 @@ def mode(pots: list[float], lid: float, legged: bool, tilt: float, p: RobotParam
         return "dormant"
     if tilt > TIPPED_TILT:
         return "tipped"
-    stance = p.leg_stance_angle
-    band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
-    if (
-        lid > p.lid_open_angle - LID_TOLERANCE
-        and abs(pots[0] - stance) < STANCE_TOLERANCE
-        and abs(pots[1] - stance) < band
-        and abs(pots[2] - stance) < band
-    ):
+    if transformed(pots[:3], lid, p):
         return "legged" if legged else "wheeled"
     return "transforming"
 

@@ -141,7 +141,15 @@ class RobotParams:
 
 MECHANICS: dict[str, dict[str, float]] = {
     "lab": {},
-    "paper": {"hip_turn": 0.0, "wheel_toe": 0.0, "wheel_brake_gain": 0.0},
+    # battery_forward: the paper's legs fold further forward than the turned hips do; the
+    # battery moves back to keep the closed sphere's centre of mass on its vertical axis
+    # (with the lab's 0.0117 m it sits 5.7 mm ahead and the sphere rests at a 12 deg tilt).
+    "paper": {
+        "hip_turn": 0.0,
+        "wheel_toe": 0.0,
+        "wheel_brake_gain": 0.0,
+        "battery_forward": -0.00401,
+    },
 }
 """Two mechanical designs. ``"lab"``: the tuned model (front hips turned by ``hip_turn``, front
 axles toed in by ``wheel_toe``, front wheels braked while legged), which sidesteps. ``"paper"``:

@@ -359,8 +359,8 @@ class Simulation:
         legged = bool(inputs[2] > 0.5)
         at_rest = self._rest_s >= mapping.REST_HOLD_S
         cmd = mapping.commands(
-            motors, self._leg_tgt, pots, sd[self._i_lid], self._tilt, at_rest, legged, p,
-            self.control_hz,
+            motors, self._leg_tgt, self.data.ctrl[self._a_lid], pots, sd[self._i_lid], self._tilt,
+            at_rest, legged, p, self.control_hz,
         )  # fmt: skip
         self._leg_tgt = cmd.leg
         ctrl = d.ctrl

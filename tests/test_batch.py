@@ -144,10 +144,11 @@ def test_mapping_commands_over_a_batch_equal_the_commands_of_each_robot():
     tilt = rng.uniform(0.0, 1.0, n)
     at_rest = rng.uniform(size=n) < 0.5
     legged = rng.uniform(size=n) < 0.3
-    got = mapping.commands(motors, prev, pots, lid, tilt, at_rest, legged, p, 25.0)
+    lid_prev = np.clip(lid + rng.normal(0.0, 0.1, n), 0.0, p.lid_open_angle)
+    got = mapping.commands(motors, prev, lid_prev, pots, lid, tilt, at_rest, legged, p, 25.0)
     for i in range(n):
         one = mapping.commands(
-            motors[i], prev[i], pots[i], lid[i], float(tilt[i]), bool(at_rest[i]),
+            motors[i], prev[i], lid_prev[i], pots[i], lid[i], float(tilt[i]), bool(at_rest[i]),
             bool(legged[i]), p, 25.0,
         )  # fmt: skip
         for field in ("leg", "lid", "drive", "damp"):

@@ -99,7 +99,7 @@ def test_fig4a_transformation(fig4a_run):
     result = fig4a_run
     n = result.numbers
     assert n["transformed"]
-    assert 0 < n["transform_time_s"] < 0.86  # measured 0.60 s
+    assert 0 < n["transform_time_s"] < 1.9  # measured 1.36 s, 0.5 s of it the rest check
     assert np.allclose(n["legs_end_deg"], n["stance_deg"], atol=5)
     assert np.all(np.asarray(n["legs_start_deg"]) < 10)
     assert n["height_end_m"] > n["height_start_m"] + 0.007  # measured 15.0 -> 16.1 cm
@@ -111,24 +111,24 @@ def test_fig4a_transformation(fig4a_run):
     assert (trace[["I1", "I2"]].to_numpy() == fig4.CLEAR).all()  # the IR inputs clear
 
 
-def test_fig4a_drift_is_not_the_ir_inputs(fig4a_run):
-    """With the IR inputs clear (-1) the body still rolls 13 cm before the transformed mode,
-    exactly as with the paper's 0: the front wheels are driven while the legs extend."""
+def test_fig4a_expands_in_place_with_the_ir_inputs_clear(fig4a_run):
+    """From I4 = 0 to the transformed mode the body moves 2.1 cm (the paper's I1 = I2 = 0
+    gives the same): the wheel neurons command drive all along, but the wheels stay free
+    until the robot stands transformed."""
     n = fig4a_run.numbers
-    assert n["drift_until_transformed_m"] < 0.19  # measured 0.132 m
+    assert n["drift_until_transformed_m"] < fig4.DRIFT_MAX_M  # measured 0.021 m
     assert n["zero_ir_drift_until_transformed_m"] == pytest.approx(
         n["drift_until_transformed_m"], abs=0.005
     )
-    assert n["front_drive_while_opening"] > 0.5  # measured 0.80: the wheels drive
+    assert n["front_drive_while_opening"] > 0.5  # measured 0.80: commanded, not applied
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the mapping drives the front wheels while the legs extend (measured 13 cm); "
-    "robot/mapping.py would have to leave them free until the stance",
-)
-def test_fig4a_drift_until_transformed_under_3_cm(fig4a_run):
-    assert fig4a_run.numbers["drift_until_transformed_m"] < fig4.DRIFT_MAX_M
+@pytest.mark.parametrize(("wheels", "mechanics"), [("rollers", "lab"), ("friction", "paper")])
+def test_fig4a_expands_in_place_for_the_other_wheels_and_mechanics(wheels, mechanics):
+    """Measured 2.2 cm (rollers) and 1.3 cm (the paper's mechanics), transformed in 0.8 s."""
+    n = fig4.run_a(wheels=wheels, mechanics=mechanics).numbers
+    assert n["final_mode"] == "wheeled"
+    assert n["drift_until_transformed_m"] < fig4.DRIFT_MAX_M
 
 
 def test_fig4b_network_turns_left_once_and_escapes():

@@ -5,7 +5,7 @@ they measured, and errors (heading changes, yaw while sidestepping, times) stay 
 measured value / 0.7 (friction / rollers): forward 0.168 / 0.160 m/s turning 0.0 / 0.3 deg over
 2 m; backward 0.138 / 0.161 m/s, 0.55 / 0.64 m in 4 s, 0.005 / 0.23 deg per 0.5 m; turning 59 /
 57 deg/s; sidestepping 0.089 / 0.097-0.102 m/s (8 s) at 21-24 times the forward drift and 1.1-1.4
-deg/s of yaw, 0.086-0.098 m/s when switched on the fly; opening 0.64 / 0.40 s, closing 0.24 s."""
+deg/s of yaw, 0.086-0.098 m/s when switched on the fly; opening 1.44 / 0.84 s, closing 0.44 s."""
 
 from __future__ import annotations
 
@@ -97,7 +97,9 @@ def test_transformation_opens_lifts_and_closes_without_collisions(wheels):
     t_open = r.open_seconds
     assert t_open <= 3.0, f"still {r.mode} after 3 s"
     assert r.close_seconds <= 3.0, f"still {r.mode} after 3 s"
-    assert t_open < 0.92 and r.close_seconds < 0.35
+    # Measured 1.44 s (friction; 0.5 s of it waiting for the settling sphere to rest) and
+    # 0.84 s (rollers) to open, the hinge at its slew limit; 0.44 s to close.
+    assert t_open < {"friction": 2.06, "rollers": 1.2}[wheels] and r.close_seconds < 0.63
     sim = r.sim
     assert clashes == set()
     assert max_part_radius(sim.model, sim.data, P) < P.shell_radius

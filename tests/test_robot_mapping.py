@@ -15,7 +15,7 @@ P = robot.RobotParams()
 HZ = 25.0
 
 
-def reference(motors, prev, pots, lid_angle, tilt, at_rest, legged):
+def reference(motors, prev, lid_prev, pots, lid_angle, tilt, at_rest, legged):
     """The mapping, spelled out with scalars and ifs."""
     step_max = mapping.LEG_SLEW / HZ
     legs = []
@@ -43,11 +43,22 @@ def reference(motors, prev, pots, lid_angle, tilt, at_rest, legged):
         lid = P.lid_open_angle
     else:
         lid = (mapping.LID_CLOSED_M - m7) / (2 * mapping.LID_CLOSED_M) * P.lid_open_angle
+    lid_step = mapping.LID_SLEW / HZ
+    lid = min(max(lid, lid_prev - lid_step), lid_prev + lid_step)
     closed = all(p < mapping.RETRACT_TOLERANCE for p in pots)
     if tilt > mapping.UPRIGHT_TOLERANCE or (closed and not at_rest):
         # Nothing extends or opens: legs hold or retract, the lid holds or closes.
         legs = [min(n, o) for n, o in zip(legs, prev, strict=True)]
         lid = 0.0 if closed else min(lid, max(lid_angle, 0.0))
+    standing = (
+        lid_angle > P.lid_open_angle - mapping.LID_TOLERANCE
+        and abs(pots[0] - P.leg_stance_angle) < mapping.STANCE_TOLERANCE
+        and all(
+            abs(pots[k] - P.leg_stance_angle)
+            < mapping.LEG_SWING * mapping.LEG_GAIT_LIMIT + mapping.STANCE_TOLERANCE
+            for k in (1, 2)
+        )
+    )
     drive, damp = [], []
     for k, neuron in enumerate(mapping.WHEEL_NEURON):
         m = motors[neuron]
@@ -57,6 +68,8 @@ def reference(motors, prev, pots, lid_angle, tilt, at_rest, legged):
         front = k > 0
         if legged and front and m == 0.0:
             gain = P.wheel_brake_gain
+        if not standing:  # free wheels until the robot stands transformed
+            gain = 0.0
         target = -m * mapping.WHEEL_SIGN[k] * P.wheel_speed_max
         drive.append(gain * target)
         damp.append(gain)
@@ -70,15 +83,21 @@ def random_cases(rng, n):
         motors[rng.random(7) < 0.15] = 0.0
         motors[rng.random(7) < 0.1] = rng.choice([0.995, 0.95, 0.01, -0.01, 0.93])
         pots = rng.uniform(-0.02, 1.2, 3) * (rng.random() < 0.6)
+        if rng.random() < 0.4:  # standing transformed: the wheels are driven
+            pots = P.leg_stance_angle + rng.uniform(-0.04, 0.04, 3)
         prev = pots + rng.uniform(-0.3, 0.3, 3)
         lid_angle = rng.uniform(-0.02, 1.6)
+        if rng.random() < 0.5:
+            lid_angle = P.lid_open_angle - rng.uniform(0, 0.09)
+        lid_prev = float(np.clip(lid_angle + rng.uniform(-0.2, 0.2), 0.0, P.lid_open_angle))
         tilt = rng.uniform(0, math.pi)
-        yield motors, prev, pots, lid_angle, tilt, bool(rng.random() < 0.5), rng.random() < 0.5
+        at_rest = bool(rng.random() < 0.5)
+        yield motors, prev, lid_prev, pots, lid_angle, tilt, at_rest, rng.random() < 0.5
 
 
 def test_vectorised_mapping_equals_the_reference_one_period_at_a_time():
     rng = np.random.default_rng(0)
-    gated = 0
+    gated = driven = slewed = 0
     for case in random_cases(rng, 3000):
         got = mapping.commands(*case, P, HZ)
         legs, lid, drive, damp = reference(*case)
@@ -86,15 +105,18 @@ def test_vectorised_mapping_equals_the_reference_one_period_at_a_time():
         assert float(got.lid) == pytest.approx(lid, abs=1e-12)
         np.testing.assert_allclose(got.drive, drive, rtol=0, atol=1e-12)
         np.testing.assert_allclose(got.damp, damp, rtol=0, atol=1e-12)
-        motors, prev, pots, lid_angle, tilt, at_rest, legged = case
+        motors, prev, lid_prev, pots, lid_angle, tilt, at_rest, legged = case
         gated += tilt > mapping.UPRIGHT_TOLERANCE or (max(pots) < 0.12 and not at_rest)
-    assert gated > 1000  # the orientation gate was exercised
+        driven += bool(np.any(got.damp > 0))
+        slewed += abs(float(got.lid) - lid_prev) == pytest.approx(mapping.LID_SLEW / HZ)
+    # Every branch was exercised: the orientation gate, driven wheels, the hinge's slew limit.
+    assert gated > 1000 and driven > 300 and slewed > 300
 
 
 def test_vectorised_mapping_over_a_batch_equals_each_row():
     rng = np.random.default_rng(1)
     cases = list(random_cases(rng, 200))
-    batch = [np.array([c[i] for c in cases]) for i in range(7)]
+    batch = [np.array([c[i] for c in cases]) for i in range(8)]
     got = mapping.commands(*batch, P, HZ)
     for k, case in enumerate(cases):
         one = mapping.commands(*case, P, HZ)
@@ -111,11 +133,12 @@ def test_the_simulation_drives_its_actuators_through_the_mapping(inputs):
     sim.run(1.0)
     sd = sim.data.sensordata
     prev, pots, lid = sim._leg_tgt.copy(), sd[sim._s_pot].copy(), float(sd[sim._i_lid])
+    lid_prev = float(sim.data.ctrl[sim._a_lid])
     at_rest = sim._rest_s >= mapping.REST_HOLD_S
     motors = copy.deepcopy(sim.controller).step(sim.inputs.copy())
     tilt = sim._tilt
     sim.step()
-    want = reference(motors, prev, pots, lid, tilt, at_rest, inputs[2] > 0.5)
+    want = reference(motors, prev, lid_prev, pots, lid, tilt, at_rest, inputs[2] > 0.5)
     ctrl = sim.data.ctrl
     np.testing.assert_allclose(ctrl[sim._a_leg], want[0], atol=1e-12)
     assert ctrl[sim._a_lid] == pytest.approx(want[1], abs=1e-12)

@@ -70,6 +70,24 @@ def test_mass_and_size_are_those_of_the_robot():
     assert P.stance_height > P.shell_radius + 0.005
 
 
+@pytest.mark.parametrize("mechanics", robot.MECHANICS)
+def test_the_closed_sphere_balances_upright_for_both_mechanics(mechanics):
+    """The battery places the closed sphere's centre of mass on its vertical axis (measured
+    0.01 mm off for both), so the dormant sphere rests upright: it drops from its start height
+    and settles within 1 deg (measured 0.3 deg lab, 0.4 deg paper). Without the paper's own
+    battery position its sphere rested at a 12 deg tilt."""
+    sim = robot.Simulation(arena="flat", start="dormant", mechanics=mechanics)
+    mujoco.mj_forward(sim.model, sim.data)
+    b = sim.model.body("body").id
+    frame = sim.data.xmat[b].reshape(3, 3)
+    com = frame.T @ (sim.data.subtree_com[b] - sim.data.xpos[b])
+    assert np.hypot(com[0], com[1]) < 1e-4
+    assert com[2] < -0.02  # below the centre: the sphere rights itself
+    sim.run(3.0)
+    assert sim.mode == "dormant"
+    assert math.degrees(sim.trace.values("tilt_rad")[-1, 0]) < 1.0
+
+
 @pytest.mark.parametrize("wheels", WHEELS)
 @pytest.mark.parametrize("arena", robot.ARENAS)
 def test_every_arena_runs(arena, wheels):

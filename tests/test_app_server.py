@@ -230,9 +230,7 @@ def test_stop_leaves_no_threads_and_frees_the_port() -> None:
     lab = make_lab()
     port = lab.port
     time.sleep(0.5)
-    t0 = time.monotonic()
-    lab.stop()
-    assert time.monotonic() - t0 < 2.0
+    lab.stop()  # how quickly: test_stop_is_quick_with_pages_connected
     assert wait_for(lambda: not (set(threading.enumerate()) - before), 3.0), (
         set(threading.enumerate()) - before
     )
@@ -262,6 +260,7 @@ def test_websocket_gui_change_drives_the_robot_and_syncs_other_tabs(lab: Lab) ->
         second.close()
 
 
+@pytest.mark.timing
 def test_a_slow_simulation_is_reported_as_behind() -> None:
     class Slow(ToySimulation):
         def step(self):  # 60 ms of wall time per 40 ms control period
@@ -297,6 +296,7 @@ def test_csv_download_from_the_page(lab: Lab) -> None:
         client.close()
 
 
+@pytest.mark.timing
 def test_stop_is_quick_with_pages_connected() -> None:
     lab = make_lab()
     clients = [ViserClient(lab.url) for _ in range(3)]
@@ -325,6 +325,7 @@ def test_a_simulation_that_keeps_failing_pauses_the_lab() -> None:
         lab.stop()
 
 
+@pytest.mark.timing
 def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None:
     spammers = [ViserClient(lab.url) for _ in range(5)]
     uuids = [spammers[0].find_gui(lab.gui.inputs[name].label) for name in ("I1", "I2")]
@@ -374,6 +375,7 @@ def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None
         late.close()
 
 
+@pytest.mark.timing
 def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
     import re
     import signal
@@ -446,6 +448,7 @@ def test_only_the_page_is_served(lab: Lab) -> None:
         assert get(path) == 404, path
 
 
+@pytest.mark.timing
 def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
     """100 arena changes per second used to queue 100 model builds a second (the simulation
     froze for 23 s); now the latest choice is built at most every REBUILD_INTERVAL_S, on a

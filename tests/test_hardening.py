@@ -102,6 +102,7 @@ def listening_addresses(port: int) -> set[str]:
     return found
 
 
+@pytest.mark.timing
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_signal_stops_the_server_within_2_s_and_frees_the_port(signum):
     server = Server("--port", "0")

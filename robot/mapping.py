@@ -74,6 +74,7 @@ and the front legs within their gait band; otherwise "transforming".
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,6 +117,8 @@ LID_TOLERANCE = 0.1  # rad
 #: The wheels held by the brake while legged: the front ones (the rear one rolls freely).
 FRONT_WHEELS = np.array([False, True, True])
 LEG_NEURON_LIST = list(LEG_NEURON)
+WHEEL_SIGN_LIST = WHEEL_SIGN.tolist()
+FRONT_WHEELS_LIST = FRONT_WHEELS.tolist()
 WHEEL_NEURON_LIST = list(WHEEL_NEURON)
 
 
@@ -190,12 +193,16 @@ def commands(
 ) -> Commands:
     """The whole mapping of one control period: motor neurons M1..M7 (``(..., 7)``) to the
     actuators, given the previous leg and lid targets, the potentiometers (``(..., 3)``), the
-    lid's angle, the sensed tilt (rad, :func:`tilt`), whether the body is at rest (:data:`REST_RATE`)
-    and whether the robot is legged (I3 > 0.5), as described in the module docstring (slew
-    limits, extension lead, orientation gate, free wheels until transformed, brake). The branches skip work that would change
-    nothing (no leg extending, nothing to gate), for the one-robot control loop; the results
-    are the same either way."""
+    lid's angle, the sensed tilt (rad, :func:`tilt`), whether the body is at rest
+    (:data:`REST_RATE`) and whether the robot is legged (I3 > 0.5), as described in the module
+    docstring (slew limits, extension lead, orientation gate, free wheels until transformed,
+    brake). One robot (``motors`` of shape ``(7,)``) takes :func:`_commands_one`, the same
+    mapping in plain floats; the results are the same either way."""
     mo = np.asarray(motors, dtype=float)
+    if mo.ndim == 1:
+        return _commands_one(
+            mo, leg_previous, lid_previous, pots, lid_angle, tilt, at_rest, legged, p, control_hz
+        )  # fmt: skip
     prev = np.asarray(leg_previous, dtype=float)
     pots = np.asarray(pots, dtype=float)
     step_max = LEG_SLEW / control_hz
@@ -225,10 +232,79 @@ def commands(
     return Commands(new, lid, drive, damp)
 
 
+def _commands_one(
+    motors: np.ndarray,
+    leg_previous: np.ndarray,
+    lid_previous: float,
+    pots: np.ndarray,
+    lid_angle: float,
+    tilt: float,
+    at_rest: bool,
+    legged: bool,
+    p: RobotParams,
+    control_hz: float,
+) -> Commands:
+    """:func:`commands` for one robot, in plain floats: numpy's per-call cost on 3-element
+    arrays would be most of the control loop's overhead. The tests hold it equal to the
+    vectorised form over random states that reach every branch."""
+    m = motors.tolist()
+    prev = [float(v) for v in leg_previous]
+    pot = [float(v) for v in pots]
+    step_max = LEG_SLEW / control_hz
+    closed = max(pot) < RETRACT_TOLERANCE
+    hold = bool(tilt > UPRIGHT_TOLERANCE) or (closed and not at_rest)
+    stance = p.leg_stance_angle
+    at_limit = stance - LEG_SWING * LEG_GAIT_LIMIT
+    legs = []
+    for k, neuron in enumerate(LEG_NEURON):
+        mk = m[neuron]
+        if mk <= LEG_GAIT_LIMIT:
+            cmd = stance - LEG_SWING * mk
+        else:
+            cmd = at_limit * (
+                1.0 - min((mk - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 1.0)
+            )
+        new = prev[k] + min(max(cmd - prev[k], -step_max), step_max)
+        if new > prev[k]:
+            new = min(new, pot[k] + LEG_EXTEND_LEAD)
+            if hold:
+                new = min(new, prev[k])
+        legs.append(new)
+    lid_prev = float(lid_previous)
+    lid_step = LID_SLEW / control_hz
+    frac = (LID_CLOSED_M - m[LID_NEURON]) / (2 * LID_CLOSED_M)
+    lid = min(max(frac, 0.0), 1.0) * p.lid_open_angle
+    lid = lid_prev + min(max(lid - lid_prev, -lid_step), lid_step)
+    if hold:
+        lid = min(lid, max(0.0 if closed else float(lid_angle), 0.0))
+    band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
+    standing = (
+        lid_angle > p.lid_open_angle - LID_TOLERANCE
+        and abs(pot[0] - stance) < STANCE_TOLERANCE
+        and abs(pot[1] - stance) < band
+        and abs(pot[2] - stance) < band
+    )
+    drive, damp = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+    if standing:
+        for k, neuron in enumerate(WHEEL_NEURON):
+            mk = m[neuron]
+            if abs(mk) < WHEEL_DEADBAND:
+                mk = 0.0
+            gain = p.wheel_gain * abs(mk)
+            drive[k] = -gain * mk * WHEEL_SIGN_LIST[k] * p.wheel_speed_max
+            damp[k] = p.wheel_brake_gain if legged and FRONT_WHEELS_LIST[k] and mk == 0.0 else gain
+    return Commands(np.array(legs), np.float64(lid), np.array(drive), np.array(damp))
+
+
 def tilt(accel: np.ndarray) -> np.ndarray:
     """Angle (rad) between the body's up axis and the (filtered) accelerometer reading, which
     at rest points up, against gravity; ``(..., 3)`` readings in the body frame."""
     a = np.asarray(accel, dtype=float)
+    if a.ndim == 1:  # one reading: plain floats, a tenth of numpy's cost on 3 elements
+        x, y, z = a.tolist()
+        n = math.sqrt(x * x + y * y + z * z)
+        # np.arccos, not math.acos: the same bits as the batch's arccos.
+        return np.arccos(np.float64(min(1.0, max(-1.0, z / n)) if n > 0.0 else 1.0))
     norm = np.sqrt((a * a).sum(axis=-1))
     cos = np.where(norm > 0.0, a[..., 2] / np.where(norm > 0.0, norm, 1.0), 1.0)
     return np.arccos(np.clip(cos, -1.0, 1.0))

@@ -179,6 +179,18 @@ def transformed(pots: np.ndarray, lid: np.ndarray | float, p: RobotParams) -> np
     )
 
 
+def _transformed_one(pots: list[float], lid: float, p: RobotParams) -> bool:
+    """:func:`transformed` for one robot, in plain floats."""
+    stance = p.leg_stance_angle
+    band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
+    return (
+        lid > p.lid_open_angle - LID_TOLERANCE
+        and abs(pots[0] - stance) < STANCE_TOLERANCE
+        and abs(pots[1] - stance) < band
+        and abs(pots[2] - stance) < band
+    )
+
+
 def commands(
     motors: np.ndarray,
     leg_previous: np.ndarray,
@@ -277,13 +289,7 @@ def _commands_one(
     lid = lid_prev + min(max(lid - lid_prev, -lid_step), lid_step)
     if hold:
         lid = min(lid, max(0.0 if closed else float(lid_angle), 0.0))
-    band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
-    standing = (
-        lid_angle > p.lid_open_angle - LID_TOLERANCE
-        and abs(pot[0] - stance) < STANCE_TOLERANCE
-        and abs(pot[1] - stance) < band
-        and abs(pot[2] - stance) < band
-    )
+    standing = _transformed_one(pot, float(lid_angle), p)
     drive, damp = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
     if standing:
         for k, neuron in enumerate(WHEEL_NEURON):
@@ -317,7 +323,7 @@ def mode(pots: list[float], lid: float, legged: bool, tilt: float, p: RobotParam
         return "dormant"
     if tilt > TIPPED_TILT:
         return "tipped"
-    if transformed(pots[:3], lid, p):
+    if _transformed_one(pots, lid, p):
         return "legged" if legged else "wheeled"
     return "transforming"
 

@@ -278,7 +278,11 @@ class Simulation:
 
     # ---------------------------------------------------------------- queries
     def _warning_count(self) -> int:
-        return int(self.data.warning.number.sum())
+        # A view into the MjData (cached: building it costs more than summing it).
+        if getattr(self, "_warning_data", None) is not self.data:
+            self._warning_data = self.data
+            self._warning_numbers = self.data.warning.number
+        return int(self._warning_numbers.sum())
 
     @property
     def time(self) -> float:
@@ -371,7 +375,7 @@ class Simulation:
 
         mujoco.mj_step(m, d, nstep=self.substeps)
 
-        warnings = int(d.warning.number.sum())
+        warnings = self._warning_count()
         if warnings != self._warnings or not np.isfinite(d.qacc).all():
             self._warnings = warnings
             raise SimulationDiverged(

@@ -278,7 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_trials,
         default=None,
         help=f"trials per condition (1..{MAX_TRIALS}; corner: evaluation trials, default 20; "
-        "avoidance: runs, default 6; ablation: corner trials, default 20)",
+        "avoidance: runs, default 6; ablation: corner trials, default 20; memory: trials "
+        "per cell, default 10)",
     )
     run.add_argument(
         "--tuning-trials",

@@ -22,6 +22,8 @@ corner     many seeded corner trials at 45, 60, 90, 120 and 150 deg on both whee
 avoidance  a minute of autonomous runs in the walled obstacles arena, the same three
            controllers: contacts per minute (walls, obstacles), area covered, time stuck
 ablation   each module removed in turn; which of five behaviours survive
+memory     one-turn escapes at 90 deg over a grid of the MRC's self and cross weights (a
+           ``trisphere sweep``), the paper's weights marked
 all        all of the above, into one ``results.md``
 ========== ==================================================================================
 
@@ -48,7 +50,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 import robot
-from experiments import ablation, avoidance, corner, fig3, fig4, network_file
+from experiments import ablation, avoidance, corner, fig3, fig4, memory, network_file
 from experiments.parallel import default_jobs
 from experiments.report import Section, table, write_section_files
 from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
@@ -62,6 +64,7 @@ EXPERIMENTS: tuple[str, ...] = (
     "corner",
     "avoidance",
     "ablation",
+    "memory",
     "all",
 )
 MECHANICS = tuple(robot.MECHANICS)
@@ -162,6 +165,7 @@ def _runners(
         "ablation": lambda: ablation.run(
             trials, jobs, seconds_scale, progress, wheels=one, **common
         ),
+        "memory": lambda: memory.run(trials, jobs, seconds_scale, progress, wheels=one, **common),
     }
 
 
@@ -188,10 +192,11 @@ def run(
     Args:
         name: one of :data:`EXPERIMENTS`.
         trials: trials per condition (``corner``: evaluation trials, default 20; ``avoidance``:
-            runs, default 6; ``ablation``: corner trials per condition, default 20); ``None``
-            for the defaults.
-        jobs: worker processes for the trials of ``corner``, ``avoidance`` and ``ablation``;
-            the results do not depend on it (each trial is seeded from its condition and index).
+            runs, default 6; ``ablation``: corner trials per condition, default 20; ``memory``:
+            trials per cell, default 10); ``None`` for the defaults.
+        jobs: worker processes for the trials of ``corner``, ``avoidance`` and ``ablation``
+            (physics threads for ``memory``); the results do not depend on it (each trial is
+            seeded from its condition and index).
         seconds_scale: multiplies every simulated duration (for quick runs and tests), within
             :data:`SECONDS_SCALE_RANGE` (0.01..100).
         progress: show progress bars.

@@ -16,8 +16,9 @@ from collections.abc import Iterator
 
 import neuro
 
-NOT_WITH_A_FILE = ("ablation", "all")
-"""Experiments that remove modules from the paper's network: a file has no place in them."""
+NOT_WITH_A_FILE = ("ablation", "memory", "all")
+"""Experiments that remove modules from the paper's network or set its weights (``memory``:
+``trisphere sweep --network FILE`` sweeps a file's): a file has no place in them."""
 
 
 def check(name: str, text: str | None, jobs: int) -> None:
@@ -25,10 +26,10 @@ def check(name: str, text: str | None, jobs: int) -> None:
     if text is None:
         return
     if name in NOT_WITH_A_FILE:
-        raise ValueError(
-            f"a network file cannot be used with {name!r}: the ablation removes modules from "
-            "the paper's network"
-        )
+        why = {
+            "memory": "it sets the MRC's weights; trisphere sweep --network FILE sweeps a file's"
+        }.get(name, "the ablation removes modules from the paper's network")
+        raise ValueError(f"a network file cannot be used with {name!r}: {why}")
     if jobs > 1 and "fork" not in multiprocessing.get_all_start_methods():
         raise ValueError("a network file needs jobs = 1 here (worker processes are not forked)")
     neuro.files.loads(text)  # a bad file is refused here, with its line

@@ -1,0 +1,141 @@
+"""How much memory is enough: one-turn escapes from a 90 deg corner over a grid of the MRC's
+self and cross weights (``trisphere sweep``'s engine, as one experiment of ``results.md``).
+
+The MRC's two hidden neurons H1, H2 each excite themselves (``H1>H1``, ``H2>H2``: the memory,
+5.4 in the paper) and inhibit each other (``H1>H2``, ``H2>H1``: -3.55). Both self weights take
+each value of :data:`SELF` together and both cross weights each value of :data:`CROSS`, so the
+network stays left-right symmetric. Every cell meets the same starts and IR noise (the corner
+experiment's seeds), so differences between cells are the weights'.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+import neuro
+from experiments.report import Section, figure_file, table, table_file
+from experiments.schedule import check_seconds_scale
+from experiments.sweep import heatmaps, make_grid, summarize, sweep, weight_column
+from robot import measure
+
+SELF_AXIS = "H1>H1,H2>H2"
+CROSS_AXIS = "H1>H2,H2>H1"
+_PAPER = neuro.make_controller("network")
+PAPER_SELF = _PAPER.weight("H1", "H1")
+PAPER_CROSS = _PAPER.weight("H1", "H2")
+SELF = tuple(sorted({0.0, 1.0, 2.0, 3.0, 4.0, 5.0, PAPER_SELF, 6.0, 7.0, 8.0}))
+CROSS = tuple(sorted({-8.0, -7.0, -6.0, -5.0, -4.0, PAPER_CROSS, -3.0, -2.0, -1.0, 0.0}))
+ANGLE = 90.0
+TRIALS = 10
+"""Trials per cell: 100 cells x 10 trials, about 4 minutes on two cores."""
+
+
+def run(
+    trials: int | None = None,
+    jobs: int = 1,
+    seconds_scale: float = 1.0,
+    progress: bool = True,
+    wheels: str = "friction",
+    mechanics: str = "lab",
+    self_values: tuple[float, ...] = SELF,
+    cross_values: tuple[float, ...] = CROSS,
+) -> Section:
+    """The sweep, its heat map and a summary (``jobs``: physics threads)."""
+    seconds_scale = check_seconds_scale(seconds_scale)
+    n = TRIALS if trials is None else trials
+    spec = dict(
+        weights={SELF_AXIS: list(self_values), CROSS_AXIS: list(cross_values)},
+        controllers="network", wheels=wheels, mechanics=mechanics, angles=[ANGLE],
+        trials=n, seconds=measure.TRIAL_SECONDS * seconds_scale,
+    )  # fmt: skip
+    df = sweep("corner", workers=jobs, progress=progress, **spec)
+    grid = make_grid("corner", **spec)
+    summary = summarize(df, grid)
+    figure = heatmaps(df, grid)["sweep_single_turn"]
+    s_col, c_col = weight_column(_keys(SELF_AXIS)), weight_column(_keys(CROSS_AXIS))
+    rates = ["single_turn_count", "single_turn_rate", "single_turn_low", "single_turn_high"]
+    cells = summary[[s_col, c_col, "n", *rates, "escaped_rate", "stuck_rate"]]
+    cells = cells.rename(columns={s_col: "self_weight", c_col: "cross_weight"})
+    numbers = _numbers(cells)
+    return Section(
+        "memory",
+        "How much memory is enough: MRC self and cross weights at 90 deg",
+        _markdown(cells, numbers, n, wheels),
+        numbers=numbers,
+        tables={"memory_sweep": cells.reset_index(drop=True)},
+        figures={"memory_sweep": figure},
+    )
+
+
+def _keys(axis: str) -> tuple[tuple[str, str], ...]:
+    return tuple(tuple(pair.split(">")) for pair in axis.split(","))  # type: ignore[misc]
+
+
+def _cell(cells: pd.DataFrame, self_w: float, cross_w: float) -> pd.Series:
+    sel = cells[
+        np.isclose(cells["self_weight"], self_w) & np.isclose(cells["cross_weight"], cross_w)
+    ]
+    return sel.iloc[0]
+
+
+def _numbers(cells: pd.DataFrame) -> dict[str, float]:
+    paper = _cell(cells, PAPER_SELF, PAPER_CROSS)
+    best = cells.sort_values("single_turn_rate", ascending=False).iloc[0]
+    weak = cells[cells["self_weight"] <= 1.0]
+    strong = cells[cells["self_weight"] >= 4.0]
+    return {
+        "paper_single_turn": float(paper["single_turn_rate"]),
+        "paper_escaped": float(paper["escaped_rate"]),
+        "best_single_turn": float(best["single_turn_rate"]),
+        "best_self": float(best["self_weight"]),
+        "best_cross": float(best["cross_weight"]),
+        "weak_self_single_turn": float(weak["single_turn_count"].sum() / weak["n"].sum()),
+        "strong_self_single_turn": float(strong["single_turn_count"].sum() / strong["n"].sum()),
+        "cells": float(len(cells)),
+    }
+
+
+def _markdown(cells: pd.DataFrame, n: dict[str, float], trials: int, wheels: str) -> str:
+    paper = _cell(cells, PAPER_SELF, PAPER_CROSS)
+    rows = []
+    for self_w in sorted(cells["self_weight"].unique()):
+        row = [f"{self_w:g}"]
+        for cross_w in sorted(cells["cross_weight"].unique()):
+            r = _cell(cells, self_w, cross_w)
+            mark = (
+                "**"
+                if math.isclose(self_w, PAPER_SELF) and math.isclose(cross_w, PAPER_CROSS)
+                else ""
+            )
+            row.append(f"{mark}{r['single_turn_rate']:.1f}{mark}")
+        rows.append(row)
+    header = ["self \\ cross", *(f"{c:g}" for c in sorted(cells["cross_weight"].unique()))]
+    return "\n".join(
+        [
+            f'`trisphere sweep corner --weight "{SELF_AXIS}=..." --weight "{CROSS_AXIS}=..." '
+            f"--angles {ANGLE:g} --trials {trials}`: {len(cells)} cells x {trials} corner trials "
+            f"({wheels} wheels), the same seeded starts in every cell. Both self weights "
+            f"(H1>H1, H2>H2) take each row's value, both cross weights (H1>H2, H2>H1) each "
+            f"column's; the paper's network is self {PAPER_SELF:g}, cross {PAPER_CROSS:g} "
+            "(in bold, and the star in the figure).",
+            "",
+            f"![memory sweep]({figure_file('memory_sweep')})",
+            "",
+            "One-turn escape rate per cell:",
+            "",
+            table(header, rows),
+            f"The paper's weights escape in one turn in {n['paper_single_turn']:.0%} of the "
+            f"trials ({int(paper['single_turn_count'])}/{int(paper['n'])}, Wilson 95 % "
+            f"{paper['single_turn_low']:.2f}-{paper['single_turn_high']:.2f}); the best cell, "
+            f"self {n['best_self']:g} and cross {n['best_cross']:g}, "
+            f"{n['best_single_turn']:.0%}. Over the cells with self weights up to 1 (little or "
+            f"no memory: a tanh neuron with self weight below 1 has no hysteresis) the rate is "
+            f"{n['weak_self_single_turn']:.0%}, over those with self weights of 4 and more "
+            f"{n['strong_self_single_turn']:.0%}. Table: `{table_file('memory_sweep')}` (with "
+            "the Wilson intervals, escape and stuck rates); every trial is reproducible from "
+            "its seed with `robot.measure.corner_trial` and the cell's weights.",
+        ]
+    )

@@ -26,14 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from matplotlib.lines import Line2D
+from tqdm import tqdm
 
 import robot
 from experiments import baselines, stats
 from experiments.baselines import BASELINES, CONTROLLERS
-from experiments.parallel import run_trials
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
 from experiments.schedule import check_seconds_scale
-from robot import measure
+from robot import batch, measure
 from robot.model import ArenaConfig
 
 ANGLES = (45.0, 60.0, 90.0, 120.0, 150.0)
@@ -93,9 +93,36 @@ def run_trial(spec: TrialSpec) -> tuple[dict, np.ndarray]:
         stage=spec.stage,
         mechanics=spec.mechanics,
     )
-    path = trial.trace.values("x_m", "y_m")
+    return trial.row(), _thinned(trial.trace.values("x_m", "y_m"))
+
+
+def _thinned(path: np.ndarray) -> np.ndarray:
     step = max(1, len(path) // PATH_POINTS)
-    return trial.row(), path[::step].copy()
+    return path[::step].copy()
+
+
+def run_batched(
+    todo: Sequence[TrialSpec], jobs: int, progress: bool, desc: str
+) -> list[tuple[dict, np.ndarray]]:
+    """:func:`run_trial` for every spec, through the batched engine (:mod:`robot.batch`: one
+    compiled model per arena, the physics in ``jobs`` threads; the same trials, bit for bit),
+    in the order of ``todo``."""
+    specs = [
+        batch.CornerSpec(
+            kind=t.kind,
+            angle=t.angle,
+            index=t.index,
+            wheels=t.wheels,
+            mechanics=t.mechanics,
+            seconds=t.seconds,
+            options=t.options,
+            stage=t.stage,
+        )  # fmt: skip
+        for t in todo
+    ]
+    with tqdm(total=len(specs), desc=desc, unit="trial", disable=not progress, leave=False) as bar:
+        trials = batch.corner_trials(specs, threads=jobs, keep_columns=True, on_done=bar.update)
+    return [(t.row(), _thinned(np.column_stack([t.trace["x_m"], t.trace["y_m"]]))) for t in trials]
 
 
 def _items(options: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:
@@ -448,13 +475,13 @@ def run(
     seconds = measure.TRIAL_SECONDS * seconds_scale
 
     todo = tuning_specs(members, tuning_trials, angles, wheels, seconds, mechanics)
-    tuned = run_trials(run_trial, todo, jobs, progress, "corner tuning")
+    tuned = run_batched(todo, jobs, progress, "corner tuning")
     table_tuning = frame(row for row, _ in tuned)
     tuning = tuning_summary(table_tuning, members)
     best = best_members(tuning)
 
     todo = specs(trials, angles, seconds, wheels, best, mechanics)
-    results = run_trials(run_trial, todo, jobs, progress, "corner")
+    results = run_batched(todo, jobs, progress, "corner")
     table_trials = frame(row for row, _ in results)
     paths = [path for _, path in results]
     summary = summarize(table_trials, angles, wheels)

@@ -262,6 +262,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="browser tabs and scripts served at once (default %(default)s)",
     )
 
+    replay = sub.add_parser(
+        "replay",
+        help="open a saved run (Parquet, from the page's Download run) in the lab: replay it, "
+        "scrub it, resume from any row",
+    )
+    replay.add_argument("file", metavar="FILE", help="a trace saved as Parquet")
+    replay.add_argument("--host", default=LOOPBACK, help="interface (default %(default)s)")
+    replay.add_argument("--port", type=_port, default=8080, help="port (default %(default)s)")
+    replay.add_argument("--open", action="store_true", help="also open the lab in a browser")
+
     run = sub.add_parser("run", help="run one of the paper's experiments headless")
     run.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(EXPERIMENTS)}")
     run.add_argument(
@@ -492,6 +502,34 @@ def _serve(args: argparse.Namespace) -> None:
     )
 
 
+def _replay(args: argparse.Namespace) -> None:
+    """The lab, built for a saved run's model and showing it; a file it cannot replay is one
+    line and exit status 2, before anything is served."""
+    address = bind_address(args.host)
+    check_port(address, args.port)
+    from app import replay, server
+    from app.loop import SimSettings
+
+    name = Path(args.file).name
+    try:
+        trace = replay.read_run(args.file)
+        _, settings, controller = replay.simulation_for(
+            trace, name, SimSettings(), server.default_simulation, server.default_controller
+        )
+    except replay.ReplayError as exc:
+        raise CliArgumentError(str(exc)) from None
+    server.serve(
+        host=normalize_host(args.host),
+        port=args.port,
+        arena=settings.arena,
+        wheels=settings.wheels,
+        mechanics=settings.mechanics,
+        network=controller,
+        open_browser=args.open,
+        replay=(trace, name),
+    )
+
+
 def _run(args: argparse.Namespace) -> None:
     jobs, note = cap_jobs(args.jobs, available_cores())
     if note is not None:
@@ -615,7 +653,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        {"serve": _serve, "run": _run, "bench": _bench, "sweep": _sweep}[args.command](args)
+        commands = {
+            "serve": _serve,
+            "replay": _replay,
+            "run": _run,
+            "bench": _bench,
+            "sweep": _sweep,
+        }
+        commands[args.command](args)
     except KeyboardInterrupt:
         return 130
     except (AddressError, CliArgumentError) as exc:

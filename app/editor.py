@@ -424,9 +424,8 @@ class NetworkEditor:
             self._show_network(view)
         else:
             self._show_selection(view)
-        window = self.gui.loop.plot_window
-        _, rows = window.arrays()
-        rhythm = net.rhythm(rows, window.index, snap.network_since, 1.0 / snap.dt)
+        _, rows, index, _ = self.gui.plot_rows()
+        rhythm = net.rhythm(rows, index, snap.network_since, 1.0 / snap.dt)
         levels = self.levels.get(view) if view.editable else None
         self.live.content = live_html(snap, rhythm, levels)
         self.diagram.content = self._diagram_html(snap)
@@ -521,8 +520,7 @@ class NetworkEditor:
         cpg = tuple(snap.groups.get("CPG", ()))
         if len(cpg) < 2:
             return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
-        _, data = self.gui.loop.plot_window.arrays()
-        index = self.gui.loop.plot_window.index
+        _, data, index, _ = self.gui.plot_rows()
         n = max(2, int(PHASE_WINDOW_S / snap.dt))
         x = data[-n:, index[cpg[0]]] if cpg[0] in index else np.zeros(0)
         y = data[-n:, index[cpg[1]]] if cpg[1] in index else np.zeros(0)

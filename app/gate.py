@@ -26,6 +26,10 @@ byte a client sends passes through this module first:
   part is the only message larger than :data:`MAX_MESSAGE_BYTES` (up to
   :data:`MAX_FRAME_BYTES`); every client's bytes pass a token bucket of
   :data:`MAX_BYTES_PER_S` with room for one upload (:data:`BYTE_BURST`).
+* **Commands and renders**: a hotkey or command palette entry (``CommandTriggerMessage``)
+  only for a command the lab offers and has enabled; a render of the page's view
+  (``GetRenderResponseMessage``, the screenshot) only when the lab has asked that client for
+  one (:meth:`Gate.expect_render`), at most :data:`MAX_RENDER_BYTES`.
 * **Log**: what is dropped is counted; at most one line per client per second says how many
   and why. Nothing a client sends can put a traceback in the log.
 
@@ -76,6 +80,11 @@ UPLOADS_PER_MINUTE = 6  # per client, in a burst of UPLOAD_BURST
 UPLOAD_BURST = 3.0
 MAX_UPLOADS_IN_FLIGHT = 4  # over every client: each may hold up to a file in viser's memory
 MAX_CONNECTIONS = 32
+# A render of the page's view (the screenshot) arrives as one message: the largest frame
+# bounds it. JPEG renders of a full-HD view are 100-300 kB.
+MAX_RENDER_BYTES = UPLOAD_PART_BYTES
+RENDER_TIMEOUT_S = 15.0
+MAX_RENDERS_EXPECTED = 2
 # Messages per second per client. A page sends at most ~20 slider values per second per
 # control while dragging, and camera updates while the view moves; 200/s leaves room for both.
 RATE_PER_S = 200.0
@@ -183,8 +192,24 @@ class _UploadPart(
     content: bytes
 
 
-_DECODER = msgspec.msgpack.Decoder(_Camera | _GuiUpdate | _UploadStart | _UploadPart)
-_PART_DECODER = msgspec.msgpack.Decoder(_UploadPart)  # the one message that may be large
+class _CommandTrigger(
+    msgspec.Struct, tag="CommandTriggerMessage", tag_field="type", forbid_unknown_fields=True
+):
+    uuid: str
+
+
+class _RenderResponse(
+    msgspec.Struct, tag="GetRenderResponseMessage", tag_field="type", forbid_unknown_fields=True
+):
+    payload: bytes
+    render_uuid: str
+
+
+_DECODER = msgspec.msgpack.Decoder(
+    _Camera | _GuiUpdate | _UploadStart | _UploadPart | _CommandTrigger | _RenderResponse
+)
+# The messages that may be large: an upload's part, and a render the lab asked the page for.
+_PART_DECODER = msgspec.msgpack.Decoder(_UploadPart | _RenderResponse)
 _ENCODER = msgspec.msgpack.Encoder()
 MAX_NAME_CHARS = 255  # an uploaded file's name, its MIME type, a transfer's id
 
@@ -267,6 +292,8 @@ class Session:
     upload: Upload | None = None  # the transfer in progress
     too_big: bool = False  # sent a message above MAX_MESSAGE_BYTES that is not an upload part
     handshake_done: bool = False  # the first valid camera message has arrived
+    renders: int = 0  # render responses the lab asked this client for (Gate.expect_render)
+    renders_until: float = 0.0  # ... that may arrive until then
     dropped: int = 0  # since the last log line
     rate_dropped: int = 0  # since the last log line, for the rate alone
     reason: str = ""
@@ -573,6 +600,10 @@ class Gate:
             return self._start_upload(session, now, message)
         if isinstance(message, _UploadPart):
             return self._upload_part(session, now, message)
+        if isinstance(message, _RenderResponse):
+            return self._render(session, now, message)
+        if isinstance(message, _CommandTrigger):
+            return self._command(session, now, message)
         if set(message.updates) != {"value"}:
             keys = ", ".join(sorted(str(k)[:20] for k in message.updates))
             return self._drop(session, now, f"GUI update of other properties than value: {keys}")
@@ -631,6 +662,41 @@ class Gate:
             session.upload = None
             with self._lock:
                 self._uploads_in_flight -= 1
+        return _ENCODER.encode(m)
+
+    def expect_render(self, server: viser.ViserServer, client_id: int) -> bool:
+        """Let one render of its view (``client.get_render``, at most MAX_RENDER_BYTES) from
+        this client through within RENDER_TIMEOUT_S; False if the client is not connected.
+        A client sends a render only when asked; one the lab did not ask for is dropped."""
+        connections = getattr(getattr(server, "_websock_server", None), "_live_connections", {})
+        session = getattr(connections.get(client_id), "session", None)
+        if session is None:
+            return False
+        with self._lock:
+            session.renders = min(session.renders + 1, MAX_RENDERS_EXPECTED)
+            session.renders_until = time.monotonic() + RENDER_TIMEOUT_S
+        return True
+
+    def _render(self, session: Session, now: float, m: _RenderResponse) -> bytes | None:
+        with self._lock:
+            expected = session.renders > 0 and now <= session.renders_until
+            if expected:
+                session.renders -= 1
+        if not expected:
+            return self._drop(session, now, "render the lab did not ask for")
+        if len(m.payload) > MAX_RENDER_BYTES or len(m.render_uuid) > MAX_NAME_CHARS:
+            return self._drop(session, now, f"render of {len(m.payload)} B")
+        return _ENCODER.encode(m)
+
+    def _command(self, session: Session, now: float, m: _CommandTrigger) -> bytes | None:
+        """A hotkey or command palette entry: only the lab's own, enabled commands."""
+        validator = self.validator
+        if validator is None:
+            return self._drop(session, now, "command before the lab is ready")
+        try:
+            validator(m.uuid, True)
+        except InvalidRequest as exc:
+            return self._drop(session, now, f"command refused: {str(exc)[:100]}")
         return _ENCODER.encode(m)
 
     def _drop(self, session: Session, now: float, reason: str) -> None:

@@ -47,6 +47,8 @@ from app.requests import (
     sanitize,
 )
 from app.scene import ScenePublisher
+from app.timeline import Timeline
+from app.timeline_gui import TimelineControls
 from app.worker import Worker
 
 log = logging.getLogger(__name__)
@@ -194,6 +196,8 @@ def status_html(snap: Snapshot) -> str:
     """The status line: mode, time, real-time factor, IR readings, warnings."""
     color = MODE_COLORS.get(snap.mode, "#444")
     state = "running" if snap.running else "paused"
+    if snap.view != "live":  # a recorded row: "replay of FILE", "rewound 3.2 s into run 1"
+        state = html.escape(snap.view_note or snap.view)
     ir = " · ".join(
         f"{html.escape(sensor_label(n))} {d:.2f} m"
         if d >= 0
@@ -204,7 +208,8 @@ def status_html(snap: Snapshot) -> str:
     lines = [
         f'<div id="lab-status" data-mode="{html.escape(snap.mode)}" '
         f'data-periods="{snap.total_steps}" data-clock="{snap.wall_time:.4f}" '
-        f'data-late="{snap.late_s:.4f}" '
+        f'data-late="{snap.late_s:.4f}" data-view="{html.escape(snap.view)}" '
+        f'data-time="{snap.sim_time:.4f}" '
         f'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
         f'<b>Mode:</b> <span id="lab-mode" style="background:{color};color:white;'
         f'padding:1px 6px;border-radius:4px">{html.escape(snap.mode)}</span> '
@@ -245,10 +250,13 @@ class LabGui:
         arenas: Sequence[str],
         wheel_models: Sequence[str],
         mechanics: Sequence[str] = ("lab",),
+        timeline: Timeline | None = None,
     ) -> None:
         self.server = server
         self.loop = loop
         self.scene = scene
+        self.timeline = timeline if timeline is not None else Timeline(loop)
+        self.gate: Any = None  # the gate in front of the server (the screenshot asks it)
         self.arenas = tuple(arenas)
         self.wheel_models = tuple(wheel_models)
         self.mechanics = tuple(mechanics)
@@ -413,6 +421,7 @@ class LabGui:
             )
             self.editor = NetworkEditor(self, snap)
 
+        self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
         self._connect()
 
     # -- building --------------------------------------------------------------------------
@@ -676,23 +685,39 @@ class LabGui:
 
     # -- publishing ------------------------------------------------------------------------
 
+    def shown(self) -> Snapshot:
+        """The snapshot the page shows: the live one, or a recorded row (the timeline)."""
+        return self.timeline.snapshot() or self.loop.latest
+
+    def plot_rows(self) -> tuple[Any, np.ndarray, dict[str, int], float]:
+        """(key, rows oldest first, their column index, the time they end at) of the plots:
+        the rolling window, or the window ending at the recorded row shown; the key changes
+        whenever the rows do."""
+        window = self.loop.plot_window
+        try:
+            return self.timeline.plot_rows(window.capacity)
+        except LookupError:
+            count, data = window.arrays()
+            return ("live", count), data, window.index, self.loop.latest.sim_time
+
     def push_plots(self) -> bool:
         """Send the rolling window to every plot; False if nothing new."""
-        count, data = self.loop.plot_window.arrays()
-        if count == getattr(self, "_plotted", -1):
+        key, data, index, now = self.plot_rows()
+        if key == getattr(self, "_plotted", None):
             return False
-        self._plotted = count
-        cols = self.loop.plot_window.columns
-        now = self.loop.latest.sim_time
+        self._plotted = key
+        cols = tuple(index)
         with self.server.atomic():
             for handle, names in self.plots:
                 handle.data = plot_data(data, cols, names, now, dt=self.loop.dt)
         return True
 
     def push_status(self) -> None:
-        snap = self.loop.latest
+        live = self.loop.latest
+        snap = self.shown()
         self.status.content = status_html(snap)
-        self._mirror(snap)
+        self._mirror(live)
+        self.timeline_controls.publish(live)
         self.editor.publish(snap)
         while True:
             try:

@@ -246,6 +246,15 @@ class TraceSpool:
                 self._close_files()
         return rows
 
+    def rows(self, trace: Any) -> np.ndarray:
+        """The rows of ``trace`` in :attr:`columns` (NaN where it has none), shape (rows,
+        columns), without spooling them (the plots of a branched run start with these)."""
+        pairs = [(k, self.index[c]) for k, c in enumerate(trace.columns) if c in self.index]
+        out = np.full((len(trace), len(self.columns)), np.nan)
+        data = trace.values(*trace.columns)
+        out[:, [i for _, i in pairs]] = data[:, [k for k, _ in pairs]]
+        return out
+
     def _close_files(self) -> None:
         for f in (self._csv, self._state, self._segments):
             if f is not None:

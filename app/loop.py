@@ -37,6 +37,7 @@ from app.requests import (
     NETWORK_EDITS,
     AddSynapse,
     ApplyTeaching,
+    Branch,
     LoadNetwork,
     Rebuild,
     RemoveSynapse,
@@ -126,6 +127,8 @@ class Snapshot:
     connections: tuple[tuple[str, str, float], ...]  # (source, target, weight)
     network: net.NetworkView  # the running network, its changes from the paper's
     network_since: float  # simulated time (s) since which the current network runs
+    view: str = "live"  # "live", or a recorded row: "past" (the paused run's), "replay" (a file)
+    view_note: str = ""  # what the recorded row is, for the status line
 
 
 def _rangefinders(model: mujoco.MjModel) -> list[tuple[str, int, int, float]]:
@@ -253,6 +256,15 @@ class SimulationLoop(Worker):
     def submit(self, request: Request) -> None:
         """Queue a request; the loop applies it before its next control period."""
         self._queue.put(request)
+
+    @property
+    def make_simulation(self) -> SimulationFactory:
+        """The lab's simulation factory (safe on any thread: it touches no loop state)."""
+        return self._make_simulation
+
+    @property
+    def make_controller(self) -> ControllerFactory:
+        return self._make_controller
 
     @property
     def latest(self) -> Snapshot:
@@ -659,6 +671,35 @@ class SimulationLoop(Worker):
             case StopPreset():
                 self._preset = None
                 self._publish(now)
+            case Branch():
+                self._branch(request)
+
+    def _branch(self, request: Branch) -> None:
+        """Go on from a recorded row as a new run (``sim.restore``): the rows recorded after
+        it keep their run number, so the abandoned future stays in the traces as its own run."""
+        sim, settings = self.sim, self.settings
+        if request.simulation is not None:
+            sim, settings = request.simulation, request.settings
+            if request.controller is not None:
+                sim.controller = request.controller
+        try:
+            sim.restore(request.trace, request.row)
+        except (ValueError, AttributeError) as exc:
+            self._notify(("Cannot resume from there", str(exc)))
+            return
+        sim.trace.clear()  # the rows up to the branch are recorded already (or in the file)
+        if sim is not self.sim:
+            self.sim = self._adopt(sim, settings)
+            self.settings = settings
+        self._inputs = dict(zip(INPUT_NAMES, (float(v) for v in sim.inputs), strict=True))
+        self._autonomous = bool(sim.ir_drives_inputs)
+        self._preset = None
+        self._running = True
+        self._after_reset()
+        end = request.row + 1  # the plots show the rows up to the branch
+        rows = request.trace.copy(max(0, end - self.plot_window.capacity), end)
+        self.plot_window.append(self.spool.rows(rows))
+        self._anchor(time.perf_counter())
 
     def _reset_sim(self) -> None:
         """Back to the start pose with the controller restarted (rebuilt if reset fails)."""

@@ -136,6 +136,22 @@ class LoadNetwork:
     source: str  # the file's name, for the notice
 
 
+@dataclass(frozen=True, eq=False)
+class Branch:
+    """Go on from row ``row`` of ``trace`` (a ``robot.Trace`` with state) as a new run; the
+    rows recorded after it stay recorded under the old run number.
+
+    ``simulation``, ``settings`` and ``controller``: a simulation built for a saved run's
+    model, the settings it was built from and the controller the run had (``None``: go on
+    in the running simulation, with the running controller)."""
+
+    trace: Any
+    row: int
+    simulation: Any = None
+    settings: Any = None
+    controller: Any = None
+
+
 @dataclass(frozen=True)
 class RunPreset:
     name: str
@@ -162,6 +178,7 @@ Request = (
     | Revert
     | ApplyTeaching
     | LoadNetwork
+    | Branch
     | RunPreset
     | StopPreset
 )

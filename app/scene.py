@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import logging
 import time
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -109,10 +110,15 @@ class ScenePublisher(Worker):
         hz: float = SCENE_HZ,
         environment_map: bool = True,
         shadows: bool = True,
+        timeline: Any = None,
     ) -> None:
+        """``timeline``: an ``app.timeline.Timeline``; while it shows a recorded row, so does
+        the scene (with the trail up to that row)."""
         super().__init__()
         self.server = server
         self.loop = loop
+        self.timeline = timeline
+        self._past_trail: Any = None  # key of the recorded trail shown, None: the live one
         self.hz = hz
         self.environment_map = environment_map
         self.follow = True  # written by a GUI callback, read here: a plain flag is enough
@@ -165,7 +171,8 @@ class ScenePublisher(Worker):
 
     def update(self, now: float) -> bool:
         """Push one frame if anything changed; returns whether it pushed."""
-        snap = self.loop.latest
+        snap = self.timeline.snapshot() if self.timeline is not None else None
+        snap = snap or self.loop.latest
         if snap.generation != self._generation:
             self._build(snap)
         if self.shadows != self._shadows_applied:
@@ -227,6 +234,16 @@ class ScenePublisher(Worker):
         self._rays.visible = self.show_rays
 
     def _update_trail(self, snap: Snapshot, robot_pos: np.ndarray, now: float) -> None:
+        past = self.timeline.trail() if self.timeline is not None else None
+        key = None if past is None else past[0]
+        if key != self._past_trail:
+            self._past_trail = key
+            self._trail_dirty = True
+        if past is not None:
+            if self._trail_dirty and self._trail_throttle.due(now):
+                self._trail_dirty = False
+                self._push_trail(past[1].astype(np.float32))
+            return
         if snap.run != self._trail_run or snap.generation != self._trail_gen:
             self._trail = []
             self._trail_run = snap.run
@@ -240,10 +257,13 @@ class ScenePublisher(Worker):
         if not (self._trail_dirty and self._trail_throttle.due(now)):
             return
         self._trail_dirty = False
-        if len(self._trail) < 2:
+        self._push_trail(np.array(self._trail, dtype=np.float32).reshape(-1, 3))
+
+    def _push_trail(self, arr: np.ndarray) -> None:
+        """Draw the trail through points ``arr`` (n, 3)."""
+        if len(arr) < 2:
             pts = np.zeros((1, 2, 3), dtype=np.float32)
         else:
-            arr = np.array(self._trail, dtype=np.float32)
             pts = np.stack([arr[:-1], arr[1:]], axis=1)
         if self._trail_handle is not None:
             self._trail_handle.remove()

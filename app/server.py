@@ -30,6 +30,7 @@ from app.loop import (
 )
 from app.requests import SetNetwork
 from app.scene import SCENE_HZ, ScenePublisher
+from app.timeline import Timeline
 
 log = logging.getLogger(__name__)
 
@@ -163,6 +164,7 @@ class Lab:
         trace_dir: str | None = None,
         require_token: bool = True,
         max_connections: int = MAX_CONNECTIONS,
+        replay: tuple[Any, str] | None = None,
     ) -> None:
         if not require_token and not addresses.is_loopback(host):
             raise ValueError(
@@ -209,10 +211,12 @@ class Lab:
             self._settings = replace(self._settings, network=network_settings(network))
         self._control_hz = control_hz
         self._trace_dir = trace_dir
+        self._replay = replay
         self.token = Gate.new_token() if require_token else None
         self.gate = Gate(self.token, host=host, max_connections=max_connections)
         self.server: viser.ViserServer | None = None
         self.loop: SimulationLoop | None = None
+        self.timeline: Timeline | None = None
         self.scene: ScenePublisher | None = None
         self.gui: LabGui | None = None
         self.panel: PanelPublisher | None = None
@@ -260,12 +264,14 @@ class Lab:
         )
         self.server.initial_camera.position = (0.55, -0.75, 0.45)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.05)
+        self.timeline = Timeline(self.loop)
         self.scene = ScenePublisher(
             self.server,
             self.loop,
             hz=self.scene_hz,
             environment_map=self.environment_map,
             shadows=self.shadows,
+            timeline=self.timeline,
         )
         self.gui = LabGui(
             self.server,
@@ -274,16 +280,36 @@ class Lab:
             arenas=self.arenas,
             wheel_models=self.wheel_models,
             mechanics=self.mechanics_models,
+            timeline=self.timeline,
         )
+        self.gui.gate = self.gate
         self.gate.validator = self.gui.check_update
         self.gate.upload_validator = self.gui.check_upload
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()
         self.panel.start()
+        if self._replay is not None:
+            self.open_run(*self._replay)
         if self.port != self.requested_port and self.requested_port != 0:
             log.warning("port %d was busy; serving on %d instead", self.requested_port, self.port)
         return self
+
+    def open_run(self, trace: Any, name: str) -> None:
+        """Replay a saved run (a ``robot.Trace`` with state) in every page, paused at its
+        first row.
+
+        Raises:
+            app.replay.ReplayError: the lab cannot show it (see ``app.replay.prepare``).
+        """
+        from app import replay
+
+        assert self.loop is not None and self.timeline is not None, "start() the lab first"
+        loop = self.loop
+        recording = replay.prepare(
+            trace, name, loop.latest, loop.make_simulation, loop.make_controller
+        )
+        self.timeline.open(recording)
 
     def stop(self) -> None:
         """Stop the threads and the server; safe to call twice."""
@@ -372,8 +398,10 @@ def serve(
     trace_dir: str | None = None,
     require_token: bool = True,
     max_connections: int = MAX_CONNECTIONS,
+    replay: tuple[Any, str] | None = None,
 ) -> None:
-    """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves (with its token)."""
+    """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves (with its token);
+    with ``replay`` (a saved run's trace and name), showing that run."""
     sys.setswitchinterval(GIL_SWITCH_S)
     lab = Lab(
         host=host,
@@ -385,6 +413,7 @@ def serve(
         trace_dir=trace_dir,
         require_token=require_token,
         max_connections=max_connections,
+        replay=replay,
     ).start()
     done = threading.Event()
 
@@ -393,7 +422,9 @@ def serve(
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
-    if network is not None:
+    if replay is not None:
+        print(f"Replaying {replay[1]} ({len(replay[0])} rows)", flush=True)
+    elif network is not None:
         print(f"Running the network {network.name!r}", flush=True)
     if trace_dir is not None:
         print(f"Recording every trace (CSV and state) in {trace_dir}", flush=True)

@@ -124,7 +124,33 @@ class ToySimulation:
 
     def _new_trace(self) -> None:
         names = getattr(self._controller, "neurons", tr.MOTORS)
-        self.trace = tr.Trace(tr.neuron_columns(names), self._state_size, {"toy": self.arena})
+        meta = {"toy": self.arena, "arena": self.arena, "model": {"fingerprint": self.fingerprint}}
+        self.trace = tr.Trace(tr.neuron_columns(names), self._state_size, meta)
+
+    @property
+    def fingerprint(self) -> str:
+        return f"toy-{self.arena}-{self.model.nq}"
+
+    def restore(self, trace: tr.Trace, row: int) -> None:
+        """As robot.Simulation.restore: exactly where ``row`` of ``trace`` was."""
+        if trace.meta.get("model", {}).get("fingerprint") != self.fingerprint:
+            raise ValueError("the trace was recorded on another model")
+        row %= len(trace)
+        values = trace.values(*trace.columns)[row]
+        mujoco.mj_setState(
+            self.model, self.data, trace.state[row], mujoco.mjtState.mjSTATE_INTEGRATION
+        )
+        mujoco.mj_forward(self.model, self.data)
+        names = tuple(getattr(self._controller, "neurons", ()))
+        if names:
+            self._controller.set_state([values[trace.index[n]] for n in names])
+        self.inputs = [float(values[trace.index[n]]) for n in tr.INPUTS]
+        self.ir_drives_inputs = bool(values[trace.index["autonomous"]])
+        self.motors = np.array([values[trace.index[n]] for n in tr.MOTORS])
+        kept = trace.copy(0, row + 1)
+        self._new_trace()
+        if kept.columns == self.trace.columns:
+            self.trace.extend(kept)
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)

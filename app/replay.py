@@ -1,0 +1,206 @@
+"""Saved runs: a Parquet trace (``robot.Trace.to_parquet``: rows, state and metadata) opened
+in the lab for replay, and written from the lab for download.
+
+A file is checked before anything changes: it must be a trace of a format this version reads
+(``robot.Trace.load``), with the simulation's state, and of the model the lab builds for the
+arena, wheels and mechanics it names (the model fingerprint in its metadata). Whatever is
+wrong is one line (:class:`ReplayError`); the running lab is left as it was.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from app import network as net
+from app.loop import SimSettings, Snapshot
+from app.requests import START_POSTURES, SetNetwork
+from app.timeline import Recording
+
+CHUNK_BYTES = 256 * 1024
+_views = iter(range(-1, -(1 << 62), -1))  # network view versions of saved runs
+
+
+class ReplayError(ValueError):
+    """A saved run that cannot be replayed; the message is one line naming the file."""
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    return " ".join(str(text).split())[:limit]
+
+
+def safe_name(filename: Any) -> str:
+    """A page's file name as it may be shown and logged (its last part, printable, short)."""
+    text = filename if isinstance(filename, str) else ""
+    text = "".join(c for c in text.replace("\\", "/").rsplit("/", 1)[-1] if c.isprintable())
+    return text[:60] or "the file"
+
+
+def read_run(path: str | os.PathLike[str], name: str | None = None) -> Any:
+    """The trace of a saved run, with its state.
+
+    Raises:
+        ReplayError: the file cannot be read, is not a trace, is damaged, is of a newer
+            format, or has no state (a CSV).
+    """
+    import robot
+
+    name = name or Path(path).name
+    try:
+        trace = robot.Trace.load(path)
+    except ValueError as exc:
+        raise ReplayError(_one_line(str(exc).replace(os.fspath(path), name))) from None
+    except Exception as exc:  # pyarrow and pandas raise many kinds on a damaged file
+        raise ReplayError(f"{name}: not a readable trace ({_one_line(str(exc), 120)})") from None
+    if trace.state_size == 0 or len(trace) == 0:
+        raise ReplayError(
+            f"{name}: no simulation state in this file (a CSV keeps only the table; "
+            "download the run as Parquet to replay it)"
+        )
+    return trace
+
+
+def read_bytes(name: str, content: bytes) -> Any:
+    """:func:`read_run` of a file's content (an upload)."""
+    fd, path = tempfile.mkstemp(prefix="trisphere-run-", suffix=".parquet")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(content)
+        return read_run(path, name)
+    finally:
+        os.unlink(path)
+
+
+def settings_of(meta: dict[str, Any], current: SimSettings) -> SimSettings:
+    """The settings a saved run was recorded with (the current ones where it says nothing)."""
+    posture = meta.get("start", current.posture)
+    pose = current.pose
+    start = meta.get("start_pose")
+    if isinstance(start, list | tuple) and len(start) == 3:
+        x, y, yaw = (float(v) for v in start)
+        pose = (x, y, math.degrees(yaw))
+    return replace(
+        current,
+        arena=str(meta.get("arena", current.arena)),
+        wheels=str(meta.get("wheels", current.wheels)),
+        mechanics=str(meta.get("mechanics", current.mechanics)),
+        posture=posture if posture in START_POSTURES else current.posture,
+        pose=pose,
+    )
+
+
+def controller_of(meta: dict[str, Any], name: str, make_controller: Callable[..., Any]) -> Any:
+    """The controller a saved run ran: its network file when it has one, else its kind."""
+    import neuro
+
+    info = meta.get("controller") or {}
+    toml = info.get("network_toml") if isinstance(info, dict) else None
+    if isinstance(toml, str):
+        try:
+            return neuro.files.loads(toml, f"{name} (its network)")
+        except ValueError as exc:
+            raise ReplayError(_one_line(str(exc))) from None
+    kind = info.get("kind") if isinstance(info, dict) else None
+    return make_controller(SetNetwork(kind if kind in neuro.KINDS else "network"))
+
+
+def describe(controller: Any) -> dict[str, Any]:
+    """The snapshot fields that show a controller (as the loop describes its own)."""
+    groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
+    connections = tuple(
+        (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
+    )
+    return {
+        "controller_name": str(getattr(controller, "name", type(controller).__name__)),
+        "groups": groups,
+        "connections": connections,
+        "network": net.make_view(controller, next(_views)),
+    }
+
+
+def simulation_for(
+    trace: Any,
+    name: str,
+    current: SimSettings,
+    make_simulation: Callable[[SimSettings, Any], Any],
+    make_controller: Callable[..., Any],
+) -> tuple[Any, SimSettings, Any]:
+    """(simulation, settings, controller) for a saved run: its model, built as the lab
+    builds models, driven by the controller it ran.
+
+    Raises:
+        ReplayError: the lab cannot build the run's model (an arena or wheel model it does not
+            have), or the model it builds is not the one the run was recorded on.
+    """
+    meta = trace.meta
+    controller = controller_of(meta, name, make_controller)
+    settings = settings_of(meta, current)
+    try:
+        sim = make_simulation(settings, controller)
+    except Exception as exc:  # an unknown arena, a model MuJoCo refuses
+        why = _one_line(str(exc), 160)
+        raise ReplayError(f"{name}: the lab cannot build its model ({why})") from None
+    recorded = (meta.get("model") or {}).get("fingerprint")
+    built = getattr(sim, "fingerprint", None)
+    if recorded is None or recorded != built:
+        raise ReplayError(
+            f"{name}: recorded on another model (fingerprint {recorded}); for arena "
+            f"{settings.arena}, wheels {settings.wheels} and mechanics {settings.mechanics} "
+            f"this lab builds {built}"
+        )
+    settings = replace(settings, network=SetNetwork(*net.structure(controller)))
+    return sim, settings, controller
+
+
+def prepare(
+    trace: Any,
+    name: str,
+    base: Snapshot,
+    make_simulation: Callable[[SimSettings, Any], Any],
+    make_controller: Callable[..., Any],
+) -> Recording:
+    """A saved run ready to show, with a simulation of its model to resume it in
+    (:func:`simulation_for`; raises :class:`ReplayError` as it does)."""
+    sim, settings, controller = simulation_for(
+        trace, name, base.settings, make_simulation, make_controller
+    )
+    shown = replace(base, settings=settings, **describe(controller))
+    return Recording(
+        trace,
+        sim.model,
+        origin="replay",
+        base=shown,
+        generation=0,
+        name=name,
+        simulation=sim,
+        controller=controller,
+    )
+
+
+def parquet_source(trace: Any) -> tuple[int, Iterator[bytes]]:
+    """A trace as a Parquet file for ``Downloads``: (size, chunks), written to a temporary
+    file (removed once sent) on the download's own thread."""
+    fd, path = tempfile.mkstemp(prefix="trisphere-run-", suffix=".parquet")
+    os.close(fd)
+    try:
+        trace.to_parquet(path)
+        size = os.path.getsize(path)
+        f = open(path, "rb")  # noqa: SIM115 (closed by the generator)
+    except BaseException:
+        os.unlink(path)
+        raise
+
+    def chunks() -> Iterator[bytes]:
+        try:
+            while block := f.read(CHUNK_BYTES):
+                yield block
+        finally:
+            f.close()
+            os.unlink(path)
+
+    return size, chunks()

@@ -429,3 +429,106 @@ def test_a_network_file_goes_down_and_up_through_the_page(lab_page) -> None:
     page.set_input_files(chooser, {"name": "paper.toml", "mimeType": "text/plain", "buffer": paper})
     assert wait_text(page, lambda: lab.loop.latest.controller_name == "network", 10.0)
     assert lab.loop.latest.network.changes == ()
+
+
+# -- the timeline, saved runs and the screenshot, through the page --------------------------------
+
+
+def status_of(page) -> dict[str, str]:
+    status = page.locator("#lab-status")
+    return {k: status.get_attribute(f"data-{k}") or "" for k in ("view", "time", "periods")}
+
+
+def focus_the_view(page) -> None:
+    """Click the 3D view (away from the notices in its top left corner)."""
+    box = page.locator("canvas").first.bounding_box()
+    page.mouse.click(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.8)
+
+
+def test_scrubbing_and_branching_through_the_page(lab_page) -> None:
+    lab, page = lab_page
+    assert wait_text(page, lambda: lab.loop.latest.total_steps > 75, 20.0)  # 3 s recorded
+    slider = page.locator(f"[id='{lab.gui.timeline_controls.time._impl.uuid}']")
+    slider.get_by_role("slider").focus()
+    for _ in range(10):
+        page.keyboard.press("ArrowLeft")  # back, step by step, as a person drags it
+    assert wait_text(page, lambda: status_of(page)["view"] == "past", 10.0)
+    live = lab.loop.latest
+    assert not live.running
+    assert wait_text(page, lambda: float(status_of(page)["time"]) < live.sim_time - 0.1, 10.0)
+    assert "rewound" in page.locator("#lab-status").inner_text()
+    # The hotkeys: J is one period back, L one forward (the page's focus on the 3D view).
+    focus_the_view(page)
+    row = lab.timeline.row()
+    page.keyboard.press("j")
+    assert wait_text(page, lambda: lab.timeline.row() == row - 1, 10.0)
+    page.keyboard.press("Shift+L")
+    assert wait_text(
+        page, lambda: lab.timeline.row() == min(row + 24, lab.timeline.shown.recording.last), 10.0
+    )
+    shown = float(status_of(page)["time"])
+    assert lab.loop.latest.total_steps == live.total_steps  # the simulation did not move
+    run = live.run
+    page.get_by_role("button", name="Resume from here").click()
+    assert wait_text(page, lambda: status_of(page)["view"] == "live", 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.run == run + 1 and lab.loop.latest.running)
+    assert lab.loop.latest.sim_time >= shown  # it goes on from the row it was shown
+    assert lab.timeline.abandoned is not None
+
+
+def test_the_command_palette_lists_the_timeline_s_hotkeys(lab_page) -> None:
+    lab, page = lab_page
+    focus_the_view(page)
+    page.keyboard.press("Control+k")
+    for label in ("Timeline: back one period", "Timeline: resume from here", "Screenshot of"):
+        page.get_by_text(label).first.wait_for(timeout=10_000)
+
+
+def open_saved_runs(page) -> None:
+    page.get_by_text("Saved runs and pictures").click()
+
+
+def test_a_saved_run_goes_down_and_up_through_the_page(lab_page, tmp_path) -> None:
+    import robot
+
+    lab, page = lab_page
+    assert wait_text(page, lambda: lab.loop.latest.total_steps > 50, 20.0)
+    open_saved_runs(page)
+    with page.expect_download(timeout=30_000) as info:
+        page.get_by_role("button", name="Download run (Parquet)").click()
+    saved = Path(info.value.path())
+    trace = robot.Trace.load(saved)
+    assert len(trace) > 50 and trace.state_size > 0
+    assert trace.meta["model"]["fingerprint"] == lab.loop.sim.fingerprint
+    uploads = f"#file_upload_{lab.gui.timeline_controls.upload._impl.uuid}"
+    bad = {"name": "bad.parquet", "mimeType": "application/octet-stream", "buffer": b"PAR1?"}
+    page.set_input_files(uploads, bad)
+    page.get_by_text("Saved run refused").wait_for(timeout=10_000)
+    assert lab.timeline.view == "live" and lab.loop.latest.running
+    good = {
+        "name": "run.parquet",
+        "mimeType": "application/octet-stream",
+        "buffer": saved.read_bytes(),
+    }
+    page.set_input_files(uploads, good)
+    assert wait_text(page, lambda: status_of(page)["view"] == "replay", 20.0)
+    assert "replay of run.parquet" in page.locator("#lab-status").inner_text()
+    assert float(status_of(page)["time"]) == pytest.approx(trace["time_s"][0], abs=0.005)
+
+
+def test_the_screenshot_is_a_png_of_the_view(lab_page) -> None:
+    lab, page = lab_page
+    time.sleep(2.0)
+    open_saved_runs(page)
+    with page.expect_download(timeout=40_000) as info:
+        page.get_by_role("button", name="Screenshot (PNG)").click()
+    assert info.value.suggested_filename == "trisphere_view.png"
+    data = Path(info.value.path()).read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    image = decode_png(data)
+    canvas = page.locator("canvas").first.bounding_box()
+    assert (
+        abs(image.shape[1] - canvas["width"]) <= 2 and abs(image.shape[0] - canvas["height"]) <= 2
+    )
+    r, g, b = image[..., 0].astype(int), image[..., 1].astype(int), image[..., 2].astype(int)
+    assert np.sum((r > 150) & (r - b > 80) & (g > 50) & (g < r - 30)) > 200  # the robot

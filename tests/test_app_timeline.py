@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import pytest
-from test_app_fixtures import make_lab
 
 from app import Lab, replay
 from app.requests import SetInput
@@ -391,3 +390,78 @@ def test_resuming_after_a_scrub_runs_in_real_time_without_a_burst(lab: Lab) -> N
     ran = lab.loop.latest.total_steps - steps
     assert 20 <= ran <= 27, ran  # 25 periods in a second, not 50
     assert opened < 0.5
+
+
+# -- the robot's own saved runs ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def robot_run(tmp_path_factory):
+    """Four seconds of the robot in the corner, autonomous, saved as Parquet."""
+    import robot
+
+    sim = robot.Simulation(arena="corner")
+    sim.ir_drives_inputs = True
+    sim.run(4.0)
+    path = tmp_path_factory.mktemp("runs") / "corner.parquet"
+    sim.trace.to_parquet(path)
+    return sim.trace.copy(), path
+
+
+def test_a_robot_run_replays_its_poses_bitwise_and_resumes_its_future(robot_run) -> None:
+    import mujoco
+
+    import robot
+    from app.loop import SimSettings
+    from app.server import default_controller, default_simulation
+
+    trace, path = robot_run
+    loaded = replay.read_run(path)
+    sim, settings, controller = replay.simulation_for(
+        loaded, path.name, SimSettings(), default_simulation, default_controller
+    )
+    assert settings.arena == "corner" and sim.fingerprint == trace.meta["model"]["fingerprint"]
+    base = make_base_snapshot(sim)
+    rec = replay.prepare(loaded, path.name, base, default_simulation, default_controller)
+    k = mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_INTEGRATION)
+    for row in (0, 33, 99):
+        snap = rec.snapshot(row, SEQ_BASE, "", 1.0)
+        assert np.array_equal(snap.qpos, trace.state[row, 1 : 1 + sim.model.nq])
+        assert (snap.qpos[0], snap.qpos[1]) == (trace["x_m"][row], trace["y_m"][row])
+        assert snap.mode == trace["mode"][row]
+    # Resumed from row 40 with the recorded inputs, the run goes on as it was recorded.
+    resumed = rec.simulation
+    resumed.restore(loaded, 40)
+    resumed.run(1.0)
+    assert np.array_equal(resumed.trace.state[41:66, :k], trace.state[41:66, :k])
+    assert np.array_equal(resumed.trace["x_m"][41:66], trace["x_m"][41:66])
+    assert isinstance(resumed, robot.Simulation)
+
+
+def make_base_snapshot(sim):
+    from app.loop import SimSettings, SimulationLoop
+
+    loop = SimulationLoop(lambda s, c: sim, lambda n: sim.controller, SimSettings())
+    try:
+        return loop.latest
+    finally:
+        loop.spool.close()
+
+
+def test_replay_serves_a_good_file_and_prints_its_url(robot_run) -> None:
+    _, path = robot_run
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "replay", str(path), "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = process.stdout.readline()
+        second = process.stdout.readline()
+        assert first.startswith("Trisphere lab running at http://127.0.0.1:"), first
+        assert second.startswith("Replaying corner.parquet (100 rows)"), second
+    finally:
+        process.terminate()
+        process.wait(timeout=20)
+    assert process.returncode == 0, process.stderr.read()

@@ -164,7 +164,6 @@ class Lab:
         trace_dir: str | None = None,
         require_token: bool = True,
         max_connections: int = MAX_CONNECTIONS,
-        replay: tuple[Any, str] | None = None,
     ) -> None:
         if not require_token and not addresses.is_loopback(host):
             raise ValueError(
@@ -211,7 +210,6 @@ class Lab:
             self._settings = replace(self._settings, network=network_settings(network))
         self._control_hz = control_hz
         self._trace_dir = trace_dir
-        self._replay = replay
         self.token = Gate.new_token() if require_token else None
         self.gate = Gate(self.token, host=host, max_connections=max_connections)
         self.server: viser.ViserServer | None = None
@@ -289,8 +287,6 @@ class Lab:
         self.loop.start()
         self.scene.start()
         self.panel.start()
-        if self._replay is not None:
-            self.open_run(*self._replay)
         if self.port != self.requested_port and self.requested_port != 0:
             log.warning("port %d was busy; serving on %d instead", self.requested_port, self.port)
         return self
@@ -413,8 +409,9 @@ def serve(
         trace_dir=trace_dir,
         require_token=require_token,
         max_connections=max_connections,
-        replay=replay,
     ).start()
+    if replay is not None:
+        lab.open_run(*replay)
     done = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:

@@ -50,6 +50,8 @@ class TimelineControls:
         self.timeline = timeline
         self.server: viser.ViserServer = gui.server
         self._reading = threading.Lock()  # one uploaded run read at a time
+        self._rendering: set[int] = set()  # clients whose screenshot is on its way
+        self._rendering_lock = threading.Lock()
         api = self.server.gui
         snap = gui.loop.latest
         with api.add_folder("Timeline", order=order):
@@ -248,15 +250,24 @@ class TimelineControls:
         width, height = int(camera.image_width), int(camera.image_height)
         scale = min(1.0, MAX_RENDER_PX / max(width, height, 1))
         width, height = max(16, round(width * scale)), max(16, round(height * scale))
-        gate = getattr(self.gui, "gate", None)
-        if gate is not None and not gate.expect_render(self.server, client.client_id):
-            return "this page cannot send a picture now"
+        # One screenshot per page at a time: each waits for the page on a thread of viser's
+        # pool, and a page pressing P 200 times a second must not take the whole pool.
+        with self._rendering_lock:
+            if client.client_id in self._rendering:
+                return "a screenshot of this page is on its way"
+            self._rendering.add(client.client_id)
         try:
+            gate = getattr(self.gui, "gate", None)
+            if gate is not None and not gate.expect_render(self.server, client.client_id):
+                return "this page cannot send a picture now"
             image = client.get_render(
                 height, width, transport_format="jpeg", timeout=RENDER_TIMEOUT_S
             )
         except (TimeoutError, RuntimeError) as exc:
             return f"the page did not send its view ({exc})"
+        finally:
+            with self._rendering_lock:
+                self._rendering.discard(client.client_id)
         data = png_bytes(image)
         return self.gui.downloads.start(
             client, "trisphere_view.png", lambda: (len(data), iter([data]))

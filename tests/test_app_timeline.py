@@ -465,3 +465,53 @@ def test_replay_serves_a_good_file_and_prints_its_url(robot_run) -> None:
         process.terminate()
         process.wait(timeout=20)
     assert process.returncode == 0, process.stderr.read()
+
+
+def test_a_screenshot_is_asked_of_the_page_once_and_sent_back_as_png(lab: Lab) -> None:
+    import io
+
+    import imageio.v3 as iio
+
+    client = ViserClient(lab.url)
+    try:
+        button = client.find_gui("Screenshot (PNG)")
+        time.sleep(0.3)
+        for _ in range(20):  # a page pressing the button again and again
+            client.set_value(button, True)
+
+        def requests() -> list[dict]:
+            with client._lock:
+                return [m for m in client.messages if m.get("type") == "GetRenderRequestMessage"]
+
+        assert wait_for(lambda: bool(requests()))
+        time.sleep(0.5)
+        (request,) = requests()  # one render at a time per page
+        assert (request["width"], request["height"]) == (640, 480)  # the page's view
+        image = np.zeros((request["height"], request["width"], 3), dtype=np.uint8)
+        image[100:200, 100:300] = (230, 120, 30)
+        jpeg = iio.imwrite("<bytes>", image, extension=".jpeg")
+        client.send(
+            {
+                "type": "GetRenderResponseMessage",
+                "payload": jpeg,
+                "render_uuid": request["render_uuid"],
+            }
+        )
+
+        def downloads() -> list[dict]:
+            with client._lock:
+                return [m for m in client.messages if m.get("type", "").startswith("FileTransfer")]
+
+        assert wait_for(lambda: any(m["type"] == "FileTransferStartDownload" for m in downloads()))
+        start = next(m for m in downloads() if m["type"] == "FileTransferStartDownload")
+        assert start["filename"] == "trisphere_view.png"
+        assert wait_for(lambda: any(m["type"] == "FileTransferPart" for m in downloads()))
+        data = b"".join(m["content"] for m in downloads() if m["type"] == "FileTransferPart")
+        png = iio.imread(io.BytesIO(data), extension=".png")
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and png.shape == image.shape
+        assert np.abs(png[150, 200].astype(int) - (230, 120, 30)).max() < 12  # JPEG's error
+        # A second render the lab did not ask for is dropped.
+        client.send({"type": "GetRenderResponseMessage", "payload": jpeg, "render_uuid": "again"})
+        assert wait_for(lambda: lab.gate.counts.get("render the lab did not ask for", 0) == 1)
+    finally:
+        client.close()

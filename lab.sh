@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One command for everything: sets up .venv on first use, then runs what you ask.
 #   ./lab.sh serve [--port 8080 ...]   set up and launch the lab (http://127.0.0.1:8080)
-#   ./lab.sh test  [pytest args ...]   set up (Python packages and Debian's chromium) and run all tests
+#   ./lab.sh test  [pytest args ...]   set up (Python packages, Debian's chromium and EGL) and run all tests
 #   ./lab.sh run EXPERIMENT --out DIR  headless experiments; ./lab.sh bench  benchmarks
+#   ./lab.sh render RUN.parquet --out run.mp4   a video of a saved run (EGL from apt)
 set -euo pipefail
 cd "$(dirname "$0")"
 PY=${PYTHON:-python3}
@@ -31,11 +32,23 @@ setup_browser() {
     fi
 }
 
+setup_render() {
+    # `trisphere render` draws with MuJoCo's offscreen OpenGL through EGL and Mesa's software
+    # renderer (no GPU or display needed); from apt like chromium.
+    if ! dpkg -s libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 >/dev/null 2>&1; then
+        if [ "$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi
+        $SUDO apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
+            libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0
+    fi
+}
+
 cmd=${1:-serve}
 shift || true
 case "$cmd" in
     serve) setup_python ""; exec .venv/bin/trisphere serve "$@" ;;
-    test) setup_python dev; setup_browser; exec .venv/bin/python -m pytest "$@" ;;
+    test) setup_python dev; setup_browser; setup_render; exec .venv/bin/python -m pytest "$@" ;;
     run | bench) setup_python ""; exec .venv/bin/trisphere "$cmd" "$@" ;;
-    *) echo "usage: ./lab.sh {serve|test|run|bench} [args...]" >&2; exit 2 ;;
+    render) setup_python render; setup_render; exec .venv/bin/trisphere render "$@" ;;
+    *) echo "usage: ./lab.sh {serve|test|run|bench|render} [args...]" >&2; exit 2 ;;
 esac

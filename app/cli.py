@@ -449,6 +449,46 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--yes", action="store_true", help="allow a grid of more than 20,000 trials")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    render = sub.add_parser(
+        "render",
+        help="render a saved run (a Parquet trace) to a video, headless",
+        description="Draw a recorded run with MuJoCo's offscreen renderer (EGL or OSMesa), "
+        "with the IR rays and the body's trail, and write it as H.264 video (robot.render).",
+    )
+    render.add_argument("file", metavar="FILE", help="a trace with state (robot.Trace.to_parquet)")
+    render.add_argument("--out", required=True, help="the video: .mp4, .mov or .mkv")
+    render.add_argument(
+        "--fps",
+        type=float,
+        default=25.0,
+        help="frames per second, 1..120 (default %(default)g: one frame per recorded row at "
+        "--speed 1)",
+    )
+    render.add_argument("--width", type=int, default=1280, help="even, px (default %(default)s)")
+    render.add_argument("--height", type=int, default=720, help="even, px (default %(default)s)")
+    render.add_argument(
+        "--camera",
+        default="follow",
+        help="follow (tracks the robot), top (the whole path from above) or side (the whole "
+        "path from its -y side) (default %(default)s)",
+    )
+    render.add_argument("--azimuth", type=float, default=None, help="camera bearing, deg")
+    render.add_argument("--elevation", type=float, default=None, help="camera elevation, deg")
+    render.add_argument("--distance", type=float, default=None, help="camera distance, m")
+    render.add_argument("--start", type=float, default=None, help="first simulated second shown")
+    render.add_argument("--end", type=float, default=None, help="last simulated second shown")
+    render.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="playback speed, 0.01..100 (0.25: slow motion; default %(default)g)",
+    )
+    render.add_argument("--run", type=int, default=None, help="run number (default the last)")
+    render.add_argument("--no-rays", action="store_true", help="leave out the IR rays")
+    render.add_argument("--no-trail", action="store_true", help="leave out the trail")
+    render.add_argument("--no-label", action="store_true", help="leave out the time and mode")
+    render.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -646,6 +686,39 @@ def _sweep(args: argparse.Namespace) -> None:
     print(f"results: {out / 'results.parquet'} ({len(df)} trials); summary: {out / 'summary.md'}")
 
 
+def _render(args: argparse.Namespace) -> None:
+    from robot import render
+
+    try:
+        done = render.render_file(
+            args.file,
+            args.out,
+            fps=args.fps,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+            azimuth=args.azimuth,
+            elevation=args.elevation,
+            distance=args.distance,
+            start=args.start,
+            end=args.end,
+            speed=args.speed,
+            rays=not args.no_rays,
+            trail=not args.no_trail,
+            label=not args.no_label,
+            run=args.run,
+            progress=not args.quiet,
+        )
+    except render.RenderError as exc:  # bad input or no OpenGL: one line, exit 2, nothing written
+        print(f"trisphere: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(
+        f"video: {done.path} ({done.frames} frames, {done.width}x{done.height}, "
+        f"{done.seconds:.2f} s at {done.fps:g} fps; {done.frames_per_s:.1f} frames/s with "
+        f"{done.backend.upper()})"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -659,6 +732,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "run": _run,
             "bench": _bench,
             "sweep": _sweep,
+            "render": _render,
         }
         commands[args.command](args)
     except KeyboardInterrupt:

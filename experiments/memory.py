@@ -59,6 +59,9 @@ def run(
     rates = ["single_turn_count", "single_turn_rate", "single_turn_low", "single_turn_high"]
     cells = summary[[s_col, c_col, "n", *rates, "escaped_rate", "stuck_rate"]]
     cells = cells.rename(columns={s_col: "self_weight", c_col: "cross_weight"})
+    cells = cells.join(pd.DataFrame([_hysteresis(a, b) for a, b in
+                                     zip(cells["self_weight"], cells["cross_weight"], strict=True)],
+                                    index=cells.index))  # fmt: skip
     numbers = _numbers(cells)
     return Section(
         "memory",
@@ -68,6 +71,16 @@ def run(
         tables={"memory_sweep": cells.reset_index(drop=True)},
         figures={"memory_sweep": figure},
     )
+
+
+def _hysteresis(self_w: float, cross_w: float) -> dict[str, float]:
+    """Where the cell's MRC switches H1 on and off as I1 rises and falls (``neuro.analysis``);
+    ``latches``: once on, H1 stays on even with nothing seen (I1 = -1)."""
+    ctrl = neuro.make_controller("network")
+    ctrl.edit(weights={("H1", "H1"): self_w, ("H2", "H2"): self_w,
+                       ("H1", "H2"): cross_w, ("H2", "H1"): cross_w})  # fmt: skip
+    on, off = neuro.analysis.mrc_switch_levels(ctrl, resolution=401, updates=400)
+    return {"switch_on_I1": on, "switch_off_I1": off, "latches": float(math.isnan(off))}
 
 
 def _keys(axis: str) -> tuple[tuple[str, str], ...]:
@@ -85,17 +98,41 @@ def _numbers(cells: pd.DataFrame) -> dict[str, float]:
     paper = _cell(cells, PAPER_SELF, PAPER_CROSS)
     best = cells.sort_values("single_turn_rate", ascending=False).iloc[0]
     weak = cells[cells["self_weight"] <= 1.0]
-    strong = cells[cells["self_weight"] >= 4.0]
+    latching = cells[cells["latches"] == 1.0]
+    ridge = cells[cells["single_turn_rate"] >= 0.5]
+    top = cells[np.isclose(cells["single_turn_rate"], best["single_turn_rate"])]
     return {
         "paper_single_turn": float(paper["single_turn_rate"]),
         "paper_escaped": float(paper["escaped_rate"]),
         "best_single_turn": float(best["single_turn_rate"]),
         "best_self": float(best["self_weight"]),
         "best_cross": float(best["cross_weight"]),
-        "weak_self_single_turn": float(weak["single_turn_count"].sum() / weak["n"].sum()),
-        "strong_self_single_turn": float(strong["single_turn_count"].sum() / strong["n"].sum()),
+        "weak_self_single_turn": _pooled(weak),
+        "latching_cells": float(len(latching)),
+        "latching_single_turn": _pooled(latching),
+        "latching_escaped": float(latching["escaped_rate"].mean()) if len(latching) else math.nan,
+        "ridge_cells": float(len(ridge)),
+        "ridge_latching": float(ridge["latches"].sum()),
+        "ridge_at_latch_edge": float(sum(_next_latches(cells, r) for r in ridge.itertuples())),
+        "top_cells": float(len(top)),
+        "top_switch_off_min": float(top["switch_off_I1"].min()),
+        "top_switch_off_max": float(top["switch_off_I1"].max()),
         "cells": float(len(cells)),
     }
+
+
+def _next_latches(cells: pd.DataFrame, cell) -> bool:
+    """Whether the cell with the same self weight and the next stronger cross inhibition
+    latches."""
+    row = cells[np.isclose(cells["self_weight"], cell.self_weight)]
+    stronger = row[row["cross_weight"] < cell.cross_weight]
+    if stronger.empty:
+        return False
+    return bool(stronger.sort_values("cross_weight").iloc[-1]["latches"] == 1.0)
+
+
+def _pooled(cells: pd.DataFrame) -> float:
+    return float(cells["single_turn_count"].sum() / cells["n"].sum()) if len(cells) else math.nan
 
 
 def _markdown(cells: pd.DataFrame, n: dict[str, float], trials: int, wheels: str) -> str:
@@ -129,13 +166,30 @@ def _markdown(cells: pd.DataFrame, n: dict[str, float], trials: int, wheels: str
             table(header, rows),
             f"The paper's weights escape in one turn in {n['paper_single_turn']:.0%} of the "
             f"trials ({int(paper['single_turn_count'])}/{int(paper['n'])}, Wilson 95 % "
-            f"{paper['single_turn_low']:.2f}-{paper['single_turn_high']:.2f}); the best cell, "
-            f"self {n['best_self']:g} and cross {n['best_cross']:g}, "
-            f"{n['best_single_turn']:.0%}. Over the cells with self weights up to 1 (little or "
-            f"no memory: a tanh neuron with self weight below 1 has no hysteresis) the rate is "
-            f"{n['weak_self_single_turn']:.0%}, over those with self weights of 4 and more "
-            f"{n['strong_self_single_turn']:.0%}. Table: `{table_file('memory_sweep')}` (with "
-            "the Wilson intervals, escape and stuck rates); every trial is reproducible from "
-            "its seed with `robot.measure.corner_trial` and the cell's weights.",
+            f"{paper['single_turn_low']:.2f}-{paper['single_turn_high']:.2f}); no cell does "
+            f"better than {n['best_single_turn']:.0%} ({n['top_cells']:.0f} cells reach it"
+            + (
+                ", the paper's among them"
+                if n["paper_single_turn"] == n["best_single_turn"]
+                else ""
+            )
+            + "). "
+            f"With self weights up to 1 (little or no memory: "
+            f"no hysteresis) the rate is {n['weak_self_single_turn']:.0%}. Strong memory is "
+            f"no better: in {n['latching_cells']:.0f} cells the MRC *latches* (once H1 is on "
+            "it stays on with nothing in sight, `neuro.analysis.mrc_switch_levels`), the robot "
+            f"keeps turning and escapes in one turn in {n['latching_single_turn']:.0%} of the "
+            f"trials. One-turn escapes of 50 % and more lie on a narrow ridge of "
+            f"{n['ridge_cells']:.0f} cells ({n['ridge_latching']:.0f} of them latching) "
+            f"along the edge of the latching region ({n['ridge_at_latch_edge']:.0f} of them "
+            "border a latching cell with the next stronger cross inhibition): the most "
+            "memory that still lets go once the way is clear, so the stronger the self "
+            "weight, the weaker the cross inhibition must be. The paper's weights sit on it. The "
+            f"{n['top_cells']:.0f} best cells all let H1 go only when the IR sees almost "
+            f"nothing (I1 falling to {n['top_switch_off_max']:.2f} .. "
+            f"{n['top_switch_off_min']:.3f}, where -1 is nothing in range). "
+            f"Table: `{table_file('memory_sweep')}` (with the Wilson intervals, escape and "
+            "stuck rates and the switch levels); every trial is reproducible from its seed "
+            "with `robot.measure.corner_trial` and the cell's weights.",
         ]
     )

@@ -43,6 +43,7 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -740,6 +741,40 @@ def check_address(address: str, timeout: float = 5.0) -> None:
     except OSError as exc:
         reason = exc.strerror or str(exc) or type(exc).__name__
         raise SweepError(f"cannot reach a Ray cluster at {address}: {reason}") from None
+    _probe_ray(address)
+
+
+RAY_JOIN_TIMEOUT_S = 45.0
+"""How long a Ray cluster may take to accept the sweep's driver. ``ray.init`` itself retries
+for minutes when something that is not Ray answers at the address; the probe gives up here."""
+
+
+def _probe_ray(address: str) -> None:
+    """Join the cluster at ``address`` from a short-lived process, within
+    :data:`RAY_JOIN_TIMEOUT_S`: a wrong address fails here, in bounded time, with one line."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, ray\n"
+        "ray.init(address=sys.argv[1], include_dashboard=False, log_to_driver=False,"
+        " configure_logging=False)\n"
+        "ray.shutdown()\n"
+    )
+    try:
+        done = subprocess.run(
+            [sys.executable, "-c", code, address], capture_output=True, text=True,
+            timeout=RAY_JOIN_TIMEOUT_S,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        raise SweepError(
+            f"cannot join the Ray cluster at {address}: no Ray answered within "
+            f"{RAY_JOIN_TIMEOUT_S:g} s (is it the head's GCS port, 6379 by default?)"
+        ) from None
+    if done.returncode != 0:
+        lines = [ln for ln in done.stderr.strip().splitlines() if ln.strip()]
+        reason = lines[-1].strip()[:200] if lines else f"exit status {done.returncode}"
+        raise SweepError(f"cannot join the Ray cluster at {address}: {reason}")
 
 
 def _ray():
@@ -752,26 +787,55 @@ def _ray():
     return ray
 
 
-def _run_ray(grid, tasks, workers, address, on_rows, bar) -> None:
+@contextlib.contextmanager
+def _stderr_silenced():
+    """File descriptor 2 goes nowhere within the block: Ray's C++ client writes a warning a
+    second straight to it while it looks for a cluster, which would bury the one line a
+    failure gets."""
+    import sys
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _ray_connect(address: str | None, workers: int | None) -> bool:
+    """Join the cluster at ``address`` (or start a local one) unless Ray is running in this
+    process already; True if this call started it (the sweep shuts it down at the end)."""
     ray = _ray()
-    started = not ray.is_initialized()
-    if started:
-        kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                              "configure_logging": False}  # fmt: skip
-        if address:
-            kw["address"] = address
-        else:
-            kw["num_cpus"] = workers or batch.default_threads()
-        try:
+    if ray.is_initialized():
+        return False
+    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                          "configure_logging": False}  # fmt: skip
+    if address:
+        kw["address"] = address
+    else:
+        kw["num_cpus"] = workers or batch.default_threads()
+    try:
+        with _stderr_silenced():
             ray.init(**kw)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise SweepError(f"cannot join the Ray cluster at {address}: {exc}") from None
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        where = f"join the Ray cluster at {address}" if address else "start a local Ray"
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise SweepError(f"cannot {where}: {first}") from None
+    return True
+
+
+def _run_ray(grid, tasks, workers, on_rows, bar) -> None:
+    ray = _ray()
+    pending: dict[Any, _Task] = {}
     try:
         remote = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(run_task)
         mine = code_fingerprint()
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         queue = list(tasks)
-        pending: dict[Any, _Task] = {}
         while queue or pending:
             while queue and len(pending) < 2 * limit:
                 task = queue.pop(0)
@@ -795,8 +859,9 @@ def _run_ray(grid, tasks, workers, address, on_rows, bar) -> None:
             on_rows(task, rows)
             bar.update(len(task.trials))
     finally:
-        if started:
-            ray.shutdown()
+        for ref in pending:  # a failure stops the sweep: what is still queued is dropped
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
 
 
 # --------------------------------------------------------------------------- the sweep
@@ -894,6 +959,18 @@ def sweep(
     todo = [(c, i) for c in conditions for i in range(grid.trials) if (c.id, i) not in done]
     meta = {"format": FORMAT, "code": code_fingerprint(), "experiment": grid.experiment,
             "package": _version()}  # fmt: skip
+    ray_started = engine == "ray" and bool(todo) and _ray_connect(address, workers)
+    try:
+        return _sweep_todo(grid, conditions, params, columns, store, have, todo, meta,
+                           engine, workers, batch_size, progress)  # fmt: skip
+    finally:
+        if ray_started:
+            _ray().shutdown()
+
+
+def _sweep_todo(grid, conditions, params, columns, store, have, todo, meta, engine, workers,
+                batch_size, progress) -> pd.DataFrame:  # fmt: skip
+    """The part of :func:`sweep` that writes and runs (Ray joined already)."""
     if store is not None:
         store.out.mkdir(parents=True, exist_ok=True)
         (store.out / "sweep.json").write_text(
@@ -924,7 +1001,7 @@ def sweep(
             else:
                 share = math.ceil(len(todo) / (4 * (workers or batch.default_threads())))
                 size = batch_size or min(max(share, RAY_BATCH[0]), RAY_BATCH[1])
-                _run_ray(grid, _plan(grid, todo, size), workers, address, on_rows, bar)
+                _run_ray(grid, _plan(grid, todo, size), workers, on_rows, bar)
     elapsed = time.perf_counter() - started
     df = _table(grid, conditions, [have, *fresh], columns)
     if store is not None:

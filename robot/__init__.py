@@ -2,7 +2,8 @@
 
 ``robot.model`` builds the robot and its arenas as an ``MjSpec`` from named constants,
 ``robot.mapping`` joins the neural controller's signals to the actuators and sensors, and
-``robot.Simulation`` runs the loop.
+``robot.Simulation`` runs the loop. ``robot.render``, imported on its own, draws a saved run
+as a video (writing the file needs the ``render`` extra).
 """
 
 from robot.mapping import WHEEL_NEURON

@@ -127,6 +127,60 @@ class Simulation:
         self.trace = self._new_trace()
         self.reset()
 
+    @classmethod
+    def from_trace(cls, trace: tr.Trace, *, record: bool = True) -> Simulation:
+        """A simulation of the run ``trace`` recorded, built from its metadata (arena and its
+        config, wheels, mechanics, robot parameters, start, seed, controller), ready for
+        :meth:`restore`. The controller is the recorded network file when the metadata has it
+        (every network does), else a fresh one of the recorded kind (a Braitenberg baseline
+        gets the recorded gain; its bias is not in the metadata and starts at 0).
+
+        Raises:
+            ValueError: the trace has no metadata (a CSV), or names an arena, wheel model,
+                mechanics, robot parameter or controller this version does not have.
+        """
+        import neuro
+
+        meta = trace.meta
+        keys = ("arena", "wheels", "robot", "arena_config", "start", "start_pose", "seed")
+        missing = [k for k in keys if k not in meta]
+        if missing:
+            raise ValueError(
+                "the trace does not say what run it is (no "
+                f"{', '.join(missing)} in its metadata; a CSV keeps only the table)"
+            )
+        ctrl = meta.get("controller") or {}
+        try:
+            params = RobotParams(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in meta["robot"].items()}
+            )
+            arena_config = ArenaConfig(**meta["arena_config"])
+            if ctrl.get("network_toml"):
+                controller = neuro.files.loads(ctrl["network_toml"], "the trace's network")
+            elif ctrl.get("kind") == "braitenberg":
+                gains = [w for s, t, w in ctrl.get("synapses", ()) if (s, t) == ("I1", "M6")]
+                controller = neuro.Braitenberg(*gains[:1])
+            else:
+                controller = neuro.make_controller(ctrl.get("kind", "network"))
+            return cls(
+                arena=meta["arena"],
+                wheels=meta["wheels"],
+                controller=controller,
+                start=meta["start"],
+                pose=tuple(float(v) for v in meta["start_pose"]),
+                seed=int(meta["seed"]),
+                params=params,
+                arena_config=arena_config,
+                record=record,
+                mechanics=meta.get("mechanics", "lab"),
+            )
+        except ModelError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(
+                f"the trace's run cannot be rebuilt by this version ({' '.join(str(exc).split())})"
+            ) from None
+
     # ------------------------------------------------------------------ setup
     def _index_model(self) -> None:
         m = self.model

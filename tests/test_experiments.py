@@ -481,3 +481,23 @@ def test_all_writes_every_section(tmp_path):
     assert result.traces["fig4a"].attrs["trisphere"]["mechanics"] == "paper"
     for name in ("corner_trials", "corner_tuning", "avoidance_runs", "avoidance_tuning"):
         assert set(result.tables[name]["mechanics"]) == {"paper"}, name
+
+
+def test_memory_sweep_escapes_on_the_paper_s_weights_only():
+    """Four cells of the memory sweep, 6 corner trials each: the paper's MRC (self 5.4, cross
+    -3.55) escapes in one turn in 5 of 6; without self excitation, or with cross inhibition so
+    strong that H1 latches, never (measured 0 of 6 in each)."""
+    from experiments import memory
+
+    section = memory.run(
+        trials=6, jobs=2, progress=False, self_values=(0.0, memory.PAPER_SELF),
+        cross_values=(-8.0, memory.PAPER_CROSS),
+    )  # fmt: skip
+    cells = section.tables["memory_sweep"].set_index(["self_weight", "cross_weight"])
+    paper = cells.loc[(memory.PAPER_SELF, memory.PAPER_CROSS)]
+    assert paper["n"] == 6 and paper["single_turn_count"] >= 4
+    assert cells["single_turn_count"].sum() - paper["single_turn_count"] <= 1
+    assert cells["latches"].tolist() == [1.0, 0.0, 1.0, 0.0]  # cross -8 latches H1
+    assert paper["switch_off_I1"] < -0.9  # lets go only when almost nothing is seen
+    assert section.numbers["paper_single_turn"] == paper["single_turn_rate"]
+    assert isinstance(section.figures["memory_sweep"], Figure)

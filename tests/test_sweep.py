@@ -231,6 +231,42 @@ def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
         assert not out.exists(), extra
 
 
+def test_an_address_that_answers_but_is_no_ray_cluster_is_one_line_and_writes_nothing(
+    tmp_path, capsys, monkeypatch
+):
+    """Something listens at the address (it accepts and hangs up), so the TCP check passes,
+    and ``ray.init`` would retry for minutes: the join is probed from a separate process
+    that gives up after RAY_JOIN_TIMEOUT_S (5 s here), before anything is written."""
+    import socket
+    import threading
+
+    pytest.importorskip("ray")
+    monkeypatch.setattr(sw, "RAY_JOIN_TIMEOUT_S", 5.0)
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+
+    def hang_up() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            conn.close()
+
+    threading.Thread(target=hang_up, daemon=True).start()
+    out = tmp_path / "never"
+    try:
+        with pytest.raises(SystemExit) as exc:
+            main(["sweep", "corner", "--engine", "ray", "--address", f"127.0.0.1:{port}",
+                  "--out", str(out), "--quiet"])  # fmt: skip
+    finally:
+        server.close()
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no Ray answered within 5 s" in err, err
+    assert not out.exists()
+
+
 def test_cli_runs_a_sweep(tmp_path, capsys):
     out = tmp_path / "cli"
     argv = ["sweep", "corner", "--out", str(out), "--weight", "H1>H1=3,5.4", "--trials", "1",

@@ -92,7 +92,7 @@ def test_page_connects_and_renders_the_robot(lab_page) -> None:
 def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     lab, page = lab_page
     assert wait_text(page, lambda: status_mode(page) == "wheeled")
-    slider = page.get_by_role("slider").nth(3)  # I1, I2, I3, then I4 dormant
+    slider = page.locator(f"[id='{lab.gui.inputs['I4']._impl.uuid}']").get_by_role("slider")
     slider.focus()
     page.keyboard.press("End")
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0), page.locator(

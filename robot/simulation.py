@@ -133,7 +133,7 @@ class Simulation:
         config, wheels, mechanics, robot parameters, start, seed, controller), ready for
         :meth:`restore`. The controller is the recorded network file when the metadata has it
         (every network does), else a fresh one of the recorded kind (a Braitenberg baseline
-        gets the recorded gain; its bias is not in the metadata and starts at 0).
+        with its recorded gain and bias).
 
         Raises:
             ValueError: the trace has no metadata (a CSV), or names an arena, wheel model,
@@ -158,8 +158,7 @@ class Simulation:
             if ctrl.get("network_toml"):
                 controller = neuro.files.loads(ctrl["network_toml"], "the trace's network")
             elif ctrl.get("kind") == "braitenberg":
-                gains = [w for s, t, w in ctrl.get("synapses", ()) if (s, t) == ("I1", "M6")]
-                controller = neuro.Braitenberg(*gains[:1])
+                controller = neuro.Braitenberg(**ctrl.get("options", {}))
             else:
                 controller = neuro.make_controller(ctrl.get("kind", "network"))
             return cls(
@@ -552,6 +551,12 @@ class Simulation:
                 "neurons": list(getattr(ctrl, "neurons", ())),
                 "synapses": [[s, t, float(w)] for s, t, w in getattr(ctrl, "connections", ())],
                 "biases": biases,
+                # A baseline's own parameters (neuro.Braitenberg: gain and bias).
+                "options": (
+                    {"gain": float(ctrl.gain), "bias": float(ctrl.bias)}
+                    if isinstance(ctrl, neuro.Braitenberg)
+                    else {}
+                ),
                 # The whole network as a file neuro.load reads (neuro.Controller only).
                 "network_toml": (
                     neuro.files.dumps(ctrl) if isinstance(ctrl, neuro.Controller) else None

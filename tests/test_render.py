@@ -170,11 +170,12 @@ def test_simulation_from_trace_goes_on_as_the_recorded_run(trace):
 
 
 def test_simulation_from_trace_rebuilds_a_braitenberg_run(tmp_path):
-    sim = robot.Simulation(arena="corner", controller=neuro.Braitenberg(gain=2.5))
+    sim = robot.Simulation(arena="corner", controller=neuro.Braitenberg(gain=2.5, bias=0.5))
     sim.ir_drives_inputs = True
     sim.run(0.4)
     back = robot.Simulation.from_trace(sim.trace)
-    assert back.controller.kind == "braitenberg" and back.controller.gain == 2.5
+    assert back.controller.kind == "braitenberg"
+    assert (back.controller.gain, back.controller.bias) == (2.5, 0.5)
     back.restore(sim.trace, 4)
     assert back.pose == pytest.approx(tuple(sim.trace.values("x_m", "y_m", "yaw_rad")[4]))
 

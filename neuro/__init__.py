@@ -14,6 +14,7 @@ from neuro.controller import (
 )
 from neuro.files import load, save
 from neuro.network import Network, Neuron, Synapse
+from neuro.protocol import ControllerLike
 from neuro.teaching import TEACHING
 from neuro.weights import INPUTS, MOTORS
 
@@ -25,6 +26,7 @@ __all__ = [
     "MOTORS",
     "Braitenberg",
     "Controller",
+    "ControllerLike",
     "Network",
     "Neuron",
     "Synapse",

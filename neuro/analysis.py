@@ -5,7 +5,12 @@ Used by the tests and the headless experiments, so the numbers they report come 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from neuro.controller import Controller
 
 
 def rising_crossings(signal: np.ndarray, rate_hz: float) -> np.ndarray:
@@ -14,7 +19,8 @@ def rising_crossings(signal: np.ndarray, rate_hz: float) -> np.ndarray:
     x = x - x.mean()
     idx = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
     frac = -x[idx] / (x[idx + 1] - x[idx])
-    return (idx + frac) / rate_hz
+    times: np.ndarray = (idx + frac) / rate_hz
+    return times
 
 
 def frequency(signal: np.ndarray, rate_hz: float) -> float:
@@ -47,7 +53,9 @@ def amplitude(signal: np.ndarray) -> float:
     return float((x.max() - x.min()) / 2) if len(x) else 0.0
 
 
-def switch_levels(levels: np.ndarray, response: np.ndarray, threshold: float = 0.0):
+def switch_levels(
+    levels: np.ndarray, response: np.ndarray, threshold: float = 0.0
+) -> tuple[float, float]:
     """Input levels at which ``response`` first crosses ``threshold`` upwards and downwards.
 
     ``levels`` and ``response`` are a slow sweep up and back down; returns ``(on, off)``, NaN
@@ -63,7 +71,9 @@ def switch_levels(levels: np.ndarray, response: np.ndarray, threshold: float = 0
     return on, off
 
 
-def mrc_switch_levels(ctrl, resolution: int = 2001, updates: int = 2000) -> tuple[float, float]:
+def mrc_switch_levels(
+    ctrl: Controller, resolution: int = 2001, updates: int = 2000
+) -> tuple[float, float]:
     """The left IR input I1 at which the MRC's H1 turns on (I1 rising from -1) and off (I1
     falling from +1), with I2 = -1, computed from ``ctrl``'s current MRC weights and biases:
     the two MRC neurons alone are run to their steady state at every level from H1 off and

@@ -12,6 +12,7 @@ import dataclasses
 import difflib
 import math
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,8 @@ def _check_inputs(inputs: Sequence[float] | np.ndarray) -> np.ndarray:
     if not finite.all():
         i = int(np.flatnonzero(~finite)[0])
         raise ValueError(f"input {weights_table.INPUTS[i]} must be a finite number, got {x[i]}")
-    return np.minimum(np.maximum(x, _LOW), _HIGH)
+    clamped: np.ndarray = np.minimum(np.maximum(x, _LOW), _HIGH)
+    return clamped
 
 
 KINDS = {
@@ -67,7 +69,7 @@ the paper's network; the same network without the MRC's recurrent synapses (its 
 ``Controller(mrc_memory=False)``); and the memoryless Braitenberg baseline."""
 
 
-def make_controller(kind: str = "network", **options) -> Controller | Braitenberg:
+def make_controller(kind: str = "network", **options: Any) -> Controller | Braitenberg:
     """A fresh controller of ``kind`` (a key of :data:`KINDS`). ``options`` go to
     :class:`Controller` (``without``, ``optional_synapses``) or :class:`Braitenberg` (``gain``,
     ``bias``)."""
@@ -413,7 +415,8 @@ class Controller:
                 the message); the state is left as it was.
         """
         out = self.network.step(_check_inputs(inputs))
-        return out[self._motor_index].copy()
+        motors: np.ndarray = out[self._motor_index].copy()
+        return motors
 
 
 class Braitenberg:

@@ -15,16 +15,16 @@ import math
 import os
 import re
 import tomllib
-from typing import Any
+from typing import Any, TypeVar
 
 from neuro import weights as table
 from neuro.controller import Controller
-from neuro.network import Neuron, Synapse
+from neuro.network import Neuron, Origin, Synapse, Transfer
 
 FORMAT = 1
 """Version of the file format; :func:`load` refuses newer files."""
-TAGS = ("S", "R", "user")
-TRANSFERS = ("tanh", "linear")
+TAGS: tuple[Origin, ...] = ("S", "R", "user")
+TRANSFERS: tuple[Transfer, ...] = ("tanh", "linear")
 
 
 def _q(text: str) -> str:
@@ -201,10 +201,14 @@ def _number(value: Any, what: str, line: int, at: _Lines) -> float:
     return float(value)
 
 
-def _choice(value: Any, what: str, choices: tuple[str, ...], line: int, at: _Lines) -> str:
+_C = TypeVar("_C", bound=str)
+
+
+def _choice(value: Any, what: str, choices: tuple[_C, ...], line: int, at: _Lines) -> _C:
     if value not in choices:
         raise at.error(line, f"{what} must be one of {', '.join(choices)}, got {value!r:.40}")
-    return value
+    chosen: _C = value
+    return chosen
 
 
 def _neuron(name: str, spec: Any, at: _Lines) -> Neuron:

@@ -4,6 +4,7 @@ does. Apply one with ``Controller(**TEACHING[name])`` or ``ctrl.edit(**TEACHING[
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from neuro import weights as table
 
@@ -21,7 +22,7 @@ def cpg_weights(angle_scale: float = 1.0, gain_scale: float = 1.0) -> dict[Key, 
     return {("H11", "H11"): c, ("H12", "H12"): c, ("H12", "H11"): s, ("H11", "H12"): -s}
 
 
-TEACHING: dict[str, dict[str, dict]] = {
+TEACHING: dict[str, dict[str, dict[Any, Any]]] = {
     "MRC without self-connections": {"weights": {("H1", "H1"): 0.0, ("H2", "H2"): 0.0}},
     "MRC with weak cross inhibition": {"weights": {("H2", "H1"): -1.0, ("H1", "H2"): -1.0}},
     "MRC with strong self-connections": {"weights": {("H1", "H1"): 8.0, ("H2", "H2"): 8.0}},

@@ -45,7 +45,7 @@ M7     motor   body hinge (+1 closed sphere, -1 open)
 
 from __future__ import annotations
 
-from neuro.network import Neuron, Synapse
+from neuro.network import Neuron, Origin, Synapse, Transfer
 
 INPUTS = ("I1", "I2", "I3", "I4", "I5")
 MOTORS = ("M1", "M2", "M3", "M4", "M5", "M6", "M7")
@@ -86,11 +86,18 @@ HINGE_GAIN = 4.0  # R: I4 -> M7
 HINGE_BIAS = -2.0  # R: M7 = tanh(4*I4 - 2): +0.96 closed, -0.96 open
 
 
-def _n(name: str, module: str, role: str, transfer="tanh", bias=0.0, origin="S") -> Neuron:
+def _n(
+    name: str,
+    module: str,
+    role: str,
+    transfer: Transfer = "tanh",
+    bias: float = 0.0,
+    origin: Origin = "S",
+) -> Neuron:
     return Neuron(name, module, role, transfer, bias, origin)
 
 
-def _s(source: str, target: str, weight: float, origin: str, note: str = "") -> Synapse:
+def _s(source: str, target: str, weight: float, origin: Origin, note: str = "") -> Synapse:
     return Synapse(source, target, weight, origin, note)
 
 
@@ -203,7 +210,9 @@ MOTOR_NEURONS = (
 )
 
 
-def _push_pull(signal: str, gain: float, gate: str, pair: tuple[str, str], motor: str):
+def _push_pull(
+    signal: str, gain: float, gate: str, pair: tuple[str, str], motor: str
+) -> tuple[Synapse, ...]:
     """``motor <- tanh(gain*x + 8*G) + tanh(gain*x - 8*G)``: about 2*tanh(gain*x) when the gate
     is 0, about 0 when it is 1 (both halves saturate in opposite directions)."""
     plus, minus = pair

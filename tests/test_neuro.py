@@ -372,3 +372,13 @@ def test_clamping_leaves_the_callers_inputs_alone():
     inputs = np.array([5.0, -5.0, 2.0, -1.0, 3.0])
     neuro.Controller().step(inputs)
     np.testing.assert_array_equal(inputs, [5.0, -5.0, 2.0, -1.0, 3.0])
+
+
+@pytest.mark.parametrize("kind", list(neuro.KINDS))
+def test_every_controller_kind_satisfies_the_controller_protocol(kind):
+    ctrl = neuro.make_controller(kind)
+    assert isinstance(ctrl, neuro.ControllerLike)
+    assert ctrl.kind == kind and ctrl.neurons[:5] == neuro.INPUTS
+    assert len(ctrl.output) == len(ctrl.neurons) and set(ctrl.activity) == set(ctrl.neurons)
+    assert np.asarray(ctrl.step([-1, -1, 0, 0, 0])).shape == (7,)
+    assert not isinstance(object(), neuro.ControllerLike)

@@ -47,6 +47,7 @@ from app.requests import (
     sanitize,
 )
 from app.scene import ScenePublisher
+from app.switches import SWITCHED, InputSwitches
 from app.timeline import Timeline
 from app.timeline_gui import TimelineControls
 from app.worker import Worker
@@ -294,8 +295,10 @@ class LabGui:
                         float(snap.inputs[i]),
                         marks=marks,
                         hint=hint,
-                        disabled=snap.autonomous and name in ("I1", "I2"),
+                        disabled=(snap.autonomous and name in ("I1", "I2")) or name in SWITCHED,
+                        visible=name not in SWITCHED,  # the switches below, unless analog
                     )
+                self.switches = InputSwitches(self, snap.inputs)
             with gui.add_folder("Simulation"):
                 self.play = gui.add_button(
                     "Pause" if snap.running else "Play",
@@ -734,11 +737,12 @@ class LabGui:
             for i, name in enumerate(INPUT_NAMES):
                 slider = self.inputs[name]
                 driven = snap.autonomous and name in ("I1", "I2")
-                slider.disabled = driven
+                slider.disabled = driven or not self.switches.slider_enabled(name)
                 if driven or snap.preset is not None:
                     lo, hi = INPUT_CONTROLS[name][1]
                     slider.value = round(float(np.clip(snap.inputs[i], lo, hi)), 2)
                     self._accepted[slider._impl.uuid] = slider.value
+            self.switches.publish(snap.inputs)
             self.autonomous.value = snap.autonomous
             self.arena.value = snap.settings.arena
             self.wheels.value = snap.settings.wheels

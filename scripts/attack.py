@@ -37,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 import websockets.exceptions  # noqa: E402
 
+from app.switches import ANALOG_LABEL, SWITCHES  # noqa: E402
 from app.wsclient import (  # noqa: E402
     CAMERA,
     ServedLab,
@@ -46,6 +47,8 @@ from app.wsclient import (  # noqa: E402
     rss_mb,
     wait_for,
 )
+
+I3_SWITCH, I5_SWITCH = SWITCHES["I3"][0], SWITCHES["I5"][0]
 
 CONTROL_DT = 0.04  # s per control period (neuro.CONTROL_HZ = 25)
 CLOCK = re.compile(r'data-periods="(\d+)" data-clock="([0-9.]+)" data-late="(-?[0-9.]+)"')
@@ -149,6 +152,7 @@ def latest_status(client: ViserClient) -> str:
 
 def in_sync(user: ViserClient, watcher: ViserClient, value: float) -> bool:
     """A fresh I5 from the user reaches the watcher's slider and the lab (status line)."""
+    user.set_value(user.find_gui(ANALOG_LABEL), True)  # I5 as a 0..1 slider
     i5 = user.find_gui("I5 step direction")
     user.set_value(i5, value)
 
@@ -230,17 +234,17 @@ def probe_no_token(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[
 def probe_state_injection(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[str, bool]:
     attacker = ViserClient(t.url, keep=False)
     try:
-        for label in ("I3 wheels/legs", "I5 step direction", "Speed"):
+        for label in (I3_SWITCH, I5_SWITCH, "Speed"):
             uuid = attacker.find_gui(label)
             for key in ("update_cb", "sync_cb", "removed", "gui_api"):
                 attacker.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {key: None}})
         time.sleep(1.0)
     finally:
         attacker.close()
-    i3 = user.find_gui("I3 wheels/legs")
-    user.set_value(i3, 1.0)
+    i3 = user.find_gui(I3_SWITCH)
+    user.set_value(i3, True)
     legs = wait_for(lambda: mode(watcher) == "legged", 5.0)
-    user.set_value(i3, 0.0)
+    user.set_value(i3, False)
     wheels = wait_for(lambda: mode(watcher) == "wheeled", 5.0)
     return (
         f"12 updates of update_cb/sync_cb/removed/gui_api; I3 still drives: {legs and wheels}",
@@ -249,9 +253,9 @@ def probe_state_injection(t: Target, user: ViserClient, watcher: ViserClient) ->
 
 
 def probe_before_handshake(t: Target, user: ViserClient, watcher: ViserClient) -> tuple[str, bool]:
-    i3, i1 = user.find_gui("I3 wheels/legs"), user.find_gui("I1 left IR")
+    i3, i1 = user.find_gui(I3_SWITCH), user.find_gui("I1 left IR")
     with SilentClient(t.url, handshake=False) as sneaky:
-        sneaky.send({"type": "GuiUpdateMessage", "uuid": i3, "updates": {"value": 1.0}})
+        sneaky.send({"type": "GuiUpdateMessage", "uuid": i3, "updates": {"value": True}})
         sneaky.send({"type": "GuiUpdateMessage", "uuid": i1, "updates": {"value": "nan"}})
         time.sleep(1.5)
     unchanged = mode(watcher) == "wheeled" and "I1=-1.00" in latest_status(watcher)

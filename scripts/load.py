@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 import websockets.exceptions  # noqa: E402
 
+from app.switches import ANALOG_LABEL  # noqa: E402
 from app.wsclient import ServedLab, ViserClient, wait_for  # noqa: E402
 
 SPAMMERS = 5
@@ -112,6 +113,7 @@ def run_round(
 
     # In sync: a fresh I5 value from one client reaches every other client and the lab.
     target = round(0.1 + 0.8 * ((seed * 0.37) % 1.0), 2)
+    spammers[0].set_value(spammers[0].find_gui(ANALOG_LABEL), True)  # I5 as a 0..1 slider
     i5 = spammers[0].find_gui("I5 step direction")
     spammers[0].set_value(i5, target)
 

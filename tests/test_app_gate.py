@@ -23,7 +23,10 @@ from test_app_fixtures import make_lab
 from viser import _messages
 
 from app import Lab, gate
+from app.switches import SWITCHES
 from app.wsclient import CAMERA, SilentClient, ViserClient, wait_for
+
+I3_SWITCH, I5_SWITCH = SWITCHES["I3"][0], SWITCHES["I5"][0]
 
 
 def get(lab: Lab, path: str, headers: dict[str, str] | None = None) -> http.client.HTTPResponse:
@@ -49,10 +52,10 @@ def refused_status(connect) -> int:
 
 def mode_follows_i3(lab: Lab, client: ViserClient) -> bool:
     """I3 still drives the lab through this client: legs, then wheels again."""
-    i3 = client.find_gui("I3 wheels/legs")
-    client.set_value(i3, 1.0)
+    i3 = client.find_gui(I3_SWITCH)
+    client.set_value(i3, True)
     legs = wait_for(lambda: lab.loop.latest.mode == "legged")
-    client.set_value(i3, 0.0)
+    client.set_value(i3, False)
     return legs and wait_for(lambda: lab.loop.latest.mode == "wheeled")
 
 
@@ -90,7 +93,7 @@ def test_websocket_needs_the_token_in_the_url_or_the_cookie(lab: Lab) -> None:
         assert mode_follows_i3(lab, client)
     cookie = {"Cookie": f"trisphere-token-{lab.port}={lab.token}"}
     with ViserClient(lab.address, headers=cookie) as client:
-        assert client.find_gui("I3 wheels/legs")
+        assert client.find_gui(I3_SWITCH)
 
 
 def test_cross_site_websocket_is_refused_even_with_the_token(lab: Lab) -> None:
@@ -155,16 +158,16 @@ def test_updates_of_anything_but_the_value_are_dropped(lab: Lab, key: str) -> No
     """viser 1.1.1 writes any key of an update onto the control's state: one message used to
     disconnect I3 from the lab for every tab, break I5 or kill Speed."""
     with ViserClient(lab.url) as attacker, ViserClient(lab.url) as user:
-        for label in ("I3 wheels/legs", "I5 step direction", "Speed"):
+        for label, value in ((I3_SWITCH, True), (I5_SWITCH, True), ("Speed", 1.0)):
             uuid = attacker.find_gui(label)
             attacker.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {key: None}})
             attacker.send(
-                {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": 1.0, key: 1}}
+                {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value, key: 1}}
             )
         time.sleep(0.5)
         assert mode_follows_i3(lab, user)
-        i5, speed = user.find_gui("I5 step direction"), user.find_gui("Speed")
-        user.set_value(i5, 1.0)
+        i5, speed = user.find_gui(I5_SWITCH), user.find_gui("Speed")
+        user.set_value(i5, True)
         user.set_value(speed, 2.0)
         assert wait_for(lambda: lab.loop.latest.inputs[4] == 1.0 and lab.loop.latest.speed == 2.0)
         assert lab.gate.counts["GUI update of other properties than value"] == 6
@@ -172,12 +175,12 @@ def test_updates_of_anything_but_the_value_are_dropped(lab: Lab, key: str) -> No
 
 def test_updates_before_the_handshake_are_dropped(lab: Lab) -> None:
     with ViserClient(lab.url) as user:
-        i3 = user.find_gui("I3 wheels/legs")
+        i3 = user.find_gui(I3_SWITCH)
         i1 = user.find_gui("I1 left IR")
         user.clear()
         sneaky = ViserClient(lab.url, handshake=False)
         try:
-            sneaky.set_value(i3, 1.0)
+            sneaky.set_value(i3, True)
             sneaky.set_value(i1, "nan")
             time.sleep(1.0)
             assert lab.loop.latest.mode == "wheeled" and lab.loop.latest.inputs[0] == -1.0

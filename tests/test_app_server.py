@@ -244,17 +244,18 @@ def test_stop_leaves_no_threads_and_frees_the_port() -> None:
 def test_websocket_gui_change_drives_the_robot_and_syncs_other_tabs(lab: Lab) -> None:
     first, second = ViserClient(lab.url), ViserClient(lab.url)
     try:
-        uuid = first.find_gui("I3 wheels/legs")
-        assert second.find_gui("I3 wheels/legs") == uuid
+        label = lab.gui.switches.boxes["I3"].label
+        uuid = first.find_gui(label)
+        assert second.find_gui(label) == uuid
         time.sleep(0.3)
-        first.set_value(uuid, 1.0)
+        first.set_value(uuid, True)
         assert wait_for(lambda: lab.loop.latest.mode == "legged")
-        assert wait_for(lambda: {"value": 1.0} in second.updates_for(uuid))
+        assert wait_for(lambda: {"value": True} in second.updates_for(uuid))
         # A tab that goes away disturbs nothing.
         first.close()
         time.sleep(0.5)
         assert lab.loop.alive and lab.loop.latest.mode == "legged"
-        second.set_value(uuid, 0.0)
+        second.set_value(uuid, False)
         assert wait_for(lambda: lab.loop.latest.mode == "wheeled")
     finally:
         second.close()
@@ -368,8 +369,8 @@ def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None
     # The lab still answers a new page.
     late = ViserClient(lab.url)
     try:
-        uuid = late.find_gui("I3 wheels/legs")
-        late.set_value(uuid, 1.0)
+        uuid = late.find_gui(lab.gui.switches.boxes["I3"].label)
+        late.set_value(uuid, True)
         assert wait_for(lambda: lab.loop.latest.mode == "legged")
     finally:
         late.close()

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from app import Lab
+from app.switches import ANALOG_LABEL
 
 pytestmark = pytest.mark.browser
 
@@ -92,15 +93,22 @@ def test_page_connects_and_renders_the_robot(lab_page) -> None:
 def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     lab, page = lab_page
     assert wait_text(page, lambda: status_mode(page) == "wheeled")
-    slider = page.locator(f"[id='{lab.gui.inputs['I4']._impl.uuid}']").get_by_role("slider")
-    slider.focus()
-    page.keyboard.press("End")
+    switch = page.locator(f"[id='{lab.gui.switches.boxes['I4']._impl.uuid}']")
+    switch.click()
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0), page.locator(
         "#lab-status"
     ).inner_text()
     assert lab.loop.latest.inputs[3] == 1.0
-    page.keyboard.press("Home")
+    switch.click()
     assert wait_text(page, lambda: status_mode(page) != "dormant", 10.0)
+    assert lab.loop.latest.inputs[3] == 0.0
+    # Analog inputs: I4 as a 0..1 slider again.
+    page.get_by_label(ANALOG_LABEL).click()
+    slider = page.locator(f"[id='{lab.gui.inputs['I4']._impl.uuid}']").get_by_role("slider")
+    slider.focus()
+    page.keyboard.press("End")
+    assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0)
+    assert lab.loop.latest.inputs[3] == 1.0
 
 
 @pytest.mark.xfail(
@@ -226,7 +234,7 @@ const camera = pack({
   near: 0.01, far: 100, image_height: 600n, image_width: 800n, look_at: [0, 0, 0.05],
   up_direction: [0, 0, 1],
 });
-const sleep = pack({type: "GuiUpdateMessage", uuid: I4_UUID, updates: {value: 1.0}});
+const sleep = pack({type: "GuiUpdateMessage", uuid: I4_UUID, updates: {value: true}});
 function attempt(name, url) {
   let ws;
   try { ws = new WebSocket(url, ["viser-v1.1.1"]); }
@@ -276,7 +284,8 @@ def lab() -> Iterator[Lab]:
 
 
 def attack_script(lab: Lab) -> str:
-    return ATTACK_JS.replace("I4_UUID", json.dumps(lab.gui.inputs["I4"]._impl.uuid))
+    # The I4 switch: the control a page may use (the I4 slider is disabled unless analog).
+    return ATTACK_JS.replace("I4_UUID", json.dumps(lab.gui.switches.boxes["I4"]._impl.uuid))
 
 
 def test_a_page_from_another_origin_cannot_open_the_websocket_or_frame_the_lab(
@@ -316,7 +325,7 @@ def test_a_page_from_another_origin_cannot_open_the_websocket_or_frame_the_lab(
     assert lab.gate.counts.get("refused origin", 0) >= 2
     assert not lab.server.get_clients()
     assert lab.loop.latest.inputs == before
-    assert lab.gui.inputs["I4"].value == 0.0
+    assert lab.gui.inputs["I4"].value == 0.0 and lab.gui.switches.boxes["I4"].value is False
 
 
 def test_dns_rebinding_in_a_real_browser_is_refused(browser, lab: Lab) -> None:

@@ -1,0 +1,148 @@
+"""Switches for the paper's three binary inputs, I3 (wheels | legs), I4 (transformed | dormant)
+and I5 (step right | step left), and the "analog inputs" option that shows the 0..1 sliders
+of :attr:`app.gui.LabGui.inputs` instead, for intermediate values.
+
+A switch is a checkbox whose label names what "on" means and whose hint names "off". Its
+callback runs on viser's thread pool and queues a validated ``SetInput`` of 0 or 1, like every
+other control; :meth:`InputSwitches.publish`, on the panel thread, shows the values the loop
+set by itself (a preset, the Python API, a hotkey). The sliders stay the inputs' controls for
+the Python API (``lab.gui.inputs["I3"].value = 1.0``): with the analog option off they are
+hidden and disabled, so a page cannot move them, and the switches are the ones it can use.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import viser
+
+from app.requests import INPUT_NAMES
+
+SWITCHED = ("I3", "I4", "I5")
+# input -> (label: what "on" means, hint). On is 1, off is 0, as in the paper.
+SWITCHES: dict[str, tuple[str, str]] = {
+    "I3": (
+        "I3 legs (off: wheels)",
+        "Paper's input I3. On (1): walk with the legs, the oscillator steps the front legs "
+        "sideways. Off (0): drive on the omnidirectional wheels. Hotkey 3.",
+    ),
+    "I4": (
+        "I4 dormant (off: open)",
+        "Paper's input I4. On (1): dormant, the legs retract and the two shells close into a "
+        "sphere. Off (0): transformed, shells open and legs out, ready to move. Hotkey 4.",
+    ),
+    "I5": (
+        "I5 step left (off: right)",
+        "Paper's input I5, used in legged mode. On (1): sidestep to the left. Off (0): "
+        "sidestep to the right (the phase switching network swaps which leg leads). Hotkey 5.",
+    ),
+}
+ANALOG_LABEL = "Analog inputs (0..1 sliders)"
+
+
+class InputSwitches:
+    """The I3/I4/I5 switches and the analog option, built in the current GUI container.
+
+    Args:
+        gui: the :class:`app.gui.LabGui` (its ``inputs`` sliders, ``submit``, ``show``).
+        inputs: I1..I5 as the loop has them now.
+    """
+
+    def __init__(self, gui: Any, inputs: tuple[float, ...]) -> None:
+        self.gui = gui
+        api = gui.server.gui
+        self._lock = threading.Lock()  # a hotkey's read-modify-write of one switch
+        self._loop_values = {n: float(inputs[INPUT_NAMES.index(n)]) for n in SWITCHED}
+        self.boxes: dict[str, viser.GuiCheckboxHandle] = {}
+        for name in SWITCHED:
+            label, hint = SWITCHES[name]
+            self.boxes[name] = api.add_checkbox(label, self._loop_values[name] >= 0.5, hint=hint)
+        self.analog = api.add_checkbox(
+            ANALOG_LABEL,
+            False,
+            hint="Show I3, I4 and I5 as sliders from 0 to 1 instead of switches, for values "
+            "in between (the network's neurons are continuous).",
+        )
+        for name, box in self.boxes.items():
+            gui.spec(box, "bool")
+            box.on_update(lambda event, n=name: self._switched(n, event))
+        gui.spec(self.analog, "bool")
+        self.analog.on_update(self._analog_changed)
+
+    # -- callbacks (viser's thread pool) ---------------------------------------------------
+
+    def _switched(self, name: str, event: Any) -> None:
+        if self.gui.mirroring:
+            return
+        box = self.boxes[name]
+        self.set(name, 1.0 if box.value else 0.0, client=getattr(event, "client", None))
+
+    def set(self, name: str, value: float, client: viser.ClientHandle | None = None) -> bool:
+        """Queue ``value`` for input ``name`` and show it on its switch and slider; False if
+        refused (the switch is put back)."""
+        gui = self.gui
+        request = gui.submit(name, value, client=client)
+        box, slider = self.boxes[name], gui.inputs[name]
+        if request is None:
+            gui.show(box, slider.value >= 0.5)
+            return False
+        gui.show(box, request.value >= 0.5)
+        gui.show(slider, request.value)
+        gui._accepted[slider._impl.uuid] = request.value
+        return True
+
+    def toggle(self, name: str, client: viser.ClientHandle | None = None) -> bool:
+        """Flip input ``name`` between 0 and 1 (a value in between counts as its nearer end)."""
+        with self._lock:
+            current = float(self.gui.inputs[name].value)
+            return self.set(name, 0.0 if current >= 0.5 else 1.0, client=client)
+
+    def _analog_changed(self, event: Any) -> None:
+        if self.gui.mirroring:
+            return
+        self.show_analog(bool(self.analog.value))
+
+    def show_analog(self, analog: bool) -> None:
+        """Sliders (analog) or switches for I3..I5; the hidden ones take nothing from a page."""
+        gui = self.gui
+        live = gui.loop.latest.inputs
+        with gui.mirrored():
+            for name in SWITCHED:
+                value = float(live[INPUT_NAMES.index(name)])
+                slider, box = gui.inputs[name], self.boxes[name]
+                if analog:
+                    slider.value = round(value, 2)
+                    gui._accepted[slider._impl.uuid] = slider.value
+                else:
+                    box.value = value >= 0.5
+                slider.visible, slider.disabled = analog, not analog
+                box.visible, box.disabled = not analog, analog
+
+    def slider_enabled(self, name: str) -> bool:
+        """Whether a page may move input ``name``'s slider (I1/I2 always, I3..I5 in analog
+        mode)."""
+        return name not in SWITCHED or bool(self.analog.value)
+
+    # -- publishing (panel thread) ---------------------------------------------------------
+
+    def publish(self, inputs: tuple[float, ...]) -> None:
+        """Show an input the loop changed by itself on its switch (and on its hidden slider).
+
+        A switch is written only when the loop's value changed since the last call: a page
+        that flips a switch twice in a row must not see the first flip put back before the
+        loop has applied the second.
+        """
+        gui = self.gui
+        analog = bool(self.analog.value)
+        with gui.mirrored():
+            for name in SWITCHED:
+                value = float(inputs[INPUT_NAMES.index(name)])
+                if value == self._loop_values[name]:
+                    continue
+                self._loop_values[name] = value
+                self.boxes[name].value = value >= 0.5
+                if not analog:
+                    slider = gui.inputs[name]
+                    slider.value = round(value, 2)
+                    gui._accepted[slider._impl.uuid] = slider.value

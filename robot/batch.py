@@ -295,8 +295,9 @@ class BatchController:
 
     def __init__(self, controllers: Sequence[Any]) -> None:
         self.n = len(controllers)
-        buckets: dict[Any, list[int]] = {}
+        buckets: dict[tuple[Any, ...], list[int]] = {}
         for i, c in enumerate(controllers):
+            key: tuple[Any, ...]
             if isinstance(c, neuro.Controller):
                 net = c.network
                 key = ("network", net.names, tuple(n.transfer for n in net.neurons))
@@ -512,7 +513,7 @@ class Batch:
         seen = np.minimum(np.maximum(inputs[:, :2], _INPUT_LOW[:2]), _INPUT_HIGH[:2])
         self._pending = (ir, prox, motors, seen)
 
-    def launch(self) -> list[Future]:
+    def launch(self) -> list[Future[None]]:
         """Start the physics of the prepared period: ``mj_step`` every trial in
         :attr:`threads` threads that take the next trial when they are free (with one
         thread, or one trial, here and now). Returns what :meth:`complete` waits for."""
@@ -532,7 +533,7 @@ class Batch:
         pool = _pool(self.threads)
         return [pool.submit(work) for _ in range(min(self.threads, n))]
 
-    def complete(self, futures: Iterable[Future]) -> None:
+    def complete(self, futures: Iterable[Future[None]]) -> None:
         """Wait for the physics :meth:`launch` started and finish the period: divergence,
         accelerometer filter, tilt, rest timer, recorded columns."""
         for f in futures:
@@ -651,7 +652,7 @@ class Batch:
     @property
     def physics_steps(self) -> int:
         """``mj_step`` substeps one :meth:`step` costs now (trials x substeps)."""
-        return self.n * self.substeps
+        return int(self.n * self.substeps)
 
 
 _PER_TRIAL = (
@@ -713,6 +714,7 @@ class CornerSpec:
 
     def controller(self) -> Any:
         """A fresh controller of this trial."""
+        ctrl: neuro.Controller | neuro.Braitenberg
         if self.network is not None:
             ctrl = neuro.files.loads(self.network)
         else:
@@ -802,17 +804,17 @@ def run_corner_batches(
     """As :func:`corner_trials`, but a diverged trial does not stop the others: each result
     is ``(spec, trial, error)``, with ``error`` the divergence message (and the trial's
     measures taken up to it) or ``None``."""
-    specs = [corner_spec(s) for s in specs]
+    todo = [corner_spec(s) for s in specs]
     groups: dict[tuple[ModelKey, int], list[int]] = {}
-    for i, s in enumerate(specs):
+    for i, s in enumerate(todo):
         groups.setdefault((s.model_key, s.steps), []).append(i)
-    out: list[Any] = [None] * len(specs)
+    out: list[Any] = [None] * len(todo)
     for (_, steps), members in groups.items():
         size = min(batch_limit(steps), batch_size or MAX_BATCH)
         for lo in range(0, len(members), size):
             chunk = members[lo : lo + size]
             done = run_corner_batch(
-                [specs[i] for i in chunk], threads, keep_columns, on_done=on_done
+                [todo[i] for i in chunk], threads, keep_columns, on_done=on_done
             )
             for i, result in zip(chunk, done, strict=True):
                 out[i] = result
@@ -895,7 +897,7 @@ def run_corner_batch(
     out = []
     fields = {f.name for f in dataclasses.fields(measure.CornerTrial)}
     for f, spec, seed, start in zip(finished, specs, seeds, starts, strict=True):
-        extra = {
+        extra: dict[str, Any] = {
             "options": tuple(sorted((str(k), float(v)) for k, v in spec.options)),
             "stage": spec.stage,
             "mechanics": spec.mechanics,

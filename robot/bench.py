@@ -17,6 +17,7 @@ import statistics
 import threading
 import time
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -171,7 +172,7 @@ def measure_batch(
     datas = [mujoco.MjData(m) for _ in range(group)]
     gate = threading.Barrier(cores)
     spans: list[tuple[float, float]] = []
-    got = {"steps": 0, "periods": 0, "next": 0, "skip_wall": 0.0, "skip_cpu": 0.0,
+    got: dict[str, Any] = {"steps": 0, "periods": 0, "next": 0, "skip_wall": 0.0, "skip_cpu": 0.0,
            "bare_wall": 0.0, "bare_cpu": 0.0, "bare_steps": 0, "par_wall": 0.0,
            "par_steps": 0}  # fmt: skip
 

@@ -8,20 +8,27 @@ leg, is checked here against the true thin-walled, slotted shells instead.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from robot.model import LEG_NAMES, RobotParams, leg_layout
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: Sample points per leg axis and per wheel rim.
 N_AXIS = 24
 N_RIM = 24
 
 
-def _frame(data, body_id: int) -> tuple[np.ndarray, np.ndarray]:
+def _frame(data: mujoco.MjData, body_id: int) -> tuple[np.ndarray, np.ndarray]:
     return data.xpos[body_id].copy(), data.xmat[body_id].reshape(3, 3).copy()
 
 
-def part_points(model, data, params: RobotParams) -> dict[str, tuple[np.ndarray, float]]:
+def part_points(
+    model: mujoco.MjModel, data: mujoco.MjData, params: RobotParams
+) -> dict[str, tuple[np.ndarray, float]]:
     """World points sampled on each leg axis and wheel rim, with the part's radius (m)."""
     parts: dict[str, tuple[np.ndarray, float]] = {}
     for name in LEG_NAMES:
@@ -47,7 +54,9 @@ def part_points(model, data, params: RobotParams) -> dict[str, tuple[np.ndarray,
     return parts
 
 
-def interpenetrations(model, data, params: RobotParams, margin: float = 0.0) -> list[str]:
+def interpenetrations(
+    model: mujoco.MjModel, data: mujoco.MjData, params: RobotParams, margin: float = 0.0
+) -> list[str]:
     """Names of part pairs that pass through each other in the current state ([] = none).
 
     Checks every leg and wheel against the lower shell (with its slots) and the lid, and the
@@ -97,7 +106,7 @@ def interpenetrations(model, data, params: RobotParams, margin: float = 0.0) -> 
     return found
 
 
-def max_part_radius(model, data, params: RobotParams) -> float:
+def max_part_radius(model: mujoco.MjModel, data: mujoco.MjData, params: RobotParams) -> float:
     """Largest distance of any leg or wheel point from the sphere centre (m); below the
     inner shell radius when the robot is closed."""
     bpos = data.xpos[model.body("body").id]

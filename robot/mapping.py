@@ -128,7 +128,7 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
     gait = p.leg_stance_angle - LEG_SWING * np.minimum(m, LEG_GAIT_LIMIT)
     beyond = m > LEG_GAIT_LIMIT
     if not beyond.any():
-        return gait
+        return gait  # type: ignore[no-any-return]  # numpy's arithmetic is typed Any
     at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
     frac = np.minimum((m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 1.0)
     return np.where(beyond, at_limit * (1.0 - frac), gait)
@@ -160,7 +160,7 @@ class Commands:
     """Actuator controls of one control period (leading batch shape allowed)."""
 
     leg: np.ndarray  # (..., 3) leg joint targets, rad (rear, left, right)
-    lid: np.ndarray  # (...,) body hinge target, rad
+    lid: np.ndarray | float  # (...,) body hinge target, rad
     drive: np.ndarray  # (..., 3) wheel feed-forward controls
     damp: np.ndarray  # (..., 3) wheel speed-loop gains
 
@@ -213,7 +213,8 @@ def commands(
     mo = np.asarray(motors, dtype=float)
     if mo.ndim == 1:
         return _commands_one(
-            mo, leg_previous, lid_previous, pots, lid_angle, tilt, at_rest, legged, p, control_hz
+            mo, leg_previous, float(lid_previous), pots, float(lid_angle), float(tilt),
+            bool(at_rest), bool(legged), p, control_hz,
         )  # fmt: skip
     prev = np.asarray(leg_previous, dtype=float)
     pots = np.asarray(pots, dtype=float)
@@ -310,10 +311,12 @@ def tilt(accel: np.ndarray) -> np.ndarray:
         x, y, z = a.tolist()
         n = math.sqrt(x * x + y * y + z * z)
         # np.arccos, not math.acos: the same bits as the batch's arccos.
-        return np.arccos(np.float64(min(1.0, max(-1.0, z / n)) if n > 0.0 else 1.0))
+        one: np.ndarray = np.arccos(np.float64(min(1.0, max(-1.0, z / n)) if n > 0.0 else 1.0))
+        return one
     norm = np.sqrt((a * a).sum(axis=-1))
     cos = np.where(norm > 0.0, a[..., 2] / np.where(norm > 0.0, norm, 1.0), 1.0)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
+    angle: np.ndarray = np.arccos(np.clip(cos, -1.0, 1.0))
+    return angle
 
 
 def mode(pots: list[float], lid: float, legged: bool, tilt: float, p: RobotParams) -> str:

@@ -505,7 +505,10 @@ class CornerTrial:
     wheels: str
     start: CornerStart
     measures: CornerMeasures
-    trace: Trace | None = dataclasses.field(default=None, repr=False, compare=False)
+    # The recorded trace; from the batched engine (robot.batch), its columns by name.
+    trace: Trace | Mapping[str, np.ndarray] | None = dataclasses.field(
+        default=None, repr=False, compare=False
+    )
     options: tuple[tuple[str, float], ...] = ()
     stage: str | None = None
     mechanics: str = "lab"

@@ -10,9 +10,13 @@ change of leg layout regenerates matching shells (``scripts/make_meshes.py``).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
+
+if TYPE_CHECKING:
+    from robot.model import RobotParams
 
 #: Grid resolution of the shells: longitude cells around the axis, latitude cells rim-to-pole.
 N_LON = 96
@@ -57,13 +61,16 @@ def _shell(
     tris: list[np.ndarray] = []
     outward: list[np.ndarray] = []
 
-    def quad(p0, p1, p2, p3, out):
+    def quad(
+        p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, out: np.ndarray
+    ) -> None:
         tris.append(np.array([p0, p1, p2]))
         tris.append(np.array([p0, p2, p3]))
         outward.extend([out, out])
 
-    def corner(a, j, r):
-        return unit[a, j % N_LON] * r
+    def corner(a: int, j: int, r: float) -> np.ndarray:
+        point: np.ndarray = unit[a, j % N_LON] * r
+        return point
 
     for a in range(N_LAT):
         for j in range(N_LON):
@@ -81,11 +88,11 @@ def _shell(
                 corner(a + 1, j + 1, r_in),
                 corner(a + 1, j, r_in),
             ]
-            centre = sum(o) / 4.0
-            quad(*o, centre)
-            quad(*i, -centre)
+            centre = (o[0] + o[1] + o[2] + o[3]) / 4.0
+            quad(o[0], o[1], o[2], o[3], centre)
+            quad(i[0], i[1], i[2], i[3], -centre)
             # Edges: (corner index pair, neighbour cell or None for the open rim/slot).
-            edges = [
+            edges: list[tuple[tuple[int, int], tuple[int, int] | str | None]] = [
                 ((0, 1), (a - 1, j) if a > 0 else None),
                 ((1, 2), (a, (j + 1) % N_LON)),
                 ((2, 3), (a + 1, j) if a + 1 < N_LAT else "pole"),
@@ -115,7 +122,7 @@ def _shell(
     return mesh
 
 
-def shell_meshes(params) -> dict[str, trimesh.Trimesh]:
+def shell_meshes(params: RobotParams) -> dict[str, trimesh.Trimesh]:
     """The two shells of ``params`` (a :class:`robot.model.RobotParams`), keyed by file stem."""
     from robot.model import leg_layout
 

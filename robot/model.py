@@ -38,6 +38,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -118,7 +119,7 @@ class RobotParams:
     # Simulation.
     timestep: float = 0.002  # s
 
-    def replace(self, **changes) -> RobotParams:
+    def replace(self, **changes: Any) -> RobotParams:
         return dataclasses.replace(self, **changes)
 
     @property
@@ -220,7 +221,8 @@ def _quat_from_to(a: np.ndarray, b: np.ndarray) -> list[float]:
         v /= np.linalg.norm(v)
         return [0.0, *v.tolist()]
     q = np.array([1.0 + c, *v])
-    return (q / np.linalg.norm(q)).tolist()
+    quat: list[float] = (q / np.linalg.norm(q)).tolist()
+    return quat
 
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static_models"
@@ -592,11 +594,15 @@ def _wall(
     )
 
 
-def _arena_flat(spec, cfg):
+Pose = tuple[float, float, float]
+"""A start pose: x, y (m), heading (rad)."""
+
+
+def _arena_flat(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     return (0.0, 0.0, 0.0)
 
 
-def _arena_corner(spec, cfg):
+def _arena_corner(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     """Two walls meeting at the origin; the corner opens towards +x."""
     half = math.radians(cfg.corner_angle_deg) / 2
     o = np.zeros(2)
@@ -607,7 +613,7 @@ def _arena_corner(spec, cfg):
     return (1.0, 0.0, math.pi)
 
 
-def _arena_room(spec, cfg):
+def _arena_room(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     _square_walls(spec, "wall_room", cfg.room_half_size, cfg)
     spec.worldbody.add_geom(
         name="obstacle_pillar",
@@ -627,7 +633,7 @@ def _square_walls(spec: mujoco.MjSpec, prefix: str, h: float, cfg: ArenaConfig) 
         _wall(spec, f"{prefix}_{i}", c[i], c[(i + 1) % 4], cfg, np.zeros(2))
 
 
-def _arena_obstacles(spec, cfg):
+def _arena_obstacles(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     """A walled square of side ``2 * obstacle_field_half_size`` with seeded boxes and
     cylinders (every other one a box), apart from the walls, the start and each other."""
     rng = np.random.default_rng(cfg.obstacle_seed)
@@ -676,7 +682,7 @@ def _arena_obstacles(spec, cfg):
     return (0.0, 0.0, 0.0)
 
 
-def _arena_ramp(spec, cfg):
+def _arena_ramp(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     """A slope descending towards +x that meets the floor at x = 0."""
     th = math.radians(cfg.ramp_angle_deg)
     L, t = cfg.ramp_length, 0.05
@@ -697,7 +703,7 @@ def _arena_ramp(spec, cfg):
     return (-0.85 * L * math.cos(th), 0.0, 0.0)
 
 
-ARENA_BUILDERS: dict[str, Callable] = {
+ARENA_BUILDERS: dict[str, Callable[[mujoco.MjSpec, ArenaConfig], Pose]] = {
     "flat": _arena_flat,
     "corner": _arena_corner,
     "obstacles": _arena_obstacles,

@@ -258,7 +258,8 @@ def frame_times(
     begin, stop = max(begin, first - period), min(stop, last)
     step = speed / fps
     n = max(1, round((stop - begin) / step))
-    return np.clip(begin + step * np.arange(1, n + 1), first, last)
+    times: np.ndarray = np.clip(begin + step * np.arange(1, n + 1), first, last)
+    return times
 
 
 def _s(seconds: float) -> str:
@@ -682,7 +683,9 @@ def render(
                     time.perf_counter() - t0)  # fmt: skip
 
 
-def render_file(path: str | os.PathLike[str], out: str | os.PathLike[str], **options) -> Rendered:
+def render_file(
+    path: str | os.PathLike[str], out: str | os.PathLike[str], **options: Any
+) -> Rendered:
     """:func:`render` of the trace in ``path`` (a Parquet file written by
     :meth:`robot.Trace.to_parquet`); every problem with the file is a :class:`RenderError`."""
     path = os.fspath(path)

@@ -19,6 +19,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+import neuro
 from robot import mapping
 from robot import trace as tr
 from robot.model import (
@@ -86,7 +87,7 @@ class Simulation:
         self,
         arena: str = "flat",
         wheels: str = "friction",
-        controller: Any = None,
+        controller: neuro.ControllerLike | None = None,
         start: str = "transformed",
         pose: tuple[float, float, float] | None = None,
         seed: int = 0,
@@ -97,8 +98,6 @@ class Simulation:
     ) -> None:
         if start not in STARTS:
             raise ValueError(f"start must be one of {STARTS}, not {start!r}")
-        import neuro
-
         self.mechanics = mechanics
         self.params = with_mechanics(params or RobotParams(), mechanics)
         self.arena = arena
@@ -139,8 +138,6 @@ class Simulation:
             ValueError: the trace has no metadata (a CSV), or names an arena, wheel model,
                 mechanics, robot parameter or controller this version does not have.
         """
-        import neuro
-
         meta = trace.meta
         keys = ("arena", "wheels", "robot", "arena_config", "start", "start_pose", "seed")
         missing = [k for k in keys if k not in meta]
@@ -151,10 +148,12 @@ class Simulation:
             )
         ctrl = meta.get("controller") or {}
         try:
-            params = RobotParams(
-                **{k: tuple(v) if isinstance(v, list) else v for k, v in meta["robot"].items()}
-            )
+            fields: dict[str, Any] = {
+                k: tuple(v) if isinstance(v, list) else v for k, v in meta["robot"].items()
+            }
+            params = RobotParams(**fields)
             arena_config = ArenaConfig(**meta["arena_config"])
+            controller: neuro.ControllerLike
             if ctrl.get("network_toml"):
                 controller = neuro.files.loads(ctrl["network_toml"], "the trace's network")
             elif ctrl.get("kind") == "braitenberg":
@@ -166,7 +165,11 @@ class Simulation:
                 wheels=meta["wheels"],
                 controller=controller,
                 start=meta["start"],
-                pose=tuple(float(v) for v in meta["start_pose"]),
+                pose=(
+                    float(meta["start_pose"][0]),
+                    float(meta["start_pose"][1]),
+                    float(meta["start_pose"][2]),
+                ),
                 seed=int(meta["seed"]),
                 params=params,
                 arena_config=arena_config,
@@ -240,11 +243,11 @@ class Simulation:
         self._inputs = arr
 
     @property
-    def controller(self) -> Any:
+    def controller(self) -> neuro.ControllerLike:
         return self._controller
 
     @controller.setter
-    def controller(self, ctrl: Any) -> None:
+    def controller(self, ctrl: neuro.ControllerLike) -> None:
         """Swap the controller (its state is reset; the trace starts afresh)."""
         self._controller = ctrl
         ctrl.reset()
@@ -285,7 +288,7 @@ class Simulation:
         """Back to the start pose and posture, controller reset, trace cleared."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        self.inputs = np.array(DEFAULT_INPUTS[self.start], dtype=float)
+        self.inputs = list(DEFAULT_INPUTS[self.start])
         self._set_posture(self.start_pose)
         self._controller.reset()
         self._motors = np.zeros(7)
@@ -517,8 +520,6 @@ class Simulation:
         """What this run is, for a trace's :attr:`~robot.Trace.meta`: package version, model
         fingerprint, wheels, arena and its config, robot parameters, start, seed, and the
         controller with every synapse and bias."""
-        import neuro
-
         ctrl = self._controller
         network = getattr(ctrl, "network", None)
         biases = {}

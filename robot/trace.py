@@ -174,7 +174,8 @@ class Trace:
             raise KeyError(f"no column {name!r}; columns are {', '.join(self.columns)}") from None
         col = self._data[: self._n, i]
         if name == "mode":
-            return np.asarray(MODES, dtype=object)[col.astype(int)]
+            modes: np.ndarray = np.asarray(MODES, dtype=object)[col.astype(int)]
+            return modes
         return col
 
     def values(self, *names: str) -> np.ndarray:
@@ -196,7 +197,7 @@ class Trace:
         out._n = n
         return out
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """The table as a ``pandas.DataFrame`` (``mode`` categorical, counts as integers,
         booleans as 0/1); :attr:`meta` is in ``df.attrs["trisphere"]``."""
         import pandas as pd

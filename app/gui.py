@@ -28,6 +28,7 @@ import neuro
 from app import memory, pacing
 from app.downloads import Downloads
 from app.editor import NetworkEditor
+from app.keys import LabKeys, hotkey_table
 from app.loop import SimulationLoop, Snapshot
 from app.presets import PRESETS
 from app.requests import (
@@ -276,6 +277,7 @@ class LabGui:
         with tabs.add_tab("Controls", viser.Icon.ADJUSTMENTS):
             with gui.add_folder("About this lab", expand_by_default=False):
                 gui.add_markdown(ABOUT)
+                gui.add_markdown("**Keyboard** (click the 3D view first):\n\n" + hotkey_table())
             with gui.add_folder("Inputs: what the network is told"):
                 self.autonomous = gui.add_checkbox(
                     "IR sensors drive I1/I2",
@@ -425,6 +427,7 @@ class LabGui:
             self.editor = NetworkEditor(self, snap)
 
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
+        self.keys = LabKeys(self)
         self._connect()
 
     # -- building --------------------------------------------------------------------------
@@ -795,7 +798,9 @@ class PanelPublisher(Worker):
                     self.gui.push_status()
                 if trim.due(now):
                     memory.release_free_memory()
+                self.gui.keys.poll()
             except Exception:
                 log.exception("panel update failed")
             wait = min(plots.wait_time(time.perf_counter()), status.wait_time(time.perf_counter()))
+            wait = min(wait, self.gui.keys.wait_time())  # an arrow key's obstacle lifts on time
             self._stop.wait(max(wait, 0.001))

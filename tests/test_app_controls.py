@@ -12,8 +12,10 @@ import time
 import pytest
 
 from app import Lab
-from app.requests import SetInput
+from app.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
+from app.requests import SetAutonomous, SetInput
 from app.switches import ANALOG_LABEL, SWITCHES
+from app.timeline_gui import COMMANDS as TIMELINE_COMMANDS
 from app.wsclient import ViserClient, wait_for
 
 
@@ -89,3 +91,98 @@ def test_a_value_the_loop_sets_shows_on_the_switch(lab: Lab) -> None:
     assert wait_for(lambda: box.value is True)
     lab.gui.inputs["I4"].value = 0.0  # the Python API: the slider, as before
     assert wait_for(lambda: box.value is False and lab.loop.latest.inputs[3] == 0.0)
+
+
+# -- hotkeys -------------------------------------------------------------------------------------
+
+
+def test_a_hold_lasts_past_the_repeat_delay_and_lifts_soon_after_the_last_repeat() -> None:
+    hold = Hold(first_s=0.7, repeat_s=0.2)
+    assert hold.press(10.0) and not hold.lift(10.69)
+    assert hold.lift(10.7) and not hold.lift(10.8)  # a tap: 0.7 s, lifted once
+    assert hold.press(20.0)
+    for k in range(1, 60):  # auto-repeat from 0.5 s on, every 33 ms, until 2.45 s
+        t = 20.5 + 0.033 * k
+        assert not hold.press(t) and not hold.lift(t)
+    last = 20.5 + 0.033 * 59
+    assert not hold.lift(last + 0.19) and hold.lift(last + 0.2)
+
+
+def test_hotkeys_are_unique_and_leave_the_camera_keys_alone() -> None:
+    keys = [(key, mod) for _, key, mod, _ in (*COMMANDS, *TIMELINE_COMMANDS)]
+    assert len(keys) == len(set(keys))
+    assert not {k for k, mod in keys if mod is None} & set("WASDQE")
+    table = hotkey_table()
+    assert all(label in table for label, *_ in (*COMMANDS, *TIMELINE_COMMANDS))
+
+
+def command_uuids(client: ViserClient) -> dict[str, dict]:
+    with client._lock:
+        found = [m for m in client.messages if m.get("type") == "RegisterCommandMessage"]
+    return {m["props"]["label"]: {**m["props"], "uuid": m["uuid"]} for m in found}
+
+
+def test_every_command_is_offered_with_its_hotkey_and_does_what_it_says(lab: Lab) -> None:
+    with ViserClient(lab.url) as client:
+        client.find_gui(SWITCHES["I3"][0])
+        assert wait_for(lambda: len(command_uuids(client)) >= len(COMMANDS))
+        offered = command_uuids(client)
+        for label, key, modifier, _ in COMMANDS:
+            assert (offered[label]["hotkey"], offered[label]["modifier"]) == (key, modifier)
+
+        def fire(action: str) -> None:
+            label = next(c[0] for c in COMMANDS if c[3] == action)
+            client.send({"type": "CommandTriggerMessage", "uuid": offered[label]["uuid"]})
+
+        fire("play")
+        assert wait_for(lambda: not lab.loop.latest.running)
+        steps = lab.loop.latest.total_steps
+        fire("step")
+        assert wait_for(lambda: lab.loop.latest.total_steps == steps + 1)
+        fire("play")
+        assert wait_for(lambda: lab.loop.latest.running)
+        for i, name in ((2, "I3"), (3, "I4"), (4, "I5")):
+            fire(f"toggle:{name}")
+            assert wait_for(lambda i=i: lab.loop.latest.inputs[i] == 1.0)
+            assert wait_for(lambda n=name: lab.gui.switches.boxes[n].value is True)
+            fire(f"toggle:{name}")
+            assert wait_for(lambda i=i: lab.loop.latest.inputs[i] == 0.0)
+        fire("autonomous")
+        assert wait_for(lambda: lab.loop.latest.autonomous)
+        fire("autonomous")
+        assert wait_for(lambda: not lab.loop.latest.autonomous)
+        run = lab.loop.latest.run
+        fire("reset")
+        assert wait_for(lambda: lab.loop.latest.run == run + 1)
+        fire("obstacle:I1")  # held: I1 sees an obstacle; let go: it lifts after HOLD_FIRST_S
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == 1.0)
+        assert lab.loop.latest.inputs[1] == -1.0
+        assert wait_for(lambda: lab.loop.latest.inputs[0] == -1.0, 5.0)
+        fire("obstacle:I1,I2")
+        assert wait_for(lambda: lab.loop.latest.inputs[:2] == (1.0, 1.0))
+        assert wait_for(lambda: lab.loop.latest.inputs[:2] == (-1.0, -1.0), 5.0)
+
+
+def test_an_arrow_key_obstacle_lifts_at_its_release_time_after_the_last_press(lab: Lab) -> None:
+    keys = lab.gui.keys
+    now = time.monotonic() + 1000.0  # the panel thread's own polls (at real time) lift nothing
+    keys.trigger("obstacle:I2", now=now)
+    assert wait_for(lambda: lab.loop.latest.inputs[1] == 1.0)
+    for k in range(1, 30):  # auto-repeat after 0.5 s
+        keys.trigger("obstacle:I2", now=now + 0.5 + 0.033 * k)
+    last = now + 0.5 + 0.033 * 29
+    keys.poll(last + HOLD_REPEAT_S - 0.01)
+    time.sleep(0.3)
+    assert lab.loop.latest.inputs[1] == 1.0
+    assert keys.wait_time(last) == pytest.approx(HOLD_REPEAT_S)
+    keys.poll(last + HOLD_REPEAT_S)
+    assert wait_for(lambda: lab.loop.latest.inputs[1] == -1.0)
+    assert lab.gui.inputs["I2"].value == -1.0
+
+
+def test_arrow_keys_do_not_override_the_sensors_in_autonomous_mode(lab: Lab) -> None:
+    lab.loop.submit(SetAutonomous(True))
+    assert wait_for(lambda: lab.loop.latest.autonomous)
+    lab.gui.keys.trigger("obstacle:I1")
+    time.sleep(0.3)
+    assert lab.loop.latest.inputs[0] < 1.0 and lab.gui.keys.holds["I1"].until is None

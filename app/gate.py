@@ -30,6 +30,10 @@ byte a client sends passes through this module first:
   only for a command the lab offers and has enabled; a render of the page's view
   (``GetRenderResponseMessage``, the screenshot) only when the lab has asked that client for
   one (:meth:`Gate.expect_render`), at most :data:`MAX_RENDER_BYTES`.
+* **Scene gestures**: a click in the scene (``ScenePointerMessage``), a drag or click on a
+  node (``SceneNodeDragMessage``, ``SceneNodeClickMessage``) and a transform gizmo's moves
+  (``TransformControls*Message``) only with finite numbers of a sane size, and, but for the
+  scene click, only for a node the lab offers that gesture on (``scene_validator``).
 * **Log**: what is dropped is counted; at most one line per client per second says how many
   and why. Nothing a client sends can put a traceback in the log.
 
@@ -58,7 +62,7 @@ import time
 import types
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 from urllib.parse import parse_qs, urlsplit
 
 import msgspec
@@ -139,6 +143,9 @@ SECURITY_HEADERS = {
 # A GUI value validator: (control uuid, raw value) -> the value to apply; raises
 # app.requests.InvalidRequest, whose message says why, for a value the lab does not accept.
 Validator = Callable[[str, Any], Any]
+# A scene validator: (gesture "drag" | "click" | "gizmo", node name) -> whether the lab offers
+# that gesture on that node.
+SceneValidator = Callable[[str, str], bool]
 # An upload validator: (upload button uuid, declared size in bytes) -> the size; raises
 # InvalidRequest for a control that takes no file or a file too large for it.
 UploadValidator = Callable[[str, int], int]
@@ -205,8 +212,133 @@ class _RenderResponse(
     render_uuid: str
 
 
+Vec3 = tuple[float, float, float]
+Modifier = Literal[
+    "cmd/ctrl", "alt", "shift", "cmd/ctrl+alt", "cmd/ctrl+shift", "alt+shift",
+    "cmd/ctrl+alt+shift",
+]  # fmt: skip
+# Scene coordinates a page may send (m): far beyond any arena, small enough to square.
+MAX_SCENE_COORD = 1e4
+
+
+class _ScenePointer(
+    msgspec.Struct, tag="ScenePointerMessage", tag_field="type", forbid_unknown_fields=True
+):
+    event_type: Literal["click", "rect-select"]
+    ray_origin: Vec3 | None
+    ray_direction: Vec3 | None
+    screen_pos: tuple[tuple[float, float], ...]
+    modifier: Modifier | None
+
+
+class _NodeDrag(
+    msgspec.Struct, tag="SceneNodeDragMessage", tag_field="type", forbid_unknown_fields=True
+):
+    phase: Literal["start", "update", "end"]
+    name: str
+    instance_index: int | None
+    start_position: Vec3
+    start_screen_pos: tuple[float, float]
+    end_position: Vec3
+    end_screen_pos: tuple[float, float]
+    button: Literal["left", "middle", "right"]
+    modifier: Modifier | None
+    owner: str = ""
+
+
+class _NodeClick(
+    msgspec.Struct, tag="SceneNodeClickMessage", tag_field="type", forbid_unknown_fields=True
+):
+    name: str
+    instance_index: int | None
+    ray_origin: Vec3
+    ray_direction: Vec3
+    screen_pos: tuple[float, float]
+    modifier: Modifier | None
+    owner: str = ""
+
+
+class _GizmoUpdate(
+    msgspec.Struct,
+    tag="TransformControlsUpdateMessage",
+    tag_field="type",
+    forbid_unknown_fields=True,
+):
+    name: str
+    wxyz: tuple[float, float, float, float]
+    position: Vec3
+    owner: str = ""
+
+
+class _GizmoStart(
+    msgspec.Struct,
+    tag="TransformControlsDragStartMessage",
+    tag_field="type",
+    forbid_unknown_fields=True,
+):
+    name: str
+    owner: str = ""
+
+
+class _GizmoEnd(
+    msgspec.Struct,
+    tag="TransformControlsDragEndMessage",
+    tag_field="type",
+    forbid_unknown_fields=True,
+):
+    name: str
+    owner: str = ""
+
+
+_SCENE_MESSAGES = (_ScenePointer, _NodeDrag, _NodeClick, _GizmoUpdate, _GizmoStart, _GizmoEnd)
+# The gesture a scene validator is asked about, by message.
+_GESTURES = {
+    _NodeDrag: "drag",
+    _NodeClick: "click",
+    _GizmoUpdate: "gizmo",
+    _GizmoStart: "gizmo",
+    _GizmoEnd: "gizmo",
+}
+
+
+def _scene_problem(m: Any) -> str | None:
+    """What is wrong with a scene gesture's numbers and shape, or None."""
+    numbers: list[float] = []
+    for name in ("ray_origin", "ray_direction", "start_position", "end_position", "position",
+                 "wxyz", "start_screen_pos", "end_screen_pos"):  # fmt: skip
+        value = getattr(m, name, None)
+        if value is not None:
+            numbers.extend(value)
+    screen = getattr(m, "screen_pos", None)
+    if screen is not None:
+        numbers.extend(screen if isinstance(m, _NodeClick) else [x for p in screen for x in p])
+    if not all(math.isfinite(x) and abs(x) <= MAX_SCENE_COORD for x in numbers):
+        return f"{type(m).__name__[1:]} with a non-finite or huge number"
+    if isinstance(m, _ScenePointer):
+        if m.event_type == "click" and (
+            m.ray_origin is None or m.ray_direction is None or len(m.screen_pos) != 1
+        ):
+            return "scene click without its ray"
+        if m.event_type == "rect-select" and len(m.screen_pos) != 2:
+            return "rect-select without its two corners"
+    if len(getattr(m, "name", "")) > MAX_NAME_CHARS or len(getattr(m, "owner", "")) > 40:
+        return "scene gesture with an overlong name"
+    return None
+
+
 _DECODER = msgspec.msgpack.Decoder(
-    _Camera | _GuiUpdate | _UploadStart | _UploadPart | _CommandTrigger | _RenderResponse
+    _Camera
+    | _GuiUpdate
+    | _UploadStart
+    | _UploadPart
+    | _CommandTrigger
+    | _RenderResponse
+    | _ScenePointer
+    | _NodeDrag
+    | _NodeClick
+    | _GizmoUpdate
+    | _GizmoStart
+    | _GizmoEnd
 )
 # The messages that may be large: an upload's part, and a render the lab asked the page for.
 _PART_DECODER = msgspec.msgpack.Decoder(_UploadPart | _RenderResponse)
@@ -350,6 +482,7 @@ class Gate:
         self.max_connections = max_connections
         self.validator: Validator | None = None  # set once the GUI exists
         self.upload_validator: UploadValidator | None = None  # likewise
+        self.scene_validator: SceneValidator | None = None  # likewise
         self._uploads_in_flight = 0
         self.installed = False
         self._lock = threading.Lock()
@@ -604,6 +737,8 @@ class Gate:
             return self._render(session, now, message)
         if isinstance(message, _CommandTrigger):
             return self._command(session, now, message)
+        if isinstance(message, _SCENE_MESSAGES):
+            return self._scene(session, now, message)
         if set(message.updates) != {"value"}:
             keys = ", ".join(sorted(str(k)[:20] for k in message.updates))
             return self._drop(session, now, f"GUI update of other properties than value: {keys}")
@@ -697,6 +832,18 @@ class Gate:
             validator(m.uuid, True)
         except InvalidRequest as exc:
             return self._drop(session, now, f"command refused: {str(exc)[:100]}")
+        return _ENCODER.encode(m)
+
+    def _scene(self, session: Session, now: float, m: Any) -> bytes | None:
+        """A gesture in the scene: sane numbers, on a node the lab offers it on."""
+        problem = _scene_problem(m)
+        if problem is not None:
+            return self._drop(session, now, problem)
+        gesture = _GESTURES.get(type(m))
+        if gesture is not None:
+            validator = self.scene_validator
+            if validator is None or not validator(gesture, m.name):
+                return self._drop(session, now, f"{gesture} on a node the lab offers none on")
         return _ENCODER.encode(m)
 
     def _drop(self, session: Session, now: float, reason: str) -> None:

@@ -28,6 +28,7 @@ import neuro
 from app import memory, pacing
 from app.downloads import Downloads
 from app.editor import NetworkEditor
+from app.hands_gui import HandsControls
 from app.keys import LabKeys, hotkey_table
 from app.loop import SimulationLoop, Snapshot
 from app.presets import PRESETS
@@ -267,6 +268,8 @@ class LabGui:
         self._specs: dict[str, tuple[Any, ControlSpec]] = {}  # uuid -> (handle, what it takes)
         self.downloads = Downloads()
         self._told: dict[int, float] = {}  # client id -> when it was last notified
+        # Scene gestures the page may make, by (gesture, owner): node names (copy on write).
+        self._gestures: dict[tuple[str, str], frozenset[str]] = {}
         snap = loop.latest
         self._mirrored_network: SetNetwork | None = None  # shown by the first push
         gui = server.gui
@@ -364,6 +367,7 @@ class LabGui:
                     scene.shadows,
                     hint="Turn off if the page is slow (computers without graphics acceleration).",
                 )
+            self.hands = HandsControls(self)
             with gui.add_folder("Start pose", expand_by_default=False):
                 self.posture = gui.add_dropdown(
                     "Start as",
@@ -576,6 +580,17 @@ class LabGui:
             raise InvalidRequest(f"{spec.label}: disabled")
         return check_upload(spec, size_bytes)
 
+    def offer(self, gesture: str, owner: str, names: Sequence[str]) -> None:
+        """The scene nodes ``owner`` takes ``gesture`` ("drag", "click", "gizmo") on from a
+        page, replacing those it offered before (see :meth:`check_gesture`)."""
+        gestures = dict(self._gestures)
+        gestures[(gesture, owner)] = frozenset(names)
+        self._gestures = gestures
+
+    def check_gesture(self, gesture: str, name: str) -> bool:
+        """Whether a page may make ``gesture`` on the scene node ``name`` (the gate asks)."""
+        return any(g == gesture and name in names for (g, _), names in self._gestures.items())
+
     def _start_value(self) -> tuple[Any, ...]:
         if not self.custom_pose.value:
             return (self.posture.value, None, None, None)
@@ -725,6 +740,7 @@ class LabGui:
         self._mirror(live)
         self.timeline_controls.publish(live)
         self.editor.publish(snap)
+        self.hands.publish(live)
         while True:
             try:
                 title, body = self.loop.events.get_nowait()

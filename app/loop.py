@@ -27,8 +27,8 @@ import mujoco
 import numpy as np
 
 import neuro
+from app import hands, pacing
 from app import network as net
-from app import pacing
 from app.history import RollingWindow, TraceSpool
 from app.presets import PRESETS, Preset, inputs_at, phase_at
 from app.protocols import SimulationLike
@@ -39,6 +39,8 @@ from app.requests import (
     ApplyTeaching,
     Branch,
     LoadNetwork,
+    Place,
+    Push,
     Rebuild,
     RemoveSynapse,
     Request,
@@ -128,6 +130,7 @@ class Snapshot:
     network_since: float  # simulated time (s) since which the current network runs
     view: str = "live"  # "live", or a recorded row: "past" (the paused run's), "replay" (a file)
     view_note: str = ""  # what the recorded row is, for the status line
+    push: tuple[np.ndarray, np.ndarray] | None = None  # (point m, force N) of a push, world
 
 
 def _is_finite_state(data: mujoco.MjData) -> bool:
@@ -192,6 +195,7 @@ class SimulationLoop(Worker):
         self._network_version = 0
         self._network_since = 0.0
         self._edited: Any = None
+        self.hands = hands.Hands()  # a push in progress (loop thread only)
         self._rtf = pacing.RateMeter()
         self._behind_since: float | None = None
         self._anchor_wall = self._pace_start = time.perf_counter()
@@ -318,6 +322,7 @@ class SimulationLoop(Worker):
                 self._preset_phase = self._preset.phases[phase_at(self._preset, t)].label
         sim.ir_drives_inputs = self._autonomous
         sim.inputs = np.array([self._inputs[n] for n in INPUT_NAMES])
+        self.hands.before_step(sim, time.perf_counter())
         try:
             sim.step()
         except self._divergence_errors:
@@ -395,6 +400,7 @@ class SimulationLoop(Worker):
         # that had passed (which adds up when a page rebuilds the model twice a second).
         self._run += 1
         self._steps = 0
+        self.hands.clear()
         self._network_since = float(self.sim.time)
         now = time.perf_counter()
         self._pace_start = now
@@ -628,6 +634,20 @@ class SimulationLoop(Worker):
                 self._publish(now)
             case Branch():
                 self._branch(request)
+            case Push():
+                self.hands.request(request, float(self.sim.time), now)
+            case Place():
+                self._place(request)
+
+    def _place(self, request: Place) -> None:
+        """Put the robot where the page clicked, at rest, in its configuration."""
+        try:
+            hands.place(self.sim, request)
+        except (ValueError, AttributeError) as exc:
+            self._notify(("Cannot place the robot", str(exc)))
+            return
+        self.hands.end()
+        self._publish(time.perf_counter())
 
     def _branch(self, request: Branch) -> None:
         """Go on from a recorded row as a new run (``sim.restore``): the rows recorded after
@@ -742,4 +762,5 @@ class SimulationLoop(Worker):
             connections=self._network[2],
             network=self._view,
             network_since=self._network_since,
+            push=self.hands.shown(),
         )

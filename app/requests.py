@@ -14,6 +14,8 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 import neuro
 import neuro.controller as neuro_controller
 
@@ -33,6 +35,10 @@ CONTROLLER_KINDS = tuple(neuro.KINDS)  # "network", "no-memory", "braitenberg"
 START_POSTURES = ("transformed", "dormant")
 WEIGHT_RANGE = (-20.0, 20.0)  # a weight or bias set in the page; the paper's largest |w| is 8
 BIAS = neuro_controller.BIAS  # the source of a bias in an edit: ("bias", neuron)
+# A push from the page: at most this force (N; the robot weighs about 24 N, and the loop also
+# keeps a push below its weight, see app.hands), at a point at most this far out (m).
+MAX_PUSH_N = 15.0
+PUSH_RANGE_M = POSE_RANGE_M + 1.0
 
 
 class InvalidRequest(ValueError):
@@ -153,6 +159,44 @@ class Branch:
 
 
 @dataclass(frozen=True)
+class Push:
+    """Push the robot with ``force`` (N, world frame) at ``point`` (m, world frame) until the
+    page renews or ends it, for a bounded time (see ``app.hands``); ``force`` None ends it."""
+
+    point: tuple[float, float, float] | None = None
+    force: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Place:
+    """Put the robot at (x, y) (m) facing ``yaw_deg`` at rest, keeping its configuration;
+    a None keeps that coordinate (or the heading) as it is."""
+
+    x: float | None = None
+    y: float | None = None
+    yaw_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class SetCompare:
+    """Run a second robot beside the first from the same start (``app.compare``), or none.
+
+    ``controller``: a kind of ``neuro.KINDS``, ``"file"`` (the network ``network``, read from
+    the file ``source``), or None for no second robot. ``wheels``, ``mechanics``: its wheel
+    model and mechanics; None: the first robot's."""
+
+    controller: str | None = None
+    wheels: str | None = None
+    mechanics: str | None = None
+    network: Any = field(default=None, compare=False)  # a template: copied, never stepped
+    source: str = ""
+
+
+COMPARE_OFF = "off"
+COMPARE_SAME = "same"  # the second robot's wheels or mechanics: as the first one's
+
+
+@dataclass(frozen=True)
 class RunPreset:
     name: str
 
@@ -181,6 +225,8 @@ Request = (
     | Branch
     | RunPreset
     | StopPreset
+    | Push
+    | Place
 )
 NETWORK_EDITS = (SetWeight, AddSynapse, RemoveSynapse, Revert, ApplyTeaching, LoadNetwork)
 """Requests that change the running network (applied without a reset)."""
@@ -314,13 +360,15 @@ def sanitize(
     Args:
         control: which control changed: an input name ("I1".."I5"), "autonomous", "running",
             "step", "reset", "speed", "arena", "wheels", "start", "network", "preset",
-            "stop_preset".
+            "stop_preset", "push", "place".
         value: the raw value from the GUI; its expected type depends on ``control``. For
             "start" a tuple (posture, x, y, yaw_deg) with x = y = yaw = None for the arena's
             default; for "network" a tuple (kind, removed modules, optional synapses); for
             "weight" (source, target, value) with source "bias" for a bias; for
             "add_synapse" (source, target, weight); for "remove_synapse" and "revert"
-            (source, target); for "teaching" a name of ``neuro.TEACHING``.
+            (source, target); for "teaching" a name of ``neuro.TEACHING``; for "push"
+            (point, force) in m and N, world frame, or None to end the push; for "place"
+            (x, y, yaw_deg), a None keeping that coordinate or the heading.
         arenas, wheel_models, mechanics, presets: the choices currently offered.
         neurons: the running network's neurons, inputs first (what an edit may name).
         synapses: its synapses ``(source, target)``, if known: a synapse to add must not
@@ -369,6 +417,10 @@ def sanitize(
         yaw = _finite_number("start yaw", value[3])
         yaw = (yaw + 180.0) % 360.0 - 180.0
         return SetStart(posture, (x, y, yaw))
+    if control == "push":
+        return _push(value)
+    if control == "place":
+        return _place(value)
     if control == "network":
         if not isinstance(value, tuple | list) or len(value) != 3:
             raise InvalidRequest("network: expected (kind, removed modules, optional synapses)")
@@ -380,6 +432,46 @@ def sanitize(
             _choice("removed module", m, NETWORK_MODULES)
         return SetNetwork(kind, frozenset(removed), _bool("optional synapses", value[2]))
     raise InvalidRequest(f"unknown control {control!r:.40}")
+
+
+def _vector(what: str, value: Any, limit: float) -> tuple[float, float, float]:
+    if not isinstance(value, tuple | list) or len(value) != 3:
+        raise InvalidRequest(f"{what}: expected three numbers")
+    x, y, z = (clamp_number(what, v, -limit, limit) for v in value)
+    return (x, y, z)
+
+
+def _push(value: Any) -> Push:
+    """``None`` (end the push) or (point, force); a larger force is scaled to MAX_PUSH_N."""
+    if value is None:
+        return Push()
+    if not isinstance(value, tuple | list) or len(value) != 2:
+        raise InvalidRequest("push: expected (point, force)")
+    point = _vector("push point", value[0], PUSH_RANGE_M)
+    # Clamped first so that squaring a huge component cannot overflow.
+    force = np.array(_vector("push force", value[1], 1e6))
+    size = float(np.linalg.norm(force))
+    if size > MAX_PUSH_N:
+        force *= MAX_PUSH_N / size
+    fx, fy, fz = (float(v) for v in force)
+    return Push(point, (fx, fy, fz))
+
+
+def _place(value: Any) -> Place:
+    """(x, y, yaw_deg), each None to keep it; x and y clamped to the start pose range."""
+    if not isinstance(value, tuple | list) or len(value) != 3:
+        raise InvalidRequest("place: expected (x, y, heading)")
+    x, y, yaw = value
+    if (x is None) != (y is None):
+        raise InvalidRequest("place: x and y go together")
+    if x is not None:
+        x = clamp_number("place x", x, -POSE_RANGE_M, POSE_RANGE_M)
+        y = clamp_number("place y", y, -POSE_RANGE_M, POSE_RANGE_M)
+    if yaw is not None:
+        yaw = (_finite_number("place heading", yaw) + 180.0) % 360.0 - 180.0
+    if x is None and yaw is None:
+        raise InvalidRequest("place: nothing to change")
+    return Place(x, y, yaw)
 
 
 def _network_edit(
@@ -427,6 +519,8 @@ def _key(request: Request) -> tuple[Any, ...]:
         return (Revert, request.key)
     if isinstance(request, ApplyTeaching):
         return (ApplyTeaching, request.name)
+    if isinstance(request, Place):  # a new position and a new heading in one period: both
+        return (Place, request.x is None, request.yaw_deg is None)
     return (type(request),)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import logging
 import time
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -141,6 +142,8 @@ class ScenePublisher(Worker):
         self.overlay = server.scene.add_frame("/lab", show_axes=False)
         self._rays: viser.LineSegmentsHandle | None = None
         self._trail_handle: viser.LineSegmentsHandle | None = None
+        # Called with every new mjviser scene (the page's hands and arena editor use its meshes).
+        self._build_hooks: list[Callable[[ViserMujocoScene], None]] = []
         self._build(loop.latest)
 
     def _main(self) -> None:
@@ -168,6 +171,14 @@ class ScenePublisher(Worker):
         self._generation = snap.generation
         self._prev = self._cur = snap
         self._last_pushed = None
+        for hook in self._build_hooks:
+            hook(self._scene)
+
+    def on_build(self, hook: Callable[[ViserMujocoScene], None]) -> None:
+        """Call ``hook`` with the current mjviser scene now and with every rebuilt one."""
+        self._build_hooks.append(hook)
+        if self._scene is not None:
+            hook(self._scene)
 
     def update(self, now: float) -> bool:
         """Push one frame if anything changed; returns whether it pushed."""

@@ -283,6 +283,7 @@ class Lab:
         self.gui.gate = self.gate
         self.gate.validator = self.gui.check_update
         self.gate.upload_validator = self.gui.check_upload
+        self.gate.scene_validator = self.gui.check_gesture
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()

@@ -542,9 +542,84 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
 # Arenas. Each builder adds static geoms to the world and returns the default start pose.
 
 
+OBSTACLE_SHAPES = ("box", "cylinder")
+#: Limits of the obstacles an arena may list: how many, their full extents (m) and how far
+#: their centres may lie from the origin (m). Each obstacle is one more geom for the IR rays
+#: and the collision check; a page cannot make a model of thousands.
+MAX_OBSTACLES = 64
+OBSTACLE_SIZE_RANGE_M = (0.02, 3.0)
+OBSTACLE_HEIGHT_RANGE_M = (0.02, 1.0)
+OBSTACLE_POSITION_LIMIT_M = 5.0
+
+
+def _finite(what: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{what} must be a finite number, not {value!r:.40}")
+    return float(value)
+
+
+def _numbers(what: str, value: object, count: int) -> tuple[float, ...]:
+    if not isinstance(value, tuple | list) or len(value) != count:
+        raise ValueError(f"{what} must be {count} numbers")
+    return tuple(_finite(what, v) for v in value)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A box or an upright cylinder standing on the floor (m, deg).
+
+    ``size`` is the full extent: a box's length (along its x before the yaw), width and
+    height; a cylinder's diameter, the same diameter again, and height.
+    """
+
+    shape: str = "box"  # one of OBSTACLE_SHAPES
+    position: tuple[float, float] = (0.0, 0.0)  # m, centre on the floor
+    size: tuple[float, float, float] = (0.2, 0.2, 0.3)  # m, full extents
+    yaw_deg: float = 0.0  # deg, counter-clockwise about the vertical
+
+    def __post_init__(self) -> None:
+        if self.shape not in OBSTACLE_SHAPES:
+            raise ValueError(
+                f"an obstacle's shape must be one of {OBSTACLE_SHAPES}, not {self.shape!r:.40}"
+            )
+        position = _numbers("an obstacle's position (x, y)", self.position, 2)
+        size = _numbers("an obstacle's size (length, width, height)", self.size, 3)
+        lim = OBSTACLE_POSITION_LIMIT_M
+        if any(abs(v) > lim for v in position):
+            raise ValueError(f"an obstacle's centre must lie within {lim:g} m of the origin")
+        lo, hi = OBSTACLE_SIZE_RANGE_M
+        if not all(lo <= v <= hi for v in size[:2]):
+            raise ValueError(
+                f"an obstacle's length and width must be {lo:g}..{hi:g} m, "
+                f"not {size[0]:g} x {size[1]:g}"
+            )
+        lo, hi = OBSTACLE_HEIGHT_RANGE_M
+        if not lo <= size[2] <= hi:
+            raise ValueError(f"an obstacle's height must be {lo:g}..{hi:g} m, not {size[2]:g}")
+        if self.shape == "cylinder" and size[0] != size[1]:
+            raise ValueError("a cylinder's two diameters must be equal")
+        object.__setattr__(self, "position", position)
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "yaw_deg", _finite("an obstacle's yaw", self.yaw_deg))
+
+
+def _obstacle(item: object) -> Obstacle:
+    """An obstacle from an :class:`Obstacle` or a dict of its fields (a trace's metadata)."""
+    if isinstance(item, Obstacle):
+        return item
+    if not isinstance(item, dict):
+        raise ValueError(f"an obstacle must be an Obstacle or a dict, not {item!r:.40}")
+    fields = {f.name for f in dataclasses.fields(Obstacle)}
+    unknown = sorted(str(k) for k in item if k not in fields)
+    if unknown:
+        raise ValueError(f"an obstacle has no field {unknown[0]!r:.40}")
+    return Obstacle(**item)
+
+
 @dataclass(frozen=True)
 class ArenaConfig:
-    """Arena parameters (m, deg)."""
+    """Arena parameters (m, deg), and obstacles placed in any arena (:class:`Obstacle`;
+    in a trace's metadata they are dicts, read back into obstacles here)."""
 
     corner_angle_deg: float = 90.0  # angle between the two corner walls
     corner_wall_length: float = 2.5  # m
@@ -559,6 +634,21 @@ class ArenaConfig:
     obstacle_seed: int = 0
     ramp_angle_deg: float = 15.0
     ramp_length: float = 1.2  # m, along the slope
+    obstacles: tuple[Obstacle, ...] = ()  # on top of the arena's own; at most MAX_OBSTACLES
+
+    def __post_init__(self) -> None:
+        angle = _finite("the corner angle", self.corner_angle_deg)
+        if not 0.0 < angle <= 180.0:
+            raise ValueError(f"the corner angle must be above 0 and at most 180 deg, not {angle:g}")
+        items: object = self.obstacles
+        if not isinstance(items, tuple | list):
+            raise ValueError("an arena's obstacles must be a list")
+        if len(items) > MAX_OBSTACLES:
+            raise ValueError(f"an arena holds at most {MAX_OBSTACLES} obstacles, not {len(items)}")
+        object.__setattr__(self, "obstacles", tuple(_obstacle(item) for item in items))
+
+    def replace(self, **changes: Any) -> ArenaConfig:
+        return dataclasses.replace(self, **changes)
 
 
 def _wall(
@@ -703,6 +793,23 @@ def _arena_ramp(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     return (-0.85 * L * math.cos(th), 0.0, 0.0)
 
 
+def _add_obstacles(spec: mujoco.MjSpec, cfg: ArenaConfig) -> None:
+    """The config's own obstacles, named ``placed_0``, ``placed_1``, ...: walls to the robot."""
+    for i, ob in enumerate(cfg.obstacles):
+        sx, sy, h = ob.size
+        box = ob.shape == "box"
+        spec.worldbody.add_geom(
+            name=f"placed_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[sx / 2, sy / 2, h / 2] if box else [sx / 2, h / 2, 0],
+            pos=[ob.position[0], ob.position[1], h / 2],
+            quat=_quat_z(math.radians(ob.yaw_deg)),
+            contype=WALL_BIT,
+            conaffinity=0,
+            rgba=COLORS["obstacle"],
+        )
+
+
 ARENA_BUILDERS: dict[str, Callable[[mujoco.MjSpec, ArenaConfig], Pose]] = {
     "flat": _arena_flat,
     "corner": _arena_corner,
@@ -767,6 +874,7 @@ def build_spec(
     )
     _add_robot(spec, params, wheels)
     start = ARENA_BUILDERS[arena](spec, arena_config)
+    _add_obstacles(spec, arena_config)
     if wheels == "friction":
         # Wheel-ground contacts through explicit pairs: friction[0] acts along the capsule axis
         # (the axle, where the rollers roll) for capsule-plane contacts. Against a box (ramp)

@@ -632,6 +632,37 @@ class Simulation:
                 fresh.extend(kept)
             self.trace = fresh
 
+    def take_state(self, other: Simulation) -> bool:
+        """Put the robot where it is in ``other``, the same robot in another arena (a rebuilt
+        arena keeps the robot's state): its MuJoCo state, sensor filters, noise position,
+        inputs and motor commands; the controller is left as it is. Returns False, changing
+        nothing, when ``other`` is another robot (another wheel model or mechanics)."""
+        m, d = self.model, self.data
+        size = mujoco.mj_stateSize(m, STATE_SPEC)
+        if (
+            other.params != self.params
+            or other.wheels != self.wheels
+            or mujoco.mj_stateSize(other.model, STATE_SPEC) != size
+            or (other.model.nq, other.model.nv, other.model.nu) != (m.nq, m.nv, m.nu)
+        ):
+            return False
+        state = np.empty(size)
+        mujoco.mj_getState(other.model, other.data, state, STATE_SPEC)
+        mujoco.mj_setState(m, d, state, STATE_SPEC)
+        mujoco.mj_forward(m, d)
+        self._noise_index = other._noise_index
+        self._acc_filter = other._acc_filter.copy()
+        self._tilt = other._tilt
+        self._rest_s = other._rest_s
+        self._inputs = other._inputs.copy()
+        self.ir_drives_inputs = other.ir_drives_inputs
+        self._motors = other._motors.copy()
+        self._leg_tgt = other._leg_tgt.copy()
+        self._wall_contacts = other._wall_contacts
+        self._walls_touching = set()
+        self._warnings = self._warning_count()
+        return True
+
     def run(self, seconds: float) -> None:
         """Run for ``seconds`` of simulated time (whole control periods)."""
         for _ in range(max(0, round(seconds * self.control_hz))):

@@ -1,0 +1,123 @@
+"""Obstacles listed in ``ArenaConfig``: built in any arena, seen by the IR sensors, validated
+with one sentence, kept in a trace's metadata; a rebuilt arena takes the robot's state."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import robot
+from robot.model import MAX_OBSTACLES, ArenaConfig, Obstacle
+
+
+def _ir_distance_to_wall(face_x: float, p: robot.RobotParams) -> float:
+    """What both IR sensors read from a wall across the x axis at ``face_x`` (robot at the
+    origin facing +x): along rays turned by +-ir_yaw from sites on the shell's front."""
+    r = math.sqrt(p.shell_radius**2 - p.ir_height**2) - 0.004
+    return (face_x - r * math.cos(p.ir_yaw)) / math.cos(p.ir_yaw)
+
+
+def test_listed_obstacles_are_built_in_any_arena() -> None:
+    cfg = ArenaConfig(
+        obstacles=(
+            Obstacle("box", (1.0, -0.5), (0.4, 0.2, 0.3), 30.0),
+            Obstacle("cylinder", (-1.0, 0.8), (0.3, 0.3, 0.5)),
+        )
+    )
+    for arena in ("flat", "corner", "room"):
+        sim = robot.Simulation(arena=arena, arena_config=cfg)
+        m = sim.model
+        box, cyl = m.geom("placed_0"), m.geom("placed_1")
+        assert box.type[0] == robot.model.mujoco.mjtGeom.mjGEOM_BOX
+        assert box.size == pytest.approx([0.2, 0.1, 0.15])
+        assert box.pos == pytest.approx([1.0, -0.5, 0.15])
+        yaw = 2 * math.atan2(box.quat[3], box.quat[0])
+        assert math.degrees(yaw) == pytest.approx(30.0)
+        assert cyl.type[0] == robot.model.mujoco.mjtGeom.mjGEOM_CYLINDER
+        assert cyl.size[:2] == pytest.approx([0.15, 0.25])
+        assert (m.geom_contype[box.id] & robot.model.WALL_BIT) != 0  # a wall to the robot
+    plain = robot.Simulation(arena="flat")
+    assert not any(
+        (plain.model.geom(i).name or "").startswith("placed_") for i in range(plain.model.ngeom)
+    )
+
+
+@pytest.mark.parametrize("x", [0.5, 0.7])
+def test_the_ir_sensors_see_a_placed_box_at_its_distance(x: float) -> None:
+    depth = 0.1
+    cfg = ArenaConfig(obstacles=(Obstacle("box", (x, 0.0), (depth, 1.0, 0.3)),))
+    sim = robot.Simulation(arena="flat", arena_config=cfg)
+    expected = _ir_distance_to_wall(x - depth / 2, sim.params)
+    assert sim.sensors["ir_distance"] == pytest.approx([expected, expected], abs=1e-3)
+    sim.inputs = [-1, -1, 0, 0, 0]
+    sim.ir_drives_inputs = True
+    sim.step()
+    assert min(sim.trace["ir_left_p"][-1], sim.trace["ir_right_p"][-1]) > 0.0
+
+
+@pytest.mark.parametrize(
+    ("make", "words"),
+    [
+        (lambda: Obstacle("cone"), "shape must be one of"),
+        (lambda: Obstacle(size=(0.0, 0.2, 0.3)), "length and width"),
+        (lambda: Obstacle(size=(0.2, 0.2, 5.0)), "height"),
+        (lambda: Obstacle(size=(0.2, math.nan, 0.3)), "finite"),
+        (lambda: Obstacle(position=(99.0, 0.0)), "within"),
+        (lambda: Obstacle(position=(0.0,)), "2 numbers"),
+        (lambda: Obstacle("cylinder", size=(0.2, 0.3, 0.3)), "diameters"),
+        (lambda: Obstacle(yaw_deg=math.inf), "finite"),
+        (lambda: ArenaConfig(obstacles=(Obstacle(),) * (MAX_OBSTACLES + 1)), "at most"),
+        (lambda: ArenaConfig(obstacles=({"shape": "box", "colour": "red"},)), "no field"),
+        (lambda: ArenaConfig(obstacles=("box",)), "an Obstacle or a dict"),
+        (lambda: ArenaConfig(corner_angle_deg=0.0), "corner angle"),
+        (lambda: ArenaConfig(corner_angle_deg=math.nan), "corner angle"),
+    ],
+)
+def test_bad_obstacles_are_refused_in_one_sentence(make, words: str) -> None:
+    with pytest.raises(ValueError) as info:
+        make()
+    message = str(info.value)
+    assert words in message
+    assert "\n" not in message and message.count(". ") == 0
+
+
+def test_the_obstacles_are_kept_in_the_trace_metadata_and_read_back() -> None:
+    cfg = ArenaConfig(
+        corner_angle_deg=60.0,
+        obstacles=(Obstacle("cylinder", (1.2, 0.3), (0.2, 0.2, 0.3)), Obstacle()),
+    )
+    sim = robot.Simulation(arena="corner", arena_config=cfg)
+    sim.run(0.2)
+    meta = json.loads(json.dumps(sim.trace.meta))  # as a Parquet file keeps it
+    assert meta["arena_config"]["obstacles"][0]["shape"] == "cylinder"
+    trace = robot.Trace.from_arrays(
+        sim.trace.neurons, sim.trace._data[: len(sim.trace)], sim.trace.state, meta
+    )
+    again = robot.Simulation.from_trace(trace)
+    assert again.arena_config == cfg
+    assert again.fingerprint == sim.fingerprint
+    again.restore(trace, -1)
+    assert again.pose == pytest.approx(sim.pose)
+
+
+def test_a_rebuilt_arena_takes_the_robots_state() -> None:
+    sim = robot.Simulation(arena="flat")
+    sim.inputs = [-1, -1, 0, 0, 0]
+    sim.run(2.0)
+    cfg = ArenaConfig(obstacles=(Obstacle("box", (-1.0, 1.0)),))
+    rebuilt = robot.Simulation(arena="flat", arena_config=cfg)
+    rebuilt.controller = sim.controller
+    assert rebuilt.take_state(sim)
+    assert rebuilt.pose == pytest.approx(sim.pose)
+    assert rebuilt.data.qvel == pytest.approx(sim.data.qvel)
+    assert rebuilt.mode == sim.mode == "wheeled"
+    x0 = rebuilt.pose[0]
+    rebuilt.run(1.0)
+    assert rebuilt.pose[0] - x0 == pytest.approx(0.168, abs=0.01)  # it drives on at speed
+    other = robot.Simulation(arena="flat", wheels="rollers")
+    before = other.data.qpos.copy()
+    assert not other.take_state(sim)  # another robot: nothing changes
+    assert np.array_equal(other.data.qpos, before)

@@ -169,6 +169,31 @@ def _network_file(text: str) -> object:
         raise argparse.ArgumentTypeError(f"{text}: not valid TOML (nested too deeply)") from None
 
 
+COMPARE_KINDS = ("network", "no-memory", "braitenberg")
+"""Controllers a second robot can run by name (neuro.KINDS); else a network file."""
+
+
+def _compare_with(text: str) -> tuple[str, object, str]:
+    """--compare: (kind, None, "") for a controller's name, ("file", network, its name)
+    for a network file."""
+    if text in COMPARE_KINDS:
+        return (text, None, "")
+    if not text.endswith(".toml") and not Path(text).is_file():
+        raise argparse.ArgumentTypeError(
+            f"unknown controller {text[:40]!r}; choose from {', '.join(COMPARE_KINDS)} "
+            "or a network file (FILE.toml)"
+        )
+    return ("file", _network_file(text), Path(text).name)
+
+
+def _one_wheel_model(text: str) -> str:
+    if text not in WHEELS:
+        raise argparse.ArgumentTypeError(
+            f"unknown wheel model {text[:40]!r}; choose from {', '.join(WHEELS)}"
+        )
+    return text
+
+
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity where the platform has one)."""
     try:
@@ -238,6 +263,28 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="start with this network file (neuro.save, or the page's Download network) "
         "instead of the paper's network",
+    )
+    serve.add_argument(
+        "--compare",
+        metavar="WITH",
+        type=_compare_with,
+        default=None,
+        help="a second robot beside the first, from the same start (a translucent ghost): "
+        "braitenberg, no-memory, network (the paper's) or a network file FILE.toml",
+    )
+    serve.add_argument(
+        "--compare-wheels",
+        type=_one_wheel_model,
+        default=None,
+        help="the second robot's wheel model (default: as --wheels); without --compare it "
+        "runs the first robot's controller",
+    )
+    serve.add_argument(
+        "--compare-mechanics",
+        type=_mechanics,
+        default=None,
+        help="the second robot's mechanics, lab or paper (default: as --mechanics); without "
+        "--compare it runs the first robot's controller",
     )
     serve.add_argument("--open", action="store_true", help="also open the lab in a browser")
     serve.add_argument(
@@ -494,6 +541,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _compare_request(args: argparse.Namespace) -> object:
+    """The second robot of ``serve`` (an ``app.requests.SetCompare``), or None."""
+    if args.compare is None and args.compare_wheels is None and args.compare_mechanics is None:
+        return None
+    from app.requests import SetCompare
+
+    if args.compare is not None:
+        kind, network, source = args.compare
+    elif args.network is not None:  # another wheel model or mechanics for the same network
+        kind, network = "file", args.network
+        source = str(getattr(network, "name", "--network"))
+    else:
+        kind, network, source = "network", None, ""
+    return SetCompare(kind, args.compare_wheels, args.compare_mechanics, network, source)
+
+
 def _serve(args: argparse.Namespace) -> None:
     # Before the server starts: viser answers an address it cannot bind by trying
     # the next thousand ports and then waiting forever, and a name may hang in the resolver.
@@ -537,6 +600,7 @@ def _serve(args: argparse.Namespace) -> None:
         wheels=args.wheels,
         mechanics=args.mechanics,
         network=args.network,
+        compare=_compare_request(args),
         open_browser=args.open,
         trace_dir=args.traces,
         require_token=not args.no_token,

@@ -69,6 +69,8 @@ import msgspec
 import viser
 import viser.infra._infra as viser_infra
 from websockets.asyncio.server import ServerConnection
+from websockets.extensions.permessage_deflate import ServerPerMessageDeflateFactory
+from websockets.frames import Frame
 from websockets.http11 import Request, Response
 
 from app.requests import InvalidRequest
@@ -111,6 +113,12 @@ MAX_FRAMES_PER_S = 3000
 # of tiny frames is what costs.
 MAX_BYTES_PER_S = 3 * MAX_MESSAGE_BYTES
 BYTE_BURST = MAX_UPLOAD_BYTES + MAX_FRAME_BYTES
+# permessage-deflate towards the page: every plot update resends its whole window (viser sends
+# arrays uncompressed), so with a window large enough to hold one round of plot updates (32 kB,
+# the largest deflate has) the previous round is found again and little more than the new rows
+# travels. Level 1 costs a few percent of a core per tab; higher levels save a few percent.
+DEFLATE_WINDOW_BITS = 15
+DEFLATE_LEVEL = 1
 # A client that has not sent its camera message (a page does at once) within this time, or
 # whose connection has taken no data for STALLED_S, holds a connection slot for nothing.
 HANDSHAKE_TIMEOUT_S = 10.0
@@ -418,6 +426,9 @@ class Session:
     received: _Bucket = field(
         default_factory=lambda: _Bucket(MAX_BYTES_PER_S, BYTE_BURST, MAX_BYTES_PER_S)
     )  # bytes
+    inflated: _Bucket = field(
+        default_factory=lambda: _Bucket(MAX_BYTES_PER_S, BYTE_BURST, MAX_BYTES_PER_S)
+    )  # bytes of frames after decompression: a small compressed frame may inflate a lot
     uploads: _Bucket = field(
         default_factory=lambda: _Bucket(UPLOADS_PER_MINUTE / 60.0, UPLOAD_BURST)
     )
@@ -936,6 +947,9 @@ class GatedConnection(ServerConnection):
             if session.frames > MAX_FRAMES_PER_S:
                 self._cut(f"more than {MAX_FRAMES_PER_S} frames in a second")
                 return
+            if isinstance(event, Frame) and not session.inflated.take(now, len(event.data)):
+                self._cut(f"more than {MAX_BYTES_PER_S // 1024} kB a second, decompressed")
+                return
         super().process_event(event)
 
     async def recv(self, decode: bool | None = None) -> Any:  # type: ignore[override]
@@ -982,6 +996,14 @@ def _serving_through(gate: Gate) -> Iterator[None]:
             process_response=gate.add_headers,
             max_size=MAX_FRAME_BYTES,
             create_connection=connection_class,
+            compression=None,
+            extensions=[
+                ServerPerMessageDeflateFactory(
+                    server_max_window_bits=DEFLATE_WINDOW_BITS,
+                    client_max_window_bits=DEFLATE_WINDOW_BITS,
+                    compress_settings={"level": DEFLATE_LEVEL, "memLevel": 8},
+                )
+            ],
         )
         gate.installed = True
         return real.asyncio.server.serve(handler, host, port, **kwargs)

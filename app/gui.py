@@ -26,6 +26,7 @@ import viser.uplot as uplot
 
 import neuro
 from app import memory, pacing
+from app.compare_gui import CompareControls, status_line
 from app.downloads import Downloads
 from app.editor import NetworkEditor
 from app.hands_gui import HandsControls
@@ -237,6 +238,7 @@ def status_html(snap: Snapshot) -> str:
             "&#9888; The simulation cannot keep up with real time at this speed "
             f"(running at {snap.rtf:.2f}x instead of {snap.speed:.2f}x).</span>"
         )
+    lines.append(status_line(snap))  # the second robot, if any
     lines.append("</div>")
     return "".join(lines)
 
@@ -431,6 +433,7 @@ class LabGui:
             self.editor = NetworkEditor(self, snap)
 
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
+        self.compare = CompareControls(self, order=0.6)
         self.keys = LabKeys(self)
         self._connect()
 
@@ -724,13 +727,15 @@ class LabGui:
     def push_plots(self) -> bool:
         """Send the rolling window to every plot; False if nothing new."""
         key, data, index, now = self.plot_rows()
+        key = (key, self.compare.plot_key(self.timeline.view == "live"))
         if key == getattr(self, "_plotted", None):
             return False
         self._plotted = key
         cols = tuple(index)
         with self.server.atomic():
             for handle, names in self.plots:
-                handle.data = plot_data(data, cols, names, now, dt=self.loop.dt)
+                arrays = plot_data(data, cols, names, now, dt=self.loop.dt)
+                handle.data = self.compare.extend(handle, names, arrays, self.loop.dt)
         return True
 
     def push_status(self) -> None:
@@ -739,6 +744,7 @@ class LabGui:
         self.status.content = status_html(snap)
         self._mirror(live)
         self.timeline_controls.publish(live)
+        self.compare.publish(live)
         self.editor.publish(snap)
         self.hands.publish(live)
         while True:

@@ -29,6 +29,7 @@ import numpy as np
 import neuro
 from app import hands, pacing
 from app import network as net
+from app.compare import Comparison
 from app.history import RollingWindow, TraceSpool
 from app.presets import PRESETS, Preset, inputs_at, phase_at
 from app.protocols import SimulationLike
@@ -48,6 +49,7 @@ from app.requests import (
     Revert,
     RunPreset,
     SetAutonomous,
+    SetCompare,
     SetInput,
     SetNetwork,
     SetRunning,
@@ -84,6 +86,7 @@ class SimSettings:
     posture: str = "transformed"
     pose: tuple[float, float, float] | None = None  # x (m), y (m), yaw (deg); None = default
     network: SetNetwork = field(default_factory=SetNetwork)
+    compare: SetCompare | None = None  # a second robot beside the first (app.compare)
 
 
 SimulationFactory = Callable[[SimSettings, Any], SimulationLike]
@@ -128,6 +131,7 @@ class Snapshot:
     connections: tuple[tuple[str, str, float], ...]  # (source, target, weight)
     network: net.NetworkView  # the running network, its changes from the paper's
     network_since: float  # simulated time (s) since which the current network runs
+    compare: Any = None  # the second robot (app.compare.CompareView), None without one
     view: str = "live"  # "live", or a recorded row: "past" (the paused run's), "replay" (a file)
     view_note: str = ""  # what the recorded row is, for the status line
     push: tuple[np.ndarray, np.ndarray] | None = None  # (point m, force N) of a push, world
@@ -207,7 +211,14 @@ class SimulationLoop(Worker):
         self.plot_window = RollingWindow(
             self.spool.columns, capacity=max(2, round(plot_window_s * control_hz))
         )
+        self.compare = Comparison(
+            make_simulation,
+            make_controller,
+            divergence_errors=divergence_errors,
+            plot_rows=self.plot_window.capacity,
+        )
         self.sim = self._build(settings, network)
+        self._start_compare()
         self._latest = self._snapshot(time.perf_counter())
 
     # -- public, thread-safe -------------------------------------------------------------
@@ -238,6 +249,7 @@ class SimulationLoop(Worker):
         super().stop(timeout)
         self._builder.shutdown(wait=False, cancel_futures=True)
         self.spool.close()
+        self.compare.close()
 
     # -- loop thread ---------------------------------------------------------------------
 
@@ -333,6 +345,9 @@ class SimulationLoop(Worker):
             return False
         self._steps += 1
         self._total_steps += 1
+        problem = self.compare.step(self._inputs, self._autonomous)
+        if problem:
+            self._notify(("Second robot reset", problem))
         now = time.perf_counter()
         self._rtf.add(now, self.dt)
         self._record()
@@ -394,7 +409,7 @@ class SimulationLoop(Worker):
         self._recovered_run = self._run
         self._notify(("Simulation reset", message))
 
-    def _after_reset(self) -> None:
+    def _after_reset(self, *, placed: bool = False) -> None:
         # The clock is not re-anchored: pacing counts every period since the lab started, so a
         # new run continues in step with wall time instead of losing the part of a period
         # that had passed (which adds up when a page rebuilds the model twice a second).
@@ -407,11 +422,23 @@ class SimulationLoop(Worker):
         self._rtf.reset(now)
         self._behind_since = None
         self.plot_window.clear()
+        self._start_compare(placed)
         self._publish(now)
+
+    def _start_compare(self, placed: bool = False) -> None:
+        """The second robot starts again with the new run: from the same start or, after a
+        branch (``placed``), where the first robot is now."""
+        first = self.sim if placed else None
+        problem = self.compare.start(self.settings, self._run, first=first)
+        if problem:
+            self.settings = replace(self.settings, compare=None)
+            self._notify(("Compare stopped", problem))
 
     def _construct(self, settings: SimSettings) -> SimulationLike:
         """A new simulation and controller for the settings (on any thread: touches no state)."""
-        return self._make_simulation(settings, self._make_controller(settings.network))
+        sim = self._make_simulation(settings, self._make_controller(settings.network))
+        self.compare.prepare(settings)  # the second robot, built on the same thread
+        return sim
 
     def _build(self, settings: SimSettings, controller: Any = None) -> SimulationLike:
         """A new simulation; with ``controller``, driven by it (restarted) instead of a new one:
@@ -485,6 +512,8 @@ class SimulationLoop(Worker):
                         settings, arena=preset.arena, posture=preset.posture, pose=None
                     )
                     i4 = None
+                case SetCompare():
+                    settings = replace(settings, compare=request if request.controller else None)
         return settings, preset, i4
 
     def _describe(self, controller: Any) -> None:
@@ -607,7 +636,7 @@ class SimulationLoop(Worker):
                     self._preset = None
                     self._reset_sim()
                     self._after_reset()
-            case Rebuild() | SetStart() | RunPreset():
+            case Rebuild() | SetStart() | RunPreset() | SetCompare():
                 self._pending_rebuilds.append(request)
             case SetNetwork():
                 self.settings = replace(self.settings, network=request)
@@ -670,7 +699,7 @@ class SimulationLoop(Worker):
         self._autonomous = bool(sim.ir_drives_inputs)
         self._preset = None
         self._running = True
-        self._after_reset()
+        self._after_reset(placed=True)
         end = request.row + 1  # the plots show the rows up to the branch
         rows = request.trace.copy(max(0, end - self.plot_window.capacity), end)
         self.plot_window.append(self.spool.rows(rows))
@@ -744,6 +773,7 @@ class SimulationLoop(Worker):
             inputs=self._fed_inputs(activity),
             activity=activity,
             autonomous=self._autonomous,
+            compare=self.compare.view(),
             rtf=rtf,
             behind=lagging,
             preset=preset.name if preset else None,

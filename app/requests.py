@@ -223,6 +223,7 @@ Request = (
     | ApplyTeaching
     | LoadNetwork
     | Branch
+    | SetCompare
     | RunPreset
     | StopPreset
     | Push
@@ -421,6 +422,8 @@ def sanitize(
         return _push(value)
     if control == "place":
         return _place(value)
+    if control == "compare":
+        return _compare(value, tuple(wheel_models), tuple(mechanics))
     if control == "network":
         if not isinstance(value, tuple | list) or len(value) != 3:
             raise InvalidRequest("network: expected (kind, removed modules, optional synapses)")
@@ -507,7 +510,30 @@ def _network_edit(
     return AddSynapse(source, target, w)
 
 
-REBUILDS = (Rebuild, SetStart, RunPreset)  # requests that build a new simulation
+def _compare(value: Any, wheel_models: tuple[str, ...], mechanics: tuple[str, ...]) -> SetCompare:
+    """``value``: (what, wheels, mechanics, network, source) with what "off", a kind of
+    CONTROLLER_KINDS or "file" (then ``network`` is a controller already read from the file
+    ``source``), wheels and mechanics "same" or one offered."""
+    if not isinstance(value, tuple | list) or len(value) != 5:
+        raise InvalidRequest("compare: expected (controller, wheels, mechanics, network, source)")
+    what = _choice("compare with", value[0], (COMPARE_OFF, *CONTROLLER_KINDS, "file"))
+    if what == COMPARE_OFF:
+        return SetCompare()
+    wheels = _choice("second robot's wheels", value[1], (COMPARE_SAME, *wheel_models))
+    mech = _choice("second robot's mechanics", value[2], (COMPARE_SAME, *mechanics))
+    network, source = value[3], value[4]
+    if what == "file" and (network is None or not isinstance(source, str)):
+        raise InvalidRequest("compare: no network file read for the second robot")
+    return SetCompare(
+        what,
+        None if wheels == COMPARE_SAME else wheels,
+        None if mech == COMPARE_SAME else mech,
+        network if what == "file" else None,
+        source if what == "file" else "",
+    )
+
+
+REBUILDS = (Rebuild, SetStart, RunPreset, SetCompare)  # requests that build a new simulation
 
 
 def _key(request: Request) -> tuple[Any, ...]:

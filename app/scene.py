@@ -19,6 +19,7 @@ import viser
 from mjviser import ViserMujocoScene
 
 from app import pacing
+from app.compare_gui import Ghost
 from app.loop import SimulationLoop, Snapshot
 from app.worker import Worker
 
@@ -142,6 +143,7 @@ class ScenePublisher(Worker):
         self.overlay = server.scene.add_frame("/lab", show_axes=False)
         self._rays: viser.LineSegmentsHandle | None = None
         self._trail_handle: viser.LineSegmentsHandle | None = None
+        self.ghost = Ghost(server)  # the second robot, when the lab compares two
         # Called with every new mjviser scene (the page's hands and arena editor use its meshes).
         self._build_hooks: list[Callable[[ViserMujocoScene], None]] = []
         self._build(loop.latest)
@@ -222,6 +224,7 @@ class ScenePublisher(Worker):
             self.overlay.position = offset
             self._update_rays(ir0, ir1, cur.ir_distance)
             self._update_trail(cur, xpos[self._body], now)
+            self.ghost.update(prev, cur, alpha, moving, self.show_trail, now)
         self.frames.add(now)
         return True
 

@@ -28,7 +28,7 @@ from app.loop import (
     SimulationFactory,
     SimulationLoop,
 )
-from app.requests import SetNetwork
+from app.requests import SetCompare, SetNetwork
 from app.scene import SCENE_HZ, ScenePublisher
 from app.timeline import Timeline
 
@@ -110,6 +110,32 @@ def network_settings(controller: Any) -> SetNetwork:
     return SetNetwork(kind, without, optional)
 
 
+def check_compare(
+    compare: SetCompare, wheel_models: Sequence[str], mechanics_models: Sequence[str]
+) -> None:
+    """Refuse a second robot the lab cannot build (ValueError, one line)."""
+    import neuro
+
+    kinds = (*neuro.KINDS, "file")
+    if compare.controller is not None and compare.controller not in kinds:
+        raise ValueError(
+            f"unknown controller to compare with {compare.controller!r}; choose from "
+            f"{', '.join(neuro.KINDS)} or a network file"
+        )
+    if compare.controller == "file" and compare.network is None:
+        raise ValueError("comparing with a network file needs the network read from it")
+    if compare.wheels is not None and compare.wheels not in wheel_models:
+        raise ValueError(
+            f"unknown wheel model for the second robot {compare.wheels!r}; choose from "
+            f"{', '.join(wheel_models)}"
+        )
+    if compare.mechanics is not None and compare.mechanics not in mechanics_models:
+        raise ValueError(
+            f"unknown mechanics for the second robot {compare.mechanics!r}; choose from "
+            f"{', '.join(mechanics_models)}"
+        )
+
+
 class Lab:
     """The interactive lab: simulation, controller and browser GUI on one viser server.
 
@@ -118,6 +144,7 @@ class Lab:
         port: TCP port; 0 picks a free one (see :attr:`port`).
         arena, wheels, mechanics: the initial arena, wheel model and mechanics.
         network: the controller to start with (``neuro.load(FILE)``); default the paper's.
+        compare: start with a second robot beside the first (``app.compare``).
         make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
         arenas, wheel_models, mechanics_models: choices offered in the GUI (defaults: from
             ``robot``).
@@ -149,6 +176,7 @@ class Lab:
         *,
         mechanics: str = "lab",
         network: Any = None,
+        compare: SetCompare | None = None,
         make_simulation: SimulationFactory | None = None,
         make_controller: ControllerFactory | None = None,
         arenas: Sequence[str] | None = None,
@@ -192,6 +220,8 @@ class Lab:
             raise ValueError(
                 f"unknown mechanics {mechanics!r}; choose from {', '.join(mechanics_models)}"
             )
+        if compare is not None:
+            check_compare(compare, wheel_models, mechanics_models)
         self.host = host
         self.requested_port = port
         self.arenas = tuple(arenas)
@@ -208,6 +238,8 @@ class Lab:
         self._settings = SimSettings(arena=arena, wheels=wheels, mechanics=mechanics)
         if network is not None:
             self._settings = replace(self._settings, network=network_settings(network))
+        if compare is not None and compare.controller:
+            self._settings = replace(self._settings, compare=compare)
         self._control_hz = control_hz
         self._trace_dir = trace_dir
         self.token = Gate.new_token() if require_token else None
@@ -396,6 +428,7 @@ def serve(
     require_token: bool = True,
     max_connections: int = MAX_CONNECTIONS,
     replay: tuple[Any, str] | None = None,
+    compare: SetCompare | None = None,
 ) -> None:
     """Run the lab until Ctrl-C or SIGTERM, printing the URL it serves (with its token);
     with ``replay`` (a saved run's trace and name), showing that run."""
@@ -407,6 +440,7 @@ def serve(
         wheels=wheels,
         mechanics=mechanics,
         network=network,
+        compare=compare,
         trace_dir=trace_dir,
         require_token=require_token,
         max_connections=max_connections,
@@ -424,6 +458,10 @@ def serve(
         print(f"Replaying {replay[1]} ({len(replay[0])} rows)", flush=True)
     elif network is not None:
         print(f"Running the network {network.name!r}", flush=True)
+    if compare is not None and compare.controller:
+        from app.compare import describe
+
+        print(f"Comparing with a second robot: {describe(compare)}", flush=True)
     if trace_dir is not None:
         print(f"Recording every trace (CSV and state) in {trace_dir}", flush=True)
     opener = open_in_browser(lab.url) if open_browser else None

@@ -24,6 +24,9 @@ from app.gate import UPLOAD_PART_BYTES
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 
+TCP_INFO_SIZE = 232
+TCP_BYTES_RECEIVED = 128  # offset of tcpi_bytes_received (u64, Linux >= 4.1) in struct tcp_info
+
 CAMERA = {  # the camera message a page sends on connect (its handshake)
     "type": "ViewerCameraMessage",
     "wxyz": (1.0, 0.0, 0.0, 0.0),
@@ -203,6 +206,12 @@ class ViserClient:
                 }
             )
         return transfer
+
+    def wire_bytes(self) -> int:
+        """Bytes this connection has received on the wire so far (TCP payload: websocket
+        frames as sent, compressed, with their headers), from the kernel's ``tcp_info``."""
+        raw = self.ws.socket.getsockopt(socket.IPPROTO_TCP, socket.TCP_INFO, TCP_INFO_SIZE)
+        return int.from_bytes(raw[TCP_BYTES_RECEIVED : TCP_BYTES_RECEIVED + 8], "little")
 
     def cpu_seconds(self) -> float:
         """CPU time used so far by this client's own threads (receiving and decoding), so that

@@ -639,6 +639,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
         # A page's allowance grows by MAX_BYTES_PER_S up to one upload; here it is full.
         for session in lab.gate._sessions.values():
             session.received.tokens = session.received.burst
+            session.inflated.tokens = session.inflated.burst  # the same after decompression
         page.upload(button, "huge.toml", b"# " + b"x" * (gate.MAX_UPLOAD_BYTES - 2))  # 2 parts
 
         def refused() -> list[dict]:

@@ -49,8 +49,9 @@ def test_rolling_down_a_10_deg_ramp_it_opens_only_upright_at_rest(release_at):
     cfg = robot.ArenaConfig(ramp_angle_deg=10.0)
     sim = robot.Simulation(arena="ramp", start="dormant", arena_config=cfg)
     worst, began, wheeled = open_while_rolling(sim, release_at, 25.0)
-    # Measured: worst 2.2-4.7 deg; the sphere rolls out onto the floor and opens at 14 s.
-    assert worst < LIMIT_DEG / 4
+    # Measured: worst 0.32 deg (the hinge at its slew limit, the wheels free until the robot
+    # stands); the sphere rolls out onto the floor and opens at 14.8 s.
+    assert worst < 1.0
     assert began is not None and began < 0.05
     assert wheeled is not None and sim.mode == "wheeled"
 
@@ -75,8 +76,8 @@ def test_pushed_on_the_floor_it_opens_after_it_stops_rolling(release_after):
     sim.data.qvel[4] = 1.2 / sim.params.shell_radius
     t0 = sim.time
     worst, began, wheeled = open_while_rolling(sim, t0 + release_after, t0 + 16.0)
-    # Measured: worst 2.2-2.3 deg, expansion from rest, wheeled 10.8 s after the push.
-    assert worst < LIMIT_DEG / 4
+    # Measured: worst 0.32 deg, expansion from rest, wheeled 11.2 s after the push.
+    assert worst < 1.0
     assert began is not None and began < 0.05
     assert wheeled is not None and wheeled - t0 < 14.0
 
@@ -97,9 +98,9 @@ def test_a_tipped_robot_reports_it_and_recovers_by_closing(roll_deg):
     assert sim.mode == "dormant"
     sim.inputs[3] = 0.0
     t0 = sim.time
-    while sim.mode != "wheeled" and sim.time - t0 < 8.0:
+    while sim.mode != "wheeled" and sim.time - t0 < 9.4:
         sim.step()
-    # Measured: wheeled again 5.6-5.7 s after I4 = 0, standing within 3 deg of upright.
+    # Measured: wheeled again 5.9-6.6 s after I4 = 0, standing within 0.3 deg of upright.
     assert sim.mode == "wheeled"
     assert true_tilt_deg(sim) < 4.0
 

@@ -18,18 +18,19 @@ import numpy as np
 import viser
 from mjviser import ViserMujocoScene
 
-from app import pacing
+from app import pacing, wire
 from app.compare_gui import Ghost
 from app.loop import SimulationLoop, Snapshot
+from app.trail import TrailDrawing
 from app.worker import Worker
 
 log = logging.getLogger(__name__)
 
-SCENE_HZ = 40.0  # above the 30 Hz a moving robot needs to look smooth, with margin for the
-# frames skipped when a control period arrives late and there is nothing new to show
+SCENE_HZ = 62.0  # a 60 Hz display gets a new pose every frame (2 Hz margin for timer jitter)
 TRAIL_SPACING_M = 0.01  # a new trail point after the robot moved this far
 TRAIL_MAX_POINTS = 2000
-TRAIL_PUSH_HZ = 4.0  # the trail changes slowly; resending it at scene rate would waste bandwidth
+TRAIL_PUSH_HZ = 4.0  # the trail changes slowly; its newest chunk (app.trail) 4 times a second
+TRAIL_COLOR = (40, 110, 220)
 IR_HIT_COLOR = (230, 40, 40)
 IR_FREE_COLOR = (160, 160, 160)
 
@@ -142,7 +143,10 @@ class ScenePublisher(Worker):
         self._trail_throttle = pacing.Throttle(TRAIL_PUSH_HZ)
         self.overlay = server.scene.add_frame("/lab", show_axes=False)
         self._rays: viser.LineSegmentsHandle | None = None
-        self._trail_handle: viser.LineSegmentsHandle | None = None
+        self._trail_first = 0  # number (since the run began) of the first point in _trail
+        self._trail_drawing = TrailDrawing(
+            server, "/lab/trail", TRAIL_COLOR, visible=self.show_trail
+        )
         self.ghost = Ghost(server)  # the second robot, when the lab compares two
         # Called with every new mjviser scene (the page's hands and arena editor use its meshes).
         self._build_hooks: list[Callable[[ViserMujocoScene], None]] = []
@@ -220,6 +224,8 @@ class ScenePublisher(Worker):
         scene.camera_tracking_enabled = self.follow
         offset = -xpos[self._body] if self.follow else np.zeros(3)
         with self.server.atomic():
+            xpos = wire.quantised(xpos, wire.POSITION_STEP_M)
+            xquat = wire.quantised(xquat, wire.QUAT_STEP)
             scene.update_from_arrays(xpos[None], quat_to_mat(xquat)[None])
             self.overlay.position = offset
             self._update_rays(ir0, ir1, cur.ir_distance)
@@ -253,39 +259,31 @@ class ScenePublisher(Worker):
         if key != self._past_trail:
             self._past_trail = key
             self._trail_dirty = True
+        self._trail_drawing.visible = self.show_trail
         if past is not None:
             if self._trail_dirty and self._trail_throttle.due(now):
                 self._trail_dirty = False
-                self._push_trail(past[1].astype(np.float32))
+                self._trail_drawing.show(past[1], 0, key=("past", key))
             return
         if snap.run != self._trail_run or snap.generation != self._trail_gen:
             self._trail = []
+            self._trail_first = 0
             self._trail_run = snap.run
             self._trail_gen = snap.generation
             self._trail_dirty = True
         p = np.array([robot_pos[0], robot_pos[1], 0.002])
         if not self._trail or np.linalg.norm(p - self._trail[-1]) >= TRAIL_SPACING_M:
             self._trail.append(p)
-            del self._trail[:-TRAIL_MAX_POINTS]
+            drop = len(self._trail) - TRAIL_MAX_POINTS
+            if drop > 0:
+                del self._trail[:drop]
+                self._trail_first += drop
             self._trail_dirty = True
         if not (self._trail_dirty and self._trail_throttle.due(now)):
             return
         self._trail_dirty = False
-        self._push_trail(np.array(self._trail, dtype=np.float32).reshape(-1, 3))
-
-    def _push_trail(self, arr: np.ndarray) -> None:
-        """Draw the trail through points ``arr`` (n, 3)."""
-        if len(arr) < 2:
-            pts = np.zeros((1, 2, 3), dtype=np.float32)
-        else:
-            pts = np.stack([arr[:-1], arr[1:]], axis=1)
-        if self._trail_handle is not None:
-            self._trail_handle.remove()
-        self._trail_handle = self.server.scene.add_line_segments(
-            "/lab/trail",
-            pts,
-            (40, 110, 220),
-            thickness=3.0,
-            thickness_units="screen",
-            visible=self.show_trail,
+        self._trail_drawing.show(
+            np.array(self._trail, dtype=np.float32).reshape(-1, 3),
+            self._trail_first,
+            key=("live", self._trail_run, self._trail_gen),
         )

@@ -148,8 +148,10 @@ class Lab:
         make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
         arenas, wheel_models, mechanics_models: choices offered in the GUI (defaults: from
             ``robot``).
-        environment_map: the HDRI lighting; turn it off under software rendering.
-        shadows: shadows of the default lights (the page can switch them too).
+        environment_map: the HDRI lighting (off by default: under software WebGL it blocks
+            the page for seconds and its reflections cost every frame).
+        shadows: shadows of the default lights (off by default: a second render pass, about
+            3x the cost of a frame under software WebGL; the page can switch them on).
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
         trace_dir: keep every recorded trace part (CSV, and the state of every row) in this
             folder; by default they live in a temporary folder removed at :meth:`stop`
@@ -183,8 +185,8 @@ class Lab:
         wheel_models: Sequence[str] | None = None,
         mechanics_models: Sequence[str] | None = None,
         divergence_errors: tuple[type[BaseException], ...] | None = None,
-        environment_map: bool = True,
-        shadows: bool = True,
+        environment_map: bool = False,
+        shadows: bool = False,
         control_hz: float | None = None,
         scene_hz: float = SCENE_HZ,
         plot_hz: float = PLOT_HZ,

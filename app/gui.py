@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 import viser
-import viser.uplot as uplot
 
 import neuro
 from app import memory, pacing, wire
@@ -32,6 +31,7 @@ from app.editor import NetworkEditor
 from app.hands_gui import HandsControls
 from app.keys import LabKeys, hotkey_table
 from app.loop import SimulationLoop, Snapshot
+from app.plots import PlotBoard, plot_data
 from app.presets import PRESETS
 from app.requests import (
     INPUT_NAMES,
@@ -60,8 +60,6 @@ log = logging.getLogger(__name__)
 PLOT_HZ = 22.0  # >= 20 Hz with margin, under the 25 Hz control rate: each push has a new row
 NOTICE_INTERVAL_S = 5.0  # at most one "not started" notice per page in this time
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
-PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
-PLOT_X_LABEL = "t - now (s)"  # x: simulated seconds before the current time
 
 # Inputs: (paper name, label, range, marks, hint). The hints explain each input in plain words.
 INPUT_CONTROLS: dict[str, tuple[str, tuple[float, float], tuple[tuple[float, str], ...], str]] = {
@@ -108,7 +106,7 @@ on the wheels or step sideways with the legs.
 
 A small neural network drives its seven motors (M1..M7) from five inputs (I1..I5): two
 infrared sensors and three switches. Move the inputs below, or let the sensors drive I1/I2,
-and watch the network in the *Plots* tab and the *Network* panel; change its weights in the
+and watch the network in the *Plots* panel and the *Network* panel; change its weights in the
 *Network* tab. *Paper experiments* replays the
 experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
 With Omnidirectional Wheels".
@@ -122,10 +120,6 @@ MODULE_HINTS = {
     "CPG": "Central pattern generator: the oscillator that makes the legs step.",
     "PSN": "Phase switching network: decides whether the legs step right or left.",
 }
-PALETTE = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-    "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939",
-)  # fmt: skip
 MODE_COLORS = {
     "dormant": "#7f7f7f",
     "transforming": "#e69f00",
@@ -133,59 +127,6 @@ MODE_COLORS = {
     "legged": "#009e73",
     "tipped": "#d55e00",
 }
-
-
-def plot_groups(groups: dict[str, tuple[str, ...]]) -> list[tuple[str, tuple[str, ...]]]:
-    """The plots to show (trace columns): inputs, what the IR sensors see, each hidden module
-    of the paper, then the motor neurons."""
-    plots = [
-        ("Inputs I1..I5", tuple(INPUT_NAMES)),
-        ("IR proximity (0 nothing .. 1 touching)", ("ir_left_p", "ir_right_p")),
-    ]
-    for module in NETWORK_MODULES:
-        if groups.get(module):
-            plots.append((f"{module} hidden neurons", tuple(groups[module])))
-    plots.append(
-        (
-            "Motor neurons M1..M7",
-            tuple(groups.get("motor", ())) or tuple(f"M{i}" for i in range(1, 8)),
-        )
-    )
-    return plots
-
-
-def plot_data(
-    window: np.ndarray,
-    columns: Sequence[str],
-    names: Sequence[str],
-    sim_time: float,
-    *,
-    span_s: float = PLOT_WINDOW_S,
-    dt: float = 0.04,
-) -> tuple[np.ndarray, ...]:
-    """Arrays (t, y1, ...) for one plot: the last ``span_s`` of simulated time.
-
-    ``window`` holds trace rows in ``columns`` (which include ``time_s``), oldest first.
-    x is simulated time relative to now, from -``span_s`` to 0 s, on a fixed grid one control
-    period apart; slots without data (before the first step, after a reset) are NaN. The
-    page keeps each plot's zoom as a fraction of its data's x range and rescales whenever that
-    range moves; with absolute times it moves on every update, and a page that renders slowly
-    sometimes ends up showing a one-second sliver of the window. A fixed x range avoids that.
-    """
-    n = max(2, round(span_s / dt))
-    ago = -dt * np.arange(n - 1, -1, -1)
-    ys = [np.full(n, np.nan) for _ in names]
-    if len(window):
-        index = {c: i for i, c in enumerate(columns)}
-        times = window[:, index["time_s"]]
-        end = max(sim_time, float(times[-1]))
-        # Rows whose time matches a slot (to half a period); the window is sorted by time.
-        slot = np.round((times - end) / dt).astype(int) + n - 1
-        ok = (slot >= 0) & (slot < n)
-        for y, name in zip(ys, names, strict=True):
-            if name in index:
-                y[slot[ok]] = window[ok, index[name]]
-    return (ago, *ys)
 
 
 def sensor_label(name: str) -> str:
@@ -404,11 +345,6 @@ class LabGui:
                     "and wall contacts.",
                 )
 
-        with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
-            self.plots: list[tuple[viser.GuiUplotHandle, tuple[str, ...]]] = []
-            for title, names in plot_groups(dict(snap.groups)):
-                self.plots.append((self._add_plot(title, names), names))
-
         with tabs.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
             self.controller_kind = gui.add_dropdown(
                 "Controller",
@@ -433,27 +369,13 @@ class LabGui:
             self.editor = NetworkEditor(self, snap)
 
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
+        self.plot_board = PlotBoard(self, dict(snap.groups))
+        self.plots = self.plot_board.plots  # (chart, series) of every plot; the board's list
         self.compare = CompareControls(self, order=0.6)
         self.keys = LabKeys(self)
         self._connect()
 
     # -- building --------------------------------------------------------------------------
-
-    def _add_plot(self, title: str, names: tuple[str, ...]) -> viser.GuiUplotHandle:
-        series = [uplot.Series(label=PLOT_X_LABEL)]
-        for i, n in enumerate(names):
-            series.append(uplot.Series(label=n, stroke=PALETTE[i % len(PALETTE)], width=1.5))
-        return self.server.gui.add_uplot(
-            data=plot_data(np.zeros((0, 0)), (), names, 0.0, dt=self.loop.dt),
-            series=tuple(series),
-            title=title,
-            scales={
-                "x": uplot.Scale(time=False, auto=True),
-                "y": uplot.Scale(auto=False, range=(-1.1, 1.1)),
-            },
-            legend=uplot.Legend(show=True),
-            aspect=2.0,
-        )
 
     def _connect(self) -> None:
         for handle in (
@@ -815,6 +737,8 @@ class PanelPublisher(Worker):
         while not self._stop.is_set():
             now = time.perf_counter()
             try:
+                if self.gui.plot_board.apply():
+                    self.gui._plotted = None  # plots added, removed or changed: send all
                 if plots.due(now) and self.gui.push_plots():
                     self.plot_updates.add(now)
                 if status.due(now):

@@ -9,11 +9,14 @@ from __future__ import annotations
 import logging
 import time
 
+import numpy as np
 import pytest
 
 from app import Lab
+from app.history import lab_columns
 from app.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
-from app.requests import SetAutonomous, SetInput
+from app.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
+from app.requests import SetAutonomous, SetInput, SetRunning
 from app.switches import ANALOG_LABEL, SWITCHES
 from app.timeline_gui import COMMANDS as TIMELINE_COMMANDS
 from app.wsclient import ViserClient, wait_for
@@ -186,3 +189,92 @@ def test_arrow_keys_do_not_override_the_sensors_in_autonomous_mode(lab: Lab) -> 
     lab.gui.keys.trigger("obstacle:I1")
     time.sleep(0.3)
     assert lab.loop.latest.inputs[0] < 1.0 and lab.gui.keys.holds["I1"].until is None
+
+
+# -- plots ---------------------------------------------------------------------------------------
+
+
+def series_of(lab: Lab) -> list[tuple[str, ...]]:
+    return [names for _, names in lab.gui.plots]
+
+
+def test_the_default_plots_are_light_and_every_preset_shows_trace_columns(lab: Lab) -> None:
+    board = lab.gui.plot_board
+    assert series_of(lab) == [names for _, names in presets(lab.loop.latest.groups)[DEFAULT_PRESET]]
+    assert sum(len(n) for n in series_of(lab)) <= 12
+    columns = set(lab_columns())
+    for name, plots in presets(lab.loop.latest.groups).items():
+        board.show_preset(name)
+        assert wait_for(lambda p=plots: series_of(lab) == [n for _, n in p]), name
+        assert len(plots) <= MAX_PLOTS and all(set(n) <= columns for _, n in plots)
+    fig3 = presets(lab.loop.latest.groups)["Fig. 3: inputs, leg and wheel motors"]
+    assert [n for _, n in fig3] == [("I1", "I2"), ("I3", "I4", "I5"), ("M1", "M3", "M5"),
+                                   ("M2", "M4", "M6")]  # fmt: skip
+    hidden = presets(lab.loop.latest.groups)["Hidden neurons by module"]
+    assert {n for _, names in hidden for n in names} >= set(lab.loop.latest.groups["MRC"])
+
+
+def test_plots_are_added_removed_and_given_series_from_a_page(lab: Lab) -> None:
+    with ViserClient(lab.url) as client:
+        client.find_gui("Add plot")
+        time.sleep(0.3)
+        client.set_value(client.find_gui("New plot of"), "ir_left_m")
+        client.set_value(client.find_gui("Add plot"), True)
+        assert wait_for(lambda: series_of(lab)[-1:] == [("ir_left_m",)])
+        assert len(series_of(lab)) == 3
+        controls = lab.gui.plot_board._controls[-1]
+        for name in ("wheel_M2_rad_s", "H1", "tilt_rad"):
+            client.set_value(controls.add._impl.uuid, name)
+            assert wait_for(lambda n=name: series_of(lab)[-1][-1:] == (n,))
+        assert series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "H1", "tilt_rad")
+        drop = lab.gui.plot_board._controls[-1].drop
+        client.set_value(drop._impl.uuid, "H1")
+        assert wait_for(lambda: series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "tilt_rad"))
+        # Values no page sends: a series that does not exist, a removed one, a number.
+        for bad in ("no_such_column", "run", 3, None):
+            client.set_value(controls.add._impl.uuid, bad)
+            client.set_value(drop._impl.uuid, bad)
+        client.set_value(drop._impl.uuid, "H1")  # no longer on the plot
+        time.sleep(0.5)
+        assert series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "tilt_rad")
+        client.set_value(client.find_gui("Preset"), "Fig. 4a: transformation")
+        assert wait_for(lambda: series_of(lab)[0] == ("I4", "M7"))
+        assert len(series_of(lab)) == 3
+        first = lab.gui.plot_board._controls[0]
+        client.set_value(first.remove._impl.uuid, True)
+        assert wait_for(lambda: len(series_of(lab)) == 2)
+        assert series_of(lab)[0][0] == "lid_M7_rad"
+        assert lab.loop.alive
+
+
+def test_no_more_plots_or_series_than_the_bounds(lab: Lab) -> None:
+    board = lab.gui.plot_board
+    for _ in range(MAX_PLOTS + 3):
+        board.add_plot(("I1",))
+    assert wait_for(lambda: len(series_of(lab)) == MAX_PLOTS)
+    board.set_series(0, lab_columns())
+    assert wait_for(lambda: len(series_of(lab)[0]) == MAX_SERIES)
+    assert "run" not in series_of(lab)[0] and "time_s" not in series_of(lab)[0]
+
+
+def test_the_data_sent_to_a_plot_are_its_trace_columns(lab: Lab) -> None:
+    board = lab.gui.plot_board
+    board.show_preset("Robot: pose, tilt, wheel speeds")
+    board.add_plot(("H1", "ir_left_p", "leg_M1_rad"))
+    assert wait_for(lambda: series_of(lab)[-1] == ("H1", "ir_left_p", "leg_M1_rad"))
+    assert wait_for(lambda: lab.loop.latest.total_steps > 30)
+    lab.loop.submit(SetRunning(False))
+    assert wait_for(lambda: not lab.loop.latest.running)
+    time.sleep(0.3)  # the panel's push after the pause
+    key, rows, index, now = lab.gui.plot_rows()
+    for chart, names in lab.gui.plots:
+        sent = chart.data
+        expected = plot_data(rows, tuple(index), names, now, dt=lab.loop.dt)
+        # What the page got may be thinned to every other period (app.wire): match by time.
+        assert len(sent) == 1 + len(names)
+        columns = {round(t, 6): k for k, t in enumerate(expected[0])}
+        picks = [columns[round(float(t), 6)] for t in sent[0]]
+        for got, want in zip(sent[1:], expected[1:], strict=True):
+            np.testing.assert_allclose(got, want[picks], rtol=1e-6, atol=1e-6)
+        if names[0] in ("x_m", "H1"):  # columns the toy records (its IR may see nothing)
+            assert np.isfinite(sent[1]).sum() > 10  # real data, not an empty window

@@ -273,7 +273,7 @@ def test_phase_plot_is_well_formed() -> None:
 
 
 def test_plot_data_always_spans_the_window() -> None:
-    from app.gui import plot_data
+    from app.plots import plot_data
 
     cols = ("time_s", "I1", "H1")
     empty = plot_data(np.zeros((0, 3)), cols, ("I1", "H1", "H99"), 5.0, span_s=1.0)

@@ -684,7 +684,7 @@ def _bench(args: argparse.Namespace) -> None:
 
     # viser prints its URL banner on stdout; keep stdout for the figures (JSON must parse).
     with contextlib.redirect_stdout(sys.stderr):
-        labs = [lab_bench.measure(args.lab_seconds, "friction")]
+        labs = lab_bench.measure_all(args.lab_seconds, "friction")
     machine = {
         "machine": platform.machine(),
         "cpus": os.cpu_count(),
@@ -705,7 +705,7 @@ def _bench(args: argparse.Namespace) -> None:
         "\nControl loop (sensors + controller + mapping + physics) against bare mj_step, CPU time:"
     )
     print(loop_bench.format_table(loops))
-    print("\nLab server with one headless websocket client:")
+    print("\nLab server with 1 and 10 headless websocket clients:")
     print(lab_bench.format_table(labs))
     print(
         "\nBatched corner trials (robot.batch: one model, N MjData, physics in threads) against "

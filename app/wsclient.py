@@ -75,6 +75,8 @@ class ViserClient:
         headers: more request headers (e.g. a Cookie).
         handshake: send the camera message a page sends on connect (GUI callbacks fire only
             after it).
+        decode: decompress and decode what arrives; without it every packet is only counted
+            (``received_bytes``), so that ten clients in a benchmark cost the machine little.
     """
 
     def __init__(
@@ -86,6 +88,7 @@ class ViserClient:
         host_header: str | None = None,
         headers: dict[str, str] | None = None,
         handshake: bool = True,
+        decode: bool = True,
     ) -> None:
         address = websocket_url(url if isinstance(url, str) else f"http://127.0.0.1:{url}")
         sock = None
@@ -103,6 +106,7 @@ class ViserClient:
             open_timeout=10,
         )
         self.keep = keep
+        self.decode = decode
         self.messages: list[dict] = []
         self.gui: dict[str, str] = {}  # label -> uuid
         self.received_messages = 0
@@ -118,6 +122,9 @@ class ViserClient:
         try:
             for packet in self.ws:
                 if not isinstance(packet, bytes):
+                    continue
+                if not self.decode:
+                    self.received_bytes += len(packet)
                     continue
                 size = int.from_bytes(packet[0:8], "little")
                 compressed = int.from_bytes(packet[8:16], "little")

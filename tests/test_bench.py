@@ -32,7 +32,17 @@ def test_bench_json_reports_both_wheel_models_and_the_lab():
     for r in report["loop"]:
         for key in ("bare_steps_per_s", "loop_steps_per_s", "ratio", "loop_realtime_factor"):
             assert math.isfinite(r[key]) and r[key] > 0
-    (lab,) = report["lab"]
-    assert lab["sim_s"] > 0 and lab["scene_hz"] > 0 and lab["plot_hz"] > 0
-    assert math.isfinite(lab["cpu_s_per_sim_s"])
+    assert [lab["clients"] for lab in report["lab"]] == [1, 10]
+    for lab in report["lab"]:
+        for key in (
+            "realtime_factor",
+            "scene_hz",
+            "plot_hz",
+            "bytes_per_s_to_client",
+            "server_cpu_s_per_sim_s",
+        ):
+            assert math.isfinite(lab[key]) and lab[key] > 0, key
+        # what reaches a client on the wire is less than before the websocket's compression
+        assert lab["bytes_per_s_to_client"] < lab["payload_bytes_per_s_to_client"]
+        assert lab["control_period_ms"] == 40.0
     assert report["machine"]["cpus"] >= 1

@@ -27,6 +27,7 @@ import neuro
 from app import memory, pacing, wire
 from app.compare_gui import CompareControls, status_line
 from app.downloads import Downloads
+from app.arena_editor import ArenaEditor
 from app.editor import NetworkEditor
 from app.hands_gui import HandsControls
 from app.keys import LabKeys, hotkey_table
@@ -311,6 +312,7 @@ class LabGui:
                     hint="Turn off if the page is slow (computers without graphics acceleration).",
                 )
             self.hands = HandsControls(self)
+            self.arena_editor = ArenaEditor(self)
             with gui.add_folder("Start pose", expand_by_default=False):
                 self.posture = gui.add_dropdown(
                     "Start as",
@@ -670,6 +672,7 @@ class LabGui:
         self.compare.publish(live)
         self.editor.publish(snap)
         self.hands.publish(live)
+        self.arena_editor.publish(live)
         while True:
             try:
                 title, body = self.loop.events.get_nowait()

@@ -7,7 +7,7 @@ while the arrow key is held" is built from the presses: the first press puts the
 obstacle in front of the sensor for :data:`HOLD_FIRST_S`, longer than the usual auto-repeat
 delay (500-660 ms), and every press that arrives while it is there keeps it until
 :data:`HOLD_REPEAT_S` after that press (auto-repeat sends one every 30-40 ms). A tap is thus a
-0.7 s obstacle, and a held key's obstacle lifts about 0.2 s after the key is let go.
+0.7 s obstacle, and a held key's obstacle lifts about 0.3 s after the key is let go.
 
 Callbacks run on viser's thread pool and only queue requests (``LabGui.submit``); the panel
 thread calls :meth:`LabKeys.poll`, which lifts the obstacles whose time is up.
@@ -22,7 +22,8 @@ from typing import Any
 from app.timeline_gui import COMMANDS as TIMELINE_COMMANDS
 
 HOLD_FIRST_S = 0.7  # a first press outlasts the browser's auto-repeat delay (500-660 ms)
-HOLD_REPEAT_S = 0.2  # presses while held are the auto-repeat (every 30-40 ms): some margin
+HOLD_REPEAT_S = 0.3  # presses while held are the auto-repeat (every 30-40 ms); a page busy
+# drawing (software WebGL) may hold its key events back for 0.2 s: margin for that
 OBSTACLE = 1.0  # I1/I2 of an obstacle touching the sensor
 
 # (label, hotkey, modifier, action): the lab's commands. Not W A S D Q E (viser's page moves

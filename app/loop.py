@@ -42,6 +42,7 @@ from app.requests import (
     LoadNetwork,
     Place,
     Push,
+    SetArena,
     Rebuild,
     RemoveSynapse,
     Request,
@@ -86,6 +87,7 @@ class SimSettings:
     posture: str = "transformed"
     pose: tuple[float, float, float] | None = None  # x (m), y (m), yaw (deg); None = default
     network: SetNetwork = field(default_factory=SetNetwork)
+    arena_config: Any = None  # a robot.ArenaConfig (obstacles, corner angle); None: default
     compare: SetCompare | None = None  # a second robot beside the first (app.compare)
 
 
@@ -467,7 +469,14 @@ class SimulationLoop(Worker):
                 # The new world runs the network that runs now, with its edits (it may have
                 # been changed while the model was being built).
                 settings = replace(settings, network=self.settings.network)
+                old_config = self.settings.arena_config
+                old = self.sim
+                same = replace(settings, arena_config=old_config) == self.settings
+                keep = preset is None and same
+                outputs = dict(getattr(old.controller, "activity", {}) or {})
                 sim.controller = self.sim.controller
+                if keep:  # only the arena changed: the robot goes on where it is
+                    self._keep_robot(old, sim, outputs)
                 self.sim = self._adopt(sim, settings)
                 self.settings = settings
             except Exception as exc:  # e.g. an arena the robot package does not offer after all
@@ -506,6 +515,10 @@ class SimulationLoop(Worker):
                     settings = replace(settings, posture=posture, pose=pose)
                     i4 = 1.0 if posture == "dormant" else 0.0
                     preset = None
+                case SetArena(config, arena):
+                    settings = replace(
+                        settings, arena_config=config, arena=arena or settings.arena
+                    )
                 case RunPreset(name):
                     preset = PRESETS[name]
                     settings = replace(
@@ -515,6 +528,17 @@ class SimulationLoop(Worker):
                 case SetCompare():
                     settings = replace(settings, compare=request if request.controller else None)
         return settings, preset, i4
+
+    def _keep_robot(self, old: Any, new: Any, outputs: dict[str, float]) -> None:
+        """Put the robot of ``new`` (a rebuilt arena) where it is in ``old``, its controller's
+        neurons as they were (``outputs``); a simulation that cannot (no ``take_state``, or
+        another robot) starts at its start pose."""
+        take = getattr(new, "take_state", None)
+        if take is None or not take(old):
+            return
+        names = getattr(new.controller, "neurons", None)
+        if names is not None and hasattr(new.controller, "set_state"):
+            new.controller.set_state([outputs.get(n, 0.0) for n in names])
 
     def _describe(self, controller: Any) -> None:
         """Cache the controller's name and static structure for the status, diagram, plots;
@@ -636,7 +660,7 @@ class SimulationLoop(Worker):
                     self._preset = None
                     self._reset_sim()
                     self._after_reset()
-            case Rebuild() | SetStart() | RunPreset() | SetCompare():
+            case Rebuild() | SetStart() | RunPreset() | SetCompare() | SetArena():
                 self._pending_rebuilds.append(request)
             case SetNetwork():
                 self.settings = replace(self.settings, network=request)

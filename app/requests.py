@@ -196,6 +196,15 @@ COMPARE_OFF = "off"
 COMPARE_SAME = "same"  # the second robot's wheels or mechanics: as the first one's
 
 
+@dataclass(frozen=True, eq=False)
+class SetArena:
+    """Rebuild the arena with ``config`` (a ``robot.ArenaConfig``, valid already) and, when
+    ``arena`` is given, that arena; the robot keeps its state where it can."""
+
+    config: Any
+    arena: str | None = None
+
+
 @dataclass(frozen=True)
 class RunPreset:
     name: str
@@ -228,6 +237,7 @@ Request = (
     | StopPreset
     | Push
     | Place
+    | SetArena
 )
 NETWORK_EDITS = (SetWeight, AddSynapse, RemoveSynapse, Revert, ApplyTeaching, LoadNetwork)
 """Requests that change the running network (applied without a reset)."""

@@ -85,6 +85,7 @@ def default_simulation(settings: SimSettings, controller: Any) -> Any:
         start=settings.posture,
         pose=pose,
         mechanics=settings.mechanics,
+        arena_config=settings.arena_config,
     )
 
 

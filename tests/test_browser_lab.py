@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from app import Lab
-from app.switches import ANALOG_LABEL
+from app.switches import ANALOG_LABEL, SWITCHES
 
 pytestmark = pytest.mark.browser
 
@@ -120,7 +120,7 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
 )
 def test_a_plot_updates(lab_page) -> None:
     lab, page = lab_page
-    page.get_by_role("tab", name="Plots").click()
+    lab.gui.plot_board.show_preset("Hidden neurons by module")
     # The oscillator's plot changes all the time (its neurons run in every mode).
     cpg = page.locator(".uplot", has_text="CPG hidden neurons")
     cpg.locator("canvas").first.wait_for(timeout=10_000)
@@ -133,8 +133,8 @@ def test_a_plot_updates(lab_page) -> None:
         page.wait_for_timeout(500)
         changed = cpg.screenshot() != first
     assert changed
-    legend = page.locator(".uplot").first.inner_text()
-    assert "I1" in legend and "I5" in legend
+    legend = cpg.inner_text()
+    assert "H11" in legend and "H12" in legend
     # The x axis is simulated seconds before now, not a date: hovering near the right edge
     # shows a plain number a little below 0.
     over = cpg.locator(".u-over").first
@@ -489,8 +489,43 @@ def test_the_command_palette_lists_the_timeline_s_hotkeys(lab_page) -> None:
     lab, page = lab_page
     focus_the_view(page)
     page.keyboard.press("Control+k")
-    for label in ("Timeline: back one period", "Timeline: resume from here", "Screenshot of"):
-        page.get_by_text(label).first.wait_for(timeout=10_000)
+    for label in (
+        "Timeline: back one period",
+        "Timeline: resume from here",
+        "Screenshot of",
+        "Play or pause the simulation",
+        "Obstacle on the left (I1) while held",
+        "I3: wheels / legs",
+    ):
+        page.locator(f"text={label} >> visible=true").first.wait_for(timeout=10_000)
+
+
+def test_hotkeys_toggle_i3_and_hold_an_obstacle_in_the_page(lab_page) -> None:
+    lab, page = lab_page
+    assert wait_text(page, lambda: status_mode(page) == "wheeled", 20.0)
+    focus_the_view(page)
+    page.keyboard.press("3")
+    assert wait_text(page, lambda: lab.loop.latest.inputs[2] == 1.0, 10.0)
+    assert wait_text(page, lambda: page.get_by_label(SWITCHES["I3"][0]).is_checked(), 10.0)
+    page.keyboard.press("3")
+    assert wait_text(page, lambda: lab.loop.latest.inputs[2] == 0.0, 10.0)
+    # One press: the obstacle is there, then lifts by itself (HOLD_FIRST_S later).
+    page.keyboard.press("ArrowLeft")
+    assert wait_text(page, lambda: lab.loop.latest.inputs[0] == 1.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.inputs[0] == -1.0, 10.0)
+    # Held: keydown again and again, as the browser's auto-repeat sends them (every 33 ms).
+    page.keyboard.down("ArrowRight")
+    assert wait_text(page, lambda: lab.loop.latest.inputs[1] == 1.0, 10.0)
+    low = 0
+    for _ in range(45):  # 1.5 s of auto-repeat; the obstacle must stay all along
+        page.keyboard.down("ArrowRight")
+        page.wait_for_timeout(33)
+        low += lab.loop.latest.inputs[1] != 1.0
+    page.keyboard.up("ArrowRight")
+    # A software-rendered page may hold its key events back for a frame or two (> 0.3 s
+    # on a busy machine): the obstacle may drop for a moment, not for most of the hold.
+    assert low <= 4, f"the obstacle was missing in {low} of 45 samples"
+    assert wait_text(page, lambda: lab.loop.latest.inputs[1] == -1.0, 10.0)
 
 
 def open_saved_runs(page) -> None:

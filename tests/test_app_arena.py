@@ -1,0 +1,124 @@
+"""Arena editing in the lab: obstacles added, moved, resized and deleted through the page
+change the model (the IR sensors see a placed box at its distance), the corner angle slider,
+arena files saved and loaded, and what a page would never send refused with the lab untouched.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Iterator
+
+import pytest
+from test_app_server import wait_for
+
+from app import Lab
+from app.requests import SetRunning
+from app.wsclient import ViserClient
+from robot import arena_file
+from robot.model import ArenaConfig, Obstacle
+
+
+@pytest.fixture
+def robot_lab() -> Iterator[Lab]:
+    lab = Lab(port=0, environment_map=False).start()
+    try:
+        yield lab
+    finally:
+        lab.stop()
+
+
+def _config(lab: Lab) -> ArenaConfig | None:
+    return lab.loop.latest.settings.arena_config
+
+
+def _ir(face_x: float, robot_x: float) -> float:
+    r = math.sqrt(0.15**2 - 0.02**2) - 0.004
+    return (face_x - robot_x - r * math.cos(math.radians(15))) / math.cos(math.radians(15))
+
+
+def test_obstacles_added_moved_resized_and_deleted_from_the_page(robot_lab: Lab) -> None:
+    lab = robot_lab
+    lab.loop.submit(SetRunning(False))
+    with ViserClient(lab.url) as page:
+        page.send({"type": "GuiUpdateMessage", "uuid": page.find_gui("Add box"),
+                   "updates": {"value": True}})  # fmt: skip
+        assert wait_for(lambda: _config(lab) is not None and len(_config(lab).obstacles) == 1, 5)
+        x0 = float(lab.loop.latest.qpos[0])
+        for label, value in (("x (m)", 0.6), ("y (m)", 0.0), ("Length / diameter (m)", 0.1),
+                             ("Width (m)", 1.0), ("Yaw (deg)", 0.0)):  # fmt: skip
+            page.set_value(page.find_gui(label), value)
+            time.sleep(0.3)  # one field after the other, as a person types them
+        want = Obstacle("box", (0.6, 0.0), (0.1, 1.0, 0.3), 0.0)
+        assert wait_for(lambda: _config(lab).obstacles == (want,), 6), (_config(lab), lab.gate.counts)
+        time.sleep(0.1)
+        snap = lab.loop.latest
+        assert snap.model.geom("placed_0").size == pytest.approx([0.05, 0.5, 0.15])
+        assert float(snap.qpos[0]) == pytest.approx(x0, abs=1e-6)  # the robot kept its place
+        expected = _ir(0.55, float(snap.qpos[0]))
+        assert snap.ir_distance == pytest.approx([expected, expected], abs=2e-3)
+        page.send({"type": "GuiUpdateMessage", "uuid": page.find_gui("Delete obstacle"),
+                   "updates": {"value": True}})  # fmt: skip
+        assert wait_for(lambda: _config(lab).obstacles == (), 6)
+        time.sleep(0.1)
+        assert list(lab.loop.latest.ir_distance) == [-1.0, -1.0]
+
+
+def test_the_corner_angle_slider_rebuilds_the_corner(robot_lab: Lab) -> None:
+    lab = robot_lab
+    lab.gui.arena.value = "corner"
+    assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 5)
+    with ViserClient(lab.url) as page:
+        page.set_value(page.find_gui("Corner angle (deg)"), 60.0)
+        assert wait_for(lambda: _config(lab) is not None and _config(lab).corner_angle_deg == 60, 5)
+    quat = lab.loop.latest.model.geom("wall_corner_left").quat
+    assert math.degrees(2 * math.atan2(quat[3], quat[0])) == pytest.approx(30.0, abs=0.01)
+
+
+def test_an_arena_file_round_trips_and_a_bad_one_changes_nothing(lab: Lab) -> None:
+    cfg = ArenaConfig(
+        corner_angle_deg=70.0, obstacles=(Obstacle("cylinder", (1, 1), (0.2, 0.2, 0.3)),)
+    )
+    text = arena_file.dumps("corner", cfg)
+    assert arena_file.loads(text) == ("corner", cfg)
+    for bad in (text.replace('"version": 1', '"version": 2'), "{", text.replace("corner", "moon")):
+        with pytest.raises(ValueError):
+            arena_file.loads(bad)
+    with ViserClient(lab.url) as page:
+        button = page.find_gui("Upload arena (JSON)")
+        page.upload(button, "arena.json", text.encode())
+        assert wait_for(
+            lambda: _config(lab) == cfg and lab.loop.latest.settings.arena == "corner", 6
+        )
+        before = lab.loop.latest.settings
+        bad = json.loads(text)
+        bad["config"]["obstacles"] = [bad["config"]["obstacles"][0]] * 10_000
+        for name, content in (
+            ("many.json", json.dumps(bad).encode()[: arena_file.MAX_BYTES - 1] + b"}"),
+            ("nan.json", text.replace("70.0", "NaN").encode()),
+        ):
+            page.clear()
+            page.upload(button, name, content)
+
+            def refused() -> bool:
+                with page._lock:
+                    return any(m.get("type") == "NotificationShowMessage"
+                               and m["props"]["title"] == "Arena file refused"
+                               for m in page.messages)  # fmt: skip
+
+            assert wait_for(refused, 5), name
+        time.sleep(1.2)
+        assert lab.loop.latest.settings == before
+
+
+def test_ten_thousand_boxes_or_nan_are_refused_by_robot_and_page(lab: Lab) -> None:
+    with pytest.raises(ValueError, match="at most"):
+        ArenaConfig(obstacles=(Obstacle(),) * 10_000)
+    with ViserClient(lab.url) as page:
+        page.set_value(page.find_gui("Corner angle (deg)"), math.nan)
+        page.set_value(page.find_gui("x (m)"), 1e300)
+        time.sleep(0.5)
+    assert _config(lab) is None  # nothing was rebuilt
+    assert lab.gate.counts.get("Corner angle (deg)", 0) + lab.gate.counts.get("x (m)", 0) >= 1
+

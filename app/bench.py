@@ -91,9 +91,7 @@ def measure(
         frames = lab.scene.frames.total - frames0
         plots = lab.panel.plot_updates.total - plots0
         wire = statistics.mean(t.wire_bytes() - w for t, w in zip(tabs, wire0, strict=True))
-        payload = statistics.mean(
-            t.received_bytes - b for t, b in zip(tabs, payload0, strict=True)
-        )
+        payload = statistics.mean(t.received_bytes - b for t, b in zip(tabs, payload0, strict=True))
         load = max(load, os.getloadavg()[0])
         latencies = input_to_motor(lab, tabs[0], switch, latency_trials)
     finally:

@@ -6,7 +6,13 @@ by playwright) and records, while the robot drives on wheels and then walks on i
 * the real-time factor (simulated seconds per wall second), overall and per window;
 * scene and plot updates pushed per second by the server;
 * the server's CPU time per simulated second (all threads of this process: simulation,
-  publishers, viser's event loop).
+  publishers, viser's event loop);
+* frames the page drew per second (three.js's render count, ``renderer.info.render.frame``,
+  which viser exposes to tests; the page renders on demand, so a frame is drawn for each scene
+  update it can keep up with) and the WebGL renderer it reports (SwiftShader here).
+
+The page is the default one: no environment map and no shadows (``--environment-map`` and
+``--shadows`` turn them on).
 
 Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wheels friction]
 """
@@ -30,6 +36,12 @@ CHROMIUM_FLAGS = [
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--disable-dev-shm-usage", "--enable-unsafe-swiftshader",
 ]  # fmt: skip
+FRAMES_JS = "() => window.__viserTestpoints.rendererInfo.render.frame"
+RENDERER_JS = """() => {
+  const gl = document.createElement("canvas").getContext("webgl2");
+  const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
+  return info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : "unknown";
+}"""
 WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantise it to < 1 %
 
 
@@ -43,7 +55,7 @@ def main() -> int:
         action="store_true",
         help="keep the HDRI lighting (slow under software WebGL)",
     )
-    parser.add_argument("--no-shadows", action="store_true", help="start with shadows off")
+    parser.add_argument("--shadows", action="store_true", help="start with shadows on")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
     args = parser.parse_args()
@@ -55,7 +67,7 @@ def main() -> int:
         arena=args.arena,
         wheels=args.wheels,
         environment_map=args.environment_map,
-        shadows=not args.no_shadows,
+        shadows=args.shadows,
     ).start()
     try:
         with sync_playwright() as p:
@@ -63,8 +75,12 @@ def main() -> int:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.goto(lab.url)
             page.wait_for_selector("#lab-status", timeout=60_000)
-            page.get_by_role("tab", name="Plots").click()  # plots visible: the browser draws them
+            tab = page.get_by_role("tab", name="Plots")
+            if tab.count():  # plots visible: the browser draws them
+                tab.first.click()
             time.sleep(3.0)  # let the page settle before measuring
+            renderer = page.evaluate(RENDERER_JS)
+            drawn0 = page.evaluate(FRAMES_JS)
 
             samples = []
             wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -82,6 +98,7 @@ def main() -> int:
                 )
             wall = time.perf_counter() - wall0
             cpu = time.process_time() - cpu0
+            drawn = page.evaluate(FRAMES_JS) - drawn0
             snap = lab.loop.latest
             assert snap.run == run0, "the simulation was reset during the measurement"
             sim = (snap.steps - steps0) * snap.dt
@@ -110,7 +127,10 @@ def main() -> int:
         "server_cpu_s_per_sim_s": round(cpu / sim, 3),
         "arena": args.arena,
         "wheels": args.wheels,
-        "shadows": not args.no_shadows,
+        "shadows": args.shadows,
+        "environment_map": args.environment_map,
+        "page_frames_per_s": round(drawn / wall, 1),
+        "webgl_renderer": renderer,
         "cores": os.cpu_count(),
     }
     if args.verbose:
@@ -122,6 +142,7 @@ def main() -> int:
         print(json.dumps(figures, indent=2))
     else:
         shadows = "shadows" if figures["shadows"] else "no shadows"
+        shadows += ", environment map" if figures["environment_map"] else ""
         print(
             f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}, "
             f"{shadows}; wheels then legs) with one headless chromium connected"
@@ -144,6 +165,10 @@ def main() -> int:
             "(other processes compete for the CPU above the core count)"
         )
         print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
+        print(
+            f"  page drew              {figures['page_frames_per_s']:.1f} frames/s "
+            f"({figures['webgl_renderer']})"
+        )
     return 0
 
 

@@ -170,14 +170,14 @@ def test_manual_inputs_reach_both_and_the_status_shows_both_modes(toy_lab: Lab) 
 def test_plots_show_the_second_robot_dashed(toy_lab: Lab) -> None:
     lab = toy_lab
     motors = next(h for h, names in lab.gui.plots if "M1" in names)
-    hidden = next(h for h, names in lab.gui.plots if "H1" in names)
 
     def dashed(handle) -> list[str]:
         return [s["label"] for s in handle.series if s.get("dash")]
 
     assert wait_for(lambda: len(dashed(motors)) == 7, 5)
     assert dashed(motors)[0] == "M1 (2nd)"
-    assert dashed(hidden) == []  # a Braitenberg robot has no hidden neurons
+    for handle, _ in lab.gui.plots:  # a Braitenberg robot has no hidden neurons to draw
+        assert not any(label.startswith("H") for label in dashed(handle))
     assert wait_for(lambda: np.isfinite(motors.data[-1]).sum() > 5, 5)
     assert len(motors.data) == len(motors.series) == 1 + 7 + 7
     lab.loop.submit(SetCompare())

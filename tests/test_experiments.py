@@ -421,6 +421,7 @@ def test_run_rejects_bad_arguments_before_running():
         "corner",
         "avoidance",
         "ablation",
+        "memory",
         "all",
     }
     with pytest.raises(ValueError, match="repeats a member"):

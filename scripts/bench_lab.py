@@ -71,7 +71,8 @@ def main() -> int:
     ).start()
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+            mark = f"--trisphere-bench={os.getpid()}"  # finds the browser's processes
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=[*CHROMIUM_FLAGS, mark])
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.goto(lab.url)
             page.wait_for_selector("#lab-status", timeout=60_000)
@@ -81,6 +82,7 @@ def main() -> int:
             time.sleep(3.0)  # let the page settle before measuring
             renderer = page.evaluate(RENDERER_JS)
             drawn0 = page.evaluate(FRAMES_JS)
+            page_cpu0 = _browser_cpu(mark)
 
             samples = []
             wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -99,6 +101,7 @@ def main() -> int:
             wall = time.perf_counter() - wall0
             cpu = time.process_time() - cpu0
             drawn = page.evaluate(FRAMES_JS) - drawn0
+            page_cpu = {k: v - page_cpu0.get(k, 0.0) for k, v in _browser_cpu(mark).items()}
             snap = lab.loop.latest
             assert snap.run == run0, "the simulation was reset during the measurement"
             sim = (snap.steps - steps0) * snap.dt
@@ -130,6 +133,10 @@ def main() -> int:
         "shadows": args.shadows,
         "environment_map": args.environment_map,
         "page_frames_per_s": round(drawn / wall, 1),
+        # the browser's CPU (all its processes; by kind) per wall second and per frame drawn
+        "page_cpu_cores": round(sum(page_cpu.values()) / wall, 2),
+        "page_cpu_ms_per_frame": round(sum(page_cpu.values()) / max(drawn, 1) * 1e3, 1),
+        "page_cpu_cores_by_process": {k: round(v / wall, 2) for k, v in page_cpu.items()},
         "webgl_renderer": renderer,
         "cores": os.cpu_count(),
     }
@@ -169,7 +176,43 @@ def main() -> int:
             f"  page drew              {figures['page_frames_per_s']:.1f} frames/s "
             f"({figures['webgl_renderer']})"
         )
+        print(
+            f"  browser CPU            {figures['page_cpu_cores']:.2f} cores, "
+            f"{figures['page_cpu_ms_per_frame']:.0f} ms per frame drawn "
+            f"{figures['page_cpu_cores_by_process']}"
+        )
     return 0
+
+
+def _browser_cpu(mark: str) -> dict[str, float]:
+    """CPU seconds used so far by the browser started with ``mark`` and its descendants, by
+    process kind (``--type=gpu-process``, ``renderer``, ...; "browser" for the main one)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    parent, cpu, kind = {}, {}, {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                args = f.read().replace(b"\0", b" ").split()  # children rewrite theirs
+        except OSError:
+            continue
+        pid = int(entry)
+        parent[pid] = int(fields[1])
+        cpu[pid] = (int(fields[11]) + int(fields[12])) / tick
+        types = [a[7:].decode() for a in args if a.startswith(b"--type=")]
+        kind[pid] = types[0] if types else ("browser" if mark.encode() in args else "other")
+    roots = {pid for pid, k in kind.items() if k == "browser"}
+    out: dict[str, float] = {}
+    for pid in cpu:
+        p = pid
+        while p in parent and p not in roots and p > 1:
+            p = parent[p]
+        if p in roots:
+            out[kind[pid]] = out.get(kind[pid], 0.0) + cpu[pid]
+    return out
 
 
 def _sim_time(lab: Lab) -> float:

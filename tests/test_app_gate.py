@@ -453,8 +453,9 @@ def test_silent_and_stalled_clients_lose_their_slot(lab: Lab, monkeypatch) -> No
     try:
         assert wait_for(lambda: lab.gate.connections == 2, 2.0)
         assert wait_for(lambda: lab.gate.connections == 1, 5.0)  # the mute one is gone
-        # The one that never reads stops taking the scene and plots within seconds.
-        assert wait_for(lambda: lab.gate.connections == 0, 15.0)
+        # The one that never reads stops taking the scene and plots once its socket buffers
+        # are full: 11 s with seven plots, 20 s with the two default ones (fewer bytes a second).
+        assert wait_for(lambda: lab.gate.connections == 0, 45.0)
     finally:
         mute.close()
         stalled.close()

@@ -191,12 +191,9 @@ class Comparison:
         return None
 
     def _reset(self) -> None:
-        """Back to the start, restarted as the loop restarts the first robot (``_reset_sim``),
-        so that after a reset both began the same way."""
+        """Back to the start, restarted as the loop restarts the first robot (``_reset_sim``):
+        ``sim.reset`` restarts and warms up the controller, as in a new simulation."""
         self.sim.reset()
-        controller = self.sim.controller
-        if hasattr(controller, "reset"):
-            controller.reset()
 
     def _adopt(self, sim: Any, spec: SetCompare, key: tuple[Any, ...]) -> None:
         self.sim, self.spec, self._key = sim, spec, key

@@ -154,6 +154,8 @@ class ToySimulation:
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
+        if self.controller is not None:
+            self.controller.reset()  # as robot.Simulation.reset does
         if self.pose0 is not None:
             self.data.qpos[0:2] = self.pose0[:2]
         mujoco.mj_forward(self.model, self.data)

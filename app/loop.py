@@ -278,6 +278,8 @@ class SimulationLoop(Worker):
                     self._apply(request)
                 except Exception:  # a request that fails must not kill the loop
                     log.exception("request failed")
+            if any(isinstance(r, SetInput) for r in batch):
+                self._respond()
             if self._edited is not None:
                 try:
                     self._install(self._edited)
@@ -290,6 +292,22 @@ class SimulationLoop(Worker):
             except Exception:
                 log.exception("simulation loop error")
                 self._recover("The simulation raised an error and was reset.")
+
+    def _respond(self) -> None:
+        """Run the next control period now if pacing allows (``pacing.may_step_early``): an
+        input then reaches the motor neurons within milliseconds, not up to a period later."""
+        now = time.perf_counter()
+        sim_elapsed = self._steps_since_anchor * self.dt
+        if not self._running or self._building is not None or self._pending_rebuilds:
+            return
+        if not pacing.may_step_early(sim_elapsed, now - self._anchor_wall, self._speed):
+            return
+        try:
+            if self._step_once():
+                self._publish(time.perf_counter())
+        except Exception:
+            log.exception("simulation loop error")
+            self._recover("The simulation raised an error and was reset.")
 
     @property
     def _steps_since_anchor(self) -> int:

@@ -46,6 +46,13 @@ def steps_due(sim_elapsed: float, wall_elapsed: float, speed: float, dt: float) 
     return max(0, min(MAX_STEPS_PER_ITERATION, n))
 
 
+def may_step_early(sim_elapsed: float, wall_elapsed: float, speed: float) -> bool:
+    """Whether the next control period may run now, before it is due (to apply an input at
+    once): only while simulated time is not ahead of the clock, so it runs at most one period
+    ahead, and the periods after it keep their times (:func:`steps_due` waits it out)."""
+    return speed > 0 and sim_elapsed <= wall_elapsed * speed + 1e-9
+
+
 def should_drop_backlog(sim_elapsed: float, wall_elapsed: float, speed: float) -> bool:
     """True when the loop is so far behind that it should re-anchor instead of catching up."""
     return wall_elapsed * speed - sim_elapsed > MAX_LAG_S

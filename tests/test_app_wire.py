@@ -5,6 +5,7 @@ calls the publishers on a simulated clock, and counts every message viser is han
 
 from __future__ import annotations
 
+import time
 import zlib
 from collections.abc import Iterator
 from typing import Any
@@ -233,3 +234,40 @@ def test_a_small_frame_that_inflates_beyond_the_byte_budget_is_cut(
         page.send({"type": "GuiUpdateMessage", "uuid": "none", "updates": {"value": blob}})
         assert wait_for(lambda: not page._thread.is_alive(), 5.0)  # disconnected
     assert "kB a second, decompressed" in caplog.text  # cut by what it inflated to
+
+
+def test_an_early_period_is_allowed_only_while_not_ahead_of_the_clock() -> None:
+    dt = 0.04
+    assert pacing.may_step_early(0.0, 0.0, 1.0)  # a period just ran on time
+    assert pacing.may_step_early(10 * dt, 10 * dt + 0.039, 1.0)  # the next is due in 1 ms
+    assert not pacing.may_step_early(11 * dt, 10 * dt + 0.001, 1.0)  # already one ahead
+    assert not pacing.may_step_early(0.0, 1.0, 0.0)  # paused speed
+    # an early period leaves the next ones at their times: none is due until the clock passes
+    assert pacing.steps_due(11 * dt, 10 * dt + 0.001, 1.0, dt) == 0
+    assert pacing.steps_due(11 * dt, 11 * dt + 0.001, 1.0, dt) == 0
+    assert pacing.steps_due(11 * dt, 12 * dt + 0.001, 1.0, dt) == 1
+
+
+def test_an_input_reaches_the_trace_in_the_period_it_arrives_before() -> None:
+    """A SetInput runs the next period at once (the loop's thread is not started: the test
+    calls its steps), and only one: the clock has to catch up before another may run."""
+    from test_app_fixtures import toy_factory
+
+    from app.loop import SimSettings, SimulationLoop
+    from app.requests import SetInput
+    from app.server import default_controller
+
+    loop = SimulationLoop(toy_factory, default_controller, SimSettings())
+    try:
+        loop._speed = 1e-3  # the clock barely moves: only an early period can run
+        loop._anchor(time.perf_counter())
+        steps = loop.latest.total_steps
+        loop._apply(SetInput("I4", 1.0))
+        loop._respond()
+        assert loop.latest.total_steps == steps + 1
+        count, rows = loop.plot_window.arrays()
+        assert rows[-1, loop.plot_window.index["I4"]] == 1.0  # the newest row has the input
+        loop._respond()  # a period ahead now: no second early period
+        assert loop.latest.total_steps == steps + 1
+    finally:
+        loop.spool.close()

@@ -29,6 +29,19 @@ Layout (body frame: x forward, y left, z up, origin at the sphere centre):
   hinge, and the wheel speeds.
 
 Units: SI (m, kg, s, rad, N, N*m) throughout.
+
+**Where the numbers live.** :class:`RobotParams` holds the robot's physical constants, the ones
+a study varies (sizes, masses, torques, gains, friction); it stays one flat frozen dataclass,
+grouped by part in its comments, because its flat field names are its interface:
+``RobotParams(battery_forward=...)``, ``params.replace(...)``, the :data:`MECHANICS` tables,
+the sweeps' axes, and every trace's metadata (``dataclasses.asdict(params)``, read back by
+``Simulation.from_trace``, in files already recorded). Nested groups would need flat aliases
+for all of these and a second spelling of every name. Constants that only keep the model well
+made (joint stop margins, gear armature, site sizes, the floor) are module constants below,
+each with its unit. The builder is one function per part, in the order the bodies appear in
+the MJCF: :func:`_add_shell`, :func:`_add_sensor_sites`, :func:`_add_lid`, :func:`_add_leg`,
+:func:`_add_wheel`, :func:`_add_actuators`, :func:`_add_sensors`, then the arena
+(:data:`ARENA_BUILDERS`) and the world (:func:`_add_world`).
 """
 
 from __future__ import annotations
@@ -179,7 +192,13 @@ class Leg:
     turn: float  # rad, hip axis turned about the vertical from tangential
 
 
+SWEEP_CLEARANCE = 0.012  # m, added to leg + wheel for the reach of a swinging leg
+#: A robot placed on the ground starts this far above it, so it starts out of contact.
+START_CLEARANCE = 0.002  # m
+
+
 def leg_layout(p: RobotParams) -> list[Leg]:
+    """The three legs' geometry, rear, front-left and front-right."""
     legs = []
     for name, yaw_deg in zip(LEG_NAMES, LEG_YAW_DEG, strict=True):
         yaw = math.radians(yaw_deg)
@@ -197,7 +216,7 @@ def leg_layout(p: RobotParams) -> list[Leg]:
                 yaw=yaw,
                 hip_pos=hip + np.array([0.0, 0.0, p.hip_height]),
                 hip_axis=axis,
-                sweep_radius=p.leg_length + p.wheel_radius + 0.012,
+                sweep_radius=p.leg_length + p.wheel_radius + SWEEP_CLEARANCE,
                 toe=sign * p.wheel_toe,
                 turn=turn,
             )
@@ -241,22 +260,46 @@ COLORS = {
 }
 
 
-def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
-    """Add the robot (free body "body" and its children) to ``spec``."""
-    if wheels not in WHEEL_MODELS:
-        raise ValueError(f"wheels must be one of {WHEEL_MODELS}, not {wheels!r}")
-    R = p.shell_radius
-    spec.add_mesh(
-        name="shell_lower",
-        file="shell_lower.stl",
-        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT,
-    )
-    spec.add_mesh(
-        name="shell_upper",
-        file="shell_upper.stl",
-        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT,
-    )
+# --------------------------------------------------------------------------------------------
+# The robot, part by part. Each part adds its bodies, joints and geoms in the order the MJCF
+# files of ``static_models/`` list them, so the built model is the same element for element.
 
+#: Joint limits beyond the travel the motors use, so a servo target never sits on a stop.
+LEG_FOLD_MARGIN = 0.05  # rad, leg joint travel below 0 (folded)
+LEG_TRAVEL_PAST_STANCE = 0.6  # rad, leg joint travel beyond the stance
+LID_STOP_MARGIN = 0.02  # rad, body hinge travel beyond closed and beyond open
+#: Joint dynamics not in :class:`RobotParams` (they only keep the integration well behaved).
+GEAR_ARMATURE = 0.002  # kg*m^2, reflected inertia of the leg and hinge gear motors
+LID_DAMPING = 0.05  # N*m*s/rad, body hinge
+WHEEL_JOINT_DAMPING = 1e-4  # N*m*s/rad
+WHEEL_JOINT_ARMATURE = 1e-5  # kg*m^2
+#: Contacts.
+SHELL_SLIDING_FRICTION = 0.8  # the closed sphere sliding on the floor
+GROUND_TORSIONAL_FRICTION = 0.005  # m, wheels, rollers and floor
+GROUND_ROLLING_FRICTION = 0.0001  # m, wheels, rollers and floor
+#: Parts' sizes that only shape the looks or sit inside the shell.
+ELECTRONICS_RADIUS = 0.05  # m, the electronics disc
+ELECTRONICS_HALF_THICKNESS = 0.006  # m
+HIP_BRACKET_HALF_SIZE = (0.012, 0.014, 0.012)  # m, half extents of a hip bracket box
+IR_INSET = 0.004  # m, IR sensors sit this far inside the outer shell surface
+IR_SITE_RADIUS = 0.006  # m
+IMU_SITE_RADIUS = 0.005  # m
+HUB_WIDTH_FRACTION = 0.8  # roller wheel hub width, of the wheel's width
+ROLLER_GAP = 0.6  # roller radii between the ends of two neighbouring rollers
+MIN_ROLLER_HALF_LENGTH = 1e-4  # m
+ELECTRONICS_RGBA = [0.1, 0.45, 0.2, 1.0]
+BODY_SPHERE_RGBA = [0.9, 0.5, 0.2, 0.0]  # the collision proxy: invisible
+IR_RGBA = [0.8, 0.1, 0.1, 1.0]
+Z_AXIS = np.array([0, 0, 1.0])
+
+
+def _add_shell(spec: mujoco.MjSpec, p: RobotParams) -> Any:
+    """The free body "body": collision sphere, lower shell, battery and electronics."""
+    R = p.shell_radius
+    for name in ("shell_lower", "shell_upper"):
+        spec.add_mesh(
+            name=name, file=f"{name}.stl", inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT
+        )
     body = spec.worldbody.add_body(name="body", pos=[0, 0, R])
     body.add_freejoint(name="root")
     # Collision proxy of the closed sphere: massless, smooth.
@@ -268,9 +311,9 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         contype=0,
         conaffinity=GROUND_BIT | WALL_BIT,
         group=3,
-        rgba=[0.9, 0.5, 0.2, 0.0],
+        rgba=BODY_SPHERE_RGBA,
         condim=6,
-        friction=[0.8, p.shell_torsional_friction, p.shell_rolling_friction],
+        friction=[SHELL_SLIDING_FRICTION, p.shell_torsional_friction, p.shell_rolling_friction],
     )
     body.add_geom(
         name="shell_lower",
@@ -295,37 +338,43 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
     body.add_geom(
         name="electronics",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[0.05, 0.006, 0],
+        size=[ELECTRONICS_RADIUS, ELECTRONICS_HALF_THICKNESS, 0],
         pos=[0, 0, p.electronics_height],
         mass=p.electronics_mass,
         contype=0,
         conaffinity=0,
-        rgba=[0.1, 0.45, 0.2, 1.0],
+        rgba=ELECTRONICS_RGBA,
     )
-    body.add_site(name="imu", pos=[0, 0, p.electronics_height], size=[0.005, 0, 0])
+    return body
+
+
+def _add_sensor_sites(body: Any, p: RobotParams) -> None:
+    """The IMU site and the two IR sites, on the front of the lower shell."""
+    body.add_site(name="imu", pos=[0, 0, p.electronics_height], size=[IMU_SITE_RADIUS, 0, 0])
     for side, sign in (("left", 1.0), ("right", -1.0)):
         yaw = sign * p.ir_yaw
-        r = math.sqrt(R**2 - p.ir_height**2) - 0.004
+        r = math.sqrt(p.shell_radius**2 - p.ir_height**2) - IR_INSET
         # Rangefinders measure along the site's +z axis: turn z onto the viewing direction.
         body.add_site(
             name=f"ir_{side}",
             pos=[r * math.cos(yaw), r * math.sin(yaw), p.ir_height],
-            quat=_quat_from_to(
-                np.array([0, 0, 1.0]), np.array([math.cos(yaw), math.sin(yaw), 0.0])
-            ),
-            size=[0.006, 0, 0],
-            rgba=[0.8, 0.1, 0.1, 1.0],
+            quat=_quat_from_to(Z_AXIS, np.array([math.cos(yaw), math.sin(yaw), 0.0])),
+            size=[IR_SITE_RADIUS, 0, 0],
+            rgba=IR_RGBA,
         )
 
-    # Lid on the body hinge at the rear of the rim.
+
+def _add_lid(body: Any, p: RobotParams) -> None:
+    """The upper shell on the body hinge (M7) at the rear of the rim."""
+    R = p.shell_radius
     lid = body.add_body(name="lid", pos=[-R, 0, 0])
     lid.add_joint(
         name="body_hinge",
         type=mujoco.mjtJoint.mjJNT_HINGE,
         axis=[0, -1, 0],
-        range=[-0.02, p.lid_open_angle + 0.02],
-        damping=0.05,
-        armature=0.002,
+        range=[-LID_STOP_MARGIN, p.lid_open_angle + LID_STOP_MARGIN],
+        damping=LID_DAMPING,
+        armature=GEAR_ARMATURE,
     )
     lid.add_geom(
         name="shell_upper",
@@ -338,130 +387,156 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         rgba=COLORS["shell"],
     )
 
-    legs = leg_layout(p)
+
+def leg_joint_range(p: RobotParams) -> list[float]:
+    """Travel of a leg joint and of its servo's target (rad): folded to past the stance."""
+    return [-LEG_FOLD_MARGIN, p.leg_stance_angle + LEG_TRAVEL_PAST_STANCE]
+
+
+def _add_leg(body: Any, leg: Leg, p: RobotParams) -> tuple[Any, np.ndarray]:
+    """A hip bracket on the body and the leg on its hip joint. Returns the leg body and the
+    leg end (the wheel axle) in the leg frame."""
+    body.add_geom(
+        name=f"hip_{leg.name}",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(HIP_BRACKET_HALF_SIZE),
+        pos=leg.hip_pos.tolist(),
+        quat=_quat_z(leg.yaw),
+        mass=p.hip_mass,
+        contype=0,
+        conaffinity=0,
+        rgba=COLORS["leg"],
+    )
+    lb = body.add_body(
+        name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(), quat=_quat_z(leg.yaw + leg.turn)
+    )
+    lb.add_joint(
+        name=f"leg_{leg.name}",
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[0, -1, 0],
+        range=leg_joint_range(p),
+        damping=p.leg_damping,
+        armature=GEAR_ARMATURE,
+    )
+    # Folded leg direction in the leg frame (x radial, z up).
     tilt0 = p.leg_retract_tilt
-    for leg in legs:
-        body.add_geom(
-            name=f"hip_{leg.name}",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.012, 0.014, 0.012],
-            pos=leg.hip_pos.tolist(),
-            quat=_quat_z(leg.yaw),
-            mass=p.hip_mass,
-            contype=0,
-            conaffinity=0,
-            rgba=COLORS["leg"],
+    d0 = np.array([-math.sin(tilt0), 0.0, -math.cos(tilt0)])
+    end = p.leg_length * d0
+    lb.add_geom(
+        name=f"leg_{leg.name}",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, *end.tolist()],
+        size=[p.leg_radius, 0, 0],
+        mass=p.leg_mass,
+        contype=0,
+        conaffinity=WALL_BIT,
+        rgba=COLORS["leg"],
+    )
+    return lb, end
+
+
+def _axle(leg: Leg, p: RobotParams) -> np.ndarray:
+    """The wheel axle in the leg frame: horizontal in the stance, radial turned by the toe
+    angle. At joint angle 0 the leg frame is the stance frame rotated back by the stance angle
+    about the hip axis."""
+    qs = p.leg_stance_angle
+    axle_stance = np.array([math.cos(leg.toe - leg.turn), math.sin(leg.toe - leg.turn), 0.0])
+    rot = np.array([[math.cos(qs), 0, -math.sin(qs)], [0, 1, 0], [math.sin(qs), 0, math.cos(qs)]])
+    axle: np.ndarray = rot.T @ axle_stance
+    axle /= np.linalg.norm(axle)
+    return axle
+
+
+def _add_wheel(lb: Any, leg: Leg, end: np.ndarray, p: RobotParams, wheels: str) -> None:
+    """The omni wheel on its axle joint at the leg end, in one of :data:`WHEEL_MODELS`."""
+    wb = lb.add_body(
+        name=f"wheel_{leg.name}", pos=end.tolist(), quat=_quat_from_to(Z_AXIS, _axle(leg, p))
+    )
+    # The motor's torque limit applies to the sum of its two actuators (see _add_actuators).
+    wb.add_joint(
+        name=f"wheel_{leg.name}",
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[0, 0, 1],
+        damping=WHEEL_JOINT_DAMPING,
+        armature=WHEEL_JOINT_ARMATURE,
+        actfrclimited=True,
+        actfrcrange=[-p.wheel_torque, p.wheel_torque],
+    )
+    if wheels == "friction":
+        _add_friction_wheel(wb, leg, p)
+    else:
+        _add_roller_wheel(wb, leg, p)
+
+
+def _add_friction_wheel(wb: Any, leg: Leg, p: RobotParams) -> None:
+    """A capsule along the axle for the contact pair, and a cylinder to look at."""
+    wb.add_geom(
+        name=f"wheel_{leg.name}",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        size=[p.wheel_radius, p.wheel_half_width, 0],
+        mass=p.wheel_mass,
+        contype=0,
+        conaffinity=WALL_BIT,
+        rgba=COLORS["wheel"],
+        group=3,
+    )
+    wb.add_geom(
+        name=f"wheel_{leg.name}_visual",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[p.wheel_radius, p.wheel_half_width, 0],
+        mass=0.0,
+        contype=0,
+        conaffinity=0,
+        rgba=COLORS["wheel"],
+    )
+
+
+def _add_roller_wheel(wb: Any, leg: Leg, p: RobotParams) -> None:
+    """A hub and ``roller_count`` passive rollers on hinges around its rim."""
+    hub_r = p.wheel_radius - 2 * p.roller_radius
+    wb.add_geom(
+        name=f"wheel_{leg.name}_hub",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[hub_r, p.wheel_half_width * HUB_WIDTH_FRACTION, 0],
+        mass=p.wheel_mass,
+        contype=0,
+        conaffinity=0,
+        rgba=COLORS["wheel"],
+    )
+    rc = p.wheel_radius - p.roller_radius
+    half = math.pi / p.roller_count
+    roller_half_len = max(
+        rc * math.tan(half) - p.roller_radius * ROLLER_GAP, MIN_ROLLER_HALF_LENGTH
+    )
+    for i in range(p.roller_count):
+        psi = 2 * half * i
+        centre = [rc * math.cos(psi), rc * math.sin(psi), 0.0]
+        tangent = np.array([-math.sin(psi), math.cos(psi), 0.0])
+        rb = wb.add_body(
+            name=f"roller_{leg.name}_{i}", pos=centre, quat=_quat_from_to(Z_AXIS, tangent)
         )
-        lb = body.add_body(
-            name=f"leg_{leg.name}", pos=leg.hip_pos.tolist(), quat=_quat_z(leg.yaw + leg.turn)
-        )
-        lb.add_joint(
-            name=f"leg_{leg.name}",
-            type=mujoco.mjtJoint.mjJNT_HINGE,
-            axis=[0, -1, 0],
-            range=[-0.05, p.leg_stance_angle + 0.6],
-            damping=p.leg_damping,
-            armature=0.002,
-        )
-        # Folded leg direction in the leg frame (x radial, z up).
-        d0 = np.array([-math.sin(tilt0), 0.0, -math.cos(tilt0)])
-        end = p.leg_length * d0
-        lb.add_geom(
-            name=f"leg_{leg.name}",
-            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-            fromto=[0, 0, 0, *end.tolist()],
-            size=[p.leg_radius, 0, 0],
-            mass=p.leg_mass,
-            contype=0,
-            conaffinity=WALL_BIT,
-            rgba=COLORS["leg"],
-        )
-        # Axle: horizontal in the stance, radial turned by the toe angle. At joint angle 0 the
-        # leg frame is the stance frame rotated back by the stance angle about the hip axis.
-        qs = p.leg_stance_angle
-        axle_stance = np.array([math.cos(leg.toe - leg.turn), math.sin(leg.toe - leg.turn), 0.0])
-        rot = np.array(
-            [[math.cos(qs), 0, -math.sin(qs)], [0, 1, 0], [math.sin(qs), 0, math.cos(qs)]]
-        )
-        axle = rot.T @ axle_stance
-        axle /= np.linalg.norm(axle)
-        wb = lb.add_body(
-            name=f"wheel_{leg.name}",
-            pos=end.tolist(),
-            quat=_quat_from_to(np.array([0, 0, 1.0]), axle),
-        )
-        # The motor's torque limit applies to the sum of its two actuators (see below).
-        wb.add_joint(
-            name=f"wheel_{leg.name}",
+        rb.add_joint(
+            name=f"roller_{leg.name}_{i}",
             type=mujoco.mjtJoint.mjJNT_HINGE,
             axis=[0, 0, 1],
-            damping=1e-4,
-            armature=1e-5,
-            actfrclimited=True,
-            actfrcrange=[-p.wheel_torque, p.wheel_torque],
+            damping=p.roller_damping,
+            armature=p.roller_armature,
         )
-        if wheels == "friction":
-            wb.add_geom(
-                name=f"wheel_{leg.name}",
-                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                size=[p.wheel_radius, p.wheel_half_width, 0],
-                mass=p.wheel_mass,
-                contype=0,
-                conaffinity=WALL_BIT,
-                rgba=COLORS["wheel"],
-                group=3,
-            )
-            wb.add_geom(
-                name=f"wheel_{leg.name}_visual",
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[p.wheel_radius, p.wheel_half_width, 0],
-                mass=0.0,
-                contype=0,
-                conaffinity=0,
-                rgba=COLORS["wheel"],
-            )
-        else:
-            hub_r = p.wheel_radius - 2 * p.roller_radius
-            wb.add_geom(
-                name=f"wheel_{leg.name}_hub",
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[hub_r, p.wheel_half_width * 0.8, 0],
-                mass=p.wheel_mass,
-                contype=0,
-                conaffinity=0,
-                rgba=COLORS["wheel"],
-            )
-            rc = p.wheel_radius - p.roller_radius
-            half = math.pi / p.roller_count
-            roller_half_len = max(rc * math.tan(half) - p.roller_radius * 0.6, 1e-4)
-            for i in range(p.roller_count):
-                psi = 2 * half * i
-                centre = [rc * math.cos(psi), rc * math.sin(psi), 0.0]
-                tangent = np.array([-math.sin(psi), math.cos(psi), 0.0])
-                rb = wb.add_body(
-                    name=f"roller_{leg.name}_{i}",
-                    pos=centre,
-                    quat=_quat_from_to(np.array([0, 0, 1.0]), tangent),
-                )
-                rb.add_joint(
-                    name=f"roller_{leg.name}_{i}",
-                    type=mujoco.mjtJoint.mjJNT_HINGE,
-                    axis=[0, 0, 1],
-                    damping=p.roller_damping,
-                    armature=p.roller_armature,
-                )
-                rb.add_geom(
-                    name=f"roller_{leg.name}_{i}",
-                    type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                    size=[p.roller_radius, roller_half_len, 0],
-                    mass=p.roller_mass,
-                    contype=0,
-                    conaffinity=GROUND_BIT | WALL_BIT,
-                    friction=[p.ground_friction, 0.005, 0.0001],
-                    rgba=COLORS["roller"],
-                )
+        rb.add_geom(
+            name=f"roller_{leg.name}_{i}",
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            size=[p.roller_radius, roller_half_len, 0],
+            mass=p.roller_mass,
+            contype=0,
+            conaffinity=GROUND_BIT | WALL_BIT,
+            friction=[p.ground_friction, GROUND_TORSIONAL_FRICTION, GROUND_ROLLING_FRICTION],
+            rgba=COLORS["roller"],
+        )
 
-    # Actuators, in the order M1..M7 do not map one to one: see robot.mapping.
+
+def _add_actuators(spec: mujoco.MjSpec, legs: list[Leg], p: RobotParams) -> None:
+    """Leg servos, the body hinge servo, and two actuators per wheel motor. Their order is not
+    M1..M7: see :mod:`robot.mapping`."""
     for leg in legs:
         a = spec.add_actuator(
             name=f"leg_{leg.name}", target=f"leg_{leg.name}", trntype=mujoco.mjtTrn.mjTRN_JOINT
@@ -469,7 +544,7 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         a.set_to_position(kp=p.leg_kp, dampratio=1.0)
         a.forcelimited = True
         a.forcerange = [-p.leg_torque, p.leg_torque]
-        a.ctrlrange = [-0.05, p.leg_stance_angle + 0.6]
+        a.ctrlrange = leg_joint_range(p)
         a.ctrllimited = True
     a = spec.add_actuator(name="body_hinge", target="body_hinge", trntype=mujoco.mjtTrn.mjTRN_JOINT)
     a.set_to_position(kp=p.lid_kp, dampratio=1.0)
@@ -495,7 +570,9 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
         a.ctrllimited = True
         a.ctrlrange = [0.0, max(p.wheel_brake_gain, p.wheel_gain)]
 
-    # Sensors.
+
+def _add_sensors(spec: mujoco.MjSpec, legs: list[Leg]) -> None:
+    """IR rangefinders, accelerometer, gyro, joint potentiometers and wheel speeds."""
     for side in ("left", "right"):
         s = spec.add_sensor(
             name=f"ir_{side}",
@@ -504,31 +581,19 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
             objname=f"ir_{side}",
         )
         s.intprm[0] = 1 << int(mujoco.mjtRayDataField.mjRAYDATA_DIST)
-    spec.add_sensor(
-        name="accelerometer",
-        type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
-        objtype=mujoco.mjtObj.mjOBJ_SITE,
-        objname="imu",
-    )
-    spec.add_sensor(
-        name="gyro",
-        type=mujoco.mjtSensor.mjSENS_GYRO,
-        objtype=mujoco.mjtObj.mjOBJ_SITE,
-        objname="imu",
-    )
-    for leg in legs:
+    for name, kind in (
+        ("accelerometer", mujoco.mjtSensor.mjSENS_ACCELEROMETER),
+        ("gyro", mujoco.mjtSensor.mjSENS_GYRO),
+    ):
+        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    joints = [(f"pot_{leg.name}", f"leg_{leg.name}") for leg in legs]
+    for name, joint in [*joints, ("pot_body_hinge", "body_hinge")]:
         spec.add_sensor(
-            name=f"pot_{leg.name}",
+            name=name,
             type=mujoco.mjtSensor.mjSENS_JOINTPOS,
             objtype=mujoco.mjtObj.mjOBJ_JOINT,
-            objname=f"leg_{leg.name}",
+            objname=joint,
         )
-    spec.add_sensor(
-        name="pot_body_hinge",
-        type=mujoco.mjtSensor.mjSENS_JOINTPOS,
-        objtype=mujoco.mjtObj.mjOBJ_JOINT,
-        objname="body_hinge",
-    )
     for leg in legs:
         spec.add_sensor(
             name=f"wheel_speed_{leg.name}",
@@ -536,6 +601,21 @@ def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
             objtype=mujoco.mjtObj.mjOBJ_JOINT,
             objname=f"wheel_{leg.name}",
         )
+
+
+def _add_robot(spec: mujoco.MjSpec, p: RobotParams, wheels: str) -> None:
+    """Add the robot (free body "body" and its children) to ``spec``."""
+    if wheels not in WHEEL_MODELS:
+        raise ValueError(f"wheels must be one of {WHEEL_MODELS}, not {wheels!r}")
+    body = _add_shell(spec, p)
+    _add_sensor_sites(body, p)
+    _add_lid(body, p)
+    legs = leg_layout(p)
+    for leg in legs:
+        lb, end = _add_leg(body, leg, p)
+        _add_wheel(lb, leg, end, p, wheels)
+    _add_actuators(spec, legs, p)
+    _add_sensors(spec, legs)
 
 
 # --------------------------------------------------------------------------------------------
@@ -687,6 +767,17 @@ def _wall(
 Pose = tuple[float, float, float]
 """A start pose: x, y (m), heading (rad)."""
 
+ROOM_PILLAR_RADIUS = 0.15  # m
+ROOM_PILLAR_XY = (0.9, 0.8)  # m
+#: The seeded obstacles arena: how many, and their half extents (m).
+SEEDED_OBSTACLE_COUNT = (8, 12)  # least and most, when ArenaConfig.obstacle_count is None
+SEEDED_BOX_HALF_SIZE = (0.08, 0.25)  # m, each side drawn in this range
+SEEDED_CYLINDER_RADIUS = (0.06, 0.2)  # m
+SEEDED_PLACEMENT_TRIES = 10_000
+RAMP_THICKNESS = 0.05  # m
+RAMP_HALF_WIDTH = 0.6  # m, across the slope
+RAMP_START_FRACTION = 0.85  # the default start: this far up the slope, of its run
+
 
 def _arena_flat(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     return (0.0, 0.0, 0.0)
@@ -708,8 +799,8 @@ def _arena_room(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     spec.worldbody.add_geom(
         name="obstacle_pillar",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[0.15, 0.5 * cfg.wall_height, 0],
-        pos=[0.9, 0.8, 0.5 * cfg.wall_height],
+        size=[ROOM_PILLAR_RADIUS, 0.5 * cfg.wall_height, 0],
+        pos=[*ROOM_PILLAR_XY, 0.5 * cfg.wall_height],
         contype=WALL_BIT,
         conaffinity=0,
         rgba=COLORS["obstacle"],
@@ -729,14 +820,18 @@ def _arena_obstacles(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     rng = np.random.default_rng(cfg.obstacle_seed)
     h = cfg.obstacle_field_half_size
     _square_walls(spec, "wall_obstacles", h, cfg)
-    count = int(rng.integers(8, 13)) if cfg.obstacle_count is None else cfg.obstacle_count
+    least, most = SEEDED_OBSTACLE_COUNT
+    count = int(rng.integers(least, most + 1)) if cfg.obstacle_count is None else cfg.obstacle_count
     placed: list[tuple[np.ndarray, float]] = []  # centre, radius of the footprint
     inner = h - cfg.obstacle_wall_margin
-    for _ in range(10_000):
+    for _ in range(SEEDED_PLACEMENT_TRIES):
         if len(placed) == count:
             break
         box = len(placed) % 2 == 0
-        size = rng.uniform(0.08, 0.25, size=2) if box else np.full(2, rng.uniform(0.06, 0.2))
+        if box:
+            size = rng.uniform(*SEEDED_BOX_HALF_SIZE, size=2)
+        else:
+            size = np.full(2, rng.uniform(*SEEDED_CYLINDER_RADIUS))
         radius = float(np.hypot(*size)) if box else float(size[0])
         xy = rng.uniform(-(inner - radius), inner - radius, size=2)
         yaw = rng.uniform(0, math.pi)
@@ -775,7 +870,7 @@ def _arena_obstacles(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
 def _arena_ramp(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     """A slope descending towards +x that meets the floor at x = 0."""
     th = math.radians(cfg.ramp_angle_deg)
-    L, t = cfg.ramp_length, 0.05
+    L, t = cfg.ramp_length, RAMP_THICKNESS
     # Top-surface centre, then move the box centre half a thickness below it.
     top = np.array([-0.5 * L * math.cos(th), 0.0, 0.5 * L * math.sin(th)])
     normal = np.array([math.sin(th), 0.0, math.cos(th)])
@@ -783,14 +878,14 @@ def _arena_ramp(spec: mujoco.MjSpec, cfg: ArenaConfig) -> Pose:
     spec.worldbody.add_geom(
         name="ramp",
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.5 * L, 0.6, 0.5 * t],
+        size=[0.5 * L, RAMP_HALF_WIDTH, 0.5 * t],
         pos=centre.tolist(),
         quat=[math.cos(th / 2), 0.0, math.sin(th / 2), 0.0],
         contype=GROUND_BIT,
         conaffinity=0,
         rgba=COLORS["ramp"],
     )
-    return (-0.85 * L * math.cos(th), 0.0, 0.0)
+    return (-RAMP_START_FRACTION * L * math.cos(th), 0.0, 0.0)
 
 
 def _add_obstacles(spec: mujoco.MjSpec, cfg: ArenaConfig) -> None:
@@ -825,9 +920,82 @@ def ground_height(arena: str, x: float, y: float, cfg: ArenaConfig = ArenaConfig
     if arena == "ramp":
         th = math.radians(cfg.ramp_angle_deg)
         x0 = -cfg.ramp_length * math.cos(th)
-        if x0 <= x <= 0.0 and abs(y) <= 0.6:
+        if x0 <= x <= 0.0 and abs(y) <= RAMP_HALF_WIDTH:
             return -x * math.tan(th)
     return 0.0
+
+
+#: The world every arena shares.
+FLOOR_HALF_SIZE = 10.0  # m, the floor plane drawn (it collides everywhere)
+OFFSCREEN_SIZE = (1280, 720)  # px, the largest frame robot.render draws
+FLOOR_CHECKER_RGB = ([0.86, 0.86, 0.84], [0.78, 0.78, 0.76])
+FLOOR_CHECKER_PX = 256  # texture side
+FLOOR_CHECKER_REPEAT = 8  # checker tiles along each side of the floor
+SUN_HEIGHT = 4.0  # m
+SUN_DIFFUSE = [0.7, 0.7, 0.7]
+
+
+def _add_world(spec: mujoco.MjSpec, params: RobotParams, name: str, meshdir: str) -> None:
+    """Solver options, the floor with its checker texture, and the light."""
+    spec.modelname = name
+    spec.meshdir = meshdir
+    spec.compiler.degree = False
+    spec.option.timestep = params.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
+    rgb1, rgb2 = FLOOR_CHECKER_RGB
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        width=FLOOR_CHECKER_PX,
+        height=FLOOR_CHECKER_PX,
+        rgb1=rgb1,
+        rgb2=rgb2,
+    )
+    repeat = FLOOR_CHECKER_REPEAT
+    spec.add_material(name="grid", texrepeat=[repeat, repeat], textures=["", "grid"])
+    spec.worldbody.add_light(
+        name="sun", pos=[0, 0, SUN_HEIGHT], dir=[0, 0, -1], castshadow=False, diffuse=SUN_DIFFUSE
+    )
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[FLOOR_HALF_SIZE, FLOOR_HALF_SIZE, 0.1],
+        contype=GROUND_BIT,
+        conaffinity=0,
+        material="grid",
+        friction=[params.ground_friction, GROUND_TORSIONAL_FRICTION, GROUND_ROLLING_FRICTION],
+    )
+
+
+def _add_wheel_pairs(spec: mujoco.MjSpec, params: RobotParams, arena: str) -> None:
+    """Wheel-ground contacts of the "friction" wheels, through explicit pairs.
+
+    friction[0] acts along the capsule axis (the axle, where the rollers roll) for
+    capsule-plane contacts. Against a box (ramp) the first tangent is not the axle, so the ramp
+    pair uses isotropic friction.
+    """
+    spin_roll = [GROUND_TORSIONAL_FRICTION, GROUND_ROLLING_FRICTION, GROUND_ROLLING_FRICTION]
+    g = params.ground_friction
+    for name in LEG_NAMES:
+        spec.add_pair(
+            name=f"floor_wheel_{name}",
+            geomname1="floor",
+            geomname2=f"wheel_{name}",
+            condim=3,
+            friction=[params.axle_friction, g, *spin_roll],
+        )
+        if arena == "ramp":
+            spec.add_pair(
+                name=f"ramp_wheel_{name}",
+                geomname1="ramp",
+                geomname2=f"wheel_{name}",
+                condim=3,
+                friction=[g, g, *spin_roll],
+            )
 
 
 def build_spec(
@@ -841,64 +1009,12 @@ def build_spec(
     if arena not in ARENA_BUILDERS:
         raise ValueError(f"arena must be one of {ARENAS}, not {arena!r}")
     spec = mujoco.MjSpec()
-    spec.modelname = f"trisphere_{wheels}_{arena}"
-    spec.meshdir = str(MESH_DIR if meshdir is None else meshdir)
-    spec.compiler.degree = False
-    spec.option.timestep = params.timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 720
-    spec.add_texture(
-        name="grid",
-        type=mujoco.mjtTexture.mjTEXTURE_2D,
-        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        width=256,
-        height=256,
-        rgb1=[0.86, 0.86, 0.84],
-        rgb2=[0.78, 0.78, 0.76],
-    )
-    spec.add_material(name="grid", texrepeat=[8, 8], textures=["", "grid"])
-    spec.worldbody.add_light(
-        name="sun", pos=[0, 0, 4], dir=[0, 0, -1], castshadow=False, diffuse=[0.7, 0.7, 0.7]
-    )
-    spec.worldbody.add_geom(
-        name="floor",
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[10, 10, 0.1],
-        contype=GROUND_BIT,
-        conaffinity=0,
-        material="grid",
-        friction=[params.ground_friction, 0.005, 0.0001],
+    _add_world(
+        spec, params, f"trisphere_{wheels}_{arena}", str(MESH_DIR if meshdir is None else meshdir)
     )
     _add_robot(spec, params, wheels)
     start = ARENA_BUILDERS[arena](spec, arena_config)
     _add_obstacles(spec, arena_config)
     if wheels == "friction":
-        # Wheel-ground contacts through explicit pairs: friction[0] acts along the capsule axis
-        # (the axle, where the rollers roll) for capsule-plane contacts. Against a box (ramp)
-        # the first tangent is not the axle, so the ramp pair uses isotropic friction.
-        for name in LEG_NAMES:
-            spec.add_pair(
-                name=f"floor_wheel_{name}",
-                geomname1="floor",
-                geomname2=f"wheel_{name}",
-                condim=3,
-                friction=[params.axle_friction, params.ground_friction, 0.005, 0.0001, 0.0001],
-            )
-            if arena == "ramp":
-                spec.add_pair(
-                    name=f"ramp_wheel_{name}",
-                    geomname1="ramp",
-                    geomname2=f"wheel_{name}",
-                    condim=3,
-                    friction=[
-                        params.ground_friction,
-                        params.ground_friction,
-                        0.005,
-                        0.0001,
-                        0.0001,
-                    ],
-                )
+        _add_wheel_pairs(spec, params, arena)
     return spec, start

@@ -24,6 +24,7 @@ from robot import mapping
 from robot import trace as tr
 from robot.model import (
     LEG_NAMES,
+    START_CLEARANCE,
     WALL_BIT,
     ArenaConfig,
     RobotParams,
@@ -312,7 +313,8 @@ class Simulation:
         legs = np.full(3, p.leg_stance_angle if transformed else 0.0)
         lid = p.lid_open_angle if transformed else 0.0
         height = p.stance_height if transformed else p.shell_radius
-        d.qpos[0:3] = [x, y, ground_height(self.arena, x, y, self.arena_config) + height + 0.002]
+        z = ground_height(self.arena, x, y, self.arena_config) + height + START_CLEARANCE
+        d.qpos[0:3] = [x, y, z]
         d.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         d.qpos[self._q_leg] = legs
         d.qpos[self._q_lid] = lid
@@ -327,7 +329,8 @@ class Simulation:
         """Move the robot to (x, y, yaw) at rest, keeping its posture."""
         d = self.data
         lifted = self.params.stance_height if self.mode != "dormant" else self.params.shell_radius
-        d.qpos[0:3] = [x, y, ground_height(self.arena, x, y, self.arena_config) + lifted + 0.002]
+        z = ground_height(self.arena, x, y, self.arena_config) + lifted + START_CLEARANCE
+        d.qpos[0:3] = [x, y, z]
         d.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         d.qvel[:] = 0.0
         mujoco.mj_forward(self.model, d)

@@ -7,7 +7,7 @@ import io
 import mujoco
 
 from robot.meshes import shell_meshes
-from robot.model import WHEEL_MODELS, RobotParams, build_spec
+from robot.model import START_CLEARANCE, WHEEL_MODELS, RobotParams, build_spec
 
 
 def _keyframes(spec: mujoco.MjSpec, p: RobotParams) -> None:
@@ -17,14 +17,14 @@ def _keyframes(spec: mujoco.MjSpec, p: RobotParams) -> None:
         qpos = model.qpos0.copy()
         ctrl = [0.0] * model.nu
         if name == "transformed":
-            qpos[2] = p.stance_height + 0.002
+            qpos[2] = p.stance_height + START_CLEARANCE
             for leg in ("rear", "left", "right"):
                 qpos[model.jnt_qposadr[model.joint(f"leg_{leg}").id]] = p.leg_stance_angle
                 ctrl[model.actuator(f"leg_{leg}").id] = p.leg_stance_angle
             qpos[model.jnt_qposadr[model.joint("body_hinge").id]] = p.lid_open_angle
             ctrl[model.actuator("body_hinge").id] = p.lid_open_angle
         else:
-            qpos[2] = p.shell_radius + 0.002
+            qpos[2] = p.shell_radius + START_CLEARANCE
         spec.add_key(name=name, qpos=qpos.tolist(), ctrl=ctrl)
 
 

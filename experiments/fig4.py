@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 import neuro
@@ -96,10 +97,9 @@ def drift_until_transformed(trace: pd.DataFrame) -> float:
     return float(np.hypot(*(p[done[0], :2] - p[0, :2])))
 
 
-def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
-    seconds_scale = check_seconds_scale(seconds_scale)
-    trace = _transformation(CLEAR, seconds_scale, wheels, mechanics)
-    paper_inputs = _transformation(0.0, seconds_scale, wheels, mechanics)
+def _transformation_numbers(trace: pd.DataFrame, paper_inputs: pd.DataFrame) -> dict:
+    """Fig. 4a's measures of the run with the IR clear (``trace``) and with the paper's
+    I1 = I2 = 0 (``paper_inputs``)."""
     t = trace["time_s"].to_numpy()
     mode = trace["mode"].astype(str).to_numpy()
     legs = np.degrees(trace[[c for c, _ in LEGS]].to_numpy())
@@ -127,6 +127,13 @@ def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
     before = before[before < done[0]] if len(done) else before
     front = trace[["M4", "M6"]].to_numpy()[before]
     n["front_drive_while_opening"] = float(np.abs(front).mean()) if len(front) else math.nan
+    return n
+
+
+def _transformation_figure(trace: pd.DataFrame, n: dict) -> Figure:
+    t = trace["time_s"].to_numpy()
+    z = trace["z_m"].to_numpy()
+    done = np.flatnonzero(np.isin(trace["mode"].astype(str).to_numpy(), TRANSFORMED_MODES))
     fig = new_figure(8, 7)
     axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(t, trace["I4"], label="I4")
@@ -145,8 +152,12 @@ def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         for ax in axes:
             ax.axvline(t[done[0]], color="g", lw=0.8, alpha=0.6)
     fig.suptitle("Fig. 4(a): transformation, dormant to transformed (I4: 1 -> 0)")
+    return fig
+
+
+def _transformation_table(n: dict) -> pd.DataFrame:
     names = [name.split(" (")[0].replace(" ", "_") for _, name in LEGS]
-    values = metrics(
+    return metrics(
         [
             ("transformed", n["transformed"], ""),
             ("transform_time", n["transform_time_s"], "s"),
@@ -158,9 +169,12 @@ def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
             ("drift", n["drift_m"], "m"),
         ]
     )
+
+
+def _transformation_markdown(n: dict) -> str:
     drift = n["drift_until_transformed_m"]
     legs_end = ", ".join(f"{v:.1f}" for v in n["legs_end_deg"])
-    md = "\n".join(
+    return "\n".join(
         [
             f"Start dormant with I4 = 1 for {DORMANT_SECONDS:g} s, then I4 = 0, with "
             f"I1 = I2 = {CLEAR:g} (IR clear) and I3 = I5 = 0. The paper sets the other inputs "
@@ -211,14 +225,22 @@ def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
             f"Trace: `{trace_file('fig4a')}`; table: `{table_file('fig4a')}`.",
         ]
     )
+
+
+def run_a(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
+    """Fig. 4a: from dormant to transformed, with the IR clear and with the paper's inputs."""
+    seconds_scale = check_seconds_scale(seconds_scale)
+    trace = _transformation(CLEAR, seconds_scale, wheels, mechanics)
+    paper_inputs = _transformation(0.0, seconds_scale, wheels, mechanics)
+    n = _transformation_numbers(trace, paper_inputs)
     return Section(
         "fig4a",
         "Fig. 4(a): transformation",
-        md,
+        _transformation_markdown(n),
         n,
-        tables={"fig4a": values},
+        tables={"fig4a": _transformation_table(n)},
         traces={"fig4a": trace},
-        figures={"fig4a": fig},
+        figures={"fig4a": _transformation_figure(trace, n)},
     )
 
 
@@ -232,13 +254,15 @@ first, as in the paper's description ("turned left since its IR sensor detected 
 wall")."""
 
 
-def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
-    seconds_scale = check_seconds_scale(seconds_scale)
+def _corner_runs(
+    seconds_scale: float, mechanics: str, wheels: str
+) -> tuple[dict[str, pd.DataFrame], dict, list[dict]]:
+    """One corner run per controller: the traces, the measures by "controller/measure", and
+    one table row per controller."""
     traces: dict[str, pd.DataFrame] = {}
     n: dict = {}
     rows = []
-    x, y, yaw = CORNER_START
-    d0 = math.hypot(x, y)
+    d0 = math.hypot(*CORNER_START[:2])
     for kind in CONTROLLERS:
         sim = make_sim(
             "corner",
@@ -259,7 +283,12 @@ def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         for k, v in row.items():
             n[f"{kind}/{k}"] = v
     n["memory_s"] = _memory_seconds(traces["network"])
+    return traces, n, rows
 
+
+def _corner_figure(traces: dict[str, pd.DataFrame]) -> Figure:
+    x, y, _ = CORNER_START
+    d0 = math.hypot(x, y)
     fig = new_figure(11, 7.5)
     grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.4))
     ax = fig.add_subplot(grid[:, 0])
@@ -291,6 +320,11 @@ def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         a.grid(alpha=0.3)
     ax1.set_title(f"{neuro.KINDS['network']}: IR readings, H1/H2, wheel signals", fontsize=9)
     fig.suptitle(f"Fig. 4(b): obstacle avoidance in a {CORNER_ANGLE:g} deg corner")
+    return fig
+
+
+def _corner_markdown(n: dict) -> str:
+    x, y, yaw = CORNER_START
 
     def col(k):
         return [n[f"{c}/{k}"] for c in CONTROLLERS]
@@ -307,7 +341,7 @@ def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         ("closest approach to the vertex (m)", *col("min_distance_m")),
     ]
     names = {kind: f"fig4b_{kind}" for kind in CONTROLLERS}
-    md = "\n".join(
+    return "\n".join(
         [
             f"One run into a {CORNER_ANGLE:g} deg corner from ({x:g}, {y:g}) m, heading "
             f"{math.degrees(yaw):.0f} deg, with the network and, from the same start, the two "
@@ -329,14 +363,20 @@ def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
             + f"; table: `{table_file('fig4b')}` (one row per controller).",
         ]
     )
+
+
+def run_b(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "friction") -> Section:
+    """Fig. 4b: the network and the two controllers without memory, each once into a corner."""
+    seconds_scale = check_seconds_scale(seconds_scale)
+    traces, n, rows = _corner_runs(seconds_scale, mechanics, wheels)
     return Section(
         "fig4b",
         "Fig. 4(b): obstacle avoidance in a corner",
-        md,
+        _corner_markdown(n),
         n,
         tables={"fig4b": frame(rows)},
-        traces={names[k]: v for k, v in traces.items()},
-        figures={"fig4b": fig},
+        traces={f"fig4b_{k}": v for k, v in traces.items()},
+        figures={"fig4b": _corner_figure(traces)},
     )
 
 
@@ -433,6 +473,19 @@ def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
     for mech in MECHANICS:
         traces[mech], got = _sidestep(mech, seconds_scale, wheels)
         n |= {f"{mech}/{k}": v for k, v in got.items()}
+    return Section(
+        "fig4c",
+        "Fig. 4(c): sidestepping to the right, the lab's and the paper's mechanics",
+        _sidestep_markdown(n, wheels),
+        n,
+        tables={"fig4c": _sidestep_table(n)},
+        traces={f"fig4c_{m}": traces[m] for m in MECHANICS},
+        figures={"fig4c": _sidestep_figure(traces)},
+    )
+
+
+def _sidestep_figure(traces: dict[str, pd.DataFrame]) -> Figure:
+    """Per mechanics, the top view and the leg signals and angles."""
     fig = new_figure(11, 4.0 * len(MECHANICS))
     axes = fig.subplots(len(MECHANICS), 2, gridspec_kw={"width_ratios": (1, 1.6)}, squeeze=False)
     for row, mech in enumerate(MECHANICS):
@@ -472,8 +525,12 @@ def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         ax.grid(alpha=0.3)
     fig.suptitle("Fig. 4(c): sidestepping to the right (I3 = 1, I5 = 0), both mechanics")
     fig.tight_layout()
+    return fig
+
+
+def _sidestep_table(n: dict) -> pd.DataFrame:
     names = [name.split(" (")[0].replace(" ", "_") for _, name in LEGS]
-    values = frame(
+    return frame(
         {"mechanics": mech, "metric": m, "value": float(v), "unit": u}
         for mech in MECHANICS
         for m, v, u in (
@@ -490,6 +547,8 @@ def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         )
     )
 
+
+def _sidestep_markdown(n: dict, wheels: str) -> str:
     def col(key, scale=1.0, fmt="{:.1f}"):
         return [fmt.format(scale * n[f"{m}/{key}"]) for m in MECHANICS]
 
@@ -506,7 +565,7 @@ def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
         ("front leg swing amplitude commanded (deg)", *col("commanded_swing_deg")),
     ]
     seconds = n[f"{MECHANICS[0]}/seconds"]
-    md = "\n".join(
+    return "\n".join(
         [
             f"Legs (I3 = 1), I5 = 0, for {seconds:.0f} s; I1 = I2 = -1; {wheels} wheels. Two "
             'mechanics side by side: "lab" (the default: front hips turned 40 deg, front '
@@ -528,13 +587,4 @@ def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
             + ", ".join(f"`{trace_file(f'fig4c_{m}')}`" for m in MECHANICS)
             + f"; table: `{table_file('fig4c')}` (one row per mechanics and metric).",
         ]
-    )
-    return Section(
-        "fig4c",
-        "Fig. 4(c): sidestepping to the right, the lab's and the paper's mechanics",
-        md,
-        n,
-        tables={"fig4c": values},
-        traces={f"fig4c_{m}": traces[m] for m in MECHANICS},
-        figures={"fig4c": fig},
     )

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 import pytest
 from test_app_fixtures import make_lab
 
+import robot
 from app import Lab
 
 
@@ -18,3 +19,16 @@ def lab() -> Iterator[Lab]:
         yield lab
     finally:
         lab.stop()
+
+
+@pytest.fixture
+def sim() -> robot.Simulation:
+    """A fresh simulation: the default robot, transformed, on flat ground, at rest at t = 0."""
+    return robot.Simulation()
+
+
+@pytest.fixture
+def settled(sim: robot.Simulation) -> robot.Simulation:
+    """The default robot after 1 s with the default inputs: standing on its wheels."""
+    sim.run(1.0)
+    return sim

@@ -127,8 +127,7 @@ def test_vectorised_mapping_over_a_batch_equals_each_row():
 
 
 @pytest.mark.parametrize("inputs", [[-1, -1, 1, 0, 0], [1, -1, 0, 0, 0], [0, 0, 0, 1, 0]])
-def test_the_simulation_drives_its_actuators_through_the_mapping(inputs):
-    sim = robot.Simulation()
+def test_the_simulation_drives_its_actuators_through_the_mapping(sim, inputs):
     sim.inputs = inputs
     sim.run(1.0)
     sd = sim.data.sensordata

@@ -145,17 +145,16 @@ def test_wheel_mapping_zero_is_free_rolling():
     assert damp[1] == 0 and damp[2] == 0 and drive[2] == 0  # dead band
 
 
-def test_free_rolling_wheel_gets_no_torque_in_the_simulation():
-    sim = robot.Simulation()  # free path: M2 = 0 (rear), M4 = M6 = -0.96
-    sim.run(1.0)
-    m, d = sim.model, sim.data
+def test_free_rolling_wheel_gets_no_torque_in_the_simulation(settled):
+    # Free path: M2 = 0 (rear), M4 = M6 = -0.96.
+    m, d = settled.model, settled.data
     rear = [m.actuator(f"wheel_rear_{k}").id for k in ("drive", "damp")]
     front = [m.actuator(f"wheel_left_{k}").id for k in ("drive", "damp")]
     assert np.all(d.actuator_force[rear] == 0.0)
     assert abs(d.actuator_force[front].sum()) > 1e-4
 
 
-def test_leg_and_lid_mapping():
+def test_leg_and_lid_targets_span_folded_to_stance_and_closed_to_open():
     assert mapping.leg_target(np.array([0.0]), P)[0] == pytest.approx(P.leg_stance_angle)
     assert mapping.leg_target(np.array([1.0]), P)[0] == pytest.approx(0.0)
     assert mapping.leg_target(np.array([0.995]), P)[0] < mapping.RETRACT_TOLERANCE
@@ -202,8 +201,7 @@ def test_reset_restarts_identically():
     assert np.array_equal(first, sim.trace.values(*sim.trace.columns), equal_nan=True)
 
 
-def test_controller_swap_and_pose():
-    sim = robot.Simulation()
+def test_a_new_controller_starts_a_new_trace_and_set_pose_moves_the_robot(sim):
     sim.run(0.2)
     sim.controller = neuro.Braitenberg()
     assert len(sim.trace) == 0 and sim.trace.neurons == tuple(f"M{i}" for i in range(1, 8))
@@ -214,14 +212,13 @@ def test_controller_swap_and_pose():
     assert (x, y, yaw) == pytest.approx((1.0, -0.5, 1.0))
 
 
-def test_non_finite_state_raises():
-    sim = robot.Simulation()
+def test_non_finite_state_raises(sim):
     sim.data.qvel[0] = np.nan
     with pytest.raises(robot.SimulationDiverged):
         sim.step()
 
 
-def test_bad_arguments():
+def test_an_unknown_arena_wheel_model_or_start_is_refused():
     with pytest.raises(ValueError):
         robot.Simulation(arena="moon")
     with pytest.raises(ValueError):

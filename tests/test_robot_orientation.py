@@ -83,8 +83,7 @@ def test_pushed_on_the_floor_it_opens_after_it_stops_rolling(release_after):
 
 
 @pytest.mark.parametrize("roll_deg", [60, 90, 120])
-def test_a_tipped_robot_reports_it_and_recovers_by_closing(roll_deg):
-    sim = robot.Simulation()
+def test_a_tipped_robot_reports_it_and_recovers_by_closing(sim, roll_deg):
     a = math.radians(roll_deg)
     sim.data.qpos[2] = 0.2
     sim.data.qpos[3:7] = [math.cos(a / 2), math.sin(a / 2), 0.0, 0.0]
@@ -105,11 +104,9 @@ def test_a_tipped_robot_reports_it_and_recovers_by_closing(roll_deg):
     assert true_tilt_deg(sim) < 4.0
 
 
-def test_standing_upright_the_sensed_tilt_is_small():
-    sim = robot.Simulation()
-    sim.run(1.0)
-    assert math.degrees(sim.trace["tilt_rad"][-1]) < 2.0
-    assert set(sim.trace["mode"][5:]) == {"wheeled"}
+def test_standing_upright_the_sensed_tilt_is_small(settled):
+    assert math.degrees(settled.trace["tilt_rad"][-1]) < 2.0
+    assert set(settled.trace["mode"][5:]) == {"wheeled"}
 
 
 def test_standing_on_the_15_deg_ramp_it_falls_over_and_reports_tipped():

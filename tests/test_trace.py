@@ -235,8 +235,7 @@ def test_braitenberg_and_module_ablations_record_their_own_neurons():
         assert sim.trace.meta["controller"]["name"] == ctrl.name
 
 
-def test_reset_and_controller_change_start_a_new_trace():
-    sim = robot.Simulation()
+def test_reset_and_controller_change_start_a_new_trace(sim):
     sim.run(0.4)
     assert len(sim.trace) == 10
     sim.reset()

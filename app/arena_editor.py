@@ -78,8 +78,11 @@ class ArenaEditor:
             self.upload = g.add_upload_button("Upload arena (JSON)", mime_type="application/json")
         spec = gui.spec
         spec(self.corner, "number", lo=CORNER_RANGE_DEG[0], hi=CORNER_RANGE_DEG[1])
-        for h, a, b in ((self.x, -lim, lim), (self.y, -lim, lim), (self.length, lo, hi),
-                        (self.width, lo, hi), (self.height, hlo, hhi), (self.yaw, -180, 180)):  # fmt: skip
+        ranges = (
+            (self.x, -lim, lim), (self.y, -lim, lim), (self.length, lo, hi),
+            (self.width, lo, hi), (self.height, hlo, hhi), (self.yaw, -180, 180),
+        )  # fmt: skip
+        for h, a, b in ranges:
             spec(h, "number", lo=a, hi=b)
         for b in (self.add_box, self.add_cylinder, self.delete, self.download):
             spec(b, "button")

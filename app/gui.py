@@ -25,9 +25,9 @@ import viser
 
 import neuro
 from app import memory, pacing, wire
+from app.arena_editor import ArenaEditor
 from app.compare_gui import CompareControls, status_line
 from app.downloads import Downloads
-from app.arena_editor import ArenaEditor
 from app.editor import NetworkEditor
 from app.hands_gui import HandsControls
 from app.keys import LabKeys, hotkey_table
@@ -373,8 +373,8 @@ class LabGui:
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
         self.plot_board = PlotBoard(self, dict(snap.groups))
         self.plots = self.plot_board.plots  # (chart, series) of every plot; the board's list
-        self.compare = CompareControls(self, order=0.6)
         self.keys = LabKeys(self)
+        self.compare = CompareControls(self, order=0.6)
         self._connect()
 
     # -- building --------------------------------------------------------------------------

@@ -42,9 +42,7 @@ def free_body(model: mujoco.MjModel) -> int:
     return -1
 
 
-def bounded_force(
-    force: np.ndarray, velocity: np.ndarray, weight_n: float
-) -> np.ndarray:
+def bounded_force(force: np.ndarray, velocity: np.ndarray, weight_n: float) -> np.ndarray:
     """The force (3,) N a push may apply to a robot of ``weight_n`` moving at ``velocity``
     (3,) m/s: scaled to PUSH_WEIGHT_FRACTION of its weight, and without its component along
     the motion once the robot is faster than PUSH_MAX_SPEED_M_S."""
@@ -62,9 +60,7 @@ def bounded_force(
     return f
 
 
-def push_wrench(
-    point: np.ndarray, force: np.ndarray, centre: np.ndarray
-) -> np.ndarray:
+def push_wrench(point: np.ndarray, force: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """``xfrc_applied`` (6,) for ``force`` at ``point``: the force and its torque about the
     body's centre of mass, with the lever arm limited to PUSH_ARM_M."""
     arm = np.asarray(point, float) - centre

@@ -39,9 +39,7 @@ PLACE_HELP = (
 )
 
 
-def floor_point(
-    origin: np.ndarray, direction: np.ndarray, floor_z: float
-) -> np.ndarray | None:
+def floor_point(origin: np.ndarray, direction: np.ndarray, floor_z: float) -> np.ndarray | None:
     """Where the ray ``origin + t * direction`` (t > 0) meets the plane z = ``floor_z``, or
     None if it points away from it or runs parallel to it."""
     dz = float(direction[2])
@@ -177,4 +175,3 @@ class HandsControls:
         if self.gui.submit("place", (None, None, yaw), client=event.client) is not None:
             self._placed = None
             self.place_help.content = PLACE_HELP[0]
-

@@ -42,13 +42,13 @@ from app.requests import (
     LoadNetwork,
     Place,
     Push,
-    SetArena,
     Rebuild,
     RemoveSynapse,
     Request,
     Reset,
     Revert,
     RunPreset,
+    SetArena,
     SetAutonomous,
     SetCompare,
     SetInput,
@@ -534,9 +534,7 @@ class SimulationLoop(Worker):
                     i4 = 1.0 if posture == "dormant" else 0.0
                     preset = None
                 case SetArena(config, arena):
-                    settings = replace(
-                        settings, arena_config=config, arena=arena or settings.arena
-                    )
+                    settings = replace(settings, arena_config=config, arena=arena or settings.arena)
                 case RunPreset(name):
                     preset = PRESETS[name]
                     settings = replace(

@@ -51,9 +51,11 @@ def loads(text: str | bytes) -> tuple[str, ArenaConfig]:
     except (ValueError, RecursionError):
         raise ValueError("not an arena file (not JSON)") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ValueError(f"not an arena file (no \"format\": \"{FORMAT}\")")
+        raise ValueError(f'not an arena file (no "format": "{FORMAT}")')
     if doc.get("version") != VERSION:
-        raise ValueError(f"an arena file of version {doc.get('version')!r:.20} (this reads {VERSION})")
+        raise ValueError(
+            f"an arena file of version {doc.get('version')!r:.20} (this reads {VERSION})"
+        )
     unknown = sorted(str(k) for k in doc if k not in ("format", "version", "arena", "config"))
     if unknown:
         raise ValueError(f"an arena file has no field {unknown[0]!r:.40}")

@@ -51,7 +51,10 @@ def test_obstacles_added_moved_resized_and_deleted_from_the_page(robot_lab: Lab)
             page.set_value(page.find_gui(label), value)
             time.sleep(0.3)  # one field after the other, as a person types them
         want = Obstacle("box", (0.6, 0.0), (0.1, 1.0, 0.3), 0.0)
-        assert wait_for(lambda: _config(lab).obstacles == (want,), 6), (_config(lab), lab.gate.counts)
+        assert wait_for(lambda: _config(lab).obstacles == (want,), 6), (
+            _config(lab),
+            lab.gate.counts,
+        )
         time.sleep(0.1)
         snap = lab.loop.latest
         assert snap.model.geom("placed_0").size == pytest.approx([0.05, 0.5, 0.15])
@@ -121,4 +124,3 @@ def test_ten_thousand_boxes_or_nan_are_refused_by_robot_and_page(lab: Lab) -> No
         time.sleep(0.5)
     assert _config(lab) is None  # nothing was rebuilt
     assert lab.gate.counts.get("Corner angle (deg)", 0) + lab.gate.counts.get("x (m)", 0) >= 1
-

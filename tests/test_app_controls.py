@@ -265,16 +265,28 @@ def test_the_data_sent_to_a_plot_are_its_trace_columns(lab: Lab) -> None:
     assert wait_for(lambda: lab.loop.latest.total_steps > 30)
     lab.loop.submit(SetRunning(False))
     assert wait_for(lambda: not lab.loop.latest.running)
-    time.sleep(0.3)  # the panel's push after the pause
-    key, rows, index, now = lab.gui.plot_rows()
-    for chart, names in lab.gui.plots:
-        sent = chart.data
-        expected = plot_data(rows, tuple(index), names, now, dt=lab.loop.dt)
-        # What the page got may be thinned to every other period (app.wire): match by time.
-        assert len(sent) == 1 + len(names)
-        columns = {round(t, 6): k for k, t in enumerate(expected[0])}
-        picks = [columns[round(float(t), 6)] for t in sent[0]]
-        for got, want in zip(sent[1:], expected[1:], strict=True):
-            np.testing.assert_allclose(got, want[picks], rtol=1e-6, atol=1e-6)
-        if names[0] in ("x_m", "H1"):  # columns the toy records (its IR may see nothing)
-            assert np.isfinite(sent[1]).sum() > 10  # real data, not an empty window
+
+    def check() -> None:
+        key, rows, index, now = lab.gui.plot_rows()
+        for chart, names in lab.gui.plots:
+            sent = chart.data
+            expected = plot_data(rows, tuple(index), names, now, dt=lab.loop.dt)
+            # What the page got may be thinned to every other period (app.wire): match by time.
+            assert len(sent) == 1 + len(names)
+            columns = {round(t, 6): k for k, t in enumerate(expected[0])}
+            picks = [columns[round(float(t), 6)] for t in sent[0]]
+            for got, want in zip(sent[1:], expected[1:], strict=True):
+                np.testing.assert_allclose(got, want[picks], rtol=1e-6, atol=1e-6)
+            if names[0] in ("x_m", "H1"):  # columns the toy records (its IR may see nothing)
+                assert np.isfinite(sent[1]).sum() > 10  # real data, not an empty window
+
+    # The panel pushes the paused window at its own pace: a busy machine may take a while.
+    deadline = time.monotonic() + 10.0
+    while True:
+        try:
+            check()
+            break
+        except (AssertionError, KeyError):
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)

@@ -277,8 +277,13 @@ def test_gestures_a_page_would_never_send_are_refused_without_a_traceback(
             }
         )
         client.send(
-            {"type": "TransformControlsUpdateMessage", "name": "/lab/x", "wxyz": (1, 0, 0, 0),
-             "position": (0, 0, 0), "owner": ""}  # fmt: skip
+            {
+                "type": "TransformControlsUpdateMessage",
+                "name": "/lab/x",
+                "wxyz": (1, 0, 0, 0),
+                "position": (0, 0, 0),
+                "owner": "",
+            }  # fmt: skip
         )
         assert wait_for(lambda: sum(lab.gate.counts.values()) - sum(before.values()) >= 7, 3.0)
         time.sleep(0.3)

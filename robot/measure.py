@@ -848,6 +848,53 @@ def _obstacles(sim: Simulation) -> tuple[Obstacle, ...]:
     return tuple(out)
 
 
+def _run_counting_contacts(sim: Simulation, periods: int) -> tuple[int, int]:
+    """Run ``periods`` control periods; returns the contacts with walls and with obstacles
+    (each a robot part starting to touch one: ``sim.wall_contacts`` split by the geom)."""
+    m = sim.model
+    obstacle = {g: m.geom(g).name.startswith("obstacle_") for g in range(m.ngeom)}
+    counts = {True: 0, False: 0}
+    before: frozenset[int] = frozenset()
+    for _ in range(periods):
+        sim.step()
+        now = sim.walls_touching
+        for g in now - before:
+            counts[obstacle[g]] += 1
+        before = now
+    if counts[True] + counts[False] != sim.wall_contacts:  # pragma: no cover - a broken count
+        raise RuntimeError("the contact split does not add up to sim.wall_contacts")
+    return counts[False], counts[True]
+
+
+def _avoidance_measures(
+    sim: Simulation, start: AvoidanceStart, walls: int, obstacles: int, half: float
+) -> AvoidanceMeasures:
+    """The measures of a finished avoidance run (the module docstring)."""
+    xy = sim.trace.values("x_m", "y_m")
+    span = len(xy) / sim.control_hz
+    per_min = 60.0 / span
+    cells = cells_visited(xy)
+    extent = float(np.abs(xy).max())
+    return AvoidanceMeasures(
+        seconds=span,
+        contacts=sim.wall_contacts,
+        wall_contacts=walls,
+        obstacle_contacts=obstacles,
+        contacts_per_min=sim.wall_contacts * per_min,
+        wall_contacts_per_min=walls * per_min,
+        obstacle_contacts_per_min=obstacles * per_min,
+        cells=cells,
+        area_m2=cells * AVOIDANCE_CELL**2,
+        stuck_s=stuck_seconds(xy),
+        path_m=float(
+            np.linalg.norm(np.diff(np.vstack([start.pose[:2], xy]), axis=0), axis=1).sum()
+        ),
+        max_extent_m=extent,
+        left_arena=extent > half,
+        final_mode=sim.mode,
+    )
+
+
 def avoidance_run(
     kind: str = "network",
     index: int = 0,
@@ -880,44 +927,9 @@ def avoidance_run(
         arena_config=config,
         mechanics=mechanics,
     )
-    m = sim.model
-    obstacle = {g: m.geom(g).name.startswith("obstacle_") for g in range(m.ngeom)}
     sim.ir_drives_inputs = True
-    counts = {True: 0, False: 0}
-    before: frozenset[int] = frozenset()
-    for _ in range(max(1, round(seconds * sim.control_hz))):
-        sim.step()
-        # The geoms touching now (the set sim.wall_contacts counts new members of).
-        now = frozenset(sim._walls_touching)
-        for g in now - before:
-            counts[obstacle[g]] += 1
-        before = now
-    if counts[True] + counts[False] != sim.wall_contacts:  # pragma: no cover - a broken count
-        raise RuntimeError("the contact split does not add up to sim.wall_contacts")
-    xy = sim.trace.values("x_m", "y_m")
-    span = len(xy) / sim.control_hz
-    per_min = 60.0 / span
-    cells = cells_visited(xy)
-    half = config.obstacle_field_half_size
-    extent = float(np.abs(xy).max())
-    measures = AvoidanceMeasures(
-        seconds=span,
-        contacts=sim.wall_contacts,
-        wall_contacts=counts[False],
-        obstacle_contacts=counts[True],
-        contacts_per_min=sim.wall_contacts * per_min,
-        wall_contacts_per_min=counts[False] * per_min,
-        obstacle_contacts_per_min=counts[True] * per_min,
-        cells=cells,
-        area_m2=cells * AVOIDANCE_CELL**2,
-        stuck_s=stuck_seconds(xy),
-        path_m=float(
-            np.linalg.norm(np.diff(np.vstack([start.pose[:2], xy]), axis=0), axis=1).sum()
-        ),
-        max_extent_m=extent,
-        left_arena=extent > half,
-        final_mode=sim.mode,
-    )
+    walls, obstacles = _run_counting_contacts(sim, max(1, round(seconds * sim.control_hz)))
+    measures = _avoidance_measures(sim, start, walls, obstacles, config.obstacle_field_half_size)
     return AvoidanceRun(
         kind=kind,
         options=items,

@@ -361,6 +361,12 @@ class Simulation:
         return self._wall_contacts
 
     @property
+    def walls_touching(self) -> frozenset[int]:
+        """The wall and obstacle geoms a robot part touches now (those :attr:`wall_contacts`
+        counts the arrivals of)."""
+        return frozenset(self._walls_touching)
+
+    @property
     def mode(self) -> str:
         """ "dormant", "transforming", "wheeled", "legged" or "tipped", from the
         potentiometers and the sensed tilt (see :mod:`robot.mapping`)."""

@@ -654,11 +654,26 @@ def render(
     # Beside the video, so that the finished file takes its name in one rename; created by
     # the encoder, so that it gets the usual permissions.
     tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    try:
+        _encode(av, plan, backend, tmp, FORMATS[path.suffix.lower()], video, progress)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return Rendered(path, len(plan.times), width, height, float(fps), backend,
+                    time.perf_counter() - t0)  # fmt: skip
+
+
+def _encode(
+    av: Any, plan: _Plan, backend: str, tmp: Path, fmt: str, video: Video, progress: bool
+) -> None:
+    """Draw every frame of ``plan`` and encode it into ``tmp`` (H.264, ``fmt`` container)."""
     bar: Any = None
     try:
-        with av.open(str(tmp), mode="w", format=FORMATS[path.suffix.lower()]) as container:
-            stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
-            stream.width, stream.height = width, height
+        with av.open(str(tmp), mode="w", format=fmt) as container:
+            rate = Fraction(video.fps).limit_denominator(1001)
+            stream = container.add_stream("libx264", rate=rate)
+            stream.width, stream.height = video.width, video.height
             stream.pix_fmt = "yuv420p"
             stream.options = {"crf": str(CRF), "preset": PRESET}
             if progress:
@@ -672,15 +687,9 @@ def render(
                 if bar is not None:
                     bar.update(1)
             container.mux(stream.encode(None))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     finally:
         if bar is not None:
             bar.close()
-    return Rendered(path, len(plan.times), width, height, float(fps), backend,
-                    time.perf_counter() - t0)  # fmt: skip
 
 
 def render_file(

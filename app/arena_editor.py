@@ -223,8 +223,8 @@ class ArenaEditor:
 
     def _show_selected(self, fields: bool = True) -> None:
         i = self._index()
-        fields = (self.x, self.y, self.length, self.width, self.height, self.yaw, self.delete)
-        for h in fields:
+        controls = (self.x, self.y, self.length, self.width, self.height, self.yaw, self.delete)
+        for h in controls:
             h.disabled = i is None
         if i is None:
             if self._gizmo is not None:

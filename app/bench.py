@@ -74,8 +74,9 @@ def measure(
         tabs.append(ViserClient(lab.url, keep=False))
         switch = tabs[0].find_gui(SWITCHES["I4"][0], timeout=30)
         tabs += [ViserClient(lab.url, keep=False, decode=False) for _ in range(clients - 1)]
-        assert lab.server is not None
-        wait_for(lambda: len(lab.server.get_clients()) >= clients, 30)
+        server = lab.server
+        assert server is not None
+        wait_for(lambda: len(server.get_clients()) >= clients, 30)
         time.sleep(warmup)
         assert lab.loop and lab.scene and lab.panel
         load = os.getloadavg()[0]

@@ -13,9 +13,13 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from app.addresses import AddressError, bind_address, check_port, is_loopback, normalize_host
 from app.gate import MAX_CONNECTIONS
+
+if TYPE_CHECKING:
+    from app.requests import SetCompare
 
 LOOPBACK = "127.0.0.1"
 # Listed here so that `trisphere --help` stays fast (the experiments import MuJoCo and
@@ -235,6 +239,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    _add_serve(sub)
+    _add_replay(sub)
+    _add_run(sub)
+    _add_bench(sub)
+    _add_sweep(sub)
+    _add_render(sub)
+    return parser
+
+
+def _add_serve(sub: Any) -> None:
+    """The ``serve`` command and its options."""
     serve = sub.add_parser("serve", help="run the live lab in the browser")
     serve.add_argument(
         "--host",
@@ -311,6 +326,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="browser tabs and scripts served at once (default %(default)s)",
     )
 
+
+def _add_replay(sub: Any) -> None:
+    """The ``replay`` command and its options."""
     replay = sub.add_parser(
         "replay",
         help="open a saved run (Parquet, from the page's Download run) in the lab: replay it, "
@@ -321,6 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--port", type=_port, default=8080, help="port (default %(default)s)")
     replay.add_argument("--open", action="store_true", help="also open the lab in a browser")
 
+
+def _add_run(sub: Any) -> None:
+    """The ``run`` command and its options."""
     run = sub.add_parser("run", help="run one of the paper's experiments headless")
     run.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(EXPERIMENTS)}")
     run.add_argument(
@@ -386,6 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress bars")
 
+
+def _add_bench(sub: Any) -> None:
+    """The ``bench`` command and its options."""
     bench = sub.add_parser(
         "bench", help="benchmark: control loop against bare mj_step, and the lab server's cost"
     )
@@ -413,6 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
         "min(--seconds, 20) simulated s each), 3..1024 (default %(default)s)",
     )
 
+
+def _add_sweep(sub: Any) -> None:
+    """The ``sweep`` command and its options."""
     sweep = sub.add_parser(
         "sweep",
         help="seeded trials over a grid of weights, biases, controllers, wheels, mechanics "
@@ -467,6 +494,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="a network file (neuro.save) in place of the built-in network",
     )
+    _add_sweep_running(sweep)
+
+
+def _add_sweep_running(sweep: Any) -> None:
+    """How a sweep runs: where (engine, cluster, workers), into which folder, how loudly."""
     sweep.add_argument(
         "--engine",
         choices=("local", "ray"),
@@ -499,6 +531,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--yes", action="store_true", help="allow a grid of more than 20,000 trials")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
 
+
+def _add_render(sub: Any) -> None:
+    """The ``render`` command and its options."""
     render = sub.add_parser(
         "render",
         help="render a saved run (a Parquet trace) to a video, headless",
@@ -538,10 +573,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--no-trail", action="store_true", help="leave out the trail")
     render.add_argument("--no-label", action="store_true", help="leave out the time and mode")
     render.add_argument("--quiet", action="store_true", help="no progress bar")
-    return parser
 
 
-def _compare_request(args: argparse.Namespace) -> object:
+def _compare_request(args: argparse.Namespace) -> SetCompare | None:
     """The second robot of ``serve`` (an ``app.requests.SetCompare``), or None."""
     if args.compare is None and args.compare_wheels is None and args.compare_mechanics is None:
         return None

@@ -259,7 +259,7 @@ class Comparison:
         fed = [float(v) for v in sim.inputs]
         self._view = CompareView(
             label=describe(spec),
-            controller_name=str(getattr(sim.controller, "name", type(sim.controller).__name__)),
+            controller_name=sim.controller.name,
             wheels=str(getattr(sim, "wheels", self._own.wheels)),
             mechanics=str(getattr(sim, "mechanics", self._own.mechanics)),
             generation=self._generation,

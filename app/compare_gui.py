@@ -19,7 +19,7 @@ import numpy as np
 import viser
 
 import neuro
-from app import pacing
+from app import pacing, viser_private
 from app.requests import COMPARE_OFF, COMPARE_SAME, InvalidRequest, parse_network
 
 log = logging.getLogger(__name__)
@@ -243,7 +243,7 @@ class CompareControls:
         gui.spec(self.upload, "upload", hi=float(MAX_NETWORK_BYTES))
         gui.spec(self.download, "button")
         for handle in (self.what, self.wheels, self.mechanics):
-            gui._accepted[handle._impl.uuid] = handle.value
+            gui._accepted[viser_private.handle_uuid(handle)] = handle.value
             handle.on_update(gui.forward("compare", self.value))
         self.upload.on_upload(self._uploaded)
         self.download.on_click(self._send_csv)
@@ -280,7 +280,7 @@ class CompareControls:
         with self.gui.mirrored():
             self.what.options = choices
             self.what.value = choices[-1]
-        self.gui._accepted[self.what._impl.uuid] = self.what.value
+        self.gui._accepted[viser_private.handle_uuid(self.what)] = self.what.value
         self.gui.submit("compare", self.value(), client=client)
 
     def _send_csv(self, event: Any) -> None:
@@ -320,7 +320,7 @@ class CompareControls:
             self.wheels.value = (spec.wheels if spec else None) or COMPARE_SAME
             self.mechanics.value = (spec.mechanics if spec else None) or COMPARE_SAME
         for handle in (self.what, self.wheels, self.mechanics):
-            self.gui._accepted[handle._impl.uuid] = handle.value
+            self.gui._accepted[viser_private.handle_uuid(handle)] = handle.value
 
     def plot_key(self, live: bool) -> Any:
         """Read the second robot's plot rows for this push (none unless the page shows the
@@ -342,7 +342,7 @@ class CompareControls:
 
         plot = self._plot
         wanted = () if plot is None else tuple(n for n in names if n in plot[2])
-        uuid = handle._impl.uuid
+        uuid = viser_private.handle_uuid(handle)
         if self._lines.get(uuid, ()) != wanted:
             base = tuple(handle.series)[: 1 + len(names)]
             by_name = {s.get("label"): s for s in base[1:]}

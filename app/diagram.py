@@ -207,6 +207,16 @@ def network_svg(
     and every neuron (``data-neuron``)."""
     pos = positions if positions is not None else layout(groups, connections)
     marks = marks or Marks()
+    parts = _legend(title)
+    parts += _boxes(groups, connections, pos)
+    parts += _synapses(connections, pos, marks)
+    parts += _neurons(activity, pos, marks)
+    parts.append("</svg>")
+    return "".join(parts)
+
+
+def _legend(title: str) -> list[str]:
+    """The opening of the SVG, the colour legend and the title."""
     parts = [
         f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {WIDTH} {HEIGHT}" '
         'style="width:100%;height:auto;font-family:sans-serif" id="network-diagram">'
@@ -225,6 +235,14 @@ def network_svg(
             f'<text x="{WIDTH - 4}" y="10" font-size="10" fill="#444" '
             f'text-anchor="end">{html.escape(title)}</text>'
         )
+    return parts
+
+
+def _boxes(
+    groups: Mapping[str, Sequence[str]], connections: Sequence[tuple[str, str, float]], pos: Layout
+) -> list[str]:
+    """A titled box behind each module that has neurons in it."""
+    parts: list[str] = []
     shown = set(groups)
     if any(n in pos and pos[n][1] == DRIVER_Y for n in drivers(groups, connections)):
         shown.add("drivers")
@@ -238,7 +256,16 @@ def network_svg(
             f'<text x="{x + 5}" y="{y + 14}" font-size="11.5" fill="#334">'
             f"{html.escape(BOX_TITLES.get(group, group))}</text>"
         )
-    plain, changed, on_top = [], [], []
+    return parts
+
+
+def _synapses(
+    connections: Sequence[tuple[str, str, float]], pos: Layout, marks: Marks
+) -> list[str]:
+    """Every synapse as a line: the paper's faint, the changed over them, the chosen on top."""
+    plain: list[str] = []
+    changed: list[str] = []
+    on_top: list[str] = []
     for s, t, w in connections:
         if s not in pos or t not in pos:
             continue
@@ -276,7 +303,12 @@ def network_svg(
                     f"{s} → {t}: removed (the paper's weight {w:.4g})",
                 )
             )
-    parts += plain + changed + on_top
+    return plain + changed + on_top
+
+
+def _neurons(activity: Mapping[str, float], pos: Layout, marks: Marks) -> list[str]:
+    """Every neuron as a circle coloured by its output, inputs and motors labelled."""
+    parts: list[str] = []
     selected_neuron = marks.selected[1] if marks.selected and marks.selected[0] == "bias" else None
     for n, (x, y) in pos.items():
         value = activity.get(n, float("nan"))
@@ -299,8 +331,7 @@ def network_svg(
                 f'<text x="{x:.1f}" y="{ty:.1f}" font-size="10.5" fill="#555" '
                 f'text-anchor="middle">{label}</text>'
             )
-    parts.append("</svg>")
-    return "".join(parts)
+    return parts
 
 
 def _boxed(group: str, groups: Mapping[str, Sequence[str]], pos: Layout) -> bool:

@@ -26,7 +26,8 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import viser
-from viser import _messages
+
+from app import viser_private
 
 log = logging.getLogger(__name__)
 
@@ -114,11 +115,11 @@ class Downloads:
     def _transfer(
         self, client: viser.ClientHandle, filename: str, size: int, chunks: Iterator[bytes]
     ) -> bool:
-        connection: Any = client._websock_connection
+        connection = viser_private.client_connection(client)
         buffer = connection.get_message_buffer()
         transfer = uuid.uuid4().hex
         connection.queue_message(
-            _messages.FileTransferStartDownload(
+            viser_private.DownloadStartMessage(
                 save_immediately=True,
                 transfer_uuid=transfer,
                 filename=filename,
@@ -128,7 +129,7 @@ class Downloads:
             )
         )
         for index, content in enumerate(_parts(chunks, self.part_bytes)):
-            part = _messages.FileTransferPart(
+            part = viser_private.FilePartMessage(
                 None, transfer_uuid=transfer, part_index=index, content=content
             )
             connection.queue_message(part)
@@ -153,4 +154,4 @@ class Downloads:
 
 
 def _is_part_of(message: Any, transfer: str) -> bool:
-    return isinstance(message, _messages.FileTransferPart) and message.transfer_uuid == transfer
+    return isinstance(message, viser_private.FilePartMessage) and message.transfer_uuid == transfer

@@ -162,10 +162,11 @@ def live_html(snap: Snapshot, rhythm: net.Rhythm, levels: tuple[float, float] | 
     def attr(x: float | None) -> str:
         return "nan" if x is None or not math.isfinite(x) else f"{x:.5g}"
 
-    on, off = levels if levels is not None else (None, None)
+    level_on, level_off = levels if levels is not None else (None, None)
     return (
         f'<div id="lab-live" data-cpg-hz="{attr(f)}" data-lead-deg="{attr(lead)}" '
-        f'data-mrc-on="{attr(on)}" data-mrc-off="{attr(off)}" data-version="{view.version}" '
+        f'data-mrc-on="{attr(level_on)}" data-mrc-off="{attr(level_off)}" '
+        f'data-version="{view.version}" '
         'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
         f"<b>{html.escape(view.name)}</b>"
         f"<br/><b>CPG:</b> {cpg}<br/><b>Legs:</b> {legs}<br/><b>MRC:</b> {mrc}</div>"
@@ -208,88 +209,113 @@ class NetworkEditor:
         self._revert_buttons: dict[net.Key, viser.GuiButtonHandle] = {}
         self._layout_key: tuple[Any, ...] | None = None
         self._positions: dict[str, tuple[float, float]] = {}
-        lo, hi = WEIGHT_RANGE
 
         with api.add_folder("Change a weight or bias"):
-            self.element = api.add_dropdown(
-                "Neuron or synapse",
-                tuple(self._options),
-                initial_value=first,
-                hint="Type to search, e.g. 'H1' or 'I1 → H1'. A neuron's entry changes its "
-                "bias, a synapse's its weight. The diagram marks the one chosen.",
-            )
-            self.info = api.add_html(element_html(view, self._selected))
-            self.value = api.add_slider(
-                "Bias",
-                lo,
-                hi,
-                0.01,
-                self._value_of(view, self._selected),
-                marks=tuple((float(x), f"{x:g}") for x in np.linspace(lo, hi, 5)),
-                hint="Drag or type a value: it applies at the next control period and the "
-                "robot goes on (no reset), in every open page. The paper's weights lie in "
-                "-8..8.",
-            )
-            self.revert_one = api.add_button(
-                "Back to the paper's value",
-                icon=viser.Icon.ARROW_BACK_UP,
-                hint="Undo the change of this neuron or synapse (an added synapse goes).",
-            )
-            self.remove_synapse = api.add_button(
-                "Remove this synapse",
-                icon=viser.Icon.TRASH,
-                color="red",
-                hint="Delete the synapse; 'Changes from the paper' can bring it back.",
-            )
+            self._build_weight(api, view, first)
         with api.add_folder("Add a synapse", expand_by_default=False):
-            names = view.names
-            targets = tuple(n for n in names if n not in view.inputs)
-            self.add_source = api.add_dropdown("From", names, initial_value=names[0])
-            self.add_target = api.add_dropdown("To", targets, initial_value=targets[-1])
-            self.add_weight = api.add_number("Weight", 0.5, min=lo, max=hi, step=0.01)
-            self.add = api.add_button(
-                "Add synapse",
-                icon=viser.Icon.PLUS,
-                hint="A new synapse between two neurons of the network (an input cannot be its "
-                "target); it is tagged 'user' and drawn dashed.",
-            )
+            self._build_add(api, view)
         with api.add_folder("Teaching presets"):
-            self.teaching: dict[str, viser.GuiButtonHandle] = {
-                name: api.add_button(name, hint=TEACHING_HINTS.get(name, "A named edit."))
-                for name in neuro.TEACHING
-            }
+            self._build_teaching(api)
         with api.add_folder("Changes from the paper's network") as self.changes_folder:
-            self.changes = api.add_html(changes_html(view), order=0.0)
-            self.revert_all = api.add_button(
-                "Revert all",
-                icon=viser.Icon.ARROW_BACK_UP,
-                order=1000.0,
-                hint="Back to the paper's network (with the modules and options chosen above); "
-                "the robot goes on.",
-            )
+            self._build_changes(api, view)
         with api.add_folder("Network file"):
-            self.download = api.add_button(
-                "Download network (TOML)",
-                icon=viser.Icon.DOWNLOAD,
-                hint="Every neuron and synapse of the running network as a commented TOML file "
-                "(neuro.load reads it; `trisphere serve --network FILE` starts with it).",
-            )
-            self.upload = api.add_upload_button(
-                "Upload network (TOML)",
-                icon=viser.Icon.UPLOAD,
-                mime_type=".toml,text/plain",
-                hint="Run a network file from now on. A file that is not a valid network "
-                f"(at most {MAX_NETWORK_BYTES // 1000} kB) changes nothing and says why.",
-            )
+            self._build_file(api)
 
         self.panel = api.add_panel()
         with self.panel.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
-            self.live = api.add_html(live_html(snap, net.Rhythm(math.nan, math.nan, 0.0), None))
-            self.diagram = api.add_html(self._diagram_html(snap))
-            self.phase = api.add_html(self._phase_html(snap))
+            self._build_panel(api, snap)
         self.panel.dock_left()
         self.panel.set_width(NETWORK_PANEL_PX)
         self._connect()
+
+    def _build_weight(self, api: viser.GuiApi, view: net.NetworkView, first: str) -> None:
+        """The chosen neuron or synapse: its value, undo, remove."""
+        lo, hi = WEIGHT_RANGE
+        self.element = api.add_dropdown(
+            "Neuron or synapse",
+            tuple(self._options),
+            initial_value=first,
+            hint="Type to search, e.g. 'H1' or 'I1 → H1'. A neuron's entry changes its "
+            "bias, a synapse's its weight. The diagram marks the one chosen.",
+        )
+        self.info = api.add_html(element_html(view, self._selected))
+        self.value = api.add_slider(
+            "Bias",
+            lo,
+            hi,
+            0.01,
+            self._value_of(view, self._selected),
+            marks=tuple((float(x), f"{x:g}") for x in np.linspace(lo, hi, 5)),
+            hint="Drag or type a value: it applies at the next control period and the "
+            "robot goes on (no reset), in every open page. The paper's weights lie in "
+            "-8..8.",
+        )
+        self.revert_one = api.add_button(
+            "Back to the paper's value",
+            icon=viser.Icon.ARROW_BACK_UP,
+            hint="Undo the change of this neuron or synapse (an added synapse goes).",
+        )
+        self.remove_synapse = api.add_button(
+            "Remove this synapse",
+            icon=viser.Icon.TRASH,
+            color="red",
+            hint="Delete the synapse; 'Changes from the paper' can bring it back.",
+        )
+
+    def _build_add(self, api: viser.GuiApi, view: net.NetworkView) -> None:
+        """A new synapse: from, to, weight."""
+        lo, hi = WEIGHT_RANGE
+        names = view.names
+        targets = tuple(n for n in names if n not in view.inputs)
+        self.add_source = api.add_dropdown("From", names, initial_value=names[0])
+        self.add_target = api.add_dropdown("To", targets, initial_value=targets[-1])
+        self.add_weight = api.add_number("Weight", 0.5, min=lo, max=hi, step=0.01)
+        self.add = api.add_button(
+            "Add synapse",
+            icon=viser.Icon.PLUS,
+            hint="A new synapse between two neurons of the network (an input cannot be its "
+            "target); it is tagged 'user' and drawn dashed.",
+        )
+
+    def _build_teaching(self, api: viser.GuiApi) -> None:
+        """One button per named edit of neuro.TEACHING."""
+        self.teaching: dict[str, viser.GuiButtonHandle] = {
+            name: api.add_button(name, hint=TEACHING_HINTS.get(name, "A named edit."))
+            for name in neuro.TEACHING
+        }
+
+    def _build_changes(self, api: viser.GuiApi, view: net.NetworkView) -> None:
+        """What differs from the paper's network, and Revert all."""
+        self.changes = api.add_html(changes_html(view), order=0.0)
+        self.revert_all = api.add_button(
+            "Revert all",
+            icon=viser.Icon.ARROW_BACK_UP,
+            order=1000.0,
+            hint="Back to the paper's network (with the modules and options chosen above); "
+            "the robot goes on.",
+        )
+
+    def _build_file(self, api: viser.GuiApi) -> None:
+        """Download and upload of the network as a TOML file."""
+        self.download = api.add_button(
+            "Download network (TOML)",
+            icon=viser.Icon.DOWNLOAD,
+            hint="Every neuron and synapse of the running network as a commented TOML file "
+            "(neuro.load reads it; `trisphere serve --network FILE` starts with it).",
+        )
+        self.upload = api.add_upload_button(
+            "Upload network (TOML)",
+            icon=viser.Icon.UPLOAD,
+            mime_type=".toml,text/plain",
+            hint="Run a network file from now on. A file that is not a valid network "
+            f"(at most {MAX_NETWORK_BYTES // 1000} kB) changes nothing and says why.",
+        )
+
+    def _build_panel(self, api: viser.GuiApi, snap: Snapshot) -> None:
+        """The docked panel: live rhythm, the diagram, the phase plot."""
+        self.live = api.add_html(live_html(snap, net.Rhythm(math.nan, math.nan, 0.0), None))
+        self.diagram = api.add_html(self._diagram_html(snap))
+        self.phase = api.add_html(self._phase_html(snap))
 
     # -- controls --------------------------------------------------------------------------
 
@@ -473,9 +499,9 @@ class NetworkEditor:
         buttons are kept while their change lasts and relabelled when it changes."""
         wanted = {net.key_of(c): c for c in view.changes[:MAX_REVERT_BUTTONS]}
         for key in [k for k in self._revert_buttons if k not in wanted]:
-            button = self._revert_buttons.pop(key)
-            self.gui.forget(button)
-            button.remove()
+            gone = self._revert_buttons.pop(key)
+            self.gui.forget(gone)
+            gone.remove()
         api = self.server.gui
         for i, (key, change) in enumerate(wanted.items()):
             label = "Undo " + net.change_text(change)

@@ -67,12 +67,12 @@ from urllib.parse import parse_qs, urlsplit
 
 import msgspec
 import viser
-import viser.infra._infra as viser_infra
 from websockets.asyncio.server import ServerConnection
 from websockets.extensions.permessage_deflate import ServerPerMessageDeflateFactory
 from websockets.frames import Frame
 from websockets.http11 import Request, Response
 
+from app import viser_private
 from app.requests import InvalidRequest
 
 log = logging.getLogger(__name__)
@@ -300,7 +300,7 @@ class _GizmoEnd(
 
 _SCENE_MESSAGES = (_ScenePointer, _NodeDrag, _NodeClick, _GizmoUpdate, _GizmoStart, _GizmoEnd)
 # The gesture a scene validator is asked about, by message.
-_GESTURES = {
+_GESTURES: dict[type, str] = {
     _NodeDrag: "drag",
     _NodeClick: "click",
     _GizmoUpdate: "gizmo",
@@ -814,8 +814,7 @@ class Gate:
         """Let one render of its view (``client.get_render``, at most MAX_RENDER_BYTES) from
         this client through within RENDER_TIMEOUT_S; False if the client is not connected.
         A client sends a render only when asked; one the lab did not ask for is dropped."""
-        connections = getattr(getattr(server, "_websock_server", None), "_live_connections", {})
-        session = getattr(connections.get(client_id), "session", None)
+        session = getattr(viser_private.live_connection(server, client_id), "session", None)
         if session is None:
             return False
         with self._lock:
@@ -979,7 +978,7 @@ _INSTALL_LOCK = threading.Lock()
 @contextlib.contextmanager
 def _serving_through(gate: Gate) -> Iterator[None]:
     """While viser starts its server, hand it a ``websockets.serve`` with the gate's hooks."""
-    real = viser_infra.websockets
+    real = viser_private.websockets_module()
     connection_class = type("LabConnection", (GatedConnection,), {"gate": gate})
 
     def serve(handler: Any, host: Any, port: Any, **kwargs: Any) -> Any:
@@ -1015,12 +1014,8 @@ def _serving_through(gate: Gate) -> Iterator[None]:
         exceptions=real.exceptions,
         datastructures=real.datastructures,
     )
-    with _INSTALL_LOCK:
-        viser_infra.websockets = shim
-        try:
-            yield
-        finally:
-            viser_infra.websockets = real
+    with _INSTALL_LOCK, viser_private.websockets_replaced(shim):
+        yield
 
 
 class _LostWritesFilter(logging.Filter):

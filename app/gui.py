@@ -24,7 +24,7 @@ import numpy as np
 import viser
 
 import neuro
-from app import memory, pacing, wire
+from app import memory, pacing, viser_private, wire
 from app.arena_editor import ArenaEditor
 from app.compare_gui import CompareControls, status_line
 from app.downloads import Downloads
@@ -57,6 +57,9 @@ from app.timeline_gui import TimelineControls
 from app.worker import Worker
 
 log = logging.getLogger(__name__)
+
+# Handles whose value is an event, not a setting (viser re-sends them on every press).
+BUTTONS = (viser.GuiButtonHandle, viser.GuiUploadButtonHandle, viser.GuiButtonGroupHandle)
 
 PLOT_HZ = 22.0  # >= 20 Hz with margin, under the 25 Hz control rate: each push has a new row
 NOTICE_INTERVAL_S = 5.0  # at most one "not started" notice per page in this time
@@ -216,6 +219,7 @@ class LabGui:
         self._gestures: dict[tuple[str, str], frozenset[str]] = {}
         snap = loop.latest
         self._mirrored_network: SetNetwork | None = None  # shown by the first push
+        self._plotted: tuple[Any, ...] | None = None  # what the plots show (sent once)
         gui = server.gui
 
         self.status = gui.add_html(status_html(snap), order=0)
@@ -223,152 +227,22 @@ class LabGui:
 
         with tabs.add_tab("Controls", viser.Icon.ADJUSTMENTS):
             with gui.add_folder("About this lab", expand_by_default=False):
-                gui.add_markdown(ABOUT)
-                gui.add_markdown("**Keyboard** (click the 3D view first):\n\n" + hotkey_table())
+                self._build_about(gui)
             with gui.add_folder("Inputs: what the network is told"):
-                self.autonomous = gui.add_checkbox(
-                    "IR sensors drive I1/I2",
-                    snap.autonomous,
-                    hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
-                    "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
-                    "sensor values and cannot be moved.",
-                )
-                self.inputs: dict[str, viser.GuiSliderHandle] = {}
-                for i, name in enumerate(INPUT_NAMES):
-                    label, (lo, hi), marks, hint = INPUT_CONTROLS[name]
-                    self.inputs[name] = gui.add_slider(
-                        label,
-                        lo,
-                        hi,
-                        0.01,
-                        float(snap.inputs[i]),
-                        marks=marks,
-                        hint=hint,
-                        disabled=(snap.autonomous and name in ("I1", "I2")) or name in SWITCHED,
-                        visible=name not in SWITCHED,  # the switches below, unless analog
-                    )
-                self.switches = InputSwitches(self, snap.inputs)
+                self._build_inputs(gui, snap)
             with gui.add_folder("Simulation"):
-                self.play = gui.add_button(
-                    "Pause" if snap.running else "Play",
-                    icon=viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY,
-                    hint="Start or stop the simulation clock.",
-                )
-                self.step = gui.add_button(
-                    "Step",
-                    icon=viser.Icon.PLAYER_TRACK_NEXT,
-                    hint="Pause and advance by one control period (1/25 s).",
-                )
-                self.reset = gui.add_button(
-                    "Reset",
-                    icon=viser.Icon.REFRESH,
-                    hint="Put the robot back at its start pose and restart the network. "
-                    "Recorded traces are kept.",
-                )
-                self.speed = gui.add_slider(
-                    "Speed",
-                    SPEED_RANGE[0],
-                    SPEED_RANGE[1],
-                    0.05,
-                    1.0,
-                    marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
-                    hint="Simulated seconds per real second: below 1 is slow motion.",
-                )
-                self.arena = gui.add_dropdown(
-                    "Arena",
-                    self.arenas,
-                    initial_value=snap.settings.arena,
-                    hint="The world the robot drives in; changing it restarts the simulation.",
-                )
-                self.wheels = gui.add_dropdown(
-                    "Wheel model",
-                    self.wheel_models,
-                    initial_value=snap.settings.wheels,
-                    hint="How the omnidirectional wheels are simulated; changing it rebuilds "
-                    "the MuJoCo model.",
-                )
-                self.mechanics_choice = gui.add_dropdown(
-                    "Mechanics",
-                    self.mechanics,
-                    initial_value=snap.settings.mechanics,
-                    hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
-                    "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
-                    "network and its edits stay. Try Fig. 4c (sidestep) with both.",
-                )
-                self.follow = gui.add_checkbox(
-                    "Camera follows robot",
-                    True,
-                    hint="Keep the robot in the middle of the view.",
-                )
-                self.show_rays = gui.add_checkbox(
-                    "Show IR rays",
-                    True,
-                    hint="Red: the sensor sees something at that distance; grey: nothing.",
-                )
-                self.show_trail = gui.add_checkbox("Show trail", True, hint="The path so far.")
-                self.shadows = gui.add_checkbox(
-                    "Shadows",
-                    scene.shadows,
-                    hint="Turn off if the page is slow (computers without graphics acceleration).",
-                )
+                self._build_simulation(gui, snap)
             self.hands = HandsControls(self)
             self.arena_editor = ArenaEditor(self)
             with gui.add_folder("Start pose", expand_by_default=False):
-                self.posture = gui.add_dropdown(
-                    "Start as",
-                    START_POSTURES,
-                    initial_value=snap.settings.posture,
-                    hint="transformed: shells open, legs out; dormant: closed sphere.",
-                )
-                self.custom_pose = gui.add_checkbox(
-                    "Custom position",
-                    False,
-                    hint="Off: the arena's default start. On: the x, y and heading below.",
-                )
-                self.start_x = gui.add_number("x (m)", 0.0, step=0.05, disabled=True)
-                self.start_y = gui.add_number("y (m)", 0.0, step=0.05, disabled=True)
-                self.start_yaw = gui.add_number("Heading (deg)", 0.0, step=5.0, disabled=True)
-                self.apply_start = gui.add_button(
-                    "Restart from start pose", hint="Rebuild the simulation at this pose."
-                )
+                self._build_start_pose(gui, snap)
             with gui.add_folder("Paper experiments"):
-                self.presets: dict[str, viser.GuiButtonHandle] = {}
-                for name, preset in PRESETS.items():
-                    self.presets[name] = gui.add_button(preset.title, hint=preset.description)
-                self.stop_preset = gui.add_button(
-                    "Stop experiment", hint="Stop the scripted inputs; the robot keeps going."
-                )
+                self._build_experiments(gui)
             with gui.add_folder("Data"):
-                self.download = gui.add_button(
-                    "Download traces (CSV)",
-                    icon=viser.Icon.DOWNLOAD,
-                    hint="The last hour, one row per control period: time, mode, "
-                    "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
-                    "and wall contacts.",
-                )
+                self._build_data(gui)
 
         with tabs.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
-            self.controller_kind = gui.add_dropdown(
-                "Controller",
-                tuple(CONTROLLER_CHOICES),
-                initial_value=neuro.KINDS[snap.settings.network.kind],
-                hint=f"{neuro.KINDS['network']}: the paper's. {neuro.KINDS['no-memory']}: the "
-                "same network with the MRC's recurrent synapses removed, so it has no memory. "
-                f"{neuro.KINDS['braitenberg']}: the sensors wired straight to the wheels (the "
-                "paper's comparison). Try them in the corner.",
-            )
-            self.remove: dict[str, viser.GuiCheckboxHandle] = {}
-            for module in NETWORK_MODULES:
-                self.remove[module] = gui.add_checkbox(
-                    f"Remove {module}", False, hint=MODULE_HINTS[module]
-                )
-            self.optional = gui.add_checkbox(
-                "Optional synapses",
-                False,
-                hint="The paper's dashed 'additional synapses' (here the oscillator also "
-                "swings the rear leg in legged mode).",
-            )
-            self.editor = NetworkEditor(self, snap)
+            self._build_network_tab(gui, snap)
 
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
         self.plot_board = PlotBoard(self, dict(snap.groups))
@@ -378,6 +252,164 @@ class LabGui:
         self._connect()
 
     # -- building --------------------------------------------------------------------------
+
+    def _build_about(self, gui: viser.GuiApi) -> None:
+        """The folder that says what the lab is and lists its keys."""
+        gui.add_markdown(ABOUT)
+        gui.add_markdown("**Keyboard** (click the 3D view first):\n\n" + hotkey_table())
+
+    def _build_inputs(self, gui: viser.GuiApi, snap: Snapshot) -> None:
+        """The five inputs I1..I5 (sliders, and the switches for I3..I5)."""
+        self.autonomous = gui.add_checkbox(
+            "IR sensors drive I1/I2",
+            snap.autonomous,
+            hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
+            "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
+            "sensor values and cannot be moved.",
+        )
+        self.inputs: dict[str, viser.GuiSliderHandle] = {}
+        for i, name in enumerate(INPUT_NAMES):
+            label, (lo, hi), marks, hint = INPUT_CONTROLS[name]
+            self.inputs[name] = gui.add_slider(
+                label,
+                lo,
+                hi,
+                0.01,
+                float(snap.inputs[i]),
+                marks=marks,
+                hint=hint,
+                disabled=(snap.autonomous and name in ("I1", "I2")) or name in SWITCHED,
+                visible=name not in SWITCHED,  # the switches below, unless analog
+            )
+        self.switches = InputSwitches(self, snap.inputs)
+
+    def _build_simulation(self, gui: viser.GuiApi, snap: Snapshot) -> None:
+        """The clock, speed, world, model and what the 3D view shows."""
+        self.play = gui.add_button(
+            "Pause" if snap.running else "Play",
+            icon=viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY,
+            hint="Start or stop the simulation clock.",
+        )
+        self.step = gui.add_button(
+            "Step",
+            icon=viser.Icon.PLAYER_TRACK_NEXT,
+            hint="Pause and advance by one control period (1/25 s).",
+        )
+        self.reset = gui.add_button(
+            "Reset",
+            icon=viser.Icon.REFRESH,
+            hint="Put the robot back at its start pose and restart the network. "
+            "Recorded traces are kept.",
+        )
+        self.speed = gui.add_slider(
+            "Speed",
+            SPEED_RANGE[0],
+            SPEED_RANGE[1],
+            0.05,
+            1.0,
+            marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
+            hint="Simulated seconds per real second: below 1 is slow motion.",
+        )
+        self.arena = gui.add_dropdown(
+            "Arena",
+            self.arenas,
+            initial_value=snap.settings.arena,
+            hint="The world the robot drives in; changing it restarts the simulation.",
+        )
+        self.wheels = gui.add_dropdown(
+            "Wheel model",
+            self.wheel_models,
+            initial_value=snap.settings.wheels,
+            hint="How the omnidirectional wheels are simulated; changing it rebuilds "
+            "the MuJoCo model.",
+        )
+        self.mechanics_choice = gui.add_dropdown(
+            "Mechanics",
+            self.mechanics,
+            initial_value=snap.settings.mechanics,
+            hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
+            "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
+            "network and its edits stay. Try Fig. 4c (sidestep) with both.",
+        )
+        self.follow = gui.add_checkbox(
+            "Camera follows robot",
+            True,
+            hint="Keep the robot in the middle of the view.",
+        )
+        self.show_rays = gui.add_checkbox(
+            "Show IR rays",
+            True,
+            hint="Red: the sensor sees something at that distance; grey: nothing.",
+        )
+        self.show_trail = gui.add_checkbox("Show trail", True, hint="The path so far.")
+        self.shadows = gui.add_checkbox(
+            "Shadows",
+            self.scene.shadows,
+            hint="Turn off if the page is slow (computers without graphics acceleration).",
+        )
+
+    def _build_start_pose(self, gui: viser.GuiApi, snap: Snapshot) -> None:
+        """Where and how the robot starts."""
+        self.posture = gui.add_dropdown(
+            "Start as",
+            START_POSTURES,
+            initial_value=snap.settings.posture,
+            hint="transformed: shells open, legs out; dormant: closed sphere.",
+        )
+        self.custom_pose = gui.add_checkbox(
+            "Custom position",
+            False,
+            hint="Off: the arena's default start. On: the x, y and heading below.",
+        )
+        self.start_x = gui.add_number("x (m)", 0.0, step=0.05, disabled=True)
+        self.start_y = gui.add_number("y (m)", 0.0, step=0.05, disabled=True)
+        self.start_yaw = gui.add_number("Heading (deg)", 0.0, step=5.0, disabled=True)
+        self.apply_start = gui.add_button(
+            "Restart from start pose", hint="Rebuild the simulation at this pose."
+        )
+
+    def _build_experiments(self, gui: viser.GuiApi) -> None:
+        """One button per scripted paper experiment, and Stop."""
+        self.presets: dict[str, viser.GuiButtonHandle] = {}
+        for name, preset in PRESETS.items():
+            self.presets[name] = gui.add_button(preset.title, hint=preset.description)
+        self.stop_preset = gui.add_button(
+            "Stop experiment", hint="Stop the scripted inputs; the robot keeps going."
+        )
+
+    def _build_data(self, gui: viser.GuiApi) -> None:
+        """The traces download."""
+        self.download = gui.add_button(
+            "Download traces (CSV)",
+            icon=viser.Icon.DOWNLOAD,
+            hint="The last hour, one row per control period: time, mode, "
+            "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
+            "and wall contacts.",
+        )
+
+    def _build_network_tab(self, gui: viser.GuiApi, snap: Snapshot) -> None:
+        """Which controller, which modules removed, the optional synapses, the editor."""
+        self.controller_kind = gui.add_dropdown(
+            "Controller",
+            tuple(CONTROLLER_CHOICES),
+            initial_value=neuro.KINDS[snap.settings.network.kind],
+            hint=f"{neuro.KINDS['network']}: the paper's. {neuro.KINDS['no-memory']}: the "
+            "same network with the MRC's recurrent synapses removed, so it has no memory. "
+            f"{neuro.KINDS['braitenberg']}: the sensors wired straight to the wheels (the "
+            "paper's comparison). Try them in the corner.",
+        )
+        self.remove: dict[str, viser.GuiCheckboxHandle] = {}
+        for module in NETWORK_MODULES:
+            self.remove[module] = gui.add_checkbox(
+                f"Remove {module}", False, hint=MODULE_HINTS[module]
+            )
+        self.optional = gui.add_checkbox(
+            "Optional synapses",
+            False,
+            hint="The paper's dashed 'additional synapses' (here the oscillator also "
+            "swings the rear leg in legged mode).",
+        )
+        self.editor = NetworkEditor(self, snap)
 
     def _connect(self) -> None:
         for handle in (
@@ -395,7 +427,7 @@ class LabGui:
             self.start_y,
             self.start_yaw,
         ):
-            self._accepted[handle._impl.uuid] = handle.value
+            self._accepted[viser_private.handle_uuid(handle)] = handle.value
         for name, slider in self.inputs.items():
             slider.on_update(self.forward(name, lambda h=slider: h.value))
         self.autonomous.on_update(self.forward("autonomous", lambda: self.autonomous.value))
@@ -445,12 +477,15 @@ class LabGui:
     def spec(self, handle: Any, kind: str, **kw: Any) -> None:
         """Register what a control accepts from a page (see :meth:`check_update`); a control
         without a spec cannot be changed from a page at all."""
-        self._specs[handle._impl.uuid] = (handle, ControlSpec(handle.label, kind, **kw))
+        self._specs[viser_private.handle_uuid(handle)] = (
+            handle,
+            ControlSpec(handle.label, kind, **kw),
+        )
 
     def forget(self, handle: Any) -> None:
         """A control that is removed takes nothing from a page any more."""
-        self._specs.pop(handle._impl.uuid, None)
-        self._accepted.pop(handle._impl.uuid, None)
+        self._specs.pop(viser_private.handle_uuid(handle), None)
+        self._accepted.pop(viser_private.handle_uuid(handle), None)
 
     def _describe_controls(self) -> None:
         """What every control accepts from a page (see :meth:`check_update`)."""
@@ -555,9 +590,9 @@ class LabGui:
                 return  # the publisher showing the loop's own value; nothing to request
             target = getattr(event, "target", None)
             request = self.submit(control, value(), client=getattr(event, "client", None))
-            if target is None or target._impl.is_button:
+            if target is None or isinstance(target, BUTTONS):
                 return
-            key = target._impl.uuid
+            key = viser_private.handle_uuid(target)
             if request is None:
                 self.show(target, self._accepted.get(key, target.value))
                 return
@@ -652,7 +687,7 @@ class LabGui:
         """Send the rolling window to every plot; False if nothing new."""
         key, data, index, now = self.plot_rows()
         key = (key, self.compare.plot_key(self.timeline.view == "live"))
-        if key == getattr(self, "_plotted", None):
+        if key == self._plotted:
             return False
         self._plotted = key
         cols = tuple(index)
@@ -692,7 +727,7 @@ class LabGui:
                 if driven or snap.preset is not None:
                     lo, hi = INPUT_CONTROLS[name][1]
                     slider.value = round(float(np.clip(snap.inputs[i], lo, hi)), 2)
-                    self._accepted[slider._impl.uuid] = slider.value
+                    self._accepted[viser_private.handle_uuid(slider)] = slider.value
             self.switches.publish(snap.inputs)
             self.autonomous.value = snap.autonomous
             self.arena.value = snap.settings.arena
@@ -718,8 +753,9 @@ class LabGui:
         for module, box in self.remove.items():
             box.value = module in network.without
         self.optional.value = network.optional_synapses
-        for handle in (self.controller_kind, *self.remove.values(), self.optional):
-            self._accepted[handle._impl.uuid] = handle.value
+        shown: tuple[Any, ...] = (self.controller_kind, *self.remove.values(), self.optional)
+        for handle in shown:
+            self._accepted[viser_private.handle_uuid(handle)] = handle.value
 
 
 class PanelPublisher(Worker):

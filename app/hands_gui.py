@@ -21,9 +21,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from app import mjviser_private
 from app.hands import PUSH_HOLD_S
 from app.loop import Snapshot
-from app.requests import MAX_PUSH_N
+from app.requests import MAX_PUSH_N, Push
 
 if TYPE_CHECKING:
     from app.gui import LabGui
@@ -93,9 +94,9 @@ class HandsControls:
     def _attach(self, scene: Any) -> None:
         """Make every moving mesh of a new mjviser scene draggable (they are the robot's)."""
         names = []
-        for group in scene._mesh_groups:
-            group.handle.on_drag(self._on_drag)
-            names.append(group.handle.name)
+        for handle in mjviser_private.moving_meshes(scene):
+            handle.on_drag(self._on_drag)
+            names.append(handle.name)
         self.gui.offer("drag", "robot", names)
 
     def offset(self) -> np.ndarray:
@@ -116,7 +117,7 @@ class HandsControls:
         request = self.gui.submit(
             "push", (tuple(point.tolist()), tuple(force.tolist())), client=event.client
         )
-        if request is not None and request.point is not None and request.force is not None:
+        if isinstance(request, Push) and request.point is not None and request.force is not None:
             self._draw((np.array(request.point), np.array(request.force)))
 
     def _draw(self, push: tuple[np.ndarray, np.ndarray] | None) -> None:

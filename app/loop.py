@@ -62,6 +62,7 @@ from app.requests import (
     coalesce,
 )
 from app.worker import Worker
+from neuro import ControllerLike
 from robot.sensors import ir_rays
 
 log = logging.getLogger(__name__)
@@ -193,6 +194,7 @@ class SimulationLoop(Worker):
         # of its own, so the running simulation keeps real time meanwhile) and when the last
         # one began.
         self._pending_rebuilds: list[Request] = []
+        self._folded: tuple[SimSettings, Preset | None, float | None] | None = None
         self._building: concurrent.futures.Future | None = None
         self._builder = concurrent.futures.ThreadPoolExecutor(1, "trisphere-build")
         self._last_rebuild = -math.inf
@@ -393,9 +395,7 @@ class SimulationLoop(Worker):
             )
 
     def _activity(self) -> dict[str, float]:
-        controller = self.sim.controller
-        activity = getattr(controller, "activity", None) or {}
-        return {str(k): float(v) for k, v in dict(activity).items()}
+        return {str(k): float(v) for k, v in self.sim.controller.activity.items()}
 
     def _fed_inputs(self, activity: Mapping[str, float]) -> tuple[float, ...]:
         """The inputs the controller actually received (IR values in autonomous mode)."""
@@ -481,6 +481,7 @@ class SimulationLoop(Worker):
             if not building.done():
                 return
             self._building = None
+            assert self._folded is not None  # folded when the build began
             settings, preset, i4 = self._folded
             try:
                 sim = building.result()
@@ -491,7 +492,7 @@ class SimulationLoop(Worker):
                 old = self.sim
                 same = replace(settings, arena_config=old_config) == self.settings
                 keep = preset is None and same
-                outputs = dict(getattr(old.controller, "activity", {}) or {})
+                outputs = dict(old.controller.activity)
                 sim.controller = self.sim.controller
                 if keep:  # only the arena changed: the robot goes on where it is
                     self._keep_robot(old, sim, outputs)
@@ -552,24 +553,19 @@ class SimulationLoop(Worker):
         take = getattr(new, "take_state", None)
         if take is None or not take(old):
             return
-        names = getattr(new.controller, "neurons", None)
-        if names is not None and hasattr(new.controller, "set_state"):
-            new.controller.set_state([outputs.get(n, 0.0) for n in names])
+        new.controller.set_state([outputs.get(n, 0.0) for n in new.controller.neurons])
 
-    def _describe(self, controller: Any) -> None:
+    def _describe(self, controller: ControllerLike) -> None:
         """Cache the controller's name and static structure for the status, diagram, plots;
         a new network version begins here."""
-        groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
-        connections = tuple(
-            (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
-        )
-        name = str(getattr(controller, "name", type(controller).__name__))
-        self._network = (name, groups, connections)
+        groups = {str(k): tuple(v) for k, v in controller.groups.items()}
+        connections = tuple((str(s), str(t), float(w)) for s, t, w in controller.connections)
+        self._network = (controller.name, groups, connections)
         self._network_version += 1
         self._view = net.make_view(controller, self._network_version)
         self._network_since = float(getattr(getattr(self, "sim", None), "time", 0.0))
 
-    def _install(self, controller: Any, *, keep_state: bool = True) -> None:
+    def _install(self, controller: ControllerLike, *, keep_state: bool = True) -> None:
         """Drive the simulation with ``controller`` from the next period on. With
         ``keep_state`` its neurons take the outputs of the running network's (same names),
         so the robot goes on as it was, only with the new weights; the simulation begins a

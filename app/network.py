@@ -22,13 +22,13 @@ import math
 import threading
 from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
 import neuro
 import neuro.controller as neuro_controller
-from neuro import analysis
+from neuro import ControllerLike, analysis
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +44,7 @@ MIN_CROSSINGS = 2
 LEG_AMPLITUDE = 0.1
 
 
-def editable(controller: Any) -> bool:
+def editable(controller: object) -> TypeGuard[neuro.Controller]:
     """Whether ``controller`` has weights to change (the Braitenberg baseline has none)."""
     return isinstance(controller, neuro.Controller)
 
@@ -60,17 +60,11 @@ def reference(ctrl: neuro.Controller) -> neuro.Controller:
     return _paper(frozenset(ctrl.without), ctrl.optional_synapses, ctrl.mrc_memory)
 
 
-def structure(ctrl: Any) -> tuple[str, frozenset[str], bool]:
+def structure(ctrl: ControllerLike) -> tuple[str, frozenset[str], bool]:
     """(kind, modules removed, optional synapses) of a controller, as the page's switches show
     them (``app.requests.SetNetwork``)."""
-    kind = str(getattr(ctrl, "kind", "network"))
-    if kind not in neuro.KINDS:
-        kind = "network"
-    return (
-        kind,
-        frozenset(getattr(ctrl, "without", ())),
-        bool(getattr(ctrl, "optional_synapses", False)),
-    )
+    kind = ctrl.kind if ctrl.kind in neuro.KINDS else "network"
+    return kind, frozenset(ctrl.without), bool(ctrl.optional_synapses)
 
 
 def changes(ctrl: neuro.Controller) -> tuple[Change, ...]:
@@ -149,13 +143,13 @@ def edited(
 def carried(old: neuro.Controller, new: neuro.Controller) -> tuple[neuro.Controller, list[str]]:
     """``new`` (another structure: a module removed, the memory off) with ``old``'s changes
     from the paper applied where they still apply; also the changes that did not, as text."""
-    skipped = []
+    skipped: list[str] = []
     out = new
     for change in changes(old):
         source, target, _, value = change
         try:
             if source == BIAS:
-                out = edited(out, biases={target: value})
+                out = edited(out, biases={target: value})  # type: ignore[dict-item]  # a bias is never removed
             elif value is None:
                 out = edited(out, remove_synapses=[(source, target)])
             elif (source, target) in {(s.source, s.target) for s in out.synapses}:
@@ -167,14 +161,10 @@ def carried(old: neuro.Controller, new: neuro.Controller) -> tuple[neuro.Control
     return out, skipped
 
 
-def carry_state(old: Any, new: Any) -> None:
+def carry_state(old: ControllerLike, new: ControllerLike) -> None:
     """Give ``new`` the outputs of ``old``'s neurons of the same names (others start at 0)."""
-    try:
-        before = dict(old.activity)
-        names = new.neurons
-    except AttributeError:
-        return
-    new.set_state([before.get(n, 0.0) for n in names])
+    before = dict(old.activity)
+    new.set_state([before.get(n, 0.0) for n in new.neurons])
 
 
 def key_of(change: Change) -> Key:
@@ -240,15 +230,14 @@ class NetworkView:
         return self.weight(*key)
 
 
-def make_view(controller: Any, version: int) -> NetworkView:
+def make_view(controller: ControllerLike, version: int) -> NetworkView:
     """A :class:`NetworkView` of an installed controller (any controller; only a
     ``neuro.Controller`` is editable)."""
-    name = str(getattr(controller, "name", type(controller).__name__))
+    name = controller.name
     if not editable(controller):
-        names = tuple(getattr(controller, "neurons", ()))
+        names = tuple(controller.neurons)
         synapses = tuple(
-            neuro.Synapse(str(s), str(t), float(w), "S")
-            for s, t, w in getattr(controller, "connections", ())
+            neuro.Synapse(str(s), str(t), float(w), "S") for s, t, w in controller.connections
         )
         neurons = tuple(
             neuro.Neuron(n, "motor" if n.startswith("M") else "glue", "")

@@ -21,6 +21,7 @@ from app import network as net
 from app.loop import SimSettings, Snapshot
 from app.requests import START_POSTURES, SetNetwork
 from app.timeline import Recording
+from neuro import ControllerLike
 
 CHUNK_BYTES = 256 * 1024
 _views = iter(range(-1, -(1 << 62), -1))  # network view versions of saved runs
@@ -109,14 +110,12 @@ def controller_of(meta: dict[str, Any], name: str, make_controller: Callable[...
     return make_controller(SetNetwork(kind if kind in neuro.KINDS else "network"))
 
 
-def describe(controller: Any) -> dict[str, Any]:
+def describe(controller: ControllerLike) -> dict[str, Any]:
     """The snapshot fields that show a controller (as the loop describes its own)."""
-    groups = {str(k): tuple(v) for k, v in dict(getattr(controller, "groups", {})).items()}
-    connections = tuple(
-        (str(s), str(t), float(w)) for s, t, w in getattr(controller, "connections", ())
-    )
+    groups = {str(k): tuple(v) for k, v in controller.groups.items()}
+    connections = tuple((str(s), str(t), float(w)) for s, t, w in controller.connections)
     return {
-        "controller_name": str(getattr(controller, "name", type(controller).__name__)),
+        "controller_name": controller.name,
         "groups": groups,
         "connections": connections,
         "network": net.make_view(controller, next(_views)),

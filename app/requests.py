@@ -418,16 +418,7 @@ def sanitize(
     if control in ("weight", "add_synapse", "remove_synapse", "revert"):
         return _network_edit(control, value, tuple(neurons), synapses)
     if control == "start":
-        if not isinstance(value, tuple | list) or len(value) != 4:
-            raise InvalidRequest("start: expected (posture, x, y, yaw)")
-        posture = _choice("start posture", value[0], START_POSTURES)
-        if all(v is None for v in value[1:]):
-            return SetStart(posture, None)
-        x = clamp_number("start x", value[1], -POSE_RANGE_M, POSE_RANGE_M)
-        y = clamp_number("start y", value[2], -POSE_RANGE_M, POSE_RANGE_M)
-        yaw = _finite_number("start yaw", value[3])
-        yaw = (yaw + 180.0) % 360.0 - 180.0
-        return SetStart(posture, (x, y, yaw))
+        return _start(value)
     if control == "push":
         return _push(value)
     if control == "place":
@@ -435,16 +426,35 @@ def sanitize(
     if control == "compare":
         return _compare(value, tuple(wheel_models), tuple(mechanics))
     if control == "network":
-        if not isinstance(value, tuple | list) or len(value) != 3:
-            raise InvalidRequest("network: expected (kind, removed modules, optional synapses)")
-        kind = _choice("controller", value[0], CONTROLLER_KINDS)
-        removed = value[1]
-        if not isinstance(removed, list | tuple | set | frozenset):
-            raise InvalidRequest("network: removed modules must be a collection")
-        for m in removed:
-            _choice("removed module", m, NETWORK_MODULES)
-        return SetNetwork(kind, frozenset(removed), _bool("optional synapses", value[2]))
+        return _network(value)
     raise InvalidRequest(f"unknown control {control!r:.40}")
+
+
+def _start(value: Any) -> SetStart:
+    """(posture, x, y, yaw_deg) as a start pose; x = y = yaw = None: the arena's default."""
+    if not isinstance(value, tuple | list) or len(value) != 4:
+        raise InvalidRequest("start: expected (posture, x, y, yaw)")
+    posture = _choice("start posture", value[0], START_POSTURES)
+    if all(v is None for v in value[1:]):
+        return SetStart(posture, None)
+    x = clamp_number("start x", value[1], -POSE_RANGE_M, POSE_RANGE_M)
+    y = clamp_number("start y", value[2], -POSE_RANGE_M, POSE_RANGE_M)
+    yaw = _finite_number("start yaw", value[3])
+    yaw = (yaw + 180.0) % 360.0 - 180.0
+    return SetStart(posture, (x, y, yaw))
+
+
+def _network(value: Any) -> SetNetwork:
+    """(kind, removed modules, optional synapses) as a network choice."""
+    if not isinstance(value, tuple | list) or len(value) != 3:
+        raise InvalidRequest("network: expected (kind, removed modules, optional synapses)")
+    kind = _choice("controller", value[0], CONTROLLER_KINDS)
+    removed = value[1]
+    if not isinstance(removed, list | tuple | set | frozenset):
+        raise InvalidRequest("network: removed modules must be a collection")
+    for m in removed:
+        _choice("removed module", m, NETWORK_MODULES)
+    return SetNetwork(kind, frozenset(removed), _bool("optional synapses", value[2]))
 
 
 def _vector(what: str, value: Any, limit: float) -> tuple[float, float, float]:

@@ -18,7 +18,7 @@ import numpy as np
 import viser
 from mjviser import ViserMujocoScene
 
-from app import pacing, wire
+from app import mjviser_private, pacing, wire
 from app.compare_gui import Ghost
 from app.loop import SimulationLoop, Snapshot
 from app.trail import TrailDrawing
@@ -73,22 +73,6 @@ def interpolation_alpha(now: float, published: float, dt: float, speed: float) -
     return float(np.clip((now - published) / period, 0.0, 1.0))
 
 
-def _dispose(scene: ViserMujocoScene) -> None:
-    """Remove every handle an mjviser scene created (it has no public teardown)."""
-    for group in scene._mesh_groups:
-        group.handle.remove()
-    for handles in (
-        scene._fixed_geom_handles,
-        scene._fixed_site_handles,
-        scene.site_handles_by_group,
-        scene._decor_handles,
-    ):
-        for handle in handles.values():
-            handle.remove()
-    scene._clear_hull_handles()
-    scene.fixed_bodies_frame.remove()
-
-
 def robot_body(model: mujoco.MjModel) -> int:
     """The body the camera follows: the first body with a free joint (else the first moving one)."""
     for j in range(model.njnt):
@@ -135,7 +119,7 @@ class ScenePublisher(Worker):
         self._body = 0
         self._prev: Snapshot | None = None
         self._cur: Snapshot | None = None
-        self._last_pushed: tuple[int, float] | None = None
+        self._last_pushed: tuple[int, float, bool, bool, bool] | None = None
         self._trail: list[np.ndarray] = []
         self._trail_run = -1
         self._trail_gen = -1
@@ -165,7 +149,7 @@ class ScenePublisher(Worker):
 
     def _build(self, snap: Snapshot) -> None:
         if self._scene is not None:
-            _dispose(self._scene)
+            mjviser_private.dispose(self._scene)
         # mjviser adjusts the model's visual scales in place; give it its own copy.
         model = copy.copy(snap.model)
         self._scene = ViserMujocoScene(self.server, model, num_envs=1)

@@ -137,6 +137,28 @@ def check_compare(
         )
 
 
+def _check_choices(
+    arena: str,
+    wheels: str,
+    mechanics: str,
+    compare: SetCompare | None,
+    arenas: Sequence[str],
+    wheel_models: Sequence[str],
+    mechanics_models: Sequence[str],
+) -> None:
+    """Raise ValueError for an arena, wheel model or mechanics the lab does not offer."""
+    if arena not in arenas:
+        raise ValueError(f"unknown arena {arena!r}; choose from {', '.join(arenas)}")
+    if wheels not in wheel_models:
+        raise ValueError(f"unknown wheel model {wheels!r}; choose from {', '.join(wheel_models)}")
+    if mechanics not in mechanics_models:
+        raise ValueError(
+            f"unknown mechanics {mechanics!r}; choose from {', '.join(mechanics_models)}"
+        )
+    if compare is not None:
+        check_compare(compare, wheel_models, mechanics_models)
+
+
 class Lab:
     """The interactive lab: simulation, controller and browser GUI on one viser server.
 
@@ -213,18 +235,7 @@ class Lab:
             import neuro
 
             control_hz = float(neuro.CONTROL_HZ)
-        if arena not in arenas:
-            raise ValueError(f"unknown arena {arena!r}; choose from {', '.join(arenas)}")
-        if wheels not in wheel_models:
-            raise ValueError(
-                f"unknown wheel model {wheels!r}; choose from {', '.join(wheel_models)}"
-            )
-        if mechanics not in mechanics_models:
-            raise ValueError(
-                f"unknown mechanics {mechanics!r}; choose from {', '.join(mechanics_models)}"
-            )
-        if compare is not None:
-            check_compare(compare, wheel_models, mechanics_models)
+        _check_choices(arena, wheels, mechanics, compare, arenas, wheel_models, mechanics_models)
         self.host = host
         self.requested_port = port
         self.arenas = tuple(arenas)

@@ -17,6 +17,7 @@ from typing import Any
 
 import viser
 
+from app import viser_private
 from app.requests import INPUT_NAMES
 
 SWITCHED = ("I3", "I4", "I5")
@@ -89,7 +90,7 @@ class InputSwitches:
             return False
         gui.show(box, request.value >= 0.5)
         gui.show(slider, request.value)
-        gui._accepted[slider._impl.uuid] = request.value
+        gui._accepted[viser_private.handle_uuid(slider)] = request.value
         return True
 
     def toggle(self, name: str, client: viser.ClientHandle | None = None) -> bool:
@@ -113,7 +114,7 @@ class InputSwitches:
                 slider, box = gui.inputs[name], self.boxes[name]
                 if analog:
                     slider.value = round(value, 2)
-                    gui._accepted[slider._impl.uuid] = slider.value
+                    gui._accepted[viser_private.handle_uuid(slider)] = slider.value
                 else:
                     box.value = value >= 0.5
                 slider.visible, slider.disabled = analog, not analog
@@ -145,4 +146,4 @@ class InputSwitches:
                 if not analog:
                     slider = gui.inputs[name]
                     slider.value = round(value, 2)
-                    gui._accepted[slider._impl.uuid] = slider.value
+                    gui._accepted[viser_private.handle_uuid(slider)] = slider.value

@@ -128,7 +128,7 @@ class Recording:
             return i - 1
         return i
 
-    def _pose(self, row: int) -> tuple[np.ndarray, ...]:
+    def _pose(self, row: int) -> tuple[Any, ...]:
         """qpos, xpos, xquat and the IR rays of a row, from its state (display data only)."""
         with self._lock:
             d = self._data

@@ -78,7 +78,7 @@ class TrailDrawing:
 
     def points(self) -> np.ndarray:
         """The points drawn now (m, 3), in order (for tests: what a page shows)."""
-        parts = []
+        parts: list[np.ndarray] = []
         for k in sorted(self._chunks):
             segments = self._chunks[k].points
             pts = np.concatenate([segments[:, 0], segments[-1:, 1]])

@@ -15,7 +15,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from viser._messages import GuiUpdateMessage
+
+from app import viser_private
 
 PLOT_EVERY = 2  # periods per plotted point: 12.5 points/s at 25 Hz, 16 per CPG cycle (0.8 Hz)
 POSITION_STEP_M = 1e-4  # 0.1 mm: a 60th of a pixel of the 0.2 m robot seen 400 px wide
@@ -48,12 +49,9 @@ def send_plot(handle: Any, arrays: tuple[np.ndarray, ...]) -> None:
     so the update is queued as the setter would queue it, with float32 arrays, and the
     handle's own copy is kept as the setter keeps it (``handle.data`` reads back the values).
     """
-    impl = handle._impl
-    if impl.removed:
-        return
-    impl.props.data = tuple(np.asarray(a, dtype=np.float64) for a in arrays)
+    kept = tuple(np.asarray(a, dtype=np.float64) for a in arrays)
     wire = tuple(np.ascontiguousarray(a, dtype=np.float32) for a in arrays)
-    impl.gui_api._websock_interface.queue_message(GuiUpdateMessage(impl.uuid, {"data": wire}))
+    viser_private.queue_plot_data(handle, kept, wire)
 
 
 def quantised(values: np.ndarray, step: float) -> np.ndarray:

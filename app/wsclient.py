@@ -13,6 +13,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable
+from typing import IO
 from urllib.parse import urlsplit
 
 import msgspec
@@ -331,7 +332,7 @@ class ServedLab:
         log: a file that receives the server's stderr (its log).
     """
 
-    def __init__(self, args: tuple[str, ...] = (), log: object | None = None) -> None:
+    def __init__(self, args: tuple[str, ...] = (), log: IO[str] | None = None) -> None:
         import re
         import subprocess
         import sys

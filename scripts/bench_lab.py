@@ -24,7 +24,9 @@ import json
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -46,6 +48,19 @@ WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantis
 
 
 def main() -> int:
+    args = _parse_args()
+    run = _measure(args)
+    figures = _figures(args, run)
+    if args.verbose:
+        _print_samples(run.samples)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        _print_figures(args, figures, run.wall, run.sim)
+    return 0
+
+
+def _parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=30.0, help="measured wall time")
     parser.add_argument("--arena", default="flat")
@@ -58,8 +73,25 @@ def main() -> int:
     parser.add_argument("--shadows", action="store_true", help="start with shadows on")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
-    args = parser.parse_args()
+    return parser.parse_args()
 
+
+@dataclass
+class _Run:
+    """What one measurement recorded (wall, cpu, sim in s; page_cpu in CPU s by process)."""
+
+    samples: list[tuple[float, float, float, float]]  # (wall, sim time, scene Hz, plot Hz)
+    wall: float
+    cpu: float
+    drawn: int
+    page_cpu: dict[str, float]
+    sim: float
+    load: float
+    renderer: str
+
+
+def _measure(args: argparse.Namespace) -> _Run:
+    """Run the lab with one headless chromium connected for ``args.seconds``, wheels then legs."""
     from playwright.sync_api import sync_playwright
 
     lab = Lab(
@@ -109,79 +141,86 @@ def main() -> int:
             browser.close()
     finally:
         lab.stop()
+    return _Run(samples, wall, cpu, drawn, page_cpu, sim, load, renderer)
 
+
+def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
+    """The figures of a run, as printed and as JSON."""
     windows = []
     start = 0
-    for i, (t, s, _, _) in enumerate(samples):
-        if t - samples[start][0] >= WINDOW_S:
-            windows.append((s - samples[start][1]) / (t - samples[start][0]))
+    for i, (t, s, _, _) in enumerate(run.samples):
+        if t - run.samples[start][0] >= WINDOW_S:
+            windows.append((s - run.samples[start][1]) / (t - run.samples[start][0]))
             start = i
-    figures = {
-        "wall_s": round(wall, 2),
-        "sim_s": round(sim, 2),
-        "rtf": round(sim / wall, 4),
+    return {
+        "wall_s": round(run.wall, 2),
+        "sim_s": round(run.sim, 2),
+        "rtf": round(run.sim / run.wall, 4),
         "rtf_window_min": round(min(windows), 4) if windows else None,
         "rtf_window_max": round(max(windows), 4) if windows else None,
-        "scene_hz_mean": round(sum(s[2] for s in samples) / len(samples), 1),
-        "scene_hz_min": round(min(s[2] for s in samples[2:] or samples), 1),
-        "plot_hz_mean": round(sum(s[3] for s in samples) / len(samples), 1),
-        "plot_hz_min": round(min(s[3] for s in samples[2:] or samples), 1),
-        "load_average": round(load, 2),
-        "server_cpu_s_per_sim_s": round(cpu / sim, 3),
+        "scene_hz_mean": round(sum(s[2] for s in run.samples) / len(run.samples), 1),
+        "scene_hz_min": round(min(s[2] for s in run.samples[2:] or run.samples), 1),
+        "plot_hz_mean": round(sum(s[3] for s in run.samples) / len(run.samples), 1),
+        "plot_hz_min": round(min(s[3] for s in run.samples[2:] or run.samples), 1),
+        "load_average": round(run.load, 2),
+        "server_cpu_s_per_sim_s": round(run.cpu / run.sim, 3),
         "arena": args.arena,
         "wheels": args.wheels,
         "shadows": args.shadows,
         "environment_map": args.environment_map,
-        "page_frames_per_s": round(drawn / wall, 1),
+        "page_frames_per_s": round(run.drawn / run.wall, 1),
         # the browser's CPU (all its processes; by kind) per wall second and per frame drawn
-        "page_cpu_cores": round(sum(page_cpu.values()) / wall, 2),
-        "page_cpu_ms_per_frame": round(sum(page_cpu.values()) / max(drawn, 1) * 1e3, 1),
-        "page_cpu_cores_by_process": {k: round(v / wall, 2) for k, v in page_cpu.items()},
-        "webgl_renderer": renderer,
+        "page_cpu_cores": round(sum(run.page_cpu.values()) / run.wall, 2),
+        "page_cpu_ms_per_frame": round(sum(run.page_cpu.values()) / max(run.drawn, 1) * 1e3, 1),
+        "page_cpu_cores_by_process": {k: round(v / run.wall, 2) for k, v in run.page_cpu.items()},
+        "webgl_renderer": run.renderer,
         "cores": os.cpu_count(),
     }
-    if args.verbose:
-        for (t0, s0, _, _), (t, s, scene, plot) in zip(samples, samples[1:], strict=False):
-            rtf = (s - s0) / (t - t0)
-            elapsed = t - samples[0][0]
-            print(f"{elapsed:6.1f} s  rtf {rtf:.3f}  scene {scene:.1f} Hz  plot {plot:.1f} Hz")
-    if args.json:
-        print(json.dumps(figures, indent=2))
-    else:
-        shadows = "shadows" if figures["shadows"] else "no shadows"
-        shadows += ", environment map" if figures["environment_map"] else ""
-        print(
-            f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}, "
-            f"{shadows}; wheels then legs) with one headless chromium connected"
-        )
-        print(
-            f"  real-time factor       {figures['rtf']:.3f}  "
-            f"({WINDOW_S:.0f} s windows: {figures['rtf_window_min']} .. "
-            f"{figures['rtf_window_max']})"
-        )
-        print(
-            f"  scene updates          {figures['scene_hz_mean']:.1f} Hz "
-            f"(lowest 2 s window {figures['scene_hz_min']:.1f} Hz)"
-        )
-        print(
-            f"  plot updates           {figures['plot_hz_mean']:.1f} Hz "
-            f"(lowest 2 s window {figures['plot_hz_min']:.1f} Hz)"
-        )
-        print(
-            f"  machine load average   {figures['load_average']:.2f} on {os.cpu_count()} cores "
-            "(other processes compete for the CPU above the core count)"
-        )
-        print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
-        print(
-            f"  page drew              {figures['page_frames_per_s']:.1f} frames/s "
-            f"({figures['webgl_renderer']})"
-        )
-        print(
-            f"  browser CPU            {figures['page_cpu_cores']:.2f} cores, "
-            f"{figures['page_cpu_ms_per_frame']:.0f} ms per frame drawn "
-            f"{figures['page_cpu_cores_by_process']}"
-        )
-    return 0
+
+
+def _print_samples(samples: list[tuple[float, float, float, float]]) -> None:
+    for (t0, s0, _, _), (t, s, scene, plot) in zip(samples, samples[1:], strict=False):
+        rtf = (s - s0) / (t - t0)
+        elapsed = t - samples[0][0]
+        print(f"{elapsed:6.1f} s  rtf {rtf:.3f}  scene {scene:.1f} Hz  plot {plot:.1f} Hz")
+
+
+def _print_figures(
+    args: argparse.Namespace, figures: dict[str, Any], wall: float, sim: float
+) -> None:
+    shadows = "shadows" if figures["shadows"] else "no shadows"
+    shadows += ", environment map" if figures["environment_map"] else ""
+    print(
+        f"measured {wall:.1f} s wall, {sim:.1f} s simulated ({args.arena}, {args.wheels}, "
+        f"{shadows}; wheels then legs) with one headless chromium connected"
+    )
+    print(
+        f"  real-time factor       {figures['rtf']:.3f}  "
+        f"({WINDOW_S:.0f} s windows: {figures['rtf_window_min']} .. "
+        f"{figures['rtf_window_max']})"
+    )
+    print(
+        f"  scene updates          {figures['scene_hz_mean']:.1f} Hz "
+        f"(lowest 2 s window {figures['scene_hz_min']:.1f} Hz)"
+    )
+    print(
+        f"  plot updates           {figures['plot_hz_mean']:.1f} Hz "
+        f"(lowest 2 s window {figures['plot_hz_min']:.1f} Hz)"
+    )
+    print(
+        f"  machine load average   {figures['load_average']:.2f} on {os.cpu_count()} cores "
+        "(other processes compete for the CPU above the core count)"
+    )
+    print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
+    print(
+        f"  page drew              {figures['page_frames_per_s']:.1f} frames/s "
+        f"({figures['webgl_renderer']})"
+    )
+    print(
+        f"  browser CPU            {figures['page_cpu_cores']:.2f} cores, "
+        f"{figures['page_cpu_ms_per_frame']:.0f} ms per frame drawn "
+        f"{figures['page_cpu_cores_by_process']}"
+    )
 
 
 def _browser_cpu(mark: str) -> dict[str, float]:

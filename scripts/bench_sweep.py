@@ -60,6 +60,33 @@ def ray_start_seconds(workers: int) -> float:
     return elapsed
 
 
+def _scaling(trials: int, with_ray: bool) -> dict[str, dict]:
+    """The same small sweep on 1 and 2 local threads (and Ray workers): its figures by run;
+    every run's table must be the first's."""
+    runs = {}
+    tables = []
+    small = {"controllers": CONTROLLERS, "angles": [90], "trials": trials}
+    for workers in (1, 2):
+        df, runs[f"local, {workers} thread(s)"] = timed(workers=workers, **small)
+        tables.append(df)
+    if with_ray:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print("ray is not installed: skipping the Ray runs", file=sys.stderr)
+        else:
+            for workers in (1, 2):
+                start = ray_start_seconds(workers)
+                df, fig = timed(engine="ray", workers=workers, **small)
+                fig["ray_start_s"] = start
+                fig["trials_per_s_after_start"] = fig["trials"] / max(1e-9, fig["wall_s"] - start)
+                runs[f"ray, {workers} worker(s)"] = fig
+                tables.append(df)
+    for df in tables[1:]:
+        pd.testing.assert_frame_equal(df, tables[0])
+    return runs
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--corner-trials", type=int, default=100)
@@ -94,27 +121,7 @@ def main() -> None:
                 controllers=CONTROLLERS, angles=[60, 90, 120], trials=args.corner_trials,
                 workers=cores, out=Path(tmp) / "corner",
             )  # fmt: skip
-    runs = {}
-    tables = []
-    small = {"controllers": CONTROLLERS, "angles": [90], "trials": args.scaling_trials}
-    for workers in (1, 2):
-        df, runs[f"local, {workers} thread(s)"] = timed(workers=workers, **small)
-        tables.append(df)
-    if not args.skip_ray:
-        try:
-            import ray  # noqa: F401
-        except ImportError:
-            print("ray is not installed: skipping the Ray runs", file=sys.stderr)
-        else:
-            for workers in (1, 2):
-                start = ray_start_seconds(workers)
-                df, fig = timed(engine="ray", workers=workers, **small)
-                fig["ray_start_s"] = start
-                fig["trials_per_s_after_start"] = fig["trials"] / max(1e-9, fig["wall_s"] - start)
-                runs[f"ray, {workers} worker(s)"] = fig
-                tables.append(df)
-    for df in tables[1:]:
-        pd.testing.assert_frame_equal(df, tables[0])
+    runs = _scaling(args.scaling_trials, with_ray=not args.skip_ray)
     report["scaling"] = runs
     if args.json:
         print(json.dumps(report, indent=2))

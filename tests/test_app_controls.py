@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from app import Lab
+from app import Lab, viser_private
 from app.history import lab_columns
 from app.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
 from app.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
@@ -224,24 +224,24 @@ def test_plots_are_added_removed_and_given_series_from_a_page(lab: Lab) -> None:
         assert len(series_of(lab)) == 3
         controls = lab.gui.plot_board._controls[-1]
         for name in ("wheel_M2_rad_s", "H1", "tilt_rad"):
-            client.set_value(controls.add._impl.uuid, name)
+            client.set_value(viser_private.handle_uuid(controls.add), name)
             assert wait_for(lambda n=name: series_of(lab)[-1][-1:] == (n,))
         assert series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "H1", "tilt_rad")
         drop = lab.gui.plot_board._controls[-1].drop
-        client.set_value(drop._impl.uuid, "H1")
+        client.set_value(viser_private.handle_uuid(drop), "H1")
         assert wait_for(lambda: series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "tilt_rad"))
         # Values no page sends: a series that does not exist, a removed one, a number.
         for bad in ("no_such_column", "run", 3, None):
-            client.set_value(controls.add._impl.uuid, bad)
-            client.set_value(drop._impl.uuid, bad)
-        client.set_value(drop._impl.uuid, "H1")  # no longer on the plot
+            client.set_value(viser_private.handle_uuid(controls.add), bad)
+            client.set_value(viser_private.handle_uuid(drop), bad)
+        client.set_value(viser_private.handle_uuid(drop), "H1")  # no longer on the plot
         time.sleep(0.5)
         assert series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "tilt_rad")
         client.set_value(client.find_gui("Preset"), "Fig. 4a: transformation")
         assert wait_for(lambda: series_of(lab)[0] == ("I4", "M7"))
         assert len(series_of(lab)) == 3
         first = lab.gui.plot_board._controls[0]
-        client.set_value(first.remove._impl.uuid, True)
+        client.set_value(viser_private.handle_uuid(first.remove), True)
         assert wait_for(lambda: len(series_of(lab)) == 2)
         assert series_of(lab)[0][0] == "lid_M7_rad"
         assert lab.loop.alive
@@ -261,7 +261,8 @@ def test_the_data_sent_to_a_plot_are_its_trace_columns(lab: Lab) -> None:
     board = lab.gui.plot_board
     board.show_preset("Robot: pose, tilt, wheel speeds")
     board.add_plot(("H1", "ir_left_p", "leg_M1_rad"))
-    assert wait_for(lambda: series_of(lab)[-1] == ("H1", "ir_left_p", "leg_M1_rad"))
+    # the board swaps its plots on the panel thread: the list may be empty for a moment
+    assert wait_for(lambda: series_of(lab)[-1:] == [("H1", "ir_left_p", "leg_M1_rad")])
     assert wait_for(lambda: lab.loop.latest.total_steps > 30)
     lab.loop.submit(SetRunning(False))
     assert wait_for(lambda: not lab.loop.latest.running)

@@ -20,9 +20,8 @@ import pytest
 import viser
 import websockets.exceptions
 from test_app_fixtures import make_lab
-from viser import _messages
 
-from app import Lab, gate
+from app import Lab, gate, viser_private
 from app.switches import SWITCHES
 from app.wsclient import CAMERA, SilentClient, ViserClient, wait_for
 
@@ -236,7 +235,7 @@ def test_other_messages_are_dropped_without_a_traceback(
         time.sleep(0.5)
         client.set_value(i1, -0.5)  # the connection still works
         assert wait_for(lambda: lab.loop.latest.inputs[0] == -0.5)
-    assert lab.server._share_tunnel is None
+    assert viser_private.share_tunnel(lab.server) is None
     out, err = capfd.readouterr()
     assert "Traceback" not in out + err + caplog.text
     assert "Task exception" not in out + err + caplog.text
@@ -293,26 +292,22 @@ def test_the_gate_speaks_the_pinned_viser_format() -> None:
     """The gate parses viser's private message format; a viser upgrade that changes it must
     fail here, not open the lab."""
     assert viser.__version__ == "1.1.1"
-    camera_fields = [f.name for f in dataclasses.fields(_messages.ViewerCameraMessage)]
+    camera_fields = [f.name for f in dataclasses.fields(viser_private.CameraMessage)]
     assert camera_fields == list(gate._Camera.__struct_fields__)
-    update_fields = [f.name for f in dataclasses.fields(_messages.GuiUpdateMessage)]
+    update_fields = [f.name for f in dataclasses.fields(viser_private.GuiUpdateMessage)]
     assert update_fields == list(gate._GuiUpdate.__struct_fields__)
     for theirs, ours in (
-        (_messages.FileTransferStartUpload, gate._UploadStart),
-        (_messages.FileTransferPart, gate._UploadPart),
+        (viser_private.UploadStartMessage, gate._UploadStart),
+        (viser_private.FilePartMessage, gate._UploadPart),
     ):
         assert [f.name for f in dataclasses.fields(theirs)] == list(ours.__struct_fields__)
     # A message as viser itself serialises it decodes through the gate.
-    message = _messages.GuiUpdateMessage("abc", {"value": 0.25})
+    message = viser_private.GuiUpdateMessage("abc", {"value": 0.25})
     raw = msgspec.msgpack.encode({"type": "GuiUpdateMessage", **message.as_serializable_dict([])})
     decoded = gate._DECODER.decode(raw)
     assert decoded.uuid == "abc" and decoded.updates == {"value": 0.25}
     # viser still builds its server through the call the gate hooks into.
-    import inspect
-
-    import viser.infra._infra as infra
-
-    assert "websockets.asyncio.server.serve(" in inspect.getsource(infra)
+    assert "websockets.asyncio.server.serve(" in viser_private.serving_source()
 
 
 def test_the_gate_is_in_front_of_every_lab(lab: Lab) -> None:

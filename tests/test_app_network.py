@@ -19,7 +19,7 @@ import pytest
 from test_app_fixtures import make_lab
 
 import neuro
-from app import Lab
+from app import Lab, viser_private
 from app import network as net
 from app.diagram import DRIVER_Y, HEIGHT, WIDTH, Marks, layout, network_svg
 from app.requests import (
@@ -426,7 +426,7 @@ def test_the_braitenberg_controller_offers_nothing_to_edit(lab: Lab) -> None:
     assert wait_for(lambda: not lab.loop.latest.network.editable)
     assert wait_for(lambda: editor.value.disabled and editor.element.disabled)
     with pytest.raises(InvalidRequest, match="disabled"):
-        lab.gui.check_update(editor.value._impl.uuid, 1.0)
+        lab.gui.check_update(viser_private.handle_uuid(editor.value), 1.0)
     lab.loop.submit(SetWeight("I1", "M6", 1.0))  # a request that got through anyway
     assert wait_for(lambda: any(t == "Edit refused" for t, _ in lab.loop.notices))
     assert lab.loop.latest.controller_name == "Braitenberg"

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from test_app_fixtures import ToySimulation, make_lab, toy_factory
 
-from app import Lab
+from app import Lab, viser_private
 from app.loop import Snapshot
 from app.wsclient import ViserClient, wait_for
 
@@ -199,7 +199,7 @@ def test_divergence_resets_to_a_safe_state_and_keeps_traces() -> None:
 
 def test_share_tunnel_is_refused_on_the_server(lab: Lab) -> None:
     assert lab.server.request_share_url() is None
-    assert lab.server._share_tunnel is None
+    assert viser_private.share_tunnel(lab.server) is None
 
 
 def test_csv_download_is_the_simulation_s_trace(lab: Lab, tmp_path) -> None:

@@ -14,7 +14,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from app import gate, pacing, wire
+from app import gate, mjviser_private, pacing, viser_private, wire
 from app.gui import PLOT_HZ
 from app.scene import SCENE_HZ
 from app.server import Lab
@@ -82,7 +82,7 @@ def driven() -> Iterator[tuple[Lab, Recorder, dict[str, float]]]:
         now += tick
         if not recording and loop.latest.sim_time - t0 >= record_from:
             recording = True
-            lab.server._websock_server.queue_message = rec  # type: ignore[method-assign]
+            viser_private.websock_server(lab.server).queue_message = rec  # type: ignore[method-assign]
         if now >= next_step:
             loop._step_once()
             loop._publish(now)
@@ -133,7 +133,7 @@ def test_the_pose_sent_is_the_simulations(driven) -> None:
     wxyzs = rec.last("SceneNodeUpdateMessage", "batched_wxyzs")
     offset = -snap.xpos[scene._body] if scene.follow else np.zeros(3)
     checked = 0
-    for group in scene._scene._mesh_groups:
+    for group in mjviser_private.mesh_groups(scene._scene):
         name = group.handle.name
         if group.mocap_ids is not None or not group.handle.visible:
             continue  # a hidden group (collision geoms) is not updated, nor shown
@@ -161,7 +161,7 @@ def test_the_plots_sent_are_the_window_at_every_second_period(driven) -> None:
 
     assert gui.plots  # the default plots
     for handle, names in gui.plots:
-        arrays = sent[handle._impl.uuid]
+        arrays = sent[viser_private.handle_uuid(handle)]
         assert all(a.dtype == np.float32 for a in arrays)
         full = plot_data(rows, tuple(index), names, now, dt=lab.loop.dt)  # type: ignore[union-attr]
         x_full = full[0]

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import Lab
+from app import Lab, viser_private
 from app.switches import ANALOG_LABEL, SWITCHES
 
 pytestmark = pytest.mark.browser
@@ -93,7 +93,7 @@ def test_page_connects_and_renders_the_robot(lab_page) -> None:
 def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     lab, page = lab_page
     assert wait_text(page, lambda: status_mode(page) == "wheeled")
-    switch = page.locator(f"[id='{lab.gui.switches.boxes['I4']._impl.uuid}']")
+    switch = page.locator(f"[id='{viser_private.handle_uuid(lab.gui.switches.boxes['I4'])}']")
     switch.click()
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0), page.locator(
         "#lab-status"
@@ -104,7 +104,9 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     assert lab.loop.latest.inputs[3] == 0.0
     # Analog inputs: I4 as a 0..1 slider again.
     page.get_by_label(ANALOG_LABEL).click()
-    slider = page.locator(f"[id='{lab.gui.inputs['I4']._impl.uuid}']").get_by_role("slider")
+    slider = page.locator(f"[id='{viser_private.handle_uuid(lab.gui.inputs['I4'])}']").get_by_role(
+        "slider"
+    )
     slider.focus()
     page.keyboard.press("End")
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0)
@@ -285,7 +287,9 @@ def lab() -> Iterator[Lab]:
 
 def attack_script(lab: Lab) -> str:
     # The I4 switch: the control a page may use (the I4 slider is disabled unless analog).
-    return ATTACK_JS.replace("I4_UUID", json.dumps(lab.gui.switches.boxes["I4"]._impl.uuid))
+    return ATTACK_JS.replace(
+        "I4_UUID", json.dumps(viser_private.handle_uuid(lab.gui.switches.boxes["I4"]))
+    )
 
 
 def test_a_page_from_another_origin_cannot_open_the_websocket_or_frame_the_lab(
@@ -383,14 +387,14 @@ def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) ->
     editor = lab.gui.editor
     open_network_tab(page)
     # Pick the synapse from the searchable list, as a person types it.
-    chooser = page.locator(f"[id='{editor.element._impl.uuid}']")
+    chooser = page.locator(f"[id='{viser_private.handle_uuid(editor.element)}']")
     chooser.click()
     chooser.fill("H2 → H1")
     page.get_by_role("option", name="H2 → H1").click()
     assert wait_text(page, lambda: "H2 → H1" in page.locator("#lab-element").inner_text())
     assert lab.loop.sim.controller.weight("H2", "H1") == -3.55
     run, clock = lab.loop.latest.run, lab.loop.latest.sim_time
-    slider = page.locator(f"[id='{editor.value._impl.uuid}']")
+    slider = page.locator(f"[id='{viser_private.handle_uuid(editor.value)}']")
     box = slider.locator("xpath=..").locator(".mantine-NumberInput-input")
     assert wait_text(page, lambda: box.input_value() == "-3.55")  # the server set it
     box.fill("-1.25")
@@ -425,7 +429,7 @@ def test_a_network_file_goes_down_and_up_through_the_page(lab_page) -> None:
     assert neuro.files.loads(saved).diff(lab.loop.sim.controller) == []
     # A bad file: one line in the page, nothing changed.
     version = lab.loop.latest.network.version
-    chooser = f"#file_upload_{editor.upload._impl.uuid}"
+    chooser = f"#file_upload_{viser_private.handle_uuid(editor.upload)}"
     bad = saved.replace("format = 1", "format = 1\n[[oops").encode()
     page.set_input_files(chooser, {"name": "bad.toml", "mimeType": "text/plain", "buffer": bad})
     notice = page.get_by_text("Network file refused")
@@ -457,7 +461,7 @@ def focus_the_view(page) -> None:
 def test_scrubbing_and_branching_through_the_page(lab_page) -> None:
     lab, page = lab_page
     assert wait_text(page, lambda: lab.loop.latest.total_steps > 75, 20.0)  # 3 s recorded
-    slider = page.locator(f"[id='{lab.gui.timeline_controls.time._impl.uuid}']")
+    slider = page.locator(f"[id='{viser_private.handle_uuid(lab.gui.timeline_controls.time)}']")
     slider.get_by_role("slider").focus()
     for _ in range(10):
         page.keyboard.press("ArrowLeft")  # back, step by step, as a person drags it
@@ -544,7 +548,7 @@ def test_a_saved_run_goes_down_and_up_through_the_page(lab_page, tmp_path) -> No
     trace = robot.Trace.load(saved)
     assert len(trace) > 50 and trace.state_size > 0
     assert trace.meta["model"]["fingerprint"] == lab.loop.sim.fingerprint
-    uploads = f"#file_upload_{lab.gui.timeline_controls.upload._impl.uuid}"
+    uploads = f"#file_upload_{viser_private.handle_uuid(lab.gui.timeline_controls.upload)}"
     bad = {"name": "bad.parquet", "mimeType": "application/octet-stream", "buffer": b"PAR1?"}
     page.set_input_files(uploads, bad)
     page.get_by_text("Saved run refused").wait_for(timeout=10_000)

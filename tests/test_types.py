@@ -1,17 +1,21 @@
-"""The typed seams: neuro and robot type-check under ``mypy --strict`` (the configuration is
-``[tool.mypy]`` in pyproject.toml), and both controllers satisfy the protocol the robot is
-written against (the type checker holds them to it; tests/test_neuro.py at run time)."""
+"""The typed seams: neuro and robot type-check under ``mypy --strict`` and app in mypy's basic
+mode (the configuration, with the ``files`` checked, is ``[tool.mypy]`` in pyproject.toml), and
+both controllers satisfy the protocol the robot and the lab are written against (the type
+checker holds them to it; tests/test_neuro.py at run time)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_neuro_and_robot_type_check_strictly():
+def test_neuro_and_robot_type_check_strictly_and_app_in_basic_mode():
+    configured = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]["files"]
+    assert {"neuro", "robot", "app"} <= set(configured)
     done = subprocess.run(
         [sys.executable, "-m", "mypy", "--no-error-summary", "--cache-dir", "/tmp/mypy-cache"],
         cwd=ROOT, capture_output=True, text=True, timeout=600,
@@ -20,5 +24,5 @@ def test_neuro_and_robot_type_check_strictly():
 
 
 def test_the_packages_ship_their_type_information():
-    for package in ("neuro", "robot"):
+    for package in ("neuro", "robot", "app"):
         assert (ROOT / package / "py.typed").is_file()

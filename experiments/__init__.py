@@ -213,21 +213,9 @@ def run(
     Raises:
         ValueError: unknown experiment name or invalid argument, before anything runs.
     """
-    if name not in EXPERIMENTS:
-        raise ValueError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}")
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
-    if trials is not None and trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
-    if tuning_trials is not None and tuning_trials < 1:
-        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
+    _check_counts(name, jobs, trials, tuning_trials)
     seconds_scale = check_seconds_scale(seconds_scale)
-    angles = tuple(float(a) for a in angles)
-    if not angles:
-        raise ValueError("angles must name at least one corner angle")
-    for a in angles:
-        if not 0.0 < a < 180.0:
-            raise ValueError(f"corner angles must be in (0, 180) deg, got {a:g}")
+    angles = _check_angles(angles)
     wheels = None if wheels is None else corner.check_wheels(wheels)
     mechanics = check_mechanics(mechanics)
     network_file.check(name, network, jobs)
@@ -257,6 +245,27 @@ def run(
     if network is not None:
         markdown += network_file.note(network)
     return Result(name, sections, markdown, options)
+
+
+def _check_counts(name: str, jobs: int, trials: int | None, tuning_trials: int | None) -> None:
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if trials is not None and trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    if tuning_trials is not None and tuning_trials < 1:
+        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
+
+
+def _check_angles(angles: Sequence[float]) -> tuple[float, ...]:
+    out = tuple(float(a) for a in angles)
+    if not out:
+        raise ValueError("angles must name at least one corner angle")
+    for a in out:
+        if not 0.0 < a < 180.0:
+            raise ValueError(f"corner angles must be in (0, 180) deg, got {a:g}")
+    return out
 
 
 def write(result: Result, out: str | os.PathLike[str]) -> Path:

@@ -865,6 +865,53 @@ def _run_ray(grid, tasks, workers, on_rows, bar) -> None:
 
 
 # --------------------------------------------------------------------------- the sweep
+def _check_engine(
+    engine: str,
+    address: str | None,
+    workers: int | None,
+    batch_size: int | None,
+    resume: bool,
+    out: str | os.PathLike[str] | None,
+) -> None:
+    if engine not in ENGINES:
+        raise SweepError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
+    if address is not None and engine != "ray":
+        raise SweepError("--address needs --engine ray")
+    if workers is not None and (isinstance(workers, bool) or workers < 1):
+        raise SweepError(f"workers must be >= 1, got {workers!r}")
+    if batch_size is not None and not 1 <= batch_size <= batch.MAX_BATCH:
+        raise SweepError(f"batch_size must be in 1..{batch.MAX_BATCH}, got {batch_size!r}")
+    if resume and out is None:
+        raise SweepError("--resume needs --out, the folder of the sweep to continue")
+
+
+def _results_there(store: Store, grid: Grid, columns: list[str], resume: bool) -> pd.DataFrame:
+    """The trials already in ``store`` (refused unless resuming the same grid, same code)."""
+    if store.out.exists() and not store.out.is_dir():
+        raise SweepError(f"--out {store.out}: exists and is not a folder")
+    if not store.parts():
+        return pd.DataFrame()
+    if not resume:
+        raise SweepError(
+            f"{store.dir} holds results already; add --resume to continue that sweep "
+            "or choose another --out"
+        )
+    for meta in store.meta():
+        if meta.get("code") != code_fingerprint():
+            raise SweepError(
+                f"the results in {store.dir} were made by other code (fingerprint "
+                f"{meta.get('code')}, now {code_fingerprint()}); choose another --out"
+            )
+    have = store.read()
+    missing = [c for c in columns if c not in have.columns]
+    if missing or grid.experiment not in set(have["experiment"]):
+        raise SweepError(
+            f"the results in {store.dir} are of another grid (no column "
+            f"{(missing or ['experiment'])[0]!r}); choose another --out"
+        )
+    return have
+
+
 def sweep(
     experiment: str = "corner",
     *,
@@ -909,16 +956,7 @@ def sweep(
     Raises:
         SweepError: bad input (nothing is written or run).
     """
-    if engine not in ENGINES:
-        raise SweepError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
-    if address is not None and engine != "ray":
-        raise SweepError("--address needs --engine ray")
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise SweepError(f"workers must be >= 1, got {workers!r}")
-    if batch_size is not None and not 1 <= batch_size <= batch.MAX_BATCH:
-        raise SweepError(f"batch_size must be in 1..{batch.MAX_BATCH}, got {batch_size!r}")
-    if resume and out is None:
-        raise SweepError("--resume needs --out, the folder of the sweep to continue")
+    _check_engine(engine, address, workers, batch_size, resume, out)
     grid = make_grid(
         experiment, weights=weights, biases=biases, controllers=controllers, wheels=wheels,
         mechanics=mechanics, angles=angles, trials=trials, seconds=seconds, network=network,
@@ -932,29 +970,7 @@ def sweep(
     params = {c.id: grid.columns(c) for c in conditions}
     columns = list(next(iter(params.values())))
     store = Store(out) if out is not None else None
-    have = pd.DataFrame()
-    if store is not None:
-        if store.out.exists() and not store.out.is_dir():
-            raise SweepError(f"--out {store.out}: exists and is not a folder")
-        if store.parts():
-            if not resume:
-                raise SweepError(
-                    f"{store.dir} holds results already; add --resume to continue that sweep "
-                    "or choose another --out"
-                )
-            for meta in store.meta():
-                if meta.get("code") != code_fingerprint():
-                    raise SweepError(
-                        f"the results in {store.dir} were made by other code (fingerprint "
-                        f"{meta.get('code')}, now {code_fingerprint()}); choose another --out"
-                    )
-            have = store.read()
-            missing = [c for c in columns if c not in have.columns]
-            if missing or grid.experiment not in set(have["experiment"]):
-                raise SweepError(
-                    f"the results in {store.dir} are of another grid (no column "
-                    f"{(missing or ['experiment'])[0]!r}); choose another --out"
-                )
+    have = _results_there(store, grid, columns, resume) if store is not None else pd.DataFrame()
     done = set(zip(have.get("condition", []), have.get("index", []), strict=True))
     todo = [(c, i) for c in conditions for i in range(grid.trials) if (c.id, i) not in done]
     meta = {"format": FORMAT, "code": code_fingerprint(), "experiment": grid.experiment,

@@ -495,6 +495,66 @@ def _axes(items, parse, what):
     return tuple(out.items())
 
 
+def _grid_angles(runner: Any, experiment: str, angles: str | Sequence[float] | None) -> tuple:
+    """The checked corner angles of a grid (NaN for an experiment without corners)."""
+    if not runner.has_angles:
+        if angles is not None:
+            raise SweepError(f"the {experiment} experiment has no corner angles")
+        return (math.nan,)
+    if angles is None:
+        angles_t = tuple(runner.default_angles)
+    else:
+        raw = angles.split(",") if isinstance(angles, str) else list(angles)
+        angles_t = tuple(_number(str(a), "--angles") for a in raw)
+    for a in angles_t:
+        if not 10.0 <= a <= 170.0:
+            raise SweepError(f"--angles: corner angles must lie in 10..170 deg, got {a:g}")
+    if len({f"{a:g}" for a in angles_t}) != len(angles_t):
+        raise SweepError("--angles: angles repeat")
+    if not angles_t:
+        raise SweepError("--angles: no angles")
+    return angles_t
+
+
+def _grid_network(
+    network: str | os.PathLike[str] | None, kinds: Sequence[str]
+) -> tuple[str | None, str]:
+    """The TOML text and name of a ``--network`` file (``(None, "")`` without one)."""
+    if network is None:
+        return None, ""
+    path = Path(network)
+    try:
+        ctrl = neuro.load(path)
+    except OSError as exc:
+        raise SweepError(f"--network {path}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise SweepError(f"--network: {exc}") from None
+    others = set(kinds) - {"network", "braitenberg"}
+    if others:
+        raise SweepError(
+            "--network replaces the network; --controller may then name network (the "
+            f"file) and braitenberg, not {', '.join(sorted(others))}"
+        )
+    return neuro.files.dumps(ctrl), path.name
+
+
+def _check_synapses(grid: Grid, kinds: Sequence[str], w_axes: Any, b_axes: Any) -> None:
+    """Every weight and bias must exist in every network it is applied to."""
+    for kind in kinds:
+        if kind == "braitenberg" or not (w_axes or b_axes):
+            continue
+        base = grid.base(kind)
+        try:
+            base.edit(
+                weights={k: v[0] for keys, v in w_axes for k in keys},
+                biases={n: v[0] for n, v in b_axes},
+            )
+        except ValueError as exc:
+            raise SweepError(f"{exc} (controller {kind})") from None
+    if (w_axes or b_axes) and set(kinds) == {"braitenberg"}:
+        raise SweepError("the braitenberg controller has no weights or biases to sweep")
+
+
 def make_grid(
     experiment: str = "corner",
     *,
@@ -527,23 +587,7 @@ def make_grid(
     kinds = _listed(controllers, "controller", tuple(neuro.KINDS), ("network",))
     wheels_t = _listed(wheels, "wheel model", robot.WHEEL_MODELS, ("friction",))
     mech_t = _listed(mechanics, "mechanics", tuple(robot.MECHANICS), ("lab",))
-    if runner.has_angles:
-        if angles is None:
-            angles_t = tuple(runner.default_angles)
-        else:
-            raw = angles.split(",") if isinstance(angles, str) else list(angles)
-            angles_t = tuple(_number(str(a), "--angles") for a in raw)
-        for a in angles_t:
-            if not 10.0 <= a <= 170.0:
-                raise SweepError(f"--angles: corner angles must lie in 10..170 deg, got {a:g}")
-        if len({f"{a:g}" for a in angles_t}) != len(angles_t):
-            raise SweepError("--angles: angles repeat")
-        if not angles_t:
-            raise SweepError("--angles: no angles")
-    else:
-        if angles is not None:
-            raise SweepError(f"the {experiment} experiment has no corner angles")
-        angles_t = (math.nan,)
+    angles_t = _grid_angles(runner, experiment, angles)
     w_axes = _axes(weights, parse_weight, "weight")
     b_axes = _axes(biases, parse_bias, "bias")
     if not isinstance(trials, int | np.integer) or isinstance(trials, bool) or trials < 1:
@@ -551,22 +595,7 @@ def make_grid(
     secs = runner.default_seconds if seconds is None else _number(str(seconds), "--seconds")
     if not 0.0 < secs <= 3600.0:
         raise SweepError(f"--seconds must be in (0, 3600], got {secs:g}")
-    text, name = None, ""
-    if network is not None:
-        path = Path(network)
-        try:
-            ctrl = neuro.load(path)
-        except OSError as exc:
-            raise SweepError(f"--network {path}: {exc.strerror or exc}") from None
-        except ValueError as exc:
-            raise SweepError(f"--network: {exc}") from None
-        text, name = neuro.files.dumps(ctrl), path.name
-        others = set(kinds) - {"network", "braitenberg"}
-        if others:
-            raise SweepError(
-                "--network replaces the network; --controller may then name network (the "
-                f"file) and braitenberg, not {', '.join(sorted(others))}"
-            )
+    text, name = _grid_network(network, kinds)
     if (w_axes or b_axes) and not runner.weights:
         raise SweepError(f"the {experiment} experiment cannot sweep weights or biases yet")
     grid = Grid(
@@ -582,20 +611,7 @@ def make_grid(
         network=text,
         network_name=name,
     )
-    # Every weight and bias must exist in every network it is applied to.
-    for kind in kinds:
-        if kind == "braitenberg" or not (w_axes or b_axes):
-            continue
-        base = grid.base(kind)
-        try:
-            base.edit(
-                weights={k: v[0] for keys, v in w_axes for k in keys},
-                biases={n: v[0] for n, v in b_axes},
-            )
-        except ValueError as exc:
-            raise SweepError(f"{exc} (controller {kind})") from None
-    if (w_axes or b_axes) and set(kinds) == {"braitenberg"}:
-        raise SweepError("the braitenberg controller has no weights or biases to sweep")
+    _check_synapses(grid, kinds, w_axes, b_axes)
     n = grid.size
     if n == 0:
         raise SweepError("the grid is empty")

@@ -1171,39 +1171,9 @@ def heatmaps(df: pd.DataFrame, grid: Grid) -> dict[str, Any]:
                 if not (isinstance(v, float) and math.isnan(v)) and v != ""
             )
             if y is not None:
-                y_col, y_values, y_ref = y
-                xs, ys = sorted(x_values), sorted(y_values)
-                grid_v = np.full((len(ys), len(xs)), np.nan)
-                for r in sel.to_dict("records"):
-                    grid_v[ys.index(r[y_col]), xs.index(r[x_col])] = r[value]
-                image = ax.pcolormesh(
-                    _edges(xs), _edges(ys), grid_v, cmap="viridis",
-                    vmin=0.0 if is_rate else None, vmax=1.0 if is_rate else None,
-                )  # fmt: skip
-                if len(xs) * len(ys) <= 144:
-                    for i, yv in enumerate(ys):
-                        for j, xv in enumerate(xs):
-                            if np.isfinite(grid_v[i, j]):
-                                ax.text(xv, yv, f"{grid_v[i, j]:.2g}", ha="center",
-                                        va="center", fontsize=7, color="w")  # fmt: skip
-                fig.colorbar(image, ax=ax, label=metric.replace("_", " "))
-                if x_ref is not None and y_ref is not None:
-                    ax.plot([x_ref], [y_ref], marker="*", ms=14, color="w", mec="k",
-                            ls="none", label="base network")  # fmt: skip
-                    ax.legend(loc="upper right", fontsize=7)
-                ax.set_ylabel(y_col)
+                _heat_panel(fig, ax, sel, metric, value, is_rate, (x_col, x_values, x_ref), y)
             else:
-                sel = sel.sort_values(x_col)
-                xs = sel[x_col].to_numpy(float)
-                ax.plot(xs, sel[value], "o-")
-                if is_rate:
-                    ax.fill_between(xs, sel[f"{metric}_low"], sel[f"{metric}_high"], alpha=0.25)
-                    ax.set_ylim(-0.02, 1.02)
-                if x_ref is not None:
-                    ax.axvline(x_ref, ls="--", color="k", lw=1, label="base network")
-                    ax.legend(fontsize=7)
-                ax.set_ylabel(metric.replace("_", " "))
-                ax.grid(alpha=0.3)
+                _line_panel(ax, sel, metric, value, is_rate, (x_col, x_values, x_ref))
             ax.set_xlabel(x_col)
             ax.set_title(title, fontsize=9)
         for k in range(len(facets), nrow * ncol):
@@ -1214,6 +1184,53 @@ def heatmaps(df: pd.DataFrame, grid: Grid) -> dict[str, Any]:
         fig.tight_layout()
         out[f"sweep_{metric}"] = fig
     return out
+
+
+def _heat_panel(
+    fig: Any, ax: Any, sel: pd.DataFrame, metric: str, value: str, is_rate: bool,
+    x: tuple[str, Sequence[float], Any], y: tuple[str, Sequence[float], Any],
+) -> None:  # fmt: skip
+    """One facet of a heat map: ``value`` over the x and y axes, each cell labelled."""
+    (x_col, x_values, x_ref), (y_col, y_values, y_ref) = x, y
+    xs, ys = sorted(x_values), sorted(y_values)
+    grid_v = np.full((len(ys), len(xs)), np.nan)
+    for r in sel.to_dict("records"):
+        grid_v[ys.index(r[y_col]), xs.index(r[x_col])] = r[value]
+    image = ax.pcolormesh(
+        _edges(xs), _edges(ys), grid_v, cmap="viridis",
+        vmin=0.0 if is_rate else None, vmax=1.0 if is_rate else None,
+    )  # fmt: skip
+    if len(xs) * len(ys) <= 144:
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                if np.isfinite(grid_v[i, j]):
+                    ax.text(xv, yv, f"{grid_v[i, j]:.2g}", ha="center",
+                            va="center", fontsize=7, color="w")  # fmt: skip
+    fig.colorbar(image, ax=ax, label=metric.replace("_", " "))
+    if x_ref is not None and y_ref is not None:
+        ax.plot([x_ref], [y_ref], marker="*", ms=14, color="w", mec="k",
+                ls="none", label="base network")  # fmt: skip
+        ax.legend(loc="upper right", fontsize=7)
+    ax.set_ylabel(y_col)
+
+
+def _line_panel(
+    ax: Any, sel: pd.DataFrame, metric: str, value: str, is_rate: bool,
+    x: tuple[str, Sequence[float], Any],
+) -> None:  # fmt: skip
+    """One facet over a single swept axis: the measure with its Wilson band for a rate."""
+    x_col, _, x_ref = x
+    sel = sel.sort_values(x_col)
+    xs = sel[x_col].to_numpy(float)
+    ax.plot(xs, sel[value], "o-")
+    if is_rate:
+        ax.fill_between(xs, sel[f"{metric}_low"], sel[f"{metric}_high"], alpha=0.25)
+        ax.set_ylim(-0.02, 1.02)
+    if x_ref is not None:
+        ax.axvline(x_ref, ls="--", color="k", lw=1, label="base network")
+        ax.legend(fontsize=7)
+    ax.set_ylabel(metric.replace("_", " "))
+    ax.grid(alpha=0.3)
 
 
 def _edges(values: Sequence[float]) -> np.ndarray:

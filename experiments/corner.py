@@ -585,104 +585,12 @@ def _markdown(
     seconds: float,
     mechanics: str,
 ) -> str:
-    summary = section.tables["corner_summary"].set_index(
-        ["wheels", "controller", "angle_deg", "metric"]
-    )
     per_trial = section.tables["corner_trials"]
     tuning = section.tables["corner_tuning_summary"]
-
-    def rate(w, kind, a, m):
-        r = summary.loc[(w, kind, a, m)]
-        return stats.fmt_rate(int(r["count"]), int(r["n"]))
-
-    def mean(w, kind, a, m, digits):
-        r = summary.loc[(w, kind, a, m)]
-        return stats.fmt_ci(r["estimate"], r["ci_low"], r["ci_high"], digits=digits)
-
-    rows = [
-        (
-            w,
-            f"{a:g}",
-            _names(per_trial, w)[c],
-            rate(w, c, a, "escaped"),
-            rate(w, c, a, "single_turn"),
-            int(summary.loc[(w, c, a, "stuck")]["count"]),
-            mean(w, c, a, "escape_time_s", 1),
-            mean(w, c, a, "episodes", 1),
-            mean(w, c, a, "episodes_escaped", 1),
-            mean(w, c, a, "total_turn_deg", 0),
-            mean(w, c, a, "wall_contacts", 1),
-        )
-        for w in wheels
-        for a in angles
-        for c in CONTROLLERS
-    ]
-    lo, hi = measure.START_DISTANCE
-    n_grid = len(tuning) // len(wheels)
-    tuning_rows = [
-        (
-            r.wheels,
-            f"{r.gain:g}",
-            f"{r.bias:g}",
-            f"{r.escaped}/{r.n}",
-            f"{r.single_turn}/{r.n}",
-            f"{r.stuck}/{r.n}",
-            r.episodes,
-            r.escape_time_s,
-            r.rank,
-        )
-        for r in tuning.sort_values(["wheels", "rank"], kind="stable").itertuples()
-        if r.rank <= 4
-    ]
+    rows = _evaluation_rows(section.tables["corner_summary"], per_trial, angles, wheels)
     text = [
-        f"{trials} seeded evaluation trials per wheel model, corner angle and controller, "
-        f"{seconds:g} s each at most (`robot.measure.corner_trial`, mechanics "
-        f'"{mechanics}"). Start on the bisector '
-        f"{lo:g}-{hi:g} m from the vertex, lateral offset up to +-{measure.START_OFFSET:g} m, "
-        f"heading error up to +-{measure.START_HEADING_DEG:g} deg, facing the vertex; IR "
-        "sensors drive I1 and I2. Trial i of a condition draws its start and its IR noise from "
-        "a seed made of the condition's label (controller and angle) and i alone, so the "
-        "results do not depend on `--jobs`, and the two wheel models meet the same starts.",
-        "",
-        "**Escaped**: distance from the vertex reaches the starting distance + "
-        f"{measure.ESCAPE_MARGIN:g} m. **Single turn**: escaped with at most one turning "
-        f"episode. **Stuck**: not escaped and moved less than {measure.STUCK_DISTANCE * 100:g} "
-        f"cm in the last {measure.STUCK_WINDOW:g} s. **Turning episode**: a run of |yaw rate| "
-        f"> {measure.TURN_RATE_DEG:g} deg/s in one direction for at least "
-        f"{measure.TURN_MIN_SECONDS:g} s (gaps under {measure.TURN_MERGE_SECONDS:g} s merged).",
-        "",
-        "### The baselines, tuned on seeds of their own",
-        "",
-        f"Two memoryless controllers stand against the network. The "
-        f"{baselines.label('no-memory')} is the paper's network with the MRC's self (5.4) and "
-        "cross (-3.55) synapses removed and nothing else changed: it isolates the memory. The "
-        "Braitenberg family `neuro.Braitenberg(gain, bias)` drives each front wheel from the "
-        "opposite IR signal, M4 = tanh(gain I2 - bias), M6 = tanh(gain I1 - bias), with "
-        f"bias > 0 a forward drive. All {n_grid} members of the grid (gain "
-        f"{', '.join(f'{g:g}' for g in sorted(tuning['gain'].unique()))} x bias "
-        f"{', '.join(f'{b:g}' for b in sorted(tuning['bias'].unique()))}) ran "
-        f"{tuning_trials} tuning trial(s) per angle and wheel model "
-        f"({int(tuning['n'].iloc[0])} per member and wheel model), from seeds labelled "
-        "`tuning/corner/...` that no evaluation trial uses; the best member per wheel model "
-        "(most escapes, then fewer turning episodes, then a shorter time to escape) is the "
-        "Braitenberg baseline evaluated below. The best four members per wheel model:",
-        "",
-        table(
-            (
-                "wheels",
-                "gain",
-                "bias",
-                "escaped",
-                "single turn",
-                "stuck",
-                "turning episodes",
-                "time to escape (s)",
-                "rank",
-            ),
-            tuning_rows,
-        ),
-        f"![corner tuning]({figure_file('corner_tuning')})",
-        "",
+        *_method_text(trials, seconds, mechanics),
+        *_baselines_text(tuning, tuning_trials, wheels),
         "### Evaluation",
         "",
         "Rates with Wilson 95 % intervals; means with bootstrap 95 % intervals (time to escape "
@@ -720,6 +628,120 @@ def _markdown(
         "and grid member).",
     ]
     return "\n".join(t for t in text if t is not None)
+
+
+def _evaluation_rows(
+    table_summary: pd.DataFrame,
+    per_trial: pd.DataFrame,
+    angles: Sequence[float],
+    wheels: Sequence[str],
+) -> list[tuple]:
+    """The evaluation table's rows: one per wheel model, angle and controller."""
+    summary = table_summary.set_index(["wheels", "controller", "angle_deg", "metric"])
+
+    def rate(w, kind, a, m):
+        r = summary.loc[(w, kind, a, m)]
+        return stats.fmt_rate(int(r["count"]), int(r["n"]))
+
+    def mean(w, kind, a, m, digits):
+        r = summary.loc[(w, kind, a, m)]
+        return stats.fmt_ci(r["estimate"], r["ci_low"], r["ci_high"], digits=digits)
+
+    return [
+        (
+            w,
+            f"{a:g}",
+            _names(per_trial, w)[c],
+            rate(w, c, a, "escaped"),
+            rate(w, c, a, "single_turn"),
+            int(summary.loc[(w, c, a, "stuck")]["count"]),
+            mean(w, c, a, "escape_time_s", 1),
+            mean(w, c, a, "episodes", 1),
+            mean(w, c, a, "episodes_escaped", 1),
+            mean(w, c, a, "total_turn_deg", 0),
+            mean(w, c, a, "wall_contacts", 1),
+        )
+        for w in wheels
+        for a in angles
+        for c in CONTROLLERS
+    ]
+
+
+def _method_text(trials: int, seconds: float, mechanics: str) -> list[str]:
+    """How the trials are run and what each measure means."""
+    lo, hi = measure.START_DISTANCE
+    return [
+        f"{trials} seeded evaluation trials per wheel model, corner angle and controller, "
+        f"{seconds:g} s each at most (`robot.measure.corner_trial`, mechanics "
+        f'"{mechanics}"). Start on the bisector '
+        f"{lo:g}-{hi:g} m from the vertex, lateral offset up to +-{measure.START_OFFSET:g} m, "
+        f"heading error up to +-{measure.START_HEADING_DEG:g} deg, facing the vertex; IR "
+        "sensors drive I1 and I2. Trial i of a condition draws its start and its IR noise from "
+        "a seed made of the condition's label (controller and angle) and i alone, so the "
+        "results do not depend on `--jobs`, and the two wheel models meet the same starts.",
+        "",
+        "**Escaped**: distance from the vertex reaches the starting distance + "
+        f"{measure.ESCAPE_MARGIN:g} m. **Single turn**: escaped with at most one turning "
+        f"episode. **Stuck**: not escaped and moved less than {measure.STUCK_DISTANCE * 100:g} "
+        f"cm in the last {measure.STUCK_WINDOW:g} s. **Turning episode**: a run of |yaw rate| "
+        f"> {measure.TURN_RATE_DEG:g} deg/s in one direction for at least "
+        f"{measure.TURN_MIN_SECONDS:g} s (gaps under {measure.TURN_MERGE_SECONDS:g} s merged).",
+        "",
+    ]
+
+
+def _baselines_text(tuning: pd.DataFrame, tuning_trials: int, wheels: Sequence[str]) -> list[str]:
+    """How the baselines were chosen, with the best members' tuning results."""
+    n_grid = len(tuning) // len(wheels)
+    tuning_rows = [
+        (
+            r.wheels,
+            f"{r.gain:g}",
+            f"{r.bias:g}",
+            f"{r.escaped}/{r.n}",
+            f"{r.single_turn}/{r.n}",
+            f"{r.stuck}/{r.n}",
+            r.episodes,
+            r.escape_time_s,
+            r.rank,
+        )
+        for r in tuning.sort_values(["wheels", "rank"], kind="stable").itertuples()
+        if r.rank <= 4
+    ]
+    return [
+        "### The baselines, tuned on seeds of their own",
+        "",
+        f"Two memoryless controllers stand against the network. The "
+        f"{baselines.label('no-memory')} is the paper's network with the MRC's self (5.4) and "
+        "cross (-3.55) synapses removed and nothing else changed: it isolates the memory. The "
+        "Braitenberg family `neuro.Braitenberg(gain, bias)` drives each front wheel from the "
+        "opposite IR signal, M4 = tanh(gain I2 - bias), M6 = tanh(gain I1 - bias), with "
+        f"bias > 0 a forward drive. All {n_grid} members of the grid (gain "
+        f"{', '.join(f'{g:g}' for g in sorted(tuning['gain'].unique()))} x bias "
+        f"{', '.join(f'{b:g}' for b in sorted(tuning['bias'].unique()))}) ran "
+        f"{tuning_trials} tuning trial(s) per angle and wheel model "
+        f"({int(tuning['n'].iloc[0])} per member and wheel model), from seeds labelled "
+        "`tuning/corner/...` that no evaluation trial uses; the best member per wheel model "
+        "(most escapes, then fewer turning episodes, then a shorter time to escape) is the "
+        "Braitenberg baseline evaluated below. The best four members per wheel model:",
+        "",
+        table(
+            (
+                "wheels",
+                "gain",
+                "bias",
+                "escaped",
+                "single turn",
+                "stuck",
+                "turning episodes",
+                "time to escape (s)",
+                "rank",
+            ),
+            tuning_rows,
+        ),
+        f"![corner tuning]({figure_file('corner_tuning')})",
+        "",
+    ]
 
 
 def _verdict(tests: pd.DataFrame, trials: pd.DataFrame, wheels: Sequence[str]) -> str:

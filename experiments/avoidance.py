@@ -372,32 +372,29 @@ def run(
     return section
 
 
-def _markdown(
+SHOWN = ("contacts_per_min", "wall_contacts_per_min", "obstacle_contacts_per_min", "area_m2",
+         "stuck_s", "path_m")  # fmt: skip
+"""The summary table's measures, in its column order."""
+
+
+def _tables(
     section: Section,
-    n_runs: int,
-    n_tuning: int,
     wheels: Sequence[str],
-    seconds: float,
-    mechanics: str,
     names: Mapping[str, Mapping[str, str]],
-) -> str:
+    labels: Mapping[str, tuple[str, int]],
+) -> tuple[list[tuple], list[tuple], list[tuple]]:
+    """The summary's three tables' rows: measures per controller, the best tuning members,
+    network minus baseline."""
     s = section.tables["avoidance_summary"].set_index(["wheels", "controller", "metric"])
-    runs = section.tables["avoidance_runs"]
     tuning = section.tables["avoidance_tuning_summary"]
-    d = section.tables["avoidance_paired"]
-    shown = ("contacts_per_min", "wall_contacts_per_min", "obstacle_contacts_per_min", "area_m2",
-             "stuck_s", "path_m")  # fmt: skip
-    labels = {col: (label, digits) for col, label, digits in METRICS}
 
     def cell(w, k, col):
         r = s.loc[(w, k, col)]
         return stats.fmt_ci(r["estimate"], r["ci_low"], r["ci_high"], labels[col][1])
 
     rows = [
-        (w, names[w][k], *(cell(w, k, col) for col in shown)) for w in wheels for k in CONTROLLERS
+        (w, names[w][k], *(cell(w, k, col) for col in SHOWN)) for w in wheels for k in CONTROLLERS
     ]
-    h = robot.ArenaConfig().obstacle_field_half_size
-    n_obst = runs.drop_duplicates("index")["obstacles"]
     tuning_rows = [
         (r.wheels, f"{r.gain:g}", f"{r.bias:g}", r.contacts_per_min, r.stuck_s, r.area_m2, r.rank)
         for r in tuning.sort_values(["wheels", "rank"], kind="stable").itertuples()
@@ -411,8 +408,25 @@ def _markdown(
             stats.fmt_ci(r.difference, r.ci_low, r.ci_high, labels[r.metric][1]),
             f"{r.network_better_runs} / {r.network_worse_runs} of {r.n}",
         )
-        for r in d.itertuples()
+        for r in section.tables["avoidance_paired"].itertuples()
     ]
+    return rows, tuning_rows, diff_rows
+
+
+def _markdown(
+    section: Section,
+    n_runs: int,
+    n_tuning: int,
+    wheels: Sequence[str],
+    seconds: float,
+    mechanics: str,
+    names: Mapping[str, Mapping[str, str]],
+) -> str:
+    runs = section.tables["avoidance_runs"]
+    labels = {col: (label, digits) for col, label, digits in METRICS}
+    rows, tuning_rows, diff_rows = _tables(section, wheels, names, labels)
+    h = robot.ArenaConfig().obstacle_field_half_size
+    n_obst = runs.drop_duplicates("index")["obstacles"]
     left = int(runs["left_arena"].sum())
     text = [
         f"{n_runs} runs per controller and wheel model, {seconds:g} s each "
@@ -433,7 +447,7 @@ def _markdown(
         "95 % intervals.",
         "",
         table(
-            ("wheels", "controller", *(labels[c][0] for c in shown)),
+            ("wheels", "controller", *(labels[c][0] for c in SHOWN)),
             rows,
         ),
         f"The walls held: {left} of {len(runs)} runs left the square (largest |x| or |y| of the "

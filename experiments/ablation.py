@@ -30,6 +30,7 @@ Distances and turns are :func:`robot.measure.body_frame_displacement`'s.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -227,6 +228,51 @@ WEAKENED = 0.5
 """A surviving behaviour counts as weakened below this fraction of the full network's score."""
 
 
+def _markdown(
+    summary: pd.DataFrame,
+    n: dict[str, Any],
+    by_test: dict[tuple[str, str], list[dict[str, float]]],
+    trials: int,
+) -> str:
+    """The section: what each test asks, the table of results, what they mean."""
+    table_rows = []
+    for c in CONDITIONS:
+        cells = [label(c)]
+        for b in BEHAVIOURS:
+            ok = n[f"{c}/{b}"]
+            mark = ("yes" if ok else "no") + (" (!)" if ok != (b in EXPECTED[c]) else "")
+            cells.append(f"{mark}: {_cell(b, by_test[c, b])}")
+        cells.append(f"{n[f'{c}/survive']}/{len(BEHAVIOURS)}")
+        table_rows.append(cells)
+    surprises = bool((summary["survives"] != summary["expected"]).any())
+    return "\n".join(
+        [
+            "Each condition runs the five behaviour tests (thresholds in "
+            "`experiments/ablation.py`): forward >= "
+            f"{FORWARD_MIN_M:g} m in 5 s with |turn| <= {FORWARD_MAX_TURN_DEG:g} deg; turning "
+            f">= {TURN_MIN_DEG:g} deg each way in 4 s with one IR input at +1; obstacle avoidance "
+            f"= escape rate >= {AVOID_MIN_RATE:g} over {trials} corner trials at "
+            f"{AVOIDANCE_ANGLE:g} deg; sidestepping >= {100 * SIDESTEP_MIN_M:g} cm sideways in 8 s "
+            "with I5 = 0 and again with I5 = 1, in opposite directions (cells: sideways "
+            "displacement, left positive, I5 = 0 / I5 = 1); transformation = reaches the "
+            "transformed mode from dormant.",
+            "",
+            table(("condition", *BEHAVIOURS, "survive"), table_rows),
+            "(!) marks a result that differs from what the wiring predicts (the MRC feeds every "
+            "wheel signal; the VRN only the rear wheel; the CPG and PSN only the legs)."
+            if surprises
+            else "Every result matches what the wiring predicts: the MRC feeds every wheel "
+            "signal, the VRN only the rear wheel, the CPG and PSN only the legs (and neither "
+            "memoryless reference is expected to escape corners reliably).",
+            "",
+            _degradation_sentence(n),
+            "",
+            f"Tables: `{table_file('ablation')}` (one row per condition and behaviour), "
+            f"`{table_file('ablation_tests')}` (one row per test, trial and metric).",
+        ]
+    )
+
+
 def run(
     trials: int | None = None,
     jobs: int = 1,
@@ -273,42 +319,7 @@ def run(
     n |= {f"{r.condition}/{r.behaviour}/score": r.score for r in summary.itertuples()}
     for c in CONDITIONS:
         n[f"{c}/survive"] = int(summary[summary["condition"] == c]["survives"].sum())
-    table_rows = []
-    for c in CONDITIONS:
-        cells = [label(c)]
-        for b in BEHAVIOURS:
-            ok = n[f"{c}/{b}"]
-            mark = ("yes" if ok else "no") + (" (!)" if ok != (b in EXPECTED[c]) else "")
-            cells.append(f"{mark}: {_cell(b, by_test[c, b])}")
-        cells.append(f"{n[f'{c}/survive']}/{len(BEHAVIOURS)}")
-        table_rows.append(cells)
-    surprises = bool((summary["survives"] != summary["expected"]).any())
-    md = "\n".join(
-        [
-            "Each condition runs the five behaviour tests (thresholds in "
-            "`experiments/ablation.py`): forward >= "
-            f"{FORWARD_MIN_M:g} m in 5 s with |turn| <= {FORWARD_MAX_TURN_DEG:g} deg; turning "
-            f">= {TURN_MIN_DEG:g} deg each way in 4 s with one IR input at +1; obstacle avoidance "
-            f"= escape rate >= {AVOID_MIN_RATE:g} over {trials} corner trials at "
-            f"{AVOIDANCE_ANGLE:g} deg; sidestepping >= {100 * SIDESTEP_MIN_M:g} cm sideways in 8 s "
-            "with I5 = 0 and again with I5 = 1, in opposite directions (cells: sideways "
-            "displacement, left positive, I5 = 0 / I5 = 1); transformation = reaches the "
-            "transformed mode from dormant.",
-            "",
-            table(("condition", *BEHAVIOURS, "survive"), table_rows),
-            "(!) marks a result that differs from what the wiring predicts (the MRC feeds every "
-            "wheel signal; the VRN only the rear wheel; the CPG and PSN only the legs)."
-            if surprises
-            else "Every result matches what the wiring predicts: the MRC feeds every wheel "
-            "signal, the VRN only the rear wheel, the CPG and PSN only the legs (and neither "
-            "memoryless reference is expected to escape corners reliably).",
-            "",
-            _degradation_sentence(n),
-            "",
-            f"Tables: `{table_file('ablation')}` (one row per condition and behaviour), "
-            f"`{table_file('ablation_tests')}` (one row per test, trial and metric).",
-        ]
-    )
+    md = _markdown(summary, n, by_test, trials)
     return Section(
         "ablation",
         "Ablation: remove one module at a time",

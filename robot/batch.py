@@ -894,6 +894,17 @@ def run_corner_batch(
             else:
                 live.remove(item)
     finished.sort(key=lambda f: f.trial)
+    return _corner_results(finished, specs, seeds, starts, keep_columns)
+
+
+def _corner_results(
+    finished: Sequence[Finished],
+    specs: Sequence[CornerSpec],
+    seeds: Sequence[int],
+    starts: Sequence[measure.CornerStart],
+    keep_columns: bool,
+) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
+    """Each finished trial as the :class:`~robot.measure.CornerTrial` ``corner_trial`` gives."""
     out = []
     fields = {f.name for f in dataclasses.fields(measure.CornerTrial)}
     for f, spec, seed, start in zip(finished, specs, seeds, starts, strict=True):

@@ -135,6 +135,71 @@ class BatchBench:
         return asdict(self)
 
 
+class _BareSampler:
+    """Between a batch's control periods, now and then: the states of a group of its trials
+    stepped by bare ``mj_step`` on one thread, then shared by ``cores`` threads at once; the
+    time this takes is counted apart (``skip_*``), so the batch's own time leaves it out."""
+
+    def __init__(self, m: mujoco.MjModel, cores: int, every: int) -> None:
+        self.m, self.cores, self.every = m, cores, every
+        self.spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self.group = 4 * cores  # states per sample: one thread steps them all, then the threads
+        self.states = np.empty((self.group, mujoco.mj_stateSize(m, self.spec)))
+        self.datas = [mujoco.MjData(m) for _ in range(self.group)]
+        self.gate = threading.Barrier(cores)
+        self.spans: list[tuple[float, float]] = []
+        self.got: dict[str, Any] = {
+            "steps": 0, "periods": 0, "next": 0, "skip_wall": 0.0, "skip_cpu": 0.0,
+            "bare_wall": 0.0, "bare_cpu": 0.0, "bare_steps": 0, "par_wall": 0.0, "par_steps": 0,
+        }  # fmt: skip
+
+    def _parallel(self, t: int, k: int, substeps: int) -> None:
+        self.gate.wait()
+        t0 = time.perf_counter()
+        for j in range(t, k, self.cores):
+            mujoco.mj_step(self.m, self.datas[j], nstep=substeps)
+        self.spans.append((t0, time.perf_counter()))
+
+    def _one(self, b: Any, first: int) -> None:
+        from robot import batch
+
+        m, spec, got, states, datas = self.m, self.spec, self.got, self.states, self.datas
+        k = min(b.n, self.group)
+        for j in range(k):
+            mujoco.mj_getState(m, b._datas[(first + j) % b.n], states[j], spec)
+            mujoco.mj_setState(m, datas[j], states[j], spec)
+        w1, c1 = time.perf_counter(), time.process_time()
+        for j in range(k):
+            mujoco.mj_step(m, datas[j], nstep=b.substeps)
+        got["bare_wall"] += time.perf_counter() - w1
+        got["bare_cpu"] += time.process_time() - c1
+        got["bare_steps"] += k * b.substeps
+        for j in range(k):
+            mujoco.mj_setState(m, datas[j], states[j], spec)
+        self.spans.clear()
+        if min(self.cores, k) == self.cores:
+            pool = batch._pool(self.cores)
+            jobs = [pool.submit(self._parallel, t, k, b.substeps) for t in range(self.cores)]
+            for f in jobs:
+                f.result()
+            spans = self.spans
+            got["par_wall"] += max(e for _, e in spans) - min(s for s, _ in spans)
+            got["par_steps"] += k * b.substeps
+
+    def sample(self, b: Any) -> None:
+        """The batch's ``each_step``: count its steps, and sample when one is due."""
+        got = self.got
+        w0, c0 = time.perf_counter(), time.process_time()
+        got["steps"] += b.physics_steps
+        got["periods"] += b.n
+        while got["next"] < got["periods"]:
+            first = got["next"] // self.every % b.n
+            got["next"] += self.every
+            self._one(b, first)
+        got["skip_wall"] += time.perf_counter() - w0
+        got["skip_cpu"] += time.process_time() - c0
+
+
 def measure_batch(
     trials: int = BATCH_TRIALS,
     seconds: float = 20.0,
@@ -162,60 +227,13 @@ def measure_batch(
                          seconds=seconds)
         for i in range(trials)
     ]  # fmt: skip
-    model = batch.compiled(specs[0].model_key)
-    m = model.model
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    group = 4 * cores  # states per sample: one thread steps them all, then the threads share
-    every = max(1, trials * specs[0].steps * group // BARE_SAMPLES)
-    size = mujoco.mj_stateSize(m, spec)
-    states = np.empty((group, size))
-    datas = [mujoco.MjData(m) for _ in range(group)]
-    gate = threading.Barrier(cores)
-    spans: list[tuple[float, float]] = []
-    got: dict[str, Any] = {"steps": 0, "periods": 0, "next": 0, "skip_wall": 0.0, "skip_cpu": 0.0,
-           "bare_wall": 0.0, "bare_cpu": 0.0, "bare_steps": 0, "par_wall": 0.0,
-           "par_steps": 0}  # fmt: skip
-
-    def parallel(t: int, k: int, substeps: int) -> None:
-        gate.wait()
-        t0 = time.perf_counter()
-        for j in range(t, k, cores):
-            mujoco.mj_step(m, datas[j], nstep=substeps)
-        spans.append((t0, time.perf_counter()))
-
-    def sample(b: batch.Batch) -> None:
-        w0, c0 = time.perf_counter(), time.process_time()
-        got["steps"] += b.physics_steps
-        got["periods"] += b.n
-        while got["next"] < got["periods"]:
-            first = got["next"] // every % b.n
-            got["next"] += every
-            k = min(b.n, group)
-            for j in range(k):
-                mujoco.mj_getState(m, b._datas[(first + j) % b.n], states[j], spec)
-                mujoco.mj_setState(m, datas[j], states[j], spec)
-            w1, c1 = time.perf_counter(), time.process_time()
-            for j in range(k):
-                mujoco.mj_step(m, datas[j], nstep=b.substeps)
-            got["bare_wall"] += time.perf_counter() - w1
-            got["bare_cpu"] += time.process_time() - c1
-            got["bare_steps"] += k * b.substeps
-            for j in range(k):
-                mujoco.mj_setState(m, datas[j], states[j], spec)
-            spans.clear()
-            threads = min(cores, k)
-            if threads == cores:
-                pool = batch._pool(cores)
-                for f in [pool.submit(parallel, t, k, b.substeps) for t in range(cores)]:
-                    f.result()
-                got["par_wall"] += max(e for _, e in spans) - min(s for s, _ in spans)
-                got["par_steps"] += k * b.substeps
-        got["skip_wall"] += time.perf_counter() - w0
-        got["skip_cpu"] += time.process_time() - c0
-
+    m = batch.compiled(specs[0].model_key).model
+    every = max(1, trials * specs[0].steps * 4 * cores // BARE_SAMPLES)
+    bare = _BareSampler(m, cores, every)
+    got = bare.got
     load = os.getloadavg()[0]
     w0, c0 = time.perf_counter(), time.process_time()
-    batch.run_corner_batch(specs, threads=cores, each_step=sample)
+    batch.run_corner_batch(specs, threads=cores, each_step=bare.sample)
     wall = time.perf_counter() - w0 - got["skip_wall"]
     cpu = time.process_time() - c0 - got["skip_cpu"]
     steps_per_s = got["steps"] / wall

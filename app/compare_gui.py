@@ -20,7 +20,8 @@ import viser
 
 import neuro
 from app import pacing, viser_private
-from app.requests import COMPARE_OFF, COMPARE_SAME, InvalidRequest, parse_network
+from app.editor import read_network_upload
+from app.requests import COMPARE_OFF, COMPARE_SAME
 
 log = logging.getLogger(__name__)
 
@@ -261,19 +262,11 @@ class CompareControls:
         """A network file for the second robot: read (one at a time), offered and chosen."""
         client = getattr(event, "client", None)
         uploaded = self.upload.value
-        if not self._reading.acquire(blocking=False):
+        controller = read_network_upload(
+            self.gui, client, uploaded, self._reading, " for the second robot"
+        )
+        if controller is None:
             return
-        try:
-            controller = parse_network(uploaded.name, uploaded.content)
-        except InvalidRequest as exc:
-            log.warning("refused a network file for the second robot: %s", exc)
-            if client is not None:
-                client.add_notification(
-                    "Network file refused", str(exc), auto_close_seconds=12.0, color="red"
-                )
-            return
-        finally:
-            self._reading.release()
         self._file = (uploaded.name, controller)
         choices = self._choices()
         self.gui.spec(self.what, "choice", choices=choices)

@@ -189,6 +189,33 @@ def changes_html(view: net.NetworkView) -> str:
     return f'<div id="lab-changes" data-count="{count}" style="font-size:0.85em">{text}</div>'
 
 
+def read_network_upload(
+    gui: Any, client: Any, uploaded: Any, reading: threading.Lock, whose: str
+) -> Any:
+    """The controller of an uploaded network file, or None after telling the page why not
+    (``whose``: for which robot, in the log). One file is read at a time (a large one takes a
+    second of CPU): a page uploading while another file is read is told to try again."""
+    if not reading.acquire(blocking=False):
+        if client is not None:
+            gui.tell_once(
+                client,
+                "Network file not read",
+                "Another file is being read; upload it again in a moment.",
+            )
+        return None
+    try:
+        return parse_network(uploaded.name, uploaded.content)
+    except InvalidRequest as exc:
+        log.warning("refused a network file%s: %s", whose, exc)
+        if client is not None:
+            client.add_notification(
+                "Network file refused", str(exc), auto_close_seconds=12.0, color="red"
+            )
+        return None
+    finally:
+        reading.release()
+
+
 class NetworkEditor:
     """The network panel and the editing controls of the *Network* tab (built inside it)."""
 
@@ -416,27 +443,9 @@ class NetworkEditor:
         client = getattr(event, "client", None)
         target = getattr(event, "target", self.upload)
         uploaded = target.value  # the last file (viser keeps it; at most MAX_NETWORK_BYTES)
-        # One file is read at a time (a large one takes a second of CPU): a page uploading
-        # while another file is read is told to try again.
-        if not self._reading.acquire(blocking=False):
-            if client is not None:
-                self.gui.tell_once(
-                    client,
-                    "Network file not read",
-                    "Another file is being read; upload it again in a moment.",
-                )
+        controller = read_network_upload(self.gui, client, uploaded, self._reading, "")
+        if controller is None:
             return
-        try:
-            controller = parse_network(uploaded.name, uploaded.content)
-        except InvalidRequest as exc:
-            log.warning("refused a network file: %s", exc)
-            if client is not None:
-                client.add_notification(
-                    "Network file refused", str(exc), auto_close_seconds=12.0, color="red"
-                )
-            return
-        finally:
-            self._reading.release()
         self.gui.queue_network(controller, uploaded.name)
 
     # -- publishing ------------------------------------------------------------------------

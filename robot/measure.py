@@ -945,7 +945,78 @@ def avoidance_run(
     )
 
 
+# --- orientation ---------------------------------------------------------------------------
+OPEN_MODES = ("wheeled", "legged")
+
+
+def true_tilt_deg(sim: Simulation) -> float:
+    """The body's real tilt (deg), from the simulator, not from the robot's sensors."""
+    zz = float(sim.data.xmat[sim.model.body("body").id][8])
+    return math.degrees(math.acos(max(-1.0, min(1.0, zz))))
+
+
+def body_speed(sim: Simulation) -> float:
+    """Horizontal speed of the body (m/s)."""
+    return math.hypot(float(sim.data.qvel[0]), float(sim.data.qvel[1]))
+
+
+@dataclass(frozen=True)
+class Opening:
+    """What :func:`open_while_rolling` saw."""
+
+    worst_tilt_deg: float  # the largest true tilt while an open mode was reported
+    speed_at_start: float | None  # body speed (m/s) when the lid's target first left 0
+    wheeled_at: float | None  # simulated time of the first "wheeled" (None: never)
+    final_mode: str  # the mode at the end
+
+
+def open_while_rolling(sim: Simulation, release_at: float, seconds: float) -> Opening:
+    """Hold I4 = 1, set it to 0 at ``release_at`` s and run to ``seconds``."""
+    sim.inputs = [-1, -1, 0, 1, 0]
+    worst, began, wheeled = 0.0, None, None
+    while sim.time < seconds:
+        if sim.time >= release_at:
+            sim.inputs[3] = 0.0
+        before = body_speed(sim)
+        sim.step()
+        mode = sim.mode
+        if began is None and sim.data.actuator("body_hinge").ctrl[0] > 0.0:
+            began = before
+        if mode in OPEN_MODES:
+            worst = max(worst, true_tilt_deg(sim))
+            if wheeled is None:
+                wheeled = sim.time
+    return Opening(worst, began, wheeled, sim.mode)
+
+
+def pushed_opening(wheels: str = "friction", release_after: float = 0.5) -> tuple[Opening, float]:
+    """The closed sphere pushed at 1.2 m/s on flat ground, I4 = 0 ``release_after`` s after
+    the push: what :func:`open_while_rolling` saw, and the simulated time of the push."""
+    sim = Simulation(start="dormant", wheels=wheels)
+    sim.inputs = [-1, -1, 0, 1, 0]
+    sim.run(0.5)
+    sim.data.qvel[0] = 1.2
+    sim.data.qvel[4] = 1.2 / sim.params.shell_radius
+    t0 = sim.time
+    return open_while_rolling(sim, t0 + release_after, t0 + 16.0), t0
+
+
+def ramp_opening(
+    angle_deg: float = 10.0, release_at: float = 1.0, wheels: str = "friction"
+) -> Opening:
+    """The closed sphere rolling down a ramp, I4 = 0 at ``release_at`` s, for 25 s."""
+    cfg = ArenaConfig(ramp_angle_deg=angle_deg)
+    sim = Simulation(arena="ramp", start="dormant", arena_config=cfg, wheels=wheels)
+    return open_while_rolling(sim, release_at, 25.0)
+
+
 __all__ = [
+    "Opening",
+    "body_speed",
+    "open_while_rolling",
+    "pushed_opening",
+    "ramp_opening",
+    "true_tilt_deg",
     "AVOIDANCE_CELL",
     "AVOIDANCE_SECONDS",
     "AVOIDANCE_START_RADIUS",

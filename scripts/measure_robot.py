@@ -37,6 +37,8 @@ def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
     back = measure.backward(wheels)
     side = {i5: measure.sidestep(wheels, float(i5)) for i5 in (0, 1)}
     trans = measure.transformation(wheels)
+    ramp = measure.ramp_opening(10.0, 1.0, wheels)
+    pushed, t_push = measure.pushed_opening(wheels, 0.5)
     corners = {kind: measure.corner(wheels, kind, n=trials) for kind in neuro.KINDS}
     room = measure.roam(wheels)
     arena = [
@@ -61,6 +63,12 @@ def measure_wheels(wheels: str, trials: int) -> dict[str, Any]:
         },
         "transform_open_s": trans.open_seconds,
         "transform_close_s": trans.close_seconds,
+        "ramp10_worst_tilt_deg": ramp.worst_tilt_deg,
+        "ramp10_wheeled_at_s": math.nan if ramp.wheeled_at is None else ramp.wheeled_at,
+        "pushed_worst_tilt_deg": pushed.worst_tilt_deg,
+        "pushed_wheeled_after_s": (
+            math.nan if pushed.wheeled_at is None else pushed.wheeled_at - t_push
+        ),
         "corner_trials": trials,
         **{
             f"corner_{kind}_{key}": value
@@ -126,6 +134,14 @@ ROWS = [
     (
         "transformation: I4 1 -> 0 until wheeled; 0 -> 1 until closed",
         lambda m: f"{m['transform_open_s']:.2f} s; {m['transform_close_s']:.2f} s",
+    ),
+    (
+        "10 deg ramp, I4 = 0 at 1 s: worst tilt while open; wheeled at",
+        lambda m: f"{m['ramp10_worst_tilt_deg']:.2f} deg; {m['ramp10_wheeled_at_s']:.1f} s",
+    ),
+    (
+        "pushed at 1.2 m/s, I4 = 0 0.5 s later: worst tilt while open; wheeled after the push",
+        lambda m: f"{m['pushed_worst_tilt_deg']:.2f} deg; {m['pushed_wheeled_after_s']:.1f} s",
     ),
     *(
         (f"90 deg corner, {{n}} seeded trials, {label}: escapes", lambda m, k=kind: _corner(m, k))

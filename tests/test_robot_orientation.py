@@ -7,53 +7,25 @@ import mujoco
 import pytest
 
 import robot
-from robot import mapping
+from robot import mapping, measure
 
 LIMIT_DEG = math.degrees(mapping.UPRIGHT_TOLERANCE)
-OPEN = ("wheeled", "legged")
+OPEN = measure.OPEN_MODES
 
 
-def true_tilt_deg(sim):
-    """The body's real tilt (deg), from the simulator, not from the robot's sensors."""
-    zz = sim.data.xmat[sim.model.body("body").id][8]
-    return math.degrees(math.acos(max(-1.0, min(1.0, zz))))
-
-
-def speed(sim):
-    return math.hypot(*sim.data.qvel[:2])
-
-
-def open_while_rolling(sim, release_at, seconds):
-    """Hold I4 = 1, set it to 0 at ``release_at`` s, run to ``seconds``; return the worst true
-    tilt seen in an open mode, the body speed when the expansion was commanded (the lid's
-    target first leaves 0) and when the robot first reported "wheeled" (None if never)."""
-    sim.inputs = [-1, -1, 0, 1, 0]
-    worst, began, wheeled = 0.0, None, None
-    while sim.time < seconds:
-        if sim.time >= release_at:
-            sim.inputs[3] = 0.0
-        before = speed(sim)
-        sim.step()
-        mode = sim.mode
-        if began is None and sim.data.actuator("body_hinge").ctrl[0] > 0.0:
-            began = before
-        if mode in OPEN:
-            worst = max(worst, true_tilt_deg(sim))
-            if wheeled is None:
-                wheeled = sim.time
-    return worst, began, wheeled
+true_tilt_deg = measure.true_tilt_deg
+speed = measure.body_speed
 
 
 @pytest.mark.parametrize("release_at", [0.3, 1.0, 2.0])
 def test_rolling_down_a_10_deg_ramp_it_opens_only_upright_at_rest(release_at):
-    cfg = robot.ArenaConfig(ramp_angle_deg=10.0)
-    sim = robot.Simulation(arena="ramp", start="dormant", arena_config=cfg)
-    worst, began, wheeled = open_while_rolling(sim, release_at, 25.0)
-    # Measured: worst 0.32 deg (the hinge at its slew limit, the wheels free until the robot
-    # stands); the sphere rolls out onto the floor and opens at 14.8 s.
-    assert worst < 1.0
-    assert began is not None and began < 0.05
-    assert wheeled is not None and sim.mode == "wheeled"
+    o = measure.ramp_opening(10.0, release_at)
+    # Measured (scripts/measure_robot.py): worst 0.32 deg (the hinge at its slew limit, the
+    # wheels free until the robot stands); the sphere rolls out onto the floor and opens at
+    # 14.8 s.
+    assert o.worst_tilt_deg < 1.0
+    assert o.speed_at_start is not None and o.speed_at_start < 0.05
+    assert o.wheeled_at is not None and o.final_mode == "wheeled"
 
 
 def test_resting_tilted_on_an_8_deg_ramp_it_stays_closed():
@@ -61,25 +33,20 @@ def test_resting_tilted_on_an_8_deg_ramp_it_stays_closed():
     # there is no upright rest on that ramp, so it must not open.
     cfg = robot.ArenaConfig(ramp_angle_deg=8.0)
     sim = robot.Simulation(arena="ramp", start="dormant", arena_config=cfg)
-    worst, began, wheeled = open_while_rolling(sim, 0.3, 20.0)
-    assert wheeled is None and began is None
+    o = measure.open_while_rolling(sim, 0.3, 20.0)
+    assert o.wheeled_at is None and o.speed_at_start is None
     assert sim.mode == "dormant" and true_tilt_deg(sim) > LIMIT_DEG
     assert speed(sim) < 0.01
 
 
 @pytest.mark.parametrize("release_after", [0.04, 0.5, 1.0])
 def test_pushed_on_the_floor_it_opens_after_it_stops_rolling(release_after):
-    sim = robot.Simulation(start="dormant")
-    sim.inputs = [-1, -1, 0, 1, 0]
-    sim.run(0.5)
-    sim.data.qvel[0] = 1.2
-    sim.data.qvel[4] = 1.2 / sim.params.shell_radius
-    t0 = sim.time
-    worst, began, wheeled = open_while_rolling(sim, t0 + release_after, t0 + 16.0)
-    # Measured: worst 0.32 deg, expansion from rest, wheeled 11.2 s after the push.
-    assert worst < 1.0
-    assert began is not None and began < 0.05
-    assert wheeled is not None and wheeled - t0 < 14.0
+    o, t0 = measure.pushed_opening("friction", release_after)
+    # Measured (scripts/measure_robot.py): worst 0.32 deg, expansion from rest, wheeled 11.2 s
+    # after the push.
+    assert o.worst_tilt_deg < 1.0
+    assert o.speed_at_start is not None and o.speed_at_start < 0.05
+    assert o.wheeled_at is not None and o.wheeled_at - t0 < 14.0
 
 
 @pytest.mark.parametrize("roll_deg", [60, 90, 120])

@@ -207,10 +207,7 @@ class Comparison:
 
     def _place_like(self, first: Any) -> None:
         """Put the second robot where ``first`` is, at rest, at its time."""
-        set_pose = getattr(self.sim, "set_pose", None)
-        pose = getattr(first, "pose", None)
-        if set_pose is not None and pose is not None:
-            set_pose(*pose)
+        self.sim.set_pose(*first.pose)
         self.sim.data.time = first.data.time
         self.sim.trace.clear()
 

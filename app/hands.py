@@ -18,6 +18,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from app.protocols import SimulationLike
 from app.requests import Place, Push
 
 # The page sends drag updates about 20 times a second; a push it stops renewing (a closed
@@ -144,28 +145,13 @@ class Hands:
         return active.point.copy(), active.applied.copy()
 
 
-def place(sim: Any, request: Place) -> tuple[float, float, float]:
-    """Put the robot at the requested pose, at rest, keeping its joints; returns the pose
-    (x m, y m, yaw rad). A simulation with ``set_pose`` (``robot.Simulation``) places itself
-    (on the ground's height, in its posture); any other has its free joint moved."""
-    model, data = sim.model, sim.data
-    body = free_body(model)
-    if body < 0:
-        raise ValueError("the model has no free body to place")
-    q = model.jnt_qposadr[model.body_jntadr[body]]
-    w, qx, qy, qz = data.qpos[q + 3 : q + 7]
-    yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    x, y = float(data.qpos[q]), float(data.qpos[q + 1])
+def place(sim: SimulationLike, request: Place) -> tuple[float, float, float]:
+    """Put the robot at the requested pose, at rest, keeping its joints (``sim.set_pose``:
+    on the ground's height, in its posture); returns the pose (x m, y m, yaw rad)."""
+    x, y, yaw = sim.pose
     if request.x is not None and request.y is not None:
         x, y = request.x, request.y
     if request.yaw_deg is not None:
         yaw = math.radians(request.yaw_deg)
-    set_pose = getattr(sim, "set_pose", None)
-    if set_pose is not None:
-        set_pose(x, y, yaw)
-    else:
-        data.qpos[q : q + 2] = (x, y)
-        data.qpos[q + 3 : q + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        data.qvel[:] = 0.0
-        mujoco.mj_forward(model, data)
+    sim.set_pose(x, y, yaw)
     return x, y, yaw

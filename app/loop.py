@@ -708,7 +708,7 @@ class SimulationLoop(Worker):
         """Put the robot where the page clicked, at rest, in its configuration."""
         try:
             hands.place(self.sim, request)
-        except (ValueError, AttributeError) as exc:
+        except ValueError as exc:
             self._notify(("Cannot place the robot", str(exc)))
             return
         self.hands.end()

@@ -31,6 +31,15 @@ class SimulationLike(Protocol):
 
     def reset(self) -> Any: ...
 
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x m, y m, yaw rad) of the robot's body."""
+        ...
+
+    def set_pose(self, x: float, y: float, yaw: float) -> None:
+        """Move the robot to (x, y, yaw) at rest, keeping its posture."""
+        ...
+
     def restore(self, trace: Any, row: int) -> None:
         """Put the simulation where it was at ``row`` of ``trace`` (see ``robot.Simulation``)."""
         ...

@@ -171,6 +171,13 @@ class ToySimulation:
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         return float(self.data.qpos[0]), float(self.data.qpos[1]), yaw
 
+    def set_pose(self, x: float, y: float, yaw: float) -> None:
+        """As robot.Simulation: the ball moved there at rest."""
+        self.data.qpos[0:2] = (x, y)
+        self.data.qpos[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        self.data.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
     @property
     def mode(self) -> str:
         i3, i4 = self.inputs[2], self.inputs[3]

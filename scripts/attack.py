@@ -151,18 +151,26 @@ def latest_status(client: ViserClient) -> str:
 
 
 def in_sync(user: ViserClient, watcher: ViserClient, value: float) -> bool:
-    """A fresh I5 from the user reaches the watcher's slider and the lab (status line)."""
-    user.set_value(user.find_gui(ANALOG_LABEL), True)  # I5 as a 0..1 slider
+    """A fresh I5 from the user reaches the watcher's slider and the lab (status line). The
+    0..1 slider is shown for it (analog inputs) and the switches come back afterwards, as the
+    probes that follow use them."""
+    analog = user.find_gui(ANALOG_LABEL)
     i5 = user.find_gui("I5 step direction")
+    user.set_value(analog, True)
+    # The slider is enabled for every page when analog inputs are on: wait for that first, so
+    # that the watcher's last update of it is the value below, not the enabling.
+    wait_for(lambda: {"disabled": False} in watcher.updates_for(i5), 5.0)
     user.set_value(i5, value)
 
     def applied() -> bool:
         match = INPUT_I5.search(latest_status(watcher))
         return bool(match) and abs(float(match.group(1)) - value) < 0.006
 
-    return wait_for(applied, 5.0) and wait_for(
+    synced = wait_for(applied, 5.0) and wait_for(
         lambda: watcher.updates_for(i5)[-1:] == [{"value": value}], 5.0
     )
+    user.set_value(analog, False)
+    return synced
 
 
 def mode(watcher: ViserClient) -> str:

@@ -19,7 +19,7 @@ import numpy as np
 import viser
 
 import neuro
-from app import pacing, viser_private
+from app import detail, pacing, viser_private
 from app.editor import read_network_upload
 from app.requests import COMPARE_OFF, COMPARE_SAME
 
@@ -90,7 +90,7 @@ class Ghost:
                 batched_positions=np.zeros((n, 3)),
                 batched_colors=GHOST_COLOR,
                 opacity=GHOST_OPACITY,
-                lod="off",
+                lod=detail.level_of_detail(mesh),
                 cast_shadow=False,
                 receive_shadow=False,
             )

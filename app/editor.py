@@ -253,6 +253,9 @@ class NetworkEditor:
             self._build_panel(api, snap)
         self.panel.dock_left()
         self.panel.set_width(NETWORK_PANEL_PX)
+        # Minimised to a strip at the left edge: open, beside the plots and the control panel it
+        # would leave a 1280-pixel-wide window no room for the 3D view.
+        self.panel.minimize()
         self._connect()
 
     def _build_weight(self, api: viser.GuiApi, view: net.NetworkView, first: str) -> None:

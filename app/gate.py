@@ -72,7 +72,7 @@ from websockets.extensions.permessage_deflate import ServerPerMessageDeflateFact
 from websockets.frames import Frame
 from websockets.http11 import Request, Response
 
-from app import viser_private
+from app import index_page, viser_private
 from app.requests import InvalidRequest
 
 log = logging.getLogger(__name__)
@@ -988,7 +988,7 @@ def _serving_through(gate: Gate) -> Iterator[None]:
             refused = gate.check_request(connection, request)
             if refused is not None or viser_static is None:
                 return refused
-            return viser_static(connection, request)
+            return index_page.rewrite(request.path, viser_static(connection, request))
 
         kwargs.update(
             process_request=process_request,

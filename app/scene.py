@@ -18,7 +18,7 @@ import numpy as np
 import viser
 from mjviser import ViserMujocoScene
 
-from app import mjviser_private, pacing, wire
+from app import detail, mjviser_private, pacing, wire
 from app.compare_gui import Ghost
 from app.loop import SimulationLoop, Snapshot
 from app.trail import TrailDrawing
@@ -155,6 +155,8 @@ class ScenePublisher(Worker):
         self._scene = ViserMujocoScene(self.server, model, num_envs=1)
         self._body = robot_body(model)
         self._scene._tracked_body_id = self._body
+        for handle in mjviser_private.moving_meshes(self._scene):
+            detail.apply(handle)
         if not self.environment_map:
             self.server.scene.configure_environment_map(None)
         self._shadows_applied = None

@@ -12,7 +12,9 @@ by playwright) and records, while the robot drives on wheels and then walks on i
   update it can keep up with) and the WebGL renderer it reports (SwiftShader here).
 
 The page is the default one: no environment map and no shadows (``--environment-map`` and
-``--shadows`` turn them on).
+``--shadows`` turn them on), the 3D view at half resolution under software WebGL
+(``app.index_page``; ``--full-resolution`` opens it with ``?fixedDpr=1``) and the robot's
+meshes at the triangle budget of ``app.detail``.
 
 Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wheels friction]
 """
@@ -27,6 +29,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import parse_qs, urlparse
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -71,6 +74,11 @@ def _parse_args() -> argparse.Namespace:
         help="keep the HDRI lighting (slow under software WebGL)",
     )
     parser.add_argument("--shadows", action="store_true", help="start with shadows on")
+    parser.add_argument(
+        "--full-resolution",
+        action="store_true",
+        help="open the page with ?fixedDpr=1 (under software WebGL it starts at half resolution)",
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
     return parser.parse_args()
@@ -88,6 +96,7 @@ class _Run:
     sim: float
     load: float
     renderer: str
+    dpr: str  # the 3D view's pixel ratio: the page's fixedDpr parameter, or "device"
 
 
 def _measure(args: argparse.Namespace) -> _Run:
@@ -106,8 +115,10 @@ def _measure(args: argparse.Namespace) -> _Run:
             mark = f"--trisphere-bench={os.getpid()}"  # finds the browser's processes
             browser = p.chromium.launch(executable_path=CHROMIUM, args=[*CHROMIUM_FLAGS, mark])
             page = browser.new_page(viewport={"width": 1280, "height": 800})
-            page.goto(lab.url)
+            sep = "&" if "?" in lab.url else "?"
+            page.goto(lab.url + (f"{sep}fixedDpr=1" if args.full_resolution else ""))
             page.wait_for_selector("#lab-status", timeout=60_000)
+            dpr = parse_qs(urlparse(page.url).query).get("fixedDpr", ["device"])[0]
             tab = page.get_by_role("tab", name="Plots")
             if tab.count():  # plots visible: the browser draws them
                 tab.first.click()
@@ -141,7 +152,7 @@ def _measure(args: argparse.Namespace) -> _Run:
             browser.close()
     finally:
         lab.stop()
-    return _Run(samples, wall, cpu, drawn, page_cpu, sim, load, renderer)
+    return _Run(samples, wall, cpu, drawn, page_cpu, sim, load, renderer, dpr)
 
 
 def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
@@ -174,6 +185,7 @@ def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
         "page_cpu_ms_per_frame": round(sum(run.page_cpu.values()) / max(run.drawn, 1) * 1e3, 1),
         "page_cpu_cores_by_process": {k: round(v / run.wall, 2) for k, v in run.page_cpu.items()},
         "webgl_renderer": run.renderer,
+        "view_pixel_ratio": run.dpr,
         "cores": os.cpu_count(),
     }
 
@@ -214,7 +226,7 @@ def _print_figures(
     print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
     print(
         f"  page drew              {figures['page_frames_per_s']:.1f} frames/s "
-        f"({figures['webgl_renderer']})"
+        f"({figures['webgl_renderer']}; 3D view pixel ratio {figures['view_pixel_ratio']})"
     )
     print(
         f"  browser CPU            {figures['page_cpu_cores']:.2f} cores, "

@@ -382,6 +382,12 @@ def open_network_tab(page) -> None:
     page.get_by_role("tab", name="Network").nth(1).click()  # the control panel's; 0 is the panel
 
 
+def open_network_panel(page) -> None:
+    """Open the diagram's panel, which starts minimised to a strip at the left edge."""
+    page.get_by_role("tab", name="Network").first.click()
+    page.wait_for_selector("#network-diagram", timeout=10_000)
+
+
 def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) -> None:
     lab, page = lab_page
     editor = lab.gui.editor
@@ -404,6 +410,7 @@ def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) ->
     assert snap.run == run and snap.sim_time > clock  # no reset: the robot went on
     assert snap.controller_name == "network, 1 edit"
     # The page shows it: the diagram marks the synapse, the list offers to undo it.
+    open_network_panel(page)
     changed = page.locator("#network-diagram [data-change='changed']")
     assert wait_text(page, lambda: changed.count() == 1)
     assert changed.first.get_attribute("data-synapse") == "H2>H1"
@@ -575,8 +582,44 @@ def test_the_screenshot_is_a_png_of_the_view(lab_page) -> None:
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     image = decode_png(data)
     canvas = page.locator("canvas").first.bounding_box()
-    assert (
-        abs(image.shape[1] - canvas["width"]) <= 2 and abs(image.shape[0] - canvas["height"]) <= 2
+    # The view as the page draws it: at half resolution under software WebGL (app.index_page).
+    ratio = page.evaluate(
+        "() => window.__viserTestpoints.devSettings.get().fixedDpr ?? window.devicePixelRatio"
     )
+    width, height = canvas["width"] * ratio, canvas["height"] * ratio
+    assert abs(image.shape[1] - width) <= 2 and abs(image.shape[0] - height) <= 2, image.shape
     r, g, b = image[..., 0].astype(int), image[..., 1].astype(int), image[..., 2].astype(int)
     assert np.sum((r > 150) & (r - b > 80) & (g > 50) & (g < r - 30)) > 200  # the robot
+
+
+# -- what the page costs to draw under software WebGL -------------------------------------------
+
+
+TESTPOINTS = "() => window.__viserTestpoints !== undefined"
+FIXED_DPR = "() => window.__viserTestpoints.devSettings.get().fixedDpr"
+
+
+def drawn_triangles(page) -> int:
+    return int(page.evaluate("() => window.__viserTestpoints.rendererInfo.render.triangles"))
+
+
+def test_under_software_webgl_the_view_starts_at_half_resolution_with_few_triangles(
+    lab_page, browser
+) -> None:
+    lab, page = lab_page
+    assert "fixedDpr=0.5" in page.url  # app.index_page found SwiftShader
+    page.wait_for_function(TESTPOINTS, timeout=20_000)
+    assert page.evaluate(FIXED_DPR) == 0.5
+    # The robot drawn at app.detail's budget: 5,126 triangles with floor and lines, was 30,166.
+    assert wait_text(page, lambda: 0 < drawn_triangles(page) < 7_000), drawn_triangles(page)
+    # A URL that chooses its resolution keeps it.
+    context = browser.new_context(viewport={"width": 640, "height": 400})
+    try:
+        full = context.new_page()
+        full.goto(lab.url + "&fixedDpr=1")
+        full.wait_for_selector("#lab-status", timeout=30_000)
+        assert "fixedDpr=1" in full.url and "fixedDpr=0.5" not in full.url
+        full.wait_for_function(TESTPOINTS, timeout=20_000)
+        assert full.evaluate(FIXED_DPR) == 1
+    finally:
+        context.close()

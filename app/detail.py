@@ -1,0 +1,44 @@
+"""How many triangles the page draws the robot with: viser's level of detail, by surface area.
+
+A page without a graphics card draws WebGL in software (SwiftShader, llvmpipe), where every
+triangle costs CPU time whatever its size on screen. The robot's meshes have about 30,000
+triangles (the shells 15,600, each leg capsule 4,096 from mjviser's converter), most of them on
+thin legs a few pixels wide. Each moving mesh is drawn with about :data:`TRIANGLES_PER_M2`
+triangles per square metre of its surface, at least :data:`MIN_TRIANGLES`, through viser's
+``lod`` setting: the page simplifies the mesh once with meshoptimizer, and the simulation's own
+meshes (inertia, collisions) are untouched. ``scripts/bench_lab.py`` measures the effect (the
+README's Performance section has the numbers).
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import trimesh
+
+TRIANGLES_PER_M2 = 5000.0  # a shell (0.26-0.28 m² inside and out) gets about 1,350 triangles
+MIN_TRIANGLES = 160  # a leg capsule (0.01 m²) stays round with this many
+LOD_FROM_M = 0.01  # the simplified mesh is drawn from this camera distance on (viser 1.1.1's
+# page stops drawing when a level starts at 0)
+
+Lod = str | tuple[tuple[float, float], ...]
+
+
+def triangles_for(area_m2: float, triangles: int) -> int:
+    """The triangles a mesh of ``area_m2`` and ``triangles`` is drawn with."""
+    return min(triangles, max(MIN_TRIANGLES, round(area_m2 * TRIANGLES_PER_M2)))
+
+
+def level_of_detail(mesh: trimesh.Trimesh) -> Lod:
+    """viser's ``lod`` setting for ``mesh``: "off" when it is small enough as it is."""
+    n = len(mesh.faces)
+    target = triangles_for(float(mesh.area), n)
+    return "off" if target >= n else ((LOD_FROM_M, target / n),)
+
+
+def apply(handle: Any) -> Lod:
+    """Set the level of detail of a batched GLB mesh handle (mjviser's moving meshes)."""
+    mesh = trimesh.load(io.BytesIO(handle.glb_data), file_type="glb", force="mesh")
+    handle.lod = lod = level_of_detail(mesh)
+    return lod

@@ -1,0 +1,66 @@
+"""One addition to viser's index page: half resolution under software WebGL.
+
+A page without a graphics card draws WebGL in software (SwiftShader, llvmpipe), where the cost
+of a frame grows with the 3D view's pixels. A short inline script, run before viser's client,
+asks WebGL for its renderer; when it is a software one and the URL does not choose a
+resolution itself, it adds viser's own ``fixedDpr`` URL parameter (:data:`SOFTWARE_DPR`), so
+the 3D view renders at half the pixels per side and is scaled up. ``?fixedDpr=1`` in the URL
+keeps full resolution. The lab's gate applies :func:`rewrite` to what viser's HTTP server sends.
+"""
+
+from __future__ import annotations
+
+import gzip
+import http
+import threading
+
+from websockets.datastructures import Headers
+from websockets.http11 import Response
+
+SOFTWARE_DPR = 0.5
+SOFTWARE_RENDERERS = "swiftshader|llvmpipe|softpipe|software"  # matched case-blind
+INDEX_PATHS = frozenset({"/", "/index.html"})
+HEAD = b"<head>"
+
+SCRIPT = f"""<script>(function () {{
+  try {{
+    var query = new URLSearchParams(window.location.search);
+    if (query.has("fixedDpr")) return;
+    var canvas = document.createElement("canvas");
+    var gl = canvas.getContext("webgl2") || canvas.getContext("webgl");
+    var info = gl && gl.getExtension("WEBGL_debug_renderer_info");
+    var renderer = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : "";
+    var lose = gl && gl.getExtension("WEBGL_lose_context");
+    if (lose) lose.loseContext();
+    if (!/{SOFTWARE_RENDERERS}/i.test(renderer)) return;
+    query.set("fixedDpr", "{SOFTWARE_DPR}");
+    window.history.replaceState(
+      null, "", window.location.pathname + "?" + query.toString() + window.location.hash);
+  }} catch (e) {{}}
+}})();</script>""".encode()
+
+_cache: dict[bytes, bytes] = {}  # viser's index page (as sent, maybe gzipped) -> with the script
+_cache_lock = threading.Lock()
+
+
+def rewrite(path: str, response: Response | None) -> Response | None:
+    """``response`` with the script in its page when it is viser's index page; else as it is."""
+    if response is None or response.status_code != http.HTTPStatus.OK:
+        return response
+    if path.split("?", 1)[0] not in INDEX_PATHS:
+        return response
+    if not response.headers.get("Content-Type", "").startswith("text/html"):
+        return response
+    zipped = response.headers.get("Content-Encoding") == "gzip"
+    with _cache_lock:
+        body = _cache.get(response.body)
+        if body is None:
+            page = gzip.decompress(response.body) if zipped else response.body
+            if HEAD not in page:
+                return response  # not a page this module knows how to extend
+            page = page.replace(HEAD, HEAD + SCRIPT, 1)
+            body = _cache[response.body] = gzip.compress(page) if zipped else page
+    headers = Headers(response.headers)
+    del headers["Content-Length"]  # a Headers item set twice holds both values
+    headers["Content-Length"] = str(len(body))
+    return Response(response.status_code, response.reason_phrase, headers, body)

@@ -23,14 +23,18 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
 from app.history import RollingWindow, TraceSpool
+from app.protocols import SimulationLike
 from app.requests import INPUT_NAMES, SetCompare, SetNetwork
 from robot.sensors import ir_rays
+
+if TYPE_CHECKING:  # app.loop imports this module
+    from app.loop import SimSettings
 
 log = logging.getLogger(__name__)
 
@@ -69,10 +73,11 @@ def describe(spec: SetCompare) -> str:
     return ", ".join([what, *extras])
 
 
-def companion_settings(settings: Any) -> Any:
+def companion_settings(settings: SimSettings) -> SimSettings:
     """The second robot's ``SimSettings``: the first one's world and start, with its own
     wheels and mechanics (and no second robot of its own)."""
-    spec: SetCompare = settings.compare
+    spec = settings.compare
+    assert spec is not None  # only a first robot with a second one has one
     return replace(
         settings,
         wheels=spec.wheels or settings.wheels,
@@ -81,7 +86,7 @@ def companion_settings(settings: Any) -> Any:
     )
 
 
-def _world_key(settings: Any) -> tuple[Any, ...]:
+def _world_key(settings: SimSettings) -> tuple[Any, ...]:
     """What a built second robot depends on: when it is unchanged a reset is enough."""
     spec = settings.compare
     net = id(spec.network) if spec is not None else None
@@ -102,7 +107,7 @@ class Comparison:
 
     def __init__(
         self,
-        make_simulation: Callable[[Any, Any], Any],
+        make_simulation: Callable[[SimSettings, Any], SimulationLike],
         make_controller: Callable[[SetNetwork], Any],
         *,
         divergence_errors: tuple[type[BaseException], ...] = (),
@@ -114,7 +119,7 @@ class Comparison:
         self._divergence_errors = divergence_errors
         self.spool = TraceSpool(directory=trace_dir)
         self.window = RollingWindow(self.spool.columns, capacity=plot_rows)
-        self.sim: Any = None
+        self.sim: SimulationLike | None = None
         self.spec: SetCompare | None = None
         self._key: tuple[Any, ...] | None = None
         self._prepared: tuple[tuple[Any, ...], Any, str | None] | None = None
@@ -122,7 +127,6 @@ class Comparison:
         self._generation = 0
         self._run = 0
         self._view: CompareView | None = None
-        self._own: Any = None  # the second robot's SimSettings
 
     @property
     def active(self) -> bool:
@@ -138,16 +142,17 @@ class Comparison:
             return copy.deepcopy(spec.network)
         return self._make_controller(SetNetwork(str(spec.controller)))
 
-    def build(self, settings: Any) -> Any:
+    def build(self, settings: SimSettings) -> SimulationLike:
         """A new second robot for the first one's ``settings`` (``settings.compare`` set)."""
+        assert settings.compare is not None  # (prepare and start build only then)
         return self._make_simulation(
             companion_settings(settings), self.controller_for(settings.compare)
         )
 
-    def prepare(self, settings: Any) -> None:
+    def prepare(self, settings: SimSettings) -> None:
         """Build the second robot for ``settings`` ahead of :meth:`start` (on the thread that
         builds the first one, so that a rebuild does not cost the loop real time)."""
-        if getattr(settings, "compare", None) is None:
+        if settings.compare is None:
             return
         sim, problem = None, None
         try:
@@ -160,17 +165,18 @@ class Comparison:
 
     # -- loop thread -----------------------------------------------------------------------
 
-    def start(self, settings: Any, run: int, *, first: Any = None) -> str | None:
+    def start(
+        self, settings: SimSettings, run: int, *, first: SimulationLike | None = None
+    ) -> str | None:
         """Start the second robot again for a new run of the first (``settings`` as the first
         robot has them now); with ``first``, where that robot is now, at rest. Returns why it
         stopped instead (it could not be built), else None."""
-        spec = getattr(settings, "compare", None)
+        spec = settings.compare
         self._run = run
         if spec is None:
             self._drop()
             return None
         key = _world_key(settings)
-        self._own = companion_settings(settings)
         with self._lock:
             prepared, self._prepared = self._prepared, None
         try:
@@ -193,9 +199,10 @@ class Comparison:
     def _reset(self) -> None:
         """Back to the start, restarted as the loop restarts the first robot (``_reset_sim``):
         ``sim.reset`` restarts and warms up the controller, as in a new simulation."""
+        assert self.sim is not None  # (a second robot is running)
         self.sim.reset()
 
-    def _adopt(self, sim: Any, spec: SetCompare, key: tuple[Any, ...]) -> None:
+    def _adopt(self, sim: SimulationLike, spec: SetCompare, key: tuple[Any, ...]) -> None:
         self.sim, self.spec, self._key = sim, spec, key
         self._generation += 1
         self.window.clear()
@@ -205,8 +212,9 @@ class Comparison:
         self._view = None
         self.window.clear()
 
-    def _place_like(self, first: Any) -> None:
+    def _place_like(self, first: SimulationLike) -> None:
         """Put the second robot where ``first`` is, at rest, at its time."""
+        assert self.sim is not None  # (a second robot is running)
         self.sim.set_pose(*first.pose)
         self.sim.data.time = first.data.time
         self.sim.trace.clear()
@@ -240,6 +248,7 @@ class Comparison:
         return None
 
     def _record(self) -> None:
+        assert self.sim is not None  # (a second robot is running)
         trace = self.sim.trace
         if not len(trace):
             return
@@ -257,8 +266,8 @@ class Comparison:
         self._view = CompareView(
             label=describe(spec),
             controller_name=sim.controller.name,
-            wheels=str(getattr(sim, "wheels", self._own.wheels)),
-            mechanics=str(getattr(sim, "mechanics", self._own.mechanics)),
+            wheels=str(sim.wheels),
+            mechanics=str(sim.mechanics),
             generation=self._generation,
             model=sim.model,
             sim_time=float(sim.data.time),
@@ -269,7 +278,7 @@ class Comparison:
             ir_distance=dist,
             inputs=tuple(fed) if len(fed) == 5 else tuple(math.nan for _ in INPUT_NAMES),
             autonomous=bool(sim.ir_drives_inputs),
-            columns=frozenset(getattr(sim.trace, "columns", ())),
+            columns=frozenset(sim.trace.columns),
         )
 
     def view(self) -> CompareView | None:

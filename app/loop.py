@@ -221,7 +221,7 @@ class SimulationLoop(Worker):
             divergence_errors=divergence_errors,
             plot_rows=self.plot_window.capacity,
         )
-        self.sim = self._build(settings, network)
+        self.sim = self._build(settings, network, since=0.0)  # the first network, from t = 0
         self._start_compare()
         self._latest = self._snapshot(time.perf_counter())
 
@@ -399,9 +399,9 @@ class SimulationLoop(Worker):
 
     def _fed_inputs(self, activity: Mapping[str, float]) -> tuple[float, ...]:
         """The inputs the controller actually received (IR values in autonomous mode)."""
-        fed = getattr(self.sim, "inputs", None)
+        fed = self.sim.inputs
         try:
-            values = [float(v) for v in fed]  # type: ignore[union-attr]
+            values = [float(v) for v in fed]
         except TypeError:
             values = []
         if len(values) != 5:
@@ -414,7 +414,7 @@ class SimulationLoop(Worker):
         A simulation that fails again within RETRY_STEPS of its reset is not retried in a
         tight loop: the lab pauses and says so, and the user can change settings or reset.
         """
-        log.warning("%s (t = %.2f s)", message, getattr(self.sim, "time", math.nan))
+        log.warning("%s (t = %.2f s)", message, self.sim.time)
         self._preset = None
         self.sim.trace.clear()  # the failed period's row is not recorded
         repeated = self._run == self._recovered_run and self._steps < RETRY_STEPS
@@ -460,17 +460,23 @@ class SimulationLoop(Worker):
         self.compare.prepare(settings)  # the second robot, built on the same thread
         return sim
 
-    def _build(self, settings: SimSettings, controller: Any = None) -> SimulationLike:
+    def _build(
+        self, settings: SimSettings, controller: Any = None, *, since: float | None = None
+    ) -> SimulationLike:
         """A new simulation; with ``controller``, driven by it (restarted) instead of a new one:
-        a rebuilt world keeps the network and its edits."""
+        a rebuilt world keeps the network and its edits. ``since``: see :meth:`_adopt`."""
         sim = self._construct(settings)
         if controller is not None:
             sim.controller = controller
-        return self._adopt(sim, settings)
+        return self._adopt(sim, settings, since=since)
 
-    def _adopt(self, sim: SimulationLike, settings: SimSettings) -> SimulationLike:
+    def _adopt(
+        self, sim: SimulationLike, settings: SimSettings, *, since: float | None = None
+    ) -> SimulationLike:
+        """``sim`` becomes the next generation; its network runs ``since`` that time (None:
+        the time of the simulation it replaces, ``self.sim``)."""
         self._generation += 1
-        self._describe(sim.controller)
+        self._describe(sim.controller, self.sim.time if since is None else since)
         return sim
 
     def _rebuild_when_due(self) -> None:
@@ -546,24 +552,25 @@ class SimulationLoop(Worker):
                     settings = replace(settings, compare=request if request.controller else None)
         return settings, preset, i4
 
-    def _keep_robot(self, old: Any, new: Any, outputs: dict[str, float]) -> None:
+    def _keep_robot(
+        self, old: SimulationLike, new: SimulationLike, outputs: dict[str, float]
+    ) -> None:
         """Put the robot of ``new`` (a rebuilt arena) where it is in ``old``, its controller's
-        neurons as they were (``outputs``); a simulation that cannot (no ``take_state``, or
+        neurons as they were (``outputs``); a simulation that cannot (``take_state`` says so:
         another robot) starts at its start pose."""
-        take = getattr(new, "take_state", None)
-        if take is None or not take(old):
+        if not new.take_state(old):
             return
         new.controller.set_state([outputs.get(n, 0.0) for n in new.controller.neurons])
 
-    def _describe(self, controller: ControllerLike) -> None:
+    def _describe(self, controller: ControllerLike, since: float) -> None:
         """Cache the controller's name and static structure for the status, diagram, plots;
-        a new network version begins here."""
+        a new network version begins here, running since simulated time ``since``."""
         groups = {str(k): tuple(v) for k, v in controller.groups.items()}
         connections = tuple((str(s), str(t), float(w)) for s, t, w in controller.connections)
         self._network = (controller.name, groups, connections)
         self._network_version += 1
         self._view = net.make_view(controller, self._network_version)
-        self._network_since = float(getattr(getattr(self, "sim", None), "time", 0.0))
+        self._network_since = float(since)
 
     def _install(self, controller: ControllerLike, *, keep_state: bool = True) -> None:
         """Drive the simulation with ``controller`` from the next period on. With
@@ -574,7 +581,7 @@ class SimulationLoop(Worker):
         self.sim.controller = controller  # restarts it (and the trace segment)
         if keep_state:
             net.carry_state(old, controller)
-        self._describe(controller)
+        self._describe(controller, self.sim.time)
         self._publish(time.perf_counter())
 
     def _edit(self, request: Request) -> None:

@@ -12,6 +12,7 @@ from typing import Any, Protocol, runtime_checkable
 import mujoco
 
 from neuro import ControllerLike
+from robot.trace import Trace
 
 
 @runtime_checkable
@@ -21,11 +22,28 @@ class SimulationLike(Protocol):
     model: mujoco.MjModel
     data: mujoco.MjData
     inputs: Any
+    """I1..I5 (five numbers); with ``ir_drives_inputs`` each ``step`` overwrites I1 and I2
+    from the IR sensors, so they are what the controller received in the last period."""
     ir_drives_inputs: bool
     controller: ControllerLike
-    trace: Any
+    trace: Trace
     """A :class:`robot.Trace` that gains one row per ``step`` (the lab takes and clears them);
     a new one on ``reset`` and on a controller change."""
+
+    @property
+    def wheels(self) -> str:
+        """The omni wheel model it was built with (``"friction"``, ``"rollers"``)."""
+        ...
+
+    @property
+    def mechanics(self) -> str:
+        """The mechanics it was built with (``"lab"``, ``"paper"``)."""
+        ...
+
+    @property
+    def fingerprint(self) -> str:
+        """A short hash of its MuJoCo model (a recorded run names the model it ran on)."""
+        ...
 
     def step(self) -> Any: ...
 
@@ -44,8 +62,15 @@ class SimulationLike(Protocol):
         """Put the simulation where it was at ``row`` of ``trace`` (see ``robot.Simulation``)."""
         ...
 
+    def take_state(self, other: Any) -> bool:
+        """Put the robot where it is in ``other`` (the simulation this one replaces, same robot,
+        another arena); False, changing nothing, when it cannot (another robot)."""
+        ...
+
     @property
-    def time(self) -> float: ...
+    def time(self) -> float:
+        """Simulated time (s)."""
+        ...
 
     @property
     def mode(self) -> str: ...

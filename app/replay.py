@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from app import network as net
-from app.loop import SimSettings, Snapshot
+from app.loop import SimSettings, SimulationFactory, Snapshot
+from app.protocols import SimulationLike
 from app.requests import START_POSTURES, SetNetwork
 from app.timeline import Recording
 from neuro import ControllerLike
@@ -126,9 +127,9 @@ def simulation_for(
     trace: Any,
     name: str,
     current: SimSettings,
-    make_simulation: Callable[[SimSettings, Any], Any],
+    make_simulation: SimulationFactory,
     make_controller: Callable[..., Any],
-) -> tuple[Any, SimSettings, Any]:
+) -> tuple[SimulationLike, SimSettings, Any]:
     """(simulation, settings, controller) for a saved run: its model, built as the lab
     builds models, driven by the controller it ran.
 
@@ -145,7 +146,7 @@ def simulation_for(
         why = _one_line(str(exc), 160)
         raise ReplayError(f"{name}: the lab cannot build its model ({why})") from None
     recorded = (meta.get("model") or {}).get("fingerprint")
-    built = getattr(sim, "fingerprint", None)
+    built = sim.fingerprint
     if recorded is None or recorded != built:
         raise ReplayError(
             f"{name}: recorded on another model (fingerprint {recorded}); for arena "
@@ -160,7 +161,7 @@ def prepare(
     trace: Any,
     name: str,
     base: Snapshot,
-    make_simulation: Callable[[SimSettings, Any], Any],
+    make_simulation: SimulationFactory,
     make_controller: Callable[..., Any],
 ) -> Recording:
     """A saved run ready to show, with a simulation of its model to resume it in

@@ -97,9 +97,18 @@ class ToySimulation:
     """A SimulationLike with the robot package's interface, on the toy model."""
 
     def __init__(
-        self, arena: str = "flat", controller=None, posture: str = "transformed", pose=None
+        self,
+        arena: str = "flat",
+        controller=None,
+        posture: str = "transformed",
+        pose=None,
+        *,
+        wheels: str = "friction",
+        mechanics: str = "lab",
     ) -> None:
         self.arena = arena
+        self.wheels = wheels  # what it was built with (the toy has one model for all)
+        self.mechanics = mechanics
         self.model = toy_model(arena)
         self.data = mujoco.MjData(self.model)
         self._state_size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -151,6 +160,11 @@ class ToySimulation:
         self._new_trace()
         if kept.columns == self.trace.columns:
             self.trace.extend(kept)
+
+    def take_state(self, other: Any) -> bool:
+        """As robot.Simulation.take_state for another robot: the toy keeps no state across a
+        rebuilt arena, so it starts at its start pose."""
+        return False
 
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -233,7 +247,14 @@ class ToySimulation:
 
 
 def toy_factory(settings, controller) -> ToySimulation:
-    return ToySimulation(settings.arena, controller, settings.posture, settings.pose)
+    return ToySimulation(
+        settings.arena,
+        controller,
+        settings.posture,
+        settings.pose,
+        wheels=settings.wheels,
+        mechanics=settings.mechanics,
+    )
 
 
 def make_lab(**kwargs: Any) -> Any:

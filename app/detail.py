@@ -13,7 +13,7 @@ README's Performance section has the numbers).
 from __future__ import annotations
 
 import io
-from typing import Any
+from typing import Any, Literal
 
 import trimesh
 
@@ -22,7 +22,7 @@ MIN_TRIANGLES = 160  # a leg capsule (0.01 m²) stays round with this many
 LOD_FROM_M = 0.01  # the simplified mesh is drawn from this camera distance on (viser 1.1.1's
 # page stops drawing when a level starts at 0)
 
-Lod = str | tuple[tuple[float, float], ...]
+Lod = Literal["off"] | tuple[tuple[float, float], ...]
 
 
 def triangles_for(area_m2: float, triangles: int) -> int:
@@ -40,5 +40,6 @@ def level_of_detail(mesh: trimesh.Trimesh) -> Lod:
 def apply(handle: Any) -> Lod:
     """Set the level of detail of a batched GLB mesh handle (mjviser's moving meshes)."""
     mesh = trimesh.load(io.BytesIO(handle.glb_data), file_type="glb", force="mesh")
+    assert isinstance(mesh, trimesh.Trimesh)  # force="mesh" concatenates the GLB's meshes
     handle.lod = lod = level_of_detail(mesh)
     return lod

@@ -52,14 +52,15 @@ def rewrite(path: str, response: Response | None) -> Response | None:
     if not response.headers.get("Content-Type", "").startswith("text/html"):
         return response
     zipped = response.headers.get("Content-Encoding") == "gzip"
+    sent = bytes(response.body)
     with _cache_lock:
-        body = _cache.get(response.body)
+        body = _cache.get(sent)
         if body is None:
-            page = gzip.decompress(response.body) if zipped else response.body
+            page = gzip.decompress(sent) if zipped else sent
             if HEAD not in page:
                 return response  # not a page this module knows how to extend
             page = page.replace(HEAD, HEAD + SCRIPT, 1)
-            body = _cache[response.body] = gzip.compress(page) if zipped else page
+            body = _cache[sent] = gzip.compress(page) if zipped else page
     headers = Headers(response.headers)
     del headers["Content-Length"]  # a Headers item set twice holds both values
     headers["Content-Length"] = str(len(body))

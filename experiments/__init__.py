@@ -137,12 +137,11 @@ def _runners(
 ) -> dict[str, Callable[[], Section]]:
     one = "friction" if wheels is None else wheels[0]
     both = WHEELS if wheels is None else wheels
-    common = {"mechanics": mechanics}
     return {
-        "fig3": lambda: fig3.run(seconds_scale, progress, wheels=one, **common),
-        "fig4a": lambda: fig4.run_a(seconds_scale, wheels=one, **common),
-        "fig4b": lambda: fig4.run_b(seconds_scale, wheels=one, **common),
-        "fig4c": lambda: fig4.run_c(seconds_scale, wheels=one, **common),
+        "fig3": lambda: fig3.run(seconds_scale, progress, wheels=one, mechanics=mechanics),
+        "fig4a": lambda: fig4.run_a(seconds_scale, wheels=one, mechanics=mechanics),
+        "fig4b": lambda: fig4.run_b(seconds_scale, wheels=one, mechanics=mechanics),
+        "fig4c": lambda: fig4.run_c(seconds_scale, wheels=one, mechanics=mechanics),
         "corner": lambda: corner.run(
             trials,
             jobs,
@@ -151,7 +150,7 @@ def _runners(
             angles,
             wheels=both,
             tuning_trials=tuning_trials,
-            **common,
+            mechanics=mechanics,
         ),
         "avoidance": lambda: avoidance.run(
             trials,
@@ -160,12 +159,14 @@ def _runners(
             progress,
             wheels=both,
             tuning_trials=tuning_trials,
-            **common,
+            mechanics=mechanics,
         ),
         "ablation": lambda: ablation.run(
-            trials, jobs, seconds_scale, progress, wheels=one, **common
+            trials, jobs, seconds_scale, progress, wheels=one, mechanics=mechanics
         ),
-        "memory": lambda: memory.run(trials, jobs, seconds_scale, progress, wheels=one, **common),
+        "memory": lambda: memory.run(
+            trials, jobs, seconds_scale, progress, wheels=one, mechanics=mechanics
+        ),
     }
 
 
@@ -241,7 +242,17 @@ def run(
         "mechanics": mechanics,
         "tuning_trials": tuning_trials,
     }
-    markdown = render(name, sections, **options)
+    markdown = render(
+        name,
+        sections,
+        jobs=jobs,
+        trials=trials,
+        seconds_scale=seconds_scale,
+        angles=angles,
+        wheels=wheels,
+        mechanics=mechanics,
+        tuning_trials=tuning_trials,
+    )
     if network is not None:
         markdown += network_file.note(network)
     return Result(name, sections, markdown, options)

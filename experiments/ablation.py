@@ -315,7 +315,9 @@ def run(
         for c in CONDITIONS
         for b in BEHAVIOURS
     )
-    n = {f"{r.condition}/{r.behaviour}": bool(r.survives) for r in summary.itertuples()}
+    n: dict[str, float] = {
+        f"{r.condition}/{r.behaviour}": bool(r.survives) for r in summary.itertuples()
+    }
     n |= {f"{r.condition}/{r.behaviour}/score": r.score for r in summary.itertuples()}
     for c in CONDITIONS:
         n[f"{c}/survive"] = int(summary[summary["condition"] == c]["survives"].sum())

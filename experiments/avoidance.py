@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from matplotlib.patches import Circle, Rectangle
+from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.transforms import Affine2D
 
 import robot
@@ -86,6 +86,7 @@ def run_one(spec: RunSpec) -> tuple[dict, np.ndarray, tuple[measure.Obstacle, ..
         stage=spec.stage,
         mechanics=spec.mechanics,
     )
+    assert r.trace is not None, "avoidance_run keeps its trace by default"
     path = np.vstack([r.start.pose[:2], r.trace.values("x_m", "y_m")])
     step = max(1, len(path) // PATH_POINTS)
     return r.row(), path[::step].copy(), r.obstacles
@@ -215,6 +216,7 @@ def _arena_axes(ax, obstacles: Sequence[measure.Obstacle]) -> None:
     h = robot.ArenaConfig().obstacle_field_half_size
     ax.add_patch(Rectangle((-h, -h), 2 * h, 2 * h, fill=False, ec="k", lw=2))
     for o in obstacles:
+        patch: Patch
         if o.shape == "box":
             patch = Rectangle((-o.half_x, -o.half_y), 2 * o.half_x, 2 * o.half_y, fc="0.6")
             patch.set_transform(Affine2D().rotate(o.yaw).translate(o.x, o.y) + ax.transData)

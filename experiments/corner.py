@@ -93,6 +93,7 @@ def run_trial(spec: TrialSpec) -> tuple[dict, np.ndarray]:
         stage=spec.stage,
         mechanics=spec.mechanics,
     )
+    assert isinstance(trial.trace, robot.Trace), "corner_trial keeps its trace by default"
     return trial.row(), _thinned(trial.trace.values("x_m", "y_m"))
 
 
@@ -122,7 +123,13 @@ def run_batched(
     ]
     with tqdm(total=len(specs), desc=desc, unit="trial", disable=not progress, leave=False) as bar:
         trials = batch.corner_trials(specs, threads=jobs, keep_columns=True, on_done=bar.update)
-    return [(t.row(), _thinned(np.column_stack([t.trace["x_m"], t.trace["y_m"]]))) for t in trials]
+    return [(t.row(), _columns_path(t.trace)) for t in trials]
+
+
+def _columns_path(columns: robot.Trace | Mapping[str, np.ndarray] | None) -> np.ndarray:
+    """The thinned path (x, y) of a batched trial's recorded columns."""
+    assert columns is not None, "corner_trials(keep_columns=True) attaches the columns"
+    return _thinned(np.column_stack([columns["x_m"], columns["y_m"]]))
 
 
 def _items(options: Mapping[str, float] | None) -> tuple[tuple[str, float], ...]:

@@ -469,7 +469,8 @@ def run_c(seconds_scale: float = 1.0, mechanics: str = "lab", wheels: str = "fri
     signature; Fig. 4c always shows ``lab`` and ``paper`` side by side)."""
     seconds_scale = check_seconds_scale(seconds_scale)
     robot.model.with_mechanics(PARAMS, mechanics)  # refuses an unknown name
-    traces, n = {}, {}
+    traces: dict[str, pd.DataFrame] = {}
+    n: dict[str, float] = {}
     for mech in MECHANICS:
         traces[mech], got = _sidestep(mech, seconds_scale, wheels)
         n |= {f"{mech}/{k}": v for k, v in got.items()}

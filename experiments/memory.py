@@ -11,6 +11,7 @@ experiment's seeds), so differences between cells are the weights'.
 from __future__ import annotations
 
 import math
+from typing import TypedDict
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,16 @@ from robot import measure
 
 SELF_AXIS = "H1>H1,H2>H2"
 CROSS_AXIS = "H1>H2,H2>H1"
-_PAPER = neuro.make_controller("network")
+
+
+def _network() -> neuro.Controller:
+    """A fresh controller of the paper's network (``neuro.make_controller("network")``)."""
+    ctrl = neuro.make_controller("network")
+    assert isinstance(ctrl, neuro.Controller), "the network kind is a neuro.Controller"
+    return ctrl
+
+
+_PAPER = _network()
 PAPER_SELF = _PAPER.weight("H1", "H1")
 PAPER_CROSS = _PAPER.weight("H1", "H2")
 SELF = tuple(sorted({0.0, 1.0, 2.0, 3.0, 4.0, 5.0, PAPER_SELF, 6.0, 7.0, 8.0}))
@@ -31,6 +41,18 @@ CROSS = tuple(sorted({-8.0, -7.0, -6.0, -5.0, -4.0, PAPER_CROSS, -3.0, -2.0, -1.
 ANGLE = 90.0
 TRIALS = 10
 """Trials per cell: 100 cells x 10 trials, about 4 minutes on two cores."""
+
+
+class _SweepSpec(TypedDict):
+    """The grid of :func:`run`, as keyword arguments of ``sweep`` and ``make_grid``."""
+
+    weights: dict[str, list[float]]
+    controllers: str
+    wheels: str
+    mechanics: str
+    angles: list[float]
+    trials: int
+    seconds: float
 
 
 def run(
@@ -46,7 +68,7 @@ def run(
     """The sweep, its heat map and a summary (``jobs``: physics threads)."""
     seconds_scale = check_seconds_scale(seconds_scale)
     n = TRIALS if trials is None else trials
-    spec = dict(
+    spec = _SweepSpec(
         weights={SELF_AXIS: list(self_values), CROSS_AXIS: list(cross_values)},
         controllers="network", wheels=wheels, mechanics=mechanics, angles=[ANGLE],
         trials=n, seconds=measure.TRIAL_SECONDS * seconds_scale,
@@ -76,7 +98,7 @@ def run(
 def _hysteresis(self_w: float, cross_w: float) -> dict[str, float]:
     """Where the cell's MRC switches H1 on and off as I1 rises and falls (``neuro.analysis``);
     ``latches``: once on, H1 stays on even with nothing seen (I1 = -1)."""
-    ctrl = neuro.make_controller("network")
+    ctrl = _network()
     ctrl.edit(weights={("H1", "H1"): self_w, ("H2", "H2"): self_w,
                        ("H1", "H2"): cross_w, ("H2", "H1"): cross_w})  # fmt: skip
     on, off = neuro.analysis.mrc_switch_levels(ctrl, resolution=401, updates=400)
@@ -84,7 +106,7 @@ def _hysteresis(self_w: float, cross_w: float) -> dict[str, float]:
 
 
 def _keys(axis: str) -> tuple[tuple[str, str], ...]:
-    return tuple(tuple(pair.split(">")) for pair in axis.split(","))  # type: ignore[misc]
+    return tuple((src, tgt) for src, tgt in (pair.split(">") for pair in axis.split(",")))
 
 
 def _cell(cells: pd.DataFrame, self_w: float, cross_w: float) -> pd.Series:

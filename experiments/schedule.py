@@ -72,19 +72,20 @@ def make_sim(
     with a fresh controller of ``kind`` (a key of ``neuro.KINDS``, with the network's modules
     ``without`` removed); ``angle`` sets the corner arena's angle (deg)."""
     removed = set(without)
-    kwargs = {}
-    if angle is not None:
-        kwargs["arena_config"] = robot.ArenaConfig(corner_angle_deg=float(angle))
+    arena_config = None if angle is None else robot.ArenaConfig(corner_angle_deg=float(angle))
+    start_pose: tuple[float, float, float] | None = None
     if pose is not None:
-        kwargs["pose"] = tuple(float(v) for v in pose)
+        x, y, yaw = (float(v) for v in pose)
+        start_pose = (x, y, yaw)
     return robot.Simulation(
         arena=arena,
         wheels=wheels,
         controller=neuro.make_controller(kind, **({"without": removed} if removed else {})),
         start=start,
+        pose=start_pose,
         seed=seed,
+        arena_config=arena_config,
         mechanics=mechanics,
-        **kwargs,
     )
 
 
@@ -103,7 +104,7 @@ def run_schedule(sim: robot.Simulation, schedule: Sequence[Segment]) -> pd.DataF
         for i, v in enumerate(seg.inputs):
             if v is not None:
                 current[i] = v
-        sim.inputs = current
+        sim.inputs = current.tolist()
         steps = round(seg.seconds / DT)
         for _ in range(steps):
             sim.step()

@@ -161,11 +161,13 @@ def parse_weight(text: str) -> tuple[tuple[tuple[str, str], ...], tuple[float, .
             "SRC>TGT=lo:hi:n, or SRC>TGT,SRC>TGT=... for synapses that take each value together"
         )
     left, values = m.groups()
-    keys = tuple(tuple(part.strip() for part in item.split(">")) for item in left.split(","))
+    # The pattern above leaves exactly one ">" in each item.
+    pairs = (item.split(">") for item in left.split(","))
+    keys = tuple((src.strip(), tgt.strip()) for src, tgt in pairs)
     if len(set(keys)) != len(keys):
         raise SweepError(f"--weight {left.strip()}: a synapse is named twice")
     label = ",".join(f"{a}>{b}" for a, b in keys)
-    return keys, parse_values(values, f"--weight {label}")  # type: ignore[return-value]
+    return keys, parse_values(values, f"--weight {label}")
 
 
 def parse_bias(text: str) -> tuple[str, tuple[float, ...]]:

@@ -1,7 +1,7 @@
-"""The typed seams: neuro and robot type-check under ``mypy --strict`` and app in mypy's basic
-mode (the configuration, with the ``files`` checked, is ``[tool.mypy]`` in pyproject.toml), and
-both controllers satisfy the protocol the robot and the lab are written against (the type
-checker holds them to it; tests/test_neuro.py at run time)."""
+"""The typed seams: neuro and robot type-check under ``mypy --strict`` and app and experiments
+in mypy's basic mode (the configuration, with the ``files`` checked, is ``[tool.mypy]`` in
+pyproject.toml), and both controllers satisfy the protocol the robot and the lab are written
+against (the type checker holds them to it; tests/test_neuro.py at run time)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_neuro_and_robot_type_check_strictly_and_app_in_basic_mode():
-    configured = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]["files"]
-    assert {"neuro", "robot", "app"} <= set(configured)
+def test_neuro_and_robot_type_check_strictly_and_app_and_experiments_in_basic_mode():
+    mypy = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]
+    assert {"neuro", "robot", "app", "experiments"} <= set(mypy["files"])
+    experiments = [o for o in mypy["overrides"] if "experiments" in o["module"]]
+    assert experiments and all("follow_imports" not in o for o in experiments)
+    assert all(o.get("check_untyped_defs") for o in experiments)
     done = subprocess.run(
         [sys.executable, "-m", "mypy", "--no-error-summary", "--cache-dir", "/tmp/mypy-cache"],
         cwd=ROOT, capture_output=True, text=True, timeout=600,

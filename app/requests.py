@@ -10,9 +10,11 @@ refused, and choices must be one of the offered options. Refusals raise
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from functools import partial
+from types import MappingProxyType
+from typing import Any, Literal, TypeAlias, TypeGuard
 
 import numpy as np
 
@@ -355,6 +357,63 @@ def _file_name(filename: Any) -> str:
     return text or "the file"
 
 
+@dataclass(frozen=True)
+class Offered:
+    """The choices a page is offered right now, against which a control's value is checked.
+
+    ``neurons``: the running network's neurons, inputs first (what an edit may name);
+    ``synapses``: its synapses ``(source, target)``, if known (a synapse to add must not
+    exist, one to change or remove must); None: not checked.
+    """
+
+    arenas: tuple[str, ...] = ()
+    wheel_models: tuple[str, ...] = ()
+    mechanics: tuple[str, ...] = ()
+    presets: tuple[str, ...] = ()
+    neurons: tuple[str, ...] = ()
+    synapses: frozenset[tuple[str, str]] | None = None
+
+    @property
+    def targets(self) -> tuple[str, ...]:
+        """The neurons a synapse may end at, or that have a bias: every one but the inputs."""
+        inputs = tuple(neuro.INPUTS)
+        return tuple(n for n in self.neurons if n not in inputs)
+
+
+Control = Literal[
+    "I1",
+    "I2",
+    "I3",
+    "I4",
+    "I5",
+    "autonomous",
+    "running",
+    "step",
+    "reset",
+    "speed",
+    "arena",
+    "wheels",
+    "mechanics",
+    "start",
+    "network",
+    "preset",
+    "stop_preset",
+    "teaching",
+    "weight",
+    "add_synapse",
+    "remove_synapse",
+    "revert",
+    "revert_all",
+    "push",
+    "place",
+    "compare",
+]
+"""Every control a page can change, by the name :func:`sanitize` takes."""
+
+Parser: TypeAlias = Callable[[Any, Offered], Request]
+"""Turns a raw value of one control into its request, or raises :class:`InvalidRequest`."""
+
+
 def sanitize(
     control: str,
     value: Any = None,
@@ -369,68 +428,94 @@ def sanitize(
     """Turn a raw GUI value into a request the loop can apply, or refuse it.
 
     Args:
-        control: which control changed: an input name ("I1".."I5"), "autonomous", "running",
-            "step", "reset", "speed", "arena", "wheels", "start", "network", "preset",
-            "stop_preset", "push", "place".
-        value: the raw value from the GUI; its expected type depends on ``control``. For
-            "start" a tuple (posture, x, y, yaw_deg) with x = y = yaw = None for the arena's
-            default; for "network" a tuple (kind, removed modules, optional synapses); for
-            "weight" (source, target, value) with source "bias" for a bias; for
-            "add_synapse" (source, target, weight); for "remove_synapse" and "revert"
-            (source, target); for "teaching" a name of ``neuro.TEACHING``; for "push"
-            (point, force) in m and N, world frame, or None to end the push; for "place"
-            (x, y, yaw_deg), a None keeping that coordinate or the heading.
-        arenas, wheel_models, mechanics, presets: the choices currently offered.
-        neurons: the running network's neurons, inputs first (what an edit may name).
-        synapses: its synapses ``(source, target)``, if known: a synapse to add must not
-            exist, one to change or remove must.
+        control: which control changed, a :data:`Control`; any other name is refused (the
+            name comes from the page's wiring). Its parser in :data:`PARSERS` says what value
+            it takes.
+        value: the raw value from the GUI; its expected type depends on ``control``.
+        arenas, wheel_models, mechanics, presets, neurons, synapses: the choices offered
+            now (see :class:`Offered`).
 
     Raises:
-        InvalidRequest: the value has the wrong type, is not finite, or is not offered.
+        InvalidRequest: an unknown control, or a value of the wrong type, not finite, or not
+            offered.
     """
-    if control in INPUT_RANGES:
-        lo, hi = INPUT_RANGES[control]
-        return SetInput(control, clamp_number(control, value, lo, hi))
-    if control == "autonomous":
-        return SetAutonomous(_bool(control, value))
-    if control == "running":
-        return SetRunning(_bool(control, value))
-    if control == "step":
-        return StepOnce()
-    if control == "reset":
-        return Reset()
-    if control == "stop_preset":
-        return StopPreset()
-    if control == "speed":
-        return SetSpeed(clamp_number(control, value, *SPEED_RANGE))
-    if control == "arena":
-        return Rebuild(arena=_choice(control, value, arenas))
-    if control == "wheels":
-        return Rebuild(wheels=_choice(control, value, wheel_models))
-    if control == "mechanics":
-        return Rebuild(mechanics=_choice(control, value, mechanics))
-    if control == "preset":
-        return RunPreset(_choice(control, value, presets))
-    if control == "revert_all":
-        return Revert(None)
-    if control == "teaching":
-        return ApplyTeaching(_choice("teaching preset", value, tuple(neuro.TEACHING)))
-    if control in ("weight", "add_synapse", "remove_synapse", "revert"):
-        return _network_edit(control, value, tuple(neurons), synapses)
-    if control == "start":
-        return _start(value)
-    if control == "push":
-        return _push(value)
-    if control == "place":
-        return _place(value)
-    if control == "compare":
-        return _compare(value, tuple(wheel_models), tuple(mechanics))
-    if control == "network":
-        return _network(value)
-    raise InvalidRequest(f"unknown control {control!r:.40}")
+    if not is_control(control):
+        raise InvalidRequest(f"unknown control {control!r:.40}")
+    offered = Offered(
+        tuple(arenas),
+        tuple(wheel_models),
+        tuple(mechanics),
+        tuple(presets),
+        tuple(neurons),
+        None if synapses is None else frozenset(synapses),
+    )
+    return PARSERS[control](value, offered)
 
 
-def _start(value: Any) -> SetStart:
+def is_control(name: object) -> TypeGuard[Control]:
+    """Whether ``name`` is a control of :data:`Control` (one :data:`PARSERS` has)."""
+    return isinstance(name, str) and name in PARSERS
+
+
+# One parser per control (or per family: the inputs, the network edits), each
+# ``(value, offered) -> request``; :data:`PARSERS` maps the controls to them.
+
+
+def _input(name: str, value: Any, offered: Offered) -> SetInput:
+    """An input neuron's value, clamped to its range of INPUT_RANGES."""
+    return SetInput(name, clamp_number(name, value, *INPUT_RANGES[name]))
+
+
+def _autonomous(value: Any, offered: Offered) -> SetAutonomous:
+    return SetAutonomous(_bool("autonomous", value))
+
+
+def _running(value: Any, offered: Offered) -> SetRunning:
+    return SetRunning(_bool("running", value))
+
+
+def _step(value: Any, offered: Offered) -> StepOnce:
+    return StepOnce()
+
+
+def _reset(value: Any, offered: Offered) -> Reset:
+    return Reset()
+
+
+def _stop_preset(value: Any, offered: Offered) -> StopPreset:
+    return StopPreset()
+
+
+def _speed(value: Any, offered: Offered) -> SetSpeed:
+    return SetSpeed(clamp_number("speed", value, *SPEED_RANGE))
+
+
+def _arena(value: Any, offered: Offered) -> Rebuild:
+    return Rebuild(arena=_choice("arena", value, offered.arenas))
+
+
+def _wheels(value: Any, offered: Offered) -> Rebuild:
+    return Rebuild(wheels=_choice("wheels", value, offered.wheel_models))
+
+
+def _mechanics(value: Any, offered: Offered) -> Rebuild:
+    return Rebuild(mechanics=_choice("mechanics", value, offered.mechanics))
+
+
+def _preset(value: Any, offered: Offered) -> RunPreset:
+    return RunPreset(_choice("preset", value, offered.presets))
+
+
+def _teaching(value: Any, offered: Offered) -> ApplyTeaching:
+    """A name of ``neuro.TEACHING``."""
+    return ApplyTeaching(_choice("teaching preset", value, tuple(neuro.TEACHING)))
+
+
+def _revert_all(value: Any, offered: Offered) -> Revert:
+    return Revert(None)
+
+
+def _start(value: Any, offered: Offered) -> SetStart:
     """(posture, x, y, yaw_deg) as a start pose; x = y = yaw = None: the arena's default."""
     if not isinstance(value, tuple | list) or len(value) != 4:
         raise InvalidRequest("start: expected (posture, x, y, yaw)")
@@ -444,7 +529,7 @@ def _start(value: Any) -> SetStart:
     return SetStart(posture, (x, y, yaw))
 
 
-def _network(value: Any) -> SetNetwork:
+def _network(value: Any, offered: Offered) -> SetNetwork:
     """(kind, removed modules, optional synapses) as a network choice."""
     if not isinstance(value, tuple | list) or len(value) != 3:
         raise InvalidRequest("network: expected (kind, removed modules, optional synapses)")
@@ -464,8 +549,9 @@ def _vector(what: str, value: Any, limit: float) -> tuple[float, float, float]:
     return (x, y, z)
 
 
-def _push(value: Any) -> Push:
-    """``None`` (end the push) or (point, force); a larger force is scaled to MAX_PUSH_N."""
+def _push(value: Any, offered: Offered) -> Push:
+    """``None`` (end the push) or (point, force) in m and N, world frame; a larger force is
+    scaled to MAX_PUSH_N."""
     if value is None:
         return Push()
     if not isinstance(value, tuple | list) or len(value) != 2:
@@ -480,7 +566,7 @@ def _push(value: Any) -> Push:
     return Push(point, (fx, fy, fz))
 
 
-def _place(value: Any) -> Place:
+def _place(value: Any, offered: Offered) -> Place:
     """(x, y, yaw_deg), each None to keep it; x and y clamped to the start pose range."""
     if not isinstance(value, tuple | list) or len(value) != 3:
         raise InvalidRequest("place: expected (x, y, heading)")
@@ -497,40 +583,64 @@ def _place(value: Any) -> Place:
     return Place(x, y, yaw)
 
 
-def _network_edit(
-    control: str,
-    value: Any,
-    neurons: tuple[str, ...],
-    synapses: Collection[tuple[str, str]] | None,
-) -> Request:
-    size = 2 if control in ("remove_synapse", "revert") else 3
+def _edit(control: str, value: Any, offered: Offered, *, size: int, bias: bool) -> tuple[Any, ...]:
+    """A network edit's value, (source, target) (``size`` 2) or (source, target, value)
+    (``size`` 3), with its neurons offered; ``bias``: the source may be "bias" (then the
+    target is the neuron whose bias it is)."""
     if not isinstance(value, tuple | list) or len(value) != size:
         fields = "(source, target)" if size == 2 else "(source, target, value)"
         raise InvalidRequest(f"{control}: expected {fields}")
-    source, target = value[0], value[1]
-    inputs = tuple(neuro.INPUTS)
-    if control in ("weight", "revert") and source == BIAS:
-        _choice("neuron", target, tuple(n for n in neurons if n not in inputs))
+    if bias and value[0] == BIAS:
+        _choice("neuron", value[1], offered.targets)
     else:
-        _choice("source neuron", source, neurons)
-        _choice("target neuron", target, tuple(n for n in neurons if n not in inputs))
-    if synapses is not None and source != BIAS and control != "revert":
-        exists = (source, target) in synapses
-        if control == "add_synapse" and exists:
-            raise InvalidRequest(f"synapse {source} -> {target} exists already; change its weight")
-        if control != "add_synapse" and not exists:
-            raise InvalidRequest(f"no synapse {source} -> {target} in the running network")
-    if control == "remove_synapse":
-        return RemoveSynapse(source, target)
-    if control == "revert":
-        return Revert((source, target))
-    w = clamp_number("weight" if source != BIAS else "bias", value[2], *WEIGHT_RANGE)
-    if control == "weight":
-        return SetWeight(source, target, w)
-    return AddSynapse(source, target, w)
+        _choice("source neuron", value[0], offered.neurons)
+        _choice("target neuron", value[1], offered.targets)
+    return tuple(value)
 
 
-def _compare(value: Any, wheel_models: tuple[str, ...], mechanics: tuple[str, ...]) -> SetCompare:
+def _check_synapse(source: str, target: str, offered: Offered, *, exists: bool) -> None:
+    """Refuse an edit of a synapse that is not in the running network (``exists``), or the
+    addition of one that is; a bias, or synapses not known, pass."""
+    if offered.synapses is None or source == BIAS:
+        return
+    if exists and (source, target) not in offered.synapses:
+        raise InvalidRequest(f"no synapse {source} -> {target} in the running network")
+    if not exists and (source, target) in offered.synapses:
+        raise InvalidRequest(f"synapse {source} -> {target} exists already; change its weight")
+
+
+def _weight_value(source: str, value: Any) -> float:
+    return clamp_number("weight" if source != BIAS else "bias", value, *WEIGHT_RANGE)
+
+
+def _set_weight(value: Any, offered: Offered) -> SetWeight:
+    """(source, target, value), source "bias" for the bias of ``target``."""
+    source, target, w = _edit("weight", value, offered, size=3, bias=True)
+    _check_synapse(source, target, offered, exists=True)
+    return SetWeight(source, target, _weight_value(source, w))
+
+
+def _add_synapse(value: Any, offered: Offered) -> AddSynapse:
+    """(source, target, weight) of a synapse not in the running network."""
+    source, target, w = _edit("add_synapse", value, offered, size=3, bias=False)
+    _check_synapse(source, target, offered, exists=False)
+    return AddSynapse(source, target, _weight_value(source, w))
+
+
+def _remove_synapse(value: Any, offered: Offered) -> RemoveSynapse:
+    """(source, target) of a synapse of the running network."""
+    source, target = _edit("remove_synapse", value, offered, size=2, bias=False)
+    _check_synapse(source, target, offered, exists=True)
+    return RemoveSynapse(source, target)
+
+
+def _revert(value: Any, offered: Offered) -> Revert:
+    """(source, target) of a changed synapse, or ("bias", neuron), back to the paper's."""
+    source, target = _edit("revert", value, offered, size=2, bias=True)
+    return Revert((source, target))
+
+
+def _compare(value: Any, offered: Offered) -> SetCompare:
     """``value``: (what, wheels, mechanics, network, source) with what "off", a kind of
     CONTROLLER_KINDS or "file" (then ``network`` is a controller already read from the file
     ``source``), wheels and mechanics "same" or one offered."""
@@ -539,8 +649,8 @@ def _compare(value: Any, wheel_models: tuple[str, ...], mechanics: tuple[str, ..
     what = _choice("compare with", value[0], (COMPARE_OFF, *CONTROLLER_KINDS, "file"))
     if what == COMPARE_OFF:
         return SetCompare()
-    wheels = _choice("second robot's wheels", value[1], (COMPARE_SAME, *wheel_models))
-    mech = _choice("second robot's mechanics", value[2], (COMPARE_SAME, *mechanics))
+    wheels = _choice("second robot's wheels", value[1], (COMPARE_SAME, *offered.wheel_models))
+    mech = _choice("second robot's mechanics", value[2], (COMPARE_SAME, *offered.mechanics))
     network, source = value[3], value[4]
     if what == "file" and (network is None or not isinstance(source, str)):
         raise InvalidRequest("compare: no network file read for the second robot")
@@ -551,6 +661,39 @@ def _compare(value: Any, wheel_models: tuple[str, ...], mechanics: tuple[str, ..
         network if what == "file" else None,
         source if what == "file" else "",
     )
+
+
+_PARSERS: dict[Control, Parser] = {
+    "I1": partial(_input, "I1"),
+    "I2": partial(_input, "I2"),
+    "I3": partial(_input, "I3"),
+    "I4": partial(_input, "I4"),
+    "I5": partial(_input, "I5"),
+    "autonomous": _autonomous,
+    "running": _running,
+    "step": _step,
+    "reset": _reset,
+    "speed": _speed,
+    "arena": _arena,
+    "wheels": _wheels,
+    "mechanics": _mechanics,
+    "start": _start,
+    "network": _network,
+    "preset": _preset,
+    "stop_preset": _stop_preset,
+    "teaching": _teaching,
+    "weight": _set_weight,
+    "add_synapse": _add_synapse,
+    "remove_synapse": _remove_synapse,
+    "revert": _revert,
+    "revert_all": _revert_all,
+    "push": _push,
+    "place": _place,
+    "compare": _compare,
+}
+PARSERS: Mapping[Control, Parser] = MappingProxyType(_PARSERS)
+"""The parser of each control, read-only; it has every name of :data:`Control` (a test
+checks that the two name the same controls)."""
 
 
 REBUILDS = (Rebuild, SetStart, RunPreset, SetCompare)  # requests that build a new simulation

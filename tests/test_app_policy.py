@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import typing
 import xml.dom.minidom
 
 import mujoco
@@ -14,7 +15,10 @@ from app.diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phas
 from app.history import RollingWindow, TraceSpool, lab_columns, read_last
 from app.presets import PRESETS, inputs_at, phase_at
 from app.requests import (
+    PARSERS,
+    Control,
     InvalidRequest,
+    Offered,
     Rebuild,
     Reset,
     RunPreset,
@@ -24,6 +28,7 @@ from app.requests import (
     SetStart,
     StepOnce,
     coalesce,
+    is_control,
     sanitize,
 )
 from app.scene import interpolate_poses, interpolation_alpha, quat_to_mat
@@ -121,6 +126,19 @@ def test_sanitize_accepts_and_clamps(control: str, value: object, expected: obje
 def test_sanitize_refuses_with_a_clear_message(control: str, value: object, message: str) -> None:
     with pytest.raises(InvalidRequest, match=message):
         sanitize(control, value, arenas=("flat", "corner"), presets=tuple(PRESETS))
+
+
+def test_every_control_has_one_parser() -> None:
+    assert set(PARSERS) == set(typing.get_args(Control))
+    assert all(is_control(name) for name in typing.get_args(Control))
+    assert not is_control("teleport") and not is_control(None)
+
+
+def test_a_parser_takes_the_offered_choices() -> None:
+    assert PARSERS["arena"]("corner", Offered(arenas=("flat", "corner"))) == Rebuild(arena="corner")
+    assert PARSERS["step"](None, Offered()) == StepOnce()
+    with pytest.raises(InvalidRequest, match="arena: 'corner' is not one of flat"):
+        PARSERS["arena"]("corner", Offered(arenas=("flat",)))
 
 
 def test_fig3_schedule_follows_the_paper() -> None:

@@ -200,7 +200,7 @@ class ArenaEditor:
     # -- showing -------------------------------------------------------------------------
 
     def _robot_pose(self) -> tuple[float, float, float]:
-        q = self.gui.loop.latest.qpos
+        q = self.gui.loop.latest.body.qpos
         w, qx, qy, qz = q[3:7]
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         return float(q[0]), float(q[1]), yaw

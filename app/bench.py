@@ -80,7 +80,7 @@ def measure(
         time.sleep(warmup)
         assert lab.loop and lab.scene and lab.panel
         load = os.getloadavg()[0]
-        sim0, wall0 = lab.loop.latest.sim_time, time.perf_counter()
+        sim0, wall0 = lab.loop.latest.clock.sim_time, time.perf_counter()
         cpu0 = time.process_time() - sum(t.cpu_seconds() for t in tabs)
         frames0, plots0 = lab.scene.frames.total, lab.panel.plot_updates.total
         wire0 = [t.wire_bytes() for t in tabs]
@@ -88,7 +88,7 @@ def measure(
         time.sleep(seconds)
         wall = time.perf_counter() - wall0
         cpu = time.process_time() - sum(t.cpu_seconds() for t in tabs) - cpu0
-        sim = lab.loop.latest.sim_time - sim0
+        sim = lab.loop.latest.clock.sim_time - sim0
         frames = lab.scene.frames.total - frames0
         plots = lab.panel.plot_updates.total - plots0
         wire = statistics.mean(t.wire_bytes() - w for t, w in zip(tabs, wire0, strict=True))
@@ -129,7 +129,7 @@ def input_to_motor(lab: Lab, tab: ViserClient, switch: str, trials: int) -> list
     i4, m7 = window.index["I4"], window.index["M7"]
     rng = random.Random(0)
     out = []
-    on = lab.loop.latest.inputs[3] < 0.5
+    on = lab.loop.latest.network.inputs[3] < 0.5
     for _ in range(trials):
         time.sleep(0.3 + rng.uniform(0.0, lab.loop.dt))  # a random phase of the period
         count0, rows = window.arrays()

@@ -124,14 +124,14 @@ def live_html(snap: Snapshot, rhythm: net.Rhythm, levels: tuple[float, float] | 
     """The quantities that show an edit's effect: the CPG's frequency and the legs' phase
     (measured since the network last changed), the MRC's switching levels (computed from the
     current weights)."""
-    view = snap.network
+    view = snap.network.view
     f, lead = rhythm.frequency_hz, rhythm.lead_deg
-    if "CPG" not in snap.groups:
+    if "CPG" not in snap.network.groups:
         cpg = "no CPG in this controller"
     elif math.isfinite(f):
         span = (
             f"the last {rhythm.seconds:.1f} s"
-            if snap.sim_time - snap.network_since > rhythm.seconds + 2 * snap.dt
+            if snap.clock.sim_time - snap.network.since > rhythm.seconds + 2 * snap.clock.dt
             else f"the {rhythm.seconds:.1f} s since the network last changed"
         )
         cpg = f"<b>{f:.3f} Hz</b> (a cycle every {1 / f:.2f} s), measured over {span}"
@@ -225,7 +225,7 @@ class NetworkEditor:
         self.levels = net.SwitchLevels()
         self._reading = threading.Lock()
         api = self.server.gui
-        view = snap.network
+        view = snap.network.view
         self._options = element_options(view)
         first = element_label(FIRST_SHOWN)
         if first not in self._options:
@@ -406,7 +406,7 @@ class NetworkEditor:
         if key is None:
             return
         self._selected = key
-        self._show_selection(self.gui.loop.latest.network, force=True)
+        self._show_selection(self.gui.loop.latest.network.view, force=True)
 
     def _show_selection(self, view: net.NetworkView, force: bool = False) -> None:
         key = self._selected
@@ -431,7 +431,7 @@ class NetworkEditor:
 
     def _send_file(self, event: Any) -> None:
         """The running network as a TOML file, to the page that asked."""
-        view = self.gui.loop.latest.network
+        view = self.gui.loop.latest.network.view
         client = getattr(event, "client", None)
         if client is None or not view.editable:
             return
@@ -456,14 +456,14 @@ class NetworkEditor:
     def publish(self, snap: Snapshot) -> None:
         """Show the installed network (rebuilt lists only when it changed), the live
         quantities and the diagram."""
-        view = snap.network
+        view = snap.network.view
         if view.version != self._shown_version:
             self._shown_version = view.version
             self._show_network(view)
         else:
             self._show_selection(view)
         _, rows, index, _ = self.gui.plot_rows()
-        rhythm = net.rhythm(rows, index, snap.network_since, 1.0 / snap.dt)
+        rhythm = net.rhythm(rows, index, snap.network.since, 1.0 / snap.clock.dt)
         levels = self.levels.get(view) if view.editable else None
         self.live.content = live_html(snap, rhythm, levels)
         self.diagram.content = self._diagram_html(snap)
@@ -528,13 +528,13 @@ class NetworkEditor:
             button.order = 1.0 + i
 
     def _diagram_html(self, snap: Snapshot) -> str:
-        view = snap.network
+        view = snap.network.view
         removed = tuple((s.source, s.target, s.weight) for s in view.removed)
-        synapses = frozenset((s, t) for s, t, _ in snap.connections)
-        key = (tuple(snap.groups.items()), synapses, removed)
+        synapses = frozenset((s, t) for s, t, _ in snap.network.connections)
+        key = (tuple(snap.network.groups.items()), synapses, removed)
         if key != self._layout_key:
             self._layout_key = key
-            self._positions = layout(snap.groups, (*snap.connections, *removed))
+            self._positions = layout(snap.network.groups, (*snap.network.connections, *removed))
         kinds: dict[str, set[net.Key]] = {"changed": set(), "added": set(), "biases": set()}
         for source, target, old, new in view.changes:
             if source == net.BIAS:
@@ -551,15 +551,19 @@ class NetworkEditor:
             selected=self._selected if view.editable else None,
         )
         return network_svg(
-            snap.groups, snap.connections, snap.activity, self._positions, marks=marks
+            snap.network.groups,
+            snap.network.connections,
+            snap.network.activity,
+            self._positions,
+            marks=marks,
         )
 
     def _phase_html(self, snap: Snapshot) -> str:
-        cpg = tuple(snap.groups.get("CPG", ()))
+        cpg = tuple(snap.network.groups.get("CPG", ()))
         if len(cpg) < 2:
             return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
         _, data, index, _ = self.gui.plot_rows()
-        n = max(2, int(PHASE_WINDOW_S / snap.dt))
+        n = max(2, int(PHASE_WINDOW_S / snap.clock.dt))
         x = data[-n:, index[cpg[0]]] if cpg[0] in index else np.zeros(0)
         y = data[-n:, index[cpg[1]]] if cpg[1] in index else np.zeros(0)
         return (

@@ -144,44 +144,46 @@ def sensor_label(name: str) -> str:
 def status_html(snap: Snapshot) -> str:
     """The status line: mode, time, real-time factor, IR readings, warnings."""
     color = MODE_COLORS.get(snap.mode, "#444")
-    state = "running" if snap.running else "paused"
+    state = "running" if snap.clock.running else "paused"
     if snap.view != "live":  # a recorded row: "replay of FILE", "rewound 3.2 s into run 1"
         state = html.escape(snap.view_note or snap.view)
     ir = " · ".join(
         f"{html.escape(sensor_label(n))} {d:.2f} m"
         if d >= 0
         else f"{html.escape(sensor_label(n))} clear"
-        for n, d in zip(snap.ir_names, snap.ir_distance, strict=True)
+        for n, d in zip(snap.ir.names, snap.ir.distance, strict=True)
     )
-    inputs = " ".join(f"{n}={v:+.2f}" for n, v in zip(INPUT_NAMES, snap.inputs, strict=False))
+    inputs = " ".join(
+        f"{n}={v:+.2f}" for n, v in zip(INPUT_NAMES, snap.network.inputs, strict=False)
+    )
     lines = [
         f'<div id="lab-status" data-mode="{html.escape(snap.mode)}" '
-        f'data-periods="{snap.total_steps}" data-clock="{snap.wall_time:.4f}" '
-        f'data-late="{snap.late_s:.4f}" data-view="{html.escape(snap.view)}" '
-        f'data-time="{snap.sim_time:.4f}" '
+        f'data-periods="{snap.clock.total_steps}" data-clock="{snap.clock.wall_time:.4f}" '
+        f'data-late="{snap.clock.late_s:.4f}" data-view="{html.escape(snap.view)}" '
+        f'data-time="{snap.clock.sim_time:.4f}" '
         f'style="font-family:sans-serif;font-size:0.85em;line-height:1.5">'
         f'<b>Mode:</b> <span id="lab-mode" style="background:{color};color:white;'
         f'padding:1px 6px;border-radius:4px">{html.escape(snap.mode)}</span> '
-        f"&nbsp;<b>t</b> = {snap.sim_time:.2f} s ({state})"
-        f"&nbsp; <b>real-time factor</b> {snap.rtf:.2f} (target {snap.speed:.2f})",
+        f"&nbsp;<b>t</b> = {snap.clock.sim_time:.2f} s ({state})"
+        f"&nbsp; <b>real-time factor</b> {snap.clock.rtf:.2f} (target {snap.clock.speed:.2f})",
         f"<br/><b>IR:</b> {ir or 'no sensors'}",
         f"<br/><b>Inputs:</b> <code>{inputs}</code>"
-        + (" (I1/I2 from IR)" if snap.autonomous else ""),
-        f"<br/><b>Controller:</b> {html.escape(snap.controller_name)}; arena "
+        + (" (I1/I2 from IR)" if snap.network.autonomous else ""),
+        f"<br/><b>Controller:</b> {html.escape(snap.network.controller_name)}; arena "
         f"{html.escape(snap.settings.arena)}, wheels {html.escape(snap.settings.wheels)}, "
         f"mechanics {html.escape(snap.settings.mechanics)}",
     ]
-    if snap.preset:
+    if snap.preset.name:
         lines.append(
-            f"<br/><b>Preset</b> {html.escape(PRESETS[snap.preset].title)}: "
-            f"{html.escape(snap.preset_phase)} ({snap.preset_elapsed:.1f} / "
-            f"{PRESETS[snap.preset].duration_s:.0f} s)"
+            f"<br/><b>Preset</b> {html.escape(PRESETS[snap.preset.name].title)}: "
+            f"{html.escape(snap.preset.phase)} ({snap.preset.elapsed:.1f} / "
+            f"{PRESETS[snap.preset.name].duration_s:.0f} s)"
         )
-    if snap.behind:
+    if snap.clock.behind:
         lines.append(
             '<br/><span id="lab-warning" style="color:#b00;font-weight:bold">'
             "&#9888; The simulation cannot keep up with real time at this speed "
-            f"(running at {snap.rtf:.2f}x instead of {snap.speed:.2f}x).</span>"
+            f"(running at {snap.clock.rtf:.2f}x instead of {snap.clock.speed:.2f}x).</span>"
         )
     lines.append(status_line(snap))  # the second robot, if any
     lines.append("</div>")
@@ -245,7 +247,7 @@ class LabGui:
             self._build_network_tab(gui, snap)
 
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
-        self.plot_board = PlotBoard(self, dict(snap.groups))
+        self.plot_board = PlotBoard(self, dict(snap.network.groups))
         self.plots = self.plot_board.plots  # (chart, series) of every plot; the board's list
         self.keys = LabKeys(self)
         self.compare = CompareControls(self, order=0.6)
@@ -262,7 +264,7 @@ class LabGui:
         """The five inputs I1..I5 (sliders, and the switches for I3..I5)."""
         self.autonomous = gui.add_checkbox(
             "IR sensors drive I1/I2",
-            snap.autonomous,
+            snap.network.autonomous,
             hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
             "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
             "sensor values and cannot be moved.",
@@ -275,19 +277,19 @@ class LabGui:
                 lo,
                 hi,
                 0.01,
-                float(snap.inputs[i]),
+                float(snap.network.inputs[i]),
                 marks=marks,
                 hint=hint,
-                disabled=(snap.autonomous and name in ("I1", "I2")) or name in SWITCHED,
+                disabled=(snap.network.autonomous and name in ("I1", "I2")) or name in SWITCHED,
                 visible=name not in SWITCHED,  # the switches below, unless analog
             )
-        self.switches = InputSwitches(self, snap.inputs)
+        self.switches = InputSwitches(self, snap.network.inputs)
 
     def _build_simulation(self, gui: viser.GuiApi, snap: Snapshot) -> None:
         """The clock, speed, world, model and what the 3D view shows."""
         self.play = gui.add_button(
-            "Pause" if snap.running else "Play",
-            icon=viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY,
+            "Pause" if snap.clock.running else "Play",
+            icon=viser.Icon.PLAYER_PAUSE if snap.clock.running else viser.Icon.PLAYER_PLAY,
             hint="Start or stop the simulation clock.",
         )
         self.step = gui.add_button(
@@ -442,7 +444,7 @@ class LabGui:
         self.stop_preset.on_click(self.forward("stop_preset", lambda: None))
         for name, button in self.presets.items():
             button.on_click(self.forward("preset", lambda n=name: n))
-        self.play.on_click(self.forward("running", lambda: not self.loop.latest.running))
+        self.play.on_click(self.forward("running", lambda: not self.loop.latest.clock.running))
         self.apply_start.on_click(self.forward("start", self._start_value))
         self.posture.on_update(self.forward("start", self._start_value))
         network = self.forward("network", self._network_value)
@@ -615,7 +617,7 @@ class LabGui:
 
         Returns the queued request, or None if the value was refused.
         """
-        view = self.loop.latest.network
+        view = self.loop.latest.network.view
         try:
             request = sanitize(
                 control,
@@ -681,7 +683,7 @@ class LabGui:
             return self.timeline.plot_rows(window.capacity)
         except LookupError:
             count, data = window.arrays()
-            return ("live", count), data, window.index, self.loop.latest.sim_time
+            return ("live", count), data, window.index, self.loop.latest.clock.sim_time
 
     def push_plots(self) -> bool:
         """Send the rolling window to every plot; False if nothing new."""
@@ -722,23 +724,25 @@ class LabGui:
         with self.mirrored():
             for i, name in enumerate(INPUT_NAMES):
                 slider = self.inputs[name]
-                driven = snap.autonomous and name in ("I1", "I2")
+                driven = snap.network.autonomous and name in ("I1", "I2")
                 slider.disabled = driven or not self.switches.slider_enabled(name)
-                if driven or snap.preset is not None:
+                if driven or snap.preset.name is not None:
                     lo, hi = INPUT_CONTROLS[name][1]
-                    slider.value = round(float(np.clip(snap.inputs[i], lo, hi)), 2)
+                    slider.value = round(float(np.clip(snap.network.inputs[i], lo, hi)), 2)
                     self._accepted[viser_private.handle_uuid(slider)] = slider.value
-            self.switches.publish(snap.inputs)
-            self.autonomous.value = snap.autonomous
+            self.switches.publish(snap.network.inputs)
+            self.autonomous.value = snap.network.autonomous
             self.arena.value = snap.settings.arena
             self.wheels.value = snap.settings.wheels
             self.mechanics_choice.value = snap.settings.mechanics
             self.posture.value = snap.settings.posture
             self._mirror_network(snap.settings.network)
-            label = "Pause" if snap.running else "Play"
+            label = "Pause" if snap.clock.running else "Play"
             if self.play.label != label:
                 self.play.label = label
-                self.play.icon = viser.Icon.PLAYER_PAUSE if snap.running else viser.Icon.PLAYER_PLAY
+                self.play.icon = (
+                    viser.Icon.PLAYER_PAUSE if snap.clock.running else viser.Icon.PLAYER_PLAY
+                )
 
     def _mirror_network(self, network: SetNetwork) -> None:
         """The controller switches as the running network has them (a file may set them),

@@ -144,7 +144,7 @@ class HandsControls:
         """Show the push the loop applies; hide the arrow once the loop has ended it."""
         if time.monotonic() - self._dragged_at < PUSH_HOLD_S:
             return  # the drag callbacks draw it meanwhile
-        self._draw(snap.push)
+        self._draw(snap.body.push)
 
     # -- placing -------------------------------------------------------------------------
 

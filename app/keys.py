@@ -106,7 +106,7 @@ class LabKeys:
         latest = gui.loop.latest
         kind, _, arg = action.partition(":")
         if kind == "play":
-            gui.submit("running", not latest.running, client=client)
+            gui.submit("running", not latest.clock.running, client=client)
         elif kind == "step":
             gui.submit("step", None, client=client)
         elif kind == "reset":
@@ -114,9 +114,9 @@ class LabKeys:
         elif kind == "toggle":
             gui.switches.toggle(arg, client=client)
         elif kind == "autonomous":
-            gui.submit("autonomous", not latest.autonomous, client=client)
+            gui.submit("autonomous", not latest.network.autonomous, client=client)
         elif kind == "obstacle":
-            if latest.autonomous:
+            if latest.network.autonomous:
                 if client is not None:
                     gui.tell_once(
                         client,

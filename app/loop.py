@@ -97,47 +97,85 @@ ControllerFactory = Callable[[SetNetwork], Any]
 
 
 @dataclass(frozen=True)
-class Snapshot:
-    """Everything the publishers show, copied out of the simulation after a control period."""
+class Clock:
+    """Where the loop is in time: counters, simulated and wall time, and its pace."""
 
     seq: int  # increases with every published snapshot
     generation: int  # increases whenever the model is rebuilt
-    wall_time: float  # time.perf_counter() when published
-    sim_time: float  # s
-    running: bool
-    speed: float
-    dt: float  # simulated seconds per control period
-    mode: str
-    settings: SimSettings
-    model: mujoco.MjModel  # the compiled model (read only; replaced on rebuild)
-    qpos: np.ndarray  # (nq,) joint positions
-    xpos: np.ndarray  # (nbody, 3) body positions, m
-    xquat: np.ndarray  # (nbody, 4) body orientations, wxyz
-    ir_names: tuple[str, ...]
-    ir_origin: np.ndarray  # (n_ir, 3) m
-    ir_end: np.ndarray  # (n_ir, 3) m, end of the drawn ray
-    ir_distance: np.ndarray  # (n_ir,) m, -1 when nothing is in range
-    inputs: tuple[float, ...]  # I1..I5 as fed to the controller
-    activity: Mapping[str, float]
-    autonomous: bool
-    rtf: float  # measured simulated seconds per wall second
-    behind: bool  # the loop cannot keep the requested speed
-    preset: str | None  # running preset name
-    preset_phase: str  # label of the running preset phase
-    preset_elapsed: float  # s since the preset began
+    wall_time: float  # s, time.perf_counter() when published
+    sim_time: float  # s, simulated
+    running: bool  # False while paused
+    speed: float  # requested simulated seconds per wall second
+    dt: float  # s, simulated seconds per control period
     steps: int  # control periods since the last reset
     total_steps: int  # control periods since the lab started (never reset)
-    late_s: float  # how long after its due wall time the newest period ran (0 when paused)
+    late_s: float  # s, how long after its due wall time the newest period ran (0 when paused)
     run: int  # increases with every reset (the trace's run column)
-    controller_name: str
+    rtf: float  # measured simulated seconds per wall second
+    behind: bool  # the loop cannot keep the requested speed
+
+
+@dataclass(frozen=True)
+class Body:
+    """The robot's model and where its bodies are (world frame)."""
+
+    model: mujoco.MjModel  # the compiled model (read only; replaced on rebuild)
+    qpos: np.ndarray  # (nq,) joint positions (m, rad; a free joint's orientation as wxyz)
+    xpos: np.ndarray  # (nbody, 3) body positions, m
+    xquat: np.ndarray  # (nbody, 4) body orientations, unit quaternions wxyz
+    push: tuple[np.ndarray, np.ndarray] | None = None  # (point m, force N) of a push, world
+
+
+@dataclass(frozen=True)
+class IrRays:
+    """The IR sensors' rays as drawn (``robot.sensors.ir_rays``)."""
+
+    names: tuple[str, ...]  # (n_ir,) sensor names
+    origin: np.ndarray  # (n_ir, 3) m, world
+    end: np.ndarray  # (n_ir, 3) m, world, end of the drawn ray
+    distance: np.ndarray  # (n_ir,) m, -1 when nothing is in range
+
+
+@dataclass(frozen=True)
+class NetworkState:
+    """The controller: what it is fed, what its neurons output, and its structure."""
+
+    inputs: tuple[float, ...]  # I1..I5 as fed to the controller (dimensionless)
+    activity: Mapping[str, float]  # neuron outputs by name
+    autonomous: bool  # the IR sensors drive the inputs
+    controller_name: str  # the running controller's name
     groups: Mapping[str, tuple[str, ...]]  # neuron names by module ("input", "MRC", ...)
     connections: tuple[tuple[str, str, float], ...]  # (source, target, weight)
-    network: net.NetworkView  # the running network, its changes from the paper's
-    network_since: float  # simulated time (s) since which the current network runs
+    view: net.NetworkView  # the running network, its changes from the paper's
+    since: float  # s, simulated time since which the current network runs
+
+
+@dataclass(frozen=True)
+class PresetState:
+    """The running preset (``app.presets``): empty when none runs."""
+
+    name: str | None  # running preset name; None when none runs
+    phase: str  # label of the running preset phase ("" when none runs)
+    elapsed: float  # s (simulated) since the preset began (0 when none runs)
+
+
+NO_PRESET = PresetState(None, "", 0.0)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything the publishers show, copied out of the simulation after a control period."""
+
+    clock: Clock
+    body: Body
+    ir: IrRays
+    network: NetworkState
+    preset: PresetState
+    mode: str  # the robot's mode (robot.trace.MODES: "wheeled", "legged", ...)
+    settings: SimSettings  # what the simulation was built from
     compare: Any = None  # the second robot (app.compare.CompareView), None without one
     view: str = "live"  # "live", or a recorded row: "past" (the paused run's), "replay" (a file)
     view_note: str = ""  # what the recorded row is, for the status line
-    push: tuple[np.ndarray, np.ndarray] | None = None  # (point m, force N) of a push, world
 
 
 def _is_finite_state(data: mujoco.MjData) -> bool:
@@ -652,7 +690,7 @@ class SimulationLoop(Worker):
                 if self._autonomous and not enabled:
                     # Hand control back where the sensors left it, which is also what the
                     # I1/I2 sliders show at that moment.
-                    fed = self._latest.inputs
+                    fed = self._latest.network.inputs
                     self._inputs["I1"], self._inputs["I2"] = float(fed[0]), float(fed[1])
                 self._autonomous = enabled
                 self._publish(now)
@@ -795,44 +833,49 @@ class SimulationLoop(Worker):
         elapsed = sim.time - self._preset_t0 if preset else 0.0
         self._seq += 1
         return Snapshot(
-            seq=self._seq,
-            generation=self._generation,
-            wall_time=now,
-            sim_time=float(sim.time),
-            running=self._running,
-            speed=self._speed,
-            dt=self.dt,
+            clock=Clock(
+                seq=self._seq,
+                generation=self._generation,
+                wall_time=now,
+                sim_time=float(sim.time),
+                running=self._running,
+                speed=self._speed,
+                dt=self.dt,
+                steps=self._steps,
+                total_steps=self._total_steps,
+                late_s=(
+                    now - self._anchor_wall - self._steps_since_anchor * self.dt / self._speed
+                    if self._running
+                    else 0.0
+                ),
+                run=self._run,
+                rtf=rtf,
+                behind=lagging,
+            ),
+            body=Body(
+                model=sim.model,
+                qpos=sim.data.qpos.copy(),
+                xpos=sim.data.xpos.copy(),
+                xquat=sim.data.xquat.copy(),
+                push=self.hands.shown(),
+            ),
+            ir=IrRays(names=names, origin=origin, end=end, distance=dist),
+            network=NetworkState(
+                inputs=self._fed_inputs(activity),
+                activity=activity,
+                autonomous=self._autonomous,
+                controller_name=self._network[0],
+                groups=self._network[1],
+                connections=self._network[2],
+                view=self._view,
+                since=self._network_since,
+            ),
+            preset=(
+                PresetState(name=preset.name, phase=self._preset_phase, elapsed=elapsed)
+                if preset
+                else NO_PRESET
+            ),
             mode=str(sim.mode),
             settings=self.settings,
-            model=sim.model,
-            qpos=sim.data.qpos.copy(),
-            xpos=sim.data.xpos.copy(),
-            xquat=sim.data.xquat.copy(),
-            ir_names=names,
-            ir_origin=origin,
-            ir_end=end,
-            ir_distance=dist,
-            inputs=self._fed_inputs(activity),
-            activity=activity,
-            autonomous=self._autonomous,
             compare=self.compare.view(),
-            rtf=rtf,
-            behind=lagging,
-            preset=preset.name if preset else None,
-            preset_phase=self._preset_phase if preset else "",
-            preset_elapsed=elapsed,
-            steps=self._steps,
-            total_steps=self._total_steps,
-            late_s=(
-                now - self._anchor_wall - self._steps_since_anchor * self.dt / self._speed
-                if self._running
-                else 0.0
-            ),
-            run=self._run,
-            controller_name=self._network[0],
-            groups=self._network[1],
-            connections=self._network[2],
-            network=self._view,
-            network_since=self._network_since,
-            push=self.hands.shown(),
         )

@@ -221,7 +221,7 @@ class PlotBoard:
         return bool(ops)
 
     def _show_preset(self, name: str) -> None:
-        chosen = presets(self.gui.loop.latest.groups or self._groups).get(name)
+        chosen = presets(self.gui.loop.latest.network.groups or self._groups).get(name)
         if chosen is None:
             return
         with self.server.atomic():

@@ -112,14 +112,15 @@ def controller_of(meta: dict[str, Any], name: str, make_controller: Callable[...
 
 
 def describe(controller: ControllerLike) -> dict[str, Any]:
-    """The snapshot fields that show a controller (as the loop describes its own)."""
+    """The snapshot's network fields that show a controller (as the loop describes its own;
+    ``app.loop.NetworkState``)."""
     groups = {str(k): tuple(v) for k, v in controller.groups.items()}
     connections = tuple((str(s), str(t), float(w)) for s, t, w in controller.connections)
     return {
         "controller_name": controller.name,
         "groups": groups,
         "connections": connections,
-        "network": net.make_view(controller, next(_views)),
+        "view": net.make_view(controller, next(_views)),
     }
 
 
@@ -169,7 +170,7 @@ def prepare(
     sim, settings, controller = simulation_for(
         trace, name, base.settings, make_simulation, make_controller
     )
-    shown = replace(base, settings=settings, **describe(controller))
+    shown = replace(base, settings=settings, network=replace(base.network, **describe(controller)))
     return Recording(
         trace,
         sim.model,

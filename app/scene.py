@@ -151,7 +151,7 @@ class ScenePublisher(Worker):
         if self._scene is not None:
             mjviser_private.dispose(self._scene)
         # mjviser adjusts the model's visual scales in place; give it its own copy.
-        model = copy.copy(snap.model)
+        model = copy.copy(snap.body.model)
         self._scene = ViserMujocoScene(self.server, model, num_envs=1)
         self._body = robot_body(model)
         self._scene._tracked_body_id = self._body
@@ -160,7 +160,7 @@ class ScenePublisher(Worker):
         if not self.environment_map:
             self.server.scene.configure_environment_map(None)
         self._shadows_applied = None
-        self._generation = snap.generation
+        self._generation = snap.clock.generation
         self._prev = self._cur = snap
         self._last_pushed = None
         for hook in self._build_hooks:
@@ -176,35 +176,41 @@ class ScenePublisher(Worker):
         """Push one frame if anything changed; returns whether it pushed."""
         snap = self.timeline.snapshot() if self.timeline is not None else None
         snap = snap or self.loop.latest
-        if snap.generation != self._generation:
+        if snap.clock.generation != self._generation:
             self._build(snap)
         if self.shadows != self._shadows_applied:
             # Shadows cost a second render pass per frame: about 3x under software WebGL.
             self.server.scene.configure_default_lights(True, cast_shadow=self.shadows)
             self._shadows_applied = self.shadows
-        if self._cur is None or snap.seq != self._cur.seq:
+        if self._cur is None or snap.clock.seq != self._cur.clock.seq:
             self._prev, self._cur = self._cur, snap
         assert self._cur is not None and self._scene is not None
         prev = self._prev if self._prev is not None else self._cur
         cur = self._cur
-        moving = cur.running and prev.run == cur.run
-        alpha = interpolation_alpha(now, cur.wall_time, cur.dt, cur.speed) if moving else 1.0
-        key = (cur.seq, round(alpha, 3), self.follow, self.show_rays, self.show_trail)
+        moving = cur.clock.running and prev.clock.run == cur.clock.run
+        alpha = (
+            interpolation_alpha(now, cur.clock.wall_time, cur.clock.dt, cur.clock.speed)
+            if moving
+            else 1.0
+        )
+        key = (cur.clock.seq, round(alpha, 3), self.follow, self.show_rays, self.show_trail)
         if key == self._last_pushed:
             return False
         self._last_pushed = key
-        if moving and prev.xpos.shape == cur.xpos.shape:
-            xpos, xquat = interpolate_poses(prev.xpos, prev.xquat, cur.xpos, cur.xquat, alpha)
-            ir0, ir1 = prev.ir_origin, prev.ir_end
-            if ir0.shape == cur.ir_origin.shape:
+        if moving and prev.body.xpos.shape == cur.body.xpos.shape:
+            xpos, xquat = interpolate_poses(
+                prev.body.xpos, prev.body.xquat, cur.body.xpos, cur.body.xquat, alpha
+            )
+            ir0, ir1 = prev.ir.origin, prev.ir.end
+            if ir0.shape == cur.ir.origin.shape:
                 a = alpha
-                ir0 = (1 - a) * ir0 + a * cur.ir_origin
-                ir1 = (1 - a) * prev.ir_end + a * cur.ir_end
+                ir0 = (1 - a) * ir0 + a * cur.ir.origin
+                ir1 = (1 - a) * prev.ir.end + a * cur.ir.end
             else:
-                ir0, ir1 = cur.ir_origin, cur.ir_end
+                ir0, ir1 = cur.ir.origin, cur.ir.end
         else:
-            xpos, xquat = cur.xpos, cur.xquat
-            ir0, ir1 = cur.ir_origin, cur.ir_end
+            xpos, xquat = cur.body.xpos, cur.body.xquat
+            ir0, ir1 = cur.ir.origin, cur.ir.end
 
         scene = self._scene
         scene.camera_tracking_enabled = self.follow
@@ -214,7 +220,7 @@ class ScenePublisher(Worker):
             xquat = wire.quantised(xquat, wire.QUAT_STEP)
             scene.update_from_arrays(xpos[None], quat_to_mat(xquat)[None])
             self.overlay.position = offset
-            self._update_rays(ir0, ir1, cur.ir_distance)
+            self._update_rays(ir0, ir1, cur.ir.distance)
             self._update_trail(cur, xpos[self._body], now)
             self.ghost.update(prev, cur, alpha, moving, self.show_trail, now)
         self.frames.add(now)
@@ -251,11 +257,11 @@ class ScenePublisher(Worker):
                 self._trail_dirty = False
                 self._trail_drawing.show(past[1], 0, key=("past", key))
             return
-        if snap.run != self._trail_run or snap.generation != self._trail_gen:
+        if snap.clock.run != self._trail_run or snap.clock.generation != self._trail_gen:
             self._trail = []
             self._trail_first = 0
-            self._trail_run = snap.run
-            self._trail_gen = snap.generation
+            self._trail_run = snap.clock.run
+            self._trail_gen = snap.clock.generation
             self._trail_dirty = True
         p = np.array([robot_pos[0], robot_pos[1], 0.002])
         if not self._trail or np.linalg.norm(p - self._trail[-1]) >= TRAIL_SPACING_M:

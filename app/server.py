@@ -404,7 +404,7 @@ class Lab:
         now = time.perf_counter()
         assert self.loop and self.scene and self.panel
         return {
-            "rtf": self.loop.latest.rtf,
+            "rtf": self.loop.latest.clock.rtf,
             "scene_hz": self.scene.frames.rate(now),
             "plot_hz": self.panel.plot_updates.rate(now),
         }

@@ -107,7 +107,7 @@ class InputSwitches:
     def show_analog(self, analog: bool) -> None:
         """Sliders (analog) or switches for I3..I5; the hidden ones take nothing from a page."""
         gui = self.gui
-        live = gui.loop.latest.inputs
+        live = gui.loop.latest.network.inputs
         with gui.mirrored():
             for name in SWITCHED:
                 value = float(live[INPUT_NAMES.index(name)])

@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.loop import SimSettings, SimulationLoop, Snapshot, ir_rays
+from app.loop import NO_PRESET, IrRays, SimSettings, SimulationLoop, Snapshot, ir_rays
 from app.requests import INPUT_NAMES, Branch, SetRunning
 from robot.trace import MODES
 
@@ -107,7 +107,7 @@ class Recording:
         self.columns = tuple(trace.columns)
         self.rows = trace.values(*trace.columns)  # (rows, columns)
         self.times = self.rows[:, self.index["time_s"]].copy()
-        self.dt = float(np.median(np.diff(self.times))) if len(self.times) > 1 else base.dt
+        self.dt = float(np.median(np.diff(self.times))) if len(self.times) > 1 else base.clock.dt
         self._data = mujoco.MjData(model)
         self._lock = threading.Lock()
         self._trail_rows: np.ndarray | None = None
@@ -147,36 +147,35 @@ class Recording:
             for n in (*INPUT_NAMES, *self.trace.neurons)
             if n in index and math.isfinite(values[index[n]])
         }
+        base = self.base
         return replace(
-            self.base,
-            seq=seq,
-            generation=self.generation,
-            wall_time=time.perf_counter(),
-            sim_time=float(self.times[row]),
-            running=False,
-            speed=speed,
+            base,
+            clock=replace(
+                base.clock,
+                seq=seq,
+                generation=self.generation,
+                wall_time=time.perf_counter(),
+                sim_time=float(self.times[row]),
+                running=False,
+                speed=speed,
+                rtf=0.0,
+                behind=False,
+                steps=row,
+                late_s=0.0,
+                run=int(values[index["run"]]),
+            ),
+            body=replace(base.body, model=self.model, qpos=qpos, xpos=xpos, xquat=xquat),
+            ir=IrRays(names=names, origin=origin, end=end, distance=dist),
+            network=replace(
+                base.network,
+                inputs=tuple(float(values[index[n]]) for n in INPUT_NAMES),
+                activity=activity,
+                autonomous=bool(values[index["autonomous"]]),
+                since=float(self.times[0]),
+            ),
+            preset=NO_PRESET,
             mode=MODES[int(values[index["mode"]])],
             settings=self.settings,
-            model=self.model,
-            qpos=qpos,
-            xpos=xpos,
-            xquat=xquat,
-            ir_names=names,
-            ir_origin=origin,
-            ir_end=end,
-            ir_distance=dist,
-            inputs=tuple(float(values[index[n]]) for n in INPUT_NAMES),
-            activity=activity,
-            autonomous=bool(values[index["autonomous"]]),
-            rtf=0.0,
-            behind=False,
-            preset=None,
-            preset_phase="",
-            preset_elapsed=0.0,
-            steps=row,
-            late_s=0.0,
-            run=int(values[index["run"]]),
-            network_since=float(self.times[0]),
             view=self.origin,
             view_note=note,
         )
@@ -254,7 +253,7 @@ class Timeline:
         shown = self._shown
         if shown is None:
             return None
-        if self.loop.latest.running:
+        if self.loop.latest.clock.running:
             with self._lock:
                 if self._shown is shown:
                     self._shown = None
@@ -302,11 +301,11 @@ class Timeline:
 
     def _pause(self) -> bool:
         """Pause the live run; whether it was running."""
-        if not self.loop.latest.running:
+        if not self.loop.latest.clock.running:
             return False
         self.loop.submit(SetRunning(False))
         deadline = time.monotonic() + PAUSE_TIMEOUT_S
-        while self.loop.latest.running and time.monotonic() < deadline:
+        while self.loop.latest.clock.running and time.monotonic() < deadline:
             time.sleep(POLL_S)
         return True
 
@@ -325,8 +324,8 @@ class Timeline:
                 return str(exc)
             recorded = len(trace) > 0 and trace.state_size > 0
             if recorded and (
-                int(trace["run"][-1]) != snap.run
-                or abs(float(trace["time_s"][-1]) - snap.sim_time) > snap.dt / 2
+                int(trace["run"][-1]) != snap.clock.run
+                or abs(float(trace["time_s"][-1]) - snap.clock.sim_time) > snap.clock.dt / 2
             ):
                 recorded = False  # the newest rows are of a run before a reset or a rebuild
             if not recorded:
@@ -335,11 +334,11 @@ class Timeline:
                 return "nothing of this run is recorded yet"
             rec = Recording(
                 trace,
-                snap.model,
+                snap.body.model,
                 origin="past",
                 base=snap,
-                generation=snap.generation,
-                name=f"run {snap.run}",
+                generation=snap.clock.generation,
+                name=f"run {snap.clock.run}",
             )
             self._shown = Shown(rec, rec.last, resume=resume)
             return None
@@ -403,7 +402,7 @@ class Timeline:
         """Back to the live run where it was paused (running again if it ran before)."""
         with self._lock:
             shown, self._shown = self._shown, None
-            if shown is not None and shown.resume and not self.loop.latest.running:
+            if shown is not None and shown.resume and not self.loop.latest.clock.running:
                 self.loop.submit(SetRunning(True))
 
     def branch(self) -> str | None:

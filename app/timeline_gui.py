@@ -58,9 +58,9 @@ class TimelineControls:
             self.time = api.add_slider(
                 "Time (s)",
                 0.0,
-                max(snap.dt, snap.sim_time),
-                snap.dt,
-                snap.sim_time,
+                max(snap.clock.dt, snap.clock.sim_time),
+                snap.clock.dt,
+                snap.clock.sim_time,
                 hint="Simulated time. Move it to pause and see the robot, the plots, the "
                 "network and the status as they were then (the last 10-20 minutes are kept).",
             )
@@ -283,15 +283,15 @@ class TimelineControls:
         with gui.mirrored():
             if shown is None:
                 spool = gui.loop.spool
-                kept = spool.part_rows * live.dt
-                lo, hi = max(live.network_since, live.sim_time - kept), live.sim_time
+                kept = spool.part_rows * live.clock.dt
+                lo, hi = max(live.network.since, live.clock.sim_time - kept), live.clock.sim_time
                 value = hi
             else:
                 rec = shown.recording
                 lo, hi = float(rec.times[0]), float(rec.times[-1])
                 row = self.timeline.row()
                 value = float(rec.times[row if row is not None else rec.last])
-            hi = max(hi, lo + live.dt)
+            hi = max(hi, lo + live.clock.dt)
             if (self.time.min, self.time.max) != (round(lo, 2), round(hi, 2)):
                 self.time.min, self.time.max = round(lo, 2), round(hi, 2)
             value = round(float(np.clip(value, self.time.min, self.time.max)), 2)

@@ -37,16 +37,16 @@ def measure(seconds: float, compare: SetCompare | None, wheels: str) -> dict[str
             client.find_gui("I3 wheels/legs", timeout=30)
             lab.loop.submit(SetAutonomous(True))
             time.sleep(WARMUP_S)
-            sim0, wall0 = lab.loop.latest.sim_time, time.perf_counter()
+            sim0, wall0 = lab.loop.latest.clock.sim_time, time.perf_counter()
             cpu0 = time.process_time() - client.cpu_seconds()
             windows, last = [], (sim0, wall0)
             while time.perf_counter() - wall0 < seconds:
                 time.sleep(WINDOW_S)
-                now = (lab.loop.latest.sim_time, time.perf_counter())
+                now = (lab.loop.latest.clock.sim_time, time.perf_counter())
                 windows.append((now[0] - last[0]) / (now[1] - last[1]))
                 last = now
             wall = time.perf_counter() - wall0
-            sim = lab.loop.latest.sim_time - sim0
+            sim = lab.loop.latest.clock.sim_time - sim0
             cpu = time.process_time() - client.cpu_seconds() - cpu0
             second = lab.loop.latest.compare
     finally:

@@ -129,7 +129,7 @@ def _measure(args: argparse.Namespace) -> _Run:
 
             samples = []
             wall0, cpu0 = time.perf_counter(), time.process_time()
-            steps0, run0 = lab.loop.latest.steps, lab.loop.latest.run
+            steps0, run0 = lab.loop.latest.clock.steps, lab.loop.latest.clock.run
             load0 = os.getloadavg()[0]
             switched = False
             while time.perf_counter() - wall0 < args.seconds:
@@ -146,8 +146,8 @@ def _measure(args: argparse.Namespace) -> _Run:
             drawn = page.evaluate(FRAMES_JS) - drawn0
             page_cpu = {k: v - page_cpu0.get(k, 0.0) for k, v in _browser_cpu(mark).items()}
             snap = lab.loop.latest
-            assert snap.run == run0, "the simulation was reset during the measurement"
-            sim = (snap.steps - steps0) * snap.dt
+            assert snap.clock.run == run0, "the simulation was reset during the measurement"
+            sim = (snap.clock.steps - steps0) * snap.clock.dt
             load = max(load0, os.getloadavg()[0])
             browser.close()
     finally:
@@ -267,7 +267,7 @@ def _browser_cpu(mark: str) -> dict[str, float]:
 
 
 def _sim_time(lab: Lab) -> float:
-    return lab.loop.latest.sim_time
+    return lab.loop.latest.clock.sim_time
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ def main() -> int:
             lab.loop.submit(SetAutonomous(True))
             time.sleep(5.0)
             end = time.monotonic() + args.minutes * 60
-            sim0, wall0 = lab.loop.latest.sim_time, time.perf_counter()
+            sim0, wall0 = lab.loop.latest.clock.sim_time, time.perf_counter()
             start = wall0
             while time.monotonic() < end:
                 time.sleep(args.sample)
@@ -75,7 +75,7 @@ def main() -> int:
                 # plots' 120 a second among them; they are this script's memory, not the lab's.
                 client.clear()
                 snap = lab.loop.latest
-                sim1, wall1 = snap.sim_time, time.perf_counter()
+                sim1, wall1 = snap.clock.sim_time, time.perf_counter()
                 samples.append(
                     {
                         "wall_min": round((wall1 - start) / 60, 2),
@@ -83,8 +83,8 @@ def main() -> int:
                         "rtf": (sim1 - sim0) / (wall1 - wall0),
                         "rss_mb": round(rss_mb(), 1),
                         "mode": snap.mode,
-                        "x": round(float(snap.xpos[1][0]), 2),
-                        "y": round(float(snap.xpos[1][1]), 2),
+                        "x": round(float(snap.body.xpos[1][0]), 2),
+                        "y": round(float(snap.body.xpos[1][1]), 2),
                         "warnings": len(warnings.records),
                         "client_mb": round(client.received_bytes / 1e6, 1),
                     }

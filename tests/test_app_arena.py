@@ -45,7 +45,7 @@ def test_obstacles_added_moved_resized_and_deleted_from_the_page(robot_lab: Lab)
         page.send({"type": "GuiUpdateMessage", "uuid": page.find_gui("Add box"),
                    "updates": {"value": True}})  # fmt: skip
         assert wait_for(lambda: _config(lab) is not None and len(_config(lab).obstacles) == 1, 5)
-        x0 = float(lab.loop.latest.qpos[0])
+        x0 = float(lab.loop.latest.body.qpos[0])
         for label, value in (("x (m)", 0.6), ("y (m)", 0.0), ("Length / diameter (m)", 0.1),
                              ("Width (m)", 1.0), ("Yaw (deg)", 0.0)):  # fmt: skip
             page.set_value(page.find_gui(label), value)
@@ -57,15 +57,15 @@ def test_obstacles_added_moved_resized_and_deleted_from_the_page(robot_lab: Lab)
         )
         time.sleep(0.1)
         snap = lab.loop.latest
-        assert snap.model.geom("placed_0").size == pytest.approx([0.05, 0.5, 0.15])
-        assert float(snap.qpos[0]) == pytest.approx(x0, abs=1e-6)  # the robot kept its place
-        expected = _ir(0.55, float(snap.qpos[0]))
-        assert snap.ir_distance == pytest.approx([expected, expected], abs=2e-3)
+        assert snap.body.model.geom("placed_0").size == pytest.approx([0.05, 0.5, 0.15])
+        assert float(snap.body.qpos[0]) == pytest.approx(x0, abs=1e-6)  # the robot kept its place
+        expected = _ir(0.55, float(snap.body.qpos[0]))
+        assert snap.ir.distance == pytest.approx([expected, expected], abs=2e-3)
         page.send({"type": "GuiUpdateMessage", "uuid": page.find_gui("Delete obstacle"),
                    "updates": {"value": True}})  # fmt: skip
         assert wait_for(lambda: _config(lab).obstacles == (), 6)
         time.sleep(0.1)
-        assert list(lab.loop.latest.ir_distance) == [-1.0, -1.0]
+        assert list(lab.loop.latest.ir.distance) == [-1.0, -1.0]
 
 
 def test_the_corner_angle_slider_rebuilds_the_corner(robot_lab: Lab) -> None:
@@ -75,7 +75,7 @@ def test_the_corner_angle_slider_rebuilds_the_corner(robot_lab: Lab) -> None:
     with ViserClient(lab.url) as page:
         page.set_value(page.find_gui("Corner angle (deg)"), 60.0)
         assert wait_for(lambda: _config(lab) is not None and _config(lab).corner_angle_deg == 60, 5)
-    quat = lab.loop.latest.model.geom("wall_corner_left").quat
+    quat = lab.loop.latest.body.model.geom("wall_corner_left").quat
     assert math.degrees(2 * math.atan2(quat[3], quat[0])) == pytest.approx(30.0, abs=0.01)
 
 

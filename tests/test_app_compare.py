@@ -73,10 +73,10 @@ def record_autonomous_run(lab: Lab) -> int:
     """Let both robots run PERIODS periods of their first run, autonomous from the first
     periods on (each row says whether it was), and pause."""
     lab.loop.submit(SetAutonomous(True))
-    assert wait_for(lambda: lab.loop.latest.steps >= PERIODS, 30)
+    assert wait_for(lambda: lab.loop.latest.clock.steps >= PERIODS, 30)
     lab.loop.submit(SetRunning(False))
-    assert wait_for(lambda: not lab.loop.latest.running, 5)
-    return lab.loop.latest.run
+    assert wait_for(lambda: not lab.loop.latest.clock.running, 5)
+    return lab.loop.latest.clock.run
 
 
 def angle_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -123,11 +123,11 @@ def test_the_two_robots_never_touch(tmp_path) -> None:
         assert lab.loop.compare.sim.data is not lab.loop.sim.data
         lab.loop.submit(SetInput("I2", 1.0))  # turn left: both turn, by hand
         lab.loop.submit(Reset())
-        assert wait_for(lambda: lab.loop.latest.run >= 1, 10)
-        run = lab.loop.latest.run
-        assert wait_for(lambda: lab.loop.latest.steps >= 50, 20)
+        assert wait_for(lambda: lab.loop.latest.clock.run >= 1, 10)
+        run = lab.loop.latest.clock.run
+        assert wait_for(lambda: lab.loop.latest.clock.steps >= 50, 20)
         lab.loop.submit(SetRunning(False))
-        assert wait_for(lambda: not lab.loop.latest.running, 5)
+        assert wait_for(lambda: not lab.loop.latest.clock.running, 5)
         first = run_rows(lab.loop.spool, run)
         second = run_rows(lab.loop.compare.spool, run)
         n = min(len(first["x_m"]), len(second["x_m"]))
@@ -200,12 +200,12 @@ def test_the_page_turns_compare_on_and_off(toy_lab: Lab) -> None:
         assert "without" in lab.loop.latest.compare.controller_name
         assert wait_for(lambda: lab.scene.ghost._visible and lab.scene.ghost._groups, 5)
         # Values a page never offers are refused; the lab runs on as it was.
-        steps = lab.loop.latest.total_steps
+        steps = lab.loop.latest.clock.total_steps
         for uuid, value in ((what, "rocket"), (what, 3), (client.find_gui("Its wheel model"), "x")):
             client.set_value(uuid, value)
-        assert wait_for(lambda: lab.loop.latest.total_steps > steps + 10, 5)
+        assert wait_for(lambda: lab.loop.latest.clock.total_steps > steps + 10, 5)
         assert lab.loop.latest.settings.compare == SetCompare("no-memory")
-        assert lab.loop.latest.running and lab.loop.compare.active
+        assert lab.loop.latest.clock.running and lab.loop.compare.active
 
 
 def test_a_network_file_for_the_second_robot_and_a_bad_one(toy_lab: Lab, tmp_path) -> None:
@@ -219,7 +219,7 @@ def test_a_network_file_for_the_second_robot_and_a_bad_one(toy_lab: Lab, tmp_pat
         client.upload(upload, "broken.toml", b"synapse = [[[")
         time.sleep(1.0)
         assert lab.loop.latest.settings.compare == SetCompare("braitenberg")
-        assert lab.loop.latest.running
+        assert lab.loop.latest.clock.running
         client.upload(upload, "strong.toml", path.read_bytes())
         assert wait_for(lambda: (lab.loop.latest.settings.compare or SetCompare()).source, 5)
         spec = lab.loop.latest.settings.compare
@@ -233,29 +233,29 @@ def test_a_network_file_for_the_second_robot_and_a_bad_one(toy_lab: Lab, tmp_pat
 def test_a_second_robot_that_diverges_starts_again_alone(toy_lab: Lab) -> None:
     lab = toy_lab
     assert wait_for(lambda: lab.loop.compare.active, 5)
-    run = lab.loop.latest.run
+    run = lab.loop.latest.clock.run
     lab.loop.compare.sim.diverge_at = 0.0  # its next period gives NaN
     assert wait_for(lambda: any(t == "Second robot reset" for t, _ in lab.loop.notices), 5)
     lab.loop.compare.sim.diverge_at = None
-    steps = lab.loop.latest.total_steps
-    assert wait_for(lambda: lab.loop.latest.total_steps > steps + 5, 5)
-    assert lab.loop.latest.run == run  # the first robot went on in its run
+    steps = lab.loop.latest.clock.total_steps
+    assert wait_for(lambda: lab.loop.latest.clock.total_steps > steps + 5, 5)
+    assert lab.loop.latest.clock.run == run  # the first robot went on in its run
     assert lab.loop.compare.active
 
 
 def test_a_branch_starts_the_second_robot_where_the_first_is(toy_lab: Lab) -> None:
     lab = toy_lab
     lab.loop.submit(SetInput("I1", 1.0))
-    assert wait_for(lambda: lab.loop.latest.steps >= 40, 10)
+    assert wait_for(lambda: lab.loop.latest.clock.steps >= 40, 10)
     assert lab.timeline.step(-10) is None
     assert wait_for(lambda: not lab.scene.ghost._visible, 5)  # hidden while scrubbing
     assert wait_for(lambda: "lab-compare-mode" not in lab.gui.status.content, 5)
     assert lab.timeline.branch() is None
-    run = lab.loop.latest.run
-    assert wait_for(lambda: lab.loop.latest.run > run, 5)
+    run = lab.loop.latest.clock.run
+    assert wait_for(lambda: lab.loop.latest.clock.run > run, 5)
     snap = lab.loop.latest
-    assert snap.compare is not None and snap.compare.run == snap.run
-    assert snap.compare.sim_time == pytest.approx(snap.sim_time)
+    assert snap.compare is not None and snap.compare.run == snap.clock.run
+    assert snap.compare.sim_time == pytest.approx(snap.clock.sim_time)
 
 
 # -- requests and the command line ---------------------------------------------------------------
@@ -340,7 +340,7 @@ def test_real_time_holds_with_two_robots(corner_lab: Lab) -> None:
     lab = corner_lab
     lab.loop.submit(SetAutonomous(True))
     time.sleep(2.0)
-    sim0, wall0 = lab.loop.latest.sim_time, time.perf_counter()
+    sim0, wall0 = lab.loop.latest.clock.sim_time, time.perf_counter()
     time.sleep(8.0)
-    rtf = (lab.loop.latest.sim_time - sim0) / (time.perf_counter() - wall0)
+    rtf = (lab.loop.latest.clock.sim_time - sim0) / (time.perf_counter() - wall0)
     assert rtf > 0.9  # measured 1.00 with a page open (scripts/bench_compare.py: 60 s)

@@ -36,15 +36,15 @@ def test_a_switch_sets_its_input_to_one_or_zero(lab: Lab) -> None:
         i3 = client.find_gui(SWITCHES["I3"][0])
         time.sleep(0.3)
         client.set_value(i3, True)
-        assert wait_for(lambda: lab.loop.latest.inputs[2] == 1.0)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[2] == 1.0)
         assert wait_for(lambda: lab.loop.latest.mode == "legged")
         assert lab.gui.inputs["I3"].value == 1.0  # the hidden slider follows
         client.set_value(i3, False)
-        assert wait_for(lambda: lab.loop.latest.inputs[2] == 0.0)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[2] == 0.0)
         assert wait_for(lambda: lab.loop.latest.mode == "wheeled")
         i5 = client.find_gui(SWITCHES["I5"][0])
         client.set_value(i5, True)
-        assert wait_for(lambda: lab.loop.latest.inputs[4] == 1.0)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[4] == 1.0)
 
 
 def test_the_sliders_of_switched_inputs_take_nothing_from_a_page_unless_analog(lab: Lab) -> None:
@@ -54,15 +54,15 @@ def test_the_sliders_of_switched_inputs_take_nothing_from_a_page_unless_analog(l
         time.sleep(0.3)
         client.set_value(slider, 0.3)
         time.sleep(0.4)
-        assert lab.loop.latest.inputs[2] == 0.0
+        assert lab.loop.latest.network.inputs[2] == 0.0
         client.set_value(client.find_gui(ANALOG_LABEL), True)
         assert wait_for(lambda: not lab.gui.inputs["I3"].disabled)
         assert lab.gui.inputs["I3"].visible and not lab.gui.switches.boxes["I3"].visible
         client.set_value(slider, 0.3)
-        assert wait_for(lambda: lab.loop.latest.inputs[2] == pytest.approx(0.3))
+        assert wait_for(lambda: lab.loop.latest.network.inputs[2] == pytest.approx(0.3))
         client.set_value(box, True)  # the hidden switch is refused in analog mode
         time.sleep(0.4)
-        assert lab.loop.latest.inputs[2] == pytest.approx(0.3)
+        assert lab.loop.latest.network.inputs[2] == pytest.approx(0.3)
         # Still disabled after the panel's next status push (it re-derives the states).
         time.sleep(2.5 / 5.0)
         assert lab.gui.switches.boxes["I3"].disabled and not lab.gui.inputs["I3"].disabled
@@ -80,7 +80,7 @@ def test_values_a_page_would_never_send_to_a_switch_are_refused(
             client.set_value(i4, bad)
             client.set_value(analog, bad)
         time.sleep(0.5)
-        assert lab.loop.latest.inputs[3] == 0.0 and lab.loop.latest.mode == "wheeled"
+        assert lab.loop.latest.network.inputs[3] == 0.0 and lab.loop.latest.mode == "wheeled"
         assert not lab.gui.switches.analog.value and lab.gui.inputs["I4"].disabled
         client.set_value(i4, True)  # the connection still works
         assert wait_for(lambda: lab.loop.latest.mode == "dormant")
@@ -93,7 +93,7 @@ def test_a_value_the_loop_sets_shows_on_the_switch(lab: Lab) -> None:
     lab.loop.submit(SetInput("I4", 1.0))
     assert wait_for(lambda: box.value is True)
     lab.gui.inputs["I4"].value = 0.0  # the Python API: the slider, as before
-    assert wait_for(lambda: box.value is False and lab.loop.latest.inputs[3] == 0.0)
+    assert wait_for(lambda: box.value is False and lab.loop.latest.network.inputs[3] == 0.0)
 
 
 # -- hotkeys -------------------------------------------------------------------------------------
@@ -138,57 +138,57 @@ def test_every_command_is_offered_with_its_hotkey_and_does_what_it_says(lab: Lab
             client.send({"type": "CommandTriggerMessage", "uuid": offered[label]["uuid"]})
 
         fire("play")
-        assert wait_for(lambda: not lab.loop.latest.running)
-        steps = lab.loop.latest.total_steps
+        assert wait_for(lambda: not lab.loop.latest.clock.running)
+        steps = lab.loop.latest.clock.total_steps
         fire("step")
-        assert wait_for(lambda: lab.loop.latest.total_steps == steps + 1)
+        assert wait_for(lambda: lab.loop.latest.clock.total_steps == steps + 1)
         fire("play")
-        assert wait_for(lambda: lab.loop.latest.running)
+        assert wait_for(lambda: lab.loop.latest.clock.running)
         for i, name in ((2, "I3"), (3, "I4"), (4, "I5")):
             fire(f"toggle:{name}")
-            assert wait_for(lambda i=i: lab.loop.latest.inputs[i] == 1.0)
+            assert wait_for(lambda i=i: lab.loop.latest.network.inputs[i] == 1.0)
             assert wait_for(lambda n=name: lab.gui.switches.boxes[n].value is True)
             fire(f"toggle:{name}")
-            assert wait_for(lambda i=i: lab.loop.latest.inputs[i] == 0.0)
+            assert wait_for(lambda i=i: lab.loop.latest.network.inputs[i] == 0.0)
         fire("autonomous")
-        assert wait_for(lambda: lab.loop.latest.autonomous)
+        assert wait_for(lambda: lab.loop.latest.network.autonomous)
         fire("autonomous")
-        assert wait_for(lambda: not lab.loop.latest.autonomous)
-        run = lab.loop.latest.run
+        assert wait_for(lambda: not lab.loop.latest.network.autonomous)
+        run = lab.loop.latest.clock.run
         fire("reset")
-        assert wait_for(lambda: lab.loop.latest.run == run + 1)
+        assert wait_for(lambda: lab.loop.latest.clock.run == run + 1)
         fire("obstacle:I1")  # held: I1 sees an obstacle; let go: it lifts after HOLD_FIRST_S
-        assert wait_for(lambda: lab.loop.latest.inputs[0] == 1.0)
-        assert lab.loop.latest.inputs[1] == -1.0
-        assert wait_for(lambda: lab.loop.latest.inputs[0] == -1.0, 5.0)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[0] == 1.0)
+        assert lab.loop.latest.network.inputs[1] == -1.0
+        assert wait_for(lambda: lab.loop.latest.network.inputs[0] == -1.0, 5.0)
         fire("obstacle:I1,I2")
-        assert wait_for(lambda: lab.loop.latest.inputs[:2] == (1.0, 1.0))
-        assert wait_for(lambda: lab.loop.latest.inputs[:2] == (-1.0, -1.0), 5.0)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[:2] == (1.0, 1.0))
+        assert wait_for(lambda: lab.loop.latest.network.inputs[:2] == (-1.0, -1.0), 5.0)
 
 
 def test_an_arrow_key_obstacle_lifts_at_its_release_time_after_the_last_press(lab: Lab) -> None:
     keys = lab.gui.keys
     now = time.monotonic() + 1000.0  # the panel thread's own polls (at real time) lift nothing
     keys.trigger("obstacle:I2", now=now)
-    assert wait_for(lambda: lab.loop.latest.inputs[1] == 1.0)
+    assert wait_for(lambda: lab.loop.latest.network.inputs[1] == 1.0)
     for k in range(1, 30):  # auto-repeat after 0.5 s
         keys.trigger("obstacle:I2", now=now + 0.5 + 0.033 * k)
     last = now + 0.5 + 0.033 * 29
     keys.poll(last + HOLD_REPEAT_S - 0.01)
     time.sleep(0.3)
-    assert lab.loop.latest.inputs[1] == 1.0
+    assert lab.loop.latest.network.inputs[1] == 1.0
     assert keys.wait_time(last) == pytest.approx(HOLD_REPEAT_S)
     keys.poll(last + HOLD_REPEAT_S)
-    assert wait_for(lambda: lab.loop.latest.inputs[1] == -1.0)
+    assert wait_for(lambda: lab.loop.latest.network.inputs[1] == -1.0)
     assert lab.gui.inputs["I2"].value == -1.0
 
 
 def test_arrow_keys_do_not_override_the_sensors_in_autonomous_mode(lab: Lab) -> None:
     lab.loop.submit(SetAutonomous(True))
-    assert wait_for(lambda: lab.loop.latest.autonomous)
+    assert wait_for(lambda: lab.loop.latest.network.autonomous)
     lab.gui.keys.trigger("obstacle:I1")
     time.sleep(0.3)
-    assert lab.loop.latest.inputs[0] < 1.0 and lab.gui.keys.holds["I1"].until is None
+    assert lab.loop.latest.network.inputs[0] < 1.0 and lab.gui.keys.holds["I1"].until is None
 
 
 # -- plots ---------------------------------------------------------------------------------------
@@ -200,18 +200,20 @@ def series_of(lab: Lab) -> list[tuple[str, ...]]:
 
 def test_the_default_plots_are_light_and_every_preset_shows_trace_columns(lab: Lab) -> None:
     board = lab.gui.plot_board
-    assert series_of(lab) == [names for _, names in presets(lab.loop.latest.groups)[DEFAULT_PRESET]]
+    assert series_of(lab) == [
+        names for _, names in presets(lab.loop.latest.network.groups)[DEFAULT_PRESET]
+    ]
     assert sum(len(n) for n in series_of(lab)) <= 12
     columns = set(lab_columns())
-    for name, plots in presets(lab.loop.latest.groups).items():
+    for name, plots in presets(lab.loop.latest.network.groups).items():
         board.show_preset(name)
         assert wait_for(lambda p=plots: series_of(lab) == [n for _, n in p]), name
         assert len(plots) <= MAX_PLOTS and all(set(n) <= columns for _, n in plots)
-    fig3 = presets(lab.loop.latest.groups)["Fig. 3: inputs, leg and wheel motors"]
+    fig3 = presets(lab.loop.latest.network.groups)["Fig. 3: inputs, leg and wheel motors"]
     assert [n for _, n in fig3] == [("I1", "I2"), ("I3", "I4", "I5"), ("M1", "M3", "M5"),
                                    ("M2", "M4", "M6")]  # fmt: skip
-    hidden = presets(lab.loop.latest.groups)["Hidden neurons by module"]
-    assert {n for _, names in hidden for n in names} >= set(lab.loop.latest.groups["MRC"])
+    hidden = presets(lab.loop.latest.network.groups)["Hidden neurons by module"]
+    assert {n for _, names in hidden for n in names} >= set(lab.loop.latest.network.groups["MRC"])
 
 
 def test_plots_are_added_removed_and_given_series_from_a_page(lab: Lab) -> None:
@@ -263,9 +265,9 @@ def test_the_data_sent_to_a_plot_are_its_trace_columns(lab: Lab) -> None:
     board.add_plot(("H1", "ir_left_p", "leg_M1_rad"))
     # the board swaps its plots on the panel thread: the list may be empty for a moment
     assert wait_for(lambda: series_of(lab)[-1:] == [("H1", "ir_left_p", "leg_M1_rad")])
-    assert wait_for(lambda: lab.loop.latest.total_steps > 30)
+    assert wait_for(lambda: lab.loop.latest.clock.total_steps > 30)
     lab.loop.submit(SetRunning(False))
-    assert wait_for(lambda: not lab.loop.latest.running)
+    assert wait_for(lambda: not lab.loop.latest.clock.running)
 
     def check() -> None:
         key, rows, index, now = lab.gui.plot_rows()

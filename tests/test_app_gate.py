@@ -168,7 +168,9 @@ def test_updates_of_anything_but_the_value_are_dropped(lab: Lab, key: str) -> No
         i5, speed = user.find_gui(I5_SWITCH), user.find_gui("Speed")
         user.set_value(i5, True)
         user.set_value(speed, 2.0)
-        assert wait_for(lambda: lab.loop.latest.inputs[4] == 1.0 and lab.loop.latest.speed == 2.0)
+        assert wait_for(
+            lambda: lab.loop.latest.network.inputs[4] == 1.0 and lab.loop.latest.clock.speed == 2.0
+        )
         assert lab.gate.counts["GUI update of other properties than value"] == 6
 
 
@@ -182,7 +184,7 @@ def test_updates_before_the_handshake_are_dropped(lab: Lab) -> None:
             sneaky.set_value(i3, True)
             sneaky.set_value(i1, "nan")
             time.sleep(1.0)
-            assert lab.loop.latest.mode == "wheeled" and lab.loop.latest.inputs[0] == -1.0
+            assert lab.loop.latest.mode == "wheeled" and lab.loop.latest.network.inputs[0] == -1.0
             assert user.updates_for(i3) == [] and user.updates_for(i1) == []
             assert lab.gate.counts["GUI update before the handshake"] == 2
         finally:
@@ -204,12 +206,16 @@ def test_values_are_validated_before_any_other_tab_sees_them(lab: Lab) -> None:
         assert other.updates_for(i1) == [] and other.updates_for(arena) == []
         assert other.updates_for(checkbox) == []
         snap = lab.loop.latest
-        assert snap.inputs[0] == -1.0 and snap.settings.arena == "flat" and not snap.autonomous
+        assert (
+            snap.network.inputs[0] == -1.0
+            and snap.settings.arena == "flat"
+            and not snap.network.autonomous
+        )
         client.set_value(i1, 1e300)  # clamped, and every tab sees the clamped value
         assert wait_for(lambda: other.updates_for(i1)[-1:] == [{"value": 1.0}])
-        assert wait_for(lambda: lab.loop.latest.inputs[0] == 1.0)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[0] == 1.0)
         client.set_value(checkbox, True)  # I1/I2 are now the sensors': their sliders disabled
-        assert wait_for(lambda: lab.loop.latest.autonomous)
+        assert wait_for(lambda: lab.loop.latest.network.autonomous)
         assert wait_for(lambda: lab.gui.inputs["I1"].disabled)
         client.set_value(i1, -0.3)
         time.sleep(0.3)
@@ -234,7 +240,7 @@ def test_other_messages_are_dropped_without_a_traceback(
         client.send({"type": "GuiUpdateMessage", "uuid": 7, "updates": {"value": 1}})
         time.sleep(0.5)
         client.set_value(i1, -0.5)  # the connection still works
-        assert wait_for(lambda: lab.loop.latest.inputs[0] == -0.5)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[0] == -0.5)
     assert viser_private.share_tunnel(lab.server) is None
     out, err = capfd.readouterr()
     assert "Traceback" not in out + err + caplog.text
@@ -282,7 +288,7 @@ def test_a_flood_is_cut_off_and_logged_once_per_second(
     lines = [r for r in caplog.records if r.name == "app.gate" and "dropped" in r.getMessage()]
     assert 1 <= len(lines) <= elapsed + 2  # one line per client per second, with a count
     assert "over the message rate limit" in lines[-1].getMessage()
-    assert lab.loop.latest.inputs[1] == 0.5  # what got through was applied, once per period
+    assert lab.loop.latest.network.inputs[1] == 0.5  # what got through was applied, once per period
 
 
 # -- the gate and the pinned viser ---------------------------------------------------------------
@@ -410,7 +416,7 @@ def test_unknown_fields_and_nesting_are_dropped_before_viser(
         client.send({"type": "GuiUpdateMessage", "uuid": i1, "updates": {"value": 0.1}, "x": 1})
         time.sleep(0.5)
         client.set_value(i1, -0.25)
-        assert wait_for(lambda: lab.loop.latest.inputs[0] == -0.25)
+        assert wait_for(lambda: lab.loop.latest.network.inputs[0] == -0.25)
     out, err = capfd.readouterr()
     assert "Traceback" not in out + err + caplog.text
     assert lab.gate.counts["ViewerCameraMessage"] == 1
@@ -510,7 +516,7 @@ def test_a_network_file_uploads_through_the_gate(lab: Lab) -> None:
     with ViserClient(lab.url) as page:
         button = page.find_gui("Upload network (TOML)")
         page.upload(button, "net.toml", network_bytes(weights={("H1", "H1"): 2.0}))
-        assert wait_for(lambda: lab.loop.latest.controller_name == "network, 1 edit")
+        assert wait_for(lambda: lab.loop.latest.network.controller_name == "network, 1 edit")
         assert lab.loop.sim.controller.weight("H1", "H1") == 2.0
     assert upload_states(lab) == 0 and lab.gate._uploads_in_flight == 0
 
@@ -519,7 +525,7 @@ def test_oversize_and_foreign_uploads_are_refused_and_never_crash_the_lab(
     lab: Lab, caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]
 ) -> None:
     caplog.set_level(logging.WARNING)
-    name = lab.loop.latest.controller_name
+    name = lab.loop.latest.network.controller_name
     good = network_bytes(weights={("H1", "H1"): 2.0})
     with ViserClient(lab.url) as page, ViserClient(lab.url) as user:
         button = page.find_gui("Upload network (TOML)")
@@ -561,10 +567,10 @@ def test_oversize_and_foreign_uploads_are_refused_and_never_crash_the_lab(
         page.send(part(good, index=1))
         page.upload(button, "second.toml", good)  # one transfer at a time
         time.sleep(0.5)
-        assert lab.loop.latest.controller_name == name  # nothing arrived whole
+        assert lab.loop.latest.network.controller_name == name  # nothing arrived whole
         assert lab.gate.counts["upload refused"] == 5  # "another one is in progress"
         page.send(part(good))  # the transfer's own part completes it
-        assert wait_for(lambda: lab.loop.latest.controller_name == "network, 1 edit")
+        assert wait_for(lambda: lab.loop.latest.network.controller_name == "network, 1 edit")
         page.send(part(good))  # a part after the end
         # A file declared in the wrong number of parts is refused at the start.
         page.send(

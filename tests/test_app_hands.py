@@ -180,22 +180,22 @@ def _page_position(lab: Lab, world) -> np.ndarray:
 
 def test_a_drag_on_the_robot_pushes_it_and_shows_the_arrow(lab: Lab) -> None:
     node = _robot_node(lab)
-    y0 = float(lab.loop.latest.qpos[1])
+    y0 = float(lab.loop.latest.body.qpos[1])
     forces = []
     with ViserClient(lab.url) as client:
         for phase in ("start",) + ("update",) * 10:
-            start = _page_position(lab, lab.loop.latest.xpos[1])
+            start = _page_position(lab, lab.loop.latest.body.xpos[1])
             client.send(_drag(node, phase, start, start + (0.0, 0.05, 0.0)))
             time.sleep(0.05)
-            if lab.loop.latest.push is not None:
-                forces.append(lab.loop.latest.push[1])
+            if lab.loop.latest.body.push is not None:
+                forces.append(lab.loop.latest.body.push[1])
         assert lab.gui.hands._arrow is not None and lab.gui.hands._arrow.visible
         client.send(_drag(node, "end", start, start))
-        assert wait_for(lambda: lab.loop.latest.push is None, 2.0)
+        assert wait_for(lambda: lab.loop.latest.body.push is None, 2.0)
     assert len(forces) >= 5
     # 0.05 m of drag at 40 N/m, along the drag (the toy ball stays below 1 m/s).
     assert np.median([f[1] for f in forces]) == pytest.approx(2.0, abs=0.1)
-    assert float(lab.loop.latest.qpos[1]) - y0 > 0.05  # measured ~0.2 m on the toy ball
+    assert float(lab.loop.latest.body.qpos[1]) - y0 > 0.05  # measured ~0.2 m on the toy ball
     assert wait_for(lambda: not lab.gui.hands._arrow.visible, 2.0)
 
 
@@ -221,23 +221,23 @@ def test_a_click_on_the_floor_places_the_robot_and_a_second_turns_it(lab: Lab) -
 
         lab.loop.submit(sanitize("running", False))
         time.sleep(0.2)
-        joints = lab.loop.latest.qpos[7:].copy()
+        joints = lab.loop.latest.body.qpos[7:].copy()
         click((0.6, -0.4))
-        assert wait_for(lambda: abs(lab.loop.latest.qpos[0] - 0.6) < 0.01, 2.0)
-        assert lab.loop.latest.qpos[1] == pytest.approx(-0.4, abs=0.01)
-        assert lab.loop.latest.qpos[7:] == pytest.approx(joints, abs=1e-9)  # kept
+        assert wait_for(lambda: abs(lab.loop.latest.body.qpos[0] - 0.6) < 0.01, 2.0)
+        assert lab.loop.latest.body.qpos[1] == pytest.approx(-0.4, abs=0.01)
+        assert lab.loop.latest.body.qpos[7:] == pytest.approx(joints, abs=1e-9)  # kept
         click((0.6, 0.6))  # due north of it: heading +90 deg
 
         def yaw() -> float:
-            w, x, y, z = lab.loop.latest.qpos[3:7]
+            w, x, y, z = lab.loop.latest.body.qpos[3:7]
             return math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
         assert wait_for(lambda: abs(yaw() - 90.0) < 0.5, 2.0)
-        assert lab.loop.latest.qpos[0] == pytest.approx(0.6, abs=0.01)
+        assert lab.loop.latest.body.qpos[0] == pytest.approx(0.6, abs=0.01)
 
 
 def test_a_page_that_places_with_place_off_is_ignored(lab: Lab) -> None:
-    x0 = float(lab.loop.latest.qpos[0])
+    x0 = float(lab.loop.latest.body.qpos[0])
     lab.loop.submit(sanitize("running", False))
     with ViserClient(lab.url) as client:
         client.send(
@@ -251,7 +251,7 @@ def test_a_page_that_places_with_place_off_is_ignored(lab: Lab) -> None:
             }
         )
         time.sleep(0.3)
-    assert float(lab.loop.latest.qpos[0]) == pytest.approx(x0, abs=1e-3)
+    assert float(lab.loop.latest.body.qpos[0]) == pytest.approx(x0, abs=1e-3)
 
 
 def test_gestures_a_page_would_never_send_are_refused_without_a_traceback(
@@ -287,7 +287,7 @@ def test_gestures_a_page_would_never_send_are_refused_without_a_traceback(
         )
         assert wait_for(lambda: sum(lab.gate.counts.values()) - sum(before.values()) >= 7, 3.0)
         time.sleep(0.3)
-    assert lab.loop.latest.push is None
+    assert lab.loop.latest.body.push is None
     assert lab.loop.alive
     out, err = capfd.readouterr()
     assert "Traceback" not in out + err + caplog.text

@@ -259,18 +259,18 @@ def test_a_weight_changed_in_the_page_applies_at_the_next_period_without_a_reset
     before = lab.loop.latest
     old = controller(lab)
     editor.value.value = 1.25  # as a page moves the slider
-    assert wait_for(lambda: lab.loop.latest.network.version > before.network.version)
+    assert wait_for(lambda: lab.loop.latest.network.view.version > before.network.view.version)
     after = lab.loop.latest
     # Installed before the next period: no period ran with the old weights after the edit
     # was queued, and the simulation went on (same run, same clock).
-    assert after.total_steps - before.total_steps <= 1
-    assert after.run == before.run and after.sim_time >= before.sim_time
+    assert after.clock.total_steps - before.clock.total_steps <= 1
+    assert after.clock.run == before.clock.run and after.clock.sim_time >= before.clock.sim_time
     assert controller(lab).weight("H1", "H1") == 1.25 and old.weight("H1", "H1") == 5.4
-    assert after.network.changes == (("H1", "H1", 5.4, 1.25),)
+    assert after.network.view.changes == (("H1", "H1", 5.4, 1.25),)
     time.sleep(0.6)
     snap = lab.loop.latest
-    assert snap.run == before.run and snap.sim_time > after.sim_time + 0.3
-    assert snap.controller_name == "network, 1 edit"
+    assert snap.clock.run == before.clock.run and snap.clock.sim_time > after.clock.sim_time + 0.3
+    assert snap.network.controller_name == "network, 1 edit"
     assert wait_for(lambda: 'data-count="1"' in editor.changes.content)
     assert 'data-value="1.25"' in editor.info.content and 'data-tag="user"' in editor.info.content
     assert wait_for(lambda: 'data-change="changed"' in editor.diagram.content)
@@ -280,25 +280,25 @@ def test_a_weight_changed_in_the_page_applies_at_the_next_period_without_a_reset
     button.value = True  # viser's click
     assert wait_for(lambda: controller(lab).weight("H1", "H1") == 5.4)
     assert wait_for(lambda: not editor._revert_buttons and editor.value.value == 5.4)
-    assert lab.loop.latest.controller_name == "network"
-    assert lab.loop.latest.run == before.run
+    assert lab.loop.latest.network.controller_name == "network"
+    assert lab.loop.latest.clock.run == before.clock.run
 
 
 def test_the_neurons_keep_their_state_across_an_edit(lab: Lab) -> None:
     lab.gui.submit("I3", 1.0)  # legs: the CPG drives M3 and M5
     time.sleep(1.0)
     lab.gui.submit("running", False)
-    assert wait_for(lambda: not lab.loop.latest.running)
+    assert wait_for(lambda: not lab.loop.latest.clock.running)
     time.sleep(0.2)
     state = dict(controller(lab).activity)
     lab.gui.submit("weight", ("H35", "M5", 0.5))  # M5's drive: the CPG runs on unchanged
-    assert wait_for(lambda: lab.loop.latest.network.changes)
+    assert wait_for(lambda: lab.loop.latest.network.view.changes)
     assert dict(controller(lab).activity) == state
     reference = neuro.Controller()
     reference.set_state([state[n] for n in reference.neurons])
-    steps = lab.loop.latest.total_steps
+    steps = lab.loop.latest.clock.total_steps
     lab.gui.submit("step", None)
-    assert wait_for(lambda: lab.loop.latest.total_steps == steps + 1)
+    assert wait_for(lambda: lab.loop.latest.clock.total_steps == steps + 1)
     expected = reference.step(list(lab.loop.sim.inputs))
     assert controller(lab).activity["H11"] == reference.activity["H11"]
     assert controller(lab).activity["M3"] == float(expected[2])
@@ -310,18 +310,18 @@ def test_adding_removing_and_reverting_everything(lab: Lab) -> None:
     editor.add_source.value, editor.add_target.value = "I1", "M2"
     editor.add_weight.value = -0.4
     editor.add.value = True
-    assert wait_for(lambda: ("I1", "M2") in lab.loop.latest.network.changed)
+    assert wait_for(lambda: ("I1", "M2") in lab.loop.latest.network.view.changed)
     assert wait_for(lambda: "I1 → M2" in editor.element.options)
     editor.element.value = "H27 → M2"
     editor.remove_synapse.value = True
-    assert wait_for(lambda: ("H27", "M2") in lab.loop.latest.network.changed)
+    assert wait_for(lambda: ("H27", "M2") in lab.loop.latest.network.view.changed)
     assert wait_for(lambda: 'data-change="removed"' in editor.diagram.content)
     assert wait_for(lambda: "H27 → M2" not in editor.element.options)
     editor.teaching["MRC without self-connections"].value = True
-    assert wait_for(lambda: len(lab.loop.latest.network.changes) == 4)
+    assert wait_for(lambda: len(lab.loop.latest.network.view.changes) == 4)
     assert wait_for(lambda: len(editor._revert_buttons) == 4)
     editor.revert_all.value = True
-    assert wait_for(lambda: not lab.loop.latest.network.changes)
+    assert wait_for(lambda: not lab.loop.latest.network.view.changes)
     assert controller(lab).synapses == neuro.Controller().synapses
     assert wait_for(lambda: editor.revert_all.disabled and not editor._revert_buttons)
     assert not [body for title, body in lab.loop.notices if title == "Edit refused"]
@@ -329,8 +329,8 @@ def test_adding_removing_and_reverting_everything(lab: Lab) -> None:
 
 def test_a_bad_network_file_changes_nothing_and_a_good_one_runs(lab: Lab) -> None:
     lab.gui.submit("weight", ("H1", "H1", 3.0))
-    assert wait_for(lambda: lab.loop.latest.network.changes)
-    version = lab.loop.latest.network.version
+    assert wait_for(lambda: lab.loop.latest.network.view.changes)
+    version = lab.loop.latest.network.view.version
     with ViserClient(lab.url) as page:
         upload = page.find_gui("Upload network (TOML)")
         text = neuro.files.dumps(neuro.Controller())
@@ -353,13 +353,13 @@ def test_a_bad_network_file_changes_nothing_and_a_good_one_runs(lab: Lab) -> Non
             f"broken.toml:{line}: synapse H1 -> H1: weight must be a number, got 'strong'"
         )
         time.sleep(0.3)
-        assert lab.loop.latest.network.version == version
+        assert lab.loop.latest.network.view.version == version
         assert controller(lab).weight("H1", "H1") == 3.0
         # A good file (here without the CPG, edited) runs from now on; the switches follow it.
         good = neuro.Controller(without={"CPG"}, weights={("H2", "H2"): 1.0})
         page.upload(upload, "mine.toml", neuro.files.dumps(good).encode())
-        assert wait_for(lambda: lab.loop.latest.controller_name == good.name)
-    assert lab.loop.latest.network.changes == (("H2", "H2", 5.4, 1.0),)
+        assert wait_for(lambda: lab.loop.latest.network.controller_name == good.name)
+    assert lab.loop.latest.network.view.changes == (("H2", "H2", 5.4, 1.0),)
     assert lab.loop.latest.settings.network == SetNetwork("network", frozenset({"CPG"}), False)
     assert wait_for(lambda: lab.gui.remove["CPG"].value)
     assert "H11" not in controller(lab).neurons
@@ -375,14 +375,16 @@ def test_the_displayed_cpg_frequency_follows_the_faster_cpg_preset(lab: Lab) -> 
 
     # The oscillation grows from a small seed, faster while small (tanh's linear range): the
     # plot window (10 s) must have left the first 5 s behind.
-    assert wait_for(lambda: lab.loop.latest.sim_time > 15.0, 10.0)
+    assert wait_for(lambda: lab.loop.latest.clock.sim_time > 15.0, 10.0)
     base = shown()
     name = "faster CPG (angle x1.5)"
     lab.gui.editor.teaching[name].value = True
-    version = lab.loop.latest.network.version
-    assert wait_for(lambda: lab.loop.latest.network.version > version)
+    version = lab.loop.latest.network.view.version
+    assert wait_for(lambda: lab.loop.latest.network.view.version > version)
     # The new rhythm, measured from the rows since the change (a cycle and a half at least).
-    assert wait_for(lambda: f'data-version="{lab.loop.latest.network.version}"' in live.content)
+    assert wait_for(
+        lambda: f'data-version="{lab.loop.latest.network.view.version}"' in live.content
+    )
     assert wait_for(lambda: math.isfinite(shown()), 10.0)
     time.sleep(2.0)  # 8 simulated seconds at 4x
     faster = shown()
@@ -404,11 +406,11 @@ def cpg_frequency(ctrl: neuro.Controller, n: int = 600) -> float:
 
 def test_a_rebuilt_world_keeps_the_edited_network(lab: Lab) -> None:
     lab.gui.submit("weight", ("H2", "H1", -1.0))
-    assert wait_for(lambda: lab.loop.latest.network.changes)
-    run = lab.loop.latest.run
+    assert wait_for(lambda: lab.loop.latest.network.view.changes)
+    run = lab.loop.latest.clock.run
     lab.gui.arena.value = "corner"
     assert wait_for(
-        lambda: lab.loop.latest.settings.arena == "corner" and lab.loop.latest.run > run
+        lambda: lab.loop.latest.settings.arena == "corner" and lab.loop.latest.clock.run > run
     )
     assert controller(lab).weight("H2", "H1") == -1.0
     lab.loop.submit(Rebuild(mechanics="paper"))  # the toy model ignores it; the settings do not
@@ -416,20 +418,20 @@ def test_a_rebuilt_world_keeps_the_edited_network(lab: Lab) -> None:
     assert controller(lab).weight("H2", "H1") == -1.0
     # A structural switch keeps the edits that still apply.
     lab.gui.remove["CPG"].value = True
-    assert wait_for(lambda: "CPG" in lab.loop.latest.controller_name)
+    assert wait_for(lambda: "CPG" in lab.loop.latest.network.controller_name)
     assert controller(lab).weight("H2", "H1") == -1.0
 
 
 def test_the_braitenberg_controller_offers_nothing_to_edit(lab: Lab) -> None:
     editor = lab.gui.editor
     lab.gui.controller_kind.value = "Braitenberg"
-    assert wait_for(lambda: not lab.loop.latest.network.editable)
+    assert wait_for(lambda: not lab.loop.latest.network.view.editable)
     assert wait_for(lambda: editor.value.disabled and editor.element.disabled)
     with pytest.raises(InvalidRequest, match="disabled"):
         lab.gui.check_update(viser_private.handle_uuid(editor.value), 1.0)
     lab.loop.submit(SetWeight("I1", "M6", 1.0))  # a request that got through anyway
     assert wait_for(lambda: any(t == "Edit refused" for t, _ in lab.loop.notices))
-    assert lab.loop.latest.controller_name == "Braitenberg"
+    assert lab.loop.latest.network.controller_name == "Braitenberg"
     assert not editor.upload.disabled  # a network file can replace it
 
 
@@ -438,9 +440,9 @@ def test_a_lab_can_start_with_a_network_file() -> None:
     lab = make_lab(network=neuro.files.loads(neuro.files.dumps(ctrl)))
     try:
         snap = lab.loop.latest
-        assert snap.controller_name == ctrl.name
+        assert snap.network.controller_name == ctrl.name
         assert snap.settings.network == SetNetwork("network", frozenset({"VRN"}), False)
-        assert snap.network.changes == (("bias", "H3", 2.0, 1.0),)
+        assert snap.network.view.changes == (("bias", "H3", 2.0, 1.0),)
         assert wait_for(lambda: lab.gui.remove["VRN"].value)
         assert not lab.gui.remove["CPG"].value
     finally:
@@ -451,14 +453,14 @@ def test_a_flood_of_edits_costs_one_install_per_period(lab: Lab) -> None:
     """A page dragging a slider sends 20 values a second, a script thousands: the loop keeps
     the last value of each synapse per period and installs one network per period at most."""
     time.sleep(0.3)
-    version, steps = lab.loop.latest.network.version, lab.loop.latest.total_steps
+    version, steps = lab.loop.latest.network.view.version, lab.loop.latest.clock.total_steps
     for i in range(2000):
         lab.gui.submit("weight", ("H1", "H1", round(0.001 * i, 3)))
     assert wait_for(lambda: controller(lab).weight("H1", "H1") == 1.999)
     time.sleep(0.3)
     snap = lab.loop.latest
-    installed = snap.network.version - version
-    assert 1 <= installed <= snap.total_steps - steps + 1, installed
+    installed = snap.network.view.version - version
+    assert 1 <= installed <= snap.clock.total_steps - steps + 1, installed
 
 
 def test_loading_requests_are_not_compared_by_value() -> None:

@@ -27,14 +27,14 @@ def lab() -> Iterator[Lab]:
 
 def joint_series(lab: Lab, joint: str, seconds: float) -> np.ndarray:
     """A joint's angle in every published snapshot for ``seconds`` of wall time."""
-    adr = int(lab.loop.latest.model.joint(joint).qposadr[0])
+    adr = int(lab.loop.latest.body.model.joint(joint).qposadr[0])
     values, seen = [], -1
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         snap = lab.loop.latest
-        if snap.seq != seen:
-            seen = snap.seq
-            values.append(snap.qpos[adr])
+        if snap.clock.seq != seen:
+            seen = snap.clock.seq
+            values.append(snap.body.qpos[adr])
         time.sleep(0.01)
     return np.array(values)
 
@@ -45,8 +45,8 @@ def test_the_lab_offers_the_robot_package_choices(lab: Lab) -> None:
     assert lab.arenas == tuple(robot.ARENAS)
     assert lab.wheel_models == tuple(robot.WHEEL_MODELS)
     assert lab.gui.arena.options == tuple(robot.ARENAS)
-    names = lab.loop.latest.ir_names
-    assert len(names) == 2 and len(lab.loop.latest.ir_distance) == 2
+    names = lab.loop.latest.ir.names
+    assert len(names) == 2 and len(lab.loop.latest.ir.distance) == 2
 
 
 def test_i3_makes_the_front_legs_oscillate(lab: Lab) -> None:
@@ -72,11 +72,11 @@ def test_i4_closes_the_body(lab: Lab) -> None:
 
 def test_fig4a_preset_transforms_from_dormant(lab: Lab) -> None:
     lab.gui.submit("preset", "fig4a")
-    assert wait_for(lambda: lab.loop.latest.preset == "fig4a")
+    assert wait_for(lambda: lab.loop.latest.preset.name == "fig4a")
     assert wait_for(lambda: lab.loop.latest.mode == "dormant", 3.0)
     modes = set()
     deadline = time.monotonic() + 9.0
-    while time.monotonic() < deadline and lab.loop.latest.preset == "fig4a":
+    while time.monotonic() < deadline and lab.loop.latest.preset.name == "fig4a":
         modes.add(lab.loop.latest.mode)
         time.sleep(0.05)
     assert "transforming" in modes
@@ -84,13 +84,13 @@ def test_fig4a_preset_transforms_from_dormant(lab: Lab) -> None:
 
 
 def test_wheel_model_rebuilds_live(lab: Lab) -> None:
-    ngeom = lab.loop.latest.model.ngeom
+    ngeom = lab.loop.latest.body.model.ngeom
     lab.gui.wheels.value = "rollers"
     assert wait_for(lambda: lab.loop.latest.settings.wheels == "rollers")
-    assert lab.loop.latest.model.ngeom > ngeom  # the rollers are modelled as bodies
-    assert wait_for(lambda: lab.scene._generation == lab.loop.latest.generation)
-    t = lab.loop.latest.sim_time
-    assert wait_for(lambda: lab.loop.latest.sim_time > t + 0.5)
+    assert lab.loop.latest.body.model.ngeom > ngeom  # the rollers are modelled as bodies
+    assert wait_for(lambda: lab.scene._generation == lab.loop.latest.clock.generation)
+    t = lab.loop.latest.clock.sim_time
+    assert wait_for(lambda: lab.loop.latest.clock.sim_time > t + 0.5)
 
 
 def test_start_pose_is_applied(lab: Lab) -> None:
@@ -100,5 +100,5 @@ def test_start_pose_is_applied(lab: Lab) -> None:
     lab.gui.start_yaw.value = 90.0
     lab.gui.submit("start", lab.gui._start_value())
     assert wait_for(lambda: lab.loop.latest.settings.pose == (0.5, -0.25, 90.0))
-    x, y, _ = lab.loop.latest.xpos[lab.scene._body]
+    x, y, _ = lab.loop.latest.body.xpos[lab.scene._body]
     assert (x, y) == pytest.approx((0.5, -0.25), abs=0.05)

@@ -30,11 +30,11 @@ def body_angles(lab: Lab, body: str, seconds: float) -> np.ndarray:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         snap = lab.loop.latest
-        if snap.seq != seen:
-            seen = snap.seq
+        if snap.clock.seq != seen:
+            seen = snap.clock.seq
             q = np.zeros(4)
             parent = model.body_parentid[bid]
-            mujoco.mju_mulQuat(q, mujoco_neg(snap.xquat[parent]), snap.xquat[bid])
+            mujoco.mju_mulQuat(q, mujoco_neg(snap.body.xquat[parent]), snap.body.xquat[bid])
             angles.append(2 * np.arctan2(np.linalg.norm(q[1:]), q[0]))
         time.sleep(0.01)
     return np.array(angles)
@@ -47,8 +47,8 @@ def mujoco_neg(q: np.ndarray) -> np.ndarray:
 def test_lab_runs_in_real_time_and_publishes(lab: Lab) -> None:
     time.sleep(2.5)
     snap = lab.loop.latest
-    assert snap.running and snap.mode == "wheeled"
-    assert snap.sim_time == pytest.approx(2.5, abs=0.3)
+    assert snap.clock.running and snap.mode == "wheeled"
+    assert snap.clock.sim_time == pytest.approx(2.5, abs=0.3)
     rates = lab.rates()
     assert rates["rtf"] == pytest.approx(1.0, abs=0.1)
     assert rates["scene_hz"] >= 28.0
@@ -72,22 +72,24 @@ def test_setting_i3_makes_the_legs_oscillate(lab: Lab) -> None:
 def test_setting_i4_makes_the_robot_dormant(lab: Lab) -> None:
     lab.gui.inputs["I4"].value = 1.0
     assert wait_for(lambda: lab.loop.latest.mode == "dormant")
-    assert wait_for(lambda: lab.loop.latest.activity.get("M7", 0) > 0.9)  # body joint closes
+    assert wait_for(
+        lambda: lab.loop.latest.network.activity.get("M7", 0) > 0.9
+    )  # body joint closes
 
 
 def test_autonomous_mode_shows_sensor_values_in_disabled_sliders(lab: Lab) -> None:
     lab.gui.autonomous.value = True
-    assert wait_for(lambda: lab.loop.latest.autonomous)
+    assert wait_for(lambda: lab.loop.latest.network.autonomous)
     assert wait_for(lambda: lab.gui.inputs["I1"].disabled and lab.gui.inputs["I2"].disabled)
     # The toy's IR sees nothing on the flat floor: I = 2p - 1 = -1.
     assert wait_for(lambda: lab.gui.inputs["I1"].value == -1.0)
     lab.gui.inputs["I1"].value = 0.7  # a request to move a driven slider changes nothing
     time.sleep(0.3)
-    assert lab.loop.latest.inputs[0] == -1.0
+    assert lab.loop.latest.network.inputs[0] == -1.0
     lab.gui.autonomous.value = False
     assert wait_for(lambda: not lab.gui.inputs["I1"].disabled)
     # Manual control resumes from the sensor values the sliders showed.
-    assert lab.loop.latest.inputs[:2] == (-1.0, -1.0)
+    assert lab.loop.latest.network.inputs[:2] == (-1.0, -1.0)
 
 
 def test_preset_runs_its_schedule() -> None:
@@ -95,12 +97,12 @@ def test_preset_runs_its_schedule() -> None:
     try:
         lab.gui.speed.value = 4.0
         lab.gui.submit("preset", "fig3")
-        assert wait_for(lambda: lab.loop.latest.preset == "fig3")
+        assert wait_for(lambda: lab.loop.latest.preset.name == "fig3")
         seen: dict[str, Snapshot] = {}
         deadline = time.monotonic() + 12.0
-        while time.monotonic() < deadline and lab.loop.latest.preset == "fig3":
+        while time.monotonic() < deadline and lab.loop.latest.preset.name == "fig3":
             snap = lab.loop.latest
-            seen.setdefault(snap.preset_phase, snap)
+            seen.setdefault(snap.preset.phase, snap)
             time.sleep(0.05)
         assert list(seen) == [
             "wheels forward",
@@ -108,10 +110,10 @@ def test_preset_runs_its_schedule() -> None:
             "legs, sidestep left",
             "back to wheels",
         ]
-        assert seen["legs, sidestep left"].inputs[2:] == (1.0, 0.0, 1.0)
+        assert seen["legs, sidestep left"].network.inputs[2:] == (1.0, 0.0, 1.0)
         assert seen["legs, sidestep left"].mode == "legged"
         # The sliders follow the schedule.
-        assert wait_for(lambda: lab.loop.latest.preset is None, 6.0)
+        assert wait_for(lambda: lab.loop.latest.preset.name is None, 6.0)
         assert lab.gui.inputs["I3"].value == 0.0
     finally:
         lab.stop()
@@ -119,58 +121,58 @@ def test_preset_runs_its_schedule() -> None:
 
 def test_moving_an_input_by_hand_stops_a_preset(lab: Lab) -> None:
     lab.gui.submit("preset", "fig4c")
-    assert wait_for(lambda: lab.loop.latest.preset == "fig4c")
+    assert wait_for(lambda: lab.loop.latest.preset.name == "fig4c")
     time.sleep(0.5)
     lab.loop.submit(__import__("app.requests", fromlist=["SetInput"]).SetInput("I3", 0.0))
-    assert wait_for(lambda: lab.loop.latest.preset is None)
+    assert wait_for(lambda: lab.loop.latest.preset.name is None)
     assert wait_for(lambda: lab.loop.latest.mode == "wheeled")
 
 
 def test_pause_step_reset_and_speed(lab: Lab) -> None:
     lab.gui.submit("running", False)
-    assert wait_for(lambda: not lab.loop.latest.running)
-    t = lab.loop.latest.sim_time
+    assert wait_for(lambda: not lab.loop.latest.clock.running)
+    t = lab.loop.latest.clock.sim_time
     time.sleep(0.3)
-    assert lab.loop.latest.sim_time == t
+    assert lab.loop.latest.clock.sim_time == t
     lab.gui.submit("step", None)
-    assert wait_for(lambda: lab.loop.latest.sim_time == pytest.approx(t + 0.04))
+    assert wait_for(lambda: lab.loop.latest.clock.sim_time == pytest.approx(t + 0.04))
     assert wait_for(lambda: lab.gui.play.label == "Play")
     lab.gui.submit("reset", None)
-    assert wait_for(lambda: lab.loop.latest.sim_time == 0.0)
+    assert wait_for(lambda: lab.loop.latest.clock.sim_time == 0.0)
     lab.gui.submit("speed", 2.0)
     lab.gui.submit("running", True)
     time.sleep(2.5)
-    assert lab.loop.latest.rtf == pytest.approx(2.0, abs=0.15)
+    assert lab.loop.latest.clock.rtf == pytest.approx(2.0, abs=0.15)
 
 
 def test_network_switches_replace_the_controller(lab: Lab) -> None:
     lab.gui.remove["CPG"].value = True
-    assert wait_for(lambda: "CPG" in lab.loop.latest.controller_name)
-    assert "H11" not in lab.loop.latest.activity
-    assert "CPG" not in lab.loop.latest.groups
+    assert wait_for(lambda: "CPG" in lab.loop.latest.network.controller_name)
+    assert "H11" not in lab.loop.latest.network.activity
+    assert "CPG" not in lab.loop.latest.network.groups
     # The dropdown offers neuro.KINDS by their labels, and the status names each once.
     labels = ("network", "network without MRC memory", "Braitenberg")
     assert lab.gui.controller_kind.options == labels
     lab.gui.controller_kind.value = "Braitenberg"
-    assert wait_for(lambda: lab.loop.latest.controller_name == "Braitenberg")
+    assert wait_for(lambda: lab.loop.latest.network.controller_name == "Braitenberg")
     assert lab.loop.latest.settings.network.kind == "braitenberg"
     lab.gui.remove["CPG"].value = False
     lab.gui.controller_kind.value = "network without MRC memory"
-    assert wait_for(lambda: lab.loop.latest.controller_name == "network without MRC memory")
+    assert wait_for(lambda: lab.loop.latest.network.controller_name == "network without MRC memory")
     assert wait_for(lambda: "Controller:</b> network without MRC memory;" in lab.gui.status.content)
     assert lab.gui.status.content.count("MRC") == 1
-    mrc = {(s, t) for s, t, _ in lab.loop.latest.connections if {s, t} <= {"H1", "H2"}}
+    mrc = {(s, t) for s, t, _ in lab.loop.latest.network.connections if {s, t} <= {"H1", "H2"}}
     assert not mrc
-    assert "H11" in lab.loop.latest.activity
+    assert "H11" in lab.loop.latest.network.activity
 
 
 def test_arena_change_rebuilds_model_and_scene(lab: Lab) -> None:
     ngeom = lab.loop.sim.model.ngeom
-    generation = lab.loop.latest.generation
+    generation = lab.loop.latest.clock.generation
     lab.gui.arena.value = "corner"
-    assert wait_for(lambda: lab.loop.latest.generation > generation)
+    assert wait_for(lambda: lab.loop.latest.clock.generation > generation)
     assert lab.loop.sim.model.ngeom == ngeom + 2
-    assert wait_for(lambda: lab.scene._generation == lab.loop.latest.generation)
+    assert wait_for(lambda: lab.scene._generation == lab.loop.latest.clock.generation)
 
 
 def test_divergence_resets_to_a_safe_state_and_keeps_traces() -> None:
@@ -185,13 +187,13 @@ def test_divergence_resets_to_a_safe_state_and_keeps_traces() -> None:
 
     lab = make_lab(make_simulation=factory)
     try:
-        assert wait_for(lambda: lab.loop.latest.run == 1, 4.0)
+        assert wait_for(lambda: lab.loop.latest.clock.run == 1, 4.0)
         rows = len(lab.loop.spool)
         assert rows >= 20  # the second before the divergence is still in the log
         diverged = lab.loop.spool.to_csv().splitlines()[1 : rows + 1]
         assert all("nan" not in line.lower().split(",")[3] for line in diverged)  # x_m
-        assert wait_for(lambda: lab.loop.latest.sim_time > 0.3)
-        assert np.all(np.isfinite(lab.loop.latest.xpos))
+        assert wait_for(lambda: lab.loop.latest.clock.sim_time > 0.3)
+        assert np.all(np.isfinite(lab.loop.latest.body.xpos))
         assert any("diverged" in body for _, body in lab.loop.notices)
     finally:
         lab.stop()
@@ -208,7 +210,7 @@ def test_csv_download_is_the_simulation_s_trace(lab: Lab, tmp_path) -> None:
 
     time.sleep(0.5)
     lab.gui.submit("reset", None)
-    assert wait_for(lambda: lab.loop.latest.run == 1 and lab.loop.latest.steps > 10)
+    assert wait_for(lambda: lab.loop.latest.clock.run == 1 and lab.loop.latest.clock.steps > 10)
     path = tmp_path / "download.csv"
     path.write_text(lab.loop.spool.to_csv())
     trace = robot.Trace.load(path)
@@ -270,8 +272,8 @@ def test_a_slow_simulation_is_reported_as_behind() -> None:
 
     lab = make_lab(make_simulation=lambda s, c: Slow(s.arena, c, s.posture, s.pose))
     try:
-        assert wait_for(lambda: lab.loop.latest.behind, 6.0)
-        assert 0.3 < lab.loop.latest.rtf < 0.85  # 40 ms simulated per 60+ ms of wall time
+        assert wait_for(lambda: lab.loop.latest.clock.behind, 6.0)
+        assert 0.3 < lab.loop.latest.clock.rtf < 0.85  # 40 ms simulated per 60+ ms of wall time
         assert wait_for(lambda: "cannot keep up" in lab.gui.status.content)
     finally:
         lab.stop()
@@ -316,10 +318,10 @@ def test_a_simulation_that_keeps_failing_pauses_the_lab() -> None:
 
     lab = make_lab(make_simulation=lambda s, c: Broken(s.arena, c, s.posture, s.pose))
     try:
-        assert wait_for(lambda: not lab.loop.latest.running, 3.0)
-        runs = lab.loop.latest.run
+        assert wait_for(lambda: not lab.loop.latest.clock.running, 3.0)
+        runs = lab.loop.latest.clock.run
         time.sleep(0.5)
-        assert lab.loop.latest.run == runs  # not resetting over and over
+        assert lab.loop.latest.clock.run == runs  # not resetting over and over
         assert any("paused" in body for _, body in lab.loop.notices)
         assert lab.loop.alive
     finally:
@@ -351,7 +353,7 @@ def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None
         except BaseException as exc:
             errors.append(exc)
 
-    t_sim, t_wall = lab.loop.latest.sim_time, time.monotonic()
+    t_sim, t_wall = lab.loop.latest.clock.sim_time, time.monotonic()
     threads = [threading.Thread(target=spam, args=(c, k)) for k, c in enumerate(spammers)]
     threads.append(threading.Thread(target=churn))
     for t in threads:
@@ -360,7 +362,7 @@ def test_many_pages_coming_and_going_while_others_spam_sliders(lab: Lab) -> None
     stop.set()
     for t in threads:
         t.join(5.0)
-    rtf = (lab.loop.latest.sim_time - t_sim) / (time.monotonic() - t_wall)
+    rtf = (lab.loop.latest.clock.sim_time - t_sim) / (time.monotonic() - t_wall)
     for c in spammers:
         c.close()
     assert not errors
@@ -462,7 +464,7 @@ def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
         time.sleep(0.5)
         generation, steps0, wall0 = (
             lab.loop._generation,
-            lab.loop.latest.total_steps,
+            lab.loop.latest.clock.total_steps,
             time.monotonic(),
         )
         end = wall0 + 3.0
@@ -477,7 +479,7 @@ def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
         builds = lab.loop._generation - generation
         assert k >= 200
         assert 2 <= builds <= elapsed / REBUILD_INTERVAL_S + 2
-        simulated = (lab.loop.latest.total_steps - steps0) * lab.loop.dt
+        simulated = (lab.loop.latest.clock.total_steps - steps0) * lab.loop.dt
         # Measured 1.009 with 7 builds in 3.3 s: a new run continues the lab's clock.
         assert simulated / elapsed == pytest.approx(1.0, abs=0.05)
     finally:
@@ -516,6 +518,6 @@ def test_a_controller_chosen_while_a_model_builds_is_kept() -> None:
         lab.loop.submit(SetNetwork("braitenberg"))
         assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 3.0)
         assert lab.loop.latest.settings.network.kind == "braitenberg"
-        assert "Braitenberg" in lab.loop.latest.controller_name
+        assert "Braitenberg" in lab.loop.latest.network.controller_name
     finally:
         lab.stop()

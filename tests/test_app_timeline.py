@@ -20,8 +20,8 @@ from app.wsclient import ViserClient, wait_for
 
 
 def run_for(lab: Lab, periods: int) -> None:
-    start = lab.loop.latest.total_steps
-    assert wait_for(lambda: lab.loop.latest.total_steps >= start + periods, 10.0)
+    start = lab.loop.latest.clock.total_steps
+    assert wait_for(lambda: lab.loop.latest.clock.total_steps >= start + periods, 10.0)
 
 
 # -- pure helpers --------------------------------------------------------------------------------
@@ -52,28 +52,28 @@ def test_trail_rows_keep_a_point_per_spacing_and_depend_on_the_past_only() -> No
 def test_scrubbing_pauses_and_shows_the_past_without_touching_the_simulation(lab: Lab) -> None:
     run_for(lab, 40)
     timeline = lab.timeline
-    assert timeline.seek(lab.loop.latest.sim_time - 1.0) is None
+    assert timeline.seek(lab.loop.latest.clock.sim_time - 1.0) is None
     live = lab.loop.latest
-    assert not live.running and timeline.view == "past"
-    qpos, steps = lab.loop.sim.data.qpos.copy(), live.total_steps
+    assert not live.clock.running and timeline.view == "past"
+    qpos, steps = lab.loop.sim.data.qpos.copy(), live.clock.total_steps
     rec = timeline.shown.recording
     shown = lab.gui.shown()
-    assert shown.view == "past" and shown.seq >= SEQ_BASE
-    assert shown.sim_time == pytest.approx(live.sim_time - 1.0, abs=0.021)
+    assert shown.view == "past" and shown.clock.seq >= SEQ_BASE
+    assert shown.clock.sim_time == pytest.approx(live.clock.sim_time - 1.0, abs=0.021)
     row = timeline.row()
     # The robot where the row has it: its pose is the row's recorded state.
-    assert shown.qpos[0] == rec.rows[row, rec.index["x_m"]]
-    assert shown.inputs == tuple(
+    assert shown.body.qpos[0] == rec.rows[row, rec.index["x_m"]]
+    assert shown.network.inputs == tuple(
         rec.rows[row, rec.index[n]] for n in ("I1", "I2", "I3", "I4", "I5")
     )
-    assert shown.activity["H11"] == rec.rows[row, rec.index["H11"]]
+    assert shown.network.activity["H11"] == rec.rows[row, rec.index["H11"]]
     for k in range(30):  # scrub back and forth
         timeline.step(-1 if k % 2 else 3)
         lab.gui.shown()
     time.sleep(0.3)
     # The live simulation is untouched: same state, not one period run.
     assert np.array_equal(lab.loop.sim.data.qpos, qpos)
-    assert lab.loop.latest.total_steps == steps
+    assert lab.loop.latest.clock.total_steps == steps
     # The status, plots and trail show the row.
     assert wait_for(lambda: 'data-view="past"' in lab.gui.status.content)
     assert "rewound" in lab.gui.status.content
@@ -81,7 +81,7 @@ def test_scrubbing_pauses_and_shows_the_past_without_touching_the_simulation(lab
     assert t == rec.times[timeline.row()] and rows[-1, index["time_s"]] == t
     assert len(timeline.trail()[1]) >= 1
     timeline.live()
-    assert wait_for(lambda: lab.loop.latest.running)
+    assert wait_for(lambda: lab.loop.latest.clock.running)
     assert timeline.view == "live" and lab.gui.shown() is lab.loop.latest
 
 
@@ -89,7 +89,7 @@ def test_play_resumes_the_live_run_and_ends_the_past_view(lab: Lab) -> None:
     run_for(lab, 20)
     assert lab.timeline.step(-5) is None
     lab.gui.submit("running", True)  # another tab presses Play
-    assert wait_for(lambda: lab.loop.latest.running)
+    assert wait_for(lambda: lab.loop.latest.clock.running)
     assert wait_for(lambda: lab.gui.shown().view == "live")
     assert lab.timeline.view == "live"
 
@@ -98,7 +98,7 @@ def test_nothing_to_rewind_right_after_a_reset(lab: Lab) -> None:
     run_for(lab, 5)
     lab.gui.submit("running", False)
     lab.gui.submit("reset", None)
-    assert wait_for(lambda: lab.loop.latest.run == 1 and not lab.loop.latest.running)
+    assert wait_for(lambda: lab.loop.latest.clock.run == 1 and not lab.loop.latest.clock.running)
     assert lab.timeline.step(-1) == "nothing of this run is recorded yet"
     assert lab.timeline.view == "live"
 
@@ -130,9 +130,11 @@ def test_branch_from_a_row_gives_the_same_future_with_the_same_inputs(lab: Lab) 
     timeline = lab.timeline
     assert timeline.step(-30) is None
     row = timeline.row()
-    run = lab.loop.latest.run
+    run = lab.loop.latest.clock.run
     assert timeline.branch() is None
-    assert wait_for(lambda: lab.loop.latest.run == run + 1 and lab.loop.latest.steps >= 30, 10)
+    assert wait_for(
+        lambda: lab.loop.latest.clock.run == run + 1 and lab.loop.latest.clock.steps >= 30, 10
+    )
     lab.gui.submit("running", False)
     original = timeline.abandoned.trace
     branch = lab.loop.spool.last(1000)
@@ -169,10 +171,10 @@ def test_the_timeline_slider_buttons_and_hotkeys_work_from_a_page(lab: Lab) -> N
     try:
         slider = client.find_gui("Time (s)")
         time.sleep(0.3)
-        t = lab.loop.latest.sim_time - 1.2
+        t = lab.loop.latest.clock.sim_time - 1.2
         client.set_value(slider, t)
         assert wait_for(lambda: lab.timeline.view == "past")
-        assert lab.gui.shown().sim_time == pytest.approx(t, abs=0.021)
+        assert lab.gui.shown().clock.sim_time == pytest.approx(t, abs=0.021)
         commands = registered_commands(client)
         hotkeys = {(c["hotkey"], c["modifier"]): label for label, c in commands.items()}
         assert hotkeys[("J", None)] == "Timeline: back one period"
@@ -201,9 +203,11 @@ def test_the_timeline_slider_buttons_and_hotkeys_work_from_a_page(lab: Lab) -> N
         client.send({"type": "CommandTriggerMessage", "uuid": 5})
         time.sleep(0.3)
         assert lab.timeline.view == "past" and lab.loop.alive
-        run = lab.loop.latest.run
+        run = lab.loop.latest.clock.run
         client.set_value(client.find_gui("Resume from here"), True)
-        assert wait_for(lambda: lab.loop.latest.run == run + 1 and lab.loop.latest.running)
+        assert wait_for(
+            lambda: lab.loop.latest.clock.run == run + 1 and lab.loop.latest.clock.running
+        )
         assert lab.timeline.view == "live"
     finally:
         client.close()
@@ -248,26 +252,28 @@ def test_a_saved_run_replays_its_recorded_poses(lab: Lab, tmp_path) -> None:
     assert loaded.meta["model"] == trace.meta["model"]
     assert np.array_equal(loaded.state, trace.state)
     lab.open_run(loaded, "run.parquet")
-    assert lab.timeline.view == "replay" and not lab.loop.latest.running
+    assert lab.timeline.view == "replay" and not lab.loop.latest.clock.running
     rec = lab.timeline.shown.recording
     nq = lab.loop.sim.model.nq
     for row in (0, 7, len(rec) // 2, rec.last):
         lab.timeline.seek(float(rec.times[row]))
         snap = lab.gui.shown()
-        assert snap.view == "replay" and snap.sim_time == trace["time_s"][row]
-        assert np.array_equal(snap.qpos, trace.state[row, 1 : 1 + nq])  # after the time
-        assert snap.qpos[0] == trace["x_m"][row] and snap.qpos[1] == trace["y_m"][row]
+        assert snap.view == "replay" and snap.clock.sim_time == trace["time_s"][row]
+        assert np.array_equal(snap.body.qpos, trace.state[row, 1 : 1 + nq])  # after the time
+        assert snap.body.qpos[0] == trace["x_m"][row] and snap.body.qpos[1] == trace["y_m"][row]
     assert wait_for(lambda: "replay of run.parquet" in lab.gui.status.content)
 
 
 def test_branch_from_a_saved_run_goes_on_as_the_recorded_run(lab: Lab, tmp_path) -> None:
     trace, path = saved_run(tmp_path, lab, seconds=60)
     lab.open_run(replay.read_run(path), "run.parquet")
-    generation = lab.loop.latest.generation
+    generation = lab.loop.latest.clock.generation
     row = 20
     lab.timeline.seek(float(trace["time_s"][row]))
     assert lab.timeline.branch() is None
-    assert wait_for(lambda: lab.loop.latest.generation > generation and lab.loop.latest.steps > 25)
+    assert wait_for(
+        lambda: lab.loop.latest.clock.generation > generation and lab.loop.latest.clock.steps > 25
+    )
     lab.gui.submit("running", False)
     branch = lab.loop.spool.last(1000)
     for column in ("x_m", "y_m", "H11", "M4"):
@@ -308,7 +314,9 @@ def test_a_bad_saved_run_is_one_line_and_changes_nothing(lab: Lab, tmp_path, kin
     assert "\n" not in message and message.startswith("run.parquet") and len(message) < 400
     assert {"corrupt": "not a", "csv": "no simulation state", "newer": "newer",
             "other model": "another model", "empty": "not a"}[kind] in message  # fmt: skip
-    assert lab.timeline.view == "live" and lab.loop.latest.generation == before.generation
+    assert (
+        lab.timeline.view == "live" and lab.loop.latest.clock.generation == before.clock.generation
+    )
 
 
 def test_a_bad_upload_is_a_notice_and_a_good_one_replays(lab: Lab, tmp_path) -> None:
@@ -319,7 +327,7 @@ def test_a_bad_upload_is_a_notice_and_a_good_one_replays(lab: Lab, tmp_path) -> 
         time.sleep(0.3)
         client.upload(button, "broken.parquet", b"PAR1 not really")
         assert wait_for(lambda: any("broken.parquet" in n for n in notices(client)))
-        assert lab.timeline.view == "live" and lab.loop.latest.running
+        assert lab.timeline.view == "live" and lab.loop.latest.clock.running
         client.upload(button, "run.parquet", path.read_bytes())
         assert wait_for(lambda: lab.timeline.view == "replay", 10.0)
         assert lab.gui.shown().view_note.startswith("replay of run.parquet")
@@ -384,10 +392,10 @@ def test_resuming_after_a_scrub_runs_in_real_time_without_a_burst(lab: Lab) -> N
         timeline.step(-1)
         lab.gui.shown()
     time.sleep(1.0)  # paused a second: a loop that counted it would catch up 25 periods
-    steps = lab.loop.latest.total_steps
+    steps = lab.loop.latest.clock.total_steps
     timeline.live()
     time.sleep(1.0)
-    ran = lab.loop.latest.total_steps - steps
+    ran = lab.loop.latest.clock.total_steps - steps
     assert 20 <= ran <= 27, ran  # 25 periods in a second, not 50
     assert opened < 0.5
 
@@ -426,8 +434,8 @@ def test_a_robot_run_replays_its_poses_bitwise_and_resumes_its_future(robot_run)
     k = mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_INTEGRATION)
     for row in (0, 33, 99):
         snap = rec.snapshot(row, SEQ_BASE, "", 1.0)
-        assert np.array_equal(snap.qpos, trace.state[row, 1 : 1 + sim.model.nq])
-        assert (snap.qpos[0], snap.qpos[1]) == (trace["x_m"][row], trace["y_m"][row])
+        assert np.array_equal(snap.body.qpos, trace.state[row, 1 : 1 + sim.model.nq])
+        assert (snap.body.qpos[0], snap.body.qpos[1]) == (trace["x_m"][row], trace["y_m"][row])
         assert snap.mode == trace["mode"][row]
     # Resumed from row 40 with the recorded inputs, the run goes on as it was recorded.
     resumed = rec.simulation

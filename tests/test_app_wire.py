@@ -75,12 +75,12 @@ def driven() -> Iterator[tuple[Lab, Recorder, dict[str, float]]]:
     scene_throttle, plot_throttle = pacing.Throttle(SCENE_HZ), pacing.Throttle(PLOT_HZ)
     counts = {"frames": 0, "plots": 0, "scene_ticks": 0, "plot_ticks": 0}
     next_step = now
-    t0 = loop.latest.sim_time
+    t0 = loop.latest.clock.sim_time
     tick = 1e-3  # the simulated clock's resolution, s
     recording = False
-    while loop.latest.sim_time - t0 < t_end:
+    while loop.latest.clock.sim_time - t0 < t_end:
         now += tick
-        if not recording and loop.latest.sim_time - t0 >= record_from:
+        if not recording and loop.latest.clock.sim_time - t0 >= record_from:
             recording = True
             viser_private.websock_server(lab.server).queue_message = rec  # type: ignore[method-assign]
         if now >= next_step:
@@ -128,10 +128,10 @@ def test_the_pose_sent_is_the_simulations(driven) -> None:
     assert scene is not None and scene._scene is not None
     snap = lab.loop.latest  # type: ignore[union-attr]
     # The last frame showed the latest snapshot at alpha 1 at the latest by now: push it.
-    scene.update(snap.wall_time + 10 * snap.dt)
+    scene.update(snap.clock.wall_time + 10 * snap.clock.dt)
     positions = rec.last("SceneNodeUpdateMessage", "batched_positions")
     wxyzs = rec.last("SceneNodeUpdateMessage", "batched_wxyzs")
-    offset = -snap.xpos[scene._body] if scene.follow else np.zeros(3)
+    offset = -snap.body.xpos[scene._body] if scene.follow else np.zeros(3)
     checked = 0
     for group in mjviser_private.mesh_groups(scene._scene):
         name = group.handle.name
@@ -141,9 +141,9 @@ def test_the_pose_sent_is_the_simulations(driven) -> None:
         # recorded, e.g. a lid's orientation) the one before, which the handle keeps
         ids = np.asarray(group.body_ids)
         sent = np.asarray(positions.get(name, group.handle.batched_positions)).reshape(-1, 3)
-        np.testing.assert_allclose(sent, snap.xpos[ids] + offset, atol=2e-4)
+        np.testing.assert_allclose(sent, snap.body.xpos[ids] + offset, atol=2e-4)
         q = np.asarray(wxyzs.get(name, group.handle.batched_wxyzs)).reshape(-1, 4)
-        truth = snap.xquat[ids] / np.linalg.norm(snap.xquat[ids], axis=1, keepdims=True)
+        truth = snap.body.xquat[ids] / np.linalg.norm(snap.body.xquat[ids], axis=1, keepdims=True)
         assert np.all(np.abs(np.sum(q * truth, axis=1)) > 1 - 1e-6)  # same rotation
         checked += len(ids)
     # the robot's bodies were all compared; with the camera on the robot, the bodies that do
@@ -261,13 +261,13 @@ def test_an_input_reaches_the_trace_in_the_period_it_arrives_before() -> None:
     try:
         loop._speed = 1e-3  # the clock barely moves: only an early period can run
         loop._anchor(time.perf_counter())
-        steps = loop.latest.total_steps
+        steps = loop.latest.clock.total_steps
         loop._apply(SetInput("I4", 1.0))
         loop._respond()
-        assert loop.latest.total_steps == steps + 1
+        assert loop.latest.clock.total_steps == steps + 1
         count, rows = loop.plot_window.arrays()
         assert rows[-1, loop.plot_window.index["I4"]] == 1.0  # the newest row has the input
         loop._respond()  # a period ahead now: no second early period
-        assert loop.latest.total_steps == steps + 1
+        assert loop.latest.clock.total_steps == steps + 1
     finally:
         loop.spool.close()

@@ -98,10 +98,10 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0), page.locator(
         "#lab-status"
     ).inner_text()
-    assert lab.loop.latest.inputs[3] == 1.0
+    assert lab.loop.latest.network.inputs[3] == 1.0
     switch.click()
     assert wait_text(page, lambda: status_mode(page) != "dormant", 10.0)
-    assert lab.loop.latest.inputs[3] == 0.0
+    assert lab.loop.latest.network.inputs[3] == 0.0
     # Analog inputs: I4 as a 0..1 slider again.
     page.get_by_label(ANALOG_LABEL).click()
     slider = page.locator(f"[id='{viser_private.handle_uuid(lab.gui.inputs['I4'])}']").get_by_role(
@@ -110,7 +110,7 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     slider.focus()
     page.keyboard.press("End")
     assert wait_text(page, lambda: status_mode(page) == "dormant", 20.0)
-    assert lab.loop.latest.inputs[3] == 1.0
+    assert lab.loop.latest.network.inputs[3] == 1.0
 
 
 @pytest.mark.xfail(
@@ -295,7 +295,7 @@ def attack_script(lab: Lab) -> str:
 def test_a_page_from_another_origin_cannot_open_the_websocket_or_frame_the_lab(
     browser, lab: Lab
 ) -> None:
-    before = lab.loop.latest.inputs
+    before = lab.loop.latest.network.inputs
     assert before[3] == 0.0  # the attack would set I4 (dormant) to 1
     ws = f"ws://127.0.0.1:{lab.port}/"
     # Even the run's token, stolen, must not help: the page's Origin is not the lab's.
@@ -328,7 +328,7 @@ def test_a_page_from_another_origin_cannot_open_the_websocket_or_frame_the_lab(
     assert set(results.values()) <= {"error", "closed"}, results
     assert lab.gate.counts.get("refused origin", 0) >= 2
     assert not lab.server.get_clients()
-    assert lab.loop.latest.inputs == before
+    assert lab.loop.latest.network.inputs == before
     assert lab.gui.inputs["I4"].value == 0.0 and lab.gui.switches.boxes["I4"].value is False
 
 
@@ -356,7 +356,7 @@ def test_dns_rebinding_in_a_real_browser_is_refused(browser, lab: Lab) -> None:
     assert lab.gate.counts.get("refused host", 0) >= 2
     assert lab.gate.counts.get("refused origin", 0) == 0
     assert not lab.server.get_clients()
-    assert lab.loop.latest.inputs[3] == 0.0
+    assert lab.loop.latest.network.inputs[3] == 0.0
 
 
 def test_the_lab_page_works_with_the_token_then_with_its_cookie(lab_page) -> None:
@@ -399,7 +399,7 @@ def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) ->
     page.get_by_role("option", name="H2 → H1").click()
     assert wait_text(page, lambda: "H2 → H1" in page.locator("#lab-element").inner_text())
     assert lab.loop.sim.controller.weight("H2", "H1") == -3.55
-    run, clock = lab.loop.latest.run, lab.loop.latest.sim_time
+    run, clock = lab.loop.latest.clock.run, lab.loop.latest.clock.sim_time
     slider = page.locator(f"[id='{viser_private.handle_uuid(editor.value)}']")
     box = slider.locator("xpath=..").locator(".mantine-NumberInput-input")
     assert wait_text(page, lambda: box.input_value() == "-3.55")  # the server set it
@@ -407,8 +407,8 @@ def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) ->
     box.press("Enter")
     assert wait_text(page, lambda: lab.loop.sim.controller.weight("H2", "H1") == -1.25, 10.0)
     snap = lab.loop.latest
-    assert snap.run == run and snap.sim_time > clock  # no reset: the robot went on
-    assert snap.controller_name == "network, 1 edit"
+    assert snap.clock.run == run and snap.clock.sim_time > clock  # no reset: the robot went on
+    assert snap.network.controller_name == "network, 1 edit"
     # The page shows it: the diagram marks the synapse, the list offers to undo it.
     open_network_panel(page)
     changed = page.locator("#network-diagram [data-change='changed']")
@@ -418,7 +418,7 @@ def test_a_weight_changed_in_the_page_reaches_the_loop_s_controller(lab_page) ->
     undo.click()
     assert wait_text(page, lambda: lab.loop.sim.controller.weight("H2", "H1") == -3.55, 10.0)
     assert wait_text(page, lambda: changed.count() == 0)
-    assert lab.loop.latest.run == run
+    assert lab.loop.latest.clock.run == run
 
 
 def test_a_network_file_goes_down_and_up_through_the_page(lab_page) -> None:
@@ -428,14 +428,14 @@ def test_a_network_file_goes_down_and_up_through_the_page(lab_page) -> None:
     editor = lab.gui.editor
     open_network_tab(page)
     page.get_by_role("button", name="faster CPG (angle x1.5)").click()
-    assert wait_text(page, lambda: lab.loop.latest.network.changes != (), 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.view.changes != (), 10.0)
     with page.expect_download(timeout=20_000) as info:
         page.get_by_role("button", name="Download network (TOML)").click()
     saved = Path(info.value.path()).read_text()
     assert info.value.suggested_filename == "trisphere_network.toml"
     assert neuro.files.loads(saved).diff(lab.loop.sim.controller) == []
     # A bad file: one line in the page, nothing changed.
-    version = lab.loop.latest.network.version
+    version = lab.loop.latest.network.view.version
     chooser = f"#file_upload_{viser_private.handle_uuid(editor.upload)}"
     bad = saved.replace("format = 1", "format = 1\n[[oops").encode()
     page.set_input_files(chooser, {"name": "bad.toml", "mimeType": "text/plain", "buffer": bad})
@@ -443,12 +443,12 @@ def test_a_network_file_goes_down_and_up_through_the_page(lab_page) -> None:
     notice.wait_for(timeout=10_000)
     assert page.get_by_text("bad.toml:").count() >= 1
     time.sleep(0.5)
-    assert lab.loop.latest.network.version == version
+    assert lab.loop.latest.network.view.version == version
     # The paper's network from a file runs from now on.
     paper = neuro.files.dumps(neuro.Controller()).encode()
     page.set_input_files(chooser, {"name": "paper.toml", "mimeType": "text/plain", "buffer": paper})
-    assert wait_text(page, lambda: lab.loop.latest.controller_name == "network", 10.0)
-    assert lab.loop.latest.network.changes == ()
+    assert wait_text(page, lambda: lab.loop.latest.network.controller_name == "network", 10.0)
+    assert lab.loop.latest.network.view.changes == ()
 
 
 # -- the timeline, saved runs and the screenshot, through the page --------------------------------
@@ -467,15 +467,15 @@ def focus_the_view(page) -> None:
 
 def test_scrubbing_and_branching_through_the_page(lab_page) -> None:
     lab, page = lab_page
-    assert wait_text(page, lambda: lab.loop.latest.total_steps > 75, 20.0)  # 3 s recorded
+    assert wait_text(page, lambda: lab.loop.latest.clock.total_steps > 75, 20.0)  # 3 s recorded
     slider = page.locator(f"[id='{viser_private.handle_uuid(lab.gui.timeline_controls.time)}']")
     slider.get_by_role("slider").focus()
     for _ in range(10):
         page.keyboard.press("ArrowLeft")  # back, step by step, as a person drags it
     assert wait_text(page, lambda: status_of(page)["view"] == "past", 10.0)
     live = lab.loop.latest
-    assert not live.running
-    assert wait_text(page, lambda: float(status_of(page)["time"]) < live.sim_time - 0.1, 10.0)
+    assert not live.clock.running
+    assert wait_text(page, lambda: float(status_of(page)["time"]) < live.clock.sim_time - 0.1, 10.0)
     assert "rewound" in page.locator("#lab-status").inner_text()
     # The hotkeys: J is one period back, L one forward (the page's focus on the 3D view).
     focus_the_view(page)
@@ -487,12 +487,16 @@ def test_scrubbing_and_branching_through_the_page(lab_page) -> None:
         page, lambda: lab.timeline.row() == min(row + 24, lab.timeline.shown.recording.last), 10.0
     )
     shown = float(status_of(page)["time"])
-    assert lab.loop.latest.total_steps == live.total_steps  # the simulation did not move
-    run = live.run
+    assert (
+        lab.loop.latest.clock.total_steps == live.clock.total_steps
+    )  # the simulation did not move
+    run = live.clock.run
     page.get_by_role("button", name="Resume from here").click()
     assert wait_text(page, lambda: status_of(page)["view"] == "live", 10.0)
-    assert wait_text(page, lambda: lab.loop.latest.run == run + 1 and lab.loop.latest.running)
-    assert lab.loop.latest.sim_time >= shown  # it goes on from the row it was shown
+    assert wait_text(
+        page, lambda: lab.loop.latest.clock.run == run + 1 and lab.loop.latest.clock.running
+    )
+    assert lab.loop.latest.clock.sim_time >= shown  # it goes on from the row it was shown
     assert lab.timeline.abandoned is not None
 
 
@@ -516,27 +520,27 @@ def test_hotkeys_toggle_i3_and_hold_an_obstacle_in_the_page(lab_page) -> None:
     assert wait_text(page, lambda: status_mode(page) == "wheeled", 20.0)
     focus_the_view(page)
     page.keyboard.press("3")
-    assert wait_text(page, lambda: lab.loop.latest.inputs[2] == 1.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.inputs[2] == 1.0, 10.0)
     assert wait_text(page, lambda: page.get_by_label(SWITCHES["I3"][0]).is_checked(), 10.0)
     page.keyboard.press("3")
-    assert wait_text(page, lambda: lab.loop.latest.inputs[2] == 0.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.inputs[2] == 0.0, 10.0)
     # One press: the obstacle is there, then lifts by itself (HOLD_FIRST_S later).
     page.keyboard.press("ArrowLeft")
-    assert wait_text(page, lambda: lab.loop.latest.inputs[0] == 1.0, 10.0)
-    assert wait_text(page, lambda: lab.loop.latest.inputs[0] == -1.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.inputs[0] == 1.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.inputs[0] == -1.0, 10.0)
     # Held: keydown again and again, as the browser's auto-repeat sends them (every 33 ms).
     page.keyboard.down("ArrowRight")
-    assert wait_text(page, lambda: lab.loop.latest.inputs[1] == 1.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.inputs[1] == 1.0, 10.0)
     low = 0
     for _ in range(45):  # 1.5 s of auto-repeat; the obstacle must stay all along
         page.keyboard.down("ArrowRight")
         page.wait_for_timeout(33)
-        low += lab.loop.latest.inputs[1] != 1.0
+        low += lab.loop.latest.network.inputs[1] != 1.0
     page.keyboard.up("ArrowRight")
     # A software-rendered page may hold its key events back for a frame or two (> 0.3 s
     # on a busy machine): the obstacle may drop for a moment, not for most of the hold.
     assert low <= 4, f"the obstacle was missing in {low} of 45 samples"
-    assert wait_text(page, lambda: lab.loop.latest.inputs[1] == -1.0, 10.0)
+    assert wait_text(page, lambda: lab.loop.latest.network.inputs[1] == -1.0, 10.0)
 
 
 def open_saved_runs(page) -> None:
@@ -547,7 +551,7 @@ def test_a_saved_run_goes_down_and_up_through_the_page(lab_page, tmp_path) -> No
     import robot
 
     lab, page = lab_page
-    assert wait_text(page, lambda: lab.loop.latest.total_steps > 50, 20.0)
+    assert wait_text(page, lambda: lab.loop.latest.clock.total_steps > 50, 20.0)
     open_saved_runs(page)
     with page.expect_download(timeout=30_000) as info:
         page.get_by_role("button", name="Download run (Parquet)").click()
@@ -559,7 +563,7 @@ def test_a_saved_run_goes_down_and_up_through_the_page(lab_page, tmp_path) -> No
     bad = {"name": "bad.parquet", "mimeType": "application/octet-stream", "buffer": b"PAR1?"}
     page.set_input_files(uploads, bad)
     page.get_by_text("Saved run refused").wait_for(timeout=10_000)
-    assert lab.timeline.view == "live" and lab.loop.latest.running
+    assert lab.timeline.view == "live" and lab.loop.latest.clock.running
     good = {
         "name": "run.parquet",
         "mimeType": "application/octet-stream",

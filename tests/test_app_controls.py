@@ -240,8 +240,9 @@ def test_plots_are_added_removed_and_given_series_from_a_page(lab: Lab) -> None:
         time.sleep(0.5)
         assert series_of(lab)[-1] == ("ir_left_m", "wheel_M2_rad_s", "tilt_rad")
         client.set_value(client.find_gui("Preset"), "Fig. 4a: transformation")
-        # The panel thread builds a preset's plots one after the other: wait for all three.
-        assert wait_for(lambda: series_of(lab)[0] == ("I4", "M7") and len(series_of(lab)) == 3)
+        # The panel thread builds a preset's plots one after the other (the list is empty for a
+        # moment): wait for all three, by a slice that an empty list does not break.
+        assert wait_for(lambda: series_of(lab)[:1] == [("I4", "M7")] and len(series_of(lab)) == 3)
         first = lab.gui.plot_board._controls[0]
         client.set_value(viser_private.handle_uuid(first.remove), True)
         assert wait_for(lambda: len(series_of(lab)) == 2)

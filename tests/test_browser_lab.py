@@ -627,3 +627,37 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_with_few_triang
         assert full.evaluate(FIXED_DPR) == 1
     finally:
         context.close()
+
+
+# -- compare side by side, through the page ------------------------------------------------------
+
+
+def test_the_page_turns_a_second_robot_on_and_off_with_its_ghost(lab_page) -> None:
+    import neuro
+    from app.requests import SetCompare
+
+    lab, page = lab_page
+    status = page.locator("#lab-status")
+    ghost = lab.scene.ghost
+    assert lab.loop.latest.compare is None and not ghost._groups
+    page.get_by_text("Compare side by side").click()  # the folder starts closed
+    what = page.locator(f"[id='{viser_private.handle_uuid(lab.gui.compare.what)}']")
+    what.click()
+    page.get_by_role("option", name=neuro.KINDS["braitenberg"], exact=True).click()
+    assert wait_text(page, lambda: lab.loop.latest.compare is not None, 20.0)
+    assert lab.loop.latest.settings.compare == SetCompare("braitenberg")
+    assert lab.loop.latest.compare.controller_name == "Braitenberg"
+    # The status names both robots: the first one's controller, then the second one.
+    assert wait_text(page, lambda: "Second robot" in status.inner_text(), 20.0)
+    text = status.inner_text()
+    assert "Controller: network" in text and "Braitenberg" in text.split("Second robot")[1]
+    # The ghost's translucent meshes are in the scene, shown.
+    assert wait_text(page, lambda: bool(ghost._groups) and ghost._visible, 10.0)
+    assert all(h.name.startswith("/lab/ghost/") and h.visible for h, _ in ghost._groups)
+    # Off again: no second robot, no line about it, the ghost hidden.
+    what.click()
+    page.get_by_role("option", name="off", exact=True).click()
+    assert wait_text(page, lambda: lab.loop.latest.compare is None, 20.0)
+    assert wait_text(page, lambda: "Second robot" not in status.inner_text(), 20.0)
+    assert wait_text(page, lambda: not ghost._visible, 10.0)
+    assert not any(h.visible for h, _ in ghost._groups)

@@ -276,7 +276,7 @@ def test_diagram_draws_every_neuron_inside_the_picture() -> None:
     assert dists.min() > 10.0
 
 
-def test_activity_colors() -> None:
+def test_activity_is_blue_at_minus_1_white_at_0_red_at_1_and_grey_when_nan() -> None:
     assert activity_color(-1.0) == "#2166ac"
     assert activity_color(1.0) == "#b2182b"
     assert activity_color(0.0) == "#f7f7f7"

@@ -200,7 +200,10 @@ def test_models_are_compiled_once_per_process():
     assert batch.compiled(key) is not batch.compiled(batch.CornerSpec(angle=76.0).model_key)
 
 
-def test_limits_and_bad_input():
+def test_a_batch_refuses_bad_trials_and_steps_past_its_periods_and_caps_its_size():
+    """Mismatched, empty or impossible trials are refused by name; a batch steps no further than
+    max_steps; its size is capped by the bytes it records (1 trial of 10**9 periods, MAX_BATCH
+    of 500)."""
     model = batch.compiled(batch.CornerSpec().model_key)
     with pytest.raises(ValueError, match="one entry per trial"):
         batch.Batch(model, [neuro.Controller()], [(1, 0, 0), (1, 0, 0)], [1], max_steps=5)

@@ -212,7 +212,9 @@ def test_jobs_above_the_core_count_are_capped_with_a_note(command_runs):
     assert f"{cores} job(s) on {cores} core(s)" in summary
 
 
-def test_cap_jobs():
+def test_jobs_beyond_the_cores_are_capped_to_them_with_a_note():
+    """More workers than cores run as many as there are cores, with a note naming the number
+    asked for."""
     assert cli.cap_jobs(3, 4) == (3, None)
     assert cli.cap_jobs(4, 4) == (4, None)
     jobs, note = cli.cap_jobs(999, 4)

@@ -57,7 +57,9 @@ def test_fig3_wheel_levels_and_motion(fig3_run):
     assert segments.loc["SR", "left_m"] == n["left_SR_m"]
 
 
-def test_fig3_files(fig3_run):
+def test_fig3_writes_its_figure_traces_and_tables_and_a_summary_naming_them(fig3_run):
+    """Fig. 3 writes a PNG over 10 kB, an SVG, its traces and tables (segments F, SR, SL, F2) and a
+    summary that names each file."""
     result, out = fig3_run
     assert (out / "figures" / "fig3.png").stat().st_size > 10_000
     assert "<svg" in (out / "figures" / "fig3.svg").read_text()[:2000]
@@ -95,7 +97,9 @@ def fig4a_run():
     return experiments.run("fig4a", seconds_scale=0.5, progress=False)
 
 
-def test_fig4a_transformation(fig4a_run):
+def test_fig4a_transforms_in_under_1_9_s_to_the_stance_and_rises_over_7_mm(fig4a_run):
+    """From legs under 10 deg to the stance (within 5 deg) in under 1.9 s (measured 1.36 s),
+    the body over 7 mm higher (measured 15.0 -> 16.1 cm), with the IR inputs clear."""
     result = fig4a_run
     n = result.numbers
     assert n["transformed"]
@@ -264,7 +268,10 @@ def test_tuning_and_evaluation_seeds_never_overlap_at_the_defaults():
     assert runs.isdisjoint(tuned)
 
 
-def test_corner_summary_numbers(corner_runs):
+def test_corner_network_escapes_4_of_4_under_15_5_s_and_no_memory_turns_13_5x_as_often(corner_runs):
+    """In the corner, 4 trials: the network escapes every one, half or more in one turn, in
+    under 15.5 s on average; without its memory it makes over 13.5 times as many turning
+    episodes, none a single turn, its largest turn under 0.26 of the network's."""
     section = corner_runs[0]
     n = section.numbers
     # Measured with these 4 trials: the network escaped 4/4, 3 in one turn, in 1.25 turning
@@ -372,7 +379,9 @@ def test_avoidance_network_against_the_baselines(avoidance_run):
     )
 
 
-def test_ablation_tables():
+def test_every_ablation_keeps_exactly_the_behaviours_expected_of_it():
+    """Each removed module costs the behaviours it drives and no others (without MRC: forward and
+    turning; without CPG or PSN: sidestepping); the tables are complete and tidy."""
     section = ablation.run(trials=2, progress=False)
     n = section.numbers
     for b in ("forward", "turning", "obstacle avoidance", "transformation"):

@@ -123,7 +123,9 @@ def test_fisher_known_value_and_bad_counts():
         stats.fisher(5, 4, 1, 4)
 
 
-def test_formatting():
+def test_rates_intervals_and_p_values_print_as_in_the_summary():
+    """A rate prints as "8/10 = 0.80 [0.49, 0.94]", an interval without bounds as its value, a p
+    value below 1e-10 as "< 1e-10"."""
     assert stats.fmt_rate(8, 10) == "8/10 = 0.80 [0.49, 0.94]"
     assert stats.fmt_ci(1.0, 0.5, 1.5, digits=1) == "1.0 [0.5, 1.5]"
     assert stats.fmt_ci(1.0, math.nan, math.nan) == "1.00"

@@ -237,7 +237,9 @@ def test_unknown_module_and_bad_inputs_are_refused():
 
 
 @pytest.mark.parametrize("ctrl", [neuro.Controller(), neuro.Braitenberg()], ids=["mrc", "brait"])
-def test_public_interface(ctrl):
+def test_a_step_gives_7_outputs_within_1_and_names_inputs_motors_and_synapse_ends(ctrl):
+    """One step gives M1..M7 within [-1, 1]; the activity lists I1..I5 first and every motor; every
+    synapse joins two known neurons."""
     m = ctrl.step([-1, -1, 0, 0, 0])
     assert m.shape == (7,) and np.all(np.abs(m) <= 1)
     act = ctrl.activity

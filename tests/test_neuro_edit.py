@@ -23,7 +23,9 @@ def same_outputs(a, b, n=400):
     return all(np.array_equal(a.step(x), b.step(x)) for x in random_inputs(n))
 
 
-def test_the_api_of_the_issue():
+def test_weights_biases_and_extra_synapses_edit_the_stepping_network_and_its_diff():
+    """Controller(weights=, biases=, extra_synapses=) changes the compiled network that steps, tags
+    the synapses as the user's, lists each change in diff() and counts them in its name."""
     ctrl = neuro.Controller(
         weights={("H1", "H1"): 4.0, ("H2", "H1"): -2.0},
         biases={"H3": 1.5},
@@ -182,7 +184,9 @@ def test_bad_files_get_one_line_naming_file_and_line(tmp_path, old, new, words, 
         assert line_has in path.read_text().splitlines()[line - 1], message
 
 
-def test_files_that_are_not_networks(tmp_path):
+def test_empty_binary_foreign_big_or_missing_files_are_refused_by_name(tmp_path):
+    """Files that are not network files (empty, binary, another tool's TOML, over 1 MB) are refused
+    naming the file; a missing one as unreadable."""
     for name, data in {
         "empty.toml": b"",
         "binary.toml": bytes(range(256)),

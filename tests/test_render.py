@@ -309,7 +309,9 @@ def test_no_offscreen_opengl_names_the_debian_package(run_file, tmp_path, capsys
     assert not any(tmp_path.iterdir())
 
 
-def test_backend_choice():
+def test_egl_is_chosen_first_and_an_osmesa_the_user_asks_for_is_never_replaced():
+    """EGL when it works, else OSMesa; MUJOCO_GL=osmesa is kept (or refused naming libosmesa6),
+    PYOPENGL_PLATFORM=glx is refused, and MUJOCO_GL=glfw (not offscreen) is passed over for EGL."""
     assert render.choose_backend(lambda b: True, {}) == "egl"
     assert render.choose_backend(lambda b: b == "osmesa", {}) == "osmesa"
     assert render.choose_backend(lambda b: True, {"MUJOCO_GL": "osmesa"}) == "osmesa"

@@ -154,7 +154,9 @@ def test_escape_rule_and_measures_stop_at_the_escape():
     assert m.total_turn_deg == pytest.approx(180, abs=1)  # the later turn is not counted
 
 
-def test_stuck_rule():
+def test_a_robot_back_where_it_was_5_s_before_is_stuck_and_a_creeping_one_is_not():
+    """Stuck: standing still, or wobbling back to where it was STUCK_WINDOW (5 s) before; a robot
+    creeping on by more than STUCK_DISTANCE is not. No rows at all is an error."""
     still = measure.corner_measures(_run([(0.4, 0.0)] * 300), 1.0)
     assert not still.escaped and still.stuck and not still.single_turn
     assert math.isnan(still.escape_time_s) and still.episodes == 0
@@ -208,7 +210,9 @@ def test_stuck_seconds_is_the_union_of_still_windows():
         measure.stuck_seconds(np.zeros((10, 3)))
 
 
-def test_cells_visited():
+def test_cells_visited_counts_the_0_25_m_grid_cells_a_path_passes_through():
+    """A point is 1 cell, a 1 m line 4 cells of AVOIDANCE_CELL (0.25 m), a step across the origin's
+    corner 2, no path 0."""
     cell = measure.AVOIDANCE_CELL
     assert measure.cells_visited(np.zeros((5, 2))) == 1
     line = np.column_stack([np.linspace(0.01, 1.0 - 0.01, 100), np.full(100, 0.1)])

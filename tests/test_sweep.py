@@ -32,7 +32,9 @@ def tiny() -> pd.DataFrame:
 
 
 # ----------------------------------------------------------------------- axes and grids
-def test_axis_syntax():
+def test_weight_and_bias_axes_parse_lists_and_ranges_and_refuse_bad_syntax_by_name():
+    """Weight and bias axes take lists ("2,4,5.4") and ranges ("lo:hi:n"), tied synapses
+    together; each malformed axis is refused with a message saying what is wrong."""
     assert sw.parse_weight("H1>H1=2,4,5.4") == ((("H1", "H1"),), (2.0, 4.0, 5.4))
     assert sw.parse_weight(" H1 > H2 = -6:-1:3") == ((("H1", "H2"),), (-6.0, -3.5, -1.0))
     # Synapses that take each value together: the MRC's two self connections.

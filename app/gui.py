@@ -23,12 +23,20 @@ from typing import Any
 import numpy as np
 import viser
 
-import neuro
 from app import memory, pacing, viser_private, wire
 from app.arena_editor import ArenaEditor
 from app.compare_gui import CompareControls, status_line
 from app.downloads import Downloads
 from app.editor import NetworkEditor
+from app.folders import (
+    AboutFolder,
+    ControllerFolder,
+    DataFolder,
+    ExperimentsFolder,
+    InputsFolder,
+    SimulationFolder,
+    StartPoseFolder,
+)
 from app.hands_gui import HandsControls
 from app.keys import LabKeys, hotkey_table
 from app.loop import SimulationLoop, Snapshot
@@ -36,22 +44,17 @@ from app.plots import PlotBoard, plot_data
 from app.presets import PRESETS
 from app.requests import (
     INPUT_NAMES,
-    INPUT_RANGES,
-    NETWORK_MODULES,
-    POSE_RANGE_M,
-    SPEED_RANGE,
-    START_POSTURES,
+    Control,
     ControlSpec,
     InvalidRequest,
     LoadNetwork,
     Request,
-    SetNetwork,
     check_upload,
     check_value,
     sanitize,
 )
 from app.scene import ScenePublisher
-from app.switches import SWITCHED, InputSwitches
+from app.switches import InputSwitches
 from app.timeline import Timeline
 from app.timeline_gui import TimelineControls
 from app.worker import Worker
@@ -65,65 +68,6 @@ PLOT_HZ = 22.0  # >= 20 Hz with margin, under the 25 Hz control rate: each push 
 NOTICE_INTERVAL_S = 5.0  # at most one "not started" notice per page in this time
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
 
-# Inputs: (paper name, label, range, marks, hint). The hints explain each input in plain words.
-INPUT_CONTROLS: dict[str, tuple[str, tuple[float, float], tuple[tuple[float, str], ...], str]] = {
-    "I1": (
-        "I1 left IR",
-        (-1.0, 1.0),
-        ((-1.0, "clear"), (1.0, "obstacle")),
-        "Paper's input I1: the left infrared sensor. -1 = nothing ahead on the left, "
-        "+1 = obstacle very close. An obstacle on the left makes the robot turn right.",
-    ),
-    "I2": (
-        "I2 right IR",
-        (-1.0, 1.0),
-        ((-1.0, "clear"), (1.0, "obstacle")),
-        "Paper's input I2: the right infrared sensor. -1 = nothing ahead on the right, "
-        "+1 = obstacle very close. Both at +1 drive the robot backwards.",
-    ),
-    "I3": (
-        "I3 wheels/legs",
-        (0.0, 1.0),
-        ((0.0, "wheels"), (1.0, "legs")),
-        "Paper's input I3: 0 = drive on the omnidirectional wheels, 1 = walk with the legs "
-        "(the oscillator makes the front legs step sideways).",
-    ),
-    "I4": (
-        "I4 dormant",
-        (0.0, 1.0),
-        ((0.0, "open"), (1.0, "sphere")),
-        "Paper's input I4: 1 = dormant (legs retract, the two shells close into a sphere), "
-        "0 = transformed (shells open, legs out, ready to move).",
-    ),
-    "I5": (
-        "I5 step direction",
-        (0.0, 1.0),
-        ((0.0, "right"), (1.0, "left")),
-        "Paper's input I5: in legged mode, 0 = sidestep to the right, 1 = sidestep to the left "
-        "(the phase switching network swaps which front leg leads).",
-    ),
-}
-ABOUT = """
-A three-legged robot whose body is a sphere of two shells. Closed (**dormant**) it can roll;
-opened (**transformed**) it stands on three legs with omnidirectional wheels, and can drive
-on the wheels or step sideways with the legs.
-
-A small neural network drives its seven motors (M1..M7) from five inputs (I1..I5): two
-infrared sensors and three switches. Move the inputs below, or let the sensors drive I1/I2,
-and watch the network in the *Plots* panel and the *Network* panel; change its weights in the
-*Network* tab. *Paper experiments* replays the
-experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
-With Omnidirectional Wheels".
-"""
-# Controller dropdown: label shown -> kind in app.requests.CONTROLLER_KINDS (both from neuro).
-CONTROLLER_CHOICES = {label: kind for kind, label in neuro.KINDS.items()}
-MODULE_HINTS = {
-    "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
-    "an obstacle for a while (hysteresis), so the robot completes its turn.",
-    "VRN": "Velocity regulating network: steers the rear wheel when the robot turns.",
-    "CPG": "Central pattern generator: the oscillator that makes the legs step.",
-    "PSN": "Phase switching network: decides whether the legs step right or left.",
-}
 MODE_COLORS = {
     "dormant": "#7f7f7f",
     "transforming": "#e69f00",
@@ -220,7 +164,6 @@ class LabGui:
         # Scene gestures the page may make, by (gesture, owner): node names (copy on write).
         self._gestures: dict[tuple[str, str], frozenset[str]] = {}
         snap = loop.latest
-        self._mirrored_network: SetNetwork | None = None  # shown by the first push
         self._plotted: tuple[Any, ...] | None = None  # what the plots show (sent once)
         gui = server.gui
 
@@ -229,252 +172,49 @@ class LabGui:
 
         with tabs.add_tab("Controls", viser.Icon.ADJUSTMENTS):
             with gui.add_folder("About this lab", expand_by_default=False):
-                self._build_about(gui)
+                self.about = AboutFolder(self, gui, hotkey_table())
             with gui.add_folder("Inputs: what the network is told"):
-                self._build_inputs(gui, snap)
+                self.input_folder = InputsFolder(self, gui, snap)
             with gui.add_folder("Simulation"):
-                self._build_simulation(gui, snap)
+                self.simulation = SimulationFolder(self, gui, snap)
             self.hands = HandsControls(self)
             self.arena_editor = ArenaEditor(self)
             with gui.add_folder("Start pose", expand_by_default=False):
-                self._build_start_pose(gui, snap)
+                self.start_pose = StartPoseFolder(self, gui, snap)
             with gui.add_folder("Paper experiments"):
-                self._build_experiments(gui)
+                self.experiments = ExperimentsFolder(self, gui)
             with gui.add_folder("Data"):
-                self._build_data(gui)
+                self.data = DataFolder(self, gui)
 
         with tabs.add_tab("Network", viser.Icon.TOPOLOGY_STAR_3):
-            self._build_network_tab(gui, snap)
+            self.controller = ControllerFolder(self, gui, snap)
+            self.editor = NetworkEditor(self, snap)
 
         self.timeline_controls = TimelineControls(self, self.timeline, order=0.5)
         self.plot_board = PlotBoard(self, dict(snap.network.groups))
         self.plots = self.plot_board.plots  # (chart, series) of every plot; the board's list
         self.keys = LabKeys(self)
         self.compare = CompareControls(self, order=0.6)
-        self._connect()
-
-    # -- building --------------------------------------------------------------------------
-
-    def _build_about(self, gui: viser.GuiApi) -> None:
-        """The folder that says what the lab is and lists its keys."""
-        gui.add_markdown(ABOUT)
-        gui.add_markdown("**Keyboard** (click the 3D view first):\n\n" + hotkey_table())
-
-    def _build_inputs(self, gui: viser.GuiApi, snap: Snapshot) -> None:
-        """The five inputs I1..I5 (sliders, and the switches for I3..I5)."""
-        self.autonomous = gui.add_checkbox(
-            "IR sensors drive I1/I2",
-            snap.network.autonomous,
-            hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
-            "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
-            "sensor values and cannot be moved.",
-        )
-        self.inputs: dict[str, viser.GuiSliderHandle] = {}
-        for i, name in enumerate(INPUT_NAMES):
-            label, (lo, hi), marks, hint = INPUT_CONTROLS[name]
-            self.inputs[name] = gui.add_slider(
-                label,
-                lo,
-                hi,
-                0.01,
-                float(snap.network.inputs[i]),
-                marks=marks,
-                hint=hint,
-                disabled=(snap.network.autonomous and name in ("I1", "I2")) or name in SWITCHED,
-                visible=name not in SWITCHED,  # the switches below, unless analog
-            )
-        self.switches = InputSwitches(self, snap.network.inputs)
-
-    def _build_simulation(self, gui: viser.GuiApi, snap: Snapshot) -> None:
-        """The clock, speed, world, model and what the 3D view shows."""
-        self.play = gui.add_button(
-            "Pause" if snap.clock.running else "Play",
-            icon=viser.Icon.PLAYER_PAUSE if snap.clock.running else viser.Icon.PLAYER_PLAY,
-            hint="Start or stop the simulation clock.",
-        )
-        self.step = gui.add_button(
-            "Step",
-            icon=viser.Icon.PLAYER_TRACK_NEXT,
-            hint="Pause and advance by one control period (1/25 s).",
-        )
-        self.reset = gui.add_button(
-            "Reset",
-            icon=viser.Icon.REFRESH,
-            hint="Put the robot back at its start pose and restart the network. "
-            "Recorded traces are kept.",
-        )
-        self.speed = gui.add_slider(
-            "Speed",
-            SPEED_RANGE[0],
-            SPEED_RANGE[1],
-            0.05,
-            1.0,
-            marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
-            hint="Simulated seconds per real second: below 1 is slow motion.",
-        )
-        self.arena = gui.add_dropdown(
-            "Arena",
-            self.arenas,
-            initial_value=snap.settings.arena,
-            hint="The world the robot drives in; changing it restarts the simulation.",
-        )
-        self.wheels = gui.add_dropdown(
-            "Wheel model",
-            self.wheel_models,
-            initial_value=snap.settings.wheels,
-            hint="How the omnidirectional wheels are simulated; changing it rebuilds "
-            "the MuJoCo model.",
-        )
-        self.mechanics_choice = gui.add_dropdown(
-            "Mechanics",
-            self.mechanics,
-            initial_value=snap.settings.mechanics,
-            hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
-            "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
-            "network and its edits stay. Try Fig. 4c (sidestep) with both.",
-        )
-        self.follow = gui.add_checkbox(
-            "Camera follows robot",
-            True,
-            hint="Keep the robot in the middle of the view.",
-        )
-        self.show_rays = gui.add_checkbox(
-            "Show IR rays",
-            True,
-            hint="Red: the sensor sees something at that distance; grey: nothing.",
-        )
-        self.show_trail = gui.add_checkbox("Show trail", True, hint="The path so far.")
-        self.shadows = gui.add_checkbox(
-            "Shadows",
-            self.scene.shadows,
-            hint="Turn off if the page is slow (computers without graphics acceleration).",
+        # Shown by the panel thread in this order (see push_status).
+        self._folders = (
+            self.about,
+            self.input_folder,
+            self.simulation,
+            self.start_pose,
+            self.experiments,
+            self.data,
+            self.controller,
         )
 
-    def _build_start_pose(self, gui: viser.GuiApi, snap: Snapshot) -> None:
-        """Where and how the robot starts."""
-        self.posture = gui.add_dropdown(
-            "Start as",
-            START_POSTURES,
-            initial_value=snap.settings.posture,
-            hint="transformed: shells open, legs out; dormant: closed sphere.",
-        )
-        self.custom_pose = gui.add_checkbox(
-            "Custom position",
-            False,
-            hint="Off: the arena's default start. On: the x, y and heading below.",
-        )
-        self.start_x = gui.add_number("x (m)", 0.0, step=0.05, disabled=True)
-        self.start_y = gui.add_number("y (m)", 0.0, step=0.05, disabled=True)
-        self.start_yaw = gui.add_number("Heading (deg)", 0.0, step=5.0, disabled=True)
-        self.apply_start = gui.add_button(
-            "Restart from start pose", hint="Rebuild the simulation at this pose."
-        )
+    @property
+    def inputs(self) -> dict[str, viser.GuiSliderHandle]:
+        """The sliders of I1..I5 by name (``lab.gui.inputs["I3"].value = 1.0`` from a script)."""
+        return self.input_folder.inputs
 
-    def _build_experiments(self, gui: viser.GuiApi) -> None:
-        """One button per scripted paper experiment, and Stop."""
-        self.presets: dict[str, viser.GuiButtonHandle] = {}
-        for name, preset in PRESETS.items():
-            self.presets[name] = gui.add_button(preset.title, hint=preset.description)
-        self.stop_preset = gui.add_button(
-            "Stop experiment", hint="Stop the scripted inputs; the robot keeps going."
-        )
-
-    def _build_data(self, gui: viser.GuiApi) -> None:
-        """The traces download."""
-        self.download = gui.add_button(
-            "Download traces (CSV)",
-            icon=viser.Icon.DOWNLOAD,
-            hint="The last hour, one row per control period: time, mode, "
-            "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
-            "and wall contacts.",
-        )
-
-    def _build_network_tab(self, gui: viser.GuiApi, snap: Snapshot) -> None:
-        """Which controller, which modules removed, the optional synapses, the editor."""
-        self.controller_kind = gui.add_dropdown(
-            "Controller",
-            tuple(CONTROLLER_CHOICES),
-            initial_value=neuro.KINDS[snap.settings.network.kind],
-            hint=f"{neuro.KINDS['network']}: the paper's. {neuro.KINDS['no-memory']}: the "
-            "same network with the MRC's recurrent synapses removed, so it has no memory. "
-            f"{neuro.KINDS['braitenberg']}: the sensors wired straight to the wheels (the "
-            "paper's comparison). Try them in the corner.",
-        )
-        self.remove: dict[str, viser.GuiCheckboxHandle] = {}
-        for module in NETWORK_MODULES:
-            self.remove[module] = gui.add_checkbox(
-                f"Remove {module}", False, hint=MODULE_HINTS[module]
-            )
-        self.optional = gui.add_checkbox(
-            "Optional synapses",
-            False,
-            hint="The paper's dashed 'additional synapses' (here the oscillator also "
-            "swings the rear leg in legged mode).",
-        )
-        self.editor = NetworkEditor(self, snap)
-
-    def _connect(self) -> None:
-        for handle in (
-            *self.inputs.values(),
-            *self.remove.values(),
-            self.autonomous,
-            self.speed,
-            self.arena,
-            self.wheels,
-            self.mechanics_choice,
-            self.posture,
-            self.controller_kind,
-            self.optional,
-            self.start_x,
-            self.start_y,
-            self.start_yaw,
-        ):
-            self._accepted[viser_private.handle_uuid(handle)] = handle.value
-        for name, slider in self.inputs.items():
-            slider.on_update(self.forward(name, lambda h=slider: h.value))
-        self.autonomous.on_update(self.forward("autonomous", lambda: self.autonomous.value))
-        self.speed.on_update(self.forward("speed", lambda: self.speed.value))
-        self.arena.on_update(self.forward("arena", lambda: self.arena.value))
-        self.wheels.on_update(self.forward("wheels", lambda: self.wheels.value))
-        self.mechanics_choice.on_update(
-            self.forward("mechanics", lambda: self.mechanics_choice.value)
-        )
-        self.step.on_click(self.forward("step", lambda: None))
-        self.reset.on_click(self.forward("reset", lambda: None))
-        self.stop_preset.on_click(self.forward("stop_preset", lambda: None))
-        for name, button in self.presets.items():
-            button.on_click(self.forward("preset", lambda n=name: n))
-        self.play.on_click(self.forward("running", lambda: not self.loop.latest.clock.running))
-        self.apply_start.on_click(self.forward("start", self._start_value))
-        self.posture.on_update(self.forward("start", self._start_value))
-        network = self.forward("network", self._network_value)
-        self.controller_kind.on_update(network)
-        self.optional.on_update(network)
-        for box in self.remove.values():
-            box.on_update(network)
-        self.download.on_click(self._send_csv)
-        self._describe_controls()
-
-        @self.custom_pose.on_update
-        def _(_: Any) -> None:
-            for h in (self.start_x, self.start_y, self.start_yaw):
-                h.disabled = not self.custom_pose.value
-
-        @self.follow.on_update
-        def _(_: Any) -> None:
-            self.scene.follow = bool(self.follow.value)
-
-        @self.show_rays.on_update
-        def _(_: Any) -> None:
-            self.scene.show_rays = bool(self.show_rays.value)
-
-        @self.show_trail.on_update
-        def _(_: Any) -> None:
-            self.scene.show_trail = bool(self.show_trail.value)
-
-        @self.shadows.on_update
-        def _(_: Any) -> None:
-            self.scene.shadows = bool(self.shadows.value)
+    @property
+    def switches(self) -> InputSwitches:
+        """The switches of I3..I5 (``app.switches``)."""
+        return self.input_folder.switches
 
     def spec(self, handle: Any, kind: str, **kw: Any) -> None:
         """Register what a control accepts from a page (see :meth:`check_update`); a control
@@ -484,34 +224,15 @@ class LabGui:
             ControlSpec(handle.label, kind, **kw),
         )
 
+    def accepted(self, handle: Any, value: Any) -> None:
+        """Record ``value`` as the last one the lab applied to a control: a refused value
+        from a page is put back to it (see :meth:`forward`)."""
+        self._accepted[viser_private.handle_uuid(handle)] = value
+
     def forget(self, handle: Any) -> None:
         """A control that is removed takes nothing from a page any more."""
         self._specs.pop(viser_private.handle_uuid(handle), None)
         self._accepted.pop(viser_private.handle_uuid(handle), None)
-
-    def _describe_controls(self) -> None:
-        """What every control accepts from a page (see :meth:`check_update`)."""
-        spec = self.spec
-
-        for name, slider in self.inputs.items():
-            spec(slider, "number", lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
-        spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
-        spec(self.arena, "choice", choices=self.arenas)
-        spec(self.wheels, "choice", choices=self.wheel_models)
-        spec(self.mechanics_choice, "choice", choices=self.mechanics)
-        spec(self.posture, "choice", choices=START_POSTURES)
-        spec(self.controller_kind, "choice", choices=tuple(CONTROLLER_CHOICES))
-        for handle in (self.start_x, self.start_y):
-            spec(handle, "number", lo=-POSE_RANGE_M, hi=POSE_RANGE_M)
-        spec(self.start_yaw, "number", lo=-180.0, hi=180.0)
-        spec(self.autonomous, "bool")
-        for box in (*self.remove.values(), self.optional):
-            spec(box, "bool")
-        for box in (self.custom_pose, self.follow, self.show_rays, self.show_trail, self.shadows):
-            spec(box, "bool")
-        buttons = (self.play, self.step, self.reset, self.apply_start, self.stop_preset)
-        for button in (*buttons, *self.presets.values(), self.download):
-            spec(button, "button")
 
     def check_update(self, uuid: str, value: Any) -> Any:
         """The value a page may set on a control, checked before viser applies it or shows it
@@ -555,16 +276,6 @@ class LabGui:
         """Whether a page may make ``gesture`` on the scene node ``name`` (the gate asks)."""
         return any(g == gesture and name in names for (g, _), names in self._gestures.items())
 
-    def _start_value(self) -> tuple[Any, ...]:
-        if not self.custom_pose.value:
-            return (self.posture.value, None, None, None)
-        return (self.posture.value, self.start_x.value, self.start_y.value, self.start_yaw.value)
-
-    def _network_value(self) -> tuple[Any, ...]:
-        kind = CONTROLLER_CHOICES.get(self.controller_kind.value, self.controller_kind.value)
-        removed = tuple(m for m, box in self.remove.items() if box.value)
-        return (kind, removed, bool(self.optional.value))
-
     @property
     def mirroring(self) -> bool:
         """Whether this thread is showing the loop's own values (see :meth:`mirrored`)."""
@@ -580,7 +291,7 @@ class LabGui:
         finally:
             self._local.mirroring = before
 
-    def forward(self, control: str, value: Callable[[], Any]) -> Callable[[Any], None]:
+    def forward(self, control: Control, value: Callable[[], Any]) -> Callable[[Any], None]:
         """A callback that validates the control's value and queues it for the loop.
 
         A refused value is put back to the last accepted one and a clamped value is shown
@@ -611,7 +322,7 @@ class LabGui:
             handle.value = value
 
     def submit(
-        self, control: str, value: Any, client: viser.ClientHandle | None = None
+        self, control: Control, value: Any, client: viser.ClientHandle | None = None
     ) -> Request | None:
         """Validate a GUI value and queue it; refusals are logged and shown to the sender.
 
@@ -642,19 +353,6 @@ class LabGui:
     def queue_network(self, controller: Any, source: str) -> None:
         """Run a network read from a file (validated already) from the next period on."""
         self.loop.submit(LoadNetwork(controller, source))
-
-    def _send_csv(self, event: Any) -> None:
-        """Stream the traces to the page that asked. A page gets one download at a time;
-        pressing again while one is in flight does nothing (the first one arrives)."""
-        client = getattr(event, "client", None)
-        targets = [client] if client is not None else list(self.server.get_clients().values())
-        for target in targets:
-            refused = self.downloads.start(
-                target, "trisphere_traces.csv", self.loop.spool.stream_csv
-            )
-            if refused is not None:
-                log.debug("download to client %d not started: %s", target.client_id, refused)
-                self.tell_once(target, "Download not started", refused)
 
     def tell_once(self, client: viser.ClientHandle, title: str, body: str) -> None:
         """A notification to one page, at most one per NOTICE_INTERVAL_S (a page pressing a
@@ -722,44 +420,8 @@ class LabGui:
         """Show values the loop set by itself (sensors, presets, rebuilds, a network file) in
         the controls."""
         with self.mirrored():
-            for i, name in enumerate(INPUT_NAMES):
-                slider = self.inputs[name]
-                driven = snap.network.autonomous and name in ("I1", "I2")
-                slider.disabled = driven or not self.switches.slider_enabled(name)
-                if driven or snap.preset.name is not None:
-                    lo, hi = INPUT_CONTROLS[name][1]
-                    slider.value = round(float(np.clip(snap.network.inputs[i], lo, hi)), 2)
-                    self._accepted[viser_private.handle_uuid(slider)] = slider.value
-            self.switches.publish(snap.network.inputs)
-            self.autonomous.value = snap.network.autonomous
-            self.arena.value = snap.settings.arena
-            self.wheels.value = snap.settings.wheels
-            self.mechanics_choice.value = snap.settings.mechanics
-            self.posture.value = snap.settings.posture
-            self._mirror_network(snap.settings.network)
-            label = "Pause" if snap.clock.running else "Play"
-            if self.play.label != label:
-                self.play.label = label
-                self.play.icon = (
-                    viser.Icon.PLAYER_PAUSE if snap.clock.running else viser.Icon.PLAYER_PLAY
-                )
-
-    def _mirror_network(self, network: SetNetwork) -> None:
-        """The controller switches as the running network has them (a file may set them),
-        written only when the loop's network settings changed: a page switching two boxes in
-        a row must not see the first one put back before the loop has applied it."""
-        if network == self._mirrored_network:
-            return
-        self._mirrored_network = network
-        label = neuro.KINDS.get(network.kind)
-        if label is not None and self.controller_kind.value != label:
-            self.controller_kind.value = label
-        for module, box in self.remove.items():
-            box.value = module in network.without
-        self.optional.value = network.optional_synapses
-        shown: tuple[Any, ...] = (self.controller_kind, *self.remove.values(), self.optional)
-        for handle in shown:
-            self._accepted[viser_private.handle_uuid(handle)] = handle.value
+            for folder in self._folders:
+                folder.show(snap)
 
 
 class PanelPublisher(Worker):

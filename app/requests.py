@@ -22,7 +22,8 @@ import neuro
 import neuro.controller as neuro_controller
 
 # Paper's input neurons: index in the controller's input vector, range, and meaning.
-INPUT_NAMES = ("I1", "I2", "I3", "I4", "I5")
+InputName = Literal["I1", "I2", "I3", "I4", "I5"]
+INPUT_NAMES: tuple[InputName, ...] = ("I1", "I2", "I3", "I4", "I5")
 INPUT_RANGES: dict[str, tuple[float, float]] = {
     "I1": (-1.0, 1.0),  # left IR: -1 nothing seen, +1 obstacle touching
     "I2": (-1.0, 1.0),  # right IR
@@ -381,11 +382,7 @@ class Offered:
 
 
 Control = Literal[
-    "I1",
-    "I2",
-    "I3",
-    "I4",
-    "I5",
+    InputName,
     "autonomous",
     "running",
     "step",

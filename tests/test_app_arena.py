@@ -70,7 +70,7 @@ def test_obstacles_added_moved_resized_and_deleted_from_the_page(robot_lab: Lab)
 
 def test_the_corner_angle_slider_rebuilds_the_corner(robot_lab: Lab) -> None:
     lab = robot_lab
-    lab.gui.arena.value = "corner"
+    lab.gui.simulation.arena.value = "corner"
     assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 5)
     with ViserClient(lab.url) as page:
         page.set_value(page.find_gui("Corner angle (deg)"), 60.0)

@@ -361,7 +361,7 @@ def test_a_bad_network_file_changes_nothing_and_a_good_one_runs(lab: Lab) -> Non
         assert wait_for(lambda: lab.loop.latest.network.controller_name == good.name)
     assert lab.loop.latest.network.view.changes == (("H2", "H2", 5.4, 1.0),)
     assert lab.loop.latest.settings.network == SetNetwork("network", frozenset({"CPG"}), False)
-    assert wait_for(lambda: lab.gui.remove["CPG"].value)
+    assert wait_for(lambda: lab.gui.controller.remove["CPG"].value)
     assert "H11" not in controller(lab).neurons
 
 
@@ -408,7 +408,7 @@ def test_a_rebuilt_world_keeps_the_edited_network(lab: Lab) -> None:
     lab.gui.submit("weight", ("H2", "H1", -1.0))
     assert wait_for(lambda: lab.loop.latest.network.view.changes)
     run = lab.loop.latest.clock.run
-    lab.gui.arena.value = "corner"
+    lab.gui.simulation.arena.value = "corner"
     assert wait_for(
         lambda: lab.loop.latest.settings.arena == "corner" and lab.loop.latest.clock.run > run
     )
@@ -417,14 +417,14 @@ def test_a_rebuilt_world_keeps_the_edited_network(lab: Lab) -> None:
     assert wait_for(lambda: lab.loop.latest.settings.mechanics == "paper", 5.0)
     assert controller(lab).weight("H2", "H1") == -1.0
     # A structural switch keeps the edits that still apply.
-    lab.gui.remove["CPG"].value = True
+    lab.gui.controller.remove["CPG"].value = True
     assert wait_for(lambda: "CPG" in lab.loop.latest.network.controller_name)
     assert controller(lab).weight("H2", "H1") == -1.0
 
 
 def test_the_braitenberg_controller_offers_nothing_to_edit(lab: Lab) -> None:
     editor = lab.gui.editor
-    lab.gui.controller_kind.value = "Braitenberg"
+    lab.gui.controller.kind.value = "Braitenberg"
     assert wait_for(lambda: not lab.loop.latest.network.view.editable)
     assert wait_for(lambda: editor.value.disabled and editor.element.disabled)
     with pytest.raises(InvalidRequest, match="disabled"):
@@ -443,8 +443,8 @@ def test_a_lab_can_start_with_a_network_file() -> None:
         assert snap.network.controller_name == ctrl.name
         assert snap.settings.network == SetNetwork("network", frozenset({"VRN"}), False)
         assert snap.network.view.changes == (("bias", "H3", 2.0, 1.0),)
-        assert wait_for(lambda: lab.gui.remove["VRN"].value)
-        assert not lab.gui.remove["CPG"].value
+        assert wait_for(lambda: lab.gui.controller.remove["VRN"].value)
+        assert not lab.gui.controller.remove["CPG"].value
     finally:
         lab.stop()
 

@@ -44,7 +44,7 @@ def test_the_lab_offers_the_robot_package_choices(lab: Lab) -> None:
 
     assert lab.arenas == tuple(robot.ARENAS)
     assert lab.wheel_models == tuple(robot.WHEEL_MODELS)
-    assert lab.gui.arena.options == tuple(robot.ARENAS)
+    assert lab.gui.simulation.arena.options == tuple(robot.ARENAS)
     names = lab.loop.latest.ir.names
     assert len(names) == 2 and len(lab.loop.latest.ir.distance) == 2
 
@@ -85,7 +85,7 @@ def test_fig4a_preset_transforms_from_dormant(lab: Lab) -> None:
 
 def test_wheel_model_rebuilds_live(lab: Lab) -> None:
     ngeom = lab.loop.latest.body.model.ngeom
-    lab.gui.wheels.value = "rollers"
+    lab.gui.simulation.wheels.value = "rollers"
     assert wait_for(lambda: lab.loop.latest.settings.wheels == "rollers")
     assert lab.loop.latest.body.model.ngeom > ngeom  # the rollers are modelled as bodies
     assert wait_for(lambda: lab.scene._generation == lab.loop.latest.clock.generation)
@@ -94,11 +94,11 @@ def test_wheel_model_rebuilds_live(lab: Lab) -> None:
 
 
 def test_start_pose_is_applied(lab: Lab) -> None:
-    lab.gui.custom_pose.value = True
-    lab.gui.start_x.value = 0.5
-    lab.gui.start_y.value = -0.25
-    lab.gui.start_yaw.value = 90.0
-    lab.gui.submit("start", lab.gui._start_value())
+    lab.gui.start_pose.custom_pose.value = True
+    lab.gui.start_pose.start_x.value = 0.5
+    lab.gui.start_pose.start_y.value = -0.25
+    lab.gui.start_pose.start_yaw.value = 90.0
+    lab.gui.submit("start", lab.gui.start_pose.value())
     assert wait_for(lambda: lab.loop.latest.settings.pose == (0.5, -0.25, 90.0))
     x, y, _ = lab.loop.latest.body.xpos[lab.scene._body]
     assert (x, y) == pytest.approx((0.5, -0.25), abs=0.05)

@@ -78,7 +78,7 @@ def test_setting_i4_makes_the_robot_dormant(lab: Lab) -> None:
 
 
 def test_autonomous_mode_shows_sensor_values_in_disabled_sliders(lab: Lab) -> None:
-    lab.gui.autonomous.value = True
+    lab.gui.input_folder.autonomous.value = True
     assert wait_for(lambda: lab.loop.latest.network.autonomous)
     assert wait_for(lambda: lab.gui.inputs["I1"].disabled and lab.gui.inputs["I2"].disabled)
     # The toy's IR sees nothing on the flat floor: I = 2p - 1 = -1.
@@ -86,7 +86,7 @@ def test_autonomous_mode_shows_sensor_values_in_disabled_sliders(lab: Lab) -> No
     lab.gui.inputs["I1"].value = 0.7  # a request to move a driven slider changes nothing
     time.sleep(0.3)
     assert lab.loop.latest.network.inputs[0] == -1.0
-    lab.gui.autonomous.value = False
+    lab.gui.input_folder.autonomous.value = False
     assert wait_for(lambda: not lab.gui.inputs["I1"].disabled)
     # Manual control resumes from the sensor values the sliders showed.
     assert lab.loop.latest.network.inputs[:2] == (-1.0, -1.0)
@@ -95,7 +95,7 @@ def test_autonomous_mode_shows_sensor_values_in_disabled_sliders(lab: Lab) -> No
 def test_preset_runs_its_schedule() -> None:
     lab = make_lab()
     try:
-        lab.gui.speed.value = 4.0
+        lab.gui.simulation.speed.value = 4.0
         lab.gui.submit("preset", "fig3")
         assert wait_for(lambda: lab.loop.latest.preset.name == "fig3")
         seen: dict[str, Snapshot] = {}
@@ -136,7 +136,7 @@ def test_pause_step_reset_and_speed(lab: Lab) -> None:
     assert lab.loop.latest.clock.sim_time == t
     lab.gui.submit("step", None)
     assert wait_for(lambda: lab.loop.latest.clock.sim_time == pytest.approx(t + 0.04))
-    assert wait_for(lambda: lab.gui.play.label == "Play")
+    assert wait_for(lambda: lab.gui.simulation.play.label == "Play")
     lab.gui.submit("reset", None)
     assert wait_for(lambda: lab.loop.latest.clock.sim_time == 0.0)
     lab.gui.submit("speed", 2.0)
@@ -146,18 +146,18 @@ def test_pause_step_reset_and_speed(lab: Lab) -> None:
 
 
 def test_network_switches_replace_the_controller(lab: Lab) -> None:
-    lab.gui.remove["CPG"].value = True
+    lab.gui.controller.remove["CPG"].value = True
     assert wait_for(lambda: "CPG" in lab.loop.latest.network.controller_name)
     assert "H11" not in lab.loop.latest.network.activity
     assert "CPG" not in lab.loop.latest.network.groups
     # The dropdown offers neuro.KINDS by their labels, and the status names each once.
     labels = ("network", "network without MRC memory", "Braitenberg")
-    assert lab.gui.controller_kind.options == labels
-    lab.gui.controller_kind.value = "Braitenberg"
+    assert lab.gui.controller.kind.options == labels
+    lab.gui.controller.kind.value = "Braitenberg"
     assert wait_for(lambda: lab.loop.latest.network.controller_name == "Braitenberg")
     assert lab.loop.latest.settings.network.kind == "braitenberg"
-    lab.gui.remove["CPG"].value = False
-    lab.gui.controller_kind.value = "network without MRC memory"
+    lab.gui.controller.remove["CPG"].value = False
+    lab.gui.controller.kind.value = "network without MRC memory"
     assert wait_for(lambda: lab.loop.latest.network.controller_name == "network without MRC memory")
     assert wait_for(lambda: "Controller:</b> network without MRC memory;" in lab.gui.status.content)
     assert lab.gui.status.content.count("MRC") == 1
@@ -169,7 +169,7 @@ def test_network_switches_replace_the_controller(lab: Lab) -> None:
 def test_arena_change_rebuilds_model_and_scene(lab: Lab) -> None:
     ngeom = lab.loop.sim.model.ngeom
     generation = lab.loop.latest.clock.generation
-    lab.gui.arena.value = "corner"
+    lab.gui.simulation.arena.value = "corner"
     assert wait_for(lambda: lab.loop.latest.clock.generation > generation)
     assert lab.loop.sim.model.ngeom == ngeom + 2
     assert wait_for(lambda: lab.scene._generation == lab.loop.latest.clock.generation)

@@ -3,8 +3,9 @@
 Every folder builds its controls in the GUI container it is created in, registers what each
 control accepts from a page (``gui.spec``), turns a change into a request for the loop through
 ``gui.forward`` (which validates it with ``app.requests.sanitize`` and queues it), and has a
-``show(snap)`` that puts the loop's own values back into its controls (called on the panel
-thread inside ``gui.mirrored()``, so nothing is requested again). The folders with more to do
+``publish(snap)`` that puts the loop's own values back into its controls (called on the panel
+thread inside ``gui.mirrored()``, so nothing is requested again), like every panel of the page
+(``app.protocols.Panel``). The folders with more to do
 live in their own modules (``app.switches``, ``app.hands_gui``, ``app.arena_editor``,
 ``app.timeline_gui``, ``app.compare_gui``, ``app.editor``, ``app.plots``).
 """
@@ -110,7 +111,7 @@ class AboutFolder:
         api.add_markdown(ABOUT)
         api.add_markdown("**Keyboard** (click the 3D view first):\n\n" + keys_table)
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         """Nothing here changes with the run."""
 
 
@@ -151,7 +152,7 @@ class InputsFolder:
         gui.spec(self.autonomous, "bool")
         self.autonomous.on_update(gui.forward("autonomous", lambda: self.autonomous.value))
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         """Inputs the loop set itself (the sensors, a running experiment) and the switches."""
         for i, name in enumerate(INPUT_NAMES):
             slider = self.inputs[name]
@@ -274,7 +275,7 @@ class SimulationFolder:
         self.reset.on_click(gui.forward("reset", lambda: None))
         self.play.on_click(gui.forward("running", lambda: not gui.loop.latest.clock.running))
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         """The world and model the loop runs (a rebuild or a network file may change them),
         and Play or Pause."""
         self.arena.value = snap.settings.arena
@@ -330,7 +331,7 @@ class StartPoseFolder:
             return (self.posture.value, None, None, None)
         return (self.posture.value, self.start_x.value, self.start_y.value, self.start_yaw.value)
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         self.posture.value = snap.settings.posture
 
 
@@ -350,7 +351,7 @@ class ExperimentsFolder:
         gui.spec(self.stop_preset, "button")
         self.stop_preset.on_click(gui.forward("stop_preset", lambda: None))
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         """The buttons do not change; the status line names the running experiment."""
 
 
@@ -381,7 +382,7 @@ class DataFolder:
                 log.debug("download to client %d not started: %s", target.client_id, refused)
                 gui.tell_once(target, "Download not started", refused)
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         """Nothing here changes with the run."""
 
 
@@ -426,7 +427,7 @@ class ControllerFolder:
         removed = tuple(m for m, box in self.remove.items() if box.value)
         return (kind, removed, bool(self.optional.value))
 
-    def show(self, snap: Snapshot) -> None:
+    def publish(self, snap: Snapshot) -> None:
         """The switches as the running network has them (a file may set them), written only
         when the loop's network settings changed: a page switching two boxes in a row must
         not see the first one put back before the loop has applied it."""

@@ -42,6 +42,7 @@ from app.keys import LabKeys, hotkey_table
 from app.loop import SimulationLoop, Snapshot
 from app.plots import PlotBoard, plot_data
 from app.presets import PRESETS
+from app.protocols import Panel
 from app.requests import (
     INPUT_NAMES,
     Control,
@@ -195,8 +196,8 @@ class LabGui:
         self.plots = self.plot_board.plots  # (chart, series) of every plot; the board's list
         self.keys = LabKeys(self)
         self.compare = CompareControls(self, order=0.6)
-        # Shown by the panel thread in this order (see push_status).
-        self._folders = (
+        # Published by the panel thread in this order, inside mirrored() (see _mirror).
+        self._folders: tuple[Panel, ...] = (
             self.about,
             self.input_folder,
             self.simulation,
@@ -421,7 +422,7 @@ class LabGui:
         the controls."""
         with self.mirrored():
             for folder in self._folders:
-                folder.show(snap)
+                folder.publish(snap)
 
 
 class PanelPublisher(Worker):

@@ -1,4 +1,5 @@
-"""The small interface the lab needs from the simulation.
+"""The small interfaces inside the lab: what it needs from the simulation, and what every
+panel of the page offers (:class:`Panel`).
 
 The lab is written against :class:`SimulationLike`, not against ``robot.Simulation``
 directly, so that it can be exercised with any compiled MuJoCo model; what it needs from the
@@ -74,3 +75,14 @@ class SimulationLike(Protocol):
 
     @property
     def mode(self) -> str: ...
+
+
+@runtime_checkable
+class Panel(Protocol):
+    """A folder or panel of the page (``app.folders``, ``app.editor``, ``app.timeline_gui``,
+    ...): it builds its controls, turns their changes into requests through the GUI's
+    ``forward``/``submit``, and shows a snapshot of the loop in ``publish``."""
+
+    def publish(self, snap: Any) -> None:
+        """Show ``snap`` (an ``app.loop.Snapshot``) in the panel's controls; on the panel
+        thread only."""

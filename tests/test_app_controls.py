@@ -6,6 +6,7 @@ The lab runs the toy simulation of ``test_app_fixtures``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 
@@ -15,7 +16,9 @@ import pytest
 from app import Lab, viser_private
 from app.history import lab_columns
 from app.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
+from app.loop import PresetState
 from app.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
+from app.protocols import Panel
 from app.requests import SetAutonomous, SetInput, SetRunning
 from app.switches import ANALOG_LABEL, SWITCHES
 from app.timeline_gui import COMMANDS as TIMELINE_COMMANDS
@@ -29,6 +32,31 @@ def no_traceback(caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[
 
 
 # -- switches ------------------------------------------------------------------------------------
+
+
+def test_every_folder_and_panel_of_the_page_publishes_the_loop_s_snapshot(lab: Lab) -> None:
+    gui = lab.gui
+    panels = (
+        *gui._folders,
+        gui.timeline_controls,
+        gui.compare,
+        gui.editor,
+        gui.hands,
+        gui.arena_editor,
+    )
+    assert len(panels) == 12 and all(isinstance(p, Panel) for p in panels)
+    # A snapshot whose inputs a running preset set shows them on the sliders.
+    snap = lab.loop.latest
+    inputs = (0.25, -0.5, *snap.network.inputs[2:])
+    preset = dataclasses.replace(
+        snap,
+        preset=PresetState("fig3", "wheels", 1.0),
+        network=dataclasses.replace(snap.network, inputs=inputs),
+    )
+    with gui.mirrored():
+        gui.input_folder.publish(preset)
+    assert (gui.inputs["I1"].value, gui.inputs["I2"].value) == (0.25, -0.5)
+    assert lab.loop.latest.network.inputs[:2] == snap.network.inputs[:2]  # nothing requested
 
 
 def test_a_switch_sets_its_input_to_one_or_zero(lab: Lab) -> None:

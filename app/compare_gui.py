@@ -46,6 +46,8 @@ class Ghost:
         self.server = server
         self._generation: int | None = None
         self._groups: list[tuple[Any, np.ndarray]] = []  # (batched mesh, body ids)
+        self._lods: list[detail.Lod] = []  # each mesh's level at app.detail's budget
+        self._detailed = False
         self._body = 0
         self._visible = False
         self._trail: list[np.ndarray] = []
@@ -53,6 +55,12 @@ class Ghost:
         self._trail_dirty = False
         self._trail_handle: Any = None
         self._trail_throttle = pacing.Throttle(TRAIL_PUSH_HZ)
+
+    def detailed(self, detailed: bool) -> None:
+        """Draw the meshes whole, or at app.detail's triangle budget (the scene thread)."""
+        self._detailed = detailed
+        for (handle, _), lod in zip(self._groups, self._lods, strict=True):
+            handle.lod = "off" if detailed else lod
 
     def _build(self, view: Any) -> None:
         """Meshes for the bodies of ``view.model`` (one per distinct body shape)."""
@@ -62,7 +70,7 @@ class Ghost:
 
         for handle, _ in self._groups:
             handle.remove()
-        self._groups = []
+        self._groups, self._lods = [], []
         model = view.model
         shapes: dict[bytes, tuple[Any, list[int]]] = {}
         for body in range(1, model.nbody):
@@ -82,6 +90,7 @@ class Ghost:
             shapes.setdefault(key, (mesh, []))[1].append(body)
         for i, (mesh, bodies) in enumerate(shapes.values()):
             n = len(bodies)
+            lod = detail.level_of_detail(mesh)
             handle = self.server.scene.add_batched_meshes_simple(
                 f"/lab/ghost/shape{i}",
                 np.asarray(mesh.vertices, dtype=np.float32),
@@ -90,11 +99,12 @@ class Ghost:
                 batched_positions=np.zeros((n, 3)),
                 batched_colors=GHOST_COLOR,
                 opacity=GHOST_OPACITY,
-                lod=detail.level_of_detail(mesh),
+                lod="off" if self._detailed else lod,
                 cast_shadow=False,
                 receive_shadow=False,
             )
             self._groups.append((handle, np.array(bodies, dtype=int)))
+            self._lods.append(lod)
         self._body = robot_body(model)
         self._generation = view.generation
         self._visible = True

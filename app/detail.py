@@ -6,8 +6,9 @@ triangles (the shells 15,600, each leg capsule 4,096 from mjviser's converter), 
 thin legs a few pixels wide. Each moving mesh is drawn with about :data:`TRIANGLES_PER_M2`
 triangles per square metre of its surface, at least :data:`MIN_TRIANGLES`, through viser's
 ``lod`` setting: the page simplifies the mesh once with meshoptimizer, and the simulation's own
-meshes (inertia, collisions) are untouched. ``scripts/bench_lab.py`` measures the effect (the
-README's Performance section has the numbers).
+meshes (inertia, collisions) are untouched. The *Detailed meshes* box of the control panel
+draws them whole again, for computers with a graphics card. ``scripts/bench_lab.py`` measures
+the effect (the README's Performance section has the numbers).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from typing import Any, Literal
 
 import trimesh
 
-TRIANGLES_PER_M2 = 5000.0  # a shell (0.26-0.28 m² inside and out) gets about 1,350 triangles
-MIN_TRIANGLES = 160  # a leg capsule (0.01 m²) stays round with this many
+TRIANGLES_PER_M2 = 2500.0  # a shell (0.26-0.28 m² inside and out) gets about 680 triangles
+MIN_TRIANGLES = 96  # a leg capsule (0.01 m²) stays round with this many
 LOD_FROM_M = 0.01  # the simplified mesh is drawn from this camera distance on (viser 1.1.1's
 # page stops drawing when a level starts at 0)
 
@@ -37,9 +38,8 @@ def level_of_detail(mesh: trimesh.Trimesh) -> Lod:
     return "off" if target >= n else ((LOD_FROM_M, target / n),)
 
 
-def apply(handle: Any) -> Lod:
-    """Set the level of detail of a batched GLB mesh handle (mjviser's moving meshes)."""
+def glb_level_of_detail(handle: Any) -> Lod:
+    """The level of detail of a batched GLB mesh handle (mjviser's moving meshes)."""
     mesh = trimesh.load(io.BytesIO(handle.glb_data), file_type="glb", force="mesh")
     assert isinstance(mesh, trimesh.Trimesh)  # force="mesh" concatenates the GLB's meshes
-    handle.lod = lod = level_of_detail(mesh)
-    return lod
+    return level_of_detail(mesh)

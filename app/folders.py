@@ -239,6 +239,12 @@ class SimulationFolder:
             scene.shadows,
             hint="Turn off if the page is slow (computers without graphics acceleration).",
         )
+        self.detailed = api.add_checkbox(
+            "Detailed meshes",
+            scene.detailed,
+            hint="The robot's meshes whole (about 28,000 triangles) instead of about 1,900: for "
+            "computers with a graphics card; without one every triangle costs time.",
+        )
 
         # What the 3D view shows is the scene thread's business, not the loop's.
         @self.follow.on_update
@@ -257,13 +263,17 @@ class SimulationFolder:
         def _(_: Any) -> None:
             scene.shadows = bool(self.shadows.value)
 
+        @self.detailed.on_update
+        def _(_: Any) -> None:
+            scene.detailed = bool(self.detailed.value)
+
     def _connect(self, gui: LabGui) -> None:
         _accept(gui, self.speed, self.arena, self.wheels, self.mechanics)
         gui.spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
         gui.spec(self.arena, "choice", choices=gui.arenas)
         gui.spec(self.wheels, "choice", choices=gui.wheel_models)
         gui.spec(self.mechanics, "choice", choices=gui.mechanics)
-        for box in (self.follow, self.show_rays, self.show_trail, self.shadows):
+        for box in (self.follow, self.show_rays, self.show_trail, self.shadows, self.detailed):
             gui.spec(box, "bool")
         for button in (self.play, self.step, self.reset):
             gui.spec(button, "button")

@@ -113,6 +113,9 @@ class ScenePublisher(Worker):
         self.show_trail = True
         self.shadows = shadows  # written by a GUI callback, applied on this thread
         self._shadows_applied: bool | None = None
+        self.detailed = False  # meshes whole (a GUI callback); else app.detail's budget
+        self._detail: list[tuple[Any, detail.Lod]] = []  # (moving mesh, its budget level)
+        self._detailed_applied: bool | None = None
         self.frames = pacing.RateMeter()  # scene updates pushed per second
         self._scene: ViserMujocoScene | None = None
         self._generation = -1
@@ -155,8 +158,11 @@ class ScenePublisher(Worker):
         self._scene = ViserMujocoScene(self.server, model, num_envs=1)
         self._body = robot_body(model)
         self._scene._tracked_body_id = self._body
-        for handle in mjviser_private.moving_meshes(self._scene):
-            detail.apply(handle)
+        self._detail = [
+            (handle, detail.glb_level_of_detail(handle))
+            for handle in mjviser_private.moving_meshes(self._scene)
+        ]
+        self._apply_detail()
         if not self.environment_map:
             self.server.scene.configure_environment_map(None)
         self._shadows_applied = None
@@ -165,6 +171,14 @@ class ScenePublisher(Worker):
         self._last_pushed = None
         for hook in self._build_hooks:
             hook(self._scene)
+
+    def _apply_detail(self) -> None:
+        """The moving meshes whole, or at app.detail's triangle budget."""
+        detailed = self.detailed
+        for handle, lod in self._detail:
+            handle.lod = "off" if detailed else lod
+        self.ghost.detailed(detailed)
+        self._detailed_applied = detailed
 
     def on_build(self, hook: Callable[[ViserMujocoScene], None]) -> None:
         """Call ``hook`` with the current mjviser scene now and with every rebuilt one."""
@@ -182,6 +196,8 @@ class ScenePublisher(Worker):
             # Shadows cost a second render pass per frame: about 3x under software WebGL.
             self.server.scene.configure_default_lights(True, cast_shadow=self.shadows)
             self._shadows_applied = self.shadows
+        if self.detailed != self._detailed_applied:
+            self._apply_detail()
         if self._cur is None or snap.clock.seq != self._cur.clock.seq:
             self._prev, self._cur = self._cur, snap
         assert self._cur is not None and self._scene is not None

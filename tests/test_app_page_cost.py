@@ -14,6 +14,7 @@ from websockets.datastructures import Headers
 from websockets.http11 import Response
 
 from app import Lab, detail, index_page, mjviser_private
+from app.wsclient import wait_for
 
 
 def page_response(body: bytes, zipped: bool, status: int = 200) -> Response:
@@ -78,9 +79,9 @@ def test_a_thin_leg_gets_few_triangles_and_a_small_box_all_of_its_own() -> None:
     assert abs(ratio * len(shell.faces) - 0.1257 * detail.TRIANGLES_PER_M2) < 5
 
 
-def test_the_page_draws_the_robot_with_an_eighth_of_its_triangles() -> None:
-    """The real robot's meshes: 28,428 triangles, of which the budget keeps 3,563 (12.5 %;
-    the page reported 30,166 triangles drawn before and 5,126 after, floor and lines included)."""
+def test_the_page_draws_the_robot_with_7_percent_of_its_triangles_unless_detailed() -> None:
+    """The real robot's meshes: 28,428 triangles, of which the budget keeps 1,926 (6.8 %); the
+    *Detailed meshes* box draws them whole and back."""
     lab = Lab(port=0).start()
     try:
         handles = mjviser_private.moving_meshes(lab.scene._scene)
@@ -93,6 +94,10 @@ def test_the_page_draws_the_robot_with_an_eighth_of_its_triangles() -> None:
             total += copies * n
             drawn += copies * (n if handle.lod == "off" else round(handle.lod[0][1] * n))
         assert total == 28_428  # shells 15,756 with battery and hips, legs 3 x 4,096, wheels
-        assert drawn < 0.18 * total, drawn
+        assert drawn < 0.1 * total, drawn
+        lab.gui.simulation.detailed.value = True
+        assert wait_for(lambda: all(h.lod == "off" for h in handles))
+        lab.gui.simulation.detailed.value = False
+        assert wait_for(lambda: all(h.lod != "off" for h in handles if h.visible))
     finally:
         lab.stop()

@@ -614,8 +614,9 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_with_few_triang
     assert "fixedDpr=0.5" in page.url  # app.index_page found SwiftShader
     page.wait_for_function(TESTPOINTS, timeout=20_000)
     assert page.evaluate(FIXED_DPR) == 0.5
-    # The robot drawn at app.detail's budget: 5,126 triangles with floor and lines, was 30,166.
-    assert wait_text(page, lambda: 0 < drawn_triangles(page) < 7_000), drawn_triangles(page)
+    # The robot drawn at app.detail's budget: 3,632 triangles with the floor, trail and rays
+    # (30,166 with the whole meshes).
+    assert wait_text(page, lambda: 0 < drawn_triangles(page) < 5_000), drawn_triangles(page)
     # A URL that chooses its resolution keeps it.
     context = browser.new_context(viewport={"width": 640, "height": 400})
     try:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import http.server
 import json
-import os
 import threading
 import time
 from collections.abc import Iterator
@@ -17,55 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CHROMIUM, CHROMIUM_FLAGS
 
 from app import Lab, viser_private
 from app.switches import ANALOG_LABEL, SWITCHES
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-    "--enable-unsafe-swiftshader",
-]
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[object]:
-    assert os.path.exists(CHROMIUM), (
-        f"{CHROMIUM} is missing: apt-get install -y --no-install-recommends chromium"
-    )
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
-        try:
-            yield browser
-        finally:
-            browser.close()
-
-
-@pytest.fixture
-def lab_page(browser) -> Iterator[tuple[Lab, object]]:
-    # No HDRI and no shadows: both multiply the cost of software rendering.
-    lab = Lab(port=0, environment_map=False, shadows=False).start()
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    page = context.new_page()
-    try:
-        page.goto(lab.url)
-        page.wait_for_selector("#lab-status", timeout=30_000)
-        yield lab, page
-    finally:
-        context.close()  # before stopping the server: an open page delays its shutdown
-        lab.stop()
 
 
 def status_mode(page) -> str:

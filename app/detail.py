@@ -13,7 +13,9 @@ the effect (the README's Performance section has the numbers).
 
 from __future__ import annotations
 
+import hashlib
 import io
+import threading
 from typing import Any, Literal
 
 import trimesh
@@ -24,6 +26,12 @@ LOD_FROM_M = 0.01  # the simplified mesh is drawn from this camera distance on (
 # page stops drawing when a level starts at 0)
 
 Lod = Literal["off"] | tuple[tuple[float, float], ...]
+
+# Levels already worked out, by the GLB's digest: a rebuilt arena has the same robot meshes,
+# and parsing them again (about 60 ms for the robot) would hold the interpreter each time.
+_KNOWN: dict[bytes, Lod] = {}
+_KNOWN_MAX = 64
+_KNOWN_LOCK = threading.Lock()
 
 
 def triangles_for(area_m2: float, triangles: int) -> int:
@@ -40,6 +48,17 @@ def level_of_detail(mesh: trimesh.Trimesh) -> Lod:
 
 def glb_level_of_detail(handle: Any) -> Lod:
     """The level of detail of a batched GLB mesh handle (mjviser's moving meshes)."""
-    mesh = trimesh.load(io.BytesIO(handle.glb_data), file_type="glb", force="mesh")
+    data = bytes(handle.glb_data)
+    key = hashlib.blake2b(data, digest_size=16).digest()
+    with _KNOWN_LOCK:
+        known = _KNOWN.get(key)
+    if known is not None:
+        return known
+    mesh = trimesh.load(io.BytesIO(data), file_type="glb", force="mesh")
     assert isinstance(mesh, trimesh.Trimesh)  # force="mesh" concatenates the GLB's meshes
-    return level_of_detail(mesh)
+    lod = level_of_detail(mesh)
+    with _KNOWN_LOCK:
+        if len(_KNOWN) >= _KNOWN_MAX:
+            _KNOWN.pop(next(iter(_KNOWN)))
+        _KNOWN[key] = lod
+    return lod

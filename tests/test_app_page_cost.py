@@ -101,3 +101,21 @@ def test_the_page_draws_the_robot_with_7_percent_of_its_triangles_unless_detaile
         assert wait_for(lambda: all(h.lod != "off" for h in handles if h.visible))
     finally:
         lab.stop()
+
+
+def test_a_rebuilt_arena_reuses_the_levels_of_the_same_robot_meshes() -> None:
+    """An arena flood rebuilds the scene many times a second; the robot's meshes are the same
+    each time, so their levels are worked out once (parsing them took about 27 ms a build)."""
+    lab = Lab(port=0).start()
+    try:
+        handles = mjviser_private.moving_meshes(lab.scene._scene)
+        levels = [detail.glb_level_of_detail(h) for h in handles]
+        known = len(detail._KNOWN)
+        lab.gui.simulation.arena.value = "corner"
+        assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 20.0)
+        assert wait_for(lambda: lab.scene._generation == lab.loop.latest.clock.generation, 10.0)
+        rebuilt = mjviser_private.moving_meshes(lab.scene._scene)
+        assert [detail.glb_level_of_detail(h) for h in rebuilt] == levels
+        assert len(detail._KNOWN) == known
+    finally:
+        lab.stop()

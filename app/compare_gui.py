@@ -254,7 +254,7 @@ class CompareControls:
         gui.spec(self.upload, "upload", hi=float(MAX_NETWORK_BYTES))
         gui.spec(self.download, "button")
         for handle in (self.what, self.wheels, self.mechanics):
-            gui._accepted[viser_private.handle_uuid(handle)] = handle.value
+            gui.accepted(handle, handle.value)
             handle.on_update(gui.forward("compare", self.value))
         self.upload.on_upload(self._uploaded)
         self.download.on_click(self._send_csv)
@@ -283,7 +283,7 @@ class CompareControls:
         with self.gui.mirrored():
             self.what.options = choices
             self.what.value = choices[-1]
-        self.gui._accepted[viser_private.handle_uuid(self.what)] = self.what.value
+        self.gui.accepted(self.what, self.what.value)
         self.gui.submit("compare", self.value(), client=client)
 
     def _send_csv(self, event: Any) -> None:
@@ -323,7 +323,7 @@ class CompareControls:
             self.wheels.value = (spec.wheels if spec else None) or COMPARE_SAME
             self.mechanics.value = (spec.mechanics if spec else None) or COMPARE_SAME
         for handle in (self.what, self.wheels, self.mechanics):
-            self.gui._accepted[viser_private.handle_uuid(handle)] = handle.value
+            self.gui.accepted(handle, handle.value)
 
     def plot_key(self, live: bool) -> Any:
         """Read the second robot's plot rows for this push (none unless the page shows the

@@ -17,7 +17,6 @@ from typing import Any
 
 import viser
 
-from app import viser_private
 from app.requests import INPUT_NAMES
 
 SWITCHED = ("I3", "I4", "I5")
@@ -90,7 +89,7 @@ class InputSwitches:
             return False
         gui.show(box, request.value >= 0.5)
         gui.show(slider, request.value)
-        gui._accepted[viser_private.handle_uuid(slider)] = request.value
+        gui.accepted(slider, request.value)
         return True
 
     def toggle(self, name: str, client: viser.ClientHandle | None = None) -> bool:
@@ -114,7 +113,7 @@ class InputSwitches:
                 slider, box = gui.inputs[name], self.boxes[name]
                 if analog:
                     slider.value = round(value, 2)
-                    gui._accepted[viser_private.handle_uuid(slider)] = slider.value
+                    gui.accepted(slider, slider.value)
                 else:
                     box.value = value >= 0.5
                 slider.visible, slider.disabled = analog, not analog
@@ -146,4 +145,4 @@ class InputSwitches:
                 if not analog:
                     slider = gui.inputs[name]
                     slider.value = round(value, 2)
-                    gui._accepted[viser_private.handle_uuid(slider)] = slider.value
+                    gui.accepted(slider, slider.value)

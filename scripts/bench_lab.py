@@ -14,9 +14,12 @@ by playwright) and records, while the robot drives on wheels and then walks on i
 The page is the default one: no environment map and no shadows (``--environment-map`` and
 ``--shadows`` turn them on), the 3D view at half resolution under software WebGL
 (``app.index_page``; ``--full-resolution`` opens it with ``?fixedDpr=1``) and the robot's
-meshes at the triangle budget of ``app.detail``.
+meshes at the triangle budget of ``app.detail`` (``--triangles-per-m2``). ``--without PART ...``
+takes parts away to show what a frame costs (the README's table of the page's cost).
 
 Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wheels friction]
+       [--full-resolution] [--without budget robot floor] [--network-panel-open]
+       [--triangles-per-m2 N]
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +37,7 @@ from urllib.parse import parse_qs, urlparse
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from app import Lab  # noqa: E402
+from app import Lab, detail, mjviser_private  # noqa: E402
 
 CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_FLAGS = [
@@ -79,6 +83,26 @@ def _parse_args() -> argparse.Namespace:
         action="store_true",
         help="open the page with ?fixedDpr=1 (under software WebGL it starts at half resolution)",
     )
+    parser.add_argument(
+        "--without",
+        nargs="*",
+        choices=tuple(PARTS),
+        default=(),
+        help="take parts away to see what a frame costs: "
+        + "; ".join(f"{k}: {v[0]}" for k, v in PARTS.items()),
+    )
+    parser.add_argument(
+        "--network-panel-open",
+        action="store_true",
+        help="open the network panel (it starts minimised: open, it leaves a 1280-pixel page "
+        "no 3D view)",
+    )
+    parser.add_argument(
+        "--triangles-per-m2",
+        type=float,
+        default=None,
+        help=f"the robot's triangle budget (app.detail; default {detail.TRIANGLES_PER_M2:g})",
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
     return parser.parse_args()
@@ -99,9 +123,31 @@ class _Run:
     dpr: str  # the 3D view's pixel ratio: the page's fixedDpr parameter, or "device"
 
 
+def _hide_robot(lab: Lab) -> None:
+    def hide(scene: Any) -> None:
+        for handle in mjviser_private.moving_meshes(scene):
+            handle.visible = False
+
+    lab.scene.on_build(hide)
+
+
+# Parts a run can go without (--without): what it means, and how it is taken away.
+PARTS: dict[str, tuple[str, Callable[[Lab], None]]] = {
+    "budget": ("the robot's meshes whole", lambda lab: setattr(lab.scene, "detailed", True)),
+    "robot": ("no robot meshes", _hide_robot),
+    "floor": (
+        "no floor grid",
+        lambda lab: lab.server.scene.add_grid("/fixed_bodies/world/floor", visible=False),
+    ),
+}
+
+
 def _measure(args: argparse.Namespace) -> _Run:
     """Run the lab with one headless chromium connected for ``args.seconds``, wheels then legs."""
     from playwright.sync_api import sync_playwright
+
+    if args.triangles_per_m2 is not None:
+        detail.TRIANGLES_PER_M2 = args.triangles_per_m2
 
     lab = Lab(
         port=0,
@@ -110,6 +156,10 @@ def _measure(args: argparse.Namespace) -> _Run:
         environment_map=args.environment_map,
         shadows=args.shadows,
     ).start()
+    for part in args.without:
+        PARTS[part][1](lab)
+    if args.network_panel_open:
+        lab.gui.editor.panel.expand()
     try:
         with sync_playwright() as p:
             mark = f"--trisphere-bench={os.getpid()}"  # finds the browser's processes
@@ -186,6 +236,9 @@ def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
         "page_cpu_cores_by_process": {k: round(v / run.wall, 2) for k, v in run.page_cpu.items()},
         "webgl_renderer": run.renderer,
         "view_pixel_ratio": run.dpr,
+        "without": list(args.without),
+        "network_panel_open": args.network_panel_open,
+        "triangles_per_m2": detail.TRIANGLES_PER_M2,
         "cores": os.cpu_count(),
     }
 

@@ -393,9 +393,13 @@ def test_download_spam_from_a_page_that_never_reads(lab: Lab) -> None:
     with ViserClient(lab.url) as reader:
         reader.set_value(button, True)
         assert wait_for(lambda: downloads.completed == 1, 30.0)
-        with reader._lock:
-            parts = [m for m in reader.messages if m.get("type") == "FileTransferPart"]
-        assert sum(len(m["content"]) for m in parts) >= size
+
+        def received() -> int:  # "completed" means sent; the last part may still be in flight
+            with reader._lock:
+                parts = [m for m in reader.messages if m.get("type") == "FileTransferPart"]
+            return sum(len(m["content"]) for m in parts)
+
+        assert wait_for(lambda: received() >= size, 10.0), f"{received()} of {size} bytes"
 
 
 # -- found in review: each of these once put a traceback in the log or held a slot for good ----

@@ -1,11 +1,17 @@
-"""One addition to viser's index page: half resolution under software WebGL.
+"""One addition to viser's index page: a cheaper 3D view under software WebGL.
 
 A page without a graphics card draws WebGL in software (SwiftShader, llvmpipe), where the cost
-of a frame grows with the 3D view's pixels. A short inline script, run before viser's client,
+of a frame grows with the pixels it shades. A short inline script, run before viser's client,
 asks WebGL for its renderer; when it is a software one and the URL does not choose a
-resolution itself, it adds viser's own ``fixedDpr`` URL parameter (:data:`SOFTWARE_DPR`), so
-the 3D view renders at half the pixels per side and is scaled up. ``?fixedDpr=1`` in the URL
-keeps full resolution. The lab's gate applies :func:`rewrite` to what viser's HTTP server sends.
+resolution itself, it
+
+* adds viser's own ``fixedDpr`` URL parameter (:data:`SOFTWARE_DPR`), so the 3D view renders
+  at half the pixels per side and is scaled up, and
+* asks for WebGL contexts without multisampling (``antialias: false`` in the context
+  attributes), which viser's view otherwise takes at four samples a pixel.
+
+A URL that sets ``fixedDpr`` (``?fixedDpr=1``) keeps both as viser has them: its resolution and
+viser's antialiasing. The lab's gate applies :func:`rewrite` to what viser's HTTP server sends.
 """
 
 from __future__ import annotations
@@ -33,6 +39,12 @@ SCRIPT = f"""<script>(function () {{
     var lose = gl && gl.getExtension("WEBGL_lose_context");
     if (lose) lose.loseContext();
     if (!/{SOFTWARE_RENDERERS}/i.test(renderer)) return;
+    var getContext = HTMLCanvasElement.prototype.getContext;
+    HTMLCanvasElement.prototype.getContext = function (kind, attributes) {{
+      if (kind === "webgl2" || kind === "webgl")
+        attributes = Object.assign({{}}, attributes, {{antialias: false}});
+      return getContext.call(this, kind, attributes);
+    }};
     query.set("fixedDpr", "{SOFTWARE_DPR}");
     window.history.replaceState(
       null, "", window.location.pathname + "?" + query.toString() + window.location.hash);

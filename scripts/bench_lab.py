@@ -13,12 +13,13 @@ by playwright) and records, while the robot drives on wheels and then walks on i
 
 The page is the default one: no environment map and no shadows (``--environment-map`` and
 ``--shadows`` turn them on), the 3D view at half resolution under software WebGL
-(``app.index_page``; ``--full-resolution`` opens it with ``?fixedDpr=1``) and the robot's
+and without multisampling under software WebGL (``app.index_page``; ``--fixed-dpr R`` opens it
+with ``?fixedDpr=R``, the URL's own choice, which keeps viser's antialiasing) and the robot's
 meshes at the triangle budget of ``app.detail`` (``--triangles-per-m2``). ``--without PART ...``
 takes parts away to show what a frame costs (the README's table of the page's cost).
 
 Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wheels friction]
-       [--full-resolution] [--without budget robot floor] [--network-panel-open]
+       [--fixed-dpr R] [--without budget robot floor] [--network-panel-open]
        [--triangles-per-m2 N]
 """
 
@@ -51,6 +52,10 @@ RENDERER_JS = """() => {
   const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
   return info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : "unknown";
 }"""
+ANTIALIAS_JS = """() => {
+  const gl = document.querySelector("canvas").getContext("webgl2");
+  return gl ? gl.getContextAttributes().antialias : null;
+}"""  # viser's 3D view is the page's first canvas; asked again, it returns the same context
 WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantise it to < 1 %
 
 
@@ -79,9 +84,12 @@ def _parse_args() -> argparse.Namespace:
     )
     parser.add_argument("--shadows", action="store_true", help="start with shadows on")
     parser.add_argument(
-        "--full-resolution",
-        action="store_true",
-        help="open the page with ?fixedDpr=1 (under software WebGL it starts at half resolution)",
+        "--fixed-dpr",
+        type=_pixel_ratio,
+        default=None,
+        help="open the page with ?fixedDpr=R, e.g. 1 for full resolution (a URL that chooses "
+        "its resolution keeps viser's antialiasing; by default, under software WebGL, the page "
+        "starts at half resolution without it)",
     )
     parser.add_argument(
         "--without",
@@ -121,6 +129,14 @@ class _Run:
     load: float
     renderer: str
     dpr: str  # the 3D view's pixel ratio: the page's fixedDpr parameter, or "device"
+    antialias: bool | None  # whether the 3D view's WebGL context multisamples
+
+
+def _pixel_ratio(text: str) -> float:
+    value = float(text)
+    if not 0.05 <= value <= 4.0:
+        raise argparse.ArgumentTypeError(f"a pixel ratio between 0.05 and 4, not {text}")
+    return value
 
 
 def _hide_robot(lab: Lab) -> None:
@@ -166,7 +182,8 @@ def _measure(args: argparse.Namespace) -> _Run:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=[*CHROMIUM_FLAGS, mark])
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             sep = "&" if "?" in lab.url else "?"
-            page.goto(lab.url + (f"{sep}fixedDpr=1" if args.full_resolution else ""))
+            dpr_query = "" if args.fixed_dpr is None else f"{sep}fixedDpr={args.fixed_dpr:g}"
+            page.goto(lab.url + dpr_query)
             page.wait_for_selector("#lab-status", timeout=60_000)
             dpr = parse_qs(urlparse(page.url).query).get("fixedDpr", ["device"])[0]
             tab = page.get_by_role("tab", name="Plots")
@@ -174,6 +191,7 @@ def _measure(args: argparse.Namespace) -> _Run:
                 tab.first.click()
             time.sleep(3.0)  # let the page settle before measuring
             renderer = page.evaluate(RENDERER_JS)
+            antialias = page.evaluate(ANTIALIAS_JS)
             drawn0 = page.evaluate(FRAMES_JS)
             page_cpu0 = _browser_cpu(mark)
 
@@ -202,7 +220,7 @@ def _measure(args: argparse.Namespace) -> _Run:
             browser.close()
     finally:
         lab.stop()
-    return _Run(samples, wall, cpu, drawn, page_cpu, sim, load, renderer, dpr)
+    return _Run(samples, wall, cpu, drawn, page_cpu, sim, load, renderer, dpr, antialias)
 
 
 def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
@@ -236,6 +254,7 @@ def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
         "page_cpu_cores_by_process": {k: round(v / run.wall, 2) for k, v in run.page_cpu.items()},
         "webgl_renderer": run.renderer,
         "view_pixel_ratio": run.dpr,
+        "view_antialias": run.antialias,
         "without": list(args.without),
         "network_panel_open": args.network_panel_open,
         "triangles_per_m2": detail.TRIANGLES_PER_M2,
@@ -279,7 +298,8 @@ def _print_figures(
     print(f"  server CPU             {figures['server_cpu_s_per_sim_s']:.3f} s per simulated s")
     print(
         f"  page drew              {figures['page_frames_per_s']:.1f} frames/s "
-        f"({figures['webgl_renderer']}; 3D view pixel ratio {figures['view_pixel_ratio']})"
+        f"({figures['webgl_renderer']}; 3D view pixel ratio {figures['view_pixel_ratio']}, "
+        f"antialias {figures['view_antialias']})"
     )
     print(
         f"  browser CPU            {figures['page_cpu_cores']:.2f} cores, "

@@ -1,6 +1,6 @@
-"""What the page costs to draw: the robot's triangle budget and half resolution under software
-WebGL (app.detail, app.index_page). The frames per second they buy are measured by
-scripts/bench_lab.py, not here."""
+"""What the page costs to draw: the robot's triangle budget, and half resolution without
+multisampling under software WebGL (app.detail, app.index_page). The frames per second they
+buy are measured by scripts/bench_lab.py, not here."""
 
 from __future__ import annotations
 
@@ -41,6 +41,7 @@ def test_the_index_page_gets_the_renderer_check_once_before_viser_s_client() -> 
         assert out.headers["Content-Encoding"] == ("gzip" if zipped else "identity")
     assert b'"fixedDpr", "0.5"' in index_page.SCRIPT
     assert b'query.has("fixedDpr")' in index_page.SCRIPT  # a URL's own choice is kept
+    assert b"antialias: false" in index_page.SCRIPT
 
 
 def test_other_files_and_refusals_pass_unchanged() -> None:

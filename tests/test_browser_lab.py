@@ -557,19 +557,25 @@ def test_the_screenshot_is_a_png_of_the_view(lab_page) -> None:
 
 TESTPOINTS = "() => window.__viserTestpoints !== undefined"
 FIXED_DPR = "() => window.__viserTestpoints.devSettings.get().fixedDpr"
+# the 3D view's context asked again: the same context, with the attributes it was made with
+ANTIALIAS = """() => {
+  const gl = document.querySelector("canvas").getContext("webgl2");
+  return gl ? gl.getContextAttributes().antialias : null;
+}"""
 
 
 def drawn_triangles(page) -> int:
     return int(page.evaluate("() => window.__viserTestpoints.rendererInfo.render.triangles"))
 
 
-def test_under_software_webgl_the_view_starts_at_half_resolution_with_few_triangles(
+def test_under_software_webgl_the_view_starts_at_half_resolution_unsampled_with_few_triangles(
     lab_page, browser
 ) -> None:
     lab, page = lab_page
     assert "fixedDpr=0.5" in page.url  # app.index_page found SwiftShader
     page.wait_for_function(TESTPOINTS, timeout=20_000)
     assert page.evaluate(FIXED_DPR) == 0.5
+    assert page.evaluate(ANTIALIAS) is False  # one sample a pixel, not viser's four
     # The robot drawn at app.detail's budget: 3,632 triangles with the floor, trail and rays
     # (30,166 with the whole meshes).
     assert wait_text(page, lambda: 0 < drawn_triangles(page) < 5_000), drawn_triangles(page)
@@ -582,6 +588,7 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_with_few_triang
         assert "fixedDpr=1" in full.url and "fixedDpr=0.5" not in full.url
         full.wait_for_function(TESTPOINTS, timeout=20_000)
         assert full.evaluate(FIXED_DPR) == 1
+        assert full.evaluate(ANTIALIAS) is True  # viser's own antialiasing
     finally:
         context.close()
 

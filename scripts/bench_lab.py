@@ -26,6 +26,7 @@ Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wh
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -61,7 +62,8 @@ WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantis
 
 def main() -> int:
     args = _parse_args()
-    run = _measure(args)
+    with contextlib.redirect_stdout(sys.stderr):  # viser's own lines; stdout is the figures
+        run = _measure(args)
     figures = _figures(args, run)
     if args.verbose:
         _print_samples(run.samples)

@@ -307,7 +307,8 @@ def _add_serve(sub: Any) -> None:
         metavar="DIR",
         type=_folder,
         default=None,
-        help="keep every recorded trace part in DIR: the rows as CSV and, for rewinding, each "
+        help="keep every recorded trace part in DIR (the second robot's, when comparing, in "
+        "DIR/second-robot): the rows as CSV and, for rewinding, each "
         "row's simulation state (an hour: about 66 MB of CSV, 150 MB of state with the friction "
         "wheels, 370 MB with the rollers; default: a temporary folder holding the CSV of the "
         "last 60-70 minutes and the state of the last 10-20, removed on exit; the page's "

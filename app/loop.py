@@ -21,6 +21,7 @@ import queue
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -76,6 +77,8 @@ PLOT_WINDOW_S = 10.0
 # that changes the arena 100 times a second gets the latest one, not a queue of 100 builds.
 REBUILD_INTERVAL_S = 1.0
 RESET_INTERVAL_S = 0.2
+# With a trace folder, the second robot's rows (compare) are kept in this folder inside it.
+SECOND_ROBOT_DIR = "second-robot"
 
 
 @dataclass(frozen=True)
@@ -258,6 +261,7 @@ class SimulationLoop(Worker):
             make_controller,
             divergence_errors=divergence_errors,
             plot_rows=self.plot_window.capacity,
+            trace_dir=None if trace_dir is None else str(Path(trace_dir) / SECOND_ROBOT_DIR),
         )
         self.sim = self._build(settings, network, since=0.0)  # the first network, from t = 0
         self._start_compare()

@@ -177,8 +177,9 @@ class Lab:
             3x the cost of a frame under software WebGL; the page can switch them on).
         control_hz: control updates per second (default ``neuro.CONTROL_HZ``).
         trace_dir: keep every recorded trace part (CSV, and the state of every row) in this
-            folder; by default they live in a temporary folder removed at :meth:`stop`
-            (download them first).
+            folder, and the second robot's (compare) in its ``second-robot`` folder; by
+            default they live in a temporary folder removed at :meth:`stop` (download them
+            first).
         require_token: the page and its websocket must present the run's random token
             (:attr:`token`, part of :attr:`url`); turning it off is allowed only on a loopback
             host, where any other local user and any web page relying on a rebound name can

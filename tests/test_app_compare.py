@@ -114,10 +114,13 @@ def test_the_second_robot_moves_by_its_own_controller(corner_lab: Lab) -> None:
     assert "H1" in lab.loop.sim.trace.columns and np.isnan(second.get("H1", [np.nan])).all()
 
 
-def test_the_two_robots_never_touch(tmp_path) -> None:
+def test_the_two_robots_never_touch_and_a_trace_folder_keeps_both(tmp_path) -> None:
     """The same network on the same start drives both along the same path, through each
-    other, bit for bit: in one model they would push each other apart."""
-    lab = Lab(port=0, environment_map=False, compare=SetCompare("network")).start()
+    other, bit for bit: in one model they would push each other apart. ``--traces DIR``
+    keeps the second robot's rows in DIR/second-robot."""
+    lab = Lab(
+        port=0, environment_map=False, compare=SetCompare("network"), trace_dir=str(tmp_path)
+    ).start()
     try:
         assert lab.loop.compare.sim.model is not lab.loop.sim.model
         assert lab.loop.compare.sim.data is not lab.loop.sim.data
@@ -137,6 +140,15 @@ def test_the_two_robots_never_touch(tmp_path) -> None:
         assert (second["I2"][:n] == 1.0).all()
     finally:
         lab.stop()
+    import pandas as pd
+
+    from app.loop import SECOND_ROBOT_DIR
+
+    for folder, rows in ((tmp_path, first), (tmp_path / SECOND_ROBOT_DIR, second)):
+        csv = pd.concat(pd.read_csv(p) for p in sorted(folder.glob("trace-*.csv")))
+        kept = csv[csv["run"] == run]
+        assert len(kept) >= len(rows["x_m"]) >= 50
+        assert np.allclose(kept["x_m"].to_numpy()[:n], rows["x_m"][:n], atol=1e-6)
 
 
 # -- the page and the loop, on the toy simulation -------------------------------------------------

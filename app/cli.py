@@ -94,7 +94,7 @@ def _trials(text: str) -> int:
     return value
 
 
-def _number_in(low: float, high: float) -> Callable[[str], float]:
+def number_in(low: float, high: float) -> Callable[[str], float]:
     """A parser for a finite number in ``low..high``: NaN and infinities parse as floats and
     would otherwise slip past a plain comparison, or run forever."""
 
@@ -393,7 +393,7 @@ def _add_run(sub: Any) -> None:
     low, high = SECONDS_SCALE_RANGE
     run.add_argument(
         "--seconds-scale",
-        type=_number_in(low, high),
+        type=number_in(low, high),
         default=1.0,
         help=f"multiply every simulated duration, {low:g}..{high:g} (quick looks: 0.25; below "
         "about 0.2, fig3 has too few CPG cycles to measure frequency and phase: nan)",
@@ -418,14 +418,14 @@ def _add_bench(sub: Any) -> None:
     low, high = BENCH_SECONDS_RANGE
     bench.add_argument(
         "--seconds",
-        type=_number_in(low, high),
+        type=number_in(low, high),
         default=30.0,
         help=f"simulated seconds per wheel model for the loop benchmark, {low:g}..{high:g} "
         "(default %(default)s)",
     )
     bench.add_argument(
         "--lab-seconds",
-        type=_number_in(low, high),
+        type=number_in(low, high),
         default=15.0,
         help=f"wall-clock seconds of the lab server benchmark, {low:g}..{high:g} "
         "(default %(default)s)",

@@ -40,6 +40,7 @@ from urllib.parse import parse_qs, urlparse
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import Lab, detail, mjviser_private  # noqa: E402
+from app.cli import number_in  # noqa: E402
 
 CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_FLAGS = [
@@ -87,7 +88,7 @@ def _parse_args() -> argparse.Namespace:
     parser.add_argument("--shadows", action="store_true", help="start with shadows on")
     parser.add_argument(
         "--fixed-dpr",
-        type=_pixel_ratio,
+        type=number_in(0.05, 4.0),
         default=None,
         help="open the page with ?fixedDpr=R, e.g. 1 for full resolution (a URL that chooses "
         "its resolution keeps viser's antialiasing; by default, under software WebGL, the page "
@@ -132,13 +133,6 @@ class _Run:
     renderer: str
     dpr: str  # the 3D view's pixel ratio: the page's fixedDpr parameter, or "device"
     antialias: bool | None  # whether the 3D view's WebGL context multisamples
-
-
-def _pixel_ratio(text: str) -> float:
-    value = float(text)
-    if not 0.05 <= value <= 4.0:
-        raise argparse.ArgumentTypeError(f"a pixel ratio between 0.05 and 4, not {text}")
-    return value
 
 
 def _hide_robot(lab: Lab) -> None:

@@ -40,24 +40,9 @@ from urllib.parse import parse_qs, urlparse
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import Lab, detail, mjviser_private  # noqa: E402
+from app.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS, FRAMES_JS, RENDERER_JS  # noqa: E402
 from app.cli import number_in  # noqa: E402
 
-CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--disable-dev-shm-usage", "--enable-unsafe-swiftshader",
-]  # fmt: skip
-FRAMES_JS = "() => window.__viserTestpoints.rendererInfo.render.frame"
-RENDERER_JS = """() => {
-  const gl = document.createElement("canvas").getContext("webgl2");
-  const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
-  return info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : "unknown";
-}"""
-ANTIALIAS_JS = """() => {
-  const gl = document.querySelector("canvas").getContext("webgl2");
-  return gl ? gl.getContextAttributes().antialias : null;
-}"""  # viser's 3D view is the page's first canvas; asked again, it returns the same context
 WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantise it to < 1 %
 
 

@@ -11,6 +11,7 @@ from test_app_fixtures import make_lab
 
 import robot
 from app import Lab
+from app.browser import CHROMIUM, CHROMIUM_FLAGS
 
 
 @pytest.fixture
@@ -37,20 +38,6 @@ def settled(sim: robot.Simulation) -> robot.Simulation:
 
 
 # -- a real browser: Debian's chromium driven by playwright (tests/test_browser_lab.py) --------
-
-CHROMIUM = os.environ.get("TRISPHERE_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-    "--enable-unsafe-swiftshader",
-]
 
 
 @pytest.fixture(scope="module")

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import CHROMIUM, CHROMIUM_FLAGS
 
 from app import Lab, viser_private
+from app.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS
 from app.switches import ANALOG_LABEL, SWITCHES
 
 pytestmark = pytest.mark.browser
@@ -557,11 +557,6 @@ def test_the_screenshot_is_a_png_of_the_view(lab_page) -> None:
 
 TESTPOINTS = "() => window.__viserTestpoints !== undefined"
 FIXED_DPR = "() => window.__viserTestpoints.devSettings.get().fixedDpr"
-# the 3D view's context asked again: the same context, with the attributes it was made with
-ANTIALIAS = """() => {
-  const gl = document.querySelector("canvas").getContext("webgl2");
-  return gl ? gl.getContextAttributes().antialias : null;
-}"""
 
 
 def drawn_triangles(page) -> int:
@@ -575,7 +570,7 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_unsampled_with_
     assert "fixedDpr=0.5" in page.url  # app.index_page found SwiftShader
     page.wait_for_function(TESTPOINTS, timeout=20_000)
     assert page.evaluate(FIXED_DPR) == 0.5
-    assert page.evaluate(ANTIALIAS) is False  # one sample a pixel, not viser's four
+    assert page.evaluate(ANTIALIAS_JS) is False  # one sample a pixel, not viser's four
     # The robot drawn at app.detail's budget: 3,632 triangles with the floor, trail and rays
     # (30,166 with the whole meshes).
     assert wait_text(page, lambda: 0 < drawn_triangles(page) < 5_000), drawn_triangles(page)
@@ -588,7 +583,7 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_unsampled_with_
         assert "fixedDpr=1" in full.url and "fixedDpr=0.5" not in full.url
         full.wait_for_function(TESTPOINTS, timeout=20_000)
         assert full.evaluate(FIXED_DPR) == 1
-        assert full.evaluate(ANTIALIAS) is True  # viser's own antialiasing
+        assert full.evaluate(ANTIALIAS_JS) is True  # viser's own antialiasing
     finally:
         context.close()
 

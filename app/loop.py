@@ -439,16 +439,9 @@ class SimulationLoop(Worker):
     def _activity(self) -> dict[str, float]:
         return {str(k): float(v) for k, v in self.sim.controller.activity.items()}
 
-    def _fed_inputs(self, activity: Mapping[str, float]) -> tuple[float, ...]:
+    def _fed_inputs(self) -> tuple[float, ...]:
         """The inputs the controller actually received (IR values in autonomous mode)."""
-        fed = self.sim.inputs
-        try:
-            values = [float(v) for v in fed]
-        except TypeError:
-            values = []
-        if len(values) != 5:
-            values = [activity.get(n, self._inputs[n]) for n in INPUT_NAMES]
-        return tuple(values)
+        return tuple(float(v) for v in self.sim.inputs)
 
     def _recover(self, message: str) -> None:
         """Reset to a safe state after a divergence; traces are kept.
@@ -865,7 +858,7 @@ class SimulationLoop(Worker):
             ),
             ir=IrRays(names=names, origin=origin, end=end, distance=dist),
             network=NetworkState(
-                inputs=self._fed_inputs(activity),
+                inputs=self._fed_inputs(),
                 activity=activity,
                 autonomous=self._autonomous,
                 controller_name=self._network[0],

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -262,7 +261,6 @@ class Comparison:
             self._view = None
             return
         _, _, _, dist = ir_rays(sim.model, sim.data)
-        fed = [float(v) for v in sim.inputs]
         self._view = CompareView(
             label=describe(spec),
             controller_name=sim.controller.name,
@@ -276,7 +274,7 @@ class Comparison:
             xpos=sim.data.xpos.copy(),
             xquat=sim.data.xquat.copy(),
             ir_distance=dist,
-            inputs=tuple(fed) if len(fed) == 5 else tuple(math.nan for _ in INPUT_NAMES),
+            inputs=tuple(float(v) for v in sim.inputs),
             autonomous=bool(sim.ir_drives_inputs),
             columns=frozenset(sim.trace.columns),
         )

@@ -586,6 +586,8 @@ class SimulationLoop(Worker):
                 keep = preset is None and same
                 outputs = dict(old.controller.activity)
                 sim.controller = self.sim.controller
+                if hasattr(sim, "take_damage"):  # the same robot, broken where it was
+                    sim.take_damage(old)
                 if keep:  # only the arena changed: the robot goes on where it is
                     self._keep_robot(old, sim, outputs)
                     depth = hands.penetration_m(sim.model, sim.data)

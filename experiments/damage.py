@@ -213,7 +213,7 @@ def corner_trial(
     if condition != "healthy":
         sim.damage(part, "dead")
     if condition == "learning":
-        sim.learning.w_ico, sim.learning.w_rl = _learned(seed, part, mechanics, scale)
+        sim.learning.set_weights(*_learned(seed, part, mechanics, scale))
     sim.ir_drives_inputs = True
     escaped_s = math.nan
     for _ in range(round(measure.TRIAL_SECONDS * sim.control_hz)):

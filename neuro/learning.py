@@ -45,6 +45,7 @@ REFLEX_GAIN = 10.0  # R: rear wheel command per rad/s of yaw rate above the thre
 REFLEX_THRESHOLD = 0.01  # R: rad/s (a healthy robot's straight wheeling stays below)
 STRAIGHT_TOLERANCE = 0.05  # R: front wheel neurons within this count as straight
 WEIGHT_LIMIT = 1.5
+_ZEROS = [0.0] * N
 STATE_SIZE = 2 * N + N + 4  # w_ico, w_rl, eligibility, yaw filter, reflex, |reflex|, baseline
 
 
@@ -87,6 +88,8 @@ class Learner:
         self.reward_baseline = 0.0
         self._noise = np.zeros(N)
         self._eligible = False  # any eligibility trace not 0
+        self._learned = False  # any learned weight not 0 (checked on every period)
+        self._values = _ZEROS
 
     @property
     def weights(self) -> dict[str, float]:
@@ -118,7 +121,23 @@ class Learner:
     @property
     def learned(self) -> bool:
         """Whether any learned weight is not 0."""
-        return bool(self.w_ico.any() or self.w_rl.any())
+        return self._learned
+
+    @property
+    def values(self) -> list[float]:
+        """Each learned synapse's weight (ICO and reward parts summed), in :data:`SYNAPSES`
+        order (do not modify)."""
+        return self._values
+
+    def set_weights(self, ico: np.ndarray, reward: np.ndarray) -> None:
+        """Put learned weights in place (``ico`` and ``reward``: one per synapse)."""
+        self.w_ico = np.array(ico, dtype=float)
+        self.w_rl = np.array(reward, dtype=float)
+        self._weights_changed()
+
+    def _weights_changed(self) -> None:
+        self._learned = bool(self.w_ico.any() or self.w_rl.any())
+        self._values = (self.w_ico + self.w_rl).tolist() if self._learned else _ZEROS
 
     def idle(self, yaw_rate: float, straight: bool) -> None:
         """:meth:`learn` while learning is off with nothing learned, in plain floats: the yaw
@@ -149,6 +168,7 @@ class Learner:
             )
         np.clip(self.w_ico, -WEIGHT_LIMIT, WEIGHT_LIMIT, out=self.w_ico)
         np.clip(self.w_rl, -WEIGHT_LIMIT, WEIGHT_LIMIT, out=self.w_rl)
+        self._weights_changed()
         self.reward_baseline = BASELINE * self.reward_baseline + (1.0 - BASELINE) * reward
 
     # ---------------------------------------------------------------- state
@@ -167,6 +187,7 @@ class Learner:
         self.on = bool(s[3 * N + 2])
         self.reward_baseline = float(s[3 * N + 3])
         self._eligible = bool(self.eligibility.any())
+        self._weights_changed()
 
     def dumps(self) -> str:
         """The learned synapses as TOML (source, target, weight, tag ``learned``)."""

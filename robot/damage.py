@@ -55,6 +55,9 @@ JAM_TORQUE = 120.0
 #: Standard deviation of the wheel speed sensor noise (rad/s) and of the potentiometers (rad).
 WHEEL_NOISE = 0.1
 JOINT_NOISE = 0.003
+#: Standard deviation of the wheel motors' current sensors, as torque (N*m; 0.4 % of the
+#: motor's 0.5 N*m limit). R. Drawn on a stream of its own, so the other noises are unchanged.
+TORQUE_NOISE = 0.002
 NOISE_BLOCK = 1024
 #: Part of each motor neuron: ("wheel" | "leg" | "lid", leg name).
 _MOTOR = {
@@ -126,7 +129,15 @@ class Body:
         self.detector = dd.DamageDetector(sim.control_hz)
         self.learner = learning.Learner(sim.seed)
         self._noise_block = -1
-        self._noise_buf = np.zeros((NOISE_BLOCK, 7))
+        self._noise_buf = np.zeros((NOISE_BLOCK, 10))
+        # The wheel motors (rear, left, right): their speed loop's two actuators, the wheel
+        # joint's degree of freedom, the healthy torque limit (the current sensor's unit).
+        self._wheel_list = [
+            (m.actuator(f"wheel_{n}_drive").id, m.actuator(f"wheel_{n}_damp").id,
+             int(m.jnt_dofadr[self._wheel_joint[n]]),
+             float(m.jnt_actfrcrange[self._wheel_joint[n], 1]))
+            for n in LEG_NAMES
+        ]  # fmt: skip
         stance = sim.params.leg_stance_angle
         self._stance = stance
         self._lid_open = sim.params.lid_open_angle
@@ -191,9 +202,12 @@ class Body:
         block, i = divmod(index, NOISE_BLOCK)
         if block != self._noise_block:
             rng = np.random.default_rng((self.sim.seed, 0x9C0, block))
-            buf = rng.normal(0.0, 1.0, (NOISE_BLOCK, 7))
+            buf = np.empty((NOISE_BLOCK, 10))
+            buf[:, :7] = rng.normal(0.0, 1.0, (NOISE_BLOCK, 7))
             buf[:, :3] *= WHEEL_NOISE
-            buf[:, 3:] *= JOINT_NOISE
+            buf[:, 3:7] *= JOINT_NOISE
+            torque = np.random.default_rng((self.sim.seed, 0x70C, block))
+            buf[:, 7:] = torque.normal(0.0, TORQUE_NOISE, (NOISE_BLOCK, 3))
             self._noise_buf, self._noise_block = buf, block
         row: np.ndarray = self._noise_buf[i]
         return row
@@ -254,24 +268,32 @@ class Body:
 
     def sense(self, cmd: mapping.Commands, ir: tuple[float, float]) -> None:
         """After the physics step: the detector compares the commands of the period with the
-        proprioceptive feedback, then the learner learns."""
+        proprioceptive feedback (in :data:`neuro.damage_detector.ORDER`), then the learner
+        learns (only while it is on or has learned something; else its yaw filter runs on)."""
         sim = self.sim
-        feedback = self._inputs(sim._noise_index)
-        feedback += [float(ir[0]), float(ir[1])]
-        efference = [0.0] * dd.N
-        expected = [True] * 7 + [False, False]
-        drive, damp, leg = cmd.drive.tolist(), cmd.damp.tolist(), cmd.leg.tolist()
-        scale, stance, swing = self._wheel_scale_list, self._stance, mapping.LEG_SWING
-        for k in range(3):
-            w = _WHEEL[k]
-            if damp[k] > 0.0:
-                efference[w] = drive[k] / damp[k] * scale[k]
-            else:
-                expected[w] = False
-            efference[_LEG[k]] = (stance - leg[k]) / swing
+        d = sim.data
+        sd = d.sensordata
+        n = self._noise(sim._noise_index).tolist()
+        # Wheels: the torque the speed loop asks (within the healthy limit) and what the
+        # current sensor reports, as fractions of the limit.
+        af = d.actuator_force.tolist()
+        frc = d.qfrc_actuator.tolist()
+        efference = [0.0] * 7
+        feedback = [0.0] * 7
+        for k, (drive, damp, dof, limit) in enumerate(self._wheel_list):
+            asked = af[drive] + af[damp]
+            efference[k] = max(-1.0, min(1.0, asked / limit))
+            feedback[k] = (frc[dof] + n[7 + k]) / limit
+        # Joints (legs rear, left, right; then the hinge), in motor units.
+        stance, swing = self._stance, mapping.LEG_SWING
+        legs = sd[sim._s_pot].tolist()
+        for k, target in enumerate(cmd.leg.tolist()):
+            efference[3 + k] = (stance - target) / swing
+            feedback[3 + k] = (stance - (legs[k] + n[3 + k])) / swing
         efference[6] = _lid_units(float(cmd.lid), self._lid_open)
-        self.detector.step(efference, feedback, expected)
-        gyro_z = float(sim.data.sensordata[sim._s_gyro.start + 2])
+        feedback[6] = _lid_units(float(sd[sim._i_lid]) + n[6], self._lid_open)
+        self.detector.step(efference, feedback, ir[0], ir[1])
+        gyro_z = float(sd[sim._s_gyro.start + 2])
         lrn = self.learner
         if lrn.on or lrn.learned:
             lrn.learn(self.detect, gyro_z, self._straight)

@@ -613,9 +613,7 @@ class Simulation:
         row[self._col_tilt] = self._tilt
         row[self._col_wheels] = sd[self._s_wheel]
         body = self._body
-        lrn = body.learner
-        row[self._col_damage] = (*body.flags, *body.detector.outputs,
-                                 *(lrn.w_ico + lrn.w_rl).tolist())  # fmt: skip
+        row[self._col_damage] = (*body.flags, *body.detector.outputs, *body.learner.values)
         row[-1] = self._wall_contacts
         self._get_state(state)
 
@@ -799,7 +797,20 @@ class Simulation:
         self._wall_contacts = other._wall_contacts
         self._walls_touching = set()
         self._warnings = self._warning_count()
+        self._body.detector.set_state(other._body.detector.get_state())
         return True
+
+    def take_damage(self, other: Simulation) -> None:
+        """Give this robot the damages of ``other`` (a rebuilt arena's robot is the same
+        robot, broken where it was), its learner's settings and learned weights; recorded in
+        this trace as damages from its next row."""
+        for d in other._body.active.values():
+            event = dmg.Damage(len(self.trace), d.part, d.kind, d.amount, d.value)
+            self._body.apply(event)
+            self.trace.meta.setdefault("damage", []).append(dmg.event(event))
+        self._body.learner.set_state(other._body.learner.get_state())
+        self._body.learner.rate = other._body.learner.rate
+        self.trace.meta["learning"] = self._body.learning_meta()
 
     def run(self, seconds: float) -> None:
         """Run for ``seconds`` of simulated time (whole control periods, at least one).

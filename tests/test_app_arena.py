@@ -183,3 +183,28 @@ def test_an_arena_bomb_from_a_page_is_refused_at_once_and_changes_nothing(
         assert body.startswith("bomb.json: ") and "\n" not in body
     time.sleep(1.2)  # a rebuild would have begun by now
     assert lab.loop.latest.settings == before
+
+
+def test_a_rebuilt_arena_keeps_the_damage_and_what_was_learned(robot_lab: Lab) -> None:
+    """The robot of a rebuilt arena is the same robot: a broken wheel stays broken (its model,
+    the page's state, the trace's damage events), learning stays on at its rate."""
+    from app.requests import Rebuild, SetDamage, SetLearning
+
+    lab = robot_lab
+    lab.loop.submit(SetDamage("M4", "dead"))
+    lab.loop.submit(SetDamage("IR2", "stuck"))
+    lab.loop.submit(SetLearning(True, 0.5))
+    assert wait_for(lambda: lab.loop.latest.damage.damages.get("M4") == ("dead", None), 10)
+    old = lab.loop.sim
+    lab.loop.submit(Rebuild(arena="corner"))
+    assert wait_for(
+        lambda: lab.loop.sim is not old and lab.loop.latest.settings.arena == "corner", 15
+    )
+    sim = lab.loop.sim
+    assert sim.damages == {"M4": ("dead", None), "IR2": ("stuck", None)}
+    assert sim._body.active["IR2"].value == old._body.active["IR2"].value
+    j = sim.model.joint("wheel_left").id
+    assert sim.model.jnt_actfrcrange[j].tolist() == [0.0, 0.0]
+    assert sim.learning.on and sim.learning.rate == 0.5
+    assert [e["part"] for e in sim.trace.meta["damage"]] == ["M4", "IR2"]
+    assert wait_for(lambda: lab.loop.latest.damage.damages.get("M4") == ("dead", None), 10)

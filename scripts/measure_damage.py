@@ -34,9 +34,9 @@ def latency(seeds: int, scale: float) -> dict[str, dict[str, object]]:
         others = sorted({o for r in rows for o in r["others"].split()})
         out[f"{rows[0]['part']} {rows[0]['kind']}"] = {
             "detected": f"{len(found)}/{len(lat)}",
-            "median_s": float(np.median(found)) if found else None,
-            "min_s": min(found) if found else None,
-            "max_s": max(found) if found else None,
+            "median_s": round(float(np.median(found)), 3) if found else None,
+            "min_s": round(min(found), 3) if found else None,
+            "max_s": round(max(found), 3) if found else None,
             "others": " ".join(others),
         }
     return out
@@ -49,7 +49,7 @@ def alarms(runs: int, scale: float) -> dict[str, dict[str, object]]:
             fired = np.asarray(sim.trace.values(*tr.DETECT)) > 0.5
             seen = fired.any(axis=0).tolist()
             row = out.setdefault(name, {"seconds": 0.0, "alarm_periods": 0, "parts": []})
-            row["seconds"] += sim.time  # type: ignore[operator]
+            row["seconds"] = round(row["seconds"] + sim.time, 1)  # type: ignore[operator]
             row["alarm_periods"] += int(fired.any(axis=1).sum())  # type: ignore[operator]
             row["parts"] = sorted(
                 set(row["parts"]) | {p for p, on in zip(tr.PARTS, seen, strict=True) if on}  # type: ignore[arg-type]

@@ -126,8 +126,11 @@ def test_an_older_trace_without_damage_columns_still_loads(tmp_path):
 @pytest.mark.parametrize(
     ("part", "kind", "inputs", "measured"),
     [
-        ("M4", "jammed", STRAIGHT, 0.12),
-        ("M6", "jammed", STRAIGHT, 0.16),
+        ("M4", "jammed", STRAIGHT, 0.04),
+        ("M6", "jammed", STRAIGHT, 0.04),
+        ("M4", "dead", STRAIGHT, 0.48),
+        ("M6", "dead", STRAIGHT, 0.48),
+        ("M2", "dead", [1.0, -1.0, 0.0, 0.0, 0.0], 0.24),
         ("M1", "dead", STRAIGHT, 0.28),
         ("M3", "dead", LEGS, 0.20),
         ("M5", "jammed", LEGS, 0.16),
@@ -144,20 +147,43 @@ def test_the_detector_finds_a_broken_motor_fast(part, kind, inputs, measured):
     assert sim.trace["detect_" + part][-1] > 0.5
 
 
-def test_a_dead_front_wheel_is_found_slower_and_a_weak_one_not_at_all():
-    """A dead friction wheel keeps rolling with the body (6.8 rad/s against 7.6 commanded),
-    so its mismatch is small; measured 1.88 s. A wheel at 30 % torque still holds its speed."""
+def test_a_dead_front_wheel_is_found_within_a_second_and_a_weak_one_not_at_all():
+    """A dead friction wheel keeps rolling with the body (6.8 rad/s against 7.6 commanded), so
+    its speed says little; its speed loop asks for torque that its current sensor does not
+    see (measured 0.48 s). A wheel at 30 % torque is never asked for more than it has left."""
     sim = Simulation(seed=0)
     sim.inputs = STRAIGHT
     sim.run(2.0)
     sim.damage("M4", "dead")
     latency = first_detection(sim, "M4", 4.0)
-    assert latency is not None and latency <= 1.88 / 0.7
+    assert latency is not None and latency <= 0.48 / 0.7
     assert max(v for k, v in sim.detector.items() if k != "M4") < 0.5
+    sim.run(3.0)  # it stays detected
+    assert sim.trace["detect_M4"][-75:].min() > 0.5
     weak = Simulation(seed=0)
     weak.run(2.0)
     weak.damage("M4", "weak", 0.3)
     assert first_detection(weak, "M4", 3.0) is None
+
+
+def test_a_wheel_held_back_by_an_obstacle_is_no_damage():
+    """In the obstacle arena the robot brushes obstacles that hold a wheel back while the other
+    keeps its speed: the wheels' speeds disagree with their commands (the speed comparison
+    once raised alarms here), but each healthy motor gives the torque it is asked."""
+    sim = Simulation(arena="obstacles", seed=1000)
+    sim.ir_drives_inputs = True
+    sim.run(30.0)
+    assert sim.wall_contacts >= 3
+    speed = np.abs(sim.trace.values("wheel_M4_rad_s", "wheel_M6_rad_s"))
+    command = np.abs(sim.trace.values("M4", "M6"))
+    change = np.abs(np.diff(command, axis=0)) < 0.01
+    steady = np.zeros_like(change)
+    steady[2:] = change[2:] & change[1:-1] & change[:-2]  # the last three periods
+    # A front wheel more than 1 rad/s (ten times its sensor's noise) below a steady command:
+    # measured 16 periods.
+    held = (command[1:] * sim.params.wheel_speed_max - speed[1:] > 1.0) & steady
+    assert held.sum() >= 11
+    assert np.nanmax(sim.trace.values(*tr.DETECT)) < 0.5
 
 
 def test_no_false_alarm_over_a_schedule_of_normal_behaviours():

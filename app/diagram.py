@@ -43,6 +43,10 @@ BOX_TITLES = {
 INPUT_Y, MOTOR_Y = 32.0, 556.0
 DRIVER_Y = 492.0
 INPUT_X = {"I1": 66.0, "I2": 178.0, "I3": 306.0, "I4": 414.0, "I5": 598.0}
+# The proprioceptive inputs a network uses share the input row, in the gaps between I1..I5,
+# the wheels' on the left (above the wheel motors), the legs' on the right.
+PROPRIO_X = {"P4": 20.0, "P2": 122.0, "P6": 242.0, "P7": 360.0, "P5": 506.0, "P1": 552.0,
+             "P3": 660.0}  # fmt: skip
 # Motors grouped by what they move: wheels (left, rear, right), body, legs (left, rear, right).
 MOTOR_ORDER = ("M4", "M2", "M6", "M7", "M5", "M1", "M3")
 DRIVER_SPACING = 30.0
@@ -141,6 +145,8 @@ def layout(
     for i, n in enumerate(inputs):
         x = INPUT_X.get(n, 20 + (WIDTH - 40) * (i + 0.5) / max(1, len(inputs)))
         pos[n] = (x, INPUT_Y)
+    for n in groups.get("proprioception", ()):
+        pos[n] = (PROPRIO_X.get(n, 700.0), INPUT_Y)
     motors = list(groups.get("motor", ()))
     order = [m for m in MOTOR_ORDER if m in motors] + [m for m in motors if m not in MOTOR_ORDER]
     for i, n in enumerate(order):

@@ -256,7 +256,7 @@ def make_view(controller: ControllerLike, version: int) -> NetworkView:
         editable=True,
         controller=controller,
         neurons=tuple(controller.neuron_table),
-        inputs=tuple(neuro.INPUTS),
+        inputs=(*neuro.INPUTS, *neuro.weights.PROPRIO),  # P1..P7: offered as sources
         synapses=tuple(controller.synapses),
         changes=diff,
         removed=removed,

@@ -406,8 +406,9 @@ class Offered:
 
     @property
     def targets(self) -> tuple[str, ...]:
-        """The neurons a synapse may end at, or that have a bias: every one but the inputs."""
-        inputs = tuple(neuro.INPUTS)
+        """The neurons a synapse may end at, or that have a bias: every one but the inputs
+        (I1..I5 and the proprioceptive P1..P7)."""
+        inputs = (*neuro.INPUTS, *neuro.weights.PROPRIO)
         return tuple(n for n in self.neurons if n not in inputs)
 
 

@@ -248,6 +248,9 @@ class Controller:
         names = [n.name for n in neurons]
         if len(set(names)) != len(names) or set(names) & set(weights_table.INPUTS):
             raise ValueError("duplicate neuron names")
+        taken = sorted(set(names) & set(weights_table.PROPRIO))
+        if taken:
+            raise ValueError(f"{taken[0]} is a proprioceptive input, not a neuron name")
         missing = set(weights_table.MOTORS) - set(names)
         if missing:
             raise ValueError(f"the network lacks motor neurons {sorted(missing)}")
@@ -262,26 +265,66 @@ class Controller:
         self._removed = 0
         self._compile(None)
         self.groups: dict[str, tuple[str, ...]] = {"input": weights_table.INPUTS}
+        self._group_modules(neurons)
+
+    def _group_modules(self, neurons: Sequence[Neuron]) -> None:
+        if self._proprio:
+            self.groups["proprioception"] = self._proprio
         for module in (*MODULES, "glue", "optional"):
             group = tuple(n.name for n in neurons if n.module == module)
             if group:
                 self.groups[module] = group
         self.groups["motor"] = weights_table.MOTORS
 
-    def _compile(self, keep: np.ndarray | None) -> None:
-        """Build the weight matrix; ``keep`` carries the neurons' outputs over (same names)."""
+    def _compile(self, keep: Mapping[str, float] | None) -> None:
+        """Build the weight matrix; ``keep`` carries the neurons' outputs over (by name). The
+        proprioceptive inputs P1..P7 that some synapse comes from are inputs after I1..I5."""
+        sources = {s.source for s in self._synapses.values()}
+        self._proprio = tuple(p for p in weights_table.PROPRIO if p in sources)
+        self._p_values = np.zeros(len(self._proprio))
         self.network = Network(
             list(self._neurons.values()),
             list(self._synapses.values()),
-            weights_table.INPUTS,
+            weights_table.INPUTS + self._proprio,
             self._initial,
         )
         self._motor_index = np.array([self.network.index[m] for m in weights_table.MOTORS])
         if keep is not None:
-            self.network.output[:] = keep
+            out = self.network.output
+            for i, name in enumerate(self.network.names):
+                if name in keep:
+                    out[i] = keep[name]
+                    if name in self._proprio:
+                        self._p_values[self._proprio.index(name)] = keep[name]
+
+    @property
+    def proprioception(self) -> tuple[str, ...]:
+        """The proprioceptive inputs (P1..P7, :data:`neuro.weights.PROPRIO_INPUTS`) that this
+        network's synapses come from, in order; empty for the paper's network."""
+        return self._proprio
+
+    def set_proprioception(self, values: Sequence[float] | np.ndarray) -> None:
+        """The readings of :attr:`proprioception` for the next :meth:`step` (motor units, each
+        clamped to :data:`neuro.weights.PROPRIO_RANGE`).
+
+        Raises:
+            ValueError: not one finite number per proprioceptive input.
+        """
+        try:
+            x = np.asarray(values, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"expected {len(self._proprio)} finite numbers") from None
+        if x.shape != (len(self._proprio),) or not np.isfinite(x).all():
+            raise ValueError(
+                f"expected {len(self._proprio)} finite numbers for {', '.join(self._proprio)}"
+            )
+        low, high = weights_table.PROPRIO_RANGE
+        np.clip(x, low, high, out=self._p_values)
 
     # ------------------------------------------------------------------ editing
-    def _neuron(self, name: str, what: str) -> None:
+    def _neuron(self, name: str, what: str, source: bool = False) -> None:
+        if source and name in weights_table.PROPRIO:
+            return
         if name not in self.network.index:
             raise ValueError(
                 f"{what}: no neuron {name!r} in this network" + _nearest(name, self.network.index)
@@ -319,7 +362,7 @@ class Controller:
             synapses[key] = dataclasses.replace(synapses[key], weight=w, origin="user")
         for name, value in dict(biases or {}).items():
             self._neuron(str(name), "bias")
-            if name in weights_table.INPUTS:
+            if name in weights_table.INPUTS or name in weights_table.PROPRIO:
                 raise ValueError(f"bias: {name} is an input, it has no bias")
             b = _finite(value, f"bias of {name}")
             neurons[name] = dataclasses.replace(neurons[name], bias=b, origin="user")
@@ -331,9 +374,9 @@ class Controller:
                     f"extra synapse must be (source, target, weight), got {item!r:.60}"
                 ) from None
             key = (str(source), str(target))
-            self._neuron(key[0], f"synapse {key[0]} -> {key[1]}")
+            self._neuron(key[0], f"synapse {key[0]} -> {key[1]}", source=True)
             self._neuron(key[1], f"synapse {key[0]} -> {key[1]}")
-            if key[1] in weights_table.INPUTS:
+            if key[1] in weights_table.INPUTS or key[1] in weights_table.PROPRIO:
                 raise ValueError(f"synapse {key[0]} -> {key[1]}: an input cannot be a target")
             if key in synapses:
                 raise ValueError(
@@ -346,10 +389,15 @@ class Controller:
             remove_synapses = (remove_synapses,)
         for name in remove_synapses:
             removed += synapses.pop(self._key(*synapse_key(name))).origin != "user"
-        keep = self.network.output.copy()
+        keep = self.activity
         self._synapses, self._neurons = synapses, neurons
         self._removed += removed
         self._compile(keep)
+        self.groups.pop("proprioception", None)
+        if self._proprio:  # after "input", as the constructor orders them
+            groups = list(self.groups.items())
+            groups.insert(1, ("proprioception", self._proprio))
+            self.groups = dict(groups)
 
     def weight(self, source: SynapseName, target: str | None = None) -> float:
         """The weight of synapse ``source -> target``; ``weight("H1>H1")`` and
@@ -472,7 +520,10 @@ class Controller:
             ValueError: not exactly five inputs, or one of them is NaN or infinite (named in
                 the message); the state is left as it was.
         """
-        out = self.network.step(_check_inputs(inputs))
+        x = _check_inputs(inputs)
+        if self._proprio:
+            x = np.concatenate([x, self._p_values])
+        out = self.network.step(x)
         motors: np.ndarray = out[self._motor_index].copy()
         return motors
 

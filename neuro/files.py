@@ -58,6 +58,9 @@ def dumps(ctrl: Controller) -> str:
         "# Neurons: a(t+1) = sum_j w_ij o_j(t) + bias, o = tanh(a) (or linear).",
         "# Inputs I1..I5 are fixed: I1/I2 left/right IR (-1 nothing seen .. +1 touching),",
         "# I3 0 wheels / 1 legs, I4 0 transformed / 1 dormant, I5 0 step right / 1 step left.",
+        "# P1..P7, proprioception (a synapse from one makes it an input): P1, P3, P5 the rear,",
+        "# right and left leg angles, P2, P4, P6 the rear, left and right wheel speeds, P7 the",
+        "# hinge, each in the units of the motor neuron M1..M7 that drives it.",
         "",
         f"format = {FORMAT}",
         f"name = {_q(ctrl.name)}",
@@ -242,7 +245,7 @@ def loads(text: str, where: str = "<network>") -> Controller:
         for name, spec in raw_neurons.items()
         if isinstance(spec, dict) and "initial" in spec
     }
-    names = set(table.INPUTS) | {n.name for n in neurons}
+    names = set(table.INPUTS) | set(table.PROPRIO) | {n.name for n in neurons}
     synapses = []
     seen: dict[tuple[str, str], int] = {}
     for i, spec in enumerate(raw_synapses):
@@ -294,7 +297,7 @@ def _choice(value: Any, what: str, choices: tuple[_C, ...], line: int, at: _Line
 
 def _neuron(name: str, spec: Any, at: _Lines) -> Neuron:
     line = at.neuron(name)
-    if name in table.INPUTS:
+    if name in table.INPUTS or name in table.PROPRIO:
         raise at.error(line, f"{name} is an input; inputs are fixed and have no entry")
     if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,31}", name):
         raise at.error(line, f"neuron name {name!r:.40} is not a short name of letters and digits")
@@ -339,7 +342,7 @@ def _synapse(i: int, spec: Any, at: _Lines, names: set[str]) -> Synapse:
             close = difflib.get_close_matches(str(end), sorted(names), n=3, cutoff=0.5)
             hint = f" (nearest: {', '.join(close)})" if close else ""
             raise at.error(line, f"synapse {source} -> {target}: no neuron {str(end)!r:.40}{hint}")
-    if target in table.INPUTS:
+    if target in table.INPUTS or target in table.PROPRIO:
         raise at.error(line, f"synapse {source} -> {target}: an input cannot be a target")
     note = spec.get("note", "")
     if not isinstance(note, str):

@@ -288,6 +288,12 @@ PROPRIO_INPUTS = (
     ("P6", "M6", "right front wheel speed (R)"),
     ("P7", "M7", "body hinge angle (R: 0.9 - 1.8 * angle / open angle)"),
 )
+PROPRIO = tuple(name for name, _, _ in PROPRIO_INPUTS)
+"""P1..P7: input neurons a network may connect to any of its neurons (a network without a
+synapse from them has none of them, so the paper's network is unchanged)."""
+#: The range each proprioceptive input is clamped to (motor units; a reading beyond the
+#: motor's range, a wheel spun by the body, still counts but cannot run away).
+PROPRIO_RANGE = (-2.0, 2.0)
 #: Detector output neurons, one per watched part, 0 (healthy) .. 1 (damaged); trace columns
 #: ``detect_<part>``.
 DETECTOR_NEURONS = (

@@ -228,6 +228,11 @@ class Body:
         """P1..P7 (:data:`neuro.weights.PROPRIO_INPUTS`): the readings in motor units."""
         return np.array(self._inputs(index))
 
+    def readings(self, names: tuple[str, ...], index: int) -> list[float]:
+        """The proprioceptive inputs ``names`` (of P1..P7) of period ``index``."""
+        p = self._inputs(max(0, index))
+        return [p[int(name[1:]) - 1] for name in names]
+
     def _inputs(self, index: int) -> list[float]:
         sim = self.sim
         sd = sim.data.sensordata

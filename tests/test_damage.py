@@ -358,3 +358,31 @@ def test_the_network_diagram_draws_the_detector_neurons_and_the_learned_synapses
     assert "damage detector" in svg
     healthy = SimpleNamespace(damage=None, network=network)
     assert with_detector(healthy)[0] is network.groups
+
+
+def test_proprioception_is_an_input_a_network_may_use_and_the_paper_network_does_not():
+    """P1..P7 become inputs of a network with a synapse from one of them; the paper's network
+    has none, so it is the network it was. The network sees the reading the detector saw."""
+    import neuro
+    from neuro import files
+
+    paper = neuro.Controller()
+    assert paper.proprioception == () and not set(paper.neurons) & set(neuro.weights.PROPRIO)
+    ctrl = neuro.Controller(extra_synapses=[("P4", "H1", 0.5)])
+    assert ctrl.proprioception == ("P4",) and "proprioception" in ctrl.groups
+    back = files.loads(files.dumps(ctrl))
+    assert back.proprioception == ("P4",) and back.weight("P4", "H1") == 0.5
+    for bad in ([("H1", "P4", 1.0)], [("P8", "H1", 1.0)]):
+        with pytest.raises(ValueError):
+            neuro.Controller(extra_synapses=bad)
+    with pytest.raises(ValueError, match="finite"):
+        ctrl.set_proprioception([math.nan])
+    sim = Simulation(seed=0, controller=ctrl)
+    sim.inputs = STRAIGHT
+    sim.run(1.0)
+    reading = sim._body.readings(("P4",), sim._noise_index)[0]
+    sim.step()
+    assert sim.trace["P4"][-1] == pytest.approx(reading)
+    assert sim.trace["P4"][-1] < -0.8  # the left wheel driven forward, in M4's units
+    ctrl.edit(remove_synapses=["P4>H1"])
+    assert ctrl.proprioception == () and "proprioception" not in ctrl.groups

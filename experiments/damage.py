@@ -409,10 +409,12 @@ Every trial: [latency]({table_file("damage_latency")}),
 
 What the detector cannot tell apart: a dead IR sensor from free space (it reads "nothing
 seen"); a jammed leg or hinge from a healthy one while its target stays put (found only when it
-is commanded to move); a weak wheel that still reaches its speed; both front wheels failing at
-once from a load both share (the front wheels inhibit each other); a front wheel held back by an
-obstacle the robot brushes in the obstacle arena, for a few tenths of a second, from a dead
-one. Learning acts only on the
+is commanded to move); a weak wheel from a healthy one until it is asked for more torque than
+it has left; a dead wheel from a healthy one while its speed loop asks for no torque (a coasting
+wheel, a command of 0). A wheel is judged by the torque its current sensor reports against
+the torque its speed loop asks, so a healthy wheel held back by an obstacle is never a damage;
+a fault that leaves the motor's torque as asked (a wheel slipping on the ground) would not be
+seen. Learning acts only on the
 heading of straight wheeling (the table says which front-wheel damages it recovers); damages of
 the legs, the hinge, the rear wheel and the IR sensors have no learned synapse.
 """

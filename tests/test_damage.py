@@ -222,7 +222,7 @@ def test_a_stuck_ir_sensor_is_found_and_a_dead_one_is_not():
 
 
 def test_learning_recovers_straight_wheeling_after_a_front_wheel_dies(tmp_path):
-    """Measured (seed 0): 17.8 deg/m of heading drift damaged, 1.2 deg/m after 15 s of
+    """Measured (seed 0): 17.9 deg/m of heading drift damaged, 1.2 deg/m after 15 s of
     learning, with learning off again (the learned synapse D4 -> M2 alone)."""
 
     def drift(sim: Simulation, seconds: float) -> float:
@@ -243,7 +243,7 @@ def test_learning_recovers_straight_wheeling_after_a_front_wheel_dies(tmp_path):
     learner.run(15.0)
     learner.set_learning(False)
     after = drift(learner, 10.0)
-    assert before > 17.8 * 0.7 and abs(after) < 1.2 / 0.7
+    assert before > 17.9 * 0.7 and abs(after) < 1.2 / 0.7
     weights = learner.learning.weights
     assert weights["D4 -> M2"] < -0.5 and weights["D6 -> M2"] == 0.0
     # The weights are in the trace too, one column per learned synapse, changing while learning.

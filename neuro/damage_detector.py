@@ -101,12 +101,14 @@ class DamageDetector:
     @property
     def level(self) -> np.ndarray:
         """``L`` in :data:`PARTS` order (a copy)."""
-        return np.array(self._level)[_TO_PARTS]
+        level: np.ndarray = np.array(self._level)[_TO_PARTS]
+        return level
 
     @property
     def mismatch(self) -> np.ndarray:
         """``E`` in :data:`PARTS` order (a copy)."""
-        return np.array(self._mismatch)[_TO_PARTS]
+        mismatch: np.ndarray = np.array(self._mismatch)[_TO_PARTS]
+        return mismatch
 
     @property
     def output(self) -> np.ndarray:

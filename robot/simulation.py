@@ -521,7 +521,8 @@ class Simulation:
             inputs[1] = 2.0 * prox_r - 1.0
         proprio = getattr(self._controller, "proprioception", None)
         if proprio:  # P1..P7 as the last period's physics left them (the detector's reading)
-            self._controller.set_proprioception(body.readings(proprio, self._noise_index - 1))
+            feed = self._controller.set_proprioception  # type: ignore[attr-defined]
+            feed(body.readings(proprio, self._noise_index - 1))
         motors = body.motors(np.asarray(self._controller.step(inputs), dtype=float))
         self._motors = motors
 

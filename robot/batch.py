@@ -299,6 +299,11 @@ class BatchController:
         for i, c in enumerate(controllers):
             key: tuple[Any, ...]
             if isinstance(c, neuro.Controller):
+                if c.proprioception:
+                    raise ValueError(
+                        f"a batch has no proprioception; a network with inputs "
+                        f"{', '.join(c.proprioception)} runs in robot.Simulation"
+                    )
                 net = c.network
                 key = ("network", net.names, tuple(n.transfer for n in net.neurons))
             elif type(c) is neuro.Braitenberg:

@@ -386,3 +386,13 @@ def test_proprioception_is_an_input_a_network_may_use_and_the_paper_network_does
     assert sim.trace["P4"][-1] < -0.8  # the left wheel driven forward, in M4's units
     ctrl.edit(remove_synapses=["P4>H1"])
     assert ctrl.proprioception == () and "proprioception" not in ctrl.groups
+
+
+def test_a_batch_refuses_a_network_with_proprioceptive_inputs():
+    from neuro import Controller
+    from robot.batch import BatchController
+
+    with pytest.raises(ValueError, match="P2") as info:
+        BatchController([Controller(extra_synapses=[("P2", "H1", 0.3)])])
+    assert "\n" not in str(info.value)
+    assert BatchController([Controller()]).n == 1

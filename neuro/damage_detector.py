@@ -66,7 +66,7 @@ CAP = np.array([0.3] * 3 + [0.5] * 4 + [1.0] * 2)
 TAU = np.array([0.2] * 3 + [0.3] * 4 + [0.3] * 2)
 #: Integrated mismatch at which the output starts to rise. Wheels: a healthy motor's mismatch
 #: is its current sensor's noise alone (on average 0.0032 of the limit, 0.8 sigma), a dead front
-#: wheel's grows to 0.06-0.10 within a second as it falls behind its command; 0.025 is eight
+#: wheel's grows to 0.06-0.08 within a second as it falls behind its command; 0.025 is eight
 #: times the first and a third of the second.
 THETA = np.array([0.025] * 3 + [0.12, 0.12, 0.12, 0.16, 0.5, 0.5])
 GAIN = 20.0

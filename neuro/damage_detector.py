@@ -167,14 +167,20 @@ class DamageDetector:
     # ---------------------------------------------------------------- state
     def get_state(self) -> np.ndarray:
         s = np.zeros(STATE_SIZE)
-        s[:N] = self._level
-        if self._model_known:
-            s[N : N + 4] = self._model
-            s[N + 4] = 1.0
-        for k, v in enumerate(self._ir_prev):
-            if not math.isnan(v):
-                s[N + 5 + k], s[N + 7 + k] = v, 1.0
+        self.write_state(s)
         return s
+
+    def write_state(self, out: np.ndarray) -> None:
+        """:meth:`get_state` into ``out`` (:data:`STATE_SIZE` floats; a trace row's state)."""
+        out[:N] = self._level
+        if self._model_known:
+            out[N : N + 5] = (*self._model, 1.0)
+        else:
+            out[N : N + 5] = 0.0
+        a, b = self._ir_prev
+        a_known, b_known = a == a, b == b  # not NaN
+        out[N + 5 : STATE_SIZE] = (a if a_known else 0.0, b if b_known else 0.0,
+                                   float(a_known), float(b_known), *_STATE_PAD)  # fmt: skip
 
     def set_state(self, state: np.ndarray) -> None:
         s = np.asarray(state, dtype=float).tolist()
@@ -187,5 +193,6 @@ class DamageDetector:
         self._outputs = self._compute_outputs() if above else self._zero
 
 
+_STATE_PAD = (0.0,) * (STATE_SIZE - N - 9)
 _CAP = CAP.tolist()
 _THETA = THETA.tolist()

@@ -173,10 +173,19 @@ class Learner:
 
     # ---------------------------------------------------------------- state
     def get_state(self) -> np.ndarray:
-        return np.concatenate(
-            [self.w_ico, self.w_rl, self.eligibility,
-             [self.yaw, self.reflex, float(self.on), self.reward_baseline]]
-        )  # fmt: skip
+        s = np.zeros(STATE_SIZE)
+        self.write_state(s)
+        return s
+
+    def write_state(self, out: np.ndarray) -> None:
+        """:meth:`get_state` into ``out`` (:data:`STATE_SIZE` floats; a trace row's state)."""
+        if self._learned or self._eligible:
+            out[:N] = self.w_ico
+            out[N : 2 * N] = self.w_rl
+            out[2 * N : 3 * N] = self.eligibility
+        else:
+            out[: 3 * N] = 0.0
+        out[3 * N :] = (self.yaw, self.reflex, float(self.on), self.reward_baseline)
 
     def set_state(self, state: np.ndarray) -> None:
         s = np.asarray(state, dtype=float)

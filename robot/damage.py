@@ -313,7 +313,14 @@ class Body:
 
     # ---------------------------------------------------------------- state
     def get_state(self) -> np.ndarray:
-        return np.concatenate([self.detector.get_state(), self.learner.get_state()])
+        state = np.zeros(STATE_SIZE)
+        self.write_state(state)
+        return state
+
+    def write_state(self, out: np.ndarray) -> None:
+        """:meth:`get_state` into ``out`` (a trace row's state, without allocating)."""
+        self.detector.write_state(out[: dd.STATE_SIZE])
+        self.learner.write_state(out[dd.STATE_SIZE :])
 
     def set_state(self, state: np.ndarray) -> None:
         self.detector.set_state(state[: dd.STATE_SIZE])

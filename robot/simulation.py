@@ -638,7 +638,7 @@ class Simulation:
             out[walls] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
         else:
             out[walls] = 0.0
-        out[walls.stop :] = self._body.get_state()
+        self._body.write_state(out[walls.stop :])
 
     def metadata(self) -> dict[str, Any]:
         """What this run is, for a trace's :attr:`~robot.Trace.meta`: package version, model

@@ -2,10 +2,10 @@
 
 Two simulations of the same healthy robot in the corner arena, autonomous (Fig. 3's network,
 IR driving I1/I2, recording as the lab does): one as built, one whose body skips the detector
-and the learner (its ``sense`` does nothing and ``motors`` passes the network's outputs
-through). They run in alternating blocks of periods, so that both see the same load on a shared
-machine, and the script reports the median per-period cost of each and their ratio (1.0: the
-detector and learner cost nothing).
+and the learner (its ``sense`` does nothing, ``motors`` passes the network's outputs through
+and its state in the trace's rows is left as it was). They run in alternating blocks of
+periods, so that both see the same load on a shared machine, and the script reports the median
+per-period cost of each and their ratio (1.0: the detector and learner cost nothing).
 
 Usage: PYTHONPATH=$PWD .venv/bin/python scripts/bench_damage.py [--blocks 40] [--periods 250]
        [--json]
@@ -31,6 +31,7 @@ def _simulation(detector: bool) -> Simulation:
         body = sim._body
         body.sense = lambda cmd, ir: None  # type: ignore[method-assign]
         body.motors = lambda motors: motors  # type: ignore[method-assign]
+        body.write_state = lambda out: None  # type: ignore[method-assign]
     return sim
 
 

@@ -172,15 +172,15 @@ class DamageDetector:
 
     def write_state(self, out: np.ndarray) -> None:
         """:meth:`get_state` into ``out`` (:data:`STATE_SIZE` floats; a trace row's state)."""
-        out[:N] = self._level
-        if self._model_known:
-            out[N : N + 5] = (*self._model, 1.0)
-        else:
-            out[N : N + 5] = 0.0
+        out[:] = self.state_list()
+
+    def state_list(self) -> list[float]:
+        """:meth:`get_state` as a list (one assignment fills a trace row's state)."""
+        model = [*self._model, 1.0] if self._model_known else _NO_MODEL
         a, b = self._ir_prev
         a_known, b_known = a == a, b == b  # not NaN
-        out[N + 5 : STATE_SIZE] = (a if a_known else 0.0, b if b_known else 0.0,
-                                   float(a_known), float(b_known), *_STATE_PAD)  # fmt: skip
+        return [*self._level, *model, a if a_known else 0.0, b if b_known else 0.0,
+                float(a_known), float(b_known), *_STATE_PAD]  # fmt: skip
 
     def set_state(self, state: np.ndarray) -> None:
         s = np.asarray(state, dtype=float).tolist()
@@ -194,5 +194,6 @@ class DamageDetector:
 
 
 _STATE_PAD = (0.0,) * (STATE_SIZE - N - 9)
+_NO_MODEL = [0.0] * 5
 _CAP = CAP.tolist()
 _THETA = THETA.tolist()

@@ -46,6 +46,7 @@ REFLEX_THRESHOLD = 0.01  # R: rad/s (a healthy robot's straight wheeling stays b
 STRAIGHT_TOLERANCE = 0.05  # R: front wheel neurons within this count as straight
 WEIGHT_LIMIT = 1.5
 _ZEROS = [0.0] * N
+_ZEROS3 = [0.0] * (3 * N)
 STATE_SIZE = 2 * N + N + 4  # w_ico, w_rl, eligibility, yaw filter, reflex, |reflex|, baseline
 
 
@@ -179,13 +180,14 @@ class Learner:
 
     def write_state(self, out: np.ndarray) -> None:
         """:meth:`get_state` into ``out`` (:data:`STATE_SIZE` floats; a trace row's state)."""
-        if self._learned or self._eligible:
-            out[:N] = self.w_ico
-            out[N : 2 * N] = self.w_rl
-            out[2 * N : 3 * N] = self.eligibility
-        else:
-            out[: 3 * N] = 0.0
-        out[3 * N :] = (self.yaw, self.reflex, float(self.on), self.reward_baseline)
+        out[:] = self.state_list()
+
+    def state_list(self) -> list[float]:
+        """:meth:`get_state` as a list (one assignment fills a trace row's state)."""
+        scalars = [self.yaw, self.reflex, float(self.on), self.reward_baseline]
+        if not (self._learned or self._eligible):
+            return [*_ZEROS3, *scalars]
+        return [*self.w_ico.tolist(), *self.w_rl.tolist(), *self.eligibility.tolist(), *scalars]
 
     def set_state(self, state: np.ndarray) -> None:
         s = np.asarray(state, dtype=float)

@@ -319,8 +319,7 @@ class Body:
 
     def write_state(self, out: np.ndarray) -> None:
         """:meth:`get_state` into ``out`` (a trace row's state, without allocating)."""
-        self.detector.write_state(out[: dd.STATE_SIZE])
-        self.learner.write_state(out[dd.STATE_SIZE :])
+        out[:] = [*self.detector.state_list(), *self.learner.state_list()]
 
     def set_state(self, state: np.ndarray) -> None:
         self.detector.set_state(state[: dd.STATE_SIZE])

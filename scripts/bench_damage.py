@@ -5,7 +5,7 @@ IR driving I1/I2, recording as the lab does): one as built, one whose body skips
 and the learner (its ``sense`` does nothing, ``motors`` passes the network's outputs through
 and its state in the trace's rows is left as it was). They run in alternating blocks of
 periods, so that both see the same load on a shared machine, and the script reports the median
-per-period cost of each and their ratio (1.0: the detector and learner cost nothing).
+per-period CPU time of each and their ratio (1.0: the detector and learner cost nothing).
 
 Usage: PYTHONPATH=$PWD .venv/bin/python scripts/bench_damage.py [--blocks 40] [--periods 250]
        [--json]
@@ -40,10 +40,10 @@ def _block(sim: Simulation, periods: int) -> float:
     so recording costs the same throughout)."""
     if len(sim.trace) > 20_000:
         sim.reset()
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: what other processes on the cores take is not ours
     for _ in range(periods):
         sim.step()
-    return (time.perf_counter() - t0) / periods
+    return (time.process_time() - t0) / periods
 
 
 def measure(blocks: int, periods: int) -> dict[str, float]:

@@ -34,37 +34,43 @@ _INV_LN2 = 1.44269504088896338700e00
 _COEFFS = tuple(1.0 / float(np.prod(np.arange(1, n + 1, dtype=float))) for n in range(13, 1, -1))
 _SATURATE = 19.1
 """Above this |x|, tanh(x) rounds to +-1 in double precision (1 - tanh(19.1) < 2**-54)."""
+# The same constants as 0-d arrays: a ufunc takes one without converting a Python float.
+_C_SATURATE, _C_TWO, _C_ONE = np.array(_SATURATE), np.array(2.0), np.array(1.0)
+_C_INV_LN2, _C_LN2_HI, _C_LN2_LO = np.array(_INV_LN2), np.array(_LN2_HI), np.array(_LN2_LO)
+_C_COEFFS = tuple(np.array(c) for c in _COEFFS)
 
 
 def tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Hyperbolic tangent of ``x`` (any shape), the same bits on every CPU; NaN stays NaN.
 
     ``out`` (same shape, float64) receives the result, as for a ufunc; it may be ``x``.
+    The constants are 0-d arrays and every step writes in place: for the few dozen neurons
+    of one network a ufunc's cost is its call, which a Python float operand makes larger.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.abs(x)
-    np.fmin(y, _SATURATE, out=y)  # fmin: a NaN becomes 19.1 here and NaN again below
-    y *= 2.0
-    k = y * _INV_LN2
+    np.fmin(y, _C_SATURATE, out=y)  # fmin: a NaN becomes 19.1 here and NaN again below
+    np.multiply(y, _C_TWO, out=y)
+    k = np.multiply(y, _C_INV_LN2)
     np.rint(k, out=k)
-    r = k * _LN2_HI
+    r = np.multiply(k, _C_LN2_HI)
     np.subtract(y, r, out=r)
-    np.multiply(k, _LN2_LO, out=y)
-    r -= y
-    p: np.ndarray = np.full_like(r, _COEFFS[0])
-    for c in _COEFFS[1:]:
-        p *= r
-        p += c
-    p *= r
-    p += 1.0
-    p *= r  # expm1(r)
+    np.multiply(k, _C_LN2_LO, out=y)
+    np.subtract(r, y, out=r)
+    # Horner's scheme from the highest coefficient: c13 r + c12, times r, + c11, ...
+    p = np.multiply(r, _C_COEFFS[0])
+    for c in _C_COEFFS[1:]:
+        np.add(p, c, out=p)
+        np.multiply(p, r, out=p)
+    np.add(p, _C_ONE, out=p)
+    np.multiply(p, r, out=p)  # expm1(r)
     ki = k.astype(np.int64)
     # expm1(y) = 2**k expm1(r) + (2**k - 1), both terms exact scalings or exact integers.
     np.ldexp(p, ki, out=p)
-    np.ldexp(1.0, ki, out=y)
-    y -= 1.0
-    p += y  # e = expm1(2|x|)
-    np.add(p, 2.0, out=y)
+    np.ldexp(_C_ONE, ki, out=y)
+    np.subtract(y, _C_ONE, out=y)
+    np.add(p, y, out=p)  # e = expm1(2|x|)
+    np.add(p, _C_TWO, out=y)
     np.divide(p, y, out=p)
     np.copysign(p, x, out=p)
     nan = np.isnan(x)

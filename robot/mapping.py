@@ -381,6 +381,14 @@ def righting_batch(
     return latched
 
 
+def tilt_one(x: float, y: float, z: float) -> float:
+    """:func:`tilt` of one reading given as plain floats (the control loop's, which has them
+    as floats already)."""
+    n = math.sqrt(x * x + y * y + z * z)
+    cos = min(1.0, max(-1.0, z / n)) if n > 0.0 else 1.0
+    return math.acos(cos)
+
+
 def tilt(accel: np.ndarray) -> np.ndarray:
     """Angle (rad) between the body's up axis and the (filtered) accelerometer reading, which
     at rest points up, against gravity; ``(..., 3)`` readings in the body frame.
@@ -389,10 +397,7 @@ def tilt(accel: np.ndarray) -> np.ndarray:
     takes other SIMD kernels on other CPUs (see :mod:`neuro.arithmetic`)."""
     a = np.asarray(accel, dtype=float)
     if a.ndim == 1:  # one reading: plain floats, a tenth of numpy's cost on 3 elements
-        x, y, z = a.tolist()
-        n = math.sqrt(x * x + y * y + z * z)
-        cos = min(1.0, max(-1.0, z / n)) if n > 0.0 else 1.0
-        one: np.ndarray = np.array(math.acos(cos))
+        one: np.ndarray = np.array(tilt_one(*a.tolist()))
         return one
     norm = np.sqrt((a * a).sum(axis=-1))
     cos = np.where(norm > 0.0, a[..., 2] / np.where(norm > 0.0, norm, 1.0), 1.0)

@@ -269,6 +269,10 @@ class Simulation:
         self._sensor_columns = ["ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p", *legs,
                                 "lid_M7_rad", "tilt_rad", *wheels]  # fmt: skip
         self._mj_state_size = mujoco.mj_stateSize(m, STATE_SPEC)
+        self._wall_list = self._wall_ids.tolist()
+        self._no_walls = [0.0] * len(self._wall_list)
+        # Where the damage state starts in a row's state (see _state_layout).
+        self._state_body = self._mj_state_size + m.nsensordata + 6 + len(self._wall_list)
         # State of a row: MuJoCo's, the sensor readings, the noise index, walls touched.
         self._state_layout = {
             "mujoco": self._mj_state_size,
@@ -327,6 +331,14 @@ class Simulation:
         self._col_tilt = trace.index["tilt_rad"]
         w0 = trace.index[self._sensor_columns[9]]
         self._col_wheels = slice(w0, w0 + 3)
+        # _record writes the sensor columns onwards in one go, in the trace's column order.
+        tail = ("ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p",
+                *(c for c in tr.SENSORS if c.startswith("leg_")), "lid_M7_rad", "tilt_rad",
+                *(c for c in tr.SENSORS if c.startswith("wheel_")), *tr.DAMAGE, *tr.DETECT,
+                *tr.LEARNED, "wall_contacts")  # fmt: skip
+        assert trace.columns[s0:] == tail, "robot.trace's columns after the inputs moved"
+        self._leg_order = [self._sensor_columns[4:7].index(c) for c in tail[4:7]]
+        self._wheel_order = [self._sensor_columns[9:12].index(c) for c in tail[9:12]]
         d0 = trace.index[tr.DAMAGE[0]]
         self._col_damage = slice(d0, d0 + 2 * len(tr.PARTS) + len(tr.LEARNED))
         # A new trace starts with the damages in force (a reset keeps a broken part broken).
@@ -357,7 +369,7 @@ class Simulation:
         self._walls_touching: set[int] = set()
         self._noise_index = 0
         # The filtered accelerometer starts at the reading of a robot at rest, upright.
-        self._acc_filter = np.array([0.0, 0.0, -float(self.model.opt.gravity[2])])
+        self._acc_filter = [0.0, 0.0, -float(self.model.opt.gravity[2])]
         self._tilt = 0.0
         self._rest_s = 0.0  # rest is sensed, never assumed
         self._righting = False
@@ -546,21 +558,29 @@ class Simulation:
             raise SimulationDiverged(
                 f"simulation diverged at t = {d.time:.3f} s ({warnings} MuJoCo warnings)"
             )
-        acc = self._acc_filter
-        acc += self._tilt_alpha * (sd[self._s_acc] - acc)
-        self._tilt = float(mapping.tilt(acc))
-        gyro = sd[self._s_gyro]
-        raw = sd[self._s_acc]
+        # The readings after the physics as plain floats, one list for the period's checks
+        # and its trace row (each operation is numpy's on the same values, in its order).
+        s = sd.tolist()
+        i = self._s_acc.start
+        ax, ay, az = s[i], s[i + 1], s[i + 2]
+        fx, fy, fz = self._acc_filter
+        alpha = self._tilt_alpha
+        fx += alpha * (ax - fx)
+        fy += alpha * (ay - fy)
+        fz += alpha * (az - fz)
+        self._acc_filter = [fx, fy, fz]
+        self._tilt = mapping.tilt_one(fx, fy, fz)
+        i = self._s_gyro.start
+        gx, gy, gz = s[i], s[i + 1], s[i + 2]
         if (
-            float((gyro * gyro).sum()) < mapping.REST_RATE**2
-            and mapping.tilt(raw) < self.opening_tilt
+            gx * gx + gy * gy + gz * gz < mapping.REST_RATE**2
+            and mapping.tilt_one(ax, ay, az) < self.opening_tilt
         ):
             self._rest_s += 1.0 / self.control_hz
         else:
             self._rest_s = 0.0
-        self._righting = mapping.righting(
-            self._righting, self._tilt, sd[self._s_pot].tolist(), float(sd[self._i_lid])
-        )
+        pots = s[self._s_pot]
+        self._righting = mapping.righting(self._righting, self._tilt, pots, s[self._i_lid])
         body.sense(cmd, (ir_l, ir_r))
         if body.learner.on:
             self.trace.meta["learning"] = body.learning_meta()
@@ -579,64 +599,69 @@ class Simulation:
                 self._walls_touching = set()
 
         if self.record:
-            self._record(ir_l, ir_r, prox_l, prox_r)
+            self._record(s, ir_l, ir_r, prox_l, prox_r)
         return motors
 
-    def _record(self, ir_l: float, ir_r: float, prox_l: float, prox_r: float) -> None:
+    def _record(self, s: list[float], ir_l: float, ir_r: float, prox_l: float,
+                prox_r: float) -> None:  # fmt: skip
+        """Append the period's trace row and its state. ``s``: the sensor readings after the
+        physics as floats. The row is written in three assignments (the pose, the controller's
+        neurons, the sensors onwards): per-column writes cost more than the values."""
         d = self.data
-        sd = d.sensordata
         row, state = self.trace._append()
-        q = d.qpos
-        qw, qx, qy, qz = q[3], q[4], q[5], q[6]
-        row[0] = 0.0  # run
-        row[1] = d.time
-        row[2] = tr.MODES.index(self.mode)
-        row[3:6] = q[0:3]
-        row[6] = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        row[7] = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-        row[8] = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
+        x, y, z, qw, qx, qy, qz = d.qpos[:7].tolist()
+        legs = s[self._s_pot]
+        lid = s[self._i_lid]
+        mode = mapping.mode(legs, lid, bool(self._inputs[2] > 0.5), self._tilt, self.params,
+                            self._righting)  # fmt: skip
+        row[:9] = (
+            0.0,  # run
+            d.time,
+            tr.MODES.index(mode),
+            x,
+            y,
+            z,
+            math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)),
+            math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy)),
+            math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx)))),
+        )
         out = getattr(self._controller, "output", None)
         if out is None:
             out = list(self._controller.activity.values())
-        values = np.asarray(out)[self._ctrl_order]
-        row[self._col_inputs] = values[:5]
+        row[self._row_index] = np.asarray(out)[self._ctrl_order]
         row[self._col_auto] = 1.0 if self.ir_drives_inputs else 0.0
-        row[self._col_neurons] = values[5:]
-        row[self._col_ir] = (
+        body = self._body
+        lrn = body.learner
+        wheels = s[self._s_wheel]
+        row[self._col_ir.start :] = (
             ir_l if ir_l >= 0.0 else math.nan,
             ir_r if ir_r >= 0.0 else math.nan,
             prox_l,
             prox_r,
+            *[legs[k] for k in self._leg_order],
+            lid,
+            self._tilt,
+            *[wheels[k] for k in self._wheel_order],
+            *body.flags,
+            *body.detector.outputs,
+            *(lrn.w_ico + lrn.w_rl).tolist(),
+            self._wall_contacts,
         )
-        row[self._col_legs] = sd[self._s_pot]
-        row[self._col_lid] = sd[self._i_lid]
-        row[self._col_tilt] = self._tilt
-        row[self._col_wheels] = sd[self._s_wheel]
-        body = self._body
-        lrn = body.learner
-        row[self._col_damage] = (*body.flags, *body.detector.outputs,
-                                 *(lrn.w_ico + lrn.w_rl).tolist())  # fmt: skip
-        row[-1] = self._wall_contacts
-        self._get_state(state)
+        self._get_state(state, s)
 
     # ---------------------------------------------------------- state, restore
-    def _get_state(self, out: np.ndarray) -> None:
-        m, d = self.model, self.data
+    def _get_state(self, out: np.ndarray, sensordata: list[float]) -> None:
+        """A row's state (:attr:`_state_layout`) into ``out``."""
         k = self._mj_state_size
-        mujoco.mj_getState(m, d, out[:k], STATE_SPEC)
-        out[k : k + m.nsensordata] = d.sensordata
-        k += m.nsensordata
-        out[k] = self._noise_index
-        out[k + 1 : k + 4] = self._acc_filter
-        out[k + 4] = self._rest_s
-        out[k + 5] = 1.0 if self._righting else 0.0
+        mujoco.mj_getState(self.model, self.data, out[:k], STATE_SPEC)
         touching = self._walls_touching
-        walls = slice(k + 6, k + 6 + len(self._wall_ids))
-        if touching:
-            out[walls] = [1.0 if g in touching else 0.0 for g in self._wall_ids.tolist()]
-        else:
-            out[walls] = 0.0
-        out[walls.stop :] = self._body.get_state()
+        walls = (
+            [1.0 if g in touching else 0.0 for g in self._wall_list] if touching else self._no_walls
+        )
+        body = self._state_body
+        out[k:body] = (*sensordata, self._noise_index, *self._acc_filter, self._rest_s,
+                       1.0 if self._righting else 0.0, *walls)  # fmt: skip
+        out[body:] = self._body.get_state()
 
     def metadata(self) -> dict[str, Any]:
         """What this run is, for a trace's :attr:`~robot.Trace.meta`: package version, model
@@ -738,7 +763,7 @@ class Simulation:
         d.sensordata[:] = state[k : k + m.nsensordata]
         k += m.nsensordata
         self._noise_index = int(state[k])
-        self._acc_filter = state[k + 1 : k + 4].copy()
+        self._acc_filter = state[k + 1 : k + 4].tolist()
         self._tilt = float(mapping.tilt(self._acc_filter))
         self._rest_s = float(state[k + 4])
         self._righting = bool(state[k + 5])
@@ -788,7 +813,7 @@ class Simulation:
         mujoco.mj_setState(m, d, state, ROBOT_STATE_SPEC)
         mujoco.mj_forward(m, d)
         self._noise_index = other._noise_index
-        self._acc_filter = other._acc_filter.copy()
+        self._acc_filter = list(other._acc_filter)
         self._tilt = other._tilt
         self._rest_s = other._rest_s
         self._righting = other._righting

@@ -83,7 +83,10 @@ def tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
 
 
 def weighted_sums(
-    weights_t: np.ndarray, o: np.ndarray, out: np.ndarray | None = None
+    weights_t: np.ndarray,
+    o: np.ndarray,
+    out: np.ndarray | None = None,
+    products: np.ndarray | None = None,
 ) -> np.ndarray:
     """``sum_j w_ij o_j`` for every neuron ``i``, summed in the order of the sources ``j``.
 
@@ -92,10 +95,12 @@ def weighted_sums(
             ``(batch, sources, neurons)`` for a batch (C-contiguous).
         o: the sources' outputs, ``(sources,)`` or ``(batch, sources)``.
         out: ``(neurons,)`` or ``(batch, neurons)``, receives the sums.
+        products: scratch of ``weights_t``'s shape for the products (a network that steps
+            every control period keeps one rather than allocate it each time).
 
     Returns:
         ``(neurons,)`` or ``(batch, neurons)``; a batch row equals the single network's sums
         bit for bit.
     """
-    products = weights_t * o[..., :, None]
+    products = np.multiply(weights_t, o[..., :, None], out=products)
     return np.add.reduce(products, axis=-2, out=out)

@@ -94,6 +94,8 @@ class Network:
         self._b = self.bias[n_in:]
         self._tanh = np.array([nr.transfer == "tanh" for nr in self.neurons])
         self._all_tanh = bool(self._tanh.all())
+        self._tanh_index = np.flatnonzero(self._tanh)  # indexing by position beats a mask
+        self._products = np.empty_like(self._wt)  # weighted_sums' scratch
         self._initial = np.zeros(n)
         for name, value in (initial or {}).items():
             self._initial[self.index[name]] = value
@@ -107,12 +109,13 @@ class Network:
         """Advance one synchronous update and return all outputs (inputs first, then neurons)."""
         o = self.output
         o[: self._n_in] = inputs
-        a = arithmetic.weighted_sums(self._wt, o)
+        a = arithmetic.weighted_sums(self._wt, o, products=self._products)
         a += self._b
         if self._all_tanh:
             arithmetic.tanh(a, out=a)
         else:
-            a[self._tanh] = arithmetic.tanh(a[self._tanh])
+            t = self._tanh_index
+            a[t] = arithmetic.tanh(a[t])
         o[self._n_in :] = a
         return o
 

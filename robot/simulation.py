@@ -255,6 +255,8 @@ class Simulation:
         self._a_lid = m.actuator("body_hinge").id
         self._a_drive = [m.actuator(f"wheel_{n}_drive").id for n in LEG_NAMES]
         self._a_damp = [m.actuator(f"wheel_{n}_damp").id for n in LEG_NAMES]
+        # Every command of a period, written to ``ctrl`` at once.
+        self._a_cmd = np.array([*self._a_leg, self._a_lid, *self._a_drive, *self._a_damp])
         self._q_leg = np.array([m.jnt_qposadr[m.joint(f"leg_{n}").id] for n in LEG_NAMES])
         self._q_lid = int(m.jnt_qposadr[m.joint("body_hinge").id])
         self._wall_geom = (m.geom_bodyid == 0) & ((m.geom_contype & WALL_BIT) != 0)
@@ -516,7 +518,8 @@ class Simulation:
         # 2- and 3-element arrays would cost more than the arithmetic.
         m, d, p = self.model, self.data, self.params
         sd = d.sensordata
-        raw_l, raw_r = float(sd[self._i_ir]), float(sd[self._i_ir + 1])
+        s = sd.tolist()  # the readings the period starts from
+        raw_l, raw_r = s[self._i_ir], s[self._i_ir + 1]
         n_l, n_r = self._noise()
         ir_l = raw_l + n_l if raw_l >= 0.0 else -1.0
         ir_r = raw_r + n_r if raw_r >= 0.0 else -1.0
@@ -534,19 +537,16 @@ class Simulation:
         motors = body.motors(np.asarray(self._controller.step(inputs), dtype=float))
         self._motors = motors
 
-        pots = sd[self._s_pot]
         legged = bool(inputs[2] > 0.5)
         at_rest = self._rest_s >= mapping.REST_HOLD_S
+        ctrl = d.ctrl
         cmd = mapping.commands(
-            motors, self._leg_tgt, self.data.ctrl[self._a_lid], pots, sd[self._i_lid], self._tilt,
+            motors, self._leg_tgt, ctrl[self._a_lid], s[self._s_pot], s[self._i_lid], self._tilt,
             at_rest, legged, p, self.control_hz, self._righting,
         )  # fmt: skip
         self._leg_tgt = cmd.leg
-        ctrl = d.ctrl
-        ctrl[self._a_leg] = cmd.leg
-        ctrl[self._a_lid] = cmd.lid
-        ctrl[self._a_drive] = cmd.drive
-        ctrl[self._a_damp] = cmd.damp
+        ctrl[self._a_cmd] = (*cmd.leg.tolist(), float(cmd.lid), *cmd.drive.tolist(),
+                             *cmd.damp.tolist())  # fmt: skip
 
         if self._grounds is not None:
             self._grounds.place(m, d)

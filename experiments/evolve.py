@@ -319,82 +319,107 @@ def _parse_fitness(experiment: str, fitness: Mapping[str, float] | str | None):
     return tuple(weights.items())
 
 
-def make_setup(
-    experiment: str = "corner",
-    *,
-    weights: Sequence[str] | None = None,
-    biases: Sequence[str] | None = None,
-    structure: bool = False,
-    neurons: bool = False,
-    generations: int = 10,
-    population: int = 8,
-    trials: int = 6,
-    seed: int = 0,
-    start: str = "paper",
-    sigma: float = SIGMA,
-    angles: Sequence[float] | str | None = None,
-    seconds: float | None = None,
-    wheels: str = "friction",
-    mechanics: str = "lab",
-    fitness: Mapping[str, float] | str | None = None,
-    synapse_cost: float = SYNAPSE_COST,
-    heldout: int = HELDOUT,
-) -> Setup:
-    """A checked :class:`Setup` (arguments as :func:`evolve`).
+@dataclass(frozen=True)
+class Options:
+    """An evolution's options as given, before :func:`make_setup` checks them: the keyword
+    arguments that :func:`evolve` and :func:`make_setup` share, declared here alone.
+
+    Attributes:
+        weights: synapses ``"SRC>TGT"`` (``"SRC>TGT=LO:HI"`` with bounds); biases: neurons
+            (``"N=LO:HI"``); both ``None``: the MRC's recurrent weights and biases.
+        structure: evolve the module's structure (ENS³-style, (μ+λ)); ``neurons``: also
+            insert and delete neurons.
+        generations, population, trials: per generation ``population`` individuals, each on
+            the same ``trials`` fitness trials.
+        seed: the evolution's seed (its trials' indices, CMA-ES's random numbers, the
+            variation's).
+        start: ``"paper"``, ``"zeroed"`` or ``"random"`` (see the module docstring).
+        sigma: CMA-ES's initial step size.
+        angles: training corner angles (default :data:`TRAIN_ANGLES`).
+        seconds: trial length (default the experiment's).
+        wheels, mechanics: the robot the trials run (one of each).
+        fitness: the components' weights (``{"one_turn": 1, ...}`` or ``"one_turn=1,..."``).
+        synapse_cost: fitness lost per synapse of the module (structure).
+        heldout: held-out trials per angle for the final evaluation (0: none).
+    """
+
+    weights: Sequence[str] | None = None
+    biases: Sequence[str] | None = None
+    structure: bool = False
+    neurons: bool = False
+    generations: int = 10
+    population: int = 8
+    trials: int = 6
+    seed: int = 0
+    start: str = "paper"
+    sigma: float = SIGMA
+    angles: Sequence[float] | str | None = None
+    seconds: float | None = None
+    wheels: str = "friction"
+    mechanics: str = "lab"
+    fitness: Mapping[str, float] | str | None = None
+    synapse_cost: float = SYNAPSE_COST
+    heldout: int = HELDOUT
+
+
+def make_setup(experiment: str = "corner", **options: Any) -> Setup:
+    """A checked :class:`Setup`; ``options`` are the fields of :class:`Options`.
 
     Raises:
         EvolveError: anything wrong, naming it.
+        TypeError: an option :class:`Options` does not have.
     """
+    o = Options(**options)
     if experiment not in EXPERIMENTS:
         raise EvolveError(f"unknown experiment {experiment!r}; choose from corner, avoidance")
     runner = sw.experiments_available().get(experiment)
     if runner is None:
         raise EvolveError(f"the {experiment} experiment is not available here")
-    generations = _count(generations, "--generations", 1, MAX_GENERATIONS)
-    population = _count(population, "--population", 2, MAX_POPULATION)
-    trials = _count(trials, "--trials", 1, MAX_TRIALS)
-    seed = _count(seed, "--seed", 0, MAX_SEED)
-    heldout = _count(heldout, "--heldout", 0, MAX_TRIALS)
+    generations = _count(o.generations, "--generations", 1, MAX_GENERATIONS)
+    population = _count(o.population, "--population", 2, MAX_POPULATION)
+    trials = _count(o.trials, "--trials", 1, MAX_TRIALS)
+    seed = _count(o.seed, "--seed", 0, MAX_SEED)
+    heldout = _count(o.heldout, "--heldout", 0, MAX_TRIALS)
     if generations * population * trials > TRIAL_LIMIT:
         raise EvolveError(
             f"{generations} generations x {population} x {trials} trials is more than "
             f"{TRIAL_LIMIT:,} trials"
         )
-    if start not in STARTS:
-        raise EvolveError(f"unknown --start {start!r}; choose from {', '.join(STARTS)}")
-    sigma = sw._number(str(sigma), "--sigma")
+    if o.start not in STARTS:
+        raise EvolveError(f"unknown --start {o.start!r}; choose from {', '.join(STARTS)}")
+    sigma = sw._number(str(o.sigma), "--sigma")
     if not 0 < sigma <= 20:
         raise EvolveError(f"--sigma must be in (0, 20], got {sigma:g}")
-    if neurons and not structure:
+    if o.neurons and not o.structure:
         raise EvolveError("--neurons needs --structure (structure variation inserts neurons)")
-    synapse_cost = sw._number(str(synapse_cost), "--synapse-cost")
+    synapse_cost = sw._number(str(o.synapse_cost), "--synapse-cost")
     if synapse_cost < 0:
         raise EvolveError(f"--synapse-cost must be >= 0, got {synapse_cost:g}")
     try:
-        angles_t = sw._grid_angles(runner, experiment, angles)
+        angles_t = sw._grid_angles(runner, experiment, o.angles)
         if not runner.has_angles:
             angles_t = (math.nan,)
-        elif angles is None:
+        elif o.angles is None:
             angles_t = TRAIN_ANGLES
-        wheels_t = sw._listed(wheels, "wheel model", batch_models(), ("friction",))
-        mech_t = sw._listed(mechanics, "mechanics", ("lab", "paper"), ("lab",))
+        wheels_t = sw._listed(o.wheels, "wheel model", batch_models(), ("friction",))
+        mech_t = sw._listed(o.mechanics, "mechanics", ("lab", "paper"), ("lab",))
     except sw.SweepError as exc:
         raise EvolveError(str(exc)) from None
     if len(wheels_t) != 1 or len(mech_t) != 1:
         raise EvolveError("an evolution runs on one wheel model and one mechanics")
-    secs = runner.default_seconds if seconds is None else sw._number(str(seconds), "--seconds")
+    secs = runner.default_seconds if o.seconds is None else sw._number(str(o.seconds), "--seconds")
     if not 0.0 < secs <= 3600.0:
         raise EvolveError(f"--seconds must be in (0, 3600], got {secs:g}")
-    params = _parameters(weights, biases)
+    params = _parameters(o.weights, o.biases)
     module = _module(params)
-    if structure and not module:
+    if o.structure and not module:
         raise EvolveError("--structure needs parameters of one module (their target neurons)")
     return Setup(
-        experiment=experiment, parameters=params, structure=bool(structure),
-        neurons=bool(neurons), module=module, generations=generations,
-        population=population, trials=trials, seed=seed, start=start, sigma=sigma,
+        experiment=experiment, parameters=params, structure=bool(o.structure),
+        neurons=bool(o.neurons), module=module, generations=generations,
+        population=population, trials=trials, seed=seed, start=o.start, sigma=sigma,
         angles=tuple(float(a) for a in angles_t), seconds=float(secs), wheels=wheels_t[0],
-        mechanics=mech_t[0], fitness=_parse_fitness(experiment, fitness),
+        mechanics=mech_t[0], fitness=_parse_fitness(experiment, o.fitness),
         synapse_cost=synapse_cost, heldout=heldout,
     )  # fmt: skip
 
@@ -852,23 +877,6 @@ def _columns_of_genome(module: Module, genome: Genome) -> dict[str, Any]:
 def evolve(
     experiment: str = "corner",
     *,
-    weights: Sequence[str] | None = None,
-    biases: Sequence[str] | None = None,
-    structure: bool = False,
-    neurons: bool = False,
-    generations: int = 10,
-    population: int = 8,
-    trials: int = 6,
-    seed: int = 0,
-    start: str = "paper",
-    sigma: float = SIGMA,
-    angles: Sequence[float] | str | None = None,
-    seconds: float | None = None,
-    wheels: str = "friction",
-    mechanics: str = "lab",
-    fitness: Mapping[str, float] | str | None = None,
-    synapse_cost: float = SYNAPSE_COST,
-    heldout: int = HELDOUT,
     engine: str = "local",
     address: str | None = None,
     workers: int | None = None,
@@ -876,27 +884,15 @@ def evolve(
     out: str | os.PathLike[str] | None = None,
     resume: bool = False,
     progress: bool = True,
+    **options: Any,
 ) -> pd.DataFrame:
     """Run an evolution (see the module docstring) and return its table, one row per
     evaluated individual, in the order (generation, individual).
 
     Args:
         experiment: ``"corner"`` or ``"avoidance"``.
-        weights: synapses ``"SRC>TGT"`` (``"SRC>TGT=LO:HI"`` with bounds); biases: neurons
-            (``"N=LO:HI"``); both ``None``: the MRC's recurrent weights and biases.
-        structure: evolve the module's structure (ENS³-style, (μ+λ)); ``neurons``: also
-            insert and delete neurons.
-        generations, population, trials: per generation ``population`` individuals, each on
-            the same ``trials`` fitness trials.
-        seed: the evolution's seed (its trials' indices, CMA-ES's random numbers, the
-            variation's).
-        start: ``"paper"``, ``"zeroed"`` or ``"random"`` (see the module docstring).
-        sigma: CMA-ES's initial step size.
-        angles: training corner angles (default :data:`TRAIN_ANGLES`).
-        seconds: trial length (default the experiment's).
-        fitness: the components' weights (``{"one_turn": 1, ...}`` or ``"one_turn=1,..."``).
-        synapse_cost: fitness lost per synapse of the module (structure).
-        heldout: held-out trials per angle for the final evaluation (0: none).
+        options: what evolves and how (``weights=``, ``generations=``, ``start=``, ...): the
+            fields of :class:`Options`, checked by :func:`make_setup`.
         engine, address, workers, batch_size: as :func:`experiments.sweep.sweep`.
         out: the folder of the outputs; ``None`` keeps nothing on disk.
         resume: continue the evolution in ``out`` after its last finished generation.
@@ -904,18 +900,14 @@ def evolve(
 
     Raises:
         EvolveError: bad input (nothing is written or run).
+        TypeError: an option :class:`Options` does not have.
     """
-    setup = make_setup(
-        experiment, weights=weights, biases=biases, structure=structure, neurons=neurons,
-        generations=generations, population=population, trials=trials, seed=seed,
-        start=start, sigma=sigma, angles=angles, seconds=seconds, wheels=wheels,
-        mechanics=mechanics, fitness=fitness, synapse_cost=synapse_cost, heldout=heldout,
-    )  # fmt: skip
+    setup = make_setup(experiment, **options)
     try:
         sw._check_engine(engine, address, workers, batch_size, resume, out)
     except sw.SweepError as exc:
         raise EvolveError(str(exc)) from None
-    es = None if structure else _cma(setup)
+    es = None if setup.structure else _cma(setup)
     if engine == "ray":
         sw._ray()
         if address is not None:
@@ -1330,6 +1322,7 @@ __all__ = [
     "EvolveError",
     "Genome",
     "Module",
+    "Options",
     "Setup",
     "evolve",
     "make_setup",

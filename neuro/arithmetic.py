@@ -58,7 +58,7 @@ def tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     np.multiply(k, _C_LN2_LO, out=y)
     np.subtract(r, y, out=r)
     # Horner's scheme from the highest coefficient: c13 r + c12, times r, + c11, ...
-    p = np.multiply(r, _C_COEFFS[0])
+    p: np.ndarray = np.multiply(r, _C_COEFFS[0])
     for c in _C_COEFFS[1:]:
         np.add(p, c, out=p)
         np.multiply(p, r, out=p)

@@ -764,7 +764,7 @@ class Simulation:
         k += m.nsensordata
         self._noise_index = int(state[k])
         self._acc_filter = state[k + 1 : k + 4].tolist()
-        self._tilt = float(mapping.tilt(self._acc_filter))
+        self._tilt = mapping.tilt_one(*self._acc_filter)
         self._rest_s = float(state[k + 4])
         self._righting = bool(state[k + 5])
         walls = state[k + 6 : k + 6 + len(self._wall_ids)]

@@ -899,8 +899,8 @@ def run_corner_batch(
             b.prepare()
         running = [b.launch() for b, _ in live]
         for futures in running:
-            for f in futures:
-                f.result()
+            for future in futures:
+                future.result()
         for item in list(live):
             b, index = item
             b.complete(())

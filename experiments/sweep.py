@@ -268,9 +268,8 @@ class CornerSweep:
         )
 
     def group(self, spec: batch.CornerSpec) -> Any:
-        """Trials that can share a task (one length): ``robot.batch.run_corner_batches``
-        runs one batch per model (angle, wheels, mechanics) of them, all at once."""
-        return spec.steps
+        """Trials that can share a batch (one model, one length)."""
+        return spec.model_key, spec.steps
 
     def run(
         self,
@@ -787,9 +786,9 @@ def _plan(grid: Grid, todo: Sequence[tuple[Condition, int]], size: int) -> list[
 
 
 def plan_tasks(runner: Any, trials: Sequence[tuple[Any, int, Any]], size: int) -> list[_Task]:
-    """``(key, index, spec)`` trials in batches of at most ``size`` trials that
-    ``runner.group`` puts together, in the order given within each batch. The results do not
-    depend on ``size``; :func:`batch_size_for` picks one."""
+    """``(key, index, spec)`` trials in batches of at most ``size`` trials that share a model
+    (``runner.group``), in the order given within each batch. The results do not depend on
+    ``size``; :func:`batch_size_for` picks one."""
     groups: dict[Any, list[tuple[Any, int, Any]]] = {}
     for item in trials:
         groups.setdefault(runner.group(item[2]), []).append(item)

@@ -67,11 +67,10 @@ MAX_RECORD_BYTES = 256 * 2**20
 MODEL_CACHE = 8
 """Compiled models kept per process (least recently used dropped)."""
 TURNS = 1
-"""Batches one model's trials are split into in :func:`run_corner_batch` (with several threads
-and at least four trials per thread). Two batches of one model taking turns in the threads
-(one's physics while the other's controllers and measures ran) were measured on 2 cores (60
-trials, 3 runs each) no faster than one batch (ratio 0.76-0.88 either way) at 2 % more CPU, so
-one batch it is; the option stays, tested."""
+"""Batches that take turns in the threads in :func:`run_corner_batch`. With 2, one batch's
+physics runs while the other's controllers and measures do, and queues behind it; measured on
+2 cores (60 trials, 3 runs each) it was no faster than one batch (ratio 0.76-0.88 either way)
+and cost 2 % more CPU, so one batch it is; the option stays, tested."""
 COLUMNS = (
     "time_s",
     "x_m",
@@ -809,31 +808,21 @@ def run_corner_batches(
 ) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
     """As :func:`corner_trials`, but a diverged trial does not stop the others: each result
     is ``(spec, trial, error)``, with ``error`` the divergence message (and the trial's
-    measures taken up to it) or ``None``. Batches of other models run together
-    (:func:`run_corner_batch`) as long as their trials and recorded columns fit one batch's
-    bounds (:data:`MAX_BATCH`, :data:`MAX_RECORD_BYTES`)."""
+    measures taken up to it) or ``None``."""
     todo = [corner_spec(s) for s in specs]
     groups: dict[tuple[ModelKey, int], list[int]] = {}
     for i, s in enumerate(todo):
         groups.setdefault((s.model_key, s.steps), []).append(i)
-    waves: list[list[int]] = [[]]
-    trials = record = 0
+    out: list[Any] = [None] * len(todo)
     for (_, steps), members in groups.items():
         size = min(batch_limit(steps), batch_size or MAX_BATCH)
-        per_trial = steps * len(COLUMNS) * 8
         for lo in range(0, len(members), size):
-            n = len(members[lo : lo + size])
-            if waves[-1] and (trials + n > MAX_BATCH or record + n * per_trial > MAX_RECORD_BYTES):
-                waves.append([])
-                trials = record = 0
-            waves[-1] += members[lo : lo + size]
-            trials, record = trials + n, record + n * per_trial
-    out: list[Any] = [None] * len(todo)
-    for wave in waves:
-        done = run_corner_batch([todo[i] for i in wave], threads, keep_columns,
-                                on_done=on_done, batch_size=batch_size)  # fmt: skip
-        for i, result in zip(wave, done, strict=True):
-            out[i] = result
+            chunk = members[lo : lo + size]
+            done = run_corner_batch(
+                [todo[i] for i in chunk], threads, keep_columns, on_done=on_done
+            )
+            for i, result in zip(chunk, done, strict=True):
+                out[i] = result
     return out
 
 
@@ -843,81 +832,71 @@ def run_corner_batch(
     keep_columns: bool = False,
     each_step: Callable[[Batch], None] | None = None,
     on_done: Callable[[int], None] | None = None,
-    batch_size: int | None = None,
 ) -> list[tuple[CornerSpec, measure.CornerTrial, str | None]]:
-    """Corner trials run together (see :func:`run_corner_batches`): one :class:`Batch` per
-    model (wheels, mechanics, angle) and length, of at most ``batch_size`` trials (and
-    :func:`batch_limit`), all stepped in lockstep: each period every batch's controllers,
-    then all their physics in the threads at once, then every batch's measures. A
-    generation's trials at three corner angles thus keep the threads busy together, where
-    one batch after the other would leave them idle behind each batch's last few trials.
-    With :data:`TURNS` = 2, several threads and at least four trials per thread, one model's
-    batch is split in two.
+    """One batch of corner trials of one model and one length (see :func:`run_corner_batches`).
+    With :data:`TURNS` = 2, several threads and at least four trials per thread it runs as two
+    batches in turn: one batch's physics runs in the threads while the other's controllers,
+    mapping and measures run, and queues behind it, so that no thread waits at the end of a
+    period.
     ``each_step(batch)`` runs after each batch's control period, before its finished trials
-    leave, when no physics is running; ``on_done(k)`` whenever ``k`` trials finish. The
-    trials' results are those of running each alone."""
+    leave (the other batch's physics may be running then); ``on_done(k)`` whenever ``k``
+    trials finish."""
     specs = [corner_spec(s) for s in specs]
     if not specs:
         return []
+    keys = {(s.model_key, s.steps) for s in specs}
+    if len(keys) != 1:
+        raise ValueError("a corner batch needs trials of one model (wheels, mechanics, angle) "
+                         "and one length")  # fmt: skip
+    steps = specs[0].steps
+    model = compiled(specs[0].model_key)
     seeds = [s.seed for s in specs]
     starts = [measure.corner_start(s.angle, seed) for s, seed in zip(specs, seeds, strict=True)]
     start_distance = np.array([st.distance for st in starts])
     threads = max(1, int(threads or default_threads()))
-    groups: dict[tuple[ModelKey, int], list[int]] = {}
-    for i, s in enumerate(specs):
-        groups.setdefault((s.model_key, s.steps), []).append(i)
+    # Two halves in turn keep the threads busy: one half's physics runs while the other's
+    # controllers and measures are computed (and queues behind it, so no thread waits).
+    parts = TURNS if threads > 1 and len(specs) >= 4 * threads else 1
+    bounds = np.linspace(0, len(specs), parts + 1).round().astype(int).tolist()
     batches = []
-    chunks = []
-    for (key, steps), members in groups.items():
-        size = min(batch_limit(steps), batch_size or MAX_BATCH)
-        for lo in range(0, len(members), size):
-            chunk = members[lo : lo + size]
-            parts = TURNS if threads > 1 and len(chunk) >= 4 * threads else 1
-            bounds = np.linspace(0, len(chunk), parts + 1).round().astype(int).tolist()
-            chunks += [
-                (key, steps, chunk[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
-            ]
-    for key, steps, members in chunks:
-        index = np.array(members)  # the batch's trials among the specs
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
         b = Batch(
-            compiled(key),
-            [specs[i].controller() for i in members],
-            [starts[i].pose for i in members],
-            [seeds[i] for i in members],
+            model,
+            [s.controller() for s in specs[lo:hi]],
+            [st.pose for st in starts[lo:hi]],
+            seeds[lo:hi],
             max_steps=steps,
             ir_drives_inputs=True,
             threads=threads,
         )
-        batches.append((b, index))
+        batches.append((b, lo))
     finished: list[Finished] = []
+    running = {}
+    for b, _ in batches:
+        b.prepare()
+        running[id(b)] = b.launch()
     live = list(batches)
     while live:
-        # Lockstep: every batch's controllers, then all their physics in the threads at once
-        # (the main thread waits without the GIL, which the threads need between trials),
-        # then every batch's measures.
-        for b, _ in live:
-            b.prepare()
-        running = [b.launch() for b, _ in live]
-        for futures in running:
-            for future in futures:
-                future.result()
         for item in list(live):
-            b, index = item
-            b.complete(())
+            b, lo = item
+            b.complete(running.pop(id(b)))
             if each_step is not None:
                 each_step(b)
-            done = measure.escaped(b.distance(), start_distance[index[b.trial]])
+            done = measure.escaped(b.distance(), start_distance[lo + b.trial])
             done |= np.array([e is not None for e in b.error], dtype=bool)
-            if b.steps >= b.max_steps:
+            if b.steps >= steps:
                 done[:] = True
             gone = b.retire(done)
             for f in gone:
-                f.trial = int(index[f.trial])
+                f.trial += lo
             if gone:
                 finished += gone
                 if on_done is not None:
                     on_done(len(gone))
-            if not b.n:
+            if b.n:
+                b.prepare()
+                running[id(b)] = b.launch()
+            else:
                 live.remove(item)
     finished.sort(key=lambda f: f.trial)
     return _corner_results(finished, specs, seeds, starts, keep_columns)

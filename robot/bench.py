@@ -138,17 +138,14 @@ class BatchBench:
 class _BareSampler:
     """Between a batch's control periods, now and then: the states of a group of its trials
     stepped by bare ``mj_step`` on one thread, then shared by ``cores`` threads at once; the
-    time this takes is counted apart (``skip_*``), so the batch's own time leaves it out.
-    Batches of several models (:func:`robot.batch.run_corner_batch` runs one per corner angle,
-    in turn) are sampled on their own models; before a sample the physics of the other
-    batches still in the threads finishes (counted as the batches' time), so that bare
-    ``mj_step`` has the cores to itself and the batches' time leaves out only the sample's."""
+    time this takes is counted apart (``skip_*``), so the batch's own time leaves it out."""
 
-    def __init__(self, cores: int, every: int) -> None:
-        self.cores, self.every = cores, every
+    def __init__(self, m: mujoco.MjModel, cores: int, every: int) -> None:
+        self.m, self.cores, self.every = m, cores, every
         self.spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self.group = 4 * cores  # states per sample: one thread steps them all, then the threads
-        self._scratch: dict[int, tuple[np.ndarray, list[mujoco.MjData]]] = {}
+        self.states = np.empty((self.group, mujoco.mj_stateSize(m, self.spec)))
+        self.datas = [mujoco.MjData(m) for _ in range(self.group)]
         self.gate = threading.Barrier(cores)
         self.spans: list[tuple[float, float]] = []
         self.got: dict[str, Any] = {
@@ -156,36 +153,17 @@ class _BareSampler:
             "bare_wall": 0.0, "bare_cpu": 0.0, "bare_steps": 0, "par_wall": 0.0, "par_steps": 0,
         }  # fmt: skip
 
-    def _parallel(
-        self, m: mujoco.MjModel, datas: list[mujoco.MjData], t: int, k: int, substeps: int
-    ) -> None:
+    def _parallel(self, t: int, k: int, substeps: int) -> None:
         self.gate.wait()
         t0 = time.perf_counter()
         for j in range(t, k, self.cores):
-            mujoco.mj_step(m, datas[j], nstep=substeps)
+            mujoco.mj_step(self.m, self.datas[j], nstep=substeps)
         self.spans.append((t0, time.perf_counter()))
-
-    def _buffers(self, m: mujoco.MjModel) -> tuple[np.ndarray, list[mujoco.MjData]]:
-        """States and ``MjData`` of model ``m``, made on its first sample."""
-        got = self._scratch.get(id(m))
-        if got is None:
-            states = np.empty((self.group, mujoco.mj_stateSize(m, self.spec)))
-            got = self._scratch[id(m)] = (states, [mujoco.MjData(m) for _ in range(self.group)])
-        return got
-
-    def _drain(self) -> None:
-        """Wait until no batch's physics is in the threads: every thread at the gate."""
-        from robot import batch
-
-        pool = batch._pool(self.cores)
-        for f in [pool.submit(self.gate.wait) for _ in range(self.cores)]:
-            f.result()
 
     def _one(self, b: Any, first: int) -> None:
         from robot import batch
 
-        m, spec, got = b._m, self.spec, self.got
-        states, datas = self._buffers(m)
+        m, spec, got, states, datas = self.m, self.spec, self.got, self.states, self.datas
         k = min(b.n, self.group)
         for j in range(k):
             mujoco.mj_getState(m, b._datas[(first + j) % b.n], states[j], spec)
@@ -201,8 +179,7 @@ class _BareSampler:
         self.spans.clear()
         if min(self.cores, k) == self.cores:
             pool = batch._pool(self.cores)
-            jobs = [pool.submit(self._parallel, m, datas, t, k, b.substeps)
-                    for t in range(self.cores)]  # fmt: skip
+            jobs = [pool.submit(self._parallel, t, k, b.substeps) for t in range(self.cores)]
             for f in jobs:
                 f.result()
             spans = self.spans
@@ -212,13 +189,9 @@ class _BareSampler:
     def sample(self, b: Any) -> None:
         """The batch's ``each_step``: count its steps, and sample when one is due."""
         got = self.got
+        w0, c0 = time.perf_counter(), time.process_time()
         got["steps"] += b.physics_steps
         got["periods"] += b.n
-        if got["next"] >= got["periods"]:
-            return
-        if self.cores > 1:
-            self._drain()
-        w0, c0 = time.perf_counter(), time.process_time()
         while got["next"] < got["periods"]:
             first = got["next"] // self.every % b.n
             got["next"] += self.every
@@ -254,8 +227,9 @@ def measure_batch(
                          seconds=seconds)
         for i in range(trials)
     ]  # fmt: skip
+    m = batch.compiled(specs[0].model_key).model
     every = max(1, trials * specs[0].steps * 4 * cores // BARE_SAMPLES)
-    bare = _BareSampler(cores, every)
+    bare = _BareSampler(m, cores, every)
     got = bare.got
     load = os.getloadavg()[0]
     w0, c0 = time.perf_counter(), time.process_time()

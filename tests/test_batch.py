@@ -290,7 +290,7 @@ def test_a_robot_falling_over_on_the_ramp_on_friction_wheels_equals_simulation()
 
 def test_two_batches_in_turn_give_the_same_trials(monkeypatch):
     """Enough trials of one model for run_corner_batch to split them into two batches that
-    run in lockstep: the same rows as one thread, one batch, and as corner_trial."""
+    take turns in the threads: the same rows as one thread, one batch, and as corner_trial."""
     monkeypatch.setattr(batch, "TURNS", 2)
     specs = [
         batch.CornerSpec(kind=kind, angle=60.0, index=i, seconds=3.0)
@@ -303,22 +303,3 @@ def test_two_batches_in_turn_give_the_same_trials(monkeypatch):
     for spec, trial, _ in (turns[0], turns[-1]):
         ref = measure.corner_trial(spec.kind, spec.angle, spec.index, seconds=spec.seconds)
         assert trial.row() == ref.row()
-
-
-def test_trials_of_several_angles_run_together_give_the_trials_of_each_alone():
-    """run_corner_batch takes trials of three corner angles (three models) in mixed order and
-    steps one batch per angle in lockstep, of any size: each row is the one its trial gives
-    alone, and the escapes end trials at different periods (the batches shrink apart)."""
-    specs = [
-        batch.CornerSpec(kind=kind, angle=angle, index=0, seconds=10.0)
-        for angle in (60.0, 90.0, 120.0)
-        for kind in ("network", "braitenberg")
-    ]
-    together = batch.run_corner_batch(specs, threads=2)
-    assert [s for s, _, _ in together] == specs
-    rows = [t.row() for _, t, _ in together]
-    alone = [batch.run_corner_batch([s], threads=1)[0][1].row() for s in specs]
-    assert rows == alone
-    small = batch.run_corner_batches(specs, threads=2, batch_size=3)
-    assert [t.row() for _, t, _ in small] == rows
-    assert {r["escaped"] for r in rows} == {True, False}

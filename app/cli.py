@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.addresses import (
+from app.web.addresses import (
     AddressError,
     bind_address,
     check_host_name,
@@ -24,10 +24,10 @@ from app.addresses import (
     is_loopback,
     normalize_host,
 )
-from app.gate import MAX_CONNECTIONS
+from app.web.gate import MAX_CONNECTIONS
 
 if TYPE_CHECKING:
-    from app.requests import SetCompare
+    from app.sim.requests import SetCompare
 
 LOOPBACK = "127.0.0.1"
 # Listed here so that `trisphere --help` stays fast (the experiments import MuJoCo and
@@ -761,10 +761,10 @@ def _add_render(sub: Any) -> None:
 
 
 def _compare_request(args: argparse.Namespace) -> SetCompare | None:
-    """The second robot of ``serve`` (an ``app.requests.SetCompare``), or None."""
+    """The second robot of ``serve`` (an ``app.sim.requests.SetCompare``), or None."""
     if args.compare is None and args.compare_wheels is None and args.compare_mechanics is None:
         return None
-    from app.requests import SetCompare
+    from app.sim.requests import SetCompare
 
     if args.compare is not None:
         kind, network, source = args.compare
@@ -851,8 +851,9 @@ def _replay(args: argparse.Namespace) -> None:
     """The lab, built for a saved run's model and showing it; a file it cannot replay is one
     line and exit status 2, before anything is served."""
     options = _server_options(args)
-    from app import replay, server
-    from app.loop import SimSettings
+    from app import server
+    from app.sim import replay
+    from app.sim.loop import SimSettings
 
     name = Path(args.file).name
     try:
@@ -927,7 +928,7 @@ def _bench(args: argparse.Namespace) -> None:
 
     evolved = sys.modules["experiments.evolve"].bench(seconds=min(args.seconds, 20.0))
     logging.getLogger("viser").setLevel(logging.WARNING)
-    from app import bench as lab_bench
+    from app.testing import lab_bench
 
     # viser prints its URL banner on stdout; keep stdout for the figures (JSON must parse).
     with contextlib.redirect_stdout(sys.stderr):

@@ -1,7 +1,7 @@
 """The live lab inside a Jupyter cell: :meth:`app.Lab.show` returns a :class:`LabView`.
 
 A view is an ``<iframe>`` of the lab's page opened with a single-use embed ticket
-(``app.gate.Gate.embed_ticket``), never the run's token: a saved notebook keeps its outputs,
+(``app.web.gate.Gate.embed_ticket``), never the run's token: a saved notebook keeps its outputs,
 and a ticket in them is spent (or expired) by the time anyone reads the file. The gate answers
 that one request with a page that loopback origins may frame (``frame-ancestors``
 ``http://localhost:*`` ``http://127.0.0.1:*``); every other answer of the lab still forbids

@@ -19,18 +19,19 @@ from typing import Any
 
 import viser
 
-from app import addresses, viser_private
-from app.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
-from app.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
-from app.loop import (
+from app.deps import viser_private
+from app.scene.publisher import SCENE_HZ, ScenePublisher
+from app.sim.loop import (
     ControllerFactory,
     SimSettings,
     SimulationFactory,
     SimulationLoop,
 )
-from app.requests import SetCompare, SetNetwork
-from app.scene import SCENE_HZ, ScenePublisher
-from app.timeline import Timeline
+from app.sim.requests import SetCompare, SetNetwork
+from app.sim.timeline import Timeline
+from app.ui.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
+from app.web import addresses
+from app.web.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +111,7 @@ def _robot_choices() -> tuple[
 
 def network_settings(controller: Any) -> SetNetwork:
     """The page's controller switches for a controller (e.g. read from a network file)."""
-    from app.network import structure
+    from app.sim.network_edits import structure
 
     kind, without, optional = structure(controller)
     return SetNetwork(kind, without, optional)
@@ -173,7 +174,7 @@ class Lab:
         arena, wheels, mechanics: the initial arena, wheel model and mechanics.
         network: the controller to start with: a ``neuro.Controller``, a path to a network
             file or its TOML text (``neuro.as_controller``); default the paper's.
-        compare: start with a second robot beside the first (``app.compare``).
+        compare: start with a second robot beside the first (``app.sim.compare``).
         make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
         arenas, wheel_models, mechanics_models: choices offered in the GUI (defaults: from
             ``robot``).
@@ -371,9 +372,9 @@ class Lab:
         first row.
 
         Raises:
-            app.replay.ReplayError: the lab cannot show it (see ``app.replay.prepare``).
+            app.sim.replay.ReplayError: the lab cannot show it (see ``app.sim.replay.prepare``).
         """
-        from app import replay
+        from app.sim import replay
 
         assert self.loop is not None and self.timeline is not None, "start() the lab first"
         loop = self.loop
@@ -447,7 +448,7 @@ class Lab:
         from app.notebook import LabView
 
         assert self.server is not None, "start() the lab first"
-        from app.gate import EMBED_PARAM
+        from app.web.gate import EMBED_PARAM
 
         view = LabView(f"{self.address}/?{EMBED_PARAM}={self.gate.embed_ticket()}", height, width)
         try:
@@ -546,7 +547,7 @@ def serve(
     elif network is not None:
         print(f"Running the network {network.name!r}", flush=True)
     if compare is not None and compare.controller:
-        from app.compare import describe
+        from app.sim.compare import describe
 
         print(f"Comparing with a second robot: {describe(compare)}", flush=True)
     if trace_dir is not None:

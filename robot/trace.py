@@ -48,7 +48,7 @@ META_KEY = b"trisphere"
 
 MAX_ROWS = 30_000
 """Most rows a trace file may hold: 20 minutes at 25 Hz, the part of a run the lab keeps with
-its state (``app.history``: two parts of 15,000 rows). Counted from the file's footer."""
+its state (``app.sim.history``: two parts of 15,000 rows). Counted from the file's footer."""
 MAX_STATE_SIZE = 1_000
 """Most floats of state per row (the roller wheels' model in the obstacles arena with 64 seeded
 and 64 listed obstacles has 570)."""

@@ -48,8 +48,7 @@ sys.path.insert(0, str(ROOT))
 
 import websockets.exceptions  # noqa: E402
 
-from app.switches import ANALOG_LABEL, SWITCHES  # noqa: E402
-from app.wsclient import (  # noqa: E402
+from app.testing.wsclient import (  # noqa: E402
     CAMERA,
     ServedLab,
     SilentClient,
@@ -58,6 +57,7 @@ from app.wsclient import (  # noqa: E402
     rss_mb,
     wait_for,
 )
+from app.ui.switches import ANALOG_LABEL, SWITCHES  # noqa: E402
 
 I3_SWITCH, I5_SWITCH = SWITCHES["I3"][0], SWITCHES["I5"][0]
 

@@ -21,8 +21,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import Lab  # noqa: E402
-from app.requests import SetAutonomous, SetCompare  # noqa: E402
-from app.wsclient import ViserClient  # noqa: E402
+from app.sim.requests import SetAutonomous, SetCompare  # noqa: E402
+from app.testing.wsclient import ViserClient  # noqa: E402
 
 WINDOW_S = 5.0  # real-time factor windows: 125 periods, so one late period moves it < 1 %
 WARMUP_S = 3.0

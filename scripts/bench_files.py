@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from app import Lab  # noqa: E402
-from app.wsclient import ViserClient, wait_for  # noqa: E402
+from app.testing.wsclient import ViserClient, wait_for  # noqa: E402
 
 PERIOD_S = 0.04
 PHASE_S = 8.0  # each upload is followed this long
@@ -142,7 +142,7 @@ class Sampler:
 def read_times(files: dict[str, tuple[str, str, bytes]]) -> dict[str, float]:
     """Seconds to read each file with its reader, alone (median of three)."""
     import neuro
-    from app import replay
+    from app.sim import replay
     from robot import arena_file as af
 
     readers = {

@@ -13,10 +13,11 @@ by playwright) and records, while the robot drives on wheels and then walks on i
 
 The page is the default one: no environment map and no shadows (``--environment-map`` and
 ``--shadows`` turn them on), the 3D view at half resolution under software WebGL
-and without multisampling under software WebGL (``app.index_page``; ``--fixed-dpr R`` opens it
+and without multisampling under software WebGL (``app.web.index_page``; ``--fixed-dpr R`` opens it
 with ``?fixedDpr=R``, the URL's own choice, which keeps viser's antialiasing) and the robot's
-meshes at the triangle budget of ``app.detail`` (``--triangles-per-m2``). ``--without PART ...``
-takes parts away to show what a frame costs (docs/benchmarks.md's table of the page's cost).
+meshes at the triangle budget of ``app.scene.mesh_detail`` (``--triangles-per-m2``).
+``--without PART ...`` takes parts away to show what a frame costs (docs/benchmarks.md's table
+of the page's cost).
 
 Usage: .venv/bin/python scripts/bench_lab.py [--seconds 30] [--arena flat] [--wheels friction]
        [--fixed-dpr R] [--without budget robot floor] [--network-panel-open]
@@ -39,9 +40,11 @@ from urllib.parse import parse_qs, urlparse
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from app import Lab, detail, mjviser_private  # noqa: E402
-from app.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS, FRAMES_JS, RENDERER_JS  # noqa: E402
+from app import Lab  # noqa: E402
 from app.cli import number_in  # noqa: E402
+from app.deps import mjviser_private  # noqa: E402
+from app.scene import mesh_detail  # noqa: E402
+from app.testing.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS, FRAMES_JS, RENDERER_JS  # noqa: E402
 
 WINDOW_S = 5.0  # real-time factor windows: long enough that 40 ms steps quantise it to < 1 %
 
@@ -97,7 +100,7 @@ def _parse_args() -> argparse.Namespace:
         "--triangles-per-m2",
         type=float,
         default=None,
-        help=f"the robot's triangle budget (app.detail; default {detail.TRIANGLES_PER_M2:g})",
+        help=f"the robot's triangle budget (default {mesh_detail.TRIANGLES_PER_M2:g})",
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--verbose", action="store_true", help="also print every 1 s sample")
@@ -144,7 +147,7 @@ def _measure(args: argparse.Namespace) -> _Run:
     from playwright.sync_api import sync_playwright
 
     if args.triangles_per_m2 is not None:
-        detail.TRIANGLES_PER_M2 = args.triangles_per_m2
+        mesh_detail.TRIANGLES_PER_M2 = args.triangles_per_m2
 
     lab = Lab(
         port=0,
@@ -238,7 +241,7 @@ def _figures(args: argparse.Namespace, run: _Run) -> dict[str, Any]:
         "view_antialias": run.antialias,
         "without": list(args.without),
         "network_panel_open": args.network_panel_open,
-        "triangles_per_m2": detail.TRIANGLES_PER_M2,
+        "triangles_per_m2": mesh_detail.TRIANGLES_PER_M2,
         "cores": os.cpu_count(),
     }
 

@@ -33,8 +33,8 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 import websockets.exceptions  # noqa: E402
 
-from app.switches import ANALOG_LABEL  # noqa: E402
-from app.wsclient import ServedLab, ViserClient, wait_for  # noqa: E402
+from app.testing.wsclient import ServedLab, ViserClient, wait_for  # noqa: E402
+from app.ui.switches import ANALOG_LABEL  # noqa: E402
 
 SPAMMERS = 5
 CHURNERS = 20

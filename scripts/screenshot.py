@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from app import Lab
-from app.browser import CHROMIUM, CHROMIUM_FLAGS
+from app.testing.browser import CHROMIUM, CHROMIUM_FLAGS
 
 
 def main() -> None:

@@ -27,8 +27,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import Lab  # noqa: E402
-from app.requests import SetAutonomous  # noqa: E402
-from app.wsclient import ViserClient  # noqa: E402
+from app.sim.requests import SetAutonomous  # noqa: E402
+from app.testing.wsclient import ViserClient  # noqa: E402
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 

@@ -11,7 +11,7 @@ from test_app_fixtures import make_lab
 
 import robot
 from app import Lab
-from app.browser import CHROMIUM, CHROMIUM_FLAGS
+from app.testing.browser import CHROMIUM, CHROMIUM_FLAGS
 
 
 @pytest.fixture

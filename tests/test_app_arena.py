@@ -14,8 +14,8 @@ import pytest
 from test_app_server import wait_for
 
 from app import Lab
-from app.requests import SetRunning
-from app.wsclient import ViserClient
+from app.sim.requests import SetRunning
+from app.testing.wsclient import ViserClient
 from robot import arena_file
 from robot.model import ArenaConfig, Obstacle
 
@@ -131,7 +131,7 @@ def test_an_obstacle_put_onto_the_robot_moves_the_robot_to_the_start_not_into_th
 ) -> None:
     """A rebuilt arena keeps the robot where it stands; with a box placed over it, MuJoCo used
     to throw it out (0.31 m up). The robot starts again at the arena's start instead."""
-    from app.requests import SetArena
+    from app.sim.requests import SetArena
 
     lab = robot_lab
     assert wait_for(lambda: lab.loop.latest.clock.sim_time > 2.0, 10.0)  # it drove off

@@ -17,7 +17,7 @@ from test_app_fixtures import make_lab
 import neuro
 from app import Lab
 from app.cli import _compare_request, build_parser, main
-from app.requests import (
+from app.sim.requests import (
     INPUT_NAMES,
     InvalidRequest,
     Reset,
@@ -27,7 +27,7 @@ from app.requests import (
     SetRunning,
     sanitize,
 )
-from app.wsclient import ViserClient, wait_for
+from app.testing.wsclient import ViserClient, wait_for
 
 PERIODS = 150  # 6 s of simulated time: the corner robot meets the walls within it
 
@@ -142,7 +142,7 @@ def test_the_two_robots_never_touch_and_a_trace_folder_keeps_both(tmp_path) -> N
         lab.stop()
     import pandas as pd
 
-    from app.loop import SECOND_ROBOT_DIR
+    from app.sim.loop import SECOND_ROBOT_DIR
 
     for folder, rows in ((tmp_path, first), (tmp_path / SECOND_ROBOT_DIR, second)):
         csv = pd.concat(pd.read_csv(p) for p in sorted(folder.glob("trace-*.csv")))
@@ -335,7 +335,7 @@ def test_serve_refuses_bad_compare_values(argv, expected, tmp_path, capsys) -> N
 
 
 def test_serve_starts_comparing() -> None:
-    from app.wsclient import ServedLab
+    from app.testing.wsclient import ServedLab
 
     args = ("--compare", "braitenberg", "--arena", "corner")
     with ServedLab(args) as served, ViserClient(served.url) as client:

@@ -14,16 +14,17 @@ import numpy as np
 import pytest
 from test_app_fixtures import asyncio_errors
 
-from app import Lab, viser_private
-from app.history import lab_columns
-from app.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
-from app.loop import PresetState
-from app.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
-from app.protocols import Panel
-from app.requests import SetAutonomous, SetInput, SetRunning
-from app.switches import ANALOG_LABEL, SWITCHES
-from app.timeline_gui import COMMANDS as TIMELINE_COMMANDS
-from app.wsclient import ViserClient, wait_for
+from app import Lab
+from app.deps import viser_private
+from app.sim.history import lab_columns
+from app.sim.loop import PresetState
+from app.sim.protocols import Panel
+from app.sim.requests import SetAutonomous, SetInput, SetRunning
+from app.testing.wsclient import ViserClient, wait_for
+from app.ui.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
+from app.ui.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
+from app.ui.switches import ANALOG_LABEL, SWITCHES
+from app.ui.timeline_panel import COMMANDS as TIMELINE_COMMANDS
 
 
 def no_traceback(caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]) -> bool:
@@ -304,7 +305,8 @@ def test_the_data_sent_to_a_plot_are_its_trace_columns(lab: Lab) -> None:
         for chart, names in lab.gui.plots:
             sent = chart.data
             expected = plot_data(rows, tuple(index), names, now, dt=lab.loop.dt)
-            # What the page got may be thinned to every other period (app.wire): match by time.
+            # What the page got may be thinned to every other period (app.web.compact):
+            # match by time.
             assert len(sent) == 1 + len(names)
             columns = {round(t, 6): k for k, t in enumerate(expected[0])}
             picks = [columns[round(float(t), 6)] for t in sent[0]]

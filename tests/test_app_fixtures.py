@@ -1,6 +1,6 @@
 """A small stand-in for ``robot.Simulation`` built with MjSpec, for the lab's own tests.
 
-It satisfies ``app.protocols.SimulationLike``: a free-floating ball with one leg, one wheel and
+It satisfies ``app.sim.protocols.SimulationLike``: a free-floating ball with one leg, one wheel and
 two rangefinders, stepped one control period at a time with the real neural controller, and
 recording a ``robot.Trace`` row (with its MuJoCo state) per period as ``robot.Simulation`` does.
 The lab is tested with it so that its tests do not depend on the robot model's tuning.
@@ -15,7 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.protocols import SimulationLike
+from app.sim.protocols import SimulationLike
 from robot import trace as tr
 
 CONTROL_DT = 0.04  # s, one control period at 25 Hz

@@ -1,5 +1,5 @@
 """The gate in front of viser, tried as an attacker would: raw HTTP requests and a websocket
-client that sends what no page would (``app.wsclient``).
+client that sends what no page would (``app.testing.wsclient``).
 
 Each test names the defect it guards against. The lab runs the toy simulation of
 ``test_app_fixtures`` on a free port.
@@ -21,9 +21,11 @@ import viser
 import websockets.exceptions
 from test_app_fixtures import asyncio_errors, make_lab
 
-from app import Lab, gate, viser_private
-from app.switches import SWITCHES
-from app.wsclient import CAMERA, SilentClient, ViserClient, wait_for
+from app import Lab
+from app.deps import viser_private
+from app.testing.wsclient import CAMERA, SilentClient, ViserClient, wait_for
+from app.ui.switches import SWITCHES
+from app.web import gate
 
 I3_SWITCH, I5_SWITCH = SWITCHES["I3"][0], SWITCHES["I5"][0]
 
@@ -390,7 +392,7 @@ def test_oversized_messages_close_the_connection(lab: Lab) -> None:
 def test_a_flood_is_cut_off_and_logged_once_per_second(
     lab: Lab, caplog: pytest.LogCaptureFixture
 ) -> None:
-    caplog.set_level(logging.WARNING, logger="app.gate")
+    caplog.set_level(logging.WARNING, logger="app.web.gate")
     with ViserClient(lab.url) as user:
         flooder = ViserClient(lab.url, keep=False)
         try:
@@ -410,7 +412,7 @@ def test_a_flood_is_cut_off_and_logged_once_per_second(
         elapsed = time.monotonic() - start
         assert sent >= gate.KICK_AFTER_DROPS
         assert mode_follows_i3(lab, user)
-    lines = [r for r in caplog.records if r.name == "app.gate" and "dropped" in r.getMessage()]
+    lines = [r for r in caplog.records if r.name == "app.web.gate" and "dropped" in r.getMessage()]
     assert 1 <= len(lines) <= elapsed + 2  # one line per client per second, with a count
     assert "over the message rate limit" in lines[-1].getMessage()
     assert lab.loop.latest.network.inputs[1] == 0.5  # what got through was applied, once per period
@@ -608,7 +610,7 @@ def test_a_ping_flood_is_cut_off(lab: Lab) -> None:
 def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
     """Each new websocket is sent the whole scene; a client reconnecting in a loop gets 429
     beyond CONNECT_RATE_PER_S, and its refusals and drops stay within the log's budget."""
-    caplog.set_level(logging.WARNING, logger="app.gate")
+    caplog.set_level(logging.WARNING, logger="app.web.gate")
     # A connection takes this machine about 1/20 s, as long as the refill at the lab's rate
     # gives back: a slower refill shows the limit whatever the machine's speed.
     lab.gate._connect_rate.rate = 2.0
@@ -623,7 +625,7 @@ def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
             statuses.append(429 if "429" in str(exc) else 0)
     elapsed = time.monotonic() - start
     assert statuses.count(429) >= 10 and 0 not in statuses
-    lines = [r for r in caplog.records if r.name == "app.gate"]
+    lines = [r for r in caplog.records if r.name == "app.web.gate"]
     assert len(lines) <= gate.LOG_BURST + gate.LOG_LINES_PER_S * (elapsed + 2)
 
 
@@ -764,7 +766,7 @@ def test_uploads_are_limited_per_client_and_over_the_lab(lab: Lab) -> None:
 def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
     lab: Lab, caplog: pytest.LogCaptureFixture
 ) -> None:
-    caplog.set_level(logging.WARNING, logger="app.gate")
+    caplog.set_level(logging.WARNING, logger="app.web.gate")
     with ViserClient(lab.url) as page:
         button = page.find_gui("Upload network (TOML)")
         # A page's allowance grows by MAX_BYTES_PER_S up to one upload; here it is full.
@@ -800,7 +802,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
 def test_writes_to_lost_connections_log_at_most_a_line_a_second():
     import logging
 
-    from app.gate import _LostWritesFilter
+    from app.web.gate import _LostWritesFilter
 
     f = _LostWritesFilter()
 

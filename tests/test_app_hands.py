@@ -16,9 +16,10 @@ import pytest
 from test_app_fixtures import ToySimulation, asyncio_errors
 from test_app_server import wait_for
 
-from app import Lab, hands
-from app.requests import MAX_PUSH_N, InvalidRequest, Place, Push, sanitize
-from app.wsclient import ViserClient
+from app import Lab
+from app.sim import hands
+from app.sim.requests import MAX_PUSH_N, InvalidRequest, Place, Push, sanitize
+from app.testing.wsclient import ViserClient
 
 # -- the bounds, without a simulation ------------------------------------------------------
 

@@ -19,10 +19,10 @@ import pytest
 from test_app_fixtures import make_lab
 
 import neuro
-from app import Lab, viser_private
-from app import network as net
-from app.diagram import DRIVER_Y, HEIGHT, WIDTH, Marks, layout, network_svg
-from app.requests import (
+from app import Lab
+from app.deps import viser_private
+from app.sim import network_edits as net
+from app.sim.requests import (
     AddSynapse,
     ApplyTeaching,
     InvalidRequest,
@@ -36,7 +36,8 @@ from app.requests import (
     parse_network,
     sanitize,
 )
-from app.wsclient import ViserClient, wait_for
+from app.testing.wsclient import ViserClient, wait_for
+from app.ui.network_diagram import DRIVER_Y, HEIGHT, WIDTH, Marks, layout, network_svg
 from neuro import analysis
 
 PAPER = neuro.Controller()
@@ -132,7 +133,7 @@ def test_a_page_s_network_file_is_bounded_after_parsing_whatever_its_spelling() 
     huge = neuro.files.dumps(paper).replace("bias = -2.0", "bias = 1e308", 1).encode()
     with pytest.raises(InvalidRequest, match="bias must lie in -20..20"):
         parse_network("huge.toml", huge)
-    from app.requests import WEIGHT_RANGE
+    from app.sim.requests import WEIGHT_RANGE
 
     assert WEIGHT_RANGE == neuro.files.VALUE_RANGE
 

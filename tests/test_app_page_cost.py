@@ -1,6 +1,6 @@
 """What the page costs to draw: the robot's triangle budget, and half resolution without
-multisampling under software WebGL (app.detail, app.index_page). The frames per second they
-buy are measured by scripts/bench_lab.py, not here."""
+multisampling under software WebGL (app.scene.mesh_detail, app.web.index_page). The frames
+per second they buy are measured by scripts/bench_lab.py, not here."""
 
 from __future__ import annotations
 
@@ -13,8 +13,11 @@ from test_app_gate import get
 from websockets.datastructures import Headers
 from websockets.http11 import Response
 
-from app import Lab, detail, index_page, mjviser_private
-from app.wsclient import wait_for
+from app import Lab
+from app.deps import mjviser_private
+from app.scene import mesh_detail
+from app.testing.wsclient import wait_for
+from app.web import index_page
 
 
 def page_response(body: bytes, zipped: bool, status: int = 200) -> Response:
@@ -70,15 +73,15 @@ def test_the_lab_serves_its_page_with_the_check(lab: Lab) -> None:
 
 def test_a_thin_leg_gets_few_triangles_and_a_small_box_all_of_its_own() -> None:
     leg = trimesh.creation.capsule(radius=0.006, height=0.1)  # mjviser's capsule: 4,096
-    lod = detail.level_of_detail(leg)
+    lod = mesh_detail.level_of_detail(leg)
     assert lod != "off"
     (start, ratio), *more = lod
     assert not more and 0 < start < 0.05
-    assert round(ratio * len(leg.faces)) == detail.MIN_TRIANGLES
-    assert detail.level_of_detail(trimesh.creation.box((0.02, 0.02, 0.01))) == "off"
+    assert round(ratio * len(leg.faces)) == mesh_detail.MIN_TRIANGLES
+    assert mesh_detail.level_of_detail(trimesh.creation.box((0.02, 0.02, 0.01))) == "off"
     shell = trimesh.creation.icosphere(subdivisions=5, radius=0.1)  # 0.126 m², 20,480 faces
-    (_, ratio), *_ = detail.level_of_detail(shell)
-    assert abs(ratio * len(shell.faces) - 0.1257 * detail.TRIANGLES_PER_M2) < 5
+    (_, ratio), *_ = mesh_detail.level_of_detail(shell)
+    assert abs(ratio * len(shell.faces) - 0.1257 * mesh_detail.TRIANGLES_PER_M2) < 5
 
 
 def test_the_page_draws_the_robot_with_7_percent_of_its_triangles_unless_detailed() -> None:
@@ -111,13 +114,13 @@ def test_a_rebuilt_arena_reuses_the_levels_of_the_same_robot_meshes() -> None:
     lab = Lab(port=0).start()
     try:
         handles = mjviser_private.moving_meshes(lab.scene._scene)
-        levels = [detail.glb_level_of_detail(h) for h in handles]
-        known = len(detail._KNOWN)
+        levels = [mesh_detail.glb_level_of_detail(h) for h in handles]
+        known = len(mesh_detail._KNOWN)
         lab.gui.simulation.arena.value = "corner"
         assert wait_for(lambda: lab.loop.latest.settings.arena == "corner", 20.0)
         assert wait_for(lambda: lab.scene._generation == lab.loop.latest.clock.generation, 10.0)
         rebuilt = mjviser_private.moving_meshes(lab.scene._scene)
-        assert [detail.glb_level_of_detail(h) for h in rebuilt] == levels
-        assert len(detail._KNOWN) == known
+        assert [mesh_detail.glb_level_of_detail(h) for h in rebuilt] == levels
+        assert len(mesh_detail._KNOWN) == known
     finally:
         lab.stop()

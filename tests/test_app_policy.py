@@ -10,11 +10,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from app import pacing
-from app.diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phase_svg
-from app.history import RollingWindow, TraceSpool, lab_columns, read_last
-from app.presets import PRESETS, inputs_at, phase_at
-from app.requests import (
+from app.scene.publisher import interpolate_poses, interpolation_alpha, quat_to_mat
+from app.sim import pacing
+from app.sim.history import RollingWindow, TraceSpool, lab_columns, read_last
+from app.sim.presets import PRESETS, inputs_at, phase_at
+from app.sim.requests import (
     PARSERS,
     Control,
     InvalidRequest,
@@ -31,7 +31,7 @@ from app.requests import (
     is_control,
     sanitize,
 )
-from app.scene import interpolate_poses, interpolation_alpha, quat_to_mat
+from app.ui.network_diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phase_svg
 
 DT = 0.04
 
@@ -291,7 +291,7 @@ def test_phase_plot_is_well_formed() -> None:
 
 
 def test_plot_data_always_spans_the_window() -> None:
-    from app.plots import plot_data
+    from app.ui.plots import plot_data
 
     cols = ("time_s", "I1", "H1")
     empty = plot_data(np.zeros((0, 3)), cols, ("I1", "H1", "H99"), 5.0, span_s=1.0)
@@ -311,7 +311,7 @@ def test_plot_data_always_spans_the_window() -> None:
 
 
 def test_sensor_labels_read_naturally() -> None:
-    from app.gui import sensor_label
+    from app.ui.gui import sensor_label
 
     assert sensor_label("ir_left") == "left IR"
     assert sensor_label("IR right") == "right IR"
@@ -319,8 +319,8 @@ def test_sensor_labels_read_naturally() -> None:
 
 
 def test_the_memoryless_network_has_no_hysteresis() -> None:
-    from app.requests import SetNetwork
     from app.server import default_controller
+    from app.sim.requests import SetNetwork
 
     full = default_controller(SetNetwork("network"))
     flat = default_controller(SetNetwork("no-memory"))
@@ -427,7 +427,7 @@ def test_a_failed_write_stops_recording_with_one_warning(tmp_path, caplog) -> No
     # The next part's state file is the full device: its first write fails (ENOSPC).
     nxt = spool._parts[-1].name.replace("-0000.csv", "-0001.state")
     (tmp_path / nxt).symlink_to("/dev/full")
-    with caplog.at_level("WARNING", logger="app.history"):
+    with caplog.at_level("WARNING", logger="app.sim.history"):
         for k in range(5):
             rows = spool.write(toy_trace(7).copy(2 + k, 3 + k))
     assert spool.error is not None and str(tmp_path) in spool.error  # ours: where it failed
@@ -451,7 +451,7 @@ def test_a_killed_lab_loses_no_trace_row(tmp_path) -> None:
         "import sys, time\n"
         "sys.path.insert(0, 'tests')\n"
         "from test_app_policy import toy_trace\n"
-        "from app.history import TraceSpool\n"
+        "from app.sim.history import TraceSpool\n"
         f"spool = TraceSpool(directory={str(tmp_path)!r})\n"
         "trace = toy_trace(1)\n"
         "for k in range(100000):\n"

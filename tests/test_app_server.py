@@ -17,9 +17,10 @@ import pytest
 import viser
 from test_app_fixtures import ToySimulation, make_lab, toy_factory
 
-from app import Lab, viser_private
-from app.loop import Snapshot
-from app.wsclient import ViserClient, wait_for
+from app import Lab
+from app.deps import viser_private
+from app.sim.loop import Snapshot
+from app.testing.wsclient import ViserClient, wait_for
 
 
 def body_angles(lab: Lab, body: str, seconds: float) -> np.ndarray:
@@ -125,7 +126,7 @@ def test_moving_an_input_by_hand_stops_a_preset(lab: Lab) -> None:
     lab.gui.submit("preset", "fig4c")
     assert wait_for(lambda: lab.loop.latest.preset.name == "fig4c")
     time.sleep(0.5)
-    lab.loop.submit(__import__("app.requests", fromlist=["SetInput"]).SetInput("I3", 0.0))
+    lab.loop.submit(__import__("app.sim.requests", fromlist=["SetInput"]).SetInput("I3", 0.0))
     assert wait_for(lambda: lab.loop.latest.preset.name is None)
     assert wait_for(lambda: lab.loop.latest.mode == "wheeled")
 
@@ -208,7 +209,7 @@ def test_share_tunnel_is_refused_on_the_server(lab: Lab) -> None:
 
 def test_csv_download_is_the_simulation_s_trace(lab: Lab, tmp_path) -> None:
     import robot
-    from app.history import lab_columns
+    from app.sim.history import lab_columns
 
     time.sleep(0.5)
     lab.gui.submit("reset", None)
@@ -263,7 +264,7 @@ def test_stop_leaves_no_threads_and_frees_the_port() -> None:
         s.bind(("127.0.0.1", port))
 
 
-# -- as a browser would: the websocket protocol (app.wsclient) -----------------------------
+# -- as a browser would: the websocket protocol (app.testing.wsclient) -----------------------------
 
 
 def test_websocket_gui_change_drives_the_robot_and_syncs_other_tabs(lab: Lab) -> None:
@@ -483,7 +484,7 @@ def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
     """100 arena changes per second used to queue 100 model builds a second (the simulation
     froze for 23 s); now the latest choice is built at most every REBUILD_INTERVAL_S, on a
     thread of its own, while the running simulation keeps real time."""
-    from app.loop import REBUILD_INTERVAL_S
+    from app.sim.loop import REBUILD_INTERVAL_S
 
     client = ViserClient(lab.url, keep=False)
     try:
@@ -532,7 +533,7 @@ def test_open_in_browser_keeps_the_token_off_the_command_line(monkeypatch) -> No
 
 
 def test_a_controller_chosen_while_a_model_builds_is_kept() -> None:
-    from app.requests import Rebuild, SetNetwork
+    from app.sim.requests import Rebuild, SetNetwork
 
     def slow(settings, controller):
         time.sleep(0.3)  # a model that takes a while to build, on the builder thread

@@ -13,10 +13,11 @@ import time
 import numpy as np
 import pytest
 
-from app import Lab, replay
-from app.requests import SetInput
-from app.timeline import REPLAY_SPEED_RANGE, SEQ_BASE, replay_row, trail_rows
-from app.wsclient import ViserClient, wait_for
+from app import Lab
+from app.sim import replay
+from app.sim.requests import SetInput
+from app.sim.timeline import REPLAY_SPEED_RANGE, SEQ_BASE, replay_row, trail_rows
+from app.testing.wsclient import ViserClient, wait_for
 
 
 def run_for(lab: Lab, periods: int) -> None:
@@ -429,7 +430,7 @@ def test_a_run_s_own_network_is_read_with_the_bounds_of_every_network_file(
     import neuro
     import robot
     from app import server
-    from app.loop import SimSettings
+    from app.sim.loop import SimSettings
 
     _, path = robot_run
     table = pq.read_table(path)
@@ -461,7 +462,7 @@ def test_a_run_s_start_pose_is_checked_like_a_page_s(robot_run, tmp_path, pose) 
     import pyarrow.parquet as pq
 
     from app import server
-    from app.loop import SimSettings
+    from app.sim.loop import SimSettings
 
     _, path = robot_run
     table = pq.read_table(path)
@@ -485,8 +486,8 @@ def test_a_robot_run_replays_its_poses_bitwise_and_resumes_its_future(robot_run)
     import mujoco
 
     import robot
-    from app.loop import SimSettings
     from app.server import default_controller, default_simulation
+    from app.sim.loop import SimSettings
 
     trace, path = robot_run
     loaded = replay.read_run(path)
@@ -512,7 +513,7 @@ def test_a_robot_run_replays_its_poses_bitwise_and_resumes_its_future(robot_run)
 
 
 def make_base_snapshot(sim):
-    from app.loop import SimSettings, SimulationLoop
+    from app.sim.loop import SimSettings, SimulationLoop
 
     loop = SimulationLoop(lambda s, c: sim, lambda n: sim.controller, SimSettings())
     try:

@@ -14,11 +14,13 @@ import msgspec
 import numpy as np
 import pytest
 
-from app import gate, mjviser_private, pacing, viser_private, wire
-from app.gui import PLOT_HZ
-from app.scene import SCENE_HZ
+from app.deps import mjviser_private, viser_private
+from app.scene.publisher import SCENE_HZ
+from app.scene.trail import TrailDrawing
 from app.server import Lab
-from app.trail import TrailDrawing
+from app.sim import pacing
+from app.ui.gui import PLOT_HZ
+from app.web import compact, gate
 
 BUDGET_BYTES_PER_S = 300e3  # to each page, with the default plots
 
@@ -157,7 +159,7 @@ def test_the_plots_sent_are_the_window_at_every_second_period(driven) -> None:
     assert gui is not None
     sent = rec.last("GuiUpdateMessage", "data")
     key, rows, index, now = gui.plot_rows()
-    from app.gui import plot_data
+    from app.ui.gui import plot_data
 
     assert gui.plots  # the default plots
     for handle, names in gui.plots:
@@ -184,15 +186,15 @@ def test_decimated_points_keep_their_values_as_the_window_slides() -> None:
         ago = -dt * np.arange(249, -1, -1)
         return ago, series[end - 249 : end + 1]
 
-    a = wire.decimated(window(300), 300 * dt, dt)
-    b = wire.decimated(window(301), 301 * dt, dt)
-    c = wire.decimated(window(302), 302 * dt, dt)
+    a = compact.decimated(window(300), 300 * dt, dt)
+    b = compact.decimated(window(301), 301 * dt, dt)
+    c = compact.decimated(window(302), 302 * dt, dt)
     assert a[1][-1] == series[300] and b[1][-1] == series[301]  # the newest is always there
     # the same periods carry the same values in the next windows: all but the newest
     assert np.array_equal(a[1][1:], c[1][:-1])
     assert len(a[0]) == 125 and len(b[0]) == 126
     whole = window(300)
-    assert wire.decimated(whole, 300 * dt, dt, every=1) is whole
+    assert compact.decimated(whole, 300 * dt, dt, every=1) is whole
 
 
 def test_the_trail_sends_only_its_newest_chunk(driven) -> None:
@@ -228,9 +230,9 @@ def test_a_small_frame_that_inflates_beyond_the_byte_budget_is_cut(
 
     import websockets
 
-    from app.wsclient import ViserClient, wait_for
+    from app.testing.wsclient import ViserClient, wait_for
 
-    caplog.set_level(logging.WARNING, logger="app.gate")
+    caplog.set_level(logging.WARNING, logger="app.web.gate")
     with ViserClient(lab.url) as page:
         page.find_gui("Speed", timeout=10)
         assert page.ws.protocol.extensions  # deflate was negotiated
@@ -263,9 +265,9 @@ def test_an_input_reaches_the_trace_in_the_period_it_arrives_before() -> None:
     calls its steps), and only one: the clock has to catch up before another may run."""
     from test_app_fixtures import toy_factory
 
-    from app.loop import SimSettings, SimulationLoop
-    from app.requests import SetInput
     from app.server import default_controller
+    from app.sim.loop import SimSettings, SimulationLoop
+    from app.sim.requests import SetInput
 
     loop = SimulationLoop(toy_factory, default_controller, SimSettings())
     try:

@@ -152,8 +152,9 @@ def test_a_sweep_row_replays_as_the_same_trial(tmp_path) -> None:
     back = robot.Trace.load(kept[0])
     assert len(back) > 0 and back.state_size > 0
     # trisphere replay opens a kept trace: the lab builds its simulation from it.
-    from app import replay, server
-    from app.loop import SimSettings
+    from app import server
+    from app.sim import replay
+    from app.sim.loop import SimSettings
 
     run = replay.read_run(kept[0])
     _, settings, _ = replay.simulation_for(

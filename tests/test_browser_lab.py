@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import Lab, viser_private
-from app.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS
-from app.switches import ANALOG_LABEL, SWITCHES
+from app import Lab
+from app.deps import viser_private
+from app.testing.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS
+from app.ui.switches import ANALOG_LABEL, SWITCHES
 
 pytestmark = pytest.mark.browser
 
@@ -138,7 +139,7 @@ def decode_png(data: bytes) -> np.ndarray:
 
 def test_traces_download_as_csv(lab_page) -> None:
     import robot
-    from app.history import lab_columns
+    from app.sim.history import lab_columns
 
     lab, page = lab_page
     time.sleep(1.0)
@@ -559,7 +560,7 @@ def test_the_screenshot_is_a_png_of_the_view(lab_page) -> None:
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     image = decode_png(data)
     canvas = page.locator("canvas").first.bounding_box()
-    # The view as the page draws it: at half resolution under software WebGL (app.index_page).
+    # The view as the page draws it: at half resolution under software WebGL (app.web.index_page).
     ratio = page.evaluate(
         "() => window.__viserTestpoints.devSettings.get().fixedDpr ?? window.devicePixelRatio"
     )
@@ -582,7 +583,7 @@ def drawn_triangles(page) -> int:
 
 def renderer_named(name: str) -> str:
     """An init script under which WebGL names its renderer ``name``, so that what
-    app.index_page reads is the test's choice, not the browser's."""
+    app.web.index_page reads is the test's choice, not the browser's."""
     return """(() => {
   const RENDERER = 0x9246;  // WEBGL_debug_renderer_info.UNMASKED_RENDERER_WEBGL
   const stub = {UNMASKED_VENDOR_WEBGL: 0x9245, UNMASKED_RENDERER_WEBGL: RENDERER};
@@ -607,12 +608,12 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_unsampled_with_
     page.context.add_init_script(renderer_named("Google SwiftShader"))
     page.goto(lab.url)
     page.wait_for_selector("#lab-status", timeout=30_000)
-    assert "fixedDpr=0.5" in page.url  # app.index_page found SwiftShader
+    assert "fixedDpr=0.5" in page.url  # app.web.index_page found SwiftShader
     page.wait_for_function(TESTPOINTS, timeout=20_000)
     assert page.evaluate(FIXED_DPR) == 0.5
     assert page.evaluate(ANTIALIAS_JS) is False  # one sample a pixel, not viser's four
-    # The robot drawn at app.detail's budget: 3,632 triangles with the floor, trail and rays
-    # (30,166 with the whole meshes).
+    # The robot drawn at app.scene.mesh_detail's budget: 3,632 triangles with the floor, trail
+    # and rays (30,166 with the whole meshes).
     assert wait_text(page, lambda: 0 < drawn_triangles(page) < 5_000), drawn_triangles(page)
     # A URL that chooses its resolution keeps it.
     context = browser.new_context(viewport={"width": 640, "height": 400})
@@ -645,7 +646,7 @@ def test_under_software_webgl_the_view_starts_at_half_resolution_unsampled_with_
 
 def test_the_page_turns_a_second_robot_on_and_off_with_its_ghost(lab_page) -> None:
     import neuro
-    from app.requests import SetCompare
+    from app.sim.requests import SetCompare
 
     lab, page = lab_page
     status = page.locator("#lab-status")
@@ -693,7 +694,7 @@ def test_a_wheel_broken_in_the_page_makes_its_detector_neuron_rise(lab_page) -> 
     assert wait_text(page, lambda: page.get_by_text("M4 left front wheel jammed").count() > 0)
     assert lab.scene._damage_marks["M4"].visible  # the 3-D view marks the wheel
     # The network panel draws the detector neuron D4 red (near +1).
-    from app.diagram import activity_color
+    from app.ui.network_diagram import activity_color
 
     open_network_panel(page)
     d4 = page.locator("#network-diagram [data-neuron='D4']")

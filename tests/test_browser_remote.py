@@ -7,7 +7,7 @@ import pytest
 from test_app_gate import tunnel
 
 from app import Lab
-from app.wsclient import wait_for
+from app.testing.wsclient import wait_for
 
 pytestmark = pytest.mark.browser
 

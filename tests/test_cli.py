@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from app import addresses, cli
+from app import cli
+from app.web import addresses
 
 ROOT = Path(__file__).resolve().parent.parent
 A_FILE = "a-file.txt"

@@ -1,8 +1,8 @@
 """The private parts of viser and mjviser the lab uses are where its adapters say.
 
-``app/viser_private.py`` and ``app/mjviser_private.py`` are the only modules that reach into
-viser's or mjviser's private attributes. An upgrade of either that moves one must fail here,
-with the attribute named, not somewhere deep in a running lab.
+``app/deps/viser_private.py`` and ``app/deps/mjviser_private.py`` are the only modules that
+reach into viser's or mjviser's private attributes. An upgrade of either that moves one must
+fail here, with the attribute named, not somewhere deep in a running lab.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import pytest
 import viser
 from mjviser import ViserMujocoScene
 
-from app import mjviser_private, viser_private
+from app.deps import mjviser_private, viser_private
 
 TINY_MODEL = """
 <mujoco>

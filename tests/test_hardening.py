@@ -135,9 +135,9 @@ def test_busy_port_serves_on_another_and_prints_the_real_url():
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim")
 def test_freed_memory_can_be_handed_back_to_the_os():
-    from app import memory
+    from app.deps import libc
 
-    assert memory.release_free_memory() is True
+    assert libc.release_free_memory() is True
 
 
 def broken_network(tmp_path: Path) -> tuple[Path, int]:
@@ -202,7 +202,7 @@ def test_a_network_bomb_or_an_extreme_bias_is_one_line_and_exit_2(tmp_path, bomb
 
 def test_serve_starts_with_a_network_file_and_the_paper_s_mechanics(tmp_path):
     import neuro
-    from app.wsclient import ViserClient, wait_for
+    from app.testing.wsclient import ViserClient, wait_for
 
     path = tmp_path / "fast.toml"
     neuro.save(neuro.Controller(**neuro.TEACHING["faster CPG (angle x1.5)"]), path)

@@ -12,8 +12,9 @@ import websockets.exceptions
 from test_app_fixtures import make_lab
 
 import robot
-from app import Lab, gate
-from app.wsclient import ViserClient, wait_for
+from app import Lab
+from app.testing.wsclient import ViserClient, wait_for
+from app.web import gate
 from experiments.report import new_figure
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -110,7 +111,7 @@ def test_lab_show_draws_the_live_lab_inside_a_page_of_another_loopback_site(
     loop."""
     from test_browser_lab import serve_html
 
-    from app import viser_private
+    from app.deps import viser_private
 
     view = lab.show(height=700)
     html = f"<!doctype html><html><body><h1>notebook</h1>{view._repr_html_()}</body></html>"

@@ -285,7 +285,7 @@ def refused(path, *words):
 
 
 def test_the_lab_s_twenty_minutes_of_state_are_the_rows_a_file_may_hold():
-    from app import history
+    from app.sim import history
 
     assert tr.MAX_ROWS == history.MAX_LOG_ROWS * history.STATE_PARTS == 20 * 60 * 25
 

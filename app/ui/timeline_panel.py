@@ -1,7 +1,7 @@
 """The timeline's controls in the page: time slider, period steps, playback, "Resume from
 here", "Live", saved runs (Parquet download and upload) and the screenshot, with hotkeys.
 
-Callbacks run on viser's thread pool and change only the :class:`app.timeline.Timeline`
+Callbacks run on viser's thread pool and change only the :class:`app.sim.timeline.Timeline`
 (which hands a branch to the loop as a request); :meth:`TimelineControls.publish`, on the
 panel thread, shows where the timeline is.
 """
@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import viser
 
-from app import replay
-from app.gate import MAX_UPLOAD_BYTES
-from app.loop import Snapshot
-from app.timeline import REPLAY_SPEED_RANGE, Timeline
+from app.sim import replay
+from app.sim.loop import Snapshot
+from app.sim.timeline import REPLAY_SPEED_RANGE, Timeline
+from app.web.gate import MAX_UPLOAD_BYTES
 
 log = logging.getLogger(__name__)
 

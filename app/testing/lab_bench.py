@@ -1,7 +1,7 @@
 """The lab server's cost, with 1 and with 10 headless websocket clients connected.
 
 Starts a :class:`app.Lab` on a free port with the robot driving forward and connects
-:class:`app.wsclient.ViserClient` tabs without a renderer (they receive every scene and plot
+:class:`app.testing.wsclient.ViserClient` tabs without a renderer (they receive every scene and plot
 update but draw nothing; all but one only count what arrives, so that ten of them cost the
 machine little). Over a wall-clock window it measures the real-time factor, scene frames and
 plot updates pushed per second (and per simulated second, which the machine's load does not
@@ -23,7 +23,7 @@ import time
 from dataclasses import asdict, dataclass
 
 from app.server import GIL_SWITCH_S, Lab
-from app.wsclient import ViserClient, wait_for
+from app.testing.wsclient import ViserClient, wait_for
 
 CLIENT_COUNTS = (1, 10)
 LATENCY_TRIALS = 10
@@ -64,7 +64,7 @@ def measure(
 ) -> LabBench:
     """Run the lab with ``clients`` tabs for ``warmup`` + ``seconds`` of wall time, measure the
     second part, then the input-to-motor latency (``latency_trials`` switch flips)."""
-    from app.switches import SWITCHES
+    from app.ui.switches import SWITCHES
 
     switch_interval = sys.getswitchinterval()
     sys.setswitchinterval(GIL_SWITCH_S)  # as trisphere serve runs the lab

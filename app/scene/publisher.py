@@ -18,18 +18,21 @@ import numpy as np
 import viser
 from mjviser import ViserMujocoScene
 
-from app import detail, mjviser_private, pacing, wire
-from app.compare_gui import Ghost
-from app.loop import SimulationLoop, Snapshot
-from app.trail import TrailDrawing
-from app.worker import Worker
+from app.deps import mjviser_private
+from app.scene import mesh_detail
+from app.scene.trail import TrailDrawing
+from app.sim import pacing
+from app.sim.loop import SimulationLoop, Snapshot
+from app.sim.worker import Worker
+from app.ui.compare_panel import Ghost
+from app.web import compact
 
 log = logging.getLogger(__name__)
 
 SCENE_HZ = 62.0  # a 60 Hz display gets a new pose every frame (2 Hz margin for timer jitter)
 TRAIL_SPACING_M = 0.01  # a new trail point after the robot moved this far
 TRAIL_MAX_POINTS = 2000
-TRAIL_PUSH_HZ = 4.0  # the trail changes slowly; its newest chunk (app.trail) 4 times a second
+TRAIL_PUSH_HZ = 4.0  # the trail changes slowly; its newest chunk (app.scene.trail) 4 times a second
 TRAIL_COLOR = (40, 110, 220)
 IR_HIT_COLOR = (230, 40, 40)
 IR_FREE_COLOR = (160, 160, 160)
@@ -104,7 +107,7 @@ class ScenePublisher(Worker):
         shadows: bool = True,
         timeline: Any = None,
     ) -> None:
-        """``timeline``: an ``app.timeline.Timeline``; while it shows a recorded row, so does
+        """``timeline``: an ``app.sim.timeline.Timeline``; while it shows a recorded row, so does
         the scene (with the trail up to that row)."""
         super().__init__()
         self.server = server
@@ -118,8 +121,8 @@ class ScenePublisher(Worker):
         self.show_trail = True
         self.shadows = shadows  # written by a GUI callback, applied on this thread
         self._shadows_applied: bool | None = None
-        self.detailed = False  # meshes whole (a GUI callback); else app.detail's budget
-        self._detail: list[tuple[Any, detail.Lod]] = []  # (moving mesh, its budget level)
+        self.detailed = False  # meshes whole (a GUI callback); else app.scene.mesh_detail's budget
+        self._detail: list[tuple[Any, mesh_detail.Lod]] = []  # (moving mesh, its budget level)
         self._detailed_applied: bool | None = None
         self.frames = pacing.RateMeter()  # scene updates pushed per second
         self._scene: ViserMujocoScene | None = None
@@ -165,7 +168,7 @@ class ScenePublisher(Worker):
         self._body = robot_body(model)
         self._scene._tracked_body_id = self._body
         self._detail = [
-            (handle, detail.glb_level_of_detail(handle))
+            (handle, mesh_detail.glb_level_of_detail(handle))
             for handle in mjviser_private.moving_meshes(self._scene)
         ]
         self._apply_detail()
@@ -179,7 +182,7 @@ class ScenePublisher(Worker):
             hook(self._scene)
 
     def _apply_detail(self) -> None:
-        """The moving meshes whole, or at app.detail's triangle budget."""
+        """The moving meshes whole, or at app.scene.mesh_detail's triangle budget."""
         detailed = self.detailed
         for handle, lod in self._detail:
             handle.lod = "off" if detailed else lod
@@ -238,8 +241,8 @@ class ScenePublisher(Worker):
         scene.camera_tracking_enabled = self.follow
         offset = -xpos[self._body] if self.follow else np.zeros(3)
         with self.server.atomic():
-            xpos = wire.quantised(xpos, wire.POSITION_STEP_M)
-            xquat = wire.quantised(xquat, wire.QUAT_STEP)
+            xpos = compact.quantised(xpos, compact.POSITION_STEP_M)
+            xquat = compact.quantised(xquat, compact.QUAT_STEP)
             scene.update_from_arrays(xpos[None], quat_to_mat(xquat)[None])
             self.overlay.position = offset
             self._update_rays(ir0, ir1, cur.ir.distance)

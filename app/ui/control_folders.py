@@ -2,12 +2,12 @@
 
 Every folder builds its controls in the GUI container it is created in, registers what each
 control accepts from a page (``gui.spec``), turns a change into a request for the loop through
-``gui.forward`` (which validates it with ``app.requests.sanitize`` and queues it), and has a
+``gui.forward`` (which validates it with ``app.sim.requests.sanitize`` and queues it), and has a
 ``publish(snap)`` that puts the loop's own values back into its controls (called on the panel
 thread inside ``gui.mirrored()``, so nothing is requested again), like every panel of the page
-(``app.protocols.Panel``). The folders with more to do
-live in their own modules (``app.switches``, ``app.hands_gui``, ``app.arena_editor``,
-``app.timeline_gui``, ``app.compare_gui``, ``app.editor``, ``app.plots``).
+(``app.sim.protocols.Panel``). The folders with more to do
+live in their own modules (``app.ui.switches``, ``app.ui.hands_panel``, ``app.ui.arena_editor``,
+``app.ui.timeline_panel``, ``app.ui.compare_panel``, ``app.ui.network_editor``, ``app.ui.plots``).
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ import numpy as np
 import viser
 
 import neuro
-from app.loop import Snapshot
-from app.presets import PRESETS
-from app.requests import (
+from app.sim.loop import Snapshot
+from app.sim.presets import PRESETS
+from app.sim.requests import (
     INPUT_NAMES,
     INPUT_RANGES,
     NETWORK_MODULES,
@@ -30,10 +30,10 @@ from app.requests import (
     START_POSTURES,
     SetNetwork,
 )
-from app.switches import SWITCHED, InputSwitches
+from app.ui.switches import SWITCHED, InputSwitches
 
 if TYPE_CHECKING:
-    from app.gui import LabGui
+    from app.ui.gui import LabGui
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,7 @@ and watch the network in the *Plots* panel and the *Network* panel; change its w
 experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
 With Omnidirectional Wheels".
 """
-# Controller dropdown: label shown -> kind in app.requests.CONTROLLER_KINDS (both from neuro).
+# Controller dropdown: label shown -> kind in app.sim.requests.CONTROLLER_KINDS (both from neuro).
 CONTROLLER_CHOICES = {label: kind for kind, label in neuro.KINDS.items()}
 MODULE_HINTS = {
     "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
@@ -412,7 +412,7 @@ class DataFolder:
 
 class ControllerFolder:
     """Which controller runs, which modules are removed, and the optional synapses (the top of
-    the Network tab; the editor below it is ``app.editor``)."""
+    the Network tab; the editor below it is ``app.ui.network_editor``)."""
 
     def __init__(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
         self.gui = gui
@@ -446,7 +446,7 @@ class ControllerFolder:
         self.kind.on_update(network)
 
     def value(self) -> tuple[Any, ...]:
-        """(kind, removed modules, optional synapses), as ``app.requests`` takes it."""
+        """(kind, removed modules, optional synapses), as ``app.sim.requests`` takes it."""
         now = self.gui.current
         label = now(self.kind)
         kind = CONTROLLER_CHOICES.get(label, label)

@@ -1,6 +1,6 @@
 """Switches for the paper's three binary inputs, I3 (wheels | legs), I4 (transformed | dormant)
 and I5 (step right | step left), and the "analog inputs" option that shows the 0..1 sliders
-of :attr:`app.gui.LabGui.inputs` instead, for intermediate values.
+of :attr:`app.ui.gui.LabGui.inputs` instead, for intermediate values.
 
 A switch is a checkbox whose label names what "on" means and whose hint names "off". Its
 callback runs on viser's thread pool and queues a validated ``SetInput`` of 0 or 1, like every
@@ -17,7 +17,7 @@ from typing import Any
 
 import viser
 
-from app.requests import INPUT_NAMES
+from app.sim.requests import INPUT_NAMES
 
 SWITCHED = ("I3", "I4", "I5")
 # input -> (label: what "on" means, hint). On is 1, off is 0, as in the paper.
@@ -45,7 +45,7 @@ class InputSwitches:
     """The I3/I4/I5 switches and the analog option, built in the current GUI container.
 
     Args:
-        gui: the :class:`app.gui.LabGui` (its ``inputs`` sliders, ``submit``, ``show``).
+        gui: the :class:`app.ui.gui.LabGui` (its ``inputs`` sliders, ``submit``, ``show``).
         inputs: I1..I5 as the loop has them now.
     """
 

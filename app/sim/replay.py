@@ -18,11 +18,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from app import network as net
-from app.loop import SimSettings, SimulationFactory, Snapshot
-from app.protocols import SimulationLike
-from app.requests import POSE_RANGE_M, START_POSTURES, SetNetwork
-from app.timeline import Recording
+from app.sim import network_edits as net
+from app.sim.loop import SimSettings, SimulationFactory, Snapshot
+from app.sim.protocols import SimulationLike
+from app.sim.requests import POSE_RANGE_M, START_POSTURES, SetNetwork
+from app.sim.timeline import Recording
 from neuro import ControllerLike
 
 CHUNK_BYTES = 256 * 1024
@@ -84,7 +84,7 @@ def settings_of(meta: dict[str, Any], current: SimSettings, name: str = "the run
 
     Raises:
         ReplayError: a start pose that is not three finite numbers within the range a page's
-            start pose has (``app.requests.POSE_RANGE_M``; the heading in radians).
+            start pose has (``app.sim.requests.POSE_RANGE_M``; the heading in radians).
     """
     posture = meta.get("start", current.posture)
     pose = current.pose
@@ -143,7 +143,7 @@ def controller_of(meta: dict[str, Any], name: str, make_controller: Callable[...
 
 def describe(controller: ControllerLike) -> dict[str, Any]:
     """The snapshot's network fields that show a controller (as the loop describes its own;
-    ``app.loop.NetworkState``)."""
+    ``app.sim.loop.NetworkState``)."""
     groups = {str(k): tuple(v) for k, v in controller.groups.items()}
     connections = tuple((str(s), str(t), float(w)) for s, t, w in controller.connections)
     return {

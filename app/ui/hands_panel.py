@@ -3,7 +3,7 @@ it and set its heading.
 
 A drag on any part of the robot pulls the grabbed point towards the pointer like a spring
 (:data:`PUSH_STIFFNESS_N_PER_M`); every drag update becomes a validated
-:class:`app.requests.Push` for the loop (see :mod:`app.hands` for its bounds), and an arrow
+:class:`app.sim.requests.Push` for the loop (see :mod:`app.sim.hands` for its bounds), and an arrow
 shows the force while it is applied. With *Place* on, the first click on the floor puts the
 robot there (heading kept) and the second turns it to face the second point.
 
@@ -21,15 +21,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app import mjviser_private
-from app.hands import PUSH_HOLD_S
-from app.loop import Snapshot
-from app.requests import MAX_PUSH_N, Push
+from app.deps import mjviser_private
+from app.sim.hands import PUSH_HOLD_S
+from app.sim.loop import Snapshot
+from app.sim.requests import MAX_PUSH_N, Push
 
 if TYPE_CHECKING:
-    from app.gui import LabGui
+    from app.ui.gui import LabGui
 
-# A drag of 0.25 m pulls with 10 N (the page's cap is app.requests.MAX_PUSH_N).
+# A drag of 0.25 m pulls with 10 N (the page's cap is app.sim.requests.MAX_PUSH_N).
 PUSH_STIFFNESS_N_PER_M = 40.0
 ARROW_M_PER_N = 0.02  # drawn length of the force arrow: 10 N is 0.2 m long
 ARROW_COLOR = (240, 120, 20)

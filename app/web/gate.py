@@ -26,7 +26,7 @@ byte a client sends passes through this module first:
   and :data:`RATE_PER_S` per client (a client far above that is disconnected); only the
   message types the page sends, with the fields and types viser expects; GUI updates only as
   ``{"value": v}``, only after the client's handshake (its first camera message), only for
-  enabled controls the lab offers, validated by the lab (``app.requests``) and re-encoded with
+  enabled controls the lab offers, validated by the lab (``app.sim.requests``) and re-encoded with
   the validated value, so viser, and every other tab, only ever sees values the lab accepted.
 * **Uploads** (viser's ``FileTransferStartUpload`` and ``FileTransferPart``): only to an
   upload button the lab offers and of a size it accepts (``upload_validator``), one transfer
@@ -82,8 +82,9 @@ from websockets.extensions.permessage_deflate import ServerPerMessageDeflateFact
 from websockets.frames import Frame
 from websockets.http11 import Request, Response
 
-from app import index_page, viser_private
-from app.requests import InvalidRequest
+from app.deps import viser_private
+from app.sim.requests import InvalidRequest
+from app.web import index_page
 
 log = logging.getLogger(__name__)
 
@@ -169,7 +170,7 @@ SECURITY_HEADERS = {
 
 
 # A GUI value validator: (control uuid, raw value) -> the value to apply; raises
-# app.requests.InvalidRequest, whose message says why, for a value the lab does not accept.
+# app.sim.requests.InvalidRequest, whose message says why, for a value the lab does not accept.
 Validator = Callable[[str, Any], Any]
 # A scene validator: (gesture "drag" | "click" | "gizmo", node name) -> whether the lab offers
 # that gesture on that node.

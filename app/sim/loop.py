@@ -6,7 +6,7 @@ one period. After each batch of periods the loop publishes an immutable :class:`
 the scene and plot publishers read only snapshots, at their own rates.
 
 The network is changed the same way: an edit (a weight, a bias, a synapse, a teaching preset, a
-revert, a network file) builds a new controller (``app.network``), which the loop installs
+revert, a network file) builds a new controller (``app.sim.network_edits``), which the loop installs
 between two periods with the neurons' outputs carried over, so the simulation goes on without a
 reset. An installed controller is only stepped, never edited, so a snapshot can share it.
 """
@@ -28,13 +28,13 @@ import mujoco
 import numpy as np
 
 import neuro
-from app import hands, pacing
-from app import network as net
-from app.compare import Comparison
-from app.history import RollingWindow, TraceSpool
-from app.presets import PRESETS, Preset, inputs_at, phase_at
-from app.protocols import SimulationLike
-from app.requests import (
+from app.sim import hands, pacing
+from app.sim import network_edits as net
+from app.sim.compare import Comparison
+from app.sim.history import RollingWindow, TraceSpool
+from app.sim.presets import PRESETS, Preset, inputs_at, phase_at
+from app.sim.protocols import SimulationLike
+from app.sim.requests import (
     INPUT_NAMES,
     NETWORK_EDITS,
     AddSynapse,
@@ -66,7 +66,7 @@ from app.requests import (
     StopPreset,
     coalesce,
 )
-from app.worker import Worker
+from app.sim.worker import Worker
 from neuro import ControllerLike
 from robot.sensors import ir_rays
 
@@ -96,7 +96,7 @@ class SimSettings:
     pose: tuple[float, float, float] | None = None  # x (m), y (m), yaw (deg); None = default
     network: SetNetwork = field(default_factory=SetNetwork)
     arena_config: Any = None  # a robot.ArenaConfig (obstacles, corner angle); None: default
-    compare: SetCompare | None = None  # a second robot beside the first (app.compare)
+    compare: SetCompare | None = None  # a second robot beside the first (app.sim.compare)
     seed: int = 0  # the IR sensors' noise (robot.Simulation's seed); equal seeds, equal runs
 
 
@@ -204,7 +204,7 @@ class NetworkState:
 
 @dataclass(frozen=True)
 class PresetState:
-    """The running preset (``app.presets``): empty when none runs."""
+    """The running preset (``app.sim.presets``): empty when none runs."""
 
     name: str | None  # running preset name; None when none runs
     phase: str  # label of the running preset phase ("" when none runs)
@@ -226,7 +226,7 @@ class Snapshot:
     mode: str  # the robot's mode (robot.trace.MODES: "wheeled", "legged", ...)
     note: str  # why the robot does not do what its inputs ask (robot.Simulation.note), or ""
     settings: SimSettings  # what the simulation was built from
-    compare: Any = None  # the second robot (app.compare.CompareView), None without one
+    compare: Any = None  # the second robot (app.sim.compare.CompareView), None without one
     damage: DamageState | None = None  # damages, detector, learning (None: a sim without)
     view: str = "live"  # "live", or a recorded row: "past" (the paused run's), "replay" (a file)
     view_note: str = ""  # what the recorded row is, for the status line

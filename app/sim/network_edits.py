@@ -1,7 +1,7 @@
 """The running network as something to change: the paper's network it is compared with, the
 changes from it, undoing them, and the quantities that show what a change did.
 
-The simulation loop (``app.loop``) owns the live controller. Every change (a weight, a bias,
+The simulation loop (``app.sim.loop``) owns the live controller. Every change (a weight, a bias,
 a synapse added or removed, a teaching preset, a revert) builds a *new* ``neuro.Controller``
 here, from the old one's neurons and synapses; the loop installs it and carries the neurons'
 outputs over, so the robot goes on from where it was. A controller that is installed is never
@@ -62,7 +62,7 @@ def reference(ctrl: neuro.Controller) -> neuro.Controller:
 
 def structure(ctrl: ControllerLike) -> tuple[str, frozenset[str], bool]:
     """(kind, modules removed, optional synapses) of a controller, as the page's switches show
-    them (``app.requests.SetNetwork``)."""
+    them (``app.sim.requests.SetNetwork``)."""
     kind = ctrl.kind if ctrl.kind in neuro.KINDS else "network"
     return kind, frozenset(ctrl.without), bool(ctrl.optional_synapses)
 

@@ -4,7 +4,7 @@ viser sends numpy arrays uncompressed after each message, and a uPlot update res
 window, so the plots are most of the traffic. Three cuts keep them small without changing what
 a page shows: every second control period of the window (on a grid of absolute periods, so the
 points already sent keep their values and the newest period is always there), float32 instead
-of float64, and the gate's permessage-deflate (``app.gate.DEFLATE_WINDOW_BITS``), which finds
+of float64, and the gate's permessage-deflate (``app.web.gate.DEFLATE_WINDOW_BITS``), which finds
 the previous round of windows again and sends little more than the new points. Scene poses are
 rounded to far below a pixel (:data:`POSITION_STEP_M`, :data:`QUAT_STEP`), so that a body that
 has not moved sends nothing (viser skips a property set to the value it has).
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from app import viser_private
+from app.deps import viser_private
 
 PLOT_EVERY = 2  # periods per plotted point: 12.5 points/s at 25 Hz, 16 per CPG cycle (0.8 Hz)
 POSITION_STEP_M = 1e-4  # 0.1 mm: a 60th of a pixel of the 0.2 m robot seen 400 px wide
@@ -26,7 +26,7 @@ QUAT_STEP = 1e-4  # about 0.01 deg
 def decimated(
     arrays: tuple[np.ndarray, ...], sim_time: float, dt: float, every: int = PLOT_EVERY
 ) -> tuple[np.ndarray, ...]:
-    """The points of a plot window (``app.gui.plot_data``: one slot per control period, the
+    """The points of a plot window (``app.ui.gui.plot_data``: one slot per control period, the
     last at ``sim_time``) on periods that are multiples of ``every``, and the newest.
 
     Choosing by the period's absolute number, not by its place in the window, keeps a point

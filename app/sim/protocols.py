@@ -85,10 +85,11 @@ class SimulationLike(Protocol):
 
 @runtime_checkable
 class Panel(Protocol):
-    """A folder or panel of the page (``app.folders``, ``app.editor``, ``app.timeline_gui``,
-    ...): it builds its controls, turns their changes into requests through the GUI's
-    ``forward``/``submit``, and shows a snapshot of the loop in ``publish``."""
+    """A folder or panel of the page (``app.ui.control_folders``, ``app.ui.network_editor``,
+    ``app.ui.timeline_panel``, ...): it builds its controls, turns their changes into
+    requests through the GUI's ``forward``/``submit``, and shows a snapshot of the loop in
+    ``publish``."""
 
     def publish(self, snap: Any) -> None:
-        """Show ``snap`` (an ``app.loop.Snapshot``) in the panel's controls; on the panel
+        """Show ``snap`` (an ``app.sim.loop.Snapshot``) in the panel's controls; on the panel
         thread only."""

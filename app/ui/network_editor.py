@@ -2,9 +2,10 @@
 edit does, the CPG's phase plot) and the controls that change it (in the control panel's
 *Network* tab).
 
-Every control turns into a request for the loop (``app.requests``), validated like every other
+Every control turns into a request for the loop (``app.sim.requests``), validated like every other
 GUI value; the loop builds the changed network and installs it at its next control period,
-without a reset (``app.network``). The publisher thread calls :meth:`NetworkEditor.publish`
+without a reset (``app.sim.network_edits``). The publisher thread calls
+:meth:`NetworkEditor.publish`
 a few times a second to show the installed network: the list of neurons and synapses, the
 changes from the paper's network with a revert button each, the selected element's value.
 """
@@ -23,13 +24,13 @@ import numpy as np
 import viser
 
 import neuro
-from app import network as net
-from app.diagram import Marks, layout, network_svg, phase_svg
-from app.requests import MAX_NETWORK_BYTES, WEIGHT_RANGE, InvalidRequest, parse_network
+from app.sim import network_edits as net
+from app.sim.requests import MAX_NETWORK_BYTES, WEIGHT_RANGE, InvalidRequest, parse_network
+from app.ui.network_diagram import Marks, layout, network_svg, phase_svg
 
 if TYPE_CHECKING:
-    from app.gui import LabGui
-    from app.loop import Snapshot
+    from app.sim.loop import Snapshot
+    from app.ui.gui import LabGui
 
 log = logging.getLogger(__name__)
 

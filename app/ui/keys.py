@@ -19,7 +19,7 @@ import threading
 import time
 from typing import Any
 
-from app.timeline_gui import COMMANDS as TIMELINE_COMMANDS
+from app.ui.timeline_panel import COMMANDS as TIMELINE_COMMANDS
 
 HOLD_FIRST_S = 0.7  # a first press outlasts the browser's auto-repeat delay (500-660 ms)
 HOLD_REPEAT_S = 0.3  # presses while held are the auto-repeat (every 30-40 ms); a page busy

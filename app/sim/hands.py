@@ -2,7 +2,7 @@
 placing the robot at a pose, applied by the loop thread between two control periods.
 
 A page drags the robot: every drag update asks for a force at the grabbed point
-(:class:`app.requests.Push`), and the loop keeps applying it over the next periods. The push is
+(:class:`app.sim.requests.Push`), and the loop keeps applying it over the next periods. The push is
 bounded so that no page can launch the robot, tip it or destabilise the simulation: its force
 stays below the robot's weight (it can never lift it), it stops along the robot's motion once
 the robot moves faster than :data:`PUSH_MAX_SPEED_M_S`, and it ends by itself
@@ -24,8 +24,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.protocols import SimulationLike
-from app.requests import Place, Push
+from app.sim.protocols import SimulationLike
+from app.sim.requests import Place, Push
 
 # The page sends drag updates about 20 times a second; a push it stops renewing (a closed
 # page, a lost connection) ends this long after the last one (wall seconds).

@@ -41,7 +41,7 @@ START_POSTURES = ("transformed", "dormant")
 WEIGHT_RANGE = neuro.files.VALUE_RANGE
 BIAS = neuro_controller.BIAS  # the source of a bias in an edit: ("bias", neuron)
 # A push from the page: at most this force (N; the robot weighs about 24 N, and the loop also
-# keeps a push below its weight, see app.hands), at a point at most this far out (m).
+# keeps a push below its weight, see app.sim.hands), at a point at most this far out (m).
 MAX_PUSH_N = 15.0
 PUSH_RANGE_M = POSE_RANGE_M + 1.0
 
@@ -166,7 +166,7 @@ class Branch:
 @dataclass(frozen=True)
 class Push:
     """Push the robot with ``force`` (N, world frame) at ``point`` (m, world frame) until the
-    page renews or ends it, for a bounded time (see ``app.hands``); ``force`` None ends it."""
+    page renews or ends it, for a bounded time (see ``app.sim.hands``); ``force`` None ends it."""
 
     point: tuple[float, float, float] | None = None
     force: tuple[float, float, float] | None = None
@@ -184,7 +184,7 @@ class Place:
 
 @dataclass(frozen=True)
 class SetCompare:
-    """Run a second robot beside the first from the same start (``app.compare``), or none.
+    """Run a second robot beside the first from the same start (``app.sim.compare``), or none.
 
     ``controller``: a kind of ``neuro.KINDS``, ``"file"`` (the network ``network``, read from
     the file ``source``), or None for no second robot. ``wheels``, ``mechanics``: its wheel

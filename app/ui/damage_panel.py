@@ -1,7 +1,7 @@
 """The Damage folder: break and repair parts of the running robot, watch the neural damage
 detector, and let the robot learn around a failed part (``robot.damage``, ``neuro.learning``).
 
-Every control turns into a request for the loop (``app.requests.SetDamage``, ``Repair``,
+Every control turns into a request for the loop (``app.sim.requests.SetDamage``, ``Repair``,
 ``SetLearning``, ``ResetLearning``); the folder shows what the loop reports in its snapshot.
 """
 
@@ -12,11 +12,11 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
-from app.loop import Snapshot
-from app.requests import LEARNING_RATE_RANGE
+from app.sim.loop import Snapshot
+from app.sim.requests import LEARNING_RATE_RANGE
 
 if TYPE_CHECKING:
-    from app.gui import LabGui
+    from app.ui.gui import LabGui
 
 log = logging.getLogger(__name__)
 

@@ -3,7 +3,7 @@ and save or load the arena as a file (``robot.arena_file``).
 
 Every edit makes a new ``robot.ArenaConfig`` (validated by ``robot``, so a page can never ask
 for more than ``MAX_OBSTACLES`` obstacles or an impossible size) and queues it as one
-:class:`app.requests.SetArena`; the loop rebuilds the arena at most every
+:class:`app.sim.requests.SetArena`; the loop rebuilds the arena at most every
 ``REBUILD_INTERVAL_S`` and the robot keeps its state. The selected obstacle has a transform
 gizmo (under the scene's ``/lab`` frame, so in world coordinates) that moves it on the floor
 and turns it about the vertical; it is applied when the drag ends.
@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.loop import Snapshot
-from app.requests import InvalidRequest, SetArena
+from app.sim.loop import Snapshot
+from app.sim.requests import InvalidRequest, SetArena
 
 if TYPE_CHECKING:
-    from app.gui import LabGui
+    from app.ui.gui import LabGui
 
 GIZMO_NAME = "/lab/arena_gizmo"
 NEW_OBSTACLE_AHEAD_M = 0.8  # a new obstacle stands this far ahead of the robot

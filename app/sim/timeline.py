@@ -1,12 +1,12 @@
 """The timeline: what the page shows when it is not the live run.
 
-The lab keeps the state of every recorded row (``app.history``). Moving the timeline pauses
+The lab keeps the state of every recorded row (``app.sim.history``). Moving the timeline pauses
 the run and shows a recorded row in its place: the robot posed from the row's MuJoCo state in a
 display-only ``MjData`` of its own (``mj_setState`` and ``mj_forward``, about 40 us), the plots
 over the window ending at that row, and the network and the status as the row has them. The
 simulation's own ``MjData`` is never touched and the loop thread does no work for it. "Resume
 from here" hands the row to the loop (``requests.Branch``), which restores it and goes on as a
-new run. A saved run (``app.replay``) is shown the same way, at any speed.
+new run. A saved run (``app.sim.replay``) is shown the same way, at any speed.
 
 :class:`Recording` is one recorded run ready to be shown; :class:`Timeline` is what every
 page shows now: live, or a recording at a row, playing or not. Both are independent of the GUI.
@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.loop import (
+from app.sim.loop import (
     NO_PRESET,
     IrRays,
     SimSettings,
@@ -33,7 +33,7 @@ from app.loop import (
     ir_rays,
     recorded_damage_state,
 )
-from app.requests import INPUT_NAMES, Branch, SetRunning
+from app.sim.requests import INPUT_NAMES, Branch, SetRunning
 from robot.trace import MODES
 
 # Snapshot numbers of recorded rows start here, far above any live snapshot's, so that a
@@ -43,7 +43,7 @@ REPLAY_SPEED_RANGE = (0.1, 10.0)  # simulated seconds per wall second while a re
 PAUSE_TIMEOUT_S = 2.0  # the loop pauses within a period; more means it is stuck
 POLL_S = 0.005
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION  # the first floats of a row's state
-TRAIL_SPACING_M = 0.01  # as the live trail (app.scene)
+TRAIL_SPACING_M = 0.01  # as the live trail (app.scene.publisher)
 TRAIL_MAX_POINTS = 2000
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import viser
 
-from app import viser_private
+from app.deps import viser_private
 
 log = logging.getLogger(__name__)
 

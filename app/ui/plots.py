@@ -2,10 +2,10 @@
 presets for the paper's figures.
 
 Every plot shows the last :data:`PLOT_WINDOW_S` of simulated time of some trace columns
-(``app.history.lab_columns``: neurons, inputs, IR distance and proximity, leg and lid angles,
+(``app.sim.history.lab_columns``: neurons, inputs, IR distance and proximity, leg and lid angles,
 wheel speeds, pose and tilt). A page adds and removes plots and their series, or shows a
 preset. Its callbacks run on viser's thread pool and only queue the change; the panel thread
-(``app.gui.PanelPublisher``) applies them (:meth:`PlotBoard.apply`) and then sends the data
+(``app.ui.gui.PanelPublisher``) applies them (:meth:`PlotBoard.apply`) and then sends the data
 (``LabGui.push_plots``), so only that thread creates, removes or feeds a plot.
 
 A plot update resends its whole window (viser has no partial update), so what a page receives
@@ -23,8 +23,8 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from app.history import lab_columns
-from app.requests import NETWORK_MODULES
+from app.sim.history import lab_columns
+from app.sim.requests import NETWORK_MODULES
 
 PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
 PLOT_X_LABEL = "t - now (s)"  # x: simulated seconds before the current time

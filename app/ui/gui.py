@@ -1,5 +1,5 @@
 """The control panel: inputs, simulation controls, presets, network switches, plots, status;
-and, through ``app.editor``, the network panel and the controls that edit the network.
+and, through ``app.ui.network_editor``, the network panel and the controls that edit the network.
 
 Callbacks run on viser's thread pool. They never touch the simulation: each one turns the new
 value into a validated request (``requests.sanitize``) and queues it for the loop. The
@@ -23,28 +23,13 @@ from typing import Any
 import numpy as np
 import viser
 
-from app import memory, pacing, viser_private, wire
-from app.arena_editor import ArenaEditor
-from app.compare_gui import CompareControls, status_line
-from app.damage_gui import DamageFolder
-from app.downloads import Downloads
-from app.editor import NetworkEditor
-from app.folders import (
-    AboutFolder,
-    ControllerFolder,
-    DataFolder,
-    ExperimentsFolder,
-    InputsFolder,
-    SimulationFolder,
-    StartPoseFolder,
-)
-from app.hands_gui import HandsControls
-from app.keys import LabKeys, hotkey_table
-from app.loop import SimulationLoop, Snapshot
-from app.plots import PlotBoard, plot_data
-from app.presets import PRESETS
-from app.protocols import Panel
-from app.requests import (
+from app.deps import libc, viser_private
+from app.scene.publisher import ScenePublisher
+from app.sim import pacing
+from app.sim.loop import SimulationLoop, Snapshot
+from app.sim.presets import PRESETS
+from app.sim.protocols import Panel
+from app.sim.requests import (
     INPUT_NAMES,
     Control,
     ControlSpec,
@@ -55,11 +40,28 @@ from app.requests import (
     check_value,
     sanitize,
 )
-from app.scene import ScenePublisher
-from app.switches import InputSwitches
-from app.timeline import Timeline
-from app.timeline_gui import TimelineControls
-from app.worker import Worker
+from app.sim.timeline import Timeline
+from app.sim.worker import Worker
+from app.ui.arena_editor import ArenaEditor
+from app.ui.compare_panel import CompareControls, status_line
+from app.ui.control_folders import (
+    AboutFolder,
+    ControllerFolder,
+    DataFolder,
+    ExperimentsFolder,
+    InputsFolder,
+    SimulationFolder,
+    StartPoseFolder,
+)
+from app.ui.damage_panel import DamageFolder
+from app.ui.downloads import Downloads
+from app.ui.hands_panel import HandsControls
+from app.ui.keys import LabKeys, hotkey_table
+from app.ui.network_editor import NetworkEditor
+from app.ui.plots import PlotBoard, plot_data
+from app.ui.switches import InputSwitches
+from app.ui.timeline_panel import TimelineControls
+from app.web import compact
 
 log = logging.getLogger(__name__)
 
@@ -224,7 +226,7 @@ class LabGui:
 
     @property
     def switches(self) -> InputSwitches:
-        """The switches of I3..I5 (``app.switches``)."""
+        """The switches of I3..I5 (``app.ui.switches``)."""
         return self.input_folder.switches
 
     def spec(self, handle: Any, kind: str, **kw: Any) -> None:
@@ -449,7 +451,7 @@ class LabGui:
             for handle, names in self.plots:
                 window = plot_data(data, cols, names, now, dt=self.loop.dt)
                 window = self.compare.extend(handle, names, window, self.loop.dt)
-                wire.send_plot(handle, wire.decimated(window, now, self.loop.dt))
+                compact.send_plot(handle, compact.decimated(window, now, self.loop.dt))
         return True
 
     def push_status(self) -> None:
@@ -492,7 +494,7 @@ class PanelPublisher(Worker):
 
     def _main(self) -> None:
         plots, status = pacing.Throttle(self.plot_hz), pacing.Throttle(self.status_hz)
-        trim = pacing.Throttle(1.0 / memory.TRIM_INTERVAL_S)
+        trim = pacing.Throttle(1.0 / libc.TRIM_INTERVAL_S)
         while not self._stop.is_set():
             now = time.perf_counter()
             try:
@@ -503,7 +505,7 @@ class PanelPublisher(Worker):
                 if status.due(now):
                     self.gui.push_status()
                 if trim.due(now):
-                    memory.release_free_memory()
+                    libc.release_free_memory()
                 self.gui.keys.poll()
             except Exception:
                 log.exception("panel update failed")

@@ -1,8 +1,8 @@
-"""The second robot in the page (see ``app.compare``): a translucent ghost with its own trail
+"""The second robot in the page (see ``app.sim.compare``): a translucent ghost with its own trail
 in the scene, dashed lines in the plots, a line in the status, and the "Compare side by side"
 controls that choose it.
 
-The ghost is drawn from the snapshots' :class:`app.compare.CompareView`, with the geoms of its
+The ghost is drawn from the snapshots' :class:`app.sim.compare.CompareView`, with the geoms of its
 own model (merged per body by mjviser's converter), one batched mesh per distinct body shape.
 It shows the live run only: while the timeline shows a recorded row, the ghost, its trail and
 its plot lines are hidden (the comparison pauses with the live run).
@@ -19,16 +19,18 @@ import numpy as np
 import viser
 
 import neuro
-from app import detail, pacing, viser_private
-from app.editor import read_network_upload
-from app.requests import COMPARE_OFF, COMPARE_SAME
+from app.deps import viser_private
+from app.scene import mesh_detail
+from app.sim import pacing
+from app.sim.requests import COMPARE_OFF, COMPARE_SAME
+from app.ui.network_editor import read_network_upload
 
 log = logging.getLogger(__name__)
 
 GHOST_COLOR = (235, 130, 20)  # orange, far from the robot's own colours and its blue trail
 GHOST_OPACITY = 0.35
 TRAIL_COLOR = (235, 130, 20)
-TRAIL_SPACING_M = 0.01  # as the first robot's trail (app.scene)
+TRAIL_SPACING_M = 0.01  # as the first robot's trail (app.scene.publisher)
 TRAIL_MAX_POINTS = 2000
 TRAIL_PUSH_HZ = 4.0
 VISIBLE_GROUPS = 3  # geom groups 0..2, the ones mjviser shows by default
@@ -46,7 +48,7 @@ class Ghost:
         self.server = server
         self._generation: int | None = None
         self._groups: list[tuple[Any, np.ndarray]] = []  # (batched mesh, body ids)
-        self._lods: list[detail.Lod] = []  # each mesh's level at app.detail's budget
+        self._lods: list[mesh_detail.Lod] = []  # each mesh's level at the triangle budget
         self._detailed = False
         self._body = 0
         self._visible = False
@@ -57,7 +59,7 @@ class Ghost:
         self._trail_throttle = pacing.Throttle(TRAIL_PUSH_HZ)
 
     def detailed(self, detailed: bool) -> None:
-        """Draw the meshes whole, or at app.detail's triangle budget (the scene thread)."""
+        """Draw the meshes whole, or at the triangle budget (the scene thread)."""
         self._detailed = detailed
         for (handle, _), lod in zip(self._groups, self._lods, strict=True):
             handle.lod = "off" if detailed else lod
@@ -66,7 +68,7 @@ class Ghost:
         """Meshes for the bodies of ``view.model`` (one per distinct body shape)."""
         from mjviser.conversions import merge_geoms
 
-        from app.scene import robot_body
+        from app.scene.publisher import robot_body
 
         for handle, _ in self._groups:
             handle.remove()
@@ -90,7 +92,7 @@ class Ghost:
             shapes.setdefault(key, (mesh, []))[1].append(body)
         for i, (mesh, bodies) in enumerate(shapes.values()):
             n = len(bodies)
-            lod = detail.level_of_detail(mesh)
+            lod = mesh_detail.level_of_detail(mesh)
             handle = self.server.scene.add_batched_meshes_simple(
                 f"/lab/ghost/shape{i}",
                 np.asarray(mesh.vertices, dtype=np.float32),
@@ -123,7 +125,7 @@ class Ghost:
         before = prev.compare if prev is not None and prev.view == "live" else None
         xpos, xquat = view.xpos, view.xquat
         if moving and before is not None and before.generation == view.generation:
-            from app.scene import interpolate_poses
+            from app.scene.publisher import interpolate_poses
 
             xpos, xquat = interpolate_poses(before.xpos, before.xquat, xpos, xquat, alpha)
         for handle, bodies in self._groups:
@@ -177,7 +179,7 @@ def status_line(snap: Any) -> str:
     view = snap.compare
     if view is None or snap.view != "live":
         return ""
-    from app.gui import MODE_COLORS
+    from app.ui.gui import MODE_COLORS
 
     color = MODE_COLORS.get(view.mode, "#444")
     inputs = " (I1/I2 from its own IR)" if view.autonomous else ""
@@ -245,7 +247,7 @@ class CompareControls:
         return (*CHOICES, *extra)
 
     def _connect(self) -> None:
-        from app.requests import MAX_NETWORK_BYTES
+        from app.sim.requests import MAX_NETWORK_BYTES
 
         gui = self.gui
         gui.spec(self.what, "choice", choices=self._choices())
@@ -342,7 +344,7 @@ class CompareControls:
     ):
         """A plot's arrays with the second robot's dashed lines added (and its series changed
         when those lines changed)."""
-        from app.gui import plot_data
+        from app.ui.gui import plot_data
 
         plot = self._plot
         wanted = () if plot is None else tuple(n for n in names if n in plot[2])

@@ -2,7 +2,7 @@
 another controller or built with another wheel model or mechanics.
 
 The second robot is a simulation of its own (its own ``MjModel`` and ``MjData``), so the two
-robots never touch: each sees only the arena and itself. The loop (``app.loop``) steps it
+robots never touch: each sees only the arena and itself. The loop (``app.sim.loop``) steps it
 right after the first robot in every control period, with the same inputs I1..I5; in
 autonomous mode each one's I1/I2 come from its own IR sensors. It starts again with every new
 run of the first robot (a reset, a rebuild, an experiment); after "Resume from here" it starts
@@ -27,13 +27,13 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from app.history import RollingWindow, TraceSpool
-from app.protocols import SimulationLike
-from app.requests import INPUT_NAMES, SetCompare, SetNetwork
+from app.sim.history import RollingWindow, TraceSpool
+from app.sim.protocols import SimulationLike
+from app.sim.requests import INPUT_NAMES, SetCompare, SetNetwork
 from robot.sensors import ir_rays
 
-if TYPE_CHECKING:  # app.loop imports this module
-    from app.loop import SimSettings
+if TYPE_CHECKING:  # app.sim.loop imports this module
+    from app.sim.loop import SimSettings
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +97,7 @@ class Comparison:
     """The second robot, when there is one.
 
     Args:
-        make_simulation, make_controller: the lab's factories (``app.loop``).
+        make_simulation, make_controller: the lab's factories (``app.sim.loop``).
         divergence_errors: what the simulation raises when it diverges.
         plot_rows: rows kept for the plots.
         trace_dir: a folder for its recorded rows (the first robot's ``--traces``);

@@ -853,7 +853,7 @@ def _replay(args: argparse.Namespace) -> None:
     options = _server_options(args)
     from app import server
     from app.sim import replay
-    from app.sim.loop import SimSettings
+    from app.sim.state import SimSettings
 
     name = Path(args.file).name
     try:

@@ -21,14 +21,11 @@ import viser
 
 from app.deps import viser_private
 from app.scene.publisher import SCENE_HZ, ScenePublisher
-from app.sim.loop import (
-    ControllerFactory,
-    SimSettings,
-    SimulationFactory,
-    SimulationLoop,
-)
+from app.sim.loop import SimulationLoop
 from app.sim.requests import SetCompare, SetNetwork
+from app.sim.state import ControllerFactory, SimSettings, SimulationFactory
 from app.sim.timeline import Timeline
+from app.ui.context import ControlRegistry
 from app.ui.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
 from app.web import addresses
 from app.web.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
@@ -283,8 +280,17 @@ class Lab:
         self._trace_dir = trace_dir
         self.token = Gate.new_token() if require_token else None
         self.allow_hosts = allowed
+        # What each control takes from a page: the gate checks every message against it,
+        # and the panels register their controls in it.
+        self.controls = ControlRegistry()
         self.gate = Gate(
-            self.token, host=host, extra_hosts=self.allow_hosts, max_connections=max_connections
+            self.token,
+            host=host,
+            extra_hosts=self.allow_hosts,
+            max_connections=max_connections,
+            validator=self.controls.check_update,
+            upload_validator=self.controls.check_upload,
+            scene_validator=self.controls.check_gesture,
         )
         self.server: viser.ViserServer | None = None
         self.loop: SimulationLoop | None = None
@@ -350,15 +356,13 @@ class Lab:
             self.server,
             self.loop,
             self.scene,
+            self.controls,
             arenas=self.arenas,
             wheel_models=self.wheel_models,
             mechanics=self.mechanics_models,
             timeline=self.timeline,
+            expect_render=self.gate.expect_render,
         )
-        self.gui.gate = self.gate
-        self.gate.validator = self.gui.check_update
-        self.gate.upload_validator = self.gui.check_upload
-        self.gate.scene_validator = self.gui.check_gesture
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()

@@ -234,7 +234,7 @@ def measure() -> dict[str, dict[str, float]]:
                     )
                 if name == "saved run":  # opened paused, in the replay: back to the live run
                     lab.timeline.live()
-                    lab.gui.submit("running", True)
+                    lab.gui.ctx.submit("running", True)
             sampler.stop()
     finally:
         lab.stop()

@@ -17,10 +17,10 @@ from test_app_fixtures import asyncio_errors
 from app import Lab
 from app.deps import viser_private
 from app.sim.history import lab_columns
-from app.sim.loop import PresetState
-from app.sim.protocols import Panel
 from app.sim.requests import SetAutonomous, SetInput, SetRunning
+from app.sim.state import PresetState
 from app.testing.wsclient import ViserClient, wait_for
+from app.ui.context import Panel
 from app.ui.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
 from app.ui.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
 from app.ui.switches import ANALOG_LABEL, SWITCHES
@@ -55,7 +55,7 @@ def test_every_folder_and_panel_of_the_page_publishes_the_loop_s_snapshot(lab: L
         preset=PresetState("fig3", "wheels", 1.0),
         network=dataclasses.replace(snap.network, inputs=inputs),
     )
-    with gui.mirrored():
+    with gui.ctx.mirrored():
         gui.input_folder.publish(preset)
     assert (gui.inputs["I1"].value, gui.inputs["I2"].value) == (0.25, -0.5)
     assert lab.loop.latest.network.inputs[:2] == snap.network.inputs[:2]  # nothing requested

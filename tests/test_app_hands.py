@@ -170,7 +170,7 @@ def _drag(name: str, phase: str, start, end) -> dict:
 
 
 def _robot_node(lab: Lab) -> str:
-    names = lab.gui._gestures[("drag", "robot")]
+    names = lab.controls._gestures[("drag", "robot")]
     assert names
     return sorted(names)[0]
 

@@ -312,19 +312,19 @@ def test_a_weight_changed_in_the_page_applies_at_the_next_period_without_a_reset
 
 
 def test_the_neurons_keep_their_state_across_an_edit(lab: Lab) -> None:
-    lab.gui.submit("I3", 1.0)  # legs: the CPG drives M3 and M5
+    lab.gui.ctx.submit("I3", 1.0)  # legs: the CPG drives M3 and M5
     time.sleep(1.0)
-    lab.gui.submit("running", False)
+    lab.gui.ctx.submit("running", False)
     assert wait_for(lambda: not lab.loop.latest.clock.running)
     time.sleep(0.2)
     state = dict(controller(lab).activity)
-    lab.gui.submit("weight", ("H35", "M5", 0.5))  # M5's drive: the CPG runs on unchanged
+    lab.gui.ctx.submit("weight", ("H35", "M5", 0.5))  # M5's drive: the CPG runs on unchanged
     assert wait_for(lambda: lab.loop.latest.network.view.changes)
     assert dict(controller(lab).activity) == state
     reference = neuro.Controller()
     reference.set_state([state[n] for n in reference.neurons])
     steps = lab.loop.latest.clock.total_steps
-    lab.gui.submit("step", None)
+    lab.gui.ctx.submit("step", None)
     assert wait_for(lambda: lab.loop.latest.clock.total_steps == steps + 1)
     expected = reference.step(list(lab.loop.sim.inputs))
     assert controller(lab).activity["H11"] == reference.activity["H11"]
@@ -355,7 +355,7 @@ def test_adding_removing_and_reverting_everything(lab: Lab) -> None:
 
 
 def test_a_bad_network_file_changes_nothing_and_a_good_one_runs(lab: Lab) -> None:
-    lab.gui.submit("weight", ("H1", "H1", 3.0))
+    lab.gui.ctx.submit("weight", ("H1", "H1", 3.0))
     assert wait_for(lambda: lab.loop.latest.network.view.changes)
     version = lab.loop.latest.network.view.version
     with ViserClient(lab.url) as page:
@@ -394,7 +394,7 @@ def test_a_bad_network_file_changes_nothing_and_a_good_one_runs(lab: Lab) -> Non
 
 def test_the_displayed_cpg_frequency_follows_the_faster_cpg_preset(lab: Lab) -> None:
     live = lab.gui.editor.live
-    lab.gui.submit("speed", 4.0)
+    lab.gui.ctx.submit("speed", 4.0)
 
     def shown() -> float:
         text = live.content.split('data-cpg-hz="', 1)[1].split('"', 1)[0]
@@ -432,7 +432,7 @@ def cpg_frequency(ctrl: neuro.Controller, n: int = 600) -> float:
 
 
 def test_a_rebuilt_world_keeps_the_edited_network(lab: Lab) -> None:
-    lab.gui.submit("weight", ("H2", "H1", -1.0))
+    lab.gui.ctx.submit("weight", ("H2", "H1", -1.0))
     assert wait_for(lambda: lab.loop.latest.network.view.changes)
     run = lab.loop.latest.clock.run
     lab.gui.simulation.arena.value = "corner"
@@ -455,7 +455,7 @@ def test_the_braitenberg_controller_offers_nothing_to_edit(lab: Lab) -> None:
     assert wait_for(lambda: not lab.loop.latest.network.view.editable)
     assert wait_for(lambda: editor.value.disabled and editor.element.disabled)
     with pytest.raises(InvalidRequest, match="disabled"):
-        lab.gui.check_update(viser_private.handle_uuid(editor.value), 1.0)
+        lab.controls.check_update(viser_private.handle_uuid(editor.value), 1.0)
     lab.loop.submit(SetWeight("I1", "M6", 1.0))  # a request that got through anyway
     assert wait_for(lambda: any(t == "Edit refused" for t, _ in lab.loop.notices))
     assert lab.loop.latest.network.controller_name == "Braitenberg"
@@ -482,7 +482,7 @@ def test_a_flood_of_edits_costs_one_install_per_period(lab: Lab) -> None:
     time.sleep(0.3)
     version, steps = lab.loop.latest.network.view.version, lab.loop.latest.clock.total_steps
     for i in range(2000):
-        lab.gui.submit("weight", ("H1", "H1", round(0.001 * i, 3)))
+        lab.gui.ctx.submit("weight", ("H1", "H1", round(0.001 * i, 3)))
     assert wait_for(lambda: controller(lab).weight("H1", "H1") == 1.999)
     time.sleep(0.3)
     snap = lab.loop.latest

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from app.scene.publisher import interpolate_poses, interpolation_alpha, quat_to_mat
+from app.scene.poses import interpolate_poses, interpolation_alpha, quat_to_mat
 from app.sim import pacing
 from app.sim.history import RollingWindow, TraceSpool, lab_columns, read_last
 from app.sim.presets import PRESETS, inputs_at, phase_at
@@ -311,7 +311,7 @@ def test_plot_data_always_spans_the_window() -> None:
 
 
 def test_sensor_labels_read_naturally() -> None:
-    from app.ui.gui import sensor_label
+    from app.ui.status import sensor_label
 
     assert sensor_label("ir_left") == "left IR"
     assert sensor_label("IR right") == "right IR"

@@ -71,7 +71,7 @@ def test_i4_closes_the_body(lab: Lab) -> None:
 
 
 def test_fig4a_preset_transforms_from_dormant(lab: Lab) -> None:
-    lab.gui.submit("preset", "fig4a")
+    lab.gui.ctx.submit("preset", "fig4a")
     assert wait_for(lambda: lab.loop.latest.preset.name == "fig4a")
     assert wait_for(lambda: lab.loop.latest.mode == "dormant", 3.0)
     modes = set()
@@ -98,7 +98,7 @@ def test_start_pose_is_applied(lab: Lab) -> None:
     lab.gui.start_pose.start_x.value = 0.5
     lab.gui.start_pose.start_y.value = -0.25
     lab.gui.start_pose.start_yaw.value = 90.0
-    lab.gui.submit("start", lab.gui.start_pose.value())
+    lab.gui.ctx.submit("start", lab.gui.start_pose.value())
     assert wait_for(lambda: lab.loop.latest.settings.pose == (0.5, -0.25, 90.0))
     x, y, _ = lab.loop.latest.body.xpos[lab.scene._body]
     assert (x, y) == pytest.approx((0.5, -0.25), abs=0.05)

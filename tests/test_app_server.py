@@ -19,7 +19,7 @@ from test_app_fixtures import ToySimulation, make_lab, toy_factory
 
 from app import Lab
 from app.deps import viser_private
-from app.sim.loop import Snapshot
+from app.sim.state import Snapshot
 from app.testing.wsclient import ViserClient, wait_for
 
 
@@ -99,7 +99,7 @@ def test_preset_runs_its_schedule() -> None:
     lab = make_lab()
     try:
         lab.gui.simulation.speed.value = 4.0
-        lab.gui.submit("preset", "fig3")
+        lab.gui.ctx.submit("preset", "fig3")
         assert wait_for(lambda: lab.loop.latest.preset.name == "fig3")
         seen: dict[str, Snapshot] = {}
         deadline = time.monotonic() + 12.0
@@ -123,7 +123,7 @@ def test_preset_runs_its_schedule() -> None:
 
 
 def test_moving_an_input_by_hand_stops_a_preset(lab: Lab) -> None:
-    lab.gui.submit("preset", "fig4c")
+    lab.gui.ctx.submit("preset", "fig4c")
     assert wait_for(lambda: lab.loop.latest.preset.name == "fig4c")
     time.sleep(0.5)
     lab.loop.submit(__import__("app.sim.requests", fromlist=["SetInput"]).SetInput("I3", 0.0))
@@ -132,18 +132,18 @@ def test_moving_an_input_by_hand_stops_a_preset(lab: Lab) -> None:
 
 
 def test_pause_step_reset_and_speed(lab: Lab) -> None:
-    lab.gui.submit("running", False)
+    lab.gui.ctx.submit("running", False)
     assert wait_for(lambda: not lab.loop.latest.clock.running)
     t = lab.loop.latest.clock.sim_time
     time.sleep(0.3)
     assert lab.loop.latest.clock.sim_time == t
-    lab.gui.submit("step", None)
+    lab.gui.ctx.submit("step", None)
     assert wait_for(lambda: lab.loop.latest.clock.sim_time == pytest.approx(t + 0.04))
     assert wait_for(lambda: lab.gui.simulation.play.label == "Play")
-    lab.gui.submit("reset", None)
+    lab.gui.ctx.submit("reset", None)
     assert wait_for(lambda: lab.loop.latest.clock.sim_time == 0.0)
-    lab.gui.submit("speed", 2.0)
-    lab.gui.submit("running", True)
+    lab.gui.ctx.submit("speed", 2.0)
+    lab.gui.ctx.submit("running", True)
     time.sleep(2.5)
     assert lab.loop.latest.clock.rtf == pytest.approx(2.0, abs=0.15)
 
@@ -212,7 +212,7 @@ def test_csv_download_is_the_simulation_s_trace(lab: Lab, tmp_path) -> None:
     from app.sim.history import lab_columns
 
     time.sleep(0.5)
-    lab.gui.submit("reset", None)
+    lab.gui.ctx.submit("reset", None)
     assert wait_for(lambda: lab.loop.latest.clock.run == 1 and lab.loop.latest.clock.steps > 10)
     path = tmp_path / "download.csv"
     path.write_text(lab.loop.spool.to_csv())
@@ -612,9 +612,9 @@ def test_a_page_s_change_is_the_value_it_sent_not_what_the_panel_wrote_since(lab
         assert before != chosen
         # The page's choice passes the gate and viser applies it; before the callback runs,
         # the panel thread puts the loop's (older) choice back into the dropdown.
-        assert gui.check_update(viser_private.handle_uuid(kind), chosen) == chosen
-        gui.show(kind, before)
-        gui.forward("network", gui.controller.value)(viser.GuiEvent(page, page.client_id, kind))
+        assert gui.controls.check_update(viser_private.handle_uuid(kind), chosen) == chosen
+        gui.ctx.show(kind, before)
+        gui.ctx.forward("network", gui.controller.value)(viser.GuiEvent(page, page.client_id, kind))
         assert wait_for(lambda: lab.loop.latest.settings.network.kind == "braitenberg", 3.0)
 
 

@@ -89,7 +89,7 @@ def test_scrubbing_pauses_and_shows_the_past_without_touching_the_simulation(lab
 def test_play_resumes_the_live_run_and_ends_the_past_view(lab: Lab) -> None:
     run_for(lab, 20)
     assert lab.timeline.step(-5) is None
-    lab.gui.submit("running", True)  # another tab presses Play
+    lab.gui.ctx.submit("running", True)  # another tab presses Play
     assert wait_for(lambda: lab.loop.latest.clock.running)
     assert wait_for(lambda: lab.gui.shown().view == "live")
     assert lab.timeline.view == "live"
@@ -97,8 +97,8 @@ def test_play_resumes_the_live_run_and_ends_the_past_view(lab: Lab) -> None:
 
 def test_nothing_to_rewind_right_after_a_reset(lab: Lab) -> None:
     run_for(lab, 5)
-    lab.gui.submit("running", False)
-    lab.gui.submit("reset", None)
+    lab.gui.ctx.submit("running", False)
+    lab.gui.ctx.submit("reset", None)
     assert wait_for(lambda: lab.loop.latest.clock.run == 1 and not lab.loop.latest.clock.running)
     assert lab.timeline.step(-1) == "nothing of this run is recorded yet"
     assert lab.timeline.view == "live"
@@ -136,7 +136,7 @@ def test_branch_from_a_row_gives_the_same_future_with_the_same_inputs(lab: Lab) 
     assert wait_for(
         lambda: lab.loop.latest.clock.run == run + 1 and lab.loop.latest.clock.steps >= 30, 10
     )
-    lab.gui.submit("running", False)
+    lab.gui.ctx.submit("running", False)
     original = timeline.abandoned.trace
     branch = lab.loop.spool.last(1000)
     assert set(branch["run"]) == {run + 1}
@@ -275,7 +275,7 @@ def test_branch_from_a_saved_run_goes_on_as_the_recorded_run(lab: Lab, tmp_path)
     assert wait_for(
         lambda: lab.loop.latest.clock.generation > generation and lab.loop.latest.clock.steps > 25
     )
-    lab.gui.submit("running", False)
+    lab.gui.ctx.submit("running", False)
     branch = lab.loop.spool.last(1000)
     for column in ("x_m", "y_m", "H11", "M4"):
         assert np.array_equal(branch[column][:20], trace[column][row + 1 : row + 21]), column
@@ -430,7 +430,7 @@ def test_a_run_s_own_network_is_read_with_the_bounds_of_every_network_file(
     import neuro
     import robot
     from app import server
-    from app.sim.loop import SimSettings
+    from app.sim.state import SimSettings
 
     _, path = robot_run
     table = pq.read_table(path)
@@ -462,7 +462,7 @@ def test_a_run_s_start_pose_is_checked_like_a_page_s(robot_run, tmp_path, pose) 
     import pyarrow.parquet as pq
 
     from app import server
-    from app.sim.loop import SimSettings
+    from app.sim.state import SimSettings
 
     _, path = robot_run
     table = pq.read_table(path)
@@ -487,7 +487,7 @@ def test_a_robot_run_replays_its_poses_bitwise_and_resumes_its_future(robot_run)
 
     import robot
     from app.server import default_controller, default_simulation
-    from app.sim.loop import SimSettings
+    from app.sim.state import SimSettings
 
     trace, path = robot_run
     loaded = replay.read_run(path)
@@ -513,7 +513,8 @@ def test_a_robot_run_replays_its_poses_bitwise_and_resumes_its_future(robot_run)
 
 
 def make_base_snapshot(sim):
-    from app.sim.loop import SimSettings, SimulationLoop
+    from app.sim.loop import SimulationLoop
+    from app.sim.state import SimSettings
 
     loop = SimulationLoop(lambda s, c: sim, lambda n: sim.controller, SimSettings())
     try:

@@ -266,8 +266,9 @@ def test_an_input_reaches_the_trace_in_the_period_it_arrives_before() -> None:
     from test_app_fixtures import toy_factory
 
     from app.server import default_controller
-    from app.sim.loop import SimSettings, SimulationLoop
+    from app.sim.loop import SimulationLoop
     from app.sim.requests import SetInput
+    from app.sim.state import SimSettings
 
     loop = SimulationLoop(toy_factory, default_controller, SimSettings())
     try:

@@ -154,7 +154,7 @@ def test_a_sweep_row_replays_as_the_same_trial(tmp_path) -> None:
     # trisphere replay opens a kept trace: the lab builds its simulation from it.
     from app import server
     from app.sim import replay
-    from app.sim.loop import SimSettings
+    from app.sim.state import SimSettings
 
     run = replay.read_run(kept[0])
     _, settings, _ = replay.simulation_for(

@@ -294,7 +294,7 @@ def test_proprioception_is_noisy_seeded_and_in_motor_units():
 
 
 def test_a_recorded_row_shows_its_damage_for_replay():
-    from app.sim.loop import recorded_damage_state
+    from app.sim.state import recorded_damage_state
 
     sim = Simulation(seed=0)
     sim.run(1.0)
@@ -312,7 +312,7 @@ def test_a_recorded_row_shows_its_damage_for_replay():
 def test_the_network_diagram_draws_the_detector_neurons_and_the_learned_synapses():
     from types import SimpleNamespace
 
-    from app.sim.loop import damage_state
+    from app.sim.state import damage_state
     from app.ui.network_diagram import layout, network_svg
     from app.ui.network_editor import with_detector
 

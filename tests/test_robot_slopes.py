@@ -65,8 +65,9 @@ def test_standing_on_free_wheels_across_a_10_deg_ramp_the_friction_wheels_roll_l
 
 
 def test_the_labs_status_line_says_why_the_robot_stays_closed():
-    from app.sim.loop import SimSettings, SimulationLoop
-    from app.ui.gui import status_html
+    from app.sim.loop import SimulationLoop
+    from app.sim.state import SimSettings
+    from app.ui.status import status_html
 
     sim = robot.Simulation(
         arena="ramp", start="dormant", arena_config=robot.ArenaConfig(ramp_angle_deg=5.0)

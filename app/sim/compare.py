@@ -33,7 +33,7 @@ from app.sim.requests import INPUT_NAMES, SetCompare, SetNetwork
 from robot.sensors import ir_rays
 
 if TYPE_CHECKING:  # app.sim.loop imports this module
-    from app.sim.loop import SimSettings
+    from app.sim.state import SimSettings
 
 log = logging.getLogger(__name__)
 

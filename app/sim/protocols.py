@@ -1,5 +1,4 @@
-"""The small interfaces inside the lab: what it needs from the simulation, and what every
-panel of the page offers (:class:`Panel`).
+"""What the lab needs from the simulation (:class:`SimulationLike`).
 
 The lab is written against :class:`SimulationLike`, not against ``robot.Simulation``
 directly, so that it can be exercised with any compiled MuJoCo model; what it needs from the
@@ -81,15 +80,3 @@ class SimulationLike(Protocol):
         """One sentence on why the robot does not do what its inputs ask (it stays closed on
         a slope, it rights itself after a tip), or ""."""
         ...
-
-
-@runtime_checkable
-class Panel(Protocol):
-    """A folder or panel of the page (``app.ui.control_folders``, ``app.ui.network_editor``,
-    ``app.ui.timeline_panel``, ...): it builds its controls, turns their changes into
-    requests through the GUI's ``forward``/``submit``, and shows a snapshot of the loop in
-    ``publish``."""
-
-    def publish(self, snap: Any) -> None:
-        """Show ``snap`` (an ``app.sim.loop.Snapshot``) in the panel's controls; on the panel
-        thread only."""

@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from app.sim import network_edits as net
-from app.sim.loop import SimSettings, SimulationFactory, Snapshot
 from app.sim.protocols import SimulationLike
 from app.sim.requests import POSE_RANGE_M, START_POSTURES, SetNetwork
+from app.sim.state import SimSettings, SimulationFactory, Snapshot
 from app.sim.timeline import Recording
 from neuro import ControllerLike
 
@@ -143,7 +143,7 @@ def controller_of(meta: dict[str, Any], name: str, make_controller: Callable[...
 
 def describe(controller: ControllerLike) -> dict[str, Any]:
     """The snapshot's network fields that show a controller (as the loop describes its own;
-    ``app.sim.loop.NetworkState``)."""
+    ``app.sim.state.NetworkState``)."""
     groups = {str(k): tuple(v) for k, v in controller.groups.items()}
     connections = tuple((str(s), str(t), float(w)) for s, t, w in controller.connections)
     return {

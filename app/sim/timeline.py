@@ -24,16 +24,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.sim.loop import (
-    NO_PRESET,
-    IrRays,
-    SimSettings,
-    SimulationLoop,
-    Snapshot,
-    ir_rays,
-    recorded_damage_state,
-)
+from app.sim.loop import SimulationLoop, ir_rays
 from app.sim.requests import INPUT_NAMES, Branch, SetRunning
+from app.sim.state import NO_PRESET, IrRays, SimSettings, Snapshot, recorded_damage_state
 from robot.trace import MODES
 
 # Snapshot numbers of recorded rows start here, far above any live snapshot's, so that a

@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.sim.loop import Snapshot
 from app.sim.requests import InvalidRequest, SetArena
+from app.sim.state import Snapshot
 
 if TYPE_CHECKING:
-    from app.ui.gui import LabGui
+    from app.ui.context import PanelContext
 
 GIZMO_NAME = "/lab/arena_gizmo"
 NEW_OBSTACLE_AHEAD_M = 0.8  # a new obstacle stands this far ahead of the robot
@@ -44,12 +44,12 @@ def obstacle_label(i: int, ob: Any) -> str:
 class ArenaEditor:
     """The *Arena editor* folder and the gizmo of the selected obstacle."""
 
-    def __init__(self, gui: LabGui) -> None:
-        self.gui = gui
-        self.server = gui.server
+    def __init__(self, ctx: PanelContext) -> None:
+        self.ctx = ctx
+        self.server = ctx.server
         _, model, arena_file = _robot()
         self.model, self.arena_file = model, arena_file
-        snap = gui.loop.latest
+        snap = ctx.loop.latest
         self.config = snap.settings.arena_config or model.ArenaConfig()
         self._seen = snap.settings.arena_config
         self._gizmo: Any = None
@@ -76,7 +76,7 @@ class ArenaEditor:
             self.delete = g.add_button("Delete obstacle")
             self.download = g.add_button("Download arena (JSON)")
             self.upload = g.add_upload_button("Upload arena (JSON)", mime_type="application/json")
-        spec = gui.spec
+        spec = ctx.controls.spec
         spec(self.corner, "number", lo=CORNER_RANGE_DEG[0], hi=CORNER_RANGE_DEG[1])
         ranges = (
             (self.x, -lim, lim), (self.y, -lim, lim), (self.length, lo, hi),
@@ -102,7 +102,7 @@ class ArenaEditor:
 
     def _guarded(self, fn: Any) -> Any:
         def callback(event: Any) -> None:
-            if self.gui.mirroring:
+            if self.ctx.mirroring:
                 return
             with self._lock:  # callbacks run at once on viser's threads; edits go in turn
                 fn(event)
@@ -121,7 +121,7 @@ class ArenaEditor:
             return False
         self.config = config
         self._submitted = [*self._submitted[-31:], config]
-        self.gui.loop.submit(SetArena(config, arena))
+        self.ctx.loop.submit(SetArena(config, arena))
         self._refresh_choices(fields=False)
         return True
 
@@ -132,7 +132,7 @@ class ArenaEditor:
         return labels.index(self.selected.value) - 1
 
     def _on_corner(self, event: Any) -> None:
-        corner = float(self.gui.event_value(event))
+        corner = float(self.ctx.controls.event_value(event))
         self.submit(self.config.replace(corner_angle_deg=corner), event.client)
 
     def _add(self, event: Any, shape: str) -> None:
@@ -158,7 +158,7 @@ class ArenaEditor:
         if i is None or target is None:
             return
         ob = self.config.obstacles[i]
-        v = float(self.gui.event_value(event))
+        v = float(self.ctx.controls.event_value(event))
         (x, y), (sx, sy, h), yaw = ob.position, ob.size, ob.yaw_deg
         if target is self.x:
             x = v
@@ -201,7 +201,7 @@ class ArenaEditor:
     # -- showing -------------------------------------------------------------------------
 
     def _robot_pose(self) -> tuple[float, float, float]:
-        q = self.gui.loop.latest.body.qpos
+        q = self.ctx.loop.latest.body.qpos
         w, qx, qy, qz = q[3:7]
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         return float(q[0]), float(q[1]), yaw
@@ -209,7 +209,7 @@ class ArenaEditor:
     def _refresh_choices(self, fields: bool = True) -> None:
         labels = (NONE, *(obstacle_label(i, ob) for i, ob in enumerate(self.config.obstacles)))
         i = self._index()
-        with self.gui.mirrored():
+        with self.ctx.mirrored():
             self.selected.options = labels
             if i is not None and i + 1 < len(labels):
                 self.selected.value = labels[i + 1]
@@ -218,7 +218,7 @@ class ArenaEditor:
 
     def _select(self, i: int | None) -> None:
         labels = list(self.selected.options)
-        with self.gui.mirrored():
+        with self.ctx.mirrored():
             self.selected.value = NONE if i is None or i + 1 >= len(labels) else labels[i + 1]
         self._show_selected()
 
@@ -231,10 +231,10 @@ class ArenaEditor:
             if self._gizmo is not None:
                 self._gizmo.remove()
                 self._gizmo = None
-            self.gui.offer("gizmo", "arena", ())
+            self.ctx.controls.offer("gizmo", "arena", ())
             return
         ob = self.config.obstacles[i]
-        with self.gui.mirrored():
+        with self.ctx.mirrored():
             if fields:  # not after an edit: the page may have other field values in flight
                 self.x.value, self.y.value = ob.position
                 self.length.value, self.width.value, self.height.value = ob.size
@@ -252,7 +252,7 @@ class ArenaEditor:
             self._gizmo.on_update(self._guarded(self._on_gizmo))
         else:
             self._gizmo.position, self._gizmo.wxyz = position, wxyz
-        self.gui.offer("gizmo", "arena", (GIZMO_NAME,))
+        self.ctx.controls.offer("gizmo", "arena", (GIZMO_NAME,))
 
     def publish(self, snap: Snapshot) -> None:
         """Follow an arena the loop took from elsewhere (a file, a saved run, a preset)."""
@@ -269,7 +269,7 @@ class ArenaEditor:
     # -- files ---------------------------------------------------------------------------
 
     def _on_download(self, event: Any) -> None:
-        text = self.arena_file.dumps(self.gui.loop.latest.settings.arena, self.config)
+        text = self.arena_file.dumps(self.ctx.loop.latest.settings.arena, self.config)
         client = getattr(event, "client", None)
         if client is not None:
             client.send_file_download("trisphere_arena.json", text.encode())
@@ -279,7 +279,7 @@ class ArenaEditor:
         client = getattr(event, "client", None)
         try:
             arena, config = self.arena_file.loads(bytes(file.content))
-            if arena not in self.gui.arenas:
+            if arena not in self.ctx.arenas:
                 raise InvalidRequest(f"this lab offers no arena {arena!r}")
         except ValueError as exc:
             if client is not None:

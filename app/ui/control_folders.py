@@ -1,13 +1,14 @@
 """The control panel's own folders, one small class each.
 
 Every folder builds its controls in the GUI container it is created in, registers what each
-control accepts from a page (``gui.spec``), turns a change into a request for the loop through
-``gui.forward`` (which validates it with ``app.sim.requests.sanitize`` and queues it), and has a
-``publish(snap)`` that puts the loop's own values back into its controls (called on the panel
-thread inside ``gui.mirrored()``, so nothing is requested again), like every panel of the page
-(``app.sim.protocols.Panel``). The folders with more to do
-live in their own modules (``app.ui.switches``, ``app.ui.hands_panel``, ``app.ui.arena_editor``,
-``app.ui.timeline_panel``, ``app.ui.compare_panel``, ``app.ui.network_editor``, ``app.ui.plots``).
+control accepts from a page (``ctx.controls.spec``), turns a change into a request for the
+loop through ``ctx.forward`` (which validates it with ``app.sim.requests.sanitize`` and queues
+it), and has a ``publish(snap)`` that puts the loop's own values back into its controls
+(called on the panel thread inside ``ctx.mirrored()``, so nothing is requested again), like
+every panel of the page (``app.ui.context.Panel``). The folders with more to do live in their
+own modules (``app.ui.switches``, ``app.ui.hands_panel``, ``app.ui.arena_editor``,
+``app.ui.timeline_panel``, ``app.ui.compare_panel``, ``app.ui.network_editor``,
+``app.ui.plots``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import numpy as np
 import viser
 
 import neuro
-from app.sim.loop import Snapshot
 from app.sim.presets import PRESETS
 from app.sim.requests import (
     INPUT_NAMES,
@@ -30,10 +30,11 @@ from app.sim.requests import (
     START_POSTURES,
     SetNetwork,
 )
+from app.sim.state import Snapshot
 from app.ui.switches import SWITCHED, InputSwitches
 
 if TYPE_CHECKING:
-    from app.ui.gui import LabGui
+    from app.ui.context import PanelContext
 
 log = logging.getLogger(__name__)
 
@@ -98,16 +99,16 @@ MODULE_HINTS = {
 }
 
 
-def _accept(gui: LabGui, *handles: Any) -> None:
+def _accept(ctx: PanelContext, *handles: Any) -> None:
     """Record the handles' current values as the last ones the lab applied."""
     for handle in handles:
-        gui.accepted(handle, handle.value)
+        ctx.controls.accepted(handle, handle.value)
 
 
 class AboutFolder:
     """What the lab is, and its keys."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi, keys_table: str) -> None:
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi, keys_table: str) -> None:
         api.add_markdown(ABOUT)
         api.add_markdown("**Keyboard** (click the 3D view first):\n\n" + keys_table)
 
@@ -119,8 +120,8 @@ class InputsFolder:
     """The five inputs I1..I5 (sliders, and the switches for I3..I5), and whether the IR
     sensors drive I1/I2."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
-        self.gui = gui
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
+        self.ctx = ctx
         autonomous = snap.network.autonomous
         self.autonomous = api.add_checkbox(
             "IR sensors drive I1/I2",
@@ -143,14 +144,14 @@ class InputsFolder:
                 disabled=(autonomous and name in ("I1", "I2")) or name in SWITCHED,
                 visible=name not in SWITCHED,  # the switches below, unless analog
             )
-        self.switches = InputSwitches(gui, snap.network.inputs)
-        _accept(gui, *self.inputs.values(), self.autonomous)
+        self.switches = InputSwitches(ctx, self.inputs, snap.network.inputs)
+        _accept(ctx, *self.inputs.values(), self.autonomous)
         for name in INPUT_NAMES:
             slider = self.inputs[name]
-            gui.spec(slider, "number", lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
-            slider.on_update(gui.forward(name))
-        gui.spec(self.autonomous, "bool")
-        self.autonomous.on_update(gui.forward("autonomous"))
+            ctx.controls.spec(slider, "number", lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
+            slider.on_update(ctx.forward(name))
+        ctx.controls.spec(self.autonomous, "bool")
+        self.autonomous.on_update(ctx.forward("autonomous"))
 
     def publish(self, snap: Snapshot) -> None:
         """Inputs the loop set itself (the sensors, a running experiment) and the switches."""
@@ -161,7 +162,7 @@ class InputsFolder:
             if driven or snap.preset.name is not None:
                 lo, hi = INPUT_CONTROLS[name][1]
                 slider.value = round(float(np.clip(snap.network.inputs[i], lo, hi)), 2)
-                self.gui.accepted(slider, slider.value)
+                self.ctx.controls.accepted(slider, slider.value)
         self.switches.publish(snap.network.inputs)
         self.autonomous.value = snap.network.autonomous
 
@@ -169,7 +170,7 @@ class InputsFolder:
 class SimulationFolder:
     """The clock, speed, world, model and what the 3D view shows."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         running = snap.clock.running
         self.play = api.add_button(
             "Pause" if running else "Play",
@@ -197,35 +198,35 @@ class SimulationFolder:
             hint="Simulated seconds per real second: below 1 is slow motion.",
         )
         self._shown: tuple[str, str, str, int] | None = None  # (arena, wheels, mechanics, run)
-        self._build_model(gui, api, snap)
-        self._build_view(gui, api)
-        self._connect(gui)
+        self._build_model(ctx, api, snap)
+        self._build_view(ctx, api)
+        self._connect(ctx)
 
-    def _build_model(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
+    def _build_model(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         self.arena = api.add_dropdown(
             "Arena",
-            gui.arenas,
+            ctx.arenas,
             initial_value=snap.settings.arena,
             hint="The world the robot drives in; changing it restarts the simulation.",
         )
         self.wheels = api.add_dropdown(
             "Wheel model",
-            gui.wheel_models,
+            ctx.wheel_models,
             initial_value=snap.settings.wheels,
             hint="How the omnidirectional wheels are simulated; changing it rebuilds "
             "the MuJoCo model.",
         )
         self.mechanics = api.add_dropdown(
             "Mechanics",
-            gui.mechanics,
+            ctx.mechanics,
             initial_value=snap.settings.mechanics,
             hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
             "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
             "network and its edits stay. Try Fig. 4c (sidestep) with both.",
         )
 
-    def _build_view(self, gui: LabGui, api: viser.GuiApi) -> None:
-        scene = gui.scene
+    def _build_view(self, ctx: PanelContext, api: viser.GuiApi) -> None:
+        scene = ctx.scene
         self.follow = api.add_checkbox(
             "Camera follows robot", True, hint="Keep the robot in the middle of the view."
         )
@@ -250,41 +251,41 @@ class SimulationFolder:
         # What the 3D view shows is the scene thread's business, not the loop's.
         @self.follow.on_update
         def _(event: Any) -> None:
-            scene.follow = bool(gui.event_value(event))
+            scene.follow = bool(ctx.controls.event_value(event))
 
         @self.show_rays.on_update
         def _(event: Any) -> None:
-            scene.show_rays = bool(gui.event_value(event))
+            scene.show_rays = bool(ctx.controls.event_value(event))
 
         @self.show_trail.on_update
         def _(event: Any) -> None:
-            scene.show_trail = bool(gui.event_value(event))
+            scene.show_trail = bool(ctx.controls.event_value(event))
 
         @self.shadows.on_update
         def _(event: Any) -> None:
-            scene.shadows = bool(gui.event_value(event))
+            scene.shadows = bool(ctx.controls.event_value(event))
 
         @self.detailed.on_update
         def _(event: Any) -> None:
-            scene.detailed = bool(gui.event_value(event))
+            scene.detailed = bool(ctx.controls.event_value(event))
 
-    def _connect(self, gui: LabGui) -> None:
-        _accept(gui, self.speed, self.arena, self.wheels, self.mechanics)
-        gui.spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
-        gui.spec(self.arena, "choice", choices=gui.arenas)
-        gui.spec(self.wheels, "choice", choices=gui.wheel_models)
-        gui.spec(self.mechanics, "choice", choices=gui.mechanics)
+    def _connect(self, ctx: PanelContext) -> None:
+        _accept(ctx, self.speed, self.arena, self.wheels, self.mechanics)
+        ctx.controls.spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
+        ctx.controls.spec(self.arena, "choice", choices=ctx.arenas)
+        ctx.controls.spec(self.wheels, "choice", choices=ctx.wheel_models)
+        ctx.controls.spec(self.mechanics, "choice", choices=ctx.mechanics)
         for box in (self.follow, self.show_rays, self.show_trail, self.shadows, self.detailed):
-            gui.spec(box, "bool")
+            ctx.controls.spec(box, "bool")
         for button in (self.play, self.step, self.reset):
-            gui.spec(button, "button")
-        self.speed.on_update(gui.forward("speed"))
-        self.arena.on_update(gui.forward("arena"))
-        self.wheels.on_update(gui.forward("wheels"))
-        self.mechanics.on_update(gui.forward("mechanics"))
-        self.step.on_click(gui.forward("step", lambda: None))
-        self.reset.on_click(gui.forward("reset", lambda: None))
-        self.play.on_click(gui.forward("running", lambda: not gui.loop.latest.clock.running))
+            ctx.controls.spec(button, "button")
+        self.speed.on_update(ctx.forward("speed"))
+        self.arena.on_update(ctx.forward("arena"))
+        self.wheels.on_update(ctx.forward("wheels"))
+        self.mechanics.on_update(ctx.forward("mechanics"))
+        self.step.on_click(ctx.forward("step", lambda: None))
+        self.reset.on_click(ctx.forward("reset", lambda: None))
+        self.play.on_click(ctx.forward("running", lambda: not ctx.loop.latest.clock.running))
 
     def publish(self, snap: Snapshot) -> None:
         """The world and model the loop runs (a rebuild or a network file may change them),
@@ -308,8 +309,8 @@ class SimulationFolder:
 class StartPoseFolder:
     """Where and how the robot starts."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
-        self.gui = gui
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
+        self.ctx = ctx
         self._shown: tuple[str, int] | None = None  # (posture, run) last shown
         self.posture = api.add_dropdown(
             "Start as",
@@ -328,24 +329,24 @@ class StartPoseFolder:
         self.apply_start = api.add_button(
             "Restart from start pose", hint="Rebuild the simulation at this pose."
         )
-        _accept(gui, self.posture, self.start_x, self.start_y, self.start_yaw)
-        gui.spec(self.posture, "choice", choices=START_POSTURES)
+        _accept(ctx, self.posture, self.start_x, self.start_y, self.start_yaw)
+        ctx.controls.spec(self.posture, "choice", choices=START_POSTURES)
         for handle in (self.start_x, self.start_y):
-            gui.spec(handle, "number", lo=-POSE_RANGE_M, hi=POSE_RANGE_M)
-        gui.spec(self.start_yaw, "number", lo=-180.0, hi=180.0)
-        gui.spec(self.custom_pose, "bool")
-        gui.spec(self.apply_start, "button")
-        self.apply_start.on_click(gui.forward("start", self.value))
-        self.posture.on_update(gui.forward("start", self.value))
+            ctx.controls.spec(handle, "number", lo=-POSE_RANGE_M, hi=POSE_RANGE_M)
+        ctx.controls.spec(self.start_yaw, "number", lo=-180.0, hi=180.0)
+        ctx.controls.spec(self.custom_pose, "bool")
+        ctx.controls.spec(self.apply_start, "button")
+        self.apply_start.on_click(ctx.forward("start", self.value))
+        self.posture.on_update(ctx.forward("start", self.value))
 
         @self.custom_pose.on_update
         def _(event: Any) -> None:
             for h in (self.start_x, self.start_y, self.start_yaw):
-                h.disabled = not gui.event_value(event)
+                h.disabled = not ctx.controls.event_value(event)
 
     def value(self) -> tuple[Any, ...]:
         """(posture, x, y, yaw); None for the arena's default position and heading."""
-        now = self.gui.current
+        now = self.ctx.current
         if not now(self.custom_pose):
             return (now(self.posture), None, None, None)
         return (now(self.posture), now(self.start_x), now(self.start_y), now(self.start_yaw))
@@ -362,7 +363,7 @@ class StartPoseFolder:
 class ExperimentsFolder:
     """One button per scripted paper experiment, and Stop."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi) -> None:
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi) -> None:
         self.presets: dict[str, viser.GuiButtonHandle] = {}
         for name, preset in PRESETS.items():
             self.presets[name] = api.add_button(preset.title, hint=preset.description)
@@ -370,10 +371,10 @@ class ExperimentsFolder:
             "Stop experiment", hint="Stop the scripted inputs; the robot keeps going."
         )
         for name, button in self.presets.items():
-            gui.spec(button, "button")
-            button.on_click(gui.forward("preset", lambda n=name: n))
-        gui.spec(self.stop_preset, "button")
-        self.stop_preset.on_click(gui.forward("stop_preset", lambda: None))
+            ctx.controls.spec(button, "button")
+            button.on_click(ctx.forward("preset", lambda n=name: n))
+        ctx.controls.spec(self.stop_preset, "button")
+        self.stop_preset.on_click(ctx.forward("stop_preset", lambda: None))
 
     def publish(self, snap: Snapshot) -> None:
         """The buttons do not change; the status line names the running experiment."""
@@ -382,8 +383,8 @@ class ExperimentsFolder:
 class DataFolder:
     """The traces download."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi) -> None:
-        self.gui = gui
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi) -> None:
+        self.ctx = ctx
         self.download = api.add_button(
             "Download traces (CSV)",
             icon=viser.Icon.DOWNLOAD,
@@ -391,20 +392,20 @@ class DataFolder:
             "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
             "and wall contacts.",
         )
-        gui.spec(self.download, "button")
+        ctx.controls.spec(self.download, "button")
         self.download.on_click(self._send_csv)
 
     def _send_csv(self, event: Any) -> None:
         """Stream the traces to the page that asked. A page gets one download at a time;
         pressing again while one is in flight does nothing (the first one arrives)."""
-        gui = self.gui
+        ctx = self.ctx
         client = getattr(event, "client", None)
-        targets = [client] if client is not None else list(gui.server.get_clients().values())
+        targets = [client] if client is not None else list(ctx.server.get_clients().values())
         for target in targets:
-            refused = gui.downloads.start(target, "trisphere_traces.csv", gui.loop.spool.stream_csv)
+            refused = ctx.downloads.start(target, "trisphere_traces.csv", ctx.loop.spool.stream_csv)
             if refused is not None:
                 log.debug("download to client %d not started: %s", target.client_id, refused)
-                gui.tell_once(target, "Download not started", refused)
+                ctx.tell_once(target, "Download not started", refused)
 
     def publish(self, snap: Snapshot) -> None:
         """Nothing here changes with the run."""
@@ -414,8 +415,8 @@ class ControllerFolder:
     """Which controller runs, which modules are removed, and the optional synapses (the top of
     the Network tab; the editor below it is ``app.ui.network_editor``)."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
-        self.gui = gui
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
+        self.ctx = ctx
         self.kind = api.add_dropdown(
             "Controller",
             tuple(CONTROLLER_CHOICES),
@@ -437,17 +438,17 @@ class ControllerFolder:
             "swings the rear leg in legged mode).",
         )
         self._shown: SetNetwork | None = None  # written by the first show
-        _accept(gui, self.kind, *self.remove.values(), self.optional)
-        gui.spec(self.kind, "choice", choices=tuple(CONTROLLER_CHOICES))
-        network = gui.forward("network", self.value)
+        _accept(ctx, self.kind, *self.remove.values(), self.optional)
+        ctx.controls.spec(self.kind, "choice", choices=tuple(CONTROLLER_CHOICES))
+        network = ctx.forward("network", self.value)
         for box in (*self.remove.values(), self.optional):
-            gui.spec(box, "bool")
+            ctx.controls.spec(box, "bool")
             box.on_update(network)
         self.kind.on_update(network)
 
     def value(self) -> tuple[Any, ...]:
         """(kind, removed modules, optional synapses), as ``app.sim.requests`` takes it."""
-        now = self.gui.current
+        now = self.ctx.current
         label = now(self.kind)
         kind = CONTROLLER_CHOICES.get(label, label)
         removed = tuple(m for m, box in self.remove.items() if now(box))
@@ -467,4 +468,4 @@ class ControllerFolder:
         for module, box in self.remove.items():
             box.value = module in network.without
         self.optional.value = network.optional_synapses
-        _accept(self.gui, self.kind, *self.remove.values(), self.optional)
+        _accept(self.ctx, self.kind, *self.remove.values(), self.optional)

@@ -12,11 +12,11 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
-from app.sim.loop import Snapshot
 from app.sim.requests import LEARNING_RATE_RANGE
+from app.sim.state import Snapshot
 
 if TYPE_CHECKING:
-    from app.ui.gui import LabGui
+    from app.ui.context import PanelContext
 
 log = logging.getLogger(__name__)
 
@@ -38,8 +38,8 @@ PART_LABELS = {
 class DamageFolder:
     """Part, kind and amount, Break and Repair; learning on/off, its rate, reset and save."""
 
-    def __init__(self, gui: LabGui, api: viser.GuiApi, snap: Snapshot) -> None:
-        self.gui = gui
+    def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
+        self.ctx = ctx
         self.part = api.add_dropdown(
             "Part",
             PARTS,
@@ -70,22 +70,22 @@ class DamageFolder:
         self.rate = api.add_slider("Learning rate", lo, hi, 0.1, 1.0)
         self.reset = api.add_button("Reset learned weights")
         self.save = api.add_button("Save learned synapses", icon=viser.Icon.DOWNLOAD)
-        gui.spec(self.part, "choice", choices=PARTS)
-        gui.spec(self.kind, "choice", choices=KINDS)
-        gui.spec(self.amount, "number", lo=0.0, hi=0.95)
-        gui.spec(self.learning, "bool")
-        gui.spec(self.rate, "number", lo=lo, hi=hi)
+        ctx.controls.spec(self.part, "choice", choices=PARTS)
+        ctx.controls.spec(self.kind, "choice", choices=KINDS)
+        ctx.controls.spec(self.amount, "number", lo=0.0, hi=0.95)
+        ctx.controls.spec(self.learning, "bool")
+        ctx.controls.spec(self.rate, "number", lo=lo, hi=hi)
         for button in (self.brk, self.repair, self.repair_all, self.reset, self.save):
-            gui.spec(button, "button")
+            ctx.controls.spec(button, "button")
         for handle in (self.part, self.kind, self.amount, self.learning, self.rate):
-            gui.accepted(handle, handle.value)
-        self.brk.on_click(gui.forward("damage", self._damage))
-        self.repair.on_click(gui.forward("repair", lambda: self.part.value))
-        self.repair_all.on_click(gui.forward("repair", lambda: "all"))
-        learn = gui.forward("learning", lambda: [self.learning.value, self.rate.value])
+            ctx.controls.accepted(handle, handle.value)
+        self.brk.on_click(ctx.forward("damage", self._damage))
+        self.repair.on_click(ctx.forward("repair", lambda: self.part.value))
+        self.repair_all.on_click(ctx.forward("repair", lambda: "all"))
+        learn = ctx.forward("learning", lambda: [self.learning.value, self.rate.value])
         self.learning.on_update(learn)
         self.rate.on_update(learn)
-        self.reset.on_click(gui.forward("reset_learning", lambda: None))
+        self.reset.on_click(ctx.forward("reset_learning", lambda: None))
         self.save.on_click(self._save)
 
     def _damage(self) -> list[Any]:
@@ -95,19 +95,19 @@ class DamageFolder:
 
     def _save(self, event: Any) -> None:
         """Send the learned synapses (TOML) to the page that asked."""
-        gui = self.gui
-        state = gui.loop.latest.damage
+        ctx = self.ctx
+        state = ctx.loop.latest.damage
         if state is None:
             return
         data = state.learned_toml.encode()
         client = getattr(event, "client", None)
-        targets = [client] if client is not None else list(gui.server.get_clients().values())
+        targets = [client] if client is not None else list(ctx.server.get_clients().values())
         for target in targets:
-            refused = gui.downloads.start(
+            refused = ctx.downloads.start(
                 target, "trisphere_learned.toml", lambda: (len(data), iter([data]))
             )
             if refused is not None:
-                gui.tell_once(target, "Download not started", refused)
+                ctx.tell_once(target, "Download not started", refused)
 
     def publish(self, snap: Snapshot) -> None:
         """The damaged parts, the detector and the learned weights as the loop has them."""
@@ -115,7 +115,7 @@ class DamageFolder:
         state = snap.damage
         if state is not None:
             self.learning.value = state.learning
-            self.gui.accepted(self.learning, state.learning)
+            self.ctx.controls.accepted(self.learning, state.learning)
 
 
 def _status(snap: Snapshot) -> str:

@@ -23,11 +23,11 @@ import numpy as np
 
 from app.deps import mjviser_private
 from app.sim.hands import PUSH_HOLD_S
-from app.sim.loop import Snapshot
 from app.sim.requests import MAX_PUSH_N, Push
+from app.sim.state import Snapshot
 
 if TYPE_CHECKING:
-    from app.ui.gui import LabGui
+    from app.ui.context import PanelContext
 
 # A drag of 0.25 m pulls with 10 N (the page's cap is app.sim.requests.MAX_PUSH_N).
 PUSH_STIFFNESS_N_PER_M = 40.0
@@ -64,9 +64,9 @@ def heading_towards(frm: tuple[float, float], to: tuple[float, float]) -> float 
 class HandsControls:
     """The *Hands on the robot* folder, the robot's drag callbacks and the push arrow."""
 
-    def __init__(self, gui: LabGui) -> None:
-        self.gui = gui
-        self.server = gui.server
+    def __init__(self, ctx: PanelContext) -> None:
+        self.ctx = ctx
+        self.server = ctx.server
         self._arrow: Any = None
         self._dragged_at = -math.inf  # wall time of the last drag message
         self._placed: tuple[float, float] | None = None  # first click of a placing
@@ -85,9 +85,9 @@ class HandsControls:
                 "shells as they are). Second click: it turns to face that point.",
             )
             self.place_help = g.add_markdown("")
-        gui.spec(self.place, "bool")
+        ctx.controls.spec(self.place, "bool")
         self.place.on_update(self._on_place_mode)
-        gui.scene.on_build(self._attach)
+        ctx.scene.on_build(self._attach)
 
     # -- pushing -------------------------------------------------------------------------
 
@@ -97,24 +97,24 @@ class HandsControls:
         for handle in mjviser_private.moving_meshes(scene):
             handle.on_drag(self._on_drag)
             names.append(handle.name)
-        self.gui.offer("drag", "robot", names)
+        self.ctx.controls.offer("drag", "robot", names)
 
     def offset(self) -> np.ndarray:
         """The page frame's offset from the world (the camera follows the robot)."""
-        return np.asarray(self.gui.scene.overlay.position, dtype=float)
+        return np.asarray(self.ctx.scene.overlay.position, dtype=float)
 
     async def _on_drag(self, event: Any) -> None:
         # async: viser runs it on the event loop, in message order (start, updates, end).
         self._dragged_at = time.monotonic()
         if event.phase == "end":
-            self.gui.submit("push", None, client=event.client)
+            self.ctx.submit("push", None, client=event.client)
             self._draw(None)
             return
         offset = self.offset()
         point = np.asarray(event.start_position, float) - offset
         target = np.asarray(event.end_position, float) - offset
         force = PUSH_STIFFNESS_N_PER_M * (target - point)
-        request = self.gui.submit(
+        request = self.ctx.submit(
             "push", (tuple(point.tolist()), tuple(force.tolist())), client=event.client
         )
         if isinstance(request, Push) and request.point is not None and request.force is not None:
@@ -151,7 +151,7 @@ class HandsControls:
     def _on_place_mode(self, event: Any) -> None:
         scene = self.server.scene
         self._placed = None
-        if self.gui.event_value(event):
+        if self.ctx.controls.event_value(event):
             scene.on_click()(self._on_click)
             self.place_help.content = PLACE_HELP[0]
         else:
@@ -166,13 +166,13 @@ class HandsControls:
             return
         x, y = float(hit[0] - offset[0]), float(hit[1] - offset[1])
         if self._placed is None:
-            if self.gui.submit("place", (x, y, None), client=event.client) is not None:
+            if self.ctx.submit("place", (x, y, None), client=event.client) is not None:
                 self._placed = (x, y)
                 self.place_help.content = PLACE_HELP[1]
             return
         yaw = heading_towards(self._placed, (x, y))
         if yaw is None:
             return
-        if self.gui.submit("place", (None, None, yaw), client=event.client) is not None:
+        if self.ctx.submit("place", (None, None, yaw), client=event.client) is not None:
             self._placed = None
             self.place_help.content = PLACE_HELP[0]

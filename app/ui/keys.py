@@ -9,7 +9,7 @@ delay (500-660 ms), and every press that arrives while it is there keeps it unti
 :data:`HOLD_REPEAT_S` after that press (auto-repeat sends one every 30-40 ms). A tap is thus a
 0.7 s obstacle, and a held key's obstacle lifts about 0.3 s after the key is let go.
 
-Callbacks run on viser's thread pool and only queue requests (``LabGui.submit``); the panel
+Callbacks run on viser's thread pool and only queue requests (``PanelContext.submit``); the panel
 thread calls :meth:`LabKeys.poll`, which lifts the obstacles whose time is up.
 """
 
@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from typing import Any, cast
 
+from app.sim.requests import Control
+from app.ui.context import PanelContext
+from app.ui.switches import InputSwitches
 from app.ui.timeline_panel import COMMANDS as TIMELINE_COMMANDS
 
 HOLD_FIRST_S = 0.7  # a first press outlasts the browser's auto-repeat delay (500-660 ms)
@@ -85,9 +88,10 @@ def hotkey_table() -> str:
 class LabKeys:
     """The lab's commands (:data:`COMMANDS`) and the virtual obstacles of the arrow keys."""
 
-    def __init__(self, gui: Any) -> None:
-        self.gui = gui
-        api = gui.server.gui
+    def __init__(self, ctx: PanelContext, switches: InputSwitches) -> None:
+        self.ctx = ctx
+        self.switches = switches
+        api: Any = ctx.server.gui  # COMMANDS holds viser's hotkey names as plain strings
         self._lock = threading.Lock()
         self.holds = {name: Hold() for name in ("I1", "I2")}
         self._before: dict[str, float] = {}  # the input's value before its obstacle
@@ -96,29 +100,29 @@ class LabKeys:
             for label, key, modifier, action in COMMANDS
         }
         for action, command in self.commands.items():
-            gui.spec(command, "button")
+            ctx.controls.spec(command, "button")
             command.on_trigger(lambda event, a=action: self.trigger(a, event))
 
     def trigger(self, action: str, event: Any = None, now: float | None = None) -> None:
         """Do what command ``action`` says (``event``: viser's, with the page's client)."""
-        gui = self.gui
+        ctx = self.ctx
         client = getattr(event, "client", None)
-        latest = gui.loop.latest
+        latest = ctx.loop.latest
         kind, _, arg = action.partition(":")
         if kind == "play":
-            gui.submit("running", not latest.clock.running, client=client)
+            ctx.submit("running", not latest.clock.running, client=client)
         elif kind == "step":
-            gui.submit("step", None, client=client)
+            ctx.submit("step", None, client=client)
         elif kind == "reset":
-            gui.submit("reset", None, client=client)
+            ctx.submit("reset", None, client=client)
         elif kind == "toggle":
-            gui.switches.toggle(arg, client=client)
+            self.switches.toggle(arg, client=client)
         elif kind == "autonomous":
-            gui.submit("autonomous", not latest.network.autonomous, client=client)
+            ctx.submit("autonomous", not latest.network.autonomous, client=client)
         elif kind == "obstacle":
             if latest.network.autonomous:
                 if client is not None:
-                    gui.tell_once(
+                    ctx.tell_once(
                         client,
                         "I1/I2 follow the IR sensors",
                         "Press I (or untick 'IR sensors drive I1/I2') to put obstacles "
@@ -129,26 +133,26 @@ class LabKeys:
 
     def press(self, names: list[str], now: float, client: Any = None) -> None:
         """Arrow-key presses at ``now``: an obstacle before the sensors ``names``."""
-        gui = self.gui
+        ctx = self.ctx
         for name in names:
             with self._lock:
                 started = self.holds[name].press(now)
                 if started:
-                    self._before[name] = float(gui.inputs[name].value)
-            if started and gui.submit(name, OBSTACLE, client=client) is not None:
-                gui.show(gui.inputs[name], OBSTACLE)
+                    self._before[name] = float(self.switches.sliders[name].value)
+            if started and ctx.submit(cast(Control, name), OBSTACLE, client=client) is not None:
+                ctx.show(self.switches.sliders[name], OBSTACLE)
 
     def poll(self, now: float | None = None) -> None:
         """Lift the obstacles whose time is up (the panel thread calls this)."""
         now = time.monotonic() if now is None else now
-        gui = self.gui
+        ctx = self.ctx
         for name, hold in self.holds.items():
             with self._lock:
                 if not hold.lift(now):
                     continue
                 before = self._before.pop(name, -1.0)
-            if gui.submit(name, before) is not None:
-                gui.show(gui.inputs[name], before)
+            if ctx.submit(cast(Control, name), before) is not None:
+                ctx.show(self.switches.sliders[name], before)
 
     def wait_time(self, now: float | None = None) -> float:
         """Seconds until the next obstacle lifts (inf: none held)."""

@@ -17,7 +17,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,8 +29,8 @@ from app.sim.requests import MAX_NETWORK_BYTES, WEIGHT_RANGE, InvalidRequest, pa
 from app.ui.network_diagram import Marks, layout, network_svg, phase_svg
 
 if TYPE_CHECKING:
-    from app.sim.loop import Snapshot
-    from app.ui.gui import LabGui
+    from app.sim.state import Snapshot
+    from app.ui.context import PanelContext
 
 log = logging.getLogger(__name__)
 
@@ -192,14 +192,14 @@ def changes_html(view: net.NetworkView) -> str:
 
 
 def read_network_upload(
-    gui: Any, client: Any, uploaded: Any, reading: threading.Lock, whose: str
+    ctx: Any, client: Any, uploaded: Any, reading: threading.Lock, whose: str
 ) -> Any:
     """The controller of an uploaded network file, or None after telling the page why not
     (``whose``: for which robot, in the log). One file is read at a time (a large one takes a
     second of CPU): a page uploading while another file is read is told to try again."""
     if not reading.acquire(blocking=False):
         if client is not None:
-            gui.tell_once(
+            ctx.tell_once(
                 client,
                 "Network file not read",
                 "Another file is being read; upload it again in a moment.",
@@ -221,9 +221,15 @@ def read_network_upload(
 class NetworkEditor:
     """The network panel and the editing controls of the *Network* tab (built inside it)."""
 
-    def __init__(self, gui: LabGui, snap: Snapshot) -> None:
-        self.gui = gui
-        self.server = gui.server
+    def __init__(
+        self,
+        ctx: PanelContext,
+        snap: Snapshot,
+        plot_rows: Callable[[], tuple[Any, np.ndarray, dict[str, int], float]],
+    ) -> None:
+        self.ctx = ctx
+        self.plot_rows = plot_rows  # the rows the plots show (the live window or a recorded one)
+        self.server = ctx.server
         self.levels = net.SwitchLevels()
         self._reading = threading.Lock()
         api = self.server.gui
@@ -352,34 +358,34 @@ class NetworkEditor:
     # -- controls --------------------------------------------------------------------------
 
     def _connect(self) -> None:
-        gui = self.gui
-        forward_weight = gui.forward("weight", self._weight_value)
+        ctx = self.ctx
+        forward_weight = ctx.forward("weight", self._weight_value)
 
         def weight(event: Any) -> None:
-            if gui.mirroring:
+            if ctx.mirroring:
                 return
             self._slider_touched = time.monotonic()
             forward_weight(event)
 
         self.value.on_update(weight)
         self.element.on_update(self._select)
-        self.revert_one.on_click(gui.forward("revert", lambda: self._selected))
-        self.remove_synapse.on_click(gui.forward("remove_synapse", lambda: self._selected))
+        self.revert_one.on_click(ctx.forward("revert", lambda: self._selected))
+        self.remove_synapse.on_click(ctx.forward("remove_synapse", lambda: self._selected))
         self.add.on_click(
-            gui.forward(
+            ctx.forward(
                 "add_synapse",
                 lambda: (self.add_source.value, self.add_target.value, self.add_weight.value),
             )
         )
         for name, button in self.teaching.items():
-            button.on_click(gui.forward("teaching", lambda n=name: n))
-        self.revert_all.on_click(gui.forward("revert_all", lambda: None))
+            button.on_click(ctx.forward("teaching", lambda n=name: n))
+        self.revert_all.on_click(ctx.forward("revert_all", lambda: None))
         self.download.on_click(self._send_file)
         self.upload.on_upload(self._uploaded)
         self._describe()
 
     def _describe(self) -> None:
-        spec = self.gui.spec
+        spec = self.ctx.controls.spec
         lo, hi = WEIGHT_RANGE
         spec(self.element, "choice", choices=tuple(self._options))
         spec(self.value, "number", lo=lo, hi=hi)
@@ -400,15 +406,15 @@ class NetworkEditor:
 
     def _weight_value(self) -> tuple[str, str, float]:
         source, target = self._selected
-        return (source, target, self.gui.current(self.value))
+        return (source, target, self.ctx.current(self.value))
 
     def _select(self, event: Any) -> None:
         """A page chose another neuron or synapse: show it (nothing is requested)."""
-        key = self._options.get(self.gui.event_value(event))
+        key = self._options.get(self.ctx.controls.event_value(event))
         if key is None:
             return
         self._selected = key
-        self._show_selection(self.gui.loop.latest.network.view, force=True)
+        self._show_selection(self.ctx.loop.latest.network.view, force=True)
 
     def _show_selection(self, view: net.NetworkView, force: bool = False) -> None:
         key = self._selected
@@ -422,7 +428,7 @@ class NetworkEditor:
         value = self._value_of(view, key)
         quiet = time.monotonic() - self._slider_touched > SLIDER_QUIET_S
         if (force or quiet) and value is not None and self.value.value != round(value, 2):
-            self.gui.show(self.value, round(float(np.clip(value, *WEIGHT_RANGE)), 2))
+            self.ctx.show(self.value, round(float(np.clip(value, *WEIGHT_RANGE)), 2))
 
     @staticmethod
     def _value_of(view: net.NetworkView, key: net.Key) -> float:
@@ -433,14 +439,14 @@ class NetworkEditor:
 
     def _send_file(self, event: Any) -> None:
         """The running network as a TOML file, to the page that asked."""
-        view = self.gui.loop.latest.network.view
+        view = self.ctx.loop.latest.network.view
         client = getattr(event, "client", None)
         if client is None or not view.editable:
             return
         data = neuro.files.dumps(view.controller).encode()
-        refused = self.gui.downloads.start(client, NETWORK_FILE, lambda: (len(data), iter([data])))
+        refused = self.ctx.downloads.start(client, NETWORK_FILE, lambda: (len(data), iter([data])))
         if refused is not None:
-            self.gui.tell_once(client, "Download not started", refused)
+            self.ctx.tell_once(client, "Download not started", refused)
 
     def _uploaded(self, event: Any) -> None:
         """A network file arrived (through the gate, within its size): read it, and run it or
@@ -448,10 +454,10 @@ class NetworkEditor:
         client = getattr(event, "client", None)
         target = getattr(event, "target", self.upload)
         uploaded = target.value  # the last file (viser keeps it; at most MAX_NETWORK_BYTES)
-        controller = read_network_upload(self.gui, client, uploaded, self._reading, "")
+        controller = read_network_upload(self.ctx, client, uploaded, self._reading, "")
         if controller is None:
             return
-        self.gui.queue_network(controller, uploaded.name)
+        self.ctx.queue_network(controller, uploaded.name)
 
     # -- publishing ------------------------------------------------------------------------
 
@@ -464,7 +470,7 @@ class NetworkEditor:
             self._show_network(view)
         else:
             self._show_selection(view)
-        _, rows, index, _ = self.gui.plot_rows()
+        _, rows, index, _ = self.plot_rows()
         rhythm = net.rhythm(rows, index, snap.network.since, 1.0 / snap.clock.dt)
         levels = self.levels.get(view) if view.editable else None
         self.live.content = live_html(snap, rhythm, levels)
@@ -472,9 +478,9 @@ class NetworkEditor:
         self.phase.content = self._phase_html(snap)
 
     def _show_network(self, view: net.NetworkView) -> None:
-        gui = self.gui
+        ctx = self.ctx
         options = element_options(view)
-        with gui.mirrored():
+        with ctx.mirrored():
             if tuple(options) != tuple(self._options):
                 self._options = options
                 if self._selected not in options.values():
@@ -514,7 +520,7 @@ class NetworkEditor:
         wanted = {net.key_of(c): c for c in view.changes[:MAX_REVERT_BUTTONS]}
         for key in [k for k in self._revert_buttons if k not in wanted]:
             gone = self._revert_buttons.pop(key)
-            self.gui.forget(gone)
+            self.ctx.controls.forget(gone)
             gone.remove()
         api = self.server.gui
         for i, (key, change) in enumerate(wanted.items()):
@@ -523,7 +529,7 @@ class NetworkEditor:
             if button is None:
                 with self.changes_folder:
                     button = api.add_button(label, icon=viser.Icon.ARROW_BACK_UP, order=1.0 + i)
-                button.on_click(self.gui.forward("revert", lambda k=key: k))
+                button.on_click(self.ctx.forward("revert", lambda k=key: k))
                 self._revert_buttons[key] = button
             elif button.label != label:
                 button.label = label
@@ -574,7 +580,7 @@ class NetworkEditor:
         cpg = tuple(snap.network.groups.get("CPG", ()))
         if len(cpg) < 2:
             return "<p style='font-size:0.8em'>CPG phase plot: no CPG in this controller.</p>"
-        _, data, index, _ = self.gui.plot_rows()
+        _, data, index, _ = self.plot_rows()
         n = max(2, int(PHASE_WINDOW_S / snap.clock.dt))
         x = data[-n:, index[cpg[0]]] if cpg[0] in index else np.zeros(0)
         y = data[-n:, index[cpg[1]]] if cpg[1] in index else np.zeros(0)

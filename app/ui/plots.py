@@ -25,6 +25,7 @@ import viser.uplot as uplot
 
 from app.sim.history import lab_columns
 from app.sim.requests import NETWORK_MODULES
+from app.ui.context import PanelContext
 
 PLOT_WINDOW_S = 10.0  # simulated seconds shown by the live plots
 PLOT_X_LABEL = "t - now (s)"  # x: simulated seconds before the current time
@@ -151,9 +152,9 @@ class PlotBoard:
     panel thread changes it (in :meth:`apply`).
     """
 
-    def __init__(self, gui: Any, groups: Mapping[str, Sequence[str]]) -> None:
-        self.gui = gui
-        self.server: viser.ViserServer = gui.server
+    def __init__(self, ctx: PanelContext, groups: Mapping[str, Sequence[str]]) -> None:
+        self.ctx = ctx
+        self.server: viser.ViserServer = ctx.server
         self.columns = plottable(lab_columns())
         self.plots: list[tuple[Any, tuple[str, ...]]] = []
         self._controls: list[_PlotControls] = []
@@ -181,10 +182,10 @@ class PlotBoard:
             self.add = api.add_button("Add plot", icon=viser.Icon.PLUS)
         self.panel.dock_left()
         self.panel.set_width(PANEL_WIDTH_PX)
-        gui.spec(self.preset, "choice", choices=tuple(self.preset.options))
-        gui.spec(self.new_series, "choice", choices=self.columns)
-        gui.spec(self.add, "button")
-        self.preset.on_update(self._quiet(lambda e: self.show_preset(gui.event_value(e))))
+        ctx.controls.spec(self.preset, "choice", choices=tuple(self.preset.options))
+        ctx.controls.spec(self.new_series, "choice", choices=self.columns)
+        ctx.controls.spec(self.add, "button")
+        self.preset.on_update(self._quiet(lambda e: self.show_preset(ctx.controls.event_value(e))))
         self.add.on_click(self._quiet(lambda e: self.add_plot((self.new_series.value,))))
         self.show_preset(DEFAULT_PRESET)
         self.apply()
@@ -212,7 +213,7 @@ class PlotBoard:
 
     def _quiet(self, action: Callable[[Any], None]) -> Callable[[Any], None]:
         def callback(event: Any) -> None:
-            if not self.gui.mirroring:
+            if not self.ctx.mirroring:
                 action(event)
 
         return callback
@@ -228,7 +229,7 @@ class PlotBoard:
         return bool(ops)
 
     def _show_preset(self, name: str) -> None:
-        chosen = presets(self.gui.loop.latest.network.groups or self._groups).get(name)
+        chosen = presets(self.ctx.loop.latest.network.groups or self._groups).get(name)
         if chosen is None:
             return
         with self.server.atomic():
@@ -237,13 +238,13 @@ class PlotBoard:
             for title, names in chosen:
                 self._add(names, title)
         if self.preset.value != name:
-            self.gui.show(self.preset, name)
+            self.ctx.show(self.preset, name)
 
     def _add(self, names: tuple[str, ...], title: str | None) -> None:
         names = tuple(dict.fromkeys(n for n in names if n in self.columns))[:MAX_SERIES]
         if not names or len(self._controls) >= MAX_PLOTS:
             return
-        gui, api = self.gui, self.server.gui
+        ctx, api = self.ctx, self.server.gui
         title = title or ", ".join(names)
         with self.tab:
             folder = api.add_folder(title)
@@ -257,9 +258,9 @@ class PlotBoard:
                 )
                 remove = api.add_button("Remove plot", icon=viser.Icon.TRASH)
         controls = _PlotControls(folder, chart, add, drop, remove)
-        gui.spec(add, "choice", choices=(ADD_SERIES, *self.columns))
-        gui.spec(drop, "choice", choices=names)
-        gui.spec(remove, "button")
+        ctx.controls.spec(add, "choice", choices=(ADD_SERIES, *self.columns))
+        ctx.controls.spec(drop, "choice", choices=names)
+        ctx.controls.spec(remove, "button")
         add.on_update(self._quiet(lambda e, c=controls: self._queue_add_series(c, e)))
         drop.on_click(self._quiet(lambda e, c=controls: self._queue_drop_series(c)))
         remove.on_click(self._quiet(lambda e, c=controls: self._queue(lambda: self._drop(c))))
@@ -276,7 +277,7 @@ class PlotBoard:
             else uplot.Scale(auto=True)
         )
         return self.server.gui.add_uplot(
-            data=plot_data(np.zeros((0, 0)), (), names, 0.0, dt=self.gui.loop.dt),
+            data=plot_data(np.zeros((0, 0)), (), names, 0.0, dt=self.ctx.loop.dt),
             series=tuple(series),
             title=title,
             scales={"x": uplot.Scale(time=False, auto=True), "y": y},
@@ -286,7 +287,7 @@ class PlotBoard:
         )
 
     def _queue_add_series(self, controls: _PlotControls, event: Any) -> None:
-        name = self.gui.event_value(event)
+        name = self.ctx.controls.event_value(event)
         if name == ADD_SERIES:
             return
         self._queue(lambda: self._change(controls, lambda names: (*names, name)))
@@ -309,18 +310,18 @@ class PlotBoard:
         names = tuple(dict.fromkeys(n for n in names if n in self.columns))[:MAX_SERIES]
         controls = self._controls[index]
         if not names or names == self.plots[index][1]:
-            self.gui.show(controls.add, ADD_SERIES)
+            self.ctx.show(controls.add, ADD_SERIES)
             return
         title = ", ".join(names)
         with self.server.atomic():
-            self.gui.forget(controls.chart)
+            self.ctx.controls.forget(controls.chart)
             controls.chart.remove()
             with controls.folder:  # above its controls again
                 controls.chart = self._chart(title, names, order=controls.add.order - 0.5)
             controls.folder.label = title
             controls.drop.options = names
-            self.gui.spec(controls.drop, "choice", choices=names)
-            self.gui.show(controls.add, ADD_SERIES)
+            self.ctx.controls.spec(controls.drop, "choice", choices=names)
+            self.ctx.show(controls.add, ADD_SERIES)
         self.plots[index] = (controls.chart, names)
 
     def _remove(self, index: int) -> None:
@@ -332,7 +333,7 @@ class PlotBoard:
             return
         index = self._controls.index(controls)
         for handle in (controls.add, controls.drop, controls.remove):
-            self.gui.forget(handle)
+            self.ctx.controls.forget(handle)
         controls.folder.remove()
         del self._controls[index]
         del self.plots[index]

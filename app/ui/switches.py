@@ -1,6 +1,6 @@
 """Switches for the paper's three binary inputs, I3 (wheels | legs), I4 (transformed | dormant)
 and I5 (step right | step left), and the "analog inputs" option that shows the 0..1 sliders
-of :attr:`app.ui.gui.LabGui.inputs` instead, for intermediate values.
+of the sliders (``lab.gui.inputs``) instead, for intermediate values.
 
 A switch is a checkbox whose label names what "on" means and whose hint names "off". Its
 callback runs on viser's thread pool and queues a validated ``SetInput`` of 0 or 1, like every
@@ -13,11 +13,13 @@ hidden and disabled, so a page cannot move them, and the switches are the ones i
 from __future__ import annotations
 
 import threading
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, cast
 
 import viser
 
-from app.sim.requests import INPUT_NAMES
+from app.sim.requests import INPUT_NAMES, Control, SetInput
+from app.ui.context import PanelContext
 
 SWITCHED = ("I3", "I4", "I5")
 # input -> (label: what "on" means, hint). On is 1, off is 0, as in the paper.
@@ -45,13 +47,20 @@ class InputSwitches:
     """The I3/I4/I5 switches and the analog option, built in the current GUI container.
 
     Args:
-        gui: the :class:`app.ui.gui.LabGui` (its ``inputs`` sliders, ``submit``, ``show``).
+        ctx: the panels' context (``submit``, ``show``, the control registry).
+        sliders: the sliders of I1..I5 by name, which the switches set too.
         inputs: I1..I5 as the loop has them now.
     """
 
-    def __init__(self, gui: Any, inputs: tuple[float, ...]) -> None:
-        self.gui = gui
-        api = gui.server.gui
+    def __init__(
+        self,
+        ctx: PanelContext,
+        sliders: Mapping[str, viser.GuiSliderHandle],
+        inputs: tuple[float, ...],
+    ) -> None:
+        self.ctx = ctx
+        self.sliders = sliders
+        api = ctx.server.gui
         self._lock = threading.Lock()  # a hotkey's read-modify-write of one switch
         self._loop_values = {n: float(inputs[INPUT_NAMES.index(n)]) for n in SWITCHED}
         self.boxes: dict[str, viser.GuiCheckboxHandle] = {}
@@ -65,55 +74,55 @@ class InputSwitches:
             "in between (the network's neurons are continuous).",
         )
         for name, box in self.boxes.items():
-            gui.spec(box, "bool")
+            ctx.controls.spec(box, "bool")
             box.on_update(lambda event, n=name: self._switched(n, event))
-        gui.spec(self.analog, "bool")
+        ctx.controls.spec(self.analog, "bool")
         self.analog.on_update(self._analog_changed)
 
     # -- callbacks (viser's thread pool) ---------------------------------------------------
 
     def _switched(self, name: str, event: Any) -> None:
-        if self.gui.mirroring:
+        if self.ctx.mirroring:
             return
-        on = self.gui.event_value(event)
+        on = self.ctx.controls.event_value(event)
         self.set(name, 1.0 if on else 0.0, client=getattr(event, "client", None))
 
     def set(self, name: str, value: float, client: viser.ClientHandle | None = None) -> bool:
         """Queue ``value`` for input ``name`` and show it on its switch and slider; False if
         refused (the switch is put back)."""
-        gui = self.gui
-        request = gui.submit(name, value, client=client)
-        box, slider = self.boxes[name], gui.inputs[name]
-        if request is None:
-            gui.show(box, slider.value >= 0.5)
+        ctx = self.ctx
+        request = ctx.submit(cast(Control, name), value, client=client)
+        box, slider = self.boxes[name], self.sliders[name]
+        if not isinstance(request, SetInput):
+            ctx.show(box, slider.value >= 0.5)
             return False
-        gui.show(box, request.value >= 0.5)
-        gui.show(slider, request.value)
-        gui.accepted(slider, request.value)
+        ctx.show(box, request.value >= 0.5)
+        ctx.show(slider, request.value)
+        ctx.controls.accepted(slider, request.value)
         return True
 
     def toggle(self, name: str, client: viser.ClientHandle | None = None) -> bool:
         """Flip input ``name`` between 0 and 1 (a value in between counts as its nearer end)."""
         with self._lock:
-            current = float(self.gui.inputs[name].value)
+            current = float(self.sliders[name].value)
             return self.set(name, 0.0 if current >= 0.5 else 1.0, client=client)
 
     def _analog_changed(self, event: Any) -> None:
-        if self.gui.mirroring:
+        if self.ctx.mirroring:
             return
-        self.show_analog(bool(self.gui.event_value(event)))
+        self.show_analog(bool(self.ctx.controls.event_value(event)))
 
     def show_analog(self, analog: bool) -> None:
         """Sliders (analog) or switches for I3..I5; the hidden ones take nothing from a page."""
-        gui = self.gui
-        live = gui.loop.latest.network.inputs
-        with gui.mirrored():
+        ctx = self.ctx
+        live = ctx.loop.latest.network.inputs
+        with ctx.mirrored():
             for name in SWITCHED:
                 value = float(live[INPUT_NAMES.index(name)])
-                slider, box = gui.inputs[name], self.boxes[name]
+                slider, box = self.sliders[name], self.boxes[name]
                 if analog:
                     slider.value = round(value, 2)
-                    gui.accepted(slider, slider.value)
+                    ctx.controls.accepted(slider, slider.value)
                 else:
                     box.value = value >= 0.5
                 slider.visible, slider.disabled = analog, not analog
@@ -133,9 +142,9 @@ class InputSwitches:
         that flips a switch twice in a row must not see the first flip put back before the
         loop has applied the second.
         """
-        gui = self.gui
+        ctx = self.ctx
         analog = bool(self.analog.value)
-        with gui.mirrored():
+        with ctx.mirrored():
             for name in SWITCHED:
                 value = float(inputs[INPUT_NAMES.index(name)])
                 if value == self._loop_values[name]:
@@ -143,6 +152,6 @@ class InputSwitches:
                 self._loop_values[name] = value
                 self.boxes[name].value = value >= 0.5
                 if not analog:
-                    slider = gui.inputs[name]
+                    slider = self.sliders[name]
                     slider.value = round(value, 2)
-                    gui.accepted(slider, slider.value)
+                    ctx.controls.accepted(slider, slider.value)

@@ -18,8 +18,9 @@ import numpy as np
 import viser
 
 from app.sim import replay
-from app.sim.loop import Snapshot
+from app.sim.state import Snapshot
 from app.sim.timeline import REPLAY_SPEED_RANGE, Timeline
+from app.ui.context import PanelContext
 from app.web.gate import MAX_UPLOAD_BYTES
 
 log = logging.getLogger(__name__)
@@ -45,15 +46,15 @@ COMMANDS = (
 class TimelineControls:
     """The "Timeline" folder above the tabs and its hotkeys."""
 
-    def __init__(self, gui: Any, timeline: Timeline, *, order: float) -> None:
-        self.gui = gui
+    def __init__(self, ctx: PanelContext, timeline: Timeline, *, order: float) -> None:
+        self.ctx = ctx
         self.timeline = timeline
-        self.server: viser.ViserServer = gui.server
+        self.server: viser.ViserServer = ctx.server
         self._reading = threading.Lock()  # one uploaded run read at a time
         self._rendering: set[int] = set()  # clients whose screenshot is on its way
         self._rendering_lock = threading.Lock()
-        api = self.server.gui
-        snap = gui.loop.latest
+        api: Any = self.server.gui  # COMMANDS holds viser's hotkey names as plain strings
+        snap = ctx.loop.latest
         with api.add_folder("Timeline", order=order):
             self.time = api.add_slider(
                 "Time (s)",
@@ -126,8 +127,8 @@ class TimelineControls:
     # -- wiring ----------------------------------------------------------------------------
 
     def _connect(self) -> None:
-        gui = self.gui
-        spec = gui.spec
+        ctx = self.ctx
+        spec = ctx.controls.spec
         spec(self.time, "number", lo=0.0, hi=MAX_TIME_S)
         spec(self.speed, "number", lo=REPLAY_SPEED_RANGE[0], hi=REPLAY_SPEED_RANGE[1])
         spec(self.steps, "choice", choices=STEP_CHOICES)
@@ -135,10 +136,14 @@ class TimelineControls:
         for button in (*buttons, self.screenshot, *self.commands.values()):
             spec(button, "button")
         spec(self.upload, "upload", hi=float(MAX_UPLOAD_BYTES))
-        self.time.on_update(self._quiet(lambda e: self.timeline.seek(float(gui.event_value(e)))))
+        self.time.on_update(
+            self._quiet(lambda e: self.timeline.seek(float(ctx.controls.event_value(e))))
+        )
         self.steps.on_click(self._quiet(self._step))
         self.play.on_click(self._quiet(lambda e: self.timeline.play()))
-        self.speed.on_update(self._quiet(lambda e: self.timeline.set_speed(gui.event_value(e))))
+        self.speed.on_update(
+            self._quiet(lambda e: self.timeline.set_speed(ctx.controls.event_value(e)))
+        )
         self.branch.on_click(self._quiet(lambda e: self.timeline.branch()))
         self.live.on_click(self._quiet(lambda e: self.timeline.live()))
         self.download.on_click(self._quiet(self._send_run))
@@ -163,7 +168,7 @@ class TimelineControls:
         nothing, and never lets an error out of viser's thread pool."""
 
         def callback(event: Any) -> None:
-            if self.gui.mirroring:
+            if self.ctx.mirroring:
                 return
             try:
                 problem = action(event)
@@ -172,7 +177,7 @@ class TimelineControls:
                 problem = "it failed; the lab's log says why"
             client = getattr(event, "client", None)
             if problem and client is not None:
-                self.gui.tell_once(client, "Timeline", problem)
+                self.ctx.tell_once(client, "Timeline", problem)
 
         return callback
 
@@ -187,7 +192,7 @@ class TimelineControls:
         client = getattr(event, "client", None)
         if client is None:
             return None
-        return self.gui.downloads.start(client, filename, lambda: replay.parquet_source(trace))
+        return self.ctx.downloads.start(client, filename, lambda: replay.parquet_source(trace))
 
     def _send_run(self, event: Any) -> str | None:
         """The run shown (a recording, or the live run's kept rows) as Parquet."""
@@ -195,7 +200,7 @@ class TimelineControls:
         if shown is not None:
             trace, run = shown.recording.trace, shown.recording.name
         else:
-            spool = self.gui.loop.spool
+            spool = self.ctx.loop.spool
             try:
                 trace = spool.last(spool.part_rows * spool.state_parts)
             except ValueError as exc:
@@ -222,7 +227,7 @@ class TimelineControls:
             return "another run is being read; upload it again in a moment"
         try:
             trace = replay.read_bytes(replay.safe_name(uploaded.name), uploaded.content)
-            loop = self.gui.loop
+            loop = self.ctx.loop
             recording = replay.prepare(
                 trace,
                 replay.safe_name(uploaded.name),
@@ -258,8 +263,8 @@ class TimelineControls:
                 return "a screenshot of this page is on its way"
             self._rendering.add(client.client_id)
         try:
-            gate = getattr(self.gui, "gate", None)
-            if gate is not None and not gate.expect_render(self.server, client.client_id):
+            expect = self.ctx.expect_render
+            if expect is not None and not expect(self.server, client.client_id):
                 return "this page cannot send a picture now"
             image = client.get_render(
                 height, width, transport_format="jpeg", timeout=RENDER_TIMEOUT_S
@@ -270,7 +275,7 @@ class TimelineControls:
             with self._rendering_lock:
                 self._rendering.discard(client.client_id)
         data = png_bytes(image)
-        return self.gui.downloads.start(
+        return self.ctx.downloads.start(
             client, "trisphere_view.png", lambda: (len(data), iter([data]))
         )
 
@@ -280,10 +285,10 @@ class TimelineControls:
         """Show where the timeline is: the slider over the kept window, its value, and which
         buttons apply."""
         shown = self.timeline.shown
-        gui = self.gui
-        with gui.mirrored():
+        ctx = self.ctx
+        with ctx.mirrored():
             if shown is None:
-                spool = gui.loop.spool
+                spool = ctx.loop.spool
                 kept = spool.part_rows * live.clock.dt
                 lo, hi = max(live.network.since, live.clock.sim_time - kept), live.clock.sim_time
                 value = hi

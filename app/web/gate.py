@@ -508,6 +508,9 @@ class Gate:
             name, or another name of this machine). Their pages may also come from an
             ``https`` origin of that name on any port (a proxy that terminates TLS).
         max_connections: websockets served at once; more are refused with HTTP 503.
+        validator, upload_validator, scene_validator: the lab's checks of a control's value,
+            of an upload's size and of a scene gesture (``app.ui.context.ControlRegistry``);
+            a message with no check to pass is refused.
     """
 
     def __init__(
@@ -516,6 +519,9 @@ class Gate:
         host: str = "127.0.0.1",
         extra_hosts: tuple[str, ...] = (),
         max_connections: int = MAX_CONNECTIONS,
+        validator: Validator | None = None,
+        upload_validator: UploadValidator | None = None,
+        scene_validator: SceneValidator | None = None,
     ) -> None:
         self.token = token
         self.wildcard = host in ("0.0.0.0", "::", "")
@@ -524,9 +530,10 @@ class Gate:
         )
         self.proxied = frozenset(h.lower().strip("[]") for h in extra_hosts if h)
         self.max_connections = max_connections
-        self.validator: Validator | None = None  # set once the GUI exists
-        self.upload_validator: UploadValidator | None = None  # likewise
-        self.scene_validator: SceneValidator | None = None  # likewise
+        # The lab's checks of what a page sends; without one, every such message is refused.
+        self.validator = validator
+        self.upload_validator = upload_validator
+        self.scene_validator = scene_validator
         self._uploads_in_flight = 0
         self.installed = False
         self._lock = threading.Lock()

@@ -57,7 +57,7 @@ from experiments import (
     ablation,
     avoidance,
     corner,
-    damage,
+    damage_recovery,
     evolution,
     fig3,
     fig4,
@@ -66,8 +66,8 @@ from experiments import (
 )
 from experiments.evolve import evolve
 from experiments.parallel import default_jobs
-from experiments.replay import trial
 from experiments.report import Section, table, write_section_files, write_text
+from experiments.rerun import trial
 from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
 from experiments.sweep import sweep
 
@@ -188,7 +188,7 @@ def _runners(
         "memory": lambda: memory.run(
             trials, jobs, seconds_scale, progress, wheels=one, mechanics=mechanics
         ),
-        "damage": lambda: damage.run(trials, seconds_scale, progress, mechanics=mechanics),
+        "damage": lambda: damage_recovery.run(trials, seconds_scale, progress, mechanics=mechanics),
         "evolve": lambda: evolution.run(
             trials,
             jobs,

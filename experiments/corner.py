@@ -34,7 +34,7 @@ from experiments.baselines import BASELINES, CONTROLLERS
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
 from experiments.schedule import check_seconds_scale
 from robot import batch, measure
-from robot.model import ArenaConfig
+from robot.arenas import ArenaConfig
 
 ANGLES = (45.0, 60.0, 90.0, 120.0, 150.0)
 WHEELS = tuple(robot.WHEEL_MODELS)

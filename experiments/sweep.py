@@ -1181,7 +1181,7 @@ MAX_KEPT_TRACES = 500
 def keep_trial_traces(df: pd.DataFrame, grid: Grid, folder: Path, keep: int | str) -> list[Path]:
     """Replay the chosen trials of a sweep's table and write each one's trace as
     ``folder/<condition>/trial-<index>.parquet`` (see ``keep_traces`` of :func:`sweep`)."""
-    from experiments.replay import trial
+    from experiments.rerun import trial
 
     if isinstance(keep, int):
         chosen = df[df["index"] < keep]

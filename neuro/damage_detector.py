@@ -3,7 +3,7 @@ proprioceptive sensors report, integrated with a leak so that one bump is not a 
 
 Per watched part k (M1..M7, then the IR sensors IR1, IR2) three neurons, updated once per
 control period (all numbers here are **R**, set from measured healthy and damaged runs; see
-``experiments/damage.py`` and ``docs/results.md``):
+``experiments/damage_recovery.py`` and ``docs/results.md``):
 
 * a mismatch neuron ``E_k = min(|f_k - e_k|, CAP_k)`` between the efference copy ``e_k`` and the
   proprioceptive feedback ``f_k`` (both in the motor neuron's units, see

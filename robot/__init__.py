@@ -6,8 +6,9 @@
 as a video (writing the file needs the ``render`` extra).
 """
 
+from robot.arenas import ARENAS, ArenaConfig
 from robot.mapping import WHEEL_NEURON
-from robot.model import ARENAS, MECHANICS, WHEEL_MODELS, ArenaConfig, RobotParams, build_spec
+from robot.model import MECHANICS, WHEEL_MODELS, RobotParams, build_spec
 from robot.simulation import ModelError, Simulation, SimulationDiverged
 from robot.trace import Trace
 

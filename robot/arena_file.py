@@ -1,4 +1,4 @@
-"""Arena files: an arena by name and its :class:`~robot.model.ArenaConfig` (the corner angle,
+"""Arena files: an arena by name and its :class:`~robot.arenas.ArenaConfig` (the corner angle,
 the listed obstacles, every other dimension) as a small, versioned JSON document.
 
 Example::
@@ -9,8 +9,8 @@ Example::
                                "size": [0.2, 0.6, 0.3], "yaw_deg": 0.0}]}}
 
 ``config`` may leave out any field (its default is used); unknown fields, other versions and
-invalid values (every number must lie in :data:`robot.model.ARENA_RANGES`, at most
-:data:`robot.model.MAX_OBSTACLES` obstacles, a seeded field that holds its obstacles) are
+invalid values (every number must lie in :data:`robot.arenas.ARENA_RANGES`, at most
+:data:`robot.arenas.MAX_OBSTACLES` obstacles, a seeded field that holds its obstacles) are
 refused with one sentence. Reading a file only checks it: the model is built once, by whoever
 uses the arena (the lab: off the simulation thread), with the seeded obstacles placed here.
 """
@@ -21,7 +21,7 @@ import dataclasses
 import json
 from typing import Any
 
-from robot.model import ARENAS, ArenaConfig, seeded_obstacles
+from robot.arenas import ARENAS, ArenaConfig, seeded_obstacles
 
 FORMAT = "trisphere-arena"
 VERSION = 1

@@ -50,7 +50,8 @@ import neuro
 from neuro import arithmetic
 from neuro import weights as weights_table
 from robot import mapping, measure
-from robot.model import ArenaConfig, RobotParams
+from robot.arenas import ArenaConfig
+from robot.model import RobotParams
 from robot.simulation import (
     CONTROLLER_WARMUP_STEPS,
     DEFAULT_INPUTS,

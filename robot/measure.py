@@ -50,7 +50,8 @@ import mujoco
 import numpy as np
 
 import neuro
-from robot.model import ArenaConfig, RobotParams, ground_height
+from robot.arenas import ArenaConfig, ground_height
+from robot.model import RobotParams
 from robot.simulation import Simulation
 from robot.trace import Trace
 

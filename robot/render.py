@@ -35,7 +35,8 @@ import mujoco
 import numpy as np
 
 from robot import mapping
-from robot.model import build_spec, ground_height
+from robot.arenas import ground_height
+from robot.model import build_spec
 from robot.sensors import ir_rays
 from robot.simulation import STATE_SPEC, Simulation
 from robot.trace import Trace

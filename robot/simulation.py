@@ -26,11 +26,10 @@ from neuro import damage_detector
 from robot import damage as dmg
 from robot import mapping
 from robot import trace as tr
+from robot.arenas import WALL_BIT, ArenaConfig
 from robot.model import (
     LEG_NAMES,
     START_CLEARANCE,
-    WALL_BIT,
-    ArenaConfig,
     RobotParams,
     build_spec,
     closed_com_depth,

@@ -7,8 +7,9 @@ import io
 
 import mujoco
 
+from robot.arenas import ARENAS
 from robot.meshes import shell_meshes
-from robot.model import ARENAS, SHAPED_GROUND_ARENAS, WHEEL_MODELS, RobotParams, build_spec
+from robot.model import SHAPED_GROUND_ARENAS, WHEEL_MODELS, RobotParams, build_spec
 
 
 def _keyframes(spec: mujoco.MjSpec, wheels: str, arena: str) -> None:

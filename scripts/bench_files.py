@@ -71,7 +71,7 @@ def max_network() -> bytes:
 
 def arena_file(count: int, fits: bool) -> bytes:
     from robot import arena_file as af
-    from robot.model import MAX_OBSTACLES, ArenaConfig, Obstacle
+    from robot.arenas import MAX_OBSTACLES, ArenaConfig, Obstacle
 
     listed = tuple(
         Obstacle("box", (-4.5 + 1.2 * (i % 8), -4.5 + 1.2 * (i // 8)), (0.1, 0.1, 0.2))

@@ -17,7 +17,7 @@ from app import Lab
 from app.sim.requests import SetRunning
 from app.testing.wsclient import ViserClient
 from robot import arena_file
-from robot.model import ArenaConfig, Obstacle
+from robot.arenas import ArenaConfig, Obstacle
 
 
 @pytest.fixture

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import robot
-from robot.model import ARENA_RANGES, MAX_OBSTACLES, ArenaConfig, Obstacle, build_spec
+from robot.arenas import ARENA_RANGES, MAX_OBSTACLES, ArenaConfig, Obstacle
+from robot.model import build_spec
 
 
 def _ir_distance_to_wall(face_x: float, p: robot.RobotParams) -> float:
@@ -38,7 +39,7 @@ def test_listed_obstacles_are_built_in_any_arena() -> None:
         assert math.degrees(yaw) == pytest.approx(30.0)
         assert cyl.type[0] == robot.model.mujoco.mjtGeom.mjGEOM_CYLINDER
         assert cyl.size[:2] == pytest.approx([0.15, 0.25])
-        assert (m.geom_contype[box.id] & robot.model.WALL_BIT) != 0  # a wall to the robot
+        assert (m.geom_contype[box.id] & robot.arenas.WALL_BIT) != 0  # a wall to the robot
     plain = robot.Simulation(arena="flat")
     assert not any(
         (plain.model.geom(i).name or "").startswith("placed_") for i in range(plain.model.ngeom)
@@ -200,10 +201,10 @@ def test_the_seeded_obstacles_a_file_was_checked_with_are_the_ones_built() -> No
     from robot import arena_file
 
     cfg = ArenaConfig(obstacle_count=30, obstacle_field_half_size=4.0, obstacle_seed=11)
-    before = robot.model._seeded.cache_info()
+    before = robot.arenas._seeded.cache_info()
     arena_file.loads(arena_file.dumps("obstacles", cfg))
     spec, _ = build_spec(arena="obstacles", arena_config=cfg)
-    after = robot.model._seeded.cache_info()
+    after = robot.arenas._seeded.cache_info()
     assert (after.misses - before.misses, after.hits - before.hits) == (1, 1)
     names = [g.name for g in spec.geoms if g.name.startswith("obstacle_")]
     assert len(names) == 30
@@ -212,7 +213,7 @@ def test_the_seeded_obstacles_a_file_was_checked_with_are_the_ones_built() -> No
 def test_the_vector_distance_check_decides_as_the_per_obstacle_one() -> None:
     """Seeded arenas keep their obstacles exactly: the one-vector check of a placement try
     gives the per-obstacle check's answer, also for distances on the limit."""
-    from robot.model import _too_close
+    from robot.arenas import _too_close
 
     rng = np.random.default_rng(7)
     disagree, borderline = 0, 0

@@ -63,7 +63,7 @@ def test_static_xml_of_every_arena_opens_in_stock_mujoco(wheels, arena):
         assert np.isfinite(data.qpos).all()
         assert not any(w.number for w in data.warning), (key, [w.number for w in data.warning])
         x, y, z = (float(v) for v in data.qpos[:3])
-        ground = robot.model.ground_height(arena, x, y, robot.ArenaConfig())
+        ground = robot.arenas.ground_height(arena, x, y, robot.ArenaConfig())
         assert z - ground > lowest, (key, z, ground)
 
 

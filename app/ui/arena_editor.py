@@ -32,9 +32,9 @@ CORNER_RANGE_DEG = (20.0, 180.0)
 
 def _robot():  # the robot package, imported when a lab with the robot builds this editor
     import robot
-    from robot import arena_file, model
+    from robot import arena_file, arenas
 
-    return robot, model, arena_file
+    return robot, arenas, arena_file
 
 
 def obstacle_label(i: int, ob: Any) -> str:
@@ -47,18 +47,18 @@ class ArenaEditor:
     def __init__(self, ctx: PanelContext) -> None:
         self.ctx = ctx
         self.server = ctx.server
-        _, model, arena_file = _robot()
-        self.model, self.arena_file = model, arena_file
+        _, arenas, arena_file = _robot()
+        self.arenas, self.arena_file = arenas, arena_file
         snap = ctx.loop.latest
-        self.config = snap.settings.arena_config or model.ArenaConfig()
+        self.config = snap.settings.arena_config or arenas.ArenaConfig()
         self._seen = snap.settings.arena_config
         self._gizmo: Any = None
         self._submitted: list[Any] = []  # the configs this editor queued, newest last
         self._lock = threading.RLock()
         g = self.server.gui
-        lo, hi = model.OBSTACLE_SIZE_RANGE_M
-        hlo, hhi = model.OBSTACLE_HEIGHT_RANGE_M
-        lim = model.OBSTACLE_POSITION_LIMIT_M
+        lo, hi = arenas.OBSTACLE_SIZE_RANGE_M
+        hlo, hhi = arenas.OBSTACLE_HEIGHT_RANGE_M
+        lim = arenas.OBSTACLE_POSITION_LIMIT_M
         with g.add_folder("Arena editor", expand_by_default=False):
             self.corner = g.add_slider(
                 "Corner angle (deg)", *CORNER_RANGE_DEG, 5.0, self.config.corner_angle_deg,
@@ -112,7 +112,7 @@ class ArenaEditor:
     def submit(self, config: Any, client: Any = None, arena: str | None = None) -> bool:
         """Queue the arena ``config``; False (and a notice to the page) if robot refuses it."""
         try:
-            config = self.model.ArenaConfig(**{
+            config = self.arenas.ArenaConfig(**{
                 f: getattr(config, f) for f in config.__dataclass_fields__
             })  # fmt: skip
         except ValueError as exc:
@@ -138,7 +138,7 @@ class ArenaEditor:
     def _add(self, event: Any, shape: str) -> None:
         x, y, yaw = self._robot_pose()
         ahead = (x + NEW_OBSTACLE_AHEAD_M * math.cos(yaw), y + NEW_OBSTACLE_AHEAD_M * math.sin(yaw))
-        ob = self.model.Obstacle(shape, ahead, NEW_SIZE_M[shape], math.degrees(yaw))
+        ob = self.arenas.Obstacle(shape, ahead, NEW_SIZE_M[shape], math.degrees(yaw))
         if self.submit(self.config.replace(obstacles=(*self.config.obstacles, ob)), event.client):
             self._select(len(self.config.obstacles) - 1)
 
@@ -178,7 +178,7 @@ class ArenaEditor:
     def _replace(self, i: int, client: Any, **changes: Any) -> None:
         obstacles = list(self.config.obstacles)
         try:
-            obstacles[i] = self.model.Obstacle(**{**obstacles[i].__dict__, **changes})
+            obstacles[i] = self.arenas.Obstacle(**{**obstacles[i].__dict__, **changes})
         except ValueError as exc:
             if client is not None:
                 client.add_notification("Obstacle refused", str(exc), color="red")
@@ -194,7 +194,7 @@ class ArenaEditor:
             return
         x, y, _ = (float(v) for v in self._gizmo.position)
         w, _, _, z = (float(v) for v in self._gizmo.wxyz)
-        lim = self.model.OBSTACLE_POSITION_LIMIT_M
+        lim = self.arenas.OBSTACLE_POSITION_LIMIT_M
         x, y = float(np.clip(x, -lim, lim)), float(np.clip(y, -lim, lim))
         self._replace(i, event.client, position=(x, y), yaw_deg=math.degrees(2 * math.atan2(z, w)))
 

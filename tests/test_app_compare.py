@@ -17,6 +17,7 @@ from test_app_fixtures import make_lab
 import neuro
 from app import Lab
 from app.cli import _compare_request, build_parser, main
+from app.sim.controls import sanitize
 from app.sim.requests import (
     INPUT_NAMES,
     InvalidRequest,
@@ -25,7 +26,6 @@ from app.sim.requests import (
     SetCompare,
     SetInput,
     SetRunning,
-    sanitize,
 )
 from app.testing.wsclient import ViserClient, wait_for
 

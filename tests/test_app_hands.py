@@ -18,7 +18,8 @@ from test_app_server import wait_for
 
 from app import Lab
 from app.sim import hands
-from app.sim.requests import MAX_PUSH_N, InvalidRequest, Place, Push, sanitize
+from app.sim.controls import sanitize
+from app.sim.requests import MAX_PUSH_N, InvalidRequest, Place, Push
 from app.testing.wsclient import ViserClient
 
 # -- the bounds, without a simulation ------------------------------------------------------

@@ -22,6 +22,7 @@ import neuro
 from app import Lab
 from app.deps import viser_private
 from app.sim import network_edits as net
+from app.sim.controls import parse_network, sanitize
 from app.sim.requests import (
     AddSynapse,
     ApplyTeaching,
@@ -33,8 +34,6 @@ from app.sim.requests import (
     SetNetwork,
     SetWeight,
     coalesce,
-    parse_network,
-    sanitize,
 )
 from app.testing.wsclient import ViserClient, wait_for
 from app.ui.network_diagram import DRIVER_Y, HEIGHT, WIDTH, Marks, layout, network_svg

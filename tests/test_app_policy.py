@@ -12,13 +12,11 @@ import pytest
 
 from app.scene.poses import interpolate_poses, interpolation_alpha, quat_to_mat
 from app.sim import pacing
+from app.sim.controls import PARSERS, Control, Offered, is_control, sanitize
 from app.sim.history import RollingWindow, TraceSpool, lab_columns, read_last
 from app.sim.presets import PRESETS, inputs_at, phase_at
 from app.sim.requests import (
-    PARSERS,
-    Control,
     InvalidRequest,
-    Offered,
     Rebuild,
     Reset,
     RunPreset,
@@ -28,8 +26,6 @@ from app.sim.requests import (
     SetStart,
     StepOnce,
     coalesce,
-    is_control,
-    sanitize,
 )
 from app.ui.network_diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phase_svg
 

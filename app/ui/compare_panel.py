@@ -87,7 +87,7 @@ class CompareControls:
         return (*CHOICES, *extra)
 
     def _connect(self) -> None:
-        from app.sim.requests import MAX_NETWORK_BYTES
+        from app.sim.controls import MAX_NETWORK_BYTES
 
         ctx = self.ctx
         ctx.controls.spec(self.what, "choice", choices=self._choices())
@@ -102,7 +102,7 @@ class CompareControls:
         self.download.on_click(self._send_csv)
 
     def value(self) -> tuple[Any, ...]:
-        """What the controls ask for, as ``requests.sanitize("compare", ...)`` takes it."""
+        """What the controls ask for, as ``controls.sanitize("compare", ...)`` takes it."""
         now = self.ctx.current  # the changed control's value is its event's
         label, wheels, mechanics = now(self.what), now(self.wheels), now(self.mechanics)
         if label.startswith(FILE_PREFIX) and self._file is not None:

@@ -21,17 +21,9 @@ from typing import Any, Protocol, runtime_checkable
 import viser
 
 from app.deps import viser_private
+from app.sim.controls import Control, ControlSpec, check_upload, check_value, sanitize
 from app.sim.presets import PRESETS
-from app.sim.requests import (
-    Control,
-    ControlSpec,
-    InvalidRequest,
-    LoadNetwork,
-    Request,
-    check_upload,
-    check_value,
-    sanitize,
-)
+from app.sim.requests import InvalidRequest, LoadNetwork, Request
 from app.ui.downloads import Downloads
 
 log = logging.getLogger(__name__)

@@ -2,7 +2,7 @@
 
 Every folder builds its controls in the GUI container it is created in, registers what each
 control accepts from a page (``ctx.controls.spec``), turns a change into a request for the
-loop through ``ctx.forward`` (which validates it with ``app.sim.requests.sanitize`` and queues
+loop through ``ctx.forward`` (which validates it with ``app.sim.controls.sanitize`` and queues
 it), and has a ``publish(snap)`` that puts the loop's own values back into its controls
 (called on the panel thread inside ``ctx.mirrored()``, so nothing is requested again), like
 every panel of the page (``app.ui.context.Panel``). The folders with more to do live in their

@@ -2,7 +2,7 @@
 and, through ``app.ui.network_editor``, the network panel and the controls that edit the network.
 
 Callbacks run on viser's thread pool. They never touch the simulation: each one turns the new
-value into a validated request (``requests.sanitize``) and queues it for the loop. The
+value into a validated request (``app.sim.controls.sanitize``) and queues it for the loop. The
 :class:`PanelPublisher` thread shows the loop's snapshots: plots at PLOT_HZ, the status line,
 the network diagram and the values the loop sets by itself (IR-driven inputs, presets) at
 STATUS_HZ. Values written back by the publisher are marked so that their callbacks, which

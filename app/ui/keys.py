@@ -19,7 +19,7 @@ import threading
 import time
 from typing import Any, cast
 
-from app.sim.requests import Control
+from app.sim.controls import Control
 from app.ui.context import PanelContext
 from app.ui.switches import InputSwitches
 from app.ui.timeline_panel import COMMANDS as TIMELINE_COMMANDS

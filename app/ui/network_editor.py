@@ -25,7 +25,8 @@ import viser
 
 import neuro
 from app.sim import network_edits as net
-from app.sim.requests import MAX_NETWORK_BYTES, WEIGHT_RANGE, InvalidRequest, parse_network
+from app.sim.controls import MAX_NETWORK_BYTES, parse_network
+from app.sim.requests import WEIGHT_RANGE, InvalidRequest
 from app.ui.network_diagram import Marks, layout, network_svg, phase_svg
 
 if TYPE_CHECKING:

@@ -18,7 +18,8 @@ from typing import Any, cast
 
 import viser
 
-from app.sim.requests import INPUT_NAMES, Control, SetInput
+from app.sim.controls import Control
+from app.sim.requests import INPUT_NAMES, SetInput
 from app.ui.context import PanelContext
 
 SWITCHED = ("I3", "I4", "I5")

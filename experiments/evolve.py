@@ -52,7 +52,7 @@ evolution never saw.
 **Engines.** ``local`` or ``ray``, as in ``sweep`` (:func:`experiments.sweep.run_tasks`): a
 generation's trials are batched by model, run, and put back in order; CMA-ES and the variation
 run in this process. The table is the same for any engine, number of workers and batch size
-(``tests/test_evolve.py``).
+(``tests/experiments/test_evolve.py``).
 
 **Outputs** (``out``): ``evolution.parquet`` (one row per evaluated individual: ``generation``,
 ``individual``, ``fitness``, each component, one column per parameter, the trials' ``seeds``;

@@ -15,7 +15,7 @@ in ``trisphere run corner``. Every weight setting therefore meets the same start
 same IR noise (common random numbers: differences between cells are the weights', not the
 draws'), the cell of the paper's weights *is* ``corner_trial(controller, angle, index)``
 trial for trial, and the table is the same for any engine, any number of workers and any
-batching. ``tests/test_sweep.py`` checks that.
+batching. ``tests/experiments/test_sweep.py`` checks that.
 
 **Engines.** ``local`` runs the batches (:mod:`robot.batch`) one after another in this
 process, the physics in ``workers`` threads. ``ray`` sends them to a Ray cluster as tasks (a

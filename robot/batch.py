@@ -23,7 +23,7 @@ A :class:`Batch` runs N trials side by side with the results of running each one
 
 :func:`corner_trials` is :func:`robot.measure.corner_trial` for many trials: the same start,
 seed, stop rule and measures (``robot.measure``'s functions, not copies of them), returning
-the same :class:`~robot.measure.CornerTrial` rows. ``tests/test_batch.py`` checks both against
+the same :class:`~robot.measure.CornerTrial` rows. ``tests/robot/test_batch.py`` checks both against
 the one-by-one runs.
 
 Memory is bounded: a batch holds at most :data:`MAX_BATCH` trials, and its recorded columns

@@ -7,11 +7,11 @@ import os
 from collections.abc import Iterator
 
 import pytest
-from test_app_fixtures import make_lab
 
 import robot
 from app import Lab
 from app.testing.browser import CHROMIUM, CHROMIUM_FLAGS
+from tests.support.toy_lab import make_lab
 
 
 @pytest.fixture
@@ -37,7 +37,7 @@ def settled(sim: robot.Simulation) -> robot.Simulation:
     return sim
 
 
-# -- a real browser: Debian's chromium driven by playwright (tests/test_browser_lab.py) --------
+# -- a real browser: Debian's chromium driven by playwright (tests/browser/test_browser_lab.py) --
 
 
 @pytest.fixture(scope="module")

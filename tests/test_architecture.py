@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
+
 PACKAGES = ("app", "robot", "neuro", "experiments")
 MAX_FILE_LINES = 600
 MAX_CLASS_LINES = 350

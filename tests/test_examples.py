@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from tests.support.paths import ROOT
+
 EXAMPLES = sorted((ROOT / "examples").glob("*.ipynb"))
 SHOWN = {
     "01_first_simulation": ("image/png", "<Simulation arena='flat'"),

@@ -1,16 +1,15 @@
 """The typed seams: neuro and robot type-check under ``mypy --strict`` and app and experiments
 in mypy's basic mode (the configuration, with the ``files`` checked, is ``[tool.mypy]`` in
 pyproject.toml), and both controllers satisfy the protocol the robot and the lab are written
-against (the type checker holds them to it; tests/test_neuro.py at run time)."""
+against (the type checker holds them to it; tests/neuro/test_neuro.py at run time)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support.paths import ROOT
 
 
 def test_neuro_and_robot_type_check_strictly_and_app_and_experiments_in_basic_mode():

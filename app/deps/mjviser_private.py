@@ -3,7 +3,7 @@
 ``ViserMujocoScene`` has no public list of its moving meshes and no teardown; the lab needs the
 first to make the robot draggable and the second to rebuild the scene for a new model. Each is
 one function here, so that an mjviser upgrade changes this module only;
-``tests/test_dependency_adapters.py`` checks every attribute named here.
+``tests/lab/test_dependency_adapters.py`` checks every attribute named here.
 """
 
 from __future__ import annotations

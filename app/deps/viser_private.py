@@ -5,7 +5,7 @@ for one client, to send a plot's arrays as float32, to stream a download part by
 build its websocket server through a wrapper (the gate); and its message buffers wake their
 event loop unsafely from other threads (:func:`wake_loops_safely`). Each of those is one
 function here, so that a viser upgrade changes this module only;
-``tests/test_dependency_adapters.py`` checks every attribute named here against the installed
+``tests/lab/test_dependency_adapters.py`` checks every attribute named here against the installed
 viser and names the one that moved.
 """
 

@@ -263,12 +263,11 @@ def test_an_early_period_is_allowed_only_while_not_ahead_of_the_clock() -> None:
 def test_an_input_reaches_the_trace_in_the_period_it_arrives_before() -> None:
     """A SetInput runs the next period at once (the loop's thread is not started: the test
     calls its steps), and only one: the clock has to catch up before another may run."""
-    from test_app_fixtures import toy_factory
-
     from app.server import default_controller
     from app.sim.loop import SimulationLoop
     from app.sim.requests import SetInput
     from app.sim.state import SimSettings
+    from tests.support.toy_lab import toy_factory
 
     loop = SimulationLoop(toy_factory, default_controller, SimSettings())
     try:

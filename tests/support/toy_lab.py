@@ -15,7 +15,6 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.sim.protocols import SimulationLike
 from robot import trace as tr
 
 CONTROL_DT = 0.04  # s, one control period at 25 Hz
@@ -282,18 +281,3 @@ def make_lab(**kwargs: Any) -> Any:
         environment_map=False,
         **kwargs,
     ).start()
-
-
-def test_toy_simulation_satisfies_the_protocol() -> None:
-    import neuro
-
-    sim = ToySimulation(controller=neuro.Controller())
-    assert isinstance(sim, SimulationLike)
-    t0 = sim.time
-    sim.step()
-    assert sim.time - t0 == __import__("pytest").approx(CONTROL_DT)
-    assert len(sim.data.sensordata) == 2
-    assert len(sim.trace) == 1 and sim.trace["time_s"][0] == sim.time
-    assert sim.trace["mode"][0] == "wheeled" and sim.trace["ir_left_p"][0] == 0.0
-    sim.controller = neuro.Braitenberg()
-    assert len(sim.trace) == 0 and sim.trace.neurons == tr.MOTORS

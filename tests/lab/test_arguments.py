@@ -55,7 +55,7 @@ def test_network_is_a_controller_a_path_or_toml_text(network_file: Path) -> None
 
 
 def test_simulation_and_lab_take_network_in_every_form(network_file: Path) -> None:
-    from test_app_fixtures import make_lab
+    from tests.support.toy_lab import make_lab
 
     text = network_file.read_text()
     runs = []

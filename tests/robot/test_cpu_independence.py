@@ -10,14 +10,12 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from neuro import arithmetic
-
-ROOT = Path(__file__).resolve().parent.parent
+from tests.support.paths import ROOT
 
 
 def _ulps(got: np.ndarray, want: np.ndarray) -> np.ndarray:

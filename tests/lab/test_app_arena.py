@@ -11,11 +11,10 @@ import time
 from collections.abc import Iterator
 
 import pytest
-from test_app_server import wait_for
 
 from app import Lab
 from app.sim.requests import SetRunning
-from app.testing.wsclient import ViserClient
+from app.testing.wsclient import ViserClient, wait_for
 from robot import arena_file
 from robot.arenas import ArenaConfig, Obstacle
 

@@ -1,6 +1,6 @@
 """The timeline, saved runs and the screenshot through the lab's Python API and its websocket.
 
-The lab runs the toy simulation of ``test_app_fixtures`` unless a test needs the robot's own
+The lab runs the toy simulation of ``tests.support.toy_lab`` unless a test needs the robot's own
 model (saved runs carry its fingerprint).
 """
 

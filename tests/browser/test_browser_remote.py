@@ -4,10 +4,10 @@ port of localhost, as ``ssh -L 9000:localhost:8080`` serves it, with the run's t
 from __future__ import annotations
 
 import pytest
-from test_app_gate import tunnel
 
 from app import Lab
 from app.testing.wsclient import wait_for
+from tests.support.http import tunnel
 
 pytestmark = pytest.mark.browser
 

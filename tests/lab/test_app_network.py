@@ -16,7 +16,6 @@ import xml.dom.minidom
 
 import numpy as np
 import pytest
-from test_app_fixtures import make_lab
 
 import neuro
 from app import Lab
@@ -38,6 +37,7 @@ from app.sim.requests import (
 from app.testing.wsclient import ViserClient, wait_for
 from app.ui.network_diagram import DRIVER_Y, HEIGHT, WIDTH, Marks, layout, network_svg
 from neuro import analysis
+from tests.support.toy_lab import make_lab
 
 PAPER = neuro.Controller()
 NAMES = PAPER.neurons

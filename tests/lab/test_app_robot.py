@@ -11,9 +11,9 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from test_app_server import wait_for
 
 from app import Lab
+from app.testing.wsclient import wait_for
 
 
 @pytest.fixture

@@ -6,10 +6,7 @@ more while the scene streams, so the tests are few and short.
 
 from __future__ import annotations
 
-import contextlib
-import http.server
 import json
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,6 +18,7 @@ from app import Lab
 from app.deps import viser_private
 from app.testing.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS
 from app.ui.switches import ANALOG_LABEL, SWITCHES
+from tests.support.pages import serve_html
 
 pytestmark = pytest.mark.browser
 
@@ -204,33 +202,6 @@ function attempt(name, url) {
   ws.onclose = () => { window.results[name] ??= "closed"; };
 }
 """
-
-
-@contextlib.contextmanager
-def serve_html(html: str) -> Iterator[str]:
-    """Serve ``html`` at ``/`` from 127.0.0.1 on a free port (another origin than the lab's)."""
-    body = html.encode()
-
-    class Handler(http.server.BaseHTTPRequestHandler):
-        def do_GET(self) -> None:
-            self.send_response(200)
-            self.send_header("Content-Type", "text/html; charset=utf-8")
-            self.send_header("Content-Length", str(len(body)))
-            self.end_headers()
-            self.wfile.write(body)
-
-        def log_message(self, *args: object) -> None:
-            pass
-
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{server.server_address[1]}/"
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join(5.0)
 
 
 @pytest.fixture

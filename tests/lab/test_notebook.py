@@ -9,13 +9,13 @@ import time
 
 import pytest
 import websockets.exceptions
-from test_app_fixtures import make_lab
 
 import robot
 from app import Lab
 from app.testing.wsclient import ViserClient, wait_for
 from app.web import gate
 from experiments.report import new_figure
+from tests.support.toy_lab import make_lab
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -109,9 +109,8 @@ def test_lab_show_draws_the_live_lab_inside_a_page_of_another_loopback_site(
     http://127.0.0.1:PORT (no cookie of the lab is sent into its frame): the framed lab loads,
     its websocket connects with the token it was handed, and a switch in the frame drives the
     loop."""
-    from test_browser_lab import serve_html
-
     from app.deps import viser_private
+    from tests.support.pages import serve_html
 
     view = lab.show(height=700)
     html = f"<!doctype html><html><body><h1>notebook</h1>{view._repr_html_()}</body></html>"

@@ -17,8 +17,8 @@ import pytest
 
 from app import cli
 from app.web import addresses
+from tests.support.paths import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 A_FILE = "a-file.txt"
 """A regular file in the working folder of every bad command, for --out and --traces."""
 
@@ -423,9 +423,8 @@ def test_a_busy_port_is_left_to_the_server_and_a_bad_one_refused():
 
 def test_version_is_the_package_version(capsys: pytest.CaptureFixture[str]) -> None:
     import tomllib
-    from pathlib import Path
 
-    pyproject = tomllib.loads((Path(__file__).parent.parent / "pyproject.toml").read_text())
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
     with pytest.raises(SystemExit) as info:
         cli.main(["--version"])
     assert info.value.code == 0

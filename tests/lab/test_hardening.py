@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from tests.support.paths import ROOT
+
 URL = re.compile(r"Trisphere lab running at http://127\.0\.0\.1:(\d+)")
 
 

@@ -1,7 +1,7 @@
 """The lab server without a browser: GUI handles driven from Python, and a websocket client
 that speaks viser's protocol as the web page does.
 
-The lab runs on a free port with the toy simulation of ``test_app_fixtures`` and the real
+The lab runs on a free port with the toy simulation of ``tests.support.toy_lab`` and the real
 neural controller; each test observes the simulation respond.
 """
 
@@ -15,12 +15,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import viser
-from test_app_fixtures import ToySimulation, make_lab, toy_factory
 
 from app import Lab
 from app.deps import viser_private
 from app.sim.state import Snapshot
 from app.testing.wsclient import ViserClient, wait_for
+from tests.support.paths import ROOT
+from tests.support.toy_lab import ToySimulation, make_lab, toy_factory
 
 
 def body_angles(lab: Lab, body: str, seconds: float) -> np.ndarray:
@@ -410,9 +411,8 @@ def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
     import sys
     import urllib.error
     import urllib.request
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = ROOT
     proc = subprocess.Popen(
         [sys.executable, "-c", "from app.server import serve; serve(port=0)"],
         cwd=root,
@@ -469,7 +469,7 @@ def test_only_the_page_is_served(lab: Lab) -> None:
         finally:
             conn.close()
 
-    assert get("/") == 302  # to the page without the token (tests/test_app_gate.py)
+    assert get("/") == 302  # to the page without the token (tests/lab/test_app_gate.py)
     for path in (
         "/../../etc/passwd",
         "/%2e%2e/%2e%2e/etc/passwd",

@@ -13,14 +13,13 @@ import time
 
 import numpy as np
 import pytest
-from test_app_fixtures import ToySimulation, asyncio_errors
-from test_app_server import wait_for
 
 from app import Lab
 from app.sim import hands
 from app.sim.controls import sanitize
 from app.sim.requests import MAX_PUSH_N, InvalidRequest, Place, Push
-from app.testing.wsclient import ViserClient
+from app.testing.wsclient import ViserClient, wait_for
+from tests.support.toy_lab import ToySimulation, asyncio_errors
 
 # -- the bounds, without a simulation ------------------------------------------------------
 

@@ -1,7 +1,7 @@
 """The I3/I4/I5 switches, the hotkeys and the plots the user chooses, through the lab's Python
 API and a websocket client that sends what a page sends.
 
-The lab runs the toy simulation of ``test_app_fixtures``.
+The lab runs the toy simulation of ``tests.support.toy_lab``.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import pytest
-from test_app_fixtures import asyncio_errors
 
 from app import Lab
 from app.deps import viser_private
@@ -25,6 +24,7 @@ from app.ui.keys import COMMANDS, HOLD_REPEAT_S, Hold, hotkey_table
 from app.ui.plots import DEFAULT_PRESET, MAX_PLOTS, MAX_SERIES, plot_data, presets
 from app.ui.switches import ANALOG_LABEL, SWITCHES
 from app.ui.timeline_panel import COMMANDS as TIMELINE_COMMANDS
+from tests.support.toy_lab import asyncio_errors
 
 
 def no_traceback(caplog: pytest.LogCaptureFixture, capfd: pytest.CaptureFixture[str]) -> bool:

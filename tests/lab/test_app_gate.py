@@ -2,7 +2,7 @@
 client that sends what no page would (``app.testing.wsclient``).
 
 Each test names the defect it guards against. The lab runs the toy simulation of
-``test_app_fixtures`` on a free port.
+``tests.support.toy_lab`` on a free port.
 """
 
 from __future__ import annotations
@@ -19,29 +19,16 @@ import msgspec
 import pytest
 import viser
 import websockets.exceptions
-from test_app_fixtures import asyncio_errors, make_lab
 
 from app import Lab
 from app.deps import viser_private
 from app.testing.wsclient import CAMERA, SilentClient, ViserClient, wait_for
 from app.ui.switches import SWITCHES
 from app.web import gate
+from tests.support.http import get, tunnel
+from tests.support.toy_lab import asyncio_errors, make_lab
 
 I3_SWITCH, I5_SWITCH = SWITCHES["I3"][0], SWITCHES["I5"][0]
-
-
-def get(lab: Lab, path: str, headers: dict[str, str] | None = None) -> http.client.HTTPResponse:
-    """A plain HTTP GET to the lab with exactly these headers (Host defaults to the lab's)."""
-    conn = http.client.HTTPConnection("127.0.0.1", lab.port, timeout=10)
-    headers = {"Host": f"127.0.0.1:{lab.port}", **(headers or {})}
-    conn.putrequest("GET", path, skip_host=True, skip_accept_encoding=True)
-    for name, value in headers.items():
-        conn.putheader(name, value)
-    conn.endheaders()
-    response = conn.getresponse()
-    response.body = response.read()  # type: ignore[attr-defined]
-    conn.close()
-    return response
 
 
 def page_with_token(
@@ -155,41 +142,6 @@ def test_an_ssh_tunnel_on_another_port_is_served_with_the_token(lab: Lab) -> Non
     # The page of another loopback port is another origin, tunnel or not.
     origin = f"http://localhost:{port + 1}"
     assert refused_status(lambda: ViserClient(lab.url, origin=origin, host_header=host)) == 403
-
-
-@contextlib.contextmanager
-def tunnel(port: int):
-    """A TCP relay from a free local port to ``port``, as ``ssh -L`` is one; yields its port."""
-    listener = socket.create_server(("127.0.0.1", 0))
-    stop = threading.Event()
-
-    def pump(a: socket.socket, b: socket.socket) -> None:
-        with contextlib.suppress(OSError):
-            while data := a.recv(65536):
-                b.sendall(data)
-        for s in (a, b):
-            with contextlib.suppress(OSError):
-                s.shutdown(socket.SHUT_RDWR)
-
-    def accept() -> None:
-        listener.settimeout(0.2)
-        while not stop.is_set():
-            try:
-                near, _ = listener.accept()
-            except TimeoutError:
-                continue
-            far = socket.create_connection(("127.0.0.1", port))
-            for a, b in ((near, far), (far, near)):
-                threading.Thread(target=pump, args=(a, b), daemon=True).start()
-
-    thread = threading.Thread(target=accept, daemon=True)
-    thread.start()
-    try:
-        yield listener.getsockname()[1]
-    finally:
-        stop.set()
-        thread.join()
-        listener.close()
 
 
 def test_the_page_and_its_websocket_work_through_a_tunnel(lab: Lab) -> None:

@@ -2,7 +2,7 @@
 
 The robot tests run ``robot.Simulation`` (a recorded run is checked against a standalone
 simulation from the same start); the page tests run the toy simulation of
-``test_app_fixtures`` and the raw websocket client.
+``tests.support.toy_lab`` and the raw websocket client.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from test_app_fixtures import make_lab
 
 import neuro
 from app import Lab
@@ -28,6 +27,7 @@ from app.sim.requests import (
     SetRunning,
 )
 from app.testing.wsclient import ViserClient, wait_for
+from tests.support.toy_lab import make_lab
 
 PERIODS = 150  # 6 s of simulated time: the corner robot meets the walls within it
 

@@ -9,7 +9,6 @@ import http
 import io
 
 import trimesh
-from test_app_gate import get
 from websockets.datastructures import Headers
 from websockets.http11 import Response
 
@@ -18,6 +17,7 @@ from app.deps import mjviser_private
 from app.scene import mesh_detail
 from app.testing.wsclient import wait_for
 from app.web import index_page
+from tests.support.http import get
 
 
 def page_response(body: bytes, zipped: bool, status: int = 200) -> Response:

@@ -281,7 +281,6 @@ def test_bad_adaptive_sweeps_are_one_line_exit_2_and_write_nothing(extra, tmp_pa
     assert exc.value.code == 2 and not out.exists()
 
 
-@pytest.mark.skipif(not hasattr(measure, "avoidance_run"), reason="no robot.measure.avoidance_run")
 def test_avoidance_evolves_on_runs_of_the_evolution_stage(tmp_path):
     run = {"generations": 1, "population": 2, "trials": 1, "seconds": 1.0, "heldout": 1,
            "weights": ["H1>H1"], "biases": [], "progress": False}  # fmt: skip

@@ -351,7 +351,6 @@ def test_ray_engine_gives_the_identical_table_and_retries_a_dead_worker(
     assert len(pd.read_parquet(out / "results.parquet")) == len(tiny)
 
 
-@pytest.mark.skipif(not hasattr(measure, "avoidance_run"), reason="no robot.measure.avoidance_run")
 def test_avoidance_sweeps_over_controllers_but_not_weights(tmp_path):
     df = sw.sweep("avoidance", controllers="network,braitenberg", trials=1, seconds=1.0,
                   progress=False, out=tmp_path)  # fmt: skip

@@ -481,7 +481,7 @@ def test_download_spam_from_a_page_that_never_reads(lab: Lab) -> None:
         assert wait_for(lambda: received() >= size, 10.0), f"{received()} of {size} bytes"
 
 
-# -- found in review: each of these once put a traceback in the log or held a slot for good ----
+# -- messages that once put a traceback in the log or held a slot for good -------------------
 
 
 def test_unknown_fields_and_nesting_are_dropped_before_viser(

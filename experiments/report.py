@@ -18,7 +18,6 @@ disk under fixed names, which the markdown links to:
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+
+from robot.outputs import replacing
 
 FIGURES = "figures"
 TABLES = "tables"
@@ -86,15 +87,9 @@ def frame(rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
 
 
 def write_text(path: Path, text: str) -> Path:
-    """``text`` into ``path`` through a temporary name beside it and one rename, so that the
-    file is whole or as it was (an interrupted run leaves no half summary)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
-    try:
+    """``text`` into ``path``, whole or not at all (:func:`robot.outputs.replacing`)."""
+    with replacing(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 

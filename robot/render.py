@@ -20,13 +20,11 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import os
-import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -37,6 +35,9 @@ import numpy as np
 from robot import mapping
 from robot.arenas import ground_height
 from robot.model import build_spec
+from robot.offscreen import RenderError as RenderError  # the error of every render call
+from robot.offscreen import _Offscreen, gl_backend
+from robot.outputs import replacing, same_file
 from robot.sensors import ir_rays
 from robot.simulation import STATE_SPEC, Simulation
 from robot.trace import Trace
@@ -79,24 +80,6 @@ RAY_NEAR_RGBA = (0.9, 0.08, 0.05, 1.0)
 RAY_FREE_RGBA = (0.6, 0.6, 0.6, 0.6)
 SKY_RGB = (0.72, 0.82, 0.93)  # at the zenith, fading to white at the horizon
 
-BACKENDS = ("egl", "osmesa")
-"""Offscreen OpenGL platforms, in the order tried (MuJoCo's ``MUJOCO_GL`` names)."""
-DEBIAN_PACKAGES = {"egl": "libegl1 libgl1-mesa-dri libopengl0", "osmesa": "libosmesa6"}
-#: Seconds a child process may take to open a context before its backend counts as broken.
-PROBE_TIMEOUT_S = 60.0
-_PROBE = """
-import mujoco
-m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=".1"/></worldbody></mujoco>')
-r = mujoco.Renderer(m, 16, 16)
-r.update_scene(mujoco.MjData(m))
-assert r.render().shape == (16, 16, 3)
-"""
-
-
-class RenderError(ValueError):
-    """A trace, an option or a machine a video cannot be made from; the message is one
-    sentence."""
-
 
 @dataclasses.dataclass(frozen=True)
 class Rendered:
@@ -122,113 +105,6 @@ class Rendered:
 
 
 # ------------------------------------------------------------------ OpenGL backend
-def choose_backend(works: Callable[[str], bool], env: Mapping[str, str]) -> str:
-    """The first offscreen backend that ``works``: the one ``PYOPENGL_PLATFORM`` or
-    ``MUJOCO_GL`` names if either does (and only that one), else egl, then osmesa.
-
-    Raises:
-        RenderError: none works; the message names the Debian packages to install.
-    """
-    for var in ("PYOPENGL_PLATFORM", "MUJOCO_GL"):
-        asked = env.get(var, "").strip().lower()
-        if var == "PYOPENGL_PLATFORM" and asked and asked not in BACKENDS:
-            raise RenderError(
-                f"PYOPENGL_PLATFORM={asked}: rendering offscreen needs egl or osmesa; unset it"
-            )
-        if asked in BACKENDS:
-            if works(asked):
-                return asked
-            raise RenderError(
-                f"{var}={asked}, but {asked.upper()} does not work on this machine: install "
-                f"Debian's {DEBIAN_PACKAGES[asked]}, or unset {var}"
-            )
-    for backend in BACKENDS:
-        if works(backend):
-            return backend
-    raise RenderError(
-        "no offscreen OpenGL for MuJoCo on this machine (neither EGL nor OSMesa works): "
-        f"install Debian's {DEBIAN_PACKAGES['egl']} (apt-get install "
-        f"{DEBIAN_PACKAGES['egl']}), or {DEBIAN_PACKAGES['osmesa']}"
-    )
-
-
-def _works(backend: str) -> bool:
-    # A child process: a backend that fails in this one would leave PyOpenGL bound to it.
-    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
-    try:
-        done = subprocess.run(
-            [sys.executable, "-c", _PROBE],
-            env=env,
-            stdin=subprocess.DEVNULL,
-            capture_output=True,
-            timeout=PROBE_TIMEOUT_S,
-        )
-    except (OSError, subprocess.TimeoutExpired):
-        return False
-    return done.returncode == 0
-
-
-@functools.cache
-def gl_backend() -> str:
-    """The offscreen OpenGL backend of this machine (see :func:`choose_backend`), found once
-    per process by opening a context in a child process."""
-    return choose_backend(_works, os.environ)
-
-
-class _Offscreen:
-    """An offscreen OpenGL context with MuJoCo's render context in it: what
-    ``mujoco.Renderer`` holds, with the backend chosen here rather than by ``MUJOCO_GL``
-    when ``mujoco`` was first imported."""
-
-    def __init__(self, model: mujoco.MjModel, width: int, height: int, backend: str) -> None:
-        try:
-            if backend == "egl":
-                from mujoco.egl import GLContext
-            else:
-                from mujoco.osmesa import GLContext
-        except ImportError as exc:
-            raise RenderError(
-                f"cannot use {backend.upper()}: {' '.join(str(exc).split())}"
-            ) from None
-        # The offscreen framebuffer is sized from the model when the render context is made.
-        model.vis.global_.offwidth = max(width, model.vis.global_.offwidth)
-        model.vis.global_.offheight = max(height, model.vis.global_.offheight)
-        self._gl: Any = None
-        try:
-            self._gl = GLContext(width, height)
-            self._gl.make_current()
-        except Exception as exc:  # the child process could, this one cannot (a driver's error)
-            raise RenderError(
-                f"cannot open an offscreen {backend.upper()} context: {' '.join(str(exc).split())}"
-            ) from None
-        self.context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
-        self.rect = mujoco.MjrRect(0, 0, width, height)
-        self._pixels = np.empty((height, width, 3), dtype=np.uint8)
-
-    def draw(self, scene: mujoco.MjvScene, label: tuple[str, str] | None) -> np.ndarray:
-        """The scene as RGB pixels (height, width, 3), top row first (a new array)."""
-        self._gl.make_current()
-        mujoco.mjr_render(self.rect, scene, self.context)
-        if label is not None:
-            mujoco.mjr_overlay(
-                mujoco.mjtFont.mjFONT_NORMAL,
-                mujoco.mjtGridPos.mjGRID_TOPLEFT,
-                self.rect,
-                label[0],
-                label[1],
-                self.context,
-            )
-        mujoco.mjr_readPixels(self._pixels, None, self.rect, self.context)
-        return self._pixels[::-1].copy()
-
-    def close(self) -> None:
-        if self._gl is None:
-            return
-        self._gl.make_current()
-        self.context.free()
-        self._gl.free()
-        self._gl = None
 
 
 # ------------------------------------------------------------------ timing and views
@@ -329,13 +205,6 @@ def _out_path(out: str | os.PathLike[str], force: bool = False) -> Path:
     if path.exists() and not force:
         raise RenderError(f"{path} exists; give --force (force=True) to replace it")
     return path
-
-
-def _same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except OSError:  # one of them does not exist
-        return False
 
 
 def _one_run(trace: Trace, run: int | None, name: str) -> Trace:
@@ -667,13 +536,8 @@ def render(
     t0 = time.perf_counter()
     # Beside the video, so that the finished file takes its name in one rename; created by
     # the encoder, so that it gets the usual permissions.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
-    try:
+    with replacing(path) as tmp:
         _encode(av, plan, backend, tmp, FORMATS[path.suffix.lower()], video, progress)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return Rendered(path, len(plan.times), width, height, float(fps), backend,
                     time.perf_counter() - t0)  # fmt: skip
 
@@ -714,7 +578,7 @@ def render_file(
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise RenderError(f"{path}: no such file")
-    if _same_file(path, out):  # even with force: the video would destroy its own run
+    if same_file(path, out):  # even with force: the video would destroy its own run
         raise RenderError(f"{out} is the run to draw; name the video another file")
     _out_path(out, bool(options.get("force")))  # before the file is read: found at once
     try:

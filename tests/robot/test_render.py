@@ -15,7 +15,7 @@ import pytest
 import neuro
 import robot
 from app import cli
-from robot import render
+from robot import offscreen, render
 
 SECONDS = 4.0  # the saved run
 SMALL = {"width": 96, "height": 64}  # enough pixels to count frames and see motion
@@ -345,7 +345,7 @@ def test_the_video_never_replaces_the_run_it_is_drawn_from(run_file, tmp_path, c
 
 def test_no_offscreen_opengl_names_the_debian_package(run_file, tmp_path, capsys, monkeypatch):
     def none_here():
-        return render.choose_backend(lambda backend: False, {})
+        return offscreen.choose_backend(lambda backend: False, {})
 
     monkeypatch.setattr(render, "gl_backend", none_here)
     code, lines, err = run_bad(tmp_path, capsys, [str(run_file), "--out", str(tmp_path / "x.mp4")])
@@ -357,17 +357,17 @@ def test_no_offscreen_opengl_names_the_debian_package(run_file, tmp_path, capsys
 def test_egl_is_chosen_first_and_an_osmesa_the_user_asks_for_is_never_replaced():
     """EGL when it works, else OSMesa; MUJOCO_GL=osmesa is kept (or refused naming libosmesa6),
     PYOPENGL_PLATFORM=glx is refused, and MUJOCO_GL=glfw (not offscreen) is passed over for EGL."""
-    assert render.choose_backend(lambda b: True, {}) == "egl"
-    assert render.choose_backend(lambda b: b == "osmesa", {}) == "osmesa"
-    assert render.choose_backend(lambda b: True, {"MUJOCO_GL": "osmesa"}) == "osmesa"
+    assert offscreen.choose_backend(lambda b: True, {}) == "egl"
+    assert offscreen.choose_backend(lambda b: b == "osmesa", {}) == "osmesa"
+    assert offscreen.choose_backend(lambda b: True, {"MUJOCO_GL": "osmesa"}) == "osmesa"
     # A backend the user asked for is not silently replaced by another.
     with pytest.raises(render.RenderError, match="MUJOCO_GL=osmesa.*libosmesa6"):
-        render.choose_backend(lambda b: b == "egl", {"MUJOCO_GL": "osmesa"})
+        offscreen.choose_backend(lambda b: b == "egl", {"MUJOCO_GL": "osmesa"})
     with pytest.raises(render.RenderError, match="PYOPENGL_PLATFORM=glx"):
-        render.choose_backend(lambda b: True, {"PYOPENGL_PLATFORM": "glx"})
-    assert render.choose_backend(lambda b: True, {"MUJOCO_GL": "glfw"}) == "egl"
+        offscreen.choose_backend(lambda b: True, {"PYOPENGL_PLATFORM": "glx"})
+    assert offscreen.choose_backend(lambda b: True, {"MUJOCO_GL": "glfw"}) == "egl"
 
 
 def test_this_machine_has_an_offscreen_backend():
     # CI installs EGL (lab.sh); a machine without it fails here with the package to install.
-    assert render.gl_backend() in render.BACKENDS
+    assert offscreen.gl_backend() in offscreen.BACKENDS

@@ -68,7 +68,7 @@ from experiments.evolve import evolve
 from experiments.parallel import default_jobs
 from experiments.report import Section, table, write_section_files, write_text
 from experiments.rerun import trial
-from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
+from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale, check_trials
 from experiments.sweep import sweep
 
 EXPERIMENTS: tuple[str, ...] = (
@@ -300,10 +300,8 @@ def _check_counts(name: str, jobs: int, trials: int | None, tuning_trials: int |
         raise ValueError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}")
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
-    if trials is not None and trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
-    if tuning_trials is not None and tuning_trials < 1:
-        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
+    check_trials(trials, 1)  # None: each experiment's default
+    check_trials(tuning_trials, 1, "tuning trials")
 
 
 def _check_angles(angles: Sequence[float]) -> tuple[float, ...]:

@@ -38,7 +38,15 @@ import pandas as pd
 import neuro
 from experiments.parallel import run_trials
 from experiments.report import Section, frame, table, table_file
-from experiments.schedule import Segment, check_seconds_scale, make_sim, pose, rows, run_schedule
+from experiments.schedule import (
+    Segment,
+    check_seconds_scale,
+    check_trials,
+    make_sim,
+    pose,
+    rows,
+    run_schedule,
+)
 from robot import measure
 
 CONDITIONS = {
@@ -284,9 +292,7 @@ def run(
     """Every condition through every behaviour test; ``trials`` corner trials per condition
     for obstacle avoidance (default :data:`AVOIDANCE_TRIALS`)."""
     seconds_scale = check_seconds_scale(seconds_scale)
-    trials = AVOIDANCE_TRIALS if trials is None else trials
-    if trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
+    trials = check_trials(trials, AVOIDANCE_TRIALS)
     todo = specs(trials, seconds_scale, wheels, mechanics)
     results = run_trials(run_one, todo, jobs, progress, desc="ablation")
     long = frame(

@@ -34,7 +34,7 @@ from experiments.baselines import BASELINES, CONTROLLERS
 from experiments.corner import check_wheels
 from experiments.parallel import run_trials
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
-from experiments.schedule import check_seconds_scale
+from experiments.schedule import check_seconds_scale, check_trials
 from robot import measure
 
 WHEELS = tuple(robot.WHEEL_MODELS)
@@ -285,17 +285,14 @@ def plot(
 
 
 def plot_tuning(summary: pd.DataFrame):
-    wheels = list(dict.fromkeys(summary["wheels"]))
-    fig = new_figure(4.2 * len(wheels), 3.4)
-    axes = fig.subplots(1, len(wheels), squeeze=False)[0]
-    for ax, w in zip(axes, wheels, strict=True):
-        sel = summary[summary["wheels"] == w]
-        n = int(sel["n"].iloc[0])
-        baselines.heatmap(ax, sel, "contacts_per_min", f"{w}: contacts/min, {n} tuning runs",
-                          "{:.0f}")  # fmt: skip
-    fig.suptitle("Braitenberg family on the avoidance tuning runs (red frame: evaluated)")
-    fig.tight_layout()
-    return fig
+    """Contacts per minute of every grid member on the tuning runs, per wheel model."""
+    return baselines.plot_tuning(
+        summary,
+        "contacts_per_min",
+        "{w}: contacts/min, {n} tuning runs",
+        "{:.0f}",
+        "Braitenberg family on the avoidance tuning runs (red frame: evaluated)",
+    )
 
 
 def run(
@@ -312,12 +309,8 @@ def run(
     (default :data:`TUNING_RUNS`), then ``trials`` runs (default :data:`RUNS`) per controller
     and wheel model, each 60 s x ``seconds_scale``."""
     seconds_scale = check_seconds_scale(seconds_scale)
-    n_runs = RUNS if trials is None else trials
-    n_tuning = TUNING_RUNS if tuning_trials is None else tuning_trials
-    if n_runs < 1:
-        raise ValueError(f"trials must be >= 1, got {n_runs}")
-    if n_tuning < 1:
-        raise ValueError(f"tuning trials must be >= 1, got {n_tuning}")
+    n_runs = check_trials(trials, RUNS)
+    n_tuning = check_trials(tuning_trials, TUNING_RUNS, "tuning trials")
     wheels = check_wheels(wheels)
     members = baselines.check_grid(grid)
     seconds = measure.AVOIDANCE_SECONDS * seconds_scale
@@ -349,8 +342,7 @@ def run(
     numbers |= {
         f"diff/{r.wheels}/{r.baseline}/{r.metric}": r.difference for r in differences.itertuples()
     }
-    for w, m in best.items():
-        numbers[f"best/{w}/gain"], numbers[f"best/{w}/bias"] = m["gain"], m["bias"]
+    numbers |= baselines.best_numbers(best)
     numbers["left_arena_runs"] = int(runs["left_arena"].sum())
     numbers["max_extent_m"] = float(runs["max_extent_m"].max())
     section = Section(

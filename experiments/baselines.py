@@ -27,6 +27,7 @@ import pandas as pd
 from matplotlib.patches import Rectangle
 
 import neuro
+from experiments.report import new_figure
 
 GAINS = (3.5, 7.0, 14.0)
 """Braitenberg IR input gains of the grid: half, once and twice the MRC's input gain."""
@@ -112,3 +113,22 @@ def heatmap(ax, table: pd.DataFrame, value: str, title: str, fmt: str = "{:g}") 
     ax.set_xlabel("bias (forward drive)")
     ax.set_ylabel("gain")
     ax.set_title(title, fontsize=9)
+
+
+def plot_tuning(summary: pd.DataFrame, value: str, title: str, fmt: str, suptitle: str):
+    """The tuning grid of every wheel model as a heat map of ``value`` (red frame: the member
+    evaluated); ``title`` is formatted with the wheel model ``w`` and the tuning count ``n``."""
+    wheels = list(dict.fromkeys(summary["wheels"]))
+    fig = new_figure(4.2 * len(wheels), 3.4)
+    axes = fig.subplots(1, len(wheels), squeeze=False)[0]
+    for ax, w in zip(axes, wheels, strict=True):
+        sel = summary[summary["wheels"] == w]
+        heatmap(ax, sel, value, title.format(w=w, n=int(sel["n"].iloc[0])), fmt)
+    fig.suptitle(suptitle)
+    fig.tight_layout()
+    return fig
+
+
+def best_numbers(best: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+    """The chosen member of every wheel model as a section's numbers (``best/W/gain``, ...)."""
+    return {f"best/{w}/{k}": m[k] for w, m in best.items() for k in ("gain", "bias")}

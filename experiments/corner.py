@@ -32,7 +32,7 @@ import robot
 from experiments import baselines, stats
 from experiments.baselines import BASELINES, CONTROLLERS
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
-from experiments.schedule import check_seconds_scale
+from experiments.schedule import check_seconds_scale, check_trials
 from robot import batch, measure
 from robot.arenas import ArenaConfig
 
@@ -441,16 +441,13 @@ def plot_measures(
 
 def plot_tuning(summary: pd.DataFrame):
     """Escapes of every grid member on the tuning trials, per wheel model (red: chosen)."""
-    wheels = list(dict.fromkeys(summary["wheels"]))
-    fig = new_figure(4.2 * len(wheels), 3.4)
-    axes = fig.subplots(1, len(wheels), squeeze=False)[0]
-    for ax, w in zip(axes, wheels, strict=True):
-        sel = summary[summary["wheels"] == w]
-        n = int(sel["n"].iloc[0])
-        baselines.heatmap(ax, sel, "escaped", f"{w}: escapes of {n} tuning trials", "{:.0f}")
-    fig.suptitle("Braitenberg family on the tuning trials (red frame: the member evaluated)")
-    fig.tight_layout()
-    return fig
+    return baselines.plot_tuning(
+        summary,
+        "escaped",
+        "{w}: escapes of {n} tuning trials",
+        "{:.0f}",
+        "Braitenberg family on the tuning trials (red frame: the member evaluated)",
+    )
 
 
 def run(
@@ -468,12 +465,8 @@ def run(
     (default :data:`TUNING_TRIALS`), then run ``trials`` evaluation trials (default
     :data:`TRIALS`) per controller, angle and wheel model."""
     seconds_scale = check_seconds_scale(seconds_scale)
-    trials = TRIALS if trials is None else trials
-    tuning_trials = TUNING_TRIALS if tuning_trials is None else tuning_trials
-    if trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
-    if tuning_trials < 1:
-        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
+    trials = check_trials(trials, TRIALS)
+    tuning_trials = check_trials(tuning_trials, TUNING_TRIALS, "tuning trials")
     angles = tuple(float(a) for a in angles)
     if not angles:
         raise ValueError("angles must name at least one corner angle")
@@ -505,8 +498,7 @@ def run(
         f"p_adjusted/{r.wheels}/{r.baseline}/{r.angle_deg:g}/{r.outcome}": r.p_adjusted
         for r in tests.itertuples()
     }
-    for w, m in best.items():
-        numbers[f"best/{w}/gain"], numbers[f"best/{w}/bias"] = m["gain"], m["bias"]
+    numbers |= baselines.best_numbers(best)
     stuck = stuck_claim(table_trials, wheels)
     numbers |= {f"stuck_claim/{k}": v for k, v in stuck.items()}
     section = Section(

@@ -40,6 +40,15 @@ def check_seconds_scale(seconds_scale: float) -> float:
     return value
 
 
+def check_trials(trials: int | None, default: int, what: str = "trials") -> int:
+    """``trials`` (``default`` when None) as a count of at least one, or ValueError naming
+    ``what``, before any simulation runs (every experiment's counts are checked here)."""
+    value = default if trials is None else trials
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{what} must be >= 1, got {value}")
+    return value
+
+
 @dataclass(frozen=True)
 class Segment:
     """A stretch of constant manual inputs: ``label`` for ``seconds`` with I1..I5 = ``inputs``.

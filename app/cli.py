@@ -24,7 +24,7 @@ from app.web.addresses import (
     is_loopback,
     normalize_host,
 )
-from app.web.gate import MAX_CONNECTIONS
+from app.web.gate.limits import MAX_CONNECTIONS
 
 if TYPE_CHECKING:
     from app.sim.requests import SetCompare

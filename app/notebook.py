@@ -1,13 +1,12 @@
 """The live lab inside a Jupyter cell: :meth:`app.Lab.show` returns a :class:`LabView`.
 
 A view is an ``<iframe>`` of the lab's page opened with a single-use embed ticket
-(``app.web.gate.Gate.embed_ticket``), never the run's token: a saved notebook keeps its outputs,
-and a ticket in them is spent (or expired) by the time anyone reads the file. The gate answers
-that one request with a page that loopback origins may frame (``frame-ancestors``
-``http://localhost:*`` ``http://127.0.0.1:*``); every other answer of the lab still forbids
-framing. A notebook served from another machine (or behind a proxy) cannot frame a lab on
-this one's loopback; see docs/remote.md.
-"""
+(``app.web.gate.admission.Admission.embed_ticket``), never the run's token: a saved notebook
+keeps its outputs, and a ticket in them is spent (or expired) by the time anyone reads the file.
+The gate answers that one request with a page that loopback origins may frame
+(``frame-ancestors`` ``http://localhost:*`` ``http://127.0.0.1:*``); every other answer of the
+lab still forbids framing. A notebook served from another machine (or behind a proxy) cannot
+frame a lab on this one's loopback; see docs/remote.md."""
 
 from __future__ import annotations
 

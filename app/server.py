@@ -28,7 +28,10 @@ from app.sim.timeline import Timeline
 from app.ui.context import ControlRegistry
 from app.ui.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
 from app.web import addresses
-from app.web.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
+from app.web.gate.admission import Admission
+from app.web.gate.hook import start_viser
+from app.web.gate.limits import MAX_CONNECTIONS, TOKEN_PARAM
+from app.web.gate.policy import Gate
 
 log = logging.getLogger(__name__)
 
@@ -278,7 +281,7 @@ class Lab:
             self._settings = replace(self._settings, compare=compare)
         self._control_hz = control_hz
         self._trace_dir = trace_dir
-        self.token = Gate.new_token() if require_token else None
+        self.token = Admission.new_token() if require_token else None
         self.allow_hosts = allowed
         # What each control takes from a page: the gate checks every message against it,
         # and the panels register their controls in it.
@@ -310,7 +313,7 @@ class Lab:
         """
         bind_host = addresses.bind_address(self.host)
         addresses.check_port(bind_host, self.requested_port)
-        self.gate.allow(bind_host)
+        self.gate.admission.allow(bind_host)
         self.loop = SimulationLoop(
             self._make_simulation,
             self._make_controller,
@@ -452,9 +455,11 @@ class Lab:
         from app.notebook import LabView
 
         assert self.server is not None, "start() the lab first"
-        from app.web.gate import EMBED_PARAM
+        from app.web.gate.limits import EMBED_PARAM
 
-        view = LabView(f"{self.address}/?{EMBED_PARAM}={self.gate.embed_ticket()}", height, width)
+        view = LabView(
+            f"{self.address}/?{EMBED_PARAM}={self.gate.admission.embed_ticket()}", height, width
+        )
         try:
             from IPython import get_ipython
             from IPython.display import display

@@ -21,7 +21,7 @@ import viser
 import websockets.sync.client as ws_client
 import zstandard
 
-from app.web.gate import UPLOAD_PART_BYTES
+from app.web.gate.limits import UPLOAD_PART_BYTES
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 

@@ -140,7 +140,7 @@ class PanelContext:
         controls: the registry the gate checks pages' values against.
         arenas, wheel_models, mechanics: the choices this lab offers.
         expect_render: lets one render of a page's view through the gate
-            (``app.web.gate.Gate.expect_render``); None when no gate is in front.
+            (``app.web.gate.policy.Gate.expect_render``); None when no gate is in front.
     """
 
     def __init__(

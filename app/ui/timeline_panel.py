@@ -21,7 +21,7 @@ from app.sim import replay
 from app.sim.state import Snapshot
 from app.sim.timeline import REPLAY_SPEED_RANGE, Timeline
 from app.ui.context import PanelContext
-from app.web.gate import MAX_UPLOAD_BYTES
+from app.web.gate.limits import MAX_UPLOAD_BYTES
 
 log = logging.getLogger(__name__)
 

@@ -1,14 +1,13 @@
 """What the lab sends to every page, made small: plot windows and scene poses.
 
 viser sends numpy arrays uncompressed after each message, and a uPlot update resends its whole
-window, so the plots are most of the traffic. Three cuts keep them small without changing what
-a page shows: every second control period of the window (on a grid of absolute periods, so the
-points already sent keep their values and the newest period is always there), float32 instead
-of float64, and the gate's permessage-deflate (``app.web.gate.DEFLATE_WINDOW_BITS``), which finds
-the previous round of windows again and sends little more than the new points. Scene poses are
-rounded to far below a pixel (:data:`POSITION_STEP_M`, :data:`QUAT_STEP`), so that a body that
-has not moved sends nothing (viser skips a property set to the value it has).
-"""
+window, so the plots are most of the traffic. Three cuts keep them small without changing what a
+page shows: every second control period of the window (on a grid of absolute periods, so the
+points already sent keep their values and the newest period is always there), float32 instead of
+float64, and the gate's permessage-deflate (``app.web.gate.limits.DEFLATE_WINDOW_BITS``), which
+finds the previous round of windows again and sends little more than the new points. Scene poses
+are rounded to far below a pixel (:data:`POSITION_STEP_M`, :data:`QUAT_STEP`), so that a body
+that has not moved sends nothing (viser skips a property set to the value it has)."""
 
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ from app import Lab
 from app.deps import viser_private
 from app.testing.wsclient import CAMERA, SilentClient, ViserClient, wait_for
 from app.ui.switches import SWITCHES
-from app.web import gate
+from app.web.gate import connection, hook, limits, messages, policy
 from tests.support.http import get, tunnel
 from tests.support.toy_lab import asyncio_errors, make_lab
 
@@ -362,9 +362,13 @@ def test_a_flood_is_cut_off_and_logged_once_per_second(
         finally:
             flooder.close()
         elapsed = time.monotonic() - start
-        assert sent >= gate.KICK_AFTER_DROPS
+        assert sent >= limits.KICK_AFTER_DROPS
         assert mode_follows_i3(lab, user)
-    lines = [r for r in caplog.records if r.name == "app.web.gate" and "dropped" in r.getMessage()]
+    lines = [
+        r
+        for r in caplog.records
+        if r.name.startswith("app.web.gate") and "dropped" in r.getMessage()
+    ]
     assert 1 <= len(lines) <= elapsed + 2  # one line per client per second, with a count
     assert "over the message rate limit" in lines[-1].getMessage()
     assert lab.loop.latest.network.inputs[1] == 0.5  # what got through was applied, once per period
@@ -378,18 +382,18 @@ def test_the_gate_speaks_the_pinned_viser_format() -> None:
     fail here, not open the lab."""
     assert viser.__version__ == "1.1.1"
     camera_fields = [f.name for f in dataclasses.fields(viser_private.CameraMessage)]
-    assert camera_fields == list(gate._Camera.__struct_fields__)
+    assert camera_fields == list(messages._Camera.__struct_fields__)
     update_fields = [f.name for f in dataclasses.fields(viser_private.GuiUpdateMessage)]
-    assert update_fields == list(gate._GuiUpdate.__struct_fields__)
+    assert update_fields == list(messages._GuiUpdate.__struct_fields__)
     for theirs, ours in (
-        (viser_private.UploadStartMessage, gate._UploadStart),
-        (viser_private.FilePartMessage, gate._UploadPart),
+        (viser_private.UploadStartMessage, messages._UploadStart),
+        (viser_private.FilePartMessage, messages._UploadPart),
     ):
         assert [f.name for f in dataclasses.fields(theirs)] == list(ours.__struct_fields__)
     # A message as viser itself serialises it decodes through the gate.
     message = viser_private.GuiUpdateMessage("abc", {"value": 0.25})
     raw = msgspec.msgpack.encode({"type": "GuiUpdateMessage", **message.as_serializable_dict([])})
-    decoded = gate._DECODER.decode(raw)
+    decoded = messages._DECODER.decode(raw)
     assert decoded.uuid == "abc" and decoded.updates == {"value": 0.25}
     # viser still builds its server through the call the gate hooks into.
     assert "websockets.asyncio.server.serve(" in viser_private.serving_source()
@@ -398,9 +402,9 @@ def test_the_gate_speaks_the_pinned_viser_format() -> None:
 def test_the_gate_is_in_front_of_every_lab(lab: Lab) -> None:
     assert lab.gate.installed
     # Without the gate's hook, starting refuses rather than serving ungated.
-    g = gate.Gate(token="t")
+    g = policy.Gate(token="t")
     with pytest.raises(RuntimeError, match="gate"):
-        gate.start_viser(g, _NoServer)
+        hook.start_viser(g, _NoServer)
 
 
 class _NoServer:
@@ -530,8 +534,8 @@ def test_malformed_handshakes_get_one_line_not_a_traceback(
 def test_silent_and_stalled_clients_lose_their_slot(lab: Lab, monkeypatch) -> None:
     """30 clients that never send their handshake, or never read, used to hold their
     connection slots for good: a token holder could lock everyone else out."""
-    monkeypatch.setattr(gate, "HANDSHAKE_TIMEOUT_S", 1.0)
-    monkeypatch.setattr(gate, "STALLED_S", 2.0)
+    monkeypatch.setattr(connection, "HANDSHAKE_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(connection, "STALLED_S", 2.0)
     mute = SilentClient(lab.url, handshake=False)
     stalled = SilentClient(lab.url)
     try:
@@ -568,7 +572,7 @@ def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
     lab.gate._connect_rate.rate = 2.0
     statuses = []
     start = time.monotonic()
-    for _ in range(int(gate.CONNECT_BURST) + 30):
+    for _ in range(int(limits.CONNECT_BURST) + 30):
         try:
             with SilentClient(lab.url, handshake=False) as client:
                 client.send({**CAMERA, "extra": 1})  # one dropped message per connection
@@ -577,8 +581,8 @@ def test_reconnecting_in_a_loop_is_slowed_down(lab: Lab, caplog) -> None:
             statuses.append(429 if "429" in str(exc) else 0)
     elapsed = time.monotonic() - start
     assert statuses.count(429) >= 10 and 0 not in statuses
-    lines = [r for r in caplog.records if r.name == "app.web.gate"]
-    assert len(lines) <= gate.LOG_BURST + gate.LOG_LINES_PER_S * (elapsed + 2)
+    lines = [r for r in caplog.records if r.name.startswith("app.web.gate")]
+    assert len(lines) <= limits.LOG_BURST + limits.LOG_LINES_PER_S * (elapsed + 2)
 
 
 # -- uploads: only network files, to the upload button, within limits ----------------------------
@@ -694,19 +698,19 @@ def test_uploads_are_limited_per_client_and_over_the_lab(lab: Lab) -> None:
     good = network_bytes()
     with ViserClient(lab.url) as page:
         button = page.find_gui("Upload network (TOML)")
-        for i in range(int(gate.UPLOAD_BURST) + 2):
+        for i in range(int(limits.UPLOAD_BURST) + 2):
             page.upload(button, f"n{i}.toml", good)
         time.sleep(0.5)
-        assert lab.gate.counts[f"over {gate.UPLOADS_PER_MINUTE} uploads a minute"] == 2
+        assert lab.gate.counts[f"over {limits.UPLOADS_PER_MINUTE} uploads a minute"] == 2
     # Unfinished transfers: one per client, a few over the lab, and freed when a page leaves.
-    pages = [ViserClient(lab.url) for _ in range(gate.MAX_UPLOADS_IN_FLIGHT + 1)]
+    pages = [ViserClient(lab.url) for _ in range(limits.MAX_UPLOADS_IN_FLIGHT + 1)]
     try:
         for p in pages:
             p.upload(p.find_gui("Upload network (TOML)"), "half.toml", good, size=len(good) + 1)
             time.sleep(0.1)
         time.sleep(0.3)
-        assert lab.gate._uploads_in_flight == gate.MAX_UPLOADS_IN_FLIGHT
-        assert upload_states(lab) <= gate.MAX_UPLOADS_IN_FLIGHT
+        assert lab.gate._uploads_in_flight == limits.MAX_UPLOADS_IN_FLIGHT
+        assert upload_states(lab) <= limits.MAX_UPLOADS_IN_FLIGHT
         assert lab.gate.counts["upload refused"] == 1  # the lab is receiving other files
     finally:
         for p in pages:
@@ -725,7 +729,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
         for session in lab.gate._sessions.values():
             session.received.tokens = session.received.burst
             session.inflated.tokens = session.inflated.burst  # the same after decompression
-        page.upload(button, "huge.toml", b"# " + b"x" * (gate.MAX_UPLOAD_BYTES - 2))  # 2 parts
+        page.upload(button, "huge.toml", b"# " + b"x" * (limits.MAX_UPLOAD_BYTES - 2))  # 2 parts
 
         def refused() -> list[dict]:
             with page._lock:
@@ -743,7 +747,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
     try:  # a new connection has a second's allowance of bytes, not an upload's
         button = flood.find_gui("Upload network (TOML)")
         with contextlib.suppress(Exception):
-            flood.upload(button, "huge.toml", b"x" * gate.MAX_UPLOAD_BYTES)
+            flood.upload(button, "huge.toml", b"x" * limits.MAX_UPLOAD_BYTES)
         assert wait_for(lambda: not flood._thread.is_alive(), 5.0)  # disconnected
     finally:
         flood.close()
@@ -754,7 +758,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
 def test_writes_to_lost_connections_log_at_most_a_line_a_second():
     import logging
 
-    from app.web.gate import _LostWritesFilter
+    from app.web.gate.hook import _LostWritesFilter
 
     f = _LostWritesFilter()
 

@@ -20,7 +20,8 @@ from app.scene.trail import TrailDrawing
 from app.server import Lab
 from app.sim import pacing
 from app.ui.gui import PLOT_HZ
-from app.web import compact, gate
+from app.web import compact
+from app.web.gate import limits
 
 BUDGET_BYTES_PER_S = 300e3  # to each page, with the default plots
 
@@ -35,7 +36,7 @@ class Recorder:
         self.raw = 0
         self.wire = 0
         self._deflate = zlib.compressobj(
-            gate.DEFLATE_LEVEL, zlib.DEFLATED, -gate.DEFLATE_WINDOW_BITS, 8
+            limits.DEFLATE_LEVEL, zlib.DEFLATED, -limits.DEFLATE_WINDOW_BITS, 8
         )
         self._pending: list[bytes] = []
 
@@ -236,8 +237,8 @@ def test_a_small_frame_that_inflates_beyond_the_byte_budget_is_cut(
     with ViserClient(lab.url) as page:
         page.find_gui("Speed", timeout=10)
         assert page.ws.protocol.extensions  # deflate was negotiated
-        blob = "x" * (gate.MAX_FRAME_BYTES - 1000)
-        for _ in range(gate.BYTE_BURST // len(blob) + 2):
+        blob = "x" * (limits.MAX_FRAME_BYTES - 1000)
+        for _ in range(limits.BYTE_BURST // len(blob) + 2):
             if not page._thread.is_alive():
                 break
             try:

@@ -13,7 +13,7 @@ import websockets.exceptions
 import robot
 from app import Lab
 from app.testing.wsclient import ViserClient, wait_for
-from app.web import gate
+from app.web.gate import admission, limits
 from experiments.report import new_figure
 from tests.support.toy_lab import make_lab
 
@@ -74,19 +74,19 @@ def test_an_embed_ticket_opens_one_framable_page_and_nothing_else(lab: Lab) -> N
     assert standalone.getheader("X-Frame-Options") == "DENY"
     assert standalone.getheader("Content-Security-Policy") == "frame-ancestors 'none'"
     # A ticket opens no websocket: that needs the token.
-    ticket = lab.gate.embed_ticket()
+    ticket = lab.gate.admission.embed_ticket()
     with pytest.raises(websockets.exceptions.InvalidStatus):
         ViserClient(f"{lab.address}/?embed={ticket}")
 
 
 def test_an_embed_ticket_expires(lab: Lab, monkeypatch) -> None:
-    monkeypatch.setattr(gate, "EMBED_TICKET_S", 0.0)
-    ticket = lab.gate.embed_ticket()
+    monkeypatch.setattr(admission, "EMBED_TICKET_S", 0.0)
+    ticket = lab.gate.admission.embed_ticket()
     time.sleep(0.01)
     assert get(lab, f"/?embed={ticket}").status == 403
     # Tickets are bounded: old ones are dropped, not hoarded.
-    monkeypatch.setattr(gate, "EMBED_TICKET_S", 60.0)
-    tickets = [lab.gate.embed_ticket() for _ in range(gate.MAX_EMBED_TICKETS + 5)]
+    monkeypatch.setattr(admission, "EMBED_TICKET_S", 60.0)
+    tickets = [lab.gate.admission.embed_ticket() for _ in range(limits.MAX_EMBED_TICKETS + 5)]
     assert get(lab, f"/?embed={tickets[0]}").status == 403
     assert get(lab, f"/?embed={tickets[-1]}").status == 200
 

@@ -41,7 +41,7 @@ from urllib.parse import parse_qs, urlparse
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from app import Lab  # noqa: E402
-from app.cli import number_in  # noqa: E402
+from app.cli.options import number_in  # noqa: E402
 from app.deps import mjviser_private  # noqa: E402
 from app.scene import mesh_detail  # noqa: E402
 from app.testing.browser import ANTIALIAS_JS, CHROMIUM, CHROMIUM_FLAGS, FRAMES_JS, RENDERER_JS  # noqa: E402

@@ -96,7 +96,7 @@ def test_resume_continues_after_the_last_finished_generation(tiny, tmp_path):
 
 
 def test_the_best_network_is_a_file_the_lab_loads_and_runs_as_its_table_row(tiny):
-    from app.cli import _compare_with, _network_file
+    from app.cli.options import _compare_with, _network_file
 
     df, out = tiny
     setup = ev.make_setup("corner", **{k: v for k, v in TINY.items() if k != "progress"})

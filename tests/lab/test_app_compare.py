@@ -15,7 +15,9 @@ import pytest
 
 import neuro
 from app import Lab
-from app.cli import _compare_request, build_parser, main
+from app.cli import main
+from app.cli.commands import _compare_request
+from app.cli.parser import build_parser
 from app.sim.controls import sanitize
 from app.sim.requests import (
     INPUT_NAMES,

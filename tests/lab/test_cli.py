@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from app import cli
+from app.cli import options, parser
 from app.web import addresses
 from tests.support.paths import ROOT
 
@@ -47,12 +48,12 @@ def test_help_lists_the_commands():
 def test_experiment_names_in_help_match_the_experiments():
     import experiments
 
-    assert cli.EXPERIMENTS == experiments.EXPERIMENTS
-    assert cli.WHEELS == experiments.WHEELS and cli.MECHANICS == experiments.MECHANICS
+    assert options.EXPERIMENTS == experiments.EXPERIMENTS
+    assert options.WHEELS == experiments.WHEELS and options.MECHANICS == experiments.MECHANICS
 
 
 def test_run_options_parse_to_what_the_experiments_take():
-    parse = cli.build_parser().parse_args
+    parse = parser.build_parser().parse_args
     args = parse(["run", "corner", "--out", "x", "--wheels", "both", "--mechanics", "paper"])
     assert args.wheels == ("friction", "rollers") and args.mechanics == "paper"
     args = parse(["run", "avoidance", "--out", "x", "--wheels", "rollers", "--tuning-trials", "3"])
@@ -110,7 +111,7 @@ def command_runs(tmp_path_factory) -> dict[tuple[str, ...], tuple]:
         return out, time.monotonic() - start, cwd
 
     cases = [JOBS] + [args for args, _, _ in BAD_INPUT]
-    with ThreadPoolExecutor(max_workers=cli.available_cores()) as pool:
+    with ThreadPoolExecutor(max_workers=options.available_cores()) as pool:
         results = list(pool.map(one, range(len(cases)), cases))
     return dict(zip(cases, results, strict=True))
 
@@ -219,7 +220,7 @@ def test_hostile_values_end_in_one_line(tmp_path, monkeypatch, capsys, args, sta
 def test_jobs_above_the_core_count_are_capped_with_a_note(command_runs):
     out, _, cwd = command_runs[JOBS]
     assert out.returncode == 0, out.stderr
-    cores = cli.available_cores()
+    cores = options.available_cores()
     lines = out.stderr.strip().splitlines()
     assert lines == [
         f"trisphere: note: --jobs 999 is more than the {cores} core(s) here; using {cores}"
@@ -232,14 +233,14 @@ def test_jobs_above_the_core_count_are_capped_with_a_note(command_runs):
 def test_jobs_beyond_the_cores_are_capped_to_them_with_a_note():
     """More workers than cores run as many as there are cores, with a note naming the number
     asked for."""
-    assert cli.cap_jobs(3, 4) == (3, None)
-    assert cli.cap_jobs(4, 4) == (4, None)
-    jobs, note = cli.cap_jobs(999, 4)
+    assert options.cap_jobs(3, 4) == (3, None)
+    assert options.cap_jobs(4, 4) == (4, None)
+    jobs, note = options.cap_jobs(999, 4)
     assert jobs == 4 and note is not None and "999" in note
 
 
 def parse_run(*args: str):
-    return cli.build_parser().parse_args(["run", "fig3", "--out", "x", *args])
+    return parser.build_parser().parse_args(["run", "fig3", "--out", "x", *args])
 
 
 @pytest.mark.parametrize("scale", ["0.01", "1", "100"])
@@ -258,7 +259,7 @@ def test_seconds_scale_just_outside_the_range_is_refused(scale, capsys):
 def test_cli_limits_match_the_experiments():
     from experiments import SECONDS_SCALE_RANGE
 
-    assert cli.SECONDS_SCALE_RANGE == SECONDS_SCALE_RANGE
+    assert options.SECONDS_SCALE_RANGE == SECONDS_SCALE_RANGE
 
 
 def experiment_runners():

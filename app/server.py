@@ -19,18 +19,19 @@ from typing import Any
 
 import viser
 
-from app import addresses, viser_private
-from app.gate import MAX_CONNECTIONS, TOKEN_PARAM, Gate, start_viser
-from app.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
-from app.loop import (
-    ControllerFactory,
-    SimSettings,
-    SimulationFactory,
-    SimulationLoop,
-)
-from app.requests import SetCompare, SetNetwork
-from app.scene import SCENE_HZ, ScenePublisher
-from app.timeline import Timeline
+from app.deps import viser_private
+from app.scene.publisher import SCENE_HZ, ScenePublisher
+from app.sim.loop import SimulationLoop
+from app.sim.requests import SetCompare, SetNetwork
+from app.sim.state import ControllerFactory, SimSettings, SimulationFactory
+from app.sim.timeline import Timeline
+from app.ui.context import ControlRegistry
+from app.ui.gui import PLOT_HZ, STATUS_HZ, LabGui, PanelPublisher
+from app.web import addresses
+from app.web.gate.admission import Admission
+from app.web.gate.hook import start_viser
+from app.web.gate.limits import MAX_CONNECTIONS, TOKEN_PARAM
+from app.web.gate.policy import Gate
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +111,7 @@ def _robot_choices() -> tuple[
 
 def network_settings(controller: Any) -> SetNetwork:
     """The page's controller switches for a controller (e.g. read from a network file)."""
-    from app.network import structure
+    from app.sim.network_edits import structure
 
     kind, without, optional = structure(controller)
     return SetNetwork(kind, without, optional)
@@ -173,7 +174,7 @@ class Lab:
         arena, wheels, mechanics: the initial arena, wheel model and mechanics.
         network: the controller to start with: a ``neuro.Controller``, a path to a network
             file or its TOML text (``neuro.as_controller``); default the paper's.
-        compare: start with a second robot beside the first (``app.compare``).
+        compare: start with a second robot beside the first (``app.sim.compare``).
         make_simulation, make_controller: factories (defaults: ``robot`` and ``neuro``).
         arenas, wheel_models, mechanics_models: choices offered in the GUI (defaults: from
             ``robot``).
@@ -280,10 +281,19 @@ class Lab:
             self._settings = replace(self._settings, compare=compare)
         self._control_hz = control_hz
         self._trace_dir = trace_dir
-        self.token = Gate.new_token() if require_token else None
+        self.token = Admission.new_token() if require_token else None
         self.allow_hosts = allowed
+        # What each control takes from a page: the gate checks every message against it,
+        # and the panels register their controls in it.
+        self.controls = ControlRegistry()
         self.gate = Gate(
-            self.token, host=host, extra_hosts=self.allow_hosts, max_connections=max_connections
+            self.token,
+            host=host,
+            extra_hosts=self.allow_hosts,
+            max_connections=max_connections,
+            validator=self.controls.check_update,
+            upload_validator=self.controls.check_upload,
+            scene_validator=self.controls.check_gesture,
         )
         self.server: viser.ViserServer | None = None
         self.loop: SimulationLoop | None = None
@@ -303,7 +313,7 @@ class Lab:
         """
         bind_host = addresses.bind_address(self.host)
         addresses.check_port(bind_host, self.requested_port)
-        self.gate.allow(bind_host)
+        self.gate.admission.allow(bind_host)
         self.loop = SimulationLoop(
             self._make_simulation,
             self._make_controller,
@@ -349,15 +359,13 @@ class Lab:
             self.server,
             self.loop,
             self.scene,
+            self.controls,
             arenas=self.arenas,
             wheel_models=self.wheel_models,
             mechanics=self.mechanics_models,
             timeline=self.timeline,
+            expect_render=self.gate.expect_render,
         )
-        self.gui.gate = self.gate
-        self.gate.validator = self.gui.check_update
-        self.gate.upload_validator = self.gui.check_upload
-        self.gate.scene_validator = self.gui.check_gesture
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
         self.loop.start()
         self.scene.start()
@@ -371,9 +379,9 @@ class Lab:
         first row.
 
         Raises:
-            app.replay.ReplayError: the lab cannot show it (see ``app.replay.prepare``).
+            app.sim.replay.ReplayError: the lab cannot show it (see ``app.sim.replay.prepare``).
         """
-        from app import replay
+        from app.sim import replay
 
         assert self.loop is not None and self.timeline is not None, "start() the lab first"
         loop = self.loop
@@ -447,9 +455,11 @@ class Lab:
         from app.notebook import LabView
 
         assert self.server is not None, "start() the lab first"
-        from app.gate import EMBED_PARAM
+        from app.web.gate.limits import EMBED_PARAM
 
-        view = LabView(f"{self.address}/?{EMBED_PARAM}={self.gate.embed_ticket()}", height, width)
+        view = LabView(
+            f"{self.address}/?{EMBED_PARAM}={self.gate.admission.embed_ticket()}", height, width
+        )
         try:
             from IPython import get_ipython
             from IPython.display import display
@@ -546,7 +556,7 @@ def serve(
     elif network is not None:
         print(f"Running the network {network.name!r}", flush=True)
     if compare is not None and compare.controller:
-        from app.compare import describe
+        from app.sim.compare import describe
 
         print(f"Comparing with a second robot: {describe(compare)}", flush=True)
     if trace_dir is not None:

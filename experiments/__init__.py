@@ -57,7 +57,7 @@ from experiments import (
     ablation,
     avoidance,
     corner,
-    damage,
+    damage_recovery,
     evolution,
     fig3,
     fig4,
@@ -66,9 +66,9 @@ from experiments import (
 )
 from experiments.evolve import evolve
 from experiments.parallel import default_jobs
-from experiments.replay import trial
 from experiments.report import Section, table, write_section_files, write_text
-from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale
+from experiments.rerun import trial
+from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale, check_trials
 from experiments.sweep import sweep
 
 EXPERIMENTS: tuple[str, ...] = (
@@ -188,7 +188,7 @@ def _runners(
         "memory": lambda: memory.run(
             trials, jobs, seconds_scale, progress, wheels=one, mechanics=mechanics
         ),
-        "damage": lambda: damage.run(trials, seconds_scale, progress, mechanics=mechanics),
+        "damage": lambda: damage_recovery.run(trials, seconds_scale, progress, mechanics=mechanics),
         "evolve": lambda: evolution.run(
             trials,
             jobs,
@@ -300,10 +300,8 @@ def _check_counts(name: str, jobs: int, trials: int | None, tuning_trials: int |
         raise ValueError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}")
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
-    if trials is not None and trials < 1:
-        raise ValueError(f"trials must be >= 1, got {trials}")
-    if tuning_trials is not None and tuning_trials < 1:
-        raise ValueError(f"tuning trials must be >= 1, got {tuning_trials}")
+    check_trials(trials, 1)  # None: each experiment's default
+    check_trials(tuning_trials, 1, "tuning trials")
 
 
 def _check_angles(angles: Sequence[float]) -> tuple[float, ...]:

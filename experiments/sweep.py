@@ -15,7 +15,7 @@ in ``trisphere run corner``. Every weight setting therefore meets the same start
 same IR noise (common random numbers: differences between cells are the weights', not the
 draws'), the cell of the paper's weights *is* ``corner_trial(controller, angle, index)``
 trial for trial, and the table is the same for any engine, any number of workers and any
-batching. ``tests/test_sweep.py`` checks that.
+batching. ``tests/experiments/test_sweep.py`` checks that.
 
 **Engines.** ``local`` runs the batches (:mod:`robot.batch`) one after another in this
 process, the physics in ``workers`` threads. ``ray`` sends them to a Ray cluster as tasks (a
@@ -1181,7 +1181,7 @@ MAX_KEPT_TRACES = 500
 def keep_trial_traces(df: pd.DataFrame, grid: Grid, folder: Path, keep: int | str) -> list[Path]:
     """Replay the chosen trials of a sweep's table and write each one's trace as
     ``folder/<condition>/trial-<index>.parquet`` (see ``keep_traces`` of :func:`sweep`)."""
-    from experiments.replay import trial
+    from experiments.rerun import trial
 
     if isinstance(keep, int):
         chosen = df[df["index"] < keep]

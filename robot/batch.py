@@ -23,7 +23,7 @@ A :class:`Batch` runs N trials side by side with the results of running each one
 
 :func:`corner_trials` is :func:`robot.measure.corner_trial` for many trials: the same start,
 seed, stop rule and measures (``robot.measure``'s functions, not copies of them), returning
-the same :class:`~robot.measure.CornerTrial` rows. ``tests/test_batch.py`` checks both against
+the same :class:`~robot.measure.CornerTrial` rows. ``tests/robot/test_batch.py`` checks both against
 the one-by-one runs.
 
 Memory is bounded: a batch holds at most :data:`MAX_BATCH` trials, and its recorded columns
@@ -50,7 +50,8 @@ import neuro
 from neuro import arithmetic
 from neuro import weights as weights_table
 from robot import mapping, measure
-from robot.model import ArenaConfig, RobotParams
+from robot.arenas import ArenaConfig
+from robot.model import RobotParams
 from robot.simulation import (
     CONTROLLER_WARMUP_STEPS,
     DEFAULT_INPUTS,

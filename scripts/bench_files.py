@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from app import Lab  # noqa: E402
-from app.wsclient import ViserClient, wait_for  # noqa: E402
+from app.testing.wsclient import ViserClient, wait_for  # noqa: E402
 
 PERIOD_S = 0.04
 PHASE_S = 8.0  # each upload is followed this long
@@ -71,7 +71,7 @@ def max_network() -> bytes:
 
 def arena_file(count: int, fits: bool) -> bytes:
     from robot import arena_file as af
-    from robot.model import MAX_OBSTACLES, ArenaConfig, Obstacle
+    from robot.arenas import MAX_OBSTACLES, ArenaConfig, Obstacle
 
     listed = tuple(
         Obstacle("box", (-4.5 + 1.2 * (i % 8), -4.5 + 1.2 * (i // 8)), (0.1, 0.1, 0.2))
@@ -142,7 +142,7 @@ class Sampler:
 def read_times(files: dict[str, tuple[str, str, bytes]]) -> dict[str, float]:
     """Seconds to read each file with its reader, alone (median of three)."""
     import neuro
-    from app import replay
+    from app.sim import replay
     from robot import arena_file as af
 
     readers = {
@@ -234,7 +234,7 @@ def measure() -> dict[str, dict[str, float]]:
                     )
                 if name == "saved run":  # opened paused, in the replay: back to the live run
                     lab.timeline.live()
-                    lab.gui.submit("running", True)
+                    lab.gui.ctx.submit("running", True)
             sampler.stop()
     finally:
         lab.stop()

@@ -34,17 +34,31 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
+import mujoco
 import numpy as np
 
 from neuro import damage_detector as dd
 from neuro import learning
 from robot import mapping
-from robot.model import LEG_NAMES
+from robot.model import LEG_NAMES, RobotParams
 
-if TYPE_CHECKING:  # pragma: no cover
-    from robot.simulation import Simulation
+
+class Robot(Protocol):
+    """What a :class:`Body` reads of the simulation it belongs to (``robot.Simulation``): the
+    model and its data, the sensor slices, the seed and the period's noise index."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    params: RobotParams
+    seed: int
+    control_hz: float
+    _noise_index: int
+    _s_wheel: slice
+    _s_pot: slice
+    _s_gyro: slice
+    _i_lid: int
 
 PARTS = ("M1", "M2", "M3", "M4", "M5", "M6", "M7", "IR1", "IR2")
 KINDS = ("dead", "jammed", "weak", "stuck")
@@ -113,9 +127,9 @@ def check(part: Any, kind: Any, amount: Any = None) -> tuple[str, str, float | N
 
 
 class Body:
-    """The damages, proprioception, detector and learner of one :class:`Simulation`."""
+    """The damages, proprioception, detector and learner of one simulation."""
 
-    def __init__(self, sim: Simulation) -> None:
+    def __init__(self, sim: Robot) -> None:
         self.sim = sim
         m = sim.model
         self._wheel_joint = {n: m.joint(f"wheel_{n}").id for n in LEG_NAMES}

@@ -153,7 +153,7 @@ def test_the_lab_never_imports_its_test_tools() -> None:
     """app/testing is for tests, scripts and ``trisphere bench`` (the CLI), not for the lab."""
     importers = _importers("app.testing")
     users = sorted(n for n, ts in importers.items() if ts and not n.startswith("app.testing"))
-    assert users == ["app.cli"]
+    assert users == ["app.cli.commands"]
 
 
 def test_no_two_modules_share_a_name() -> None:

@@ -187,7 +187,7 @@ def test_an_arena_bomb_from_a_page_is_refused_at_once_and_changes_nothing(
 def test_a_rebuilt_arena_keeps_the_damage_and_what_was_learned(robot_lab: Lab) -> None:
     """The robot of a rebuilt arena is the same robot: a broken wheel stays broken (its model,
     the page's state, the trace's damage events), learning stays on at its rate."""
-    from app.requests import Rebuild, SetDamage, SetLearning
+    from app.sim.requests import Rebuild, SetDamage, SetLearning
 
     lab = robot_lab
     lab.loop.submit(SetDamage("M4", "dead"))

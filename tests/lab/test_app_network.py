@@ -497,7 +497,7 @@ def test_loading_requests_are_not_compared_by_value() -> None:
 def test_the_editor_offers_proprioception_as_sources_and_the_diagram_draws_a_used_one() -> None:
     """P1..P7 are in the view's inputs (the editor's "From" list) whatever the network; a
     synapse may start at one, never end at one; a network that uses P4 draws it."""
-    from app import diagram
+    from app.ui import network_diagram
 
     view = net.make_view(PAPER, 1)
     assert set(neuro.weights.PROPRIO) <= set(view.names)
@@ -508,8 +508,8 @@ def test_the_editor_offers_proprioception_as_sources_and_the_diagram_draws_a_use
     with pytest.raises(InvalidRequest):
         sanitize("add_synapse", ("H1", "P4", 0.4), neurons=names, synapses=SYNAPSES)
     used = net.edited(PAPER, extra_synapses=[("P4", "M2", 0.4)])
-    svg = diagram.network_svg(used.groups, used.connections, used.activity)
+    svg = network_diagram.network_svg(used.groups, used.connections, used.activity)
     assert 'data-neuron="P4"' in svg and 'data-synapse="P4&gt;M2"' in svg
-    assert 'data-neuron="P4"' not in diagram.network_svg(
+    assert 'data-neuron="P4"' not in network_diagram.network_svg(
         PAPER.groups, PAPER.connections, PAPER.activity
     )

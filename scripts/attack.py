@@ -1,13 +1,14 @@
 """Attack the lab: every probe of the security issue against a running server, in one table.
 
 Starts ``trisphere serve`` in its own process (or attacks ``--url`` with ``--pid``), connects
-two well-behaved tabs (a *user* who drives the lab and a *watcher* who only receives), records
-the baseline memory, then runs each probe in turn. For every probe it prints what the lab did,
-the server's resident memory before, at its peak and after the probe (waiting up to
-``--settle`` seconds for it to come back), the real-time factor in the worst and best 1 s
-window during the probe (from the server's own clock and control-period count, which the
-status line carries), whether the well-behaved tabs stayed in sync (a fresh I5 from the user
-reaches the watcher and the lab), and how many lines the server logged.
+two well-behaved tabs (a *user* who drives the lab and a *watcher* who only receives), replays
+a real saved run from a page (which imports pyarrow and pandas once, as any lab that opens a
+run does), records the baseline memory, then runs each probe in turn. For every probe it
+prints what the lab did, the server's resident memory before, at its peak and after the probe
+(waiting up to ``--settle`` seconds for it to come back), the real-time factor in the worst
+and best 1 s window during the probe (from the server's own clock and control-period count,
+which the status line carries), whether the well-behaved tabs stayed in sync (a fresh I5 from
+the user reaches the watcher and the lab), and how many lines the server logged.
 
 The probes: pages that reach the lab from elsewhere (other origins, rebound names, no token),
 floods of every kind of message and connection, files a page uploads (a run of a million
@@ -927,6 +928,20 @@ def cli_probes() -> list[Outcome]:
 # -- running them ---------------------------------------------------------------------------------
 
 
+def warm_up(t: Target, user: ViserClient, watcher: ViserClient) -> None:
+    """Replay a real saved run from a page and go back to *Live*, as a user opening a run does,
+    before the baseline is taken: the first run a lab reads imports pyarrow and pandas (about
+    45 and 37 MB, measured in a process of its own), once, whatever the file. The baseline
+    then holds what any lab that has opened a run holds, and a probe's memory is what the probe
+    itself left behind."""
+    got, status = upload_probe(t, watcher, "Open a saved run (Parquet)", files().path("run"))
+    replaying = wait_for(lambda: 'data-view="live"' not in latest_status(watcher), 30.0, 0.2)
+    if _refused(got) or not replaying:
+        raise SystemExit(f"attack.py: the lab did not replay a real saved run: {_said(got)}")
+    user.set_value(user.find_gui("Live"), True)
+    wait_for(lambda: 'data-view="live"' in latest_status(watcher), 30.0, 0.2)
+
+
 def run_probe(
     name: str,
     t: Target,
@@ -985,7 +1000,7 @@ def run_probe(
     )
 
 
-def table(outcomes: list[Outcome], baseline: float) -> str:
+def table(outcomes: list[Outcome], baseline: float, before_warm_up: float) -> str:
     rows = [
         "| probe | result | memory before / peak / after (MB) | real-time factor, 1 s windows "
         "| same, from when periods ran | most late period (ms) | tabs in sync | log lines |",
@@ -1003,7 +1018,10 @@ def table(outcomes: list[Outcome], baseline: float) -> str:
             f"{'yes' if o.in_sync else 'NO'} | "
             f"{o.log_lines if o.rss_before else '-'} |"
         )
-    return "\n".join(rows) + f"\n\nBaseline memory {baseline:.0f} MB."
+    return "\n".join(rows) + (
+        f"\n\nBaseline memory {baseline:.0f} MB, after replaying a real run "
+        f"({before_warm_up:.0f} MB before)."
+    )
 
 
 def main() -> int:
@@ -1044,7 +1062,16 @@ def main() -> int:
         user.find_gui("I5 step direction", timeout=30)
         watcher.find_gui("I5 step direction", timeout=30)
         time.sleep(3.0)
+        before_warm_up = rss_mb(target.pid)
+        warm_up(target, user, watcher)
+        time.sleep(3.0)
         baseline = rss_mb(target.pid)
+        if not args.json:
+            print(
+                f"memory {before_warm_up:.0f} MB, {baseline:.0f} MB after replaying a real run "
+                "(the baseline)",
+                flush=True,
+            )
         names = [n for n in PROBES if args.only is None or n in args.only]
         for seq, name in enumerate(names):
             outcome = run_probe(name, target, user, watcher, baseline, args.settle, log_lines, seq)
@@ -1077,6 +1104,7 @@ def main() -> int:
         print(
             json.dumps(
                 {
+                    "before_warm_up_mb": before_warm_up,
                     "baseline_mb": baseline,
                     "probes": [o.__dict__ for o in outcomes],
                     "checks": checks,
@@ -1086,7 +1114,7 @@ def main() -> int:
         )
     else:
         print()
-        print(table(outcomes, baseline))
+        print(table(outcomes, baseline, before_warm_up))
         print(f"Server log: {len(lines)} lines" + (f", e.g. {lines[-1]!r}" if lines else ""))
         for name, ok in checks.items():
             print(f"{'PASS' if ok else 'FAIL'}  {name}")

@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from robot import bounded_parquet
+
 FORMAT = 1
 """Version of the trace format; :meth:`Trace.load` refuses files of a newer one."""
 META_KEY = b"trisphere"
@@ -53,9 +55,10 @@ MAX_STATE_SIZE = 1_000
 """Most floats of state per row (the roller wheels' model in the obstacles arena with 64 seeded
 and 64 listed obstacles has 570)."""
 MAX_DECODED_BYTES = 160_000_000
-"""Most bytes a trace file may decode to, as its footer states: 20 minutes of the roller
+"""Most bytes a trace file may decode to, as its page headers state: 20 minutes of the roller
 wheels' state and the table take 126 MB (154 MB with the 570 floats of state above). Files
-that compress well (constant rows) are measured by what they become, not by their size."""
+that compress well (constant rows) are measured by what they become, not by their size
+(:mod:`robot.bounded_parquet`)."""
 # Columns that are never missing (the run and the clock; with state, the wall contacts a resumed
 # run counts on from): a file's must be finite, as must every row's state; other columns may
 # be NaN (missing), never infinite.
@@ -409,27 +412,12 @@ class Trace:
                 ok = pa.types.is_integer(kind) or pa.types.is_floating(kind)
             if not ok:
                 raise ValueError(f"{path}: the trace's column {name} is of type {kind}")
-        # What the wanted columns decode to, as the footer states it and as their fixed widths
-        # make it: both within MAX_DECODED_BYTES before anything is read.
-        width = 8 * (len(trace.columns) + state_size)
-        stated = sum(
-            footer.row_group(g).column(c).total_uncompressed_size
-            for g in range(footer.num_row_groups)
-            for c in range(footer.num_columns)
-            if footer.row_group(g).column(c).path_in_schema.split(".")[0] in wanted
-        )
-        decoded = max(stated, n * width)
-        if decoded > MAX_DECODED_BYTES:
-            raise ValueError(
-                f"{path}: decodes to {decoded / 1e6:.0f} MB; a trace file decodes to at most "
-                f"{MAX_DECODED_BYTES // 1_000_000} MB"
-            )
-        try:
-            table = file.read(columns=wanted)
-        except (pa.ArrowException, OSError) as exc:
-            raise ValueError(f"{path}: not a readable Parquet file ({_one_line(exc)})") from None
-        if table.num_rows != n:
-            raise ValueError(f"{path}: the trace's rows do not match its footer")
+        # What the wanted columns decode to, from every page header, within MAX_DECODED_BYTES
+        # before anything is decoded (robot.bounded_parquet: a page may claim less than it is).
+        table = bounded_parquet.read_table(
+            path, wanted, max_rows=max_rows, max_bytes=MAX_DECODED_BYTES,
+            leaves={"state": state_size} if state_size else None, dictionaries=True,
+        )  # fmt: skip
         data = np.empty((n, len(trace.columns)))
         for i, name in enumerate(trace.columns):
             if name not in table.column_names:
@@ -437,12 +425,7 @@ class Trace:
                 continue
             col = table.column(name)
             if name == "mode":
-                names = col.to_pandas().astype(str).to_numpy()
-                codes = {m: k for k, m in enumerate(MODES)}
-                try:
-                    data[:, i] = [codes[m] for m in names]
-                except KeyError as exc:
-                    raise ValueError(f"{path}: unknown mode {exc.args[0]!r:.40}") from None
+                data[:, i] = _mode_codes(path, col)
             else:
                 data[:, i] = col.to_numpy(zero_copy_only=False).astype(float)
         state = np.zeros((n, state_size))
@@ -490,6 +473,28 @@ class Trace:
         trace._data, trace._n = data, len(df)
         trace._state = np.zeros((len(df), 0))
         return trace
+
+
+def _mode_codes(path: str, column: Any) -> np.ndarray:
+    """The index in :data:`MODES` of every row's mode, through the column's dictionary (each
+    distinct name is looked at once: a row's name is never copied out)."""
+    import pyarrow as pa
+
+    codes = {m: k for k, m in enumerate(MODES)}
+    out = []
+    for part in column.chunks:
+        if not pa.types.is_dictionary(part.type):
+            part = part.dictionary_encode()
+        names = part.dictionary.to_pylist()
+        lookup = np.array([codes.get(m, -1) if isinstance(m, str) else -1 for m in names] or [-1])
+        indices = part.indices.to_numpy(zero_copy_only=False)
+        if part.null_count or (len(indices) and indices.max() >= len(names)):
+            raise ValueError(f"{path}: a row has no mode")
+        got = lookup[indices]
+        if (got < 0).any():
+            raise ValueError(f"{path}: unknown mode {names[indices[got < 0][0]]!r:.40}")
+        out.append(got)
+    return np.concatenate(out) if out else np.empty(0)
 
 
 def _one_line(exc: BaseException) -> str:

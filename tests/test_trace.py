@@ -383,3 +383,89 @@ def test_a_column_given_twice_is_one_sentence(corner_run, tmp_path):
     table = pq.read_table(path)
     pq.write_table(table.append_column("x_m", table.column("x_m")), path)
     refused(path, "2 columns x_m")
+
+
+def test_a_mode_column_that_decodes_past_the_limit_is_refused_before_it_is_expanded(
+    corner_run, tmp_path
+):
+    """One 200 kB mode name repeated on 1,000 rows: a dictionary page of 200 kB that zstd makes
+    ~100 kB, whose footer states 0.2 MB but which decodes to 200 MB of strings. Refused from
+    what it would decode to; the decoder's memory stays small (a process of its own)."""
+    import subprocess
+    import sys
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    _, ref = corner_run
+    real = tmp_path / "real.parquet"
+    tiled(ref, 1000).to_parquet(real)
+    table = pq.read_table(real)
+    mode = pa.array(["dormant" + "x" * 200_000] * table.num_rows, type=pa.string())
+    table = table.set_column(table.column_names.index("mode"), "mode", mode)
+    path = tmp_path / "mode.parquet"
+    pq.write_table(table, path, compression="zstd")
+    assert path.stat().st_size < 1_000_000
+    script = (
+        "import sys, pyarrow as pa, robot\n"
+        "try:\n    robot.Trace.load(sys.argv[1])\n"
+        "except ValueError as exc:\n    print(exc)\n"
+        "print(pa.default_memory_pool().max_memory())\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script, str(path)], capture_output=True, text=True, check=True
+    )
+    message, peak = done.stdout.strip().splitlines()
+    assert message.startswith(str(path)) and "decoded" in message, message
+    assert int(peak) < 20_000_000  # measured 4 MB; 207 MB when the strings were expanded
+
+
+def _varint(v):
+    out = bytearray()
+    while True:
+        out.append((v & 0x7F) | (0x80 if v > 0x7F else 0))
+        v >>= 7
+        if not v:
+            return bytes(out)
+
+
+def _lie_in_a_page_header(path, column, values, claimed):
+    """Rewrite the first data page of ``column`` to claim ``claimed`` values instead of
+    ``values`` (a count of as many bytes), leaving the footer as it was."""
+    import pyarrow.parquet as pq
+
+    from robot import bounded_parquet as bp
+
+    footer = pq.ParquetFile(path).metadata.row_group(0)
+    chunk = next(
+        footer.column(c) for c in range(footer.num_columns)
+        if footer.column(c).path_in_schema == column
+    )  # fmt: skip
+    raw = bytearray(path.read_bytes())
+    at = chunk.data_page_offset
+    old, new = b"\x15" + _varint(2 * values), b"\x15" + _varint(2 * claimed)  # field 1, i32
+    assert len(old) == len(new)
+    k = bytes(raw[at : at + 4096]).index(old, 2)
+    raw[at + k : at + k + len(old)] = new
+    path.write_bytes(bytes(raw))
+    assert bp._Compact(bytes(raw[at : at + 4096])).struct()[5][1] == claimed  # it says so now
+
+
+@pytest.mark.parametrize("column", ["time_s", "state.list.element"])
+def test_a_page_header_that_claims_other_values_than_its_footer_is_refused_before_decoding(
+    corner_run, tmp_path, monkeypatch, column
+):
+    """The footer is a real run's; one data page claims one value more than its rows hold."""
+    import pyarrow.parquet as pq
+
+    _, ref = corner_run
+    rows = 10
+    path = tmp_path / "lie.parquet"
+    ref.copy(0, rows).to_parquet(path)
+    values = rows * (1 if column == "time_s" else ref.state_size)
+    _lie_in_a_page_header(path, column, values, values + 1)
+    decoded = []
+    monkeypatch.setattr(pq.ParquetFile, "read", lambda *a, **k: decoded.append(a))
+    monkeypatch.setattr(pq, "read_table", lambda *a, **k: decoded.append(a))
+    refused(path, "damaged")
+    assert decoded == []

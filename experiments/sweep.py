@@ -81,6 +81,9 @@ RAY_BATCH = (4, 128)
 RAY_RETRIES = 3
 """Times a Ray task is retried when its worker process dies."""
 RESULTS = "results.parquet"
+MAX_PART_BYTES = 64_000_000
+"""Bytes a part of the results (one batch, at most ``batch.MAX_BATCH`` rows) may decode to: a
+row of parameters and measures is well under 1 kB; this leaves 60 kB a row for error texts."""
 MAX_PANELS = 24
 """Panels of a heat-map figure at most (the summary has every condition)."""
 FORMAT = 1
@@ -735,11 +738,28 @@ class Store:
         return sorted(p for p in self.dir.glob("part-*.parquet"))
 
     def read(self) -> pd.DataFrame:
-        """Every row written so far, each trial once."""
+        """Every row written so far, each trial once. A part is read through the one bounded
+        Parquet reader (:func:`robot.bounded_parquet.read_table`): at most a batch's rows and
+        :data:`MAX_PART_BYTES` decoded, or a :class:`SweepError` of one line."""
+        import pyarrow.parquet as pq
+
+        from robot import bounded_parquet
+
         parts = self.parts()
         if not parts:
             return pd.DataFrame()
-        df = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+        tables = []
+        for p in parts:
+            try:
+                names = pq.read_schema(p).names
+                tables.append(
+                    bounded_parquet.read_table(
+                        p, names, max_rows=batch.MAX_BATCH, max_bytes=MAX_PART_BYTES
+                    ).to_pandas()
+                )
+            except (ValueError, OSError) as exc:
+                raise SweepError(f"{arg('resume')}: {' '.join(str(exc).split())[:300]}") from None
+        df = pd.concat(tables, ignore_index=True)
         return df.drop_duplicates(["condition", "index"], keep="first", ignore_index=True)
 
     def meta(self) -> list[dict[str, Any]]:
@@ -747,8 +767,12 @@ class Store:
 
         out = []
         for p in self.parts():
-            raw = (pq.read_schema(p).metadata or {}).get(META_KEY)
-            out.append(json.loads(raw) if raw else {})
+            try:
+                raw = (pq.read_schema(p).metadata or {}).get(META_KEY)
+                out.append(json.loads(raw) if raw else {})
+            except (ValueError, OSError, RecursionError) as exc:
+                why = " ".join(str(exc).split())[:200]
+                raise SweepError(f"{p}: not a part of a sweep ({why})") from None
         return out
 
     def write(self, df: pd.DataFrame, meta: Mapping[str, Any]) -> Path:

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from app.cli import main
-from robot import measure
+from robot import batch, measure
 
 sw = importlib.import_module("experiments.sweep")  # experiments.sweep is also the function
 
@@ -239,6 +239,26 @@ def test_a_store_part_is_written_whole_and_a_trial_is_counted_once(tmp_path, tin
     back = store.read()
     assert len(back) == 6
     np.testing.assert_array_equal(back["seed"], tiny["seed"].iloc[:6])
+
+
+def test_a_store_part_is_read_bounded_by_what_it_decodes_to(tmp_path, tiny, monkeypatch):
+    """A part whose text decodes past the limit (one long error repeated, which the file keeps
+    once), or holds more rows than a batch, is refused in one line when a sweep resumes."""
+    monkeypatch.setattr(sw, "MAX_PART_BYTES", 2_000_000)
+    store = sw.Store(tmp_path)
+    rows = tiny.head(4).copy()
+    rows["error"] = "x" * 600_000  # 2.4 MB once decoded, a few kB in the file
+    path = store.write(rows, {"code": "x"})
+    assert path.stat().st_size < 100_000
+    with pytest.raises(sw.SweepError) as err:
+        store.read()
+    assert "\n" not in str(err.value) and "decoded" in str(err.value)
+    path.unlink()
+    many = pd.concat([tiny] * (batch.MAX_BATCH // len(tiny) + 1), ignore_index=True)
+    many["index"] = np.arange(len(many))
+    store.write(many, {"code": "x"})
+    with pytest.raises(sw.SweepError, match=f"at most {batch.MAX_BATCH}"):
+        store.read()
 
 
 # ----------------------------------------------------------------------- command line

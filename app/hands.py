@@ -244,20 +244,30 @@ def place(sim: SimulationLike, request: Place) -> tuple[float, float, float]:
         x, y = request.x, request.y
     if request.yaw_deg is not None:
         yaw = math.radians(request.yaw_deg)
+    depth = depth_at(sim, x, y, yaw)
+    if depth > PLACE_TOLERANCE_M:
+        raise ValueError(
+            f"the robot would be {depth * 1000:.0f} mm inside a wall or an obstacle at "
+            f"({x:.2f}, {y:.2f}); choose a free spot"
+        )
+    sim.set_pose(x, y, yaw)
+    return x, y, yaw
+
+
+def depth_at(sim: SimulationLike, x: float, y: float, yaw: float) -> float:
+    """How deep (m) the robot would reach into anything at (x, y, yaw) in its posture
+    (:func:`penetration_m` after ``sim.set_pose``); the robot is left as it was. A place, a
+    Reset and a rebuilt arena ask this before they put the robot anywhere: MuJoCo pushes a
+    robot out of what it is inside at once, throwing it across the arena."""
     model, data = sim.model, sim.data
     kind = mujoco.mjtState.mjSTATE_INTEGRATION
     before = np.empty(mujoco.mj_stateSize(model, kind))
     mujoco.mj_getState(model, data, before, kind)
     sim.set_pose(x, y, yaw)  # runs mj_forward: the contacts are those of the new pose
     depth = penetration_m(model, data)
-    if depth > PLACE_TOLERANCE_M:
-        mujoco.mj_setState(model, data, before, kind)
-        mujoco.mj_forward(model, data)
-        raise ValueError(
-            f"the robot would be {depth * 1000:.0f} mm inside a wall or an obstacle at "
-            f"({x:.2f}, {y:.2f}); choose a free spot"
-        )
-    return x, y, yaw
+    mujoco.mj_setState(model, data, before, kind)
+    mujoco.mj_forward(model, data)
+    return depth
 
 
 def penetration_m(model: mujoco.MjModel, data: mujoco.MjData) -> float:

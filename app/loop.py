@@ -588,14 +588,21 @@ class SimulationLoop(Worker):
                 sim.controller = self.sim.controller
                 if keep:  # only the arena changed: the robot goes on where it is
                     self._keep_robot(old, sim, outputs)
-                    depth = hands.penetration_m(sim.model, sim.data)
-                    if depth > hands.PLACE_TOLERANCE_M:  # MuJoCo would throw it out
-                        sim.reset()
-                        self._notify((
-                            "Robot moved to the start",
-                            f"the new arena put a wall or an obstacle {depth * 1000:.0f} mm "
-                            "into the robot where it stood",
-                        ))  # fmt: skip
+                depth = hands.penetration_m(sim.model, sim.data)
+                if depth > hands.PLACE_TOLERANCE_M:  # MuJoCo would throw it out
+                    blocked = self._start_depth(sim)
+                    if blocked is not None:
+                        raise ValueError(
+                            f"the new arena puts an obstacle {depth * 1000:.0f} mm into the "
+                            f"robot and {blocked * 1000:.0f} mm into its start; the arena "
+                            "is left as it was"
+                        )
+                    sim.reset()
+                    self._notify((
+                        "Robot moved to the start",
+                        f"the new arena put a wall or an obstacle {depth * 1000:.0f} mm "
+                        "into the robot where it stood",
+                    ))  # fmt: skip
                 self.sim = self._adopt(sim, settings)
                 self.settings = settings
             except Exception as exc:  # e.g. an arena the robot package does not offer after all
@@ -771,8 +778,8 @@ class SimulationLoop(Worker):
                 if now - self._last_reset >= RESET_INTERVAL_S:
                     self._last_reset = now
                     self._preset = None
-                    self._reset_sim()
-                    self._after_reset()
+                    if self._reset_sim():
+                        self._after_reset()
             case Rebuild() | SetStart() | RunPreset() | SetCompare() | SetArena():
                 self._pending_rebuilds.append(request)
             case SetNetwork():
@@ -864,15 +871,34 @@ class SimulationLoop(Worker):
         self.plot_window.append(self.spool.rows(rows))
         self._anchor(time.perf_counter())
 
-    def _reset_sim(self) -> None:
-        """Back to the start pose with the controller restarted (rebuilt if reset fails).
+    def _start_depth(self, sim: SimulationLike) -> float | None:
+        """How deep (m) the robot would be inside an obstacle at its start pose
+        (``hands.depth_at``), or None where it would be free."""
+        start = getattr(sim, "start_pose", None)
+        if start is None:
+            return None
+        depth = hands.depth_at(sim, *(float(v) for v in start))
+        return depth if depth > hands.PLACE_TOLERANCE_M else None
+
+    def _reset_sim(self) -> bool:
+        """Back to the start pose with the controller restarted (rebuilt if reset fails);
+        refused, the robot left where it is, while an obstacle stands on the start pose.
         ``sim.reset`` restarts the controller itself (and warms it up, as a new simulation
         does), so a reset robot is a fresh one."""
+        blocked = self._start_depth(self.sim)
+        if blocked is not None:
+            self._notify((
+                "Reset refused",
+                f"an obstacle stands {blocked * 1000:.0f} mm into the robot at its start "
+                "pose; move the obstacle or choose another start",
+            ))  # fmt: skip
+            return False
         try:
             self.sim.reset()
         except Exception:
             log.exception("reset failed; rebuilding")
             self.sim = self._build(self.settings)
+        return True
 
     def _begin_preset(self, preset: Preset) -> None:
         """Start a preset's scripted inputs on the simulation just built for it."""

@@ -134,7 +134,15 @@ def test_an_obstacle_put_onto_the_robot_moves_the_robot_to_the_start_not_into_th
     from app.requests import SetArena
 
     lab = robot_lab
-    assert wait_for(lambda: lab.loop.latest.clock.sim_time > 2.0, 10.0)  # it drove off
+    start = [float(v) for v in lab.loop.latest.body.qpos[:2]]
+
+    def away() -> float:
+        q = lab.loop.latest.body.qpos
+        return math.hypot(float(q[0]) - start[0], float(q[1]) - start[1])
+
+    # It drove off, far enough for the box over it to leave the start free (with the start
+    # inside the box too, the arena is refused: the next test).
+    assert wait_for(lambda: away() > 0.6, 20.0)
     x, y = (float(v) for v in lab.loop.latest.body.qpos[:2])
     start_z = float(lab.loop.latest.body.qpos[2])
     box = Obstacle("box", (x, y), (0.4, 0.4, 0.3), 0.0)
@@ -143,6 +151,7 @@ def test_an_obstacle_put_onto_the_robot_moves_the_robot_to_the_start_not_into_th
     heights = []
     for _ in range(40):
         heights.append(float(lab.loop.latest.body.qpos[2]))
+        print("Q", [round(float(v), 3) for v in lab.loop.latest.body.qpos[:3]])
         time.sleep(0.025)
     assert max(heights) - start_z < 0.05, max(heights)  # not thrown
     qpos = lab.loop.latest.body.qpos
@@ -183,3 +192,53 @@ def test_an_arena_bomb_from_a_page_is_refused_at_once_and_changes_nothing(
         assert body.startswith("bomb.json: ") and "\n" not in body
     time.sleep(1.2)  # a rebuild would have begun by now
     assert lab.loop.latest.settings == before
+
+
+def test_a_reset_with_an_obstacle_on_the_start_pose_does_not_throw_the_robot(
+    robot_lab: Lab,
+) -> None:
+    """A pillar on the arena's start pose: a Reset is refused in one line and the robot stays
+    where it drives. Before, the robot was put into the pillar, and MuJoCo threw it 2.9 m across
+    the floor within 1.5 s. A box over both the robot and the start is not applied."""
+    from app.requests import Reset, SetArena
+
+    lab = robot_lab
+    start = [float(v) for v in lab.loop.latest.body.qpos[:3]]
+
+    def away() -> float:
+        q = lab.loop.latest.body.qpos
+        return math.hypot(float(q[0]) - start[0], float(q[1]) - start[1])
+
+    assert wait_for(lambda: away() > 0.6, 20.0)  # it drove off, clear of the pillar below
+    pillar = Obstacle("box", (start[0], start[1]), (0.2, 0.2, 0.3), 0.0)
+    lab.loop.submit(SetArena(ArenaConfig(obstacles=(pillar,))))
+    assert wait_for(lambda: _config(lab) is not None and _config(lab).obstacles == (pillar,), 10)
+    time.sleep(0.3)
+    seen = len(lab.loop.notices)
+    before = [float(v) for v in lab.loop.latest.body.qpos[:3]]
+    lab.loop.submit(Reset())
+    path = []
+    for _ in range(60):
+        path.append([float(v) for v in lab.loop.latest.body.qpos[:3]])
+        time.sleep(0.025)
+    moved = max(math.hypot(q[0] - before[0], q[1] - before[1]) for q in path)
+    assert moved < 0.5, moved  # it drives on (about 0.25 m in 1.5 s); thrown: 2.9 m
+    assert max(q[2] for q in path) - start[2] < 0.05
+    assert lab.loop.latest.mode != "tipped"
+    said = [body for _, body in list(lab.loop.notices)[seen:]]
+    assert any("start" in body for body in said) and all("\n" not in b for b in said), said
+    # A box over the robot and the start at once: the arena is refused, the robot untouched.
+    q = lab.loop.latest.body.qpos
+    x, y = float(q[0]), float(q[1])
+    cover = Obstacle("box", ((x + start[0]) / 2, (y + start[1]) / 2),
+                     (abs(x - start[0]) + 0.6, 0.6, 0.3), 0.0)  # fmt: skip
+    seen = len(lab.loop.notices)
+    lab.loop.submit(SetArena(ArenaConfig(obstacles=(cover,))))
+    assert wait_for(lambda: len(lab.loop.notices) > seen, 10)
+    time.sleep(0.3)
+    assert _config(lab).obstacles == (pillar,)
+    q = lab.loop.latest.body.qpos
+    assert math.hypot(float(q[0]) - x, float(q[1]) - y) < 0.5
+    assert float(q[2]) - start[2] < 0.05
+    said = [body for _, body in list(lab.loop.notices)[seen:]]
+    assert any("left as it was" in b for b in said) and all("\n" not in b for b in said), said

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from app import viser_private
 from app.loop import Snapshot
 from app.requests import InvalidRequest, SetArena
 
@@ -275,7 +276,7 @@ class ArenaEditor:
             client.send_file_download("trisphere_arena.json", text.encode())
 
     def _on_upload(self, event: Any) -> None:
-        file = self.upload.value
+        file = viser_private.uploaded(event, self.upload)
         client = getattr(event, "client", None)
         try:
             arena, config = self.arena_file.loads(bytes(file.content))

@@ -272,7 +272,7 @@ class CompareControls:
     def _uploaded(self, event: Any) -> None:
         """A network file for the second robot: read (one at a time), offered and chosen."""
         client = getattr(event, "client", None)
-        uploaded = self.upload.value
+        uploaded = viser_private.uploaded(event, self.upload)
         controller = read_network_upload(
             self.gui, client, uploaded, self._reading, " for the second robot"
         )

@@ -24,6 +24,7 @@ import viser
 
 import neuro
 from app import network as net
+from app import viser_private
 from app.diagram import Marks, layout, network_svg, phase_svg
 from app.requests import MAX_NETWORK_BYTES, WEIGHT_RANGE, InvalidRequest, parse_network
 
@@ -446,7 +447,7 @@ class NetworkEditor:
         say in one line why not. Nothing changes for a bad file."""
         client = getattr(event, "client", None)
         target = getattr(event, "target", self.upload)
-        uploaded = target.value  # the last file (viser keeps it; at most MAX_NETWORK_BYTES)
+        uploaded = viser_private.uploaded(event, target)  # this page's, within MAX_NETWORK_BYTES
         controller = read_network_upload(self.gui, client, uploaded, self._reading, "")
         if controller is None:
             return

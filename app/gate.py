@@ -1152,6 +1152,7 @@ def start_viser(gate: Gate, server_class: type[viser.ViserServer], **kwargs: Any
             version other than the pinned one); the server is stopped, never served ungated.
     """
     viser_private.wake_loops_safely()  # the lab's threads queue messages for every page
+    viser_private.uploads_per_client()  # two pages uploading at once each read their own file
     asyncio_log = logging.getLogger("asyncio")
     if _ASYNCIO_FILTER not in asyncio_log.filters:
         asyncio_log.addFilter(_ASYNCIO_FILTER)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from app import replay
+from app import replay, viser_private
 from app.gate import MAX_UPLOAD_BYTES
 from app.loop import Snapshot
 from app.timeline import REPLAY_SPEED_RANGE, Timeline
@@ -217,7 +217,7 @@ class TimelineControls:
         """A saved run arrived (through the gate, within its size): replay it, or say in one
         notice why not; the lab is untouched by a bad file."""
         client = getattr(event, "client", None)
-        uploaded = self.upload.value
+        uploaded = viser_private.uploaded(event, self.upload)
         if not self._reading.acquire(blocking=False):
             return "another run is being read; upload it again in a moment"
         try:

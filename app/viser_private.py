@@ -156,6 +156,57 @@ def wake_loops_safely() -> None:
         cls._trisphere_loop_events = True  # type: ignore[attr-defined]
 
 
+GUI_API_UPLOAD_ATTRIBUTES = ("_finish_file_upload", "_current_file_upload_states")
+_UPLOADS_LOCK = threading.Lock()
+# (upload button uuid, client id) -> the file that client sent last, until its callback reads
+# it. At most one file of each button per page (each within the button's size).
+_uploads: dict[tuple[str, int], Any] = {}
+
+
+def uploads_per_client() -> None:
+    """Keep each page's upload its own (once per process). viser 1.1.1 puts every finished
+    upload into the button's one shared ``value`` and then runs the callbacks on its thread
+    pool, so two pages uploading at once can each read the other's file. Here the file is
+    also kept per (button, client), before any callback is started; :func:`uploaded` reads it."""
+    from viser import _gui_api
+
+    cls = _gui_api.GuiApi
+    with _UPLOADS_LOCK:
+        if getattr(cls, "_trisphere_uploads", False):
+            return
+        original = cls._finish_file_upload
+
+        @functools.wraps(original)
+        def _finish_file_upload(
+            self: Any, client_id: Any, transfer_uuid: str, source_component_uuid: Any
+        ) -> None:
+            state = self._current_file_upload_states.get(transfer_uuid)
+            key = (str(source_component_uuid), int(client_id))
+            if state is not None and source_component_uuid is not None:
+                parts = state["parts"]
+                content = b"".join(parts.get(i, b"") for i in range(state["part_count"]))
+                if len(content) == state["total_bytes"]:  # else viser drops it too
+                    with _UPLOADS_LOCK:
+                        _uploads[key] = viser.UploadedFile(state["filename"], content)
+            original(self, client_id, transfer_uuid, source_component_uuid)
+
+        cls._finish_file_upload = _finish_file_upload  # type: ignore[method-assign]
+        cls._trisphere_uploads = True  # type: ignore[attr-defined]
+
+
+def uploaded(event: Any, handle: Any) -> Any:
+    """The file the page of ``event`` (``handle``'s ``on_upload`` event) sent, whatever another
+    page sent since (:func:`uploads_per_client`); the handle's value where the event names no
+    client."""
+    client_id = getattr(event, "client_id", None)
+    if client_id is not None:
+        with _UPLOADS_LOCK:
+            file = _uploads.pop((handle_uuid(handle), int(client_id)), None)
+        if file is not None:
+            return file
+    return handle.value
+
+
 STOP_LINE = "[bold](viser)[/bold] Server stopped"
 """The line viser's server thread prints (``rich.print``) when a server stops, whatever its
 ``verbose``: in a notebook it lands in whichever cell runs at that moment."""

@@ -242,3 +242,46 @@ def test_a_reset_with_an_obstacle_on_the_start_pose_does_not_throw_the_robot(
     assert float(q[2]) - start[2] < 0.05
     said = [body for _, body in list(lab.loop.notices)[seen:]]
     assert any("left as it was" in b for b in said) and all("\n" not in b for b in said), said
+
+
+def test_two_pages_uploading_at_once_each_read_their_own_file(monkeypatch) -> None:
+    """viser keeps one value per upload button for every page; two uploads that finish before
+    either page's callback reads it must still each be read as the page's own. The callbacks
+    wait for each other here, so both uploads have finished before either reads."""
+    import threading
+
+    from app.arena_editor import ArenaEditor
+
+    both = threading.Barrier(2, timeout=10.0)
+    real = ArenaEditor._on_upload
+
+    def waiting(self, event):  # both uploads are in before either is read
+        both.wait()
+        real(self, event)
+
+    monkeypatch.setattr(ArenaEditor, "_on_upload", waiting)
+    lab = Lab(port=0, environment_map=False).start()
+    try:
+        with ViserClient(lab.url) as a, ViserClient(lab.url) as b:
+            pages = {"a": a, "b": b}
+            buttons = {k: p.find_gui("Upload arena (JSON)", timeout=30) for k, p in pages.items()}
+            time.sleep(0.3)
+            sent = [
+                threading.Thread(target=p.upload, args=(buttons[k], f"{k}.json", b"{not json"))
+                for k, p in pages.items()
+            ]
+            for thread in sent:
+                thread.start()
+            for thread in sent:
+                thread.join()
+
+            def said(page: ViserClient) -> list[str]:
+                with page._lock:
+                    return [m["props"]["body"] for m in page.messages
+                            if m.get("type") == "NotificationShowMessage"]  # fmt: skip
+
+            assert wait_for(lambda: all(said(p) for p in pages.values()), 10)
+            for k, page in pages.items():
+                assert [n.split(":")[0] for n in said(page)] == [f"{k}.json"], said(page)
+    finally:
+        lab.stop()

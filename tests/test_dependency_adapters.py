@@ -58,6 +58,8 @@ def test_viser_handles_keep_their_private_state(server) -> None:
         assert not _missing(handle._impl.gui_api, viser_private.GUI_API_ATTRIBUTES), (
             "viser's GuiApi lost _websock_interface"
         )
+        gone = _missing(handle._impl.gui_api, viser_private.GUI_API_UPLOAD_ATTRIBUTES)
+        assert not gone, f"viser's GuiApi lost {gone} (uploads per client)"
     assert viser_private.handle_uuid(slider) == slider._impl.uuid
     kept = (np.array([0.0, 2.0]), np.array([1.0, 3.0]))
     viser_private.queue_plot_data(plot, kept, tuple(a.astype(np.float32) for a in kept))

@@ -49,6 +49,7 @@ sys.path.insert(0, str(ROOT))
 
 import websockets.exceptions  # noqa: E402
 
+from app.gate import BYTE_BURST, MAX_BYTES_PER_S  # noqa: E402
 from app.switches import ANALOG_LABEL, SWITCHES  # noqa: E402
 from app.wsclient import (  # noqa: E402
     CAMERA,
@@ -611,7 +612,10 @@ def upload_probe(
     of its last one, the watcher's status line then)."""
     with ViserClient(t.url) as page:
         uuid = page.find_gui(button, timeout=30)
-        time.sleep(0.3)
+        # A page open long enough for the gate's byte allowance to hold the file, as a person's
+        # page is before it uploads (a fresh connection may send a second's worth at once).
+        size = min(path.stat().st_size, BYTE_BURST)
+        time.sleep(max(0.3, 1.2 * size / MAX_BYTES_PER_S - 1.0))
         page.upload(uuid, path.name, path.read_bytes())
         wait_for(lambda: bool(notices(page)), wait, 0.2)
         time.sleep(1.0)  # and whatever follows it

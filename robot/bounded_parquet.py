@@ -151,9 +151,10 @@ def _chunk_cost(f: Any, chunk: Any, values: int, limit: int) -> int:
         if at >= end:
             raise _Damaged(f"a column chunk holds {seen} of its {values} values")
         header, length = _page_header(f, at, end)
-        kind, plain, packed = header.get(1), header.get(2), header.get(3)
-        if not all(isinstance(v, int) and v >= 0 for v in (kind, plain, packed)):
+        sizes = [v for v in (header.get(1), header.get(2), header.get(3)) if isinstance(v, int)]
+        if len(sizes) != 3 or min(sizes) < 0:
             raise _Damaged("a page header without its sizes")
+        kind, plain, packed = sizes  # page type, uncompressed and compressed bytes
         if kind in (_DATA_PAGE, _DATA_PAGE_V2):
             n = (header.get(5 if kind == _DATA_PAGE else 8) or {}).get(1)
             if not isinstance(n, int) or n < 0:

@@ -24,6 +24,7 @@ import numpy as np
 import viser
 
 import neuro
+from app.deps import viser_private
 from app.sim import network_edits as net
 from app.sim.controls import MAX_NETWORK_BYTES, parse_network
 from app.sim.requests import WEIGHT_RANGE, InvalidRequest
@@ -454,7 +455,7 @@ class NetworkEditor:
         say in one line why not. Nothing changes for a bad file."""
         client = getattr(event, "client", None)
         target = getattr(event, "target", self.upload)
-        uploaded = target.value  # the last file (viser keeps it; at most MAX_NETWORK_BYTES)
+        uploaded = viser_private.uploaded(event, target)  # this page's, within MAX_NETWORK_BYTES
         controller = read_network_upload(self.ctx, client, uploaded, self._reading, "")
         if controller is None:
             return

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from app.deps import viser_private
 from app.sim import replay
 from app.sim.state import Snapshot
 from app.sim.timeline import REPLAY_SPEED_RANGE, Timeline
@@ -222,7 +223,7 @@ class TimelineControls:
         """A saved run arrived (through the gate, within its size): replay it, or say in one
         notice why not; the lab is untouched by a bad file."""
         client = getattr(event, "client", None)
-        uploaded = self.upload.value
+        uploaded = viser_private.uploaded(event, self.upload)
         if not self._reading.acquire(blocking=False):
             return "another run is being read; upload it again in a moment"
         try:

@@ -60,6 +60,7 @@ class Robot(Protocol):
     _s_gyro: slice
     _i_lid: int
 
+
 PARTS = ("M1", "M2", "M3", "M4", "M5", "M6", "M7", "IR1", "IR2")
 KINDS = ("dead", "jammed", "weak", "stuck")
 MOTOR_KINDS = ("dead", "jammed", "weak")

@@ -49,8 +49,6 @@ sys.path.insert(0, str(ROOT))
 
 import websockets.exceptions  # noqa: E402
 
-from app.ui.switches import ANALOG_LABEL, SWITCHES  # noqa: E402
-from app.web.gate.limits import BYTE_BURST, MAX_BYTES_PER_S  # noqa: E402
 from app.testing.wsclient import (  # noqa: E402
     CAMERA,
     ServedLab,
@@ -61,6 +59,7 @@ from app.testing.wsclient import (  # noqa: E402
     wait_for,
 )
 from app.ui.switches import ANALOG_LABEL, SWITCHES  # noqa: E402
+from app.web.gate.limits import BYTE_BURST, MAX_BYTES_PER_S  # noqa: E402
 
 I3_SWITCH, I5_SWITCH = SWITCHES["I3"][0], SWITCHES["I5"][0]
 

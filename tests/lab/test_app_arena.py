@@ -274,7 +274,7 @@ def test_two_pages_uploading_at_once_each_read_their_own_file(monkeypatch) -> No
     wait for each other here, so both uploads have finished before either reads."""
     import threading
 
-    from app.arena_editor import ArenaEditor
+    from app.ui.arena_editor import ArenaEditor
 
     both = threading.Barrier(2, timeout=10.0)
     real = ArenaEditor._on_upload

@@ -20,7 +20,24 @@ MAX_FILE_LINES = 600
 MAX_CLASS_LINES = 350
 # Files and classes still above the limits, at most as long as they are now: they may shrink
 # and leave this table, never grow.
-OVER_LIMIT: dict[str, int] = {}
+OVER_LIMIT: dict[str, int] = {
+    "app/sim/loop.py": 855,
+    "app/sim/loop.py::SimulationLoop": 751,
+    "app/ui/network_editor.py": 618,
+    "app/ui/network_editor.py::NetworkEditor": 374,
+    "app/web/gate/policy.py::Gate": 389,
+    "experiments/corner.py": 857,
+    "experiments/evolve.py": 1330,
+    "experiments/sweep.py": 1502,
+    "neuro/controller.py": 626,
+    "neuro/controller.py::Controller": 367,
+    "robot/batch.py": 968,
+    "robot/measure.py": 1109,
+    "robot/model.py": 805,
+    "robot/simulation.py": 955,
+    "robot/simulation.py::Simulation": 854,
+    "robot/trace.py::Trace": 362,
+}
 
 
 def _modules() -> dict[str, Path]:

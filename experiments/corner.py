@@ -19,22 +19,27 @@ values Holm-adjusted over the family of those tests.
 from __future__ import annotations
 
 import math
-import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from matplotlib.lines import Line2D
 from tqdm.auto import tqdm
 
 import robot
 from experiments import baselines, stats
 from experiments.baselines import BASELINES, CONTROLLERS
-from experiments.report import Section, figure_file, frame, new_figure, table, table_file
+from experiments.corner_figures import (
+    controller_names,
+    plot_measures,
+    plot_trajectories,
+    plot_tuning,
+    select,
+)
+from experiments.report import Section, figure_file, frame, table, table_file
 from experiments.schedule import check_seconds_scale, check_trials
-from robot import batch, measure
-from robot.arenas import ArenaConfig
+from robot import measure
+from robot.corner_batch import CornerSpec, corner_trials
 
 ANGLES = (45.0, 60.0, 90.0, 120.0, 150.0)
 WHEELS = tuple(robot.WHEEL_MODELS)
@@ -44,8 +49,6 @@ Fisher test reaches p < 0.001 for 18 against 7 one-turn escapes, and the default
 stays within about 15 minutes on two cores."""
 TUNING_TRIALS = 2
 """Tuning trials per grid member, wheel model and angle (10 per member at the five angles)."""
-SAMPLE_TRAJECTORIES = 8
-"""Trials per condition drawn in the trajectory figure."""
 PATH_POINTS = 200
 """Points kept of each trial's path for the figure."""
 OUTCOMES = ("single_turn", "escaped")
@@ -109,7 +112,7 @@ def run_batched(
     compiled model per arena, the physics in ``jobs`` threads; the same trials, bit for bit),
     in the order of ``todo``."""
     specs = [
-        batch.CornerSpec(
+        CornerSpec(
             kind=t.kind,
             angle=t.angle,
             index=t.index,
@@ -122,7 +125,7 @@ def run_batched(
         for t in todo
     ]
     with tqdm(total=len(specs), desc=desc, unit="trial", disable=not progress, leave=False) as bar:
-        trials = batch.corner_trials(specs, threads=jobs, keep_columns=True, on_done=bar.update)
+        trials = corner_trials(specs, threads=jobs, keep_columns=True, on_done=bar.update)
     return [(t.row(), _columns_path(t.trace)) for t in trials]
 
 
@@ -184,14 +187,6 @@ def specs(
     ]
 
 
-def _select(trials: pd.DataFrame, kind: str, angle: float, wheels: str) -> pd.DataFrame:
-    return trials[
-        (trials["controller"] == kind)
-        & (trials["angle_deg"] == angle)
-        & (trials["wheels"] == wheels)
-    ]
-
-
 def tuning_summary(tuning: pd.DataFrame, grid: Sequence[Mapping[str, float]]) -> pd.DataFrame:
     """One row per wheel model and grid member: its tuning trials' escapes, one-turn escapes,
     stuck trials, mean turning episodes and mean time to escape, ranked by
@@ -239,7 +234,7 @@ def summarize(
     for w in wheels:
         for a in angles:
             for kind in CONTROLLERS:
-                sel = _select(trials, kind, a, w)
+                sel = select(trials, kind, a, w)
                 key = {"wheels": w, "angle_deg": a, "controller": kind}
                 for metric in RATES:
                     k, n = int(sel[metric].sum()), len(sel)
@@ -287,9 +282,9 @@ def compare(
     out = []
     for w in wheels:
         for a in angles:
-            net = _select(trials, "network", a, w)
+            net = select(trials, "network", a, w)
             for base in BASELINES:
-                other = _select(trials, base, a, w)
+                other = select(trials, base, a, w)
                 for outcome in OUTCOMES:
                     k1, n1 = int(net[outcome].sum()), len(net)
                     k2, n2 = int(other[outcome].sum()), len(other)
@@ -319,135 +314,6 @@ def compare(
         df.loc[sel, "p_adjusted"] = stats.holm(df.loc[sel, "p_value"].to_numpy())
     df["network_better"] = (df["p_adjusted"] < stats.ALPHA).astype(np.int8)
     return df
-
-
-def corner_walls(angle: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """The corner's two wall faces as segments from the vertex, for plots."""
-    half = math.radians(angle) / 2
-    length = ArenaConfig().corner_wall_length
-    return [((0.0, 0.0), (length * math.cos(half), s * length * math.sin(half))) for s in (1, -1)]
-
-
-def corner_axes(ax, angle: float) -> None:
-    """Draw the walls of an ``angle`` corner on ``ax``, with equal axes around it."""
-    for (x0, y0), (x1, y1) in corner_walls(angle):
-        ax.plot([x0, x1], [y0, y1], color="k", lw=2)
-    ax.set_aspect("equal")
-    ax.set_xlim(-0.3, 2.2)
-    ax.set_ylim(-1.25, 1.25)
-    ax.grid(alpha=0.3)
-
-
-def _names(trials: pd.DataFrame, wheels: str) -> dict[str, str]:
-    """Controller labels for one wheel model (the Braitenberg member with its gain and bias)."""
-    out = {}
-    for kind in CONTROLLERS:
-        sel = trials[(trials["controller"] == kind) & (trials["wheels"] == wheels)]
-        opts = (
-            baselines.options_of(sel.iloc[0])
-            if kind == "braitenberg" and len(sel) and "gain" in sel
-            else None
-        )
-        out[kind] = baselines.label(kind, opts)
-    return out
-
-
-def plot_trajectories(
-    trials: pd.DataFrame,
-    paths: list[np.ndarray],
-    angles: Sequence[float],
-    wheels: Sequence[str] = ("friction",),
-):
-    rows = [(w, k) for w in wheels for k in CONTROLLERS]
-    fig = new_figure(2.8 * len(angles), 2.8 * len(rows))
-    axes = fig.subplots(len(rows), len(angles), squeeze=False)
-    for j, a in enumerate(angles):
-        for i, (w, kind) in enumerate(rows):
-            ax = axes[i][j]
-            corner_axes(ax, a)
-            sel = _select(trials, kind, a, w).head(SAMPLE_TRAJECTORIES)
-            for k, escaped in zip(sel.index, sel["escaped"], strict=True):
-                p = paths[k]
-                (line,) = ax.plot(p[:, 0], p[:, 1], "-" if escaped else ":", lw=1)
-                ax.plot(p[0, 0], p[0, 1], "o", ms=3, color=line.get_color())
-                if not escaped:
-                    ax.plot(p[-1, 0], p[-1, 1], "x", ms=5, color=line.get_color())
-            name = textwrap.fill(_names(trials, w)[kind], 30)
-            ax.set_title(f"{name}\n{w}, {a:g} deg", fontsize=7)
-            ax.tick_params(labelsize=6)
-    fig.suptitle("Corner trials (first trials of each condition; dotted, x = not escaped)")
-    fig.tight_layout()
-    return fig
-
-
-def plot_measures(
-    trials: pd.DataFrame,
-    summary: pd.DataFrame,
-    angles: Sequence[float],
-    wheels: Sequence[str] = ("friction",),
-):
-    """Every trial's value (dots, jittered sideways) and the summary's mean with its bootstrap
-    95 % interval (black bar) per controller and angle, for four measures, one row of panels
-    per wheel model."""
-    measures = (
-        ("episodes", "turning episodes"),
-        ("total_turn_deg", "total turning (deg)"),
-        ("escape_time_s", "time to escape (s), escaped trials"),
-        ("wall_contacts", "wall contacts"),
-    )
-    means = summary.set_index(["wheels", "controller", "angle_deg", "metric"])
-    jitter = np.random.default_rng(0)
-    fig = new_figure(16, 3.6 * len(wheels))
-    axes = fig.subplots(len(wheels), len(measures), squeeze=False)
-    for row, w in enumerate(wheels):
-        for ax, (m, title) in zip(axes[row], measures, strict=True):
-            names = []
-            for i, (a, kind) in enumerate((a, k) for a in angles for k in CONTROLLERS):
-                vals = _select(trials, kind, a, w)[m].to_numpy(float)
-                vals = vals[np.isfinite(vals)]
-                color = f"C{CONTROLLERS.index(kind)}"
-                x = i + jitter.uniform(-0.25, 0.25, len(vals))
-                ax.plot(x, vals, ".", ms=3, alpha=0.4, color=color)
-                r = means.loc[(w, kind, a, m)]
-                if np.isfinite(r["estimate"]):
-                    low, high = r["ci_low"], r["ci_high"]
-                    err = (
-                        [[r["estimate"] - low], [high - r["estimate"]]]
-                        if np.isfinite(low)
-                        else None
-                    )
-                    ax.errorbar(
-                        [i], [r["estimate"]], yerr=err, fmt="_", ms=10, color="k", capsize=3
-                    )
-                names.append(kind)
-            k = len(CONTROLLERS)
-            ax.set_xticks([j * k + (k - 1) / 2 for j in range(len(angles))])
-            ax.set_xticklabels([f"{a:g} deg" for a in angles])
-            for j in range(1, len(angles)):
-                ax.axvline(j * k - 0.5, color="0.8", lw=0.8)
-            ax.set_xlim(-0.5, len(names) - 0.5)
-            ax.set_title(f"{title}, {w}", fontsize=9)
-            ax.tick_params(labelsize=7)
-            ax.grid(alpha=0.3, axis="y")
-    handles = [
-        Line2D([], [], ls="", marker="o", color=f"C{i}", label=kind)
-        for i, kind in enumerate(CONTROLLERS)
-    ]
-    fig.legend(handles=handles, loc="upper right", fontsize=8, ncols=len(CONTROLLERS))
-    fig.suptitle("Corner trials: every trial (dots) and the mean with its 95 % interval (black)")
-    fig.tight_layout()
-    return fig
-
-
-def plot_tuning(summary: pd.DataFrame):
-    """Escapes of every grid member on the tuning trials, per wheel model (red: chosen)."""
-    return baselines.plot_tuning(
-        summary,
-        "escaped",
-        "{w}: escapes of {n} tuning trials",
-        "{:.0f}",
-        "Braitenberg family on the tuning trials (red frame: the member evaluated)",
-    )
 
 
 def run(
@@ -650,7 +516,7 @@ def _evaluation_rows(
         (
             w,
             f"{a:g}",
-            _names(per_trial, w)[c],
+            controller_names(per_trial, w)[c],
             rate(w, c, a, "escaped"),
             rate(w, c, a, "single_turn"),
             int(summary.loc[(w, c, a, "stuck")]["count"]),
@@ -772,7 +638,7 @@ def _verdict(tests: pd.DataFrame, trials: pd.DataFrame, wheels: Sequence[str]) -
                 (
                     r.wheels,
                     f"{r.angle_deg:g}",
-                    _names(trials, r.wheels)[r.baseline],
+                    controller_names(trials, r.wheels)[r.baseline],
                     r.outcome.replace("_", " "),
                     f"{r.network_count}/{r.network_n}",
                     f"{r.baseline_count}/{r.baseline_n}",
@@ -787,7 +653,7 @@ def _verdict(tests: pd.DataFrame, trials: pd.DataFrame, wheels: Sequence[str]) -
         ),
     ]
     for w in wheels:
-        names = _names(trials, w)
+        names = controller_names(trials, w)
         for base in BASELINES:
             sel = primary[(primary["baseline"] == base) & (primary["wheels"] == w)]
             if len(sel) and sel["network_better"].all():
@@ -839,7 +705,7 @@ def _stuck_paragraph(numbers: Mapping, trials: pd.DataFrame, wheels: Sequence[st
                 f"; {neither} more neither escaped nor got stuck (still turning back and forth "
                 "at the end)"
             )
-        names = _names(trials, w)
+        names = controller_names(trials, w)
         name = names[str(c["controller"])]
         other = [b for b in BASELINES if b != c["controller"]]
         for b in other:

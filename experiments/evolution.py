@@ -37,7 +37,7 @@ import neuro
 from experiments import baselines, corner, stats
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
 from experiments.schedule import check_seconds_scale
-from robot import batch, measure
+from robot import corner_batch, measure
 
 ev: Any = importlib.import_module("experiments.evolve")  # the module, not the function
 
@@ -108,10 +108,11 @@ def run(
     for name, kw in controllers:
         for a in angles:
             for i in range(held_trials):
-                specs.append(batch.CornerSpec(angle=a, index=i, wheels=wheels, mechanics=mechanics,
-                                              seconds=seconds, **kw))  # fmt: skip
+                specs.append(corner_batch.CornerSpec(angle=a, index=i, wheels=wheels,
+                                                     mechanics=mechanics, seconds=seconds,
+                                                     **kw))  # fmt: skip
                 names.append(name)
-    done = batch.run_corner_batches(specs, threads=jobs)
+    done = corner_batch.run_corner_batches(specs, threads=jobs)
     rows = []
     for name, (spec, trial, error) in zip(names, done, strict=True):
         rows.append({"network": name, "unseen_angle": spec.angle not in ev.TRAIN_ANGLES}

@@ -91,7 +91,7 @@ import pandas as pd
 import neuro
 from experiments import stats
 from experiments.report import new_figure, table, write_figure
-from robot import batch, measure
+from robot import batch, corner_batch, measure
 
 # The package binds the name experiments.sweep to the function; this is the module.
 sw: Any = importlib.import_module("experiments.sweep")
@@ -631,7 +631,7 @@ def _spec(setup: Setup, index: int, angle: float, stage: str | None, weights=(),
           network: str | None = None) -> Any:  # fmt: skip
     """One trial of ``setup``'s experiment with these weights, biases or network file."""
     if setup.experiment == "corner":
-        return batch.CornerSpec(
+        return corner_batch.CornerSpec(
             kind="network", angle=angle, index=index, wheels=setup.wheels,
             mechanics=setup.mechanics, seconds=setup.seconds, weights=tuple(weights),
             biases=tuple(biases), network=network, stage=stage,
@@ -1254,7 +1254,7 @@ def bench(
 ) -> dict[str, float]:
     """The evolution's throughput (``trisphere bench --json``'s ``"evolve"``): a small
     CMA-ES corner evolution whose generations run as the local engine runs them (one batch per
-    angle, :func:`robot.batch.run_corner_batch`), with bare ``mj_step`` timed from states of
+    angle, :func:`robot.corner_batch.run_corner_batch`), with bare ``mj_step`` timed from states of
     its own trials in the same threads at the same moments (``robot.bench``'s sampler; that
     time is left out). ``evaluations_per_s``: individuals evaluated per wall-clock second,
     CMA-ES included; ``parallel_ratio``: the evolution's physics steps per second over bare
@@ -1286,7 +1286,7 @@ def bench(
             model = batch.compiled(specs[0].model_key).model
             every = max(1, len(specs) * specs[0].steps * 4 * cores // robot_bench.BARE_SAMPLES)
             sampler = robot_bench._BareSampler(model, cores, every)
-            done = batch.run_corner_batch(specs, threads=cores, each_step=sampler.sample)
+            done = corner_batch.run_corner_batch(specs, threads=cores, each_step=sampler.sample)
             for (i, _), (_, trial, _) in zip(members, done, strict=True):
                 rows[i].append(trial.row())
             got["steps"] += sampler.got["steps"]

@@ -17,7 +17,8 @@ from matplotlib.patches import Circle
 
 import neuro
 import robot
-from experiments.corner import CONTROLLERS, corner_axes
+from experiments.corner import CONTROLLERS
+from experiments.corner_figures import corner_axes
 from experiments.report import (
     Section,
     figure_file,

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from robot import RobotParams, batch, measure
+from robot import RobotParams, corner_batch, measure
 
 RANGES = (0.4, 0.6, 0.8)
 """IR ranges compared (m)."""
@@ -44,7 +44,7 @@ def corner(
     """Per range, controller and angle: trials, escapes, one-turn escapes, stuck trials and
     the mean time to escape (s, over the escaped trials)."""
     specs = [
-        batch.CornerSpec(
+        corner_batch.CornerSpec(
             kind=k, angle=float(a), index=i, wheels=wheels, params=RobotParams(ir_range=r)
         )
         for r in ranges
@@ -52,7 +52,7 @@ def corner(
         for a in angles
         for i in range(trials)
     ]
-    results = batch.corner_trials(specs, threads=threads)
+    results = corner_batch.corner_trials(specs, threads=threads)
     rows = []
     for r in ranges:
         for k in kinds:

@@ -21,7 +21,7 @@ from typing import Any
 
 import neuro
 import robot
-from robot import batch, measure
+from robot import corner_batch, measure
 
 
 def _value(row: Mapping[str, Any], name: str, default: Any = None) -> Any:
@@ -82,7 +82,7 @@ def trial(
         elif kind == "braitenberg" and name in ("gain", "bias"):
             options[name] = float(value)
     length = seconds if seconds is not None else _value(row, "seconds", measure.TRIAL_SECONDS)
-    spec = batch.CornerSpec(
+    spec = corner_batch.CornerSpec(
         kind=kind,
         angle=float(row["angle_deg"]),
         index=int(row["index"]),

@@ -65,7 +65,7 @@ import neuro
 import robot
 from experiments import stats
 from experiments.report import new_figure, write_csv, write_figure, write_text
-from robot import batch, measure
+from robot import batch, corner_batch, measure
 
 ENGINES = ("local", "ray")
 TRIAL_LIMIT = 20_000
@@ -256,8 +256,8 @@ class CornerSweep:
     heat = ("single_turn", "escaped")
     weights = True
 
-    def spec(self, cond: Condition, index: int, network: str | None) -> batch.CornerSpec:
-        return batch.CornerSpec(
+    def spec(self, cond: Condition, index: int, network: str | None) -> corner_batch.CornerSpec:
+        return corner_batch.CornerSpec(
             kind=cond.controller,
             angle=cond.angle_deg,
             index=index,
@@ -270,17 +270,17 @@ class CornerSweep:
             network=network if cond.network else None,
         )
 
-    def group(self, spec: batch.CornerSpec) -> Any:
+    def group(self, spec: corner_batch.CornerSpec) -> Any:
         """Trials that can share a batch (one model, one length)."""
         return spec.model_key, spec.steps
 
     def run(
         self,
-        specs: Sequence[batch.CornerSpec],
+        specs: Sequence[corner_batch.CornerSpec],
         threads: int | None = None,
         on_done: Callable[[int], None] | None = None,
     ) -> list[dict[str, Any]]:
-        results = batch.run_corner_batches(specs, threads=threads, on_done=on_done)
+        results = corner_batch.run_corner_batches(specs, threads=threads, on_done=on_done)
         rows = []
         for _, trial, error in results:
             row = trial.row()

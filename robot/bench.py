@@ -206,7 +206,7 @@ def measure_batch(
     angle: float = 90.0,
     threads: int | None = None,
 ) -> BatchBench:
-    """Run ``trials`` corner trials (:func:`robot.batch.run_corner_batch`, the three
+    """Run ``trials`` corner trials (:func:`robot.corner_batch.run_corner_batch`, the three
     controller kinds in turn, up to ``seconds`` each) and time them, and bare ``mj_step``
     from states of those trials: a state now and then, evenly over the trials' control
     periods, stepped on one thread and on ``threads`` threads at once while the batch waits
@@ -214,7 +214,7 @@ def measure_batch(
     import os
 
     import neuro
-    from robot import batch
+    from robot import batch, corner_batch
 
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
@@ -223,7 +223,7 @@ def measure_batch(
     cores = threads or batch.default_threads()
     kinds = tuple(neuro.KINDS)
     specs = [
-        batch.CornerSpec(kind=kinds[i % len(kinds)], angle=angle, index=i // len(kinds),
+        corner_batch.CornerSpec(kind=kinds[i % len(kinds)], angle=angle, index=i // len(kinds),
                          seconds=seconds)
         for i in range(trials)
     ]  # fmt: skip
@@ -233,7 +233,7 @@ def measure_batch(
     got = bare.got
     load = os.getloadavg()[0]
     w0, c0 = time.perf_counter(), time.process_time()
-    batch.run_corner_batch(specs, threads=cores, each_step=bare.sample)
+    corner_batch.run_corner_batch(specs, threads=cores, each_step=bare.sample)
     wall = time.perf_counter() - w0 - got["skip_wall"]
     cpu = time.process_time() - c0 - got["skip_cpu"]
     steps_per_s = got["steps"] / wall

@@ -334,7 +334,7 @@ def test_corner_claims_over_24_trials():
     stuck (the network without its memory and both Braitenberg settings: 24/24 stuck, 0
     escapes); bounds at 70 % of those rates, and the network's escapes beat each baseline's
     in a one-sided Fisher test at p < 1e-6 (24/24 against 0/24: p = 3e-14)."""
-    from robot import batch
+    from robot import corner_batch
 
     controllers = {
         "network": (),
@@ -346,10 +346,10 @@ def test_corner_claims_over_24_trials():
     for name, options in controllers.items():
         kind = name.split()[0]
         specs = [
-            batch.CornerSpec(kind=kind, angle=90.0, index=i, options=options)
+            corner_batch.CornerSpec(kind=kind, angle=90.0, index=i, options=options)
             for i in range(CLAIM_TRIALS)
         ]
-        done = batch.corner_trials(specs)
+        done = corner_batch.corner_trials(specs)
         counts[name] = {
             k: sum(bool(getattr(t.measures, k)) for t in done)
             for k in ("escaped", "stuck", "single_turn")

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import neuro
-from robot import batch, mapping, measure
+from robot import batch, corner_batch, mapping, measure
 from robot.model import RobotParams
 
 SECONDS = 8.0  # long enough for two network trials at 60 deg to escape (trial stops early)
 SPECS = [
-    batch.CornerSpec(kind=kind, angle=angle, index=index, seconds=SECONDS)
+    corner_batch.CornerSpec(kind=kind, angle=angle, index=index, seconds=SECONDS)
     for kind in neuro.KINDS
     for angle in (60.0, 90.0)
     for index in (0, 1)
@@ -28,7 +28,7 @@ SPECS = [
 
 @pytest.fixture(scope="module")
 def batched() -> list[measure.CornerTrial]:
-    return batch.corner_trials(SPECS, threads=2, keep_columns=True)
+    return corner_batch.corner_trials(SPECS, threads=2, keep_columns=True)
 
 
 @pytest.fixture(scope="module")
@@ -55,20 +55,20 @@ def test_batched_trajectories_equal_the_traces_bitwise(batched, one_by_one):
 
 def test_results_do_not_depend_on_threads_or_batch_size(batched):
     specs = SPECS[::3]
-    again = batch.corner_trials(specs, threads=1, batch_size=2)
+    again = corner_batch.corner_trials(specs, threads=1, batch_size=2)
     assert [t.row() for t in again] == [t.row() for t in batched[::3]]
 
 
 def test_per_trial_weights_and_biases_equal_edited_controllers(monkeypatch):
     specs = [
-        batch.CornerSpec(index=0, seconds=3.0),
-        batch.CornerSpec(index=1, seconds=3.0, weights=((("H1", "H1"), 2.0),)),
-        batch.CornerSpec(
+        corner_batch.CornerSpec(index=0, seconds=3.0),
+        corner_batch.CornerSpec(index=1, seconds=3.0, weights=((("H1", "H1"), 2.0),)),
+        corner_batch.CornerSpec(
             index=2, seconds=3.0, weights=((("H1", "H2"), -6.0),), biases=(("H1", 0.3),)
         ),
-        batch.CornerSpec(kind="braitenberg", index=0, seconds=3.0),
+        corner_batch.CornerSpec(kind="braitenberg", index=0, seconds=3.0),
     ]
-    got = batch.corner_trials(specs, threads=2, keep_columns=True)
+    got = corner_batch.corner_trials(specs, threads=2, keep_columns=True)
     for spec, trial in zip(specs, got, strict=True):
         # corner_trial with the same edited controller (its only way in is make_controller).
         ctrl = spec.controller()
@@ -85,9 +85,9 @@ def test_a_network_file_is_a_controller_like_any_other(tmp_path):
     ctrl = neuro.Controller(weights={("H1", "H1"): 4.0})
     path = tmp_path / "net.toml"
     neuro.save(ctrl, path)
-    from_file = batch.CornerSpec(network=path.read_text(), index=3, seconds=2.0)
-    edited = batch.CornerSpec(weights=((("H1", "H1"), 4.0),), index=3, seconds=2.0)
-    a, b = batch.corner_trials([from_file, edited])
+    from_file = corner_batch.CornerSpec(network=path.read_text(), index=3, seconds=2.0)
+    edited = corner_batch.CornerSpec(weights=((("H1", "H1"), 4.0),), index=3, seconds=2.0)
+    a, b = corner_batch.corner_trials([from_file, edited])
     assert a.row() == b.row()
 
 
@@ -166,7 +166,7 @@ def test_tilt_and_rest_rule_over_a_batch_equal_the_scalar_ones():
 
 
 def test_distance_and_heading_are_the_scalar_ones():
-    model = batch.compiled(batch.CornerSpec().model_key)
+    model = batch.compiled(corner_batch.CornerSpec().model_key)
     poses = [(0.8, 0.1, 2.9), (1.1, -0.05, -3.0), (0.9, 0.0, 3.1)]
     b = batch.Batch(model, [neuro.Controller() for _ in poses], poses, [1, 2, 3], max_steps=5)
     for _ in range(3):
@@ -179,7 +179,7 @@ def test_distance_and_heading_are_the_scalar_ones():
 
 
 def test_a_diverged_trial_is_marked_and_the_others_run_on():
-    model = batch.compiled(batch.CornerSpec().model_key)
+    model = batch.compiled(corner_batch.CornerSpec().model_key)
     poses = [(0.8, 0.1, 2.9), (1.1, -0.05, -3.0)]
     b = batch.Batch(model, [neuro.Controller() for _ in poses], poses, [1, 2], max_steps=10)
     b.step()
@@ -195,16 +195,16 @@ def test_a_diverged_trial_is_marked_and_the_others_run_on():
 
 
 def test_models_are_compiled_once_per_process():
-    key = batch.CornerSpec(angle=75.0).model_key
+    key = corner_batch.CornerSpec(angle=75.0).model_key
     assert batch.compiled(key) is batch.compiled(key)
-    assert batch.compiled(key) is not batch.compiled(batch.CornerSpec(angle=76.0).model_key)
+    assert batch.compiled(key) is not batch.compiled(corner_batch.CornerSpec(angle=76.0).model_key)
 
 
 def test_a_batch_refuses_bad_trials_and_steps_past_its_periods_and_caps_its_size():
     """Mismatched, empty or impossible trials are refused by name; a batch steps no further than
     max_steps; its size is capped by the bytes it records (1 trial of 10**9 periods, MAX_BATCH
     of 500)."""
-    model = batch.compiled(batch.CornerSpec().model_key)
+    model = batch.compiled(corner_batch.CornerSpec().model_key)
     with pytest.raises(ValueError, match="one entry per trial"):
         batch.Batch(model, [neuro.Controller()], [(1, 0, 0), (1, 0, 0)], [1], max_steps=5)
     with pytest.raises(ValueError, match="batch holds"):
@@ -212,11 +212,15 @@ def test_a_batch_refuses_bad_trials_and_steps_past_its_periods_and_caps_its_size
     assert batch.batch_limit(10**9) == 1
     assert batch.batch_limit(500) == batch.MAX_BATCH
     with pytest.raises(ValueError, match="seconds must be > 0"):
-        batch.corner_trials([batch.CornerSpec(seconds=0.0)])
+        corner_batch.corner_trials([corner_batch.CornerSpec(seconds=0.0)])
     with pytest.raises(ValueError, match="no weights"):
-        batch.corner_trials([batch.CornerSpec(kind="braitenberg", biases=(("H1", 1.0),))])
+        corner_batch.corner_trials(
+            [corner_batch.CornerSpec(kind="braitenberg", biases=(("H1", 1.0),))]
+        )
     with pytest.raises(ValueError, match="no synapse"):
-        batch.corner_trials([batch.CornerSpec(kind="no-memory", weights=((("H1", "H1"), 1.0),))])
+        corner_batch.corner_trials(
+            [corner_batch.CornerSpec(kind="no-memory", weights=((("H1", "H1"), 1.0),))]
+        )
     b = batch.Batch(model, [neuro.Controller()], [(1.0, 0.0, 3.1)], [0], max_steps=1)
     b.step()
     with pytest.raises(RuntimeError, match="control periods"):
@@ -293,12 +297,12 @@ def test_two_batches_in_turn_give_the_same_trials(monkeypatch):
     take turns in the threads: the same rows as one thread, one batch, and as corner_trial."""
     monkeypatch.setattr(batch, "TURNS", 2)
     specs = [
-        batch.CornerSpec(kind=kind, angle=60.0, index=i, seconds=3.0)
+        corner_batch.CornerSpec(kind=kind, angle=60.0, index=i, seconds=3.0)
         for kind in ("network", "braitenberg")
         for i in range(5)
     ]
-    turns = batch.run_corner_batch(specs, threads=2)  # 10 >= 4 * 2: two batches
-    one = batch.run_corner_batch(specs, threads=1)
+    turns = corner_batch.run_corner_batch(specs, threads=2)  # 10 >= 4 * 2: two batches
+    one = corner_batch.run_corner_batch(specs, threads=1)
     assert [t.row() for _, t, _ in turns] == [t.row() for _, t, _ in one]
     for spec, trial, _ in (turns[0], turns[-1]):
         ref = measure.corner_trial(spec.kind, spec.angle, spec.index, seconds=spec.seconds)

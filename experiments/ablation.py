@@ -24,7 +24,7 @@ transformation      dormant, I4 = 1 for 1 s then 0, 6 s                        r
                                                                                transformed mode
 =================== ========================================================== ==============
 
-Distances and turns are :func:`robot.measure.body_frame_displacement`'s.
+Distances and turns are :func:`robot.metrics.body_frame_displacement`'s.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ from experiments.schedule import (
     rows,
     run_schedule,
 )
-from robot import measure
+from robot import measure, metrics
 
 CONDITIONS = {
     "network": ("network", ()),
@@ -103,7 +103,7 @@ class AblationSpec:
 
 def _manual(spec: AblationSpec, start: str, segments: list[Segment]) -> pd.DataFrame:
     kind, without = CONDITIONS[spec.condition]
-    seed = measure.trial_seed(f"ablation/{spec.condition}/{spec.behaviour}", spec.index)
+    seed = metrics.trial_seed(f"ablation/{spec.condition}/{spec.behaviour}", spec.index)
     sim = make_sim(
         "flat",
         kind,
@@ -123,14 +123,14 @@ def run_one(spec: AblationSpec) -> dict[str, float]:
     b = spec.behaviour
     if b == "forward":
         tr = _manual(spec, "transformed", [Segment("F", 5.0 * s, (-1, -1, 0, 0, 0))])
-        fwd, _, turn = measure.body_frame_displacement(pose(tr))
+        fwd, _, turn = metrics.body_frame_displacement(pose(tr))
         return {"forward_m": fwd, "heading_change_deg": turn}
     if b == "turning":
         right = _manual(spec, "transformed", [Segment("R", 4.0 * s, (1, -1, 0, 0, 0))])
         left = _manual(spec, "transformed", [Segment("L", 4.0 * s, (-1, 1, 0, 0, 0))])
         return {
-            "right_turn_deg": measure.body_frame_displacement(pose(right))[2],
-            "left_turn_deg": measure.body_frame_displacement(pose(left))[2],
+            "right_turn_deg": metrics.body_frame_displacement(pose(right))[2],
+            "left_turn_deg": metrics.body_frame_displacement(pose(left))[2],
         }
     if b == "obstacle avoidance":
         kind, without = CONDITIONS[spec.condition]
@@ -153,8 +153,8 @@ def run_one(spec: AblationSpec) -> dict[str, float]:
         )
         p = pose(tr)
         return {
-            "left_I5_0_m": measure.body_frame_displacement(p[rows(tr, "SR")])[1],
-            "left_I5_1_m": measure.body_frame_displacement(p[rows(tr, "SL")])[1],
+            "left_I5_0_m": metrics.body_frame_displacement(p[rows(tr, "SR")])[1],
+            "left_I5_1_m": metrics.body_frame_displacement(p[rows(tr, "SL")])[1],
         }
     if b == "transformation":
         tr = _manual(
@@ -303,12 +303,12 @@ def run(
             "metric": metric,
             "value": float(value),
         }
-        for spec, metrics in zip(todo, results, strict=True)
-        for metric, value in metrics.items()
+        for spec, measured in zip(todo, results, strict=True)
+        for metric, value in measured.items()
     )
     by_test: dict[tuple[str, str], list[dict[str, float]]] = {}
-    for spec, metrics in zip(todo, results, strict=True):
-        by_test.setdefault((spec.condition, spec.behaviour), []).append(metrics)
+    for spec, measured in zip(todo, results, strict=True):
+        by_test.setdefault((spec.condition, spec.behaviour), []).append(measured)
     summary = frame(
         {
             "condition": c,

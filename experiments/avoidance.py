@@ -35,7 +35,7 @@ from experiments.corner import check_wheels
 from experiments.parallel import run_trials
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
 from experiments.schedule import check_seconds_scale, check_trials
-from robot import measure
+from robot import measure, metrics
 
 WHEELS = tuple(robot.WHEEL_MODELS)
 RUNS = 6
@@ -163,7 +163,7 @@ def summarize(runs: pd.DataFrame, wheels: Sequence[str]) -> pd.DataFrame:
         for kind in CONTROLLERS:
             sel = _select(runs, kind, w)
             for col, _, _ in METRICS:
-                seed = measure.trial_seed(f"bootstrap/avoidance/{w}/{kind}/{col}", 0)
+                seed = metrics.trial_seed(f"bootstrap/avoidance/{w}/{kind}/{col}", 0)
                 mean, low, high = stats.bootstrap_mean(sel[col].to_numpy(float), seed)
                 out.append(
                     {
@@ -192,7 +192,7 @@ def paired(runs: pd.DataFrame, wheels: Sequence[str]) -> pd.DataFrame:
             common = net.index.intersection(other.index)
             for col in PAIRED:
                 d = (net.loc[common, col] - other.loc[common, col]).to_numpy(float)
-                seed = measure.trial_seed(f"bootstrap/avoidance/{w}/{base}/{col}/diff", 0)
+                seed = metrics.trial_seed(f"bootstrap/avoidance/{w}/{base}/{col}/diff", 0)
                 mean, low, high = stats.bootstrap_mean(d, seed)
                 better = d < 0 if col in BETTER_LOWER else d > 0
                 worse = d > 0 if col in BETTER_LOWER else d < 0
@@ -435,9 +435,9 @@ def _markdown(
         "",
         "**Contacts**: a robot part starting to touch a wall or an obstacle (`sim.wall_contacts`; "
         "a robot pressing on and off a wall counts each touch), split by the geom touched. "
-        f"**Area covered**: {measure.AVOIDANCE_CELL:g} m cells the body centre visited. "
-        f"**Time stuck**: seconds within {measure.STUCK_WINDOW:g} s windows over which it moved "
-        f"less than {measure.STUCK_DISTANCE * 100:g} cm (straight line). Means with bootstrap "
+        f"**Area covered**: {metrics.AVOIDANCE_CELL:g} m cells the body centre visited. "
+        f"**Time stuck**: seconds within {metrics.STUCK_WINDOW:g} s windows over which it moved "
+        f"less than {metrics.STUCK_DISTANCE * 100:g} cm (straight line). Means with bootstrap "
         "95 % intervals.",
         "",
         table(

@@ -38,7 +38,7 @@ from experiments.corner_figures import (
 )
 from experiments.report import Section, figure_file, frame, table, table_file
 from experiments.schedule import check_seconds_scale, check_trials
-from robot import measure
+from robot import measure, metrics
 from robot.corner_batch import CornerSpec, corner_trials
 
 ANGLES = (45.0, 60.0, 90.0, 120.0, 150.0)
@@ -251,7 +251,7 @@ def summarize(
                             "interval": "wilson",
                         }
                     )
-                seed = measure.trial_seed(f"bootstrap/{w}/{kind}/{a:g}", 0)
+                seed = metrics.trial_seed(f"bootstrap/{w}/{kind}/{a:g}", 0)
                 ok = sel[sel["escaped"] == 1]
                 for metric, escaped_only in MEANS:
                     rows = ok if escaped_only else sel
@@ -546,11 +546,11 @@ def _method_text(trials: int, seconds: float, mechanics: str) -> list[str]:
         "results do not depend on `--jobs`, and the two wheel models meet the same starts.",
         "",
         "**Escaped**: distance from the vertex reaches the starting distance + "
-        f"{measure.ESCAPE_MARGIN:g} m. **Single turn**: escaped with at most one turning "
-        f"episode. **Stuck**: not escaped and moved less than {measure.STUCK_DISTANCE * 100:g} "
-        f"cm in the last {measure.STUCK_WINDOW:g} s. **Turning episode**: a run of |yaw rate| "
-        f"> {measure.TURN_RATE_DEG:g} deg/s in one direction for at least "
-        f"{measure.TURN_MIN_SECONDS:g} s (gaps under {measure.TURN_MERGE_SECONDS:g} s merged).",
+        f"{metrics.ESCAPE_MARGIN:g} m. **Single turn**: escaped with at most one turning "
+        f"episode. **Stuck**: not escaped and moved less than {metrics.STUCK_DISTANCE * 100:g} "
+        f"cm in the last {metrics.STUCK_WINDOW:g} s. **Turning episode**: a run of |yaw rate| "
+        f"> {metrics.TURN_RATE_DEG:g} deg/s in one direction for at least "
+        f"{metrics.TURN_MIN_SECONDS:g} s (gaps under {metrics.TURN_MERGE_SECONDS:g} s merged).",
         "",
     ]
 

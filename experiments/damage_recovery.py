@@ -26,7 +26,7 @@ import pandas as pd
 
 from experiments import fig3, stats
 from experiments.report import Section, frame, new_figure, table, table_file
-from robot import ArenaConfig, Simulation, measure
+from robot import ArenaConfig, Simulation, measure, metrics
 from robot import trace as tr
 
 STRAIGHT = (-1.0, -1.0, 0.0, 0.0, 0.0)
@@ -219,7 +219,7 @@ def corner_trial(
     for _ in range(round(measure.TRIAL_SECONDS * sim.control_hz)):
         sim.step()
         x, y, _ = sim.pose
-        if measure.escaped(math.hypot(x, y), start.distance):
+        if metrics.escaped(math.hypot(x, y), start.distance):
             escaped_s = sim.time
             break
     return {"behaviour": "corner escape", "case": f"{part} dead", "condition": condition,

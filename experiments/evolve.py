@@ -91,7 +91,7 @@ import pandas as pd
 import neuro
 from experiments import stats
 from experiments.report import new_figure, table, write_figure
-from robot import batch, corner_batch, measure
+from robot import batch, corner_batch, measure, metrics
 
 # The package binds the name experiments.sweep to the function; this is the module.
 sw: Any = importlib.import_module("experiments.sweep")
@@ -857,7 +857,7 @@ def _generation_rows(setup, generation, parts, genomes_cols, extra) -> list[dict
 
 
 def _avoidance_seed(index: int) -> int:
-    return measure.trial_seed(measure.avoidance_condition(measure.EVOLUTION), index)
+    return metrics.trial_seed(measure.avoidance_condition(measure.EVOLUTION), index)
 
 
 def _columns_of_vector(setup: Setup, x: np.ndarray) -> dict[str, float]:

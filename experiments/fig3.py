@@ -6,7 +6,7 @@ right (0) and left (1). The summary measures what the figure shows, next to what
 states: the CPG frequency (about 0.8 Hz), the M3/M5 phase relation (M5 leads M3 by pi/2 when
 stepping right, and the reverse when stepping left), the wheel signals (about -1 forward, 0
 for free rolling) and, beyond the figure, how far the robot actually moved in each segment
-(:func:`robot.measure.body_frame_displacement`).
+(:func:`robot.metrics.body_frame_displacement`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from experiments.schedule import (
     run_schedule,
 )
 from neuro import analysis
-from robot import measure
+from robot import metrics
 
 SEGMENTS = (
     # label, seconds, (I1, I2, I3, I4, I5)
@@ -92,7 +92,7 @@ def measure_trace(trace: pd.DataFrame, settle: float = SETTLE) -> dict:
             col = trace[motor].to_numpy()[m]
             n[f"{motor}_{seg}"] = float(col.mean()) if m.any() else math.nan
         whole = rows(trace, seg)
-        fwd, left, dyaw = measure.body_frame_displacement(p[whole])
+        fwd, left, dyaw = metrics.body_frame_displacement(p[whole])
         n[f"forward_{seg}_m"], n[f"left_{seg}_m"], n[f"turn_{seg}_deg"] = fwd, left, dyaw
         seconds = whole.sum() * DT
         n[f"speed_{seg}_mps"] = math.hypot(fwd, left) / seconds if seconds else math.nan

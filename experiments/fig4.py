@@ -37,7 +37,13 @@ from experiments.schedule import (
     pose,
     run_schedule,
 )
-from robot import mapping, measure
+from robot import mapping
+from robot.metrics import (
+    ESCAPE_MARGIN,
+    body_frame_displacement,
+    corner_measures,
+    turning_episodes,
+)
 from robot.model import RobotParams
 
 PARAMS = RobotParams()
@@ -277,7 +283,7 @@ def _corner_runs(
         trace = run_schedule(sim, [Segment("corner", CORNER_SECONDS * seconds_scale, AUTONOMOUS)])
         traces[kind] = trace
         row = {"controller": kind}
-        row |= measure.corner_measures(trace, d0).as_dict()
+        row |= corner_measures(trace, d0).as_dict()
         row["first_seen_side"] = _first_seen(trace)
         row["first_turn"] = _first_turn(trace)
         rows.append(row)
@@ -298,7 +304,7 @@ def _corner_figure(traces: dict[str, pd.DataFrame]) -> Figure:
         p = pose(traces[kind])
         ax.plot(p[:, 0], p[:, 1], style, label=neuro.KINDS[kind])
     ax.plot(x, y, "ko", ms=4)
-    ax.add_patch(Circle((0, 0), d0 + measure.ESCAPE_MARGIN, fill=False, ls=":", color="gray"))
+    ax.add_patch(Circle((0, 0), d0 + ESCAPE_MARGIN, fill=False, ls=":", color="gray"))
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title("top view (dotted: escape distance)", fontsize=9)
     tr = traces["network"]
@@ -350,7 +356,7 @@ def _corner_markdown(n: dict) -> str:
             "Braitenberg vehicle (gain 7, bias 0; the Corner section tunes the family). IR "
             "sensors drive I1, I2; "
             "I3 = I4 = I5 = 0. The measures are the corner trial's "
-            "(`robot.measure.corner_measures`).",
+            "(`robot.corner_measures`).",
             "",
             table(("", *(neuro.KINDS[c] for c in CONTROLLERS)), rows_md),
             f"MRC memory: H1 or H2 stayed active for {n['memory_s']:.2f} s in total while both "
@@ -390,7 +396,7 @@ def _first_seen(trace: pd.DataFrame) -> str:
 
 
 def _first_turn(trace: pd.DataFrame) -> str:
-    eps = measure.turning_episodes(trace["yaw_rad"].to_numpy())
+    eps = turning_episodes(trace["yaw_rad"].to_numpy())
     if not eps:
         return "none"
     return "left" if eps[0].angle > 0 else "right"
@@ -427,7 +433,7 @@ def _sidestep(mechanics: str, seconds_scale: float, wheels: str) -> tuple[pd.Dat
     )
     p = pose(trace)
     t = trace["time_s"].to_numpy()
-    fwd, left, dyaw = measure.body_frame_displacement(p)
+    fwd, left, dyaw = body_frame_displacement(p)
     seconds = t[-1] - t[0] + DT
     settle = t >= t[0] + 2.0
     legs = trace[[c for c, _ in LEGS]].to_numpy()

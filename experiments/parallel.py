@@ -1,7 +1,7 @@
 """Run independent trials over local cores, with results in trial order.
 
 Each trial is a picklable spec handed to a module-level function; its random seed is part of
-the spec (:func:`robot.measure.trial_seed` of its condition and index), never drawn from shared
+the spec (:func:`robot.metrics.trial_seed` of its condition and index), never drawn from shared
 state, so the results are identical for any number of jobs. ``jobs=1`` runs in this process (no
 pool, easy to debug and profile).
 """

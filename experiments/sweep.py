@@ -10,7 +10,7 @@ axes apply to the network controllers; the Braitenberg baseline has neither, so 
 per other setting (its weight columns are empty), as the reference.
 
 **Seeds** come from the experiment's own rule and the trial index alone: a corner trial's
-seed is ``robot.measure.trial_seed(corner_condition(controller, angle), index)``, exactly as
+seed is ``robot.metrics.trial_seed(corner_condition(controller, angle), index)``, exactly as
 in ``trisphere run corner``. Every weight setting therefore meets the same starts and the
 same IR noise (common random numbers: differences between cells are the weights', not the
 draws'), the cell of the paper's weights *is* ``corner_trial(controller, angle, index)``

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 import neuro
-from robot import measure
+from robot import measure, metrics
 from robot.arenas import ArenaConfig
 from robot.batch import (
     MAX_BATCH,
@@ -79,7 +79,7 @@ class CornerSpec:
 
     @property
     def seed(self) -> int:
-        return measure.trial_seed(self.condition, self.index)
+        return metrics.trial_seed(self.condition, self.index)
 
     @property
     def steps(self) -> int:
@@ -120,7 +120,7 @@ def corner_trials(
     (default: as many as :func:`batch_limit` allows, at most :data:`MAX_BATCH`) with
     ``threads`` physics threads. Returns one :class:`~robot.measure.CornerTrial` per spec, in
     the order given; ``keep_columns`` attaches the recorded :data:`COLUMNS` as its ``trace``
-    (a dict of arrays, which :func:`~robot.measure.corner_measures` also reads).
+    (a dict of arrays, which :func:`~robot.metrics.corner_measures` also reads).
     ``on_done(k)`` is called whenever ``k`` trials finish.
 
     Raises:
@@ -219,7 +219,7 @@ def run_corner_batch(
             b.complete(running.pop(id(b)))
             if each_step is not None:
                 each_step(b)
-            done = measure.escaped(b.distance(), start_distance[lo + b.trial])
+            done = metrics.escaped(b.distance(), start_distance[lo + b.trial])
             done |= np.array([e is not None for e in b.error], dtype=bool)
             if b.steps >= steps:
                 done[:] = True
@@ -263,7 +263,7 @@ def _corner_results(
             seed=seed,
             wheels=spec.wheels,
             start=start,
-            measures=measure.corner_measures(f.columns, start.distance),
+            measures=metrics.corner_measures(f.columns, start.distance),
             trace=_columns(f) if keep_columns else None,
             # The fields this robot.measure's CornerTrial has (options, stage, mechanics).
             **{k: v for k, v in extra.items() if k in fields},

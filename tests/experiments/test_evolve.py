@@ -12,7 +12,7 @@ import pytest
 
 import neuro
 from app.cli import main
-from robot import measure
+from robot import measure, metrics
 
 pytest.importorskip("cma", reason="the evolve extra is not installed (pip install cma)")
 ev = importlib.import_module("experiments.evolve")
@@ -64,7 +64,7 @@ def test_seeds_are_new_each_generation_shared_within_one_and_never_the_evaluatio
     assert set(trials["seed"]) == g0 | g1
     setup = ev.make_setup("corner", **{k: v for k, v in TINY.items() if k != "progress"})
     evaluation = {
-        measure.trial_seed(measure.corner_condition("network", a), i)
+        metrics.trial_seed(measure.corner_condition("network", a), i)
         for a, i in ev.heldout_trials(setup)
     }
     held = pd.read_parquet(out / ev.HELDOUT_TABLE)
@@ -244,7 +244,7 @@ def test_an_optuna_sweep_is_the_same_for_any_workers_and_batches_and_resumes(tmp
     df = sw.sweep("corner", workers=2, out=tmp_path, **ADAPTIVE)
     assert list(df["setting"].drop_duplicates()) == [1, 2, 3, 4, 5]
     # Every setting meets the grid's trials: trial i of corner/network/90.
-    expect = [measure.trial_seed(measure.corner_condition("network", 90.0), i) for i in (0, 1)]
+    expect = [metrics.trial_seed(measure.corner_condition("network", 90.0), i) for i in (0, 1)]
     assert (
         df.groupby("setting")["seed"].agg(list) == pd.Series([expect] * 5, index=range(1, 6))
     ).all()
@@ -293,7 +293,7 @@ def test_avoidance_evolves_on_runs_of_the_evolution_stage(tmp_path):
         w["coverage"] * df["coverage_m2"] - w["contacts"] * df["contacts_per_min"]
         - w["stuck"] * df["stuck_s"] / run["seconds"],
     )  # fmt: skip
-    seed = measure.trial_seed(measure.avoidance_condition(measure.EVOLUTION), ev.make_setup(
+    seed = metrics.trial_seed(measure.avoidance_condition(measure.EVOLUTION), ev.make_setup(
         "avoidance", seed=0).index(0, 0))  # fmt: skip
     assert df["seeds"].iloc[0] == str(seed)
     trials = pd.read_parquet(tmp_path / ev.TRIALS)
@@ -308,4 +308,4 @@ def test_avoidance_evolves_on_runs_of_the_evolution_stage(tmp_path):
             assert trials[key].iloc[i] == alone[key], key
     held = pd.read_parquet(tmp_path / ev.HELDOUT_TABLE)
     assert list(held["network"]) == ["evolved", "paper"]
-    assert set(held["seed"]) == {measure.trial_seed(measure.avoidance_condition(), 0)}
+    assert set(held["seed"]) == {metrics.trial_seed(measure.avoidance_condition(), 0)}

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 import experiments
 import robot
 from experiments import ablation, avoidance, corner, fig4, stats
-from robot import measure
+from robot import measure, metrics
 
 
 @pytest.fixture(scope="module")
@@ -212,7 +212,7 @@ def test_corner_trials_are_the_measure_procedure(corner_runs):
     trials = corner_runs[0].tables["corner_trials"]
     row = trials[(trials["controller"] == "no-memory") & (trials["index"] == 2)].iloc[0]
     same = measure.corner_trial("no-memory", 90.0, 2, keep_trace=False).row()
-    assert row["seed"] == measure.trial_seed("corner/no-memory/90", 2) == same["seed"]
+    assert row["seed"] == metrics.trial_seed("corner/no-memory/90", 2) == same["seed"]
     for key, value in same.items():
         assert row[key] == (int(value) if isinstance(value, bool) else value) or (
             isinstance(value, float) and math.isnan(value) and math.isnan(row[key])
@@ -230,7 +230,7 @@ def test_corner_baseline_is_tuned_on_seeds_of_its_own(corner_runs):
     for m in SMALL_GRID:
         sel = tuning[(tuning["gain"] == m["gain"]) & (tuning["bias"] == m["bias"])]
         assert sel["seed"].tolist() == [
-            measure.trial_seed("tuning/corner/braitenberg/90", i) for i in range(2)
+            metrics.trial_seed("tuning/corner/braitenberg/90", i) for i in range(2)
         ]
     # ... which no evaluation trial uses.
     assert set(tuning["seed"]).isdisjoint(trials["seed"])
@@ -251,18 +251,18 @@ def test_tuning_and_evaluation_seeds_never_overlap_at_the_defaults():
     grid_labels = {
         measure.corner_condition("braitenberg", a, stage=measure.TUNING) for a in corner.ANGLES
     }
-    tuning = {measure.trial_seed(c, i) for c in grid_labels for i in range(corner.TUNING_TRIALS)}
+    tuning = {metrics.trial_seed(c, i) for c in grid_labels for i in range(corner.TUNING_TRIALS)}
     evaluation = {
-        measure.trial_seed(measure.corner_condition(k, a), i)
+        metrics.trial_seed(measure.corner_condition(k, a), i)
         for k in corner.CONTROLLERS
         for a in corner.ANGLES
         for i in range(corner.TRIALS)
     }
     assert len(evaluation) == len(corner.CONTROLLERS) * len(corner.ANGLES) * corner.TRIALS
     assert tuning.isdisjoint(evaluation)
-    runs = {measure.trial_seed(measure.avoidance_condition(), i) for i in range(avoidance.RUNS)}
+    runs = {metrics.trial_seed(measure.avoidance_condition(), i) for i in range(avoidance.RUNS)}
     tuned = {
-        measure.trial_seed(measure.avoidance_condition(measure.TUNING), i)
+        metrics.trial_seed(measure.avoidance_condition(measure.TUNING), i)
         for i in range(avoidance.TUNING_RUNS)
     }
     assert runs.isdisjoint(tuned)
@@ -385,7 +385,7 @@ def test_avoidance_runs_are_paired_and_the_measure_procedure(avoidance_run):
     for i in (0, 1):
         sel = runs[runs["index"] == i]
         assert sel["obstacle_seed"].nunique() == 1 and sel["start_x_m"].nunique() == 1
-        assert sel["seed"].iloc[0] == measure.trial_seed("avoidance", i)
+        assert sel["seed"].iloc[0] == metrics.trial_seed("avoidance", i)
     row = runs[(runs["controller"] == "network") & (runs["index"] == 1)].iloc[0]
     same = measure.avoidance_run("network", 1, seconds=30.0, keep_trace=False).row()
     for key, value in same.items():

@@ -132,7 +132,7 @@ def test_a_sweep_row_replays_as_the_same_trial(tmp_path) -> None:
     """``experiments.trial(row)`` rebuilds a swept corner trial (weights, bias, index, seed,
     stop rule) and ends where the sweep measured it; ``keep_traces`` keeps those traces."""
     from experiments.sweep import SweepError
-    from robot import measure
+    from robot import measure, metrics
 
     out = tmp_path / "s"
     df = experiments.sweep("corner", weights={"H1>H1": [3.0, 5.4]}, biases={"H3": 1.5},
@@ -144,7 +144,7 @@ def test_a_sweep_row_replays_as_the_same_trial(tmp_path) -> None:
         assert sim.controller.weight("H1>H1") == row["w:H1>H1"] and sim.controller.bias("H3") == 1.5
         assert sim.seed == row["seed"]
         start = measure.corner_start(60.0, sim.seed)
-        got = measure.corner_measures(sim.trace, start.distance).as_dict()
+        got = metrics.corner_measures(sim.trace, start.distance).as_dict()
         for name in ("escaped", "escape_time_s", "total_turn_deg", "wall_contacts"):
             assert got[name] == row[name] or (got[name] != got[name] and row[name] != row[name])
     kept = sorted((out / "traces").rglob("*.parquet"))

@@ -19,7 +19,7 @@ import pytest
 
 import robot
 from experiments.stats import fisher
-from robot import measure
+from robot import measure, metrics
 
 TRIALS = measure.CORNER_TRIALS
 
@@ -58,7 +58,7 @@ def test_trials_are_seeded_by_condition_and_index(corners):
     trial = corners["friction", "network"].trials[3]
     again = measure.corner_trial("network", measure.CORNER_ANGLE, 3, keep_trace=False)
     assert again == trial  # the same start, noise and outcome, whatever ran before
-    assert trial.seed == measure.trial_seed("corner/network/90", 3)
+    assert trial.seed == metrics.trial_seed("corner/network/90", 3)
     assert trial.start == measure.corner_start(90.0, trial.seed)
     other = corners["friction", "braitenberg"].trials[3]
     assert other.start != trial.start
@@ -69,7 +69,7 @@ def test_a_trial_keeps_its_trace_up_to_the_escape():
     assert trial.measures.escaped
     trace = trial.trace
     assert trace["time_s"][-1] == pytest.approx(trial.measures.escape_time_s)
-    assert measure.corner_measures(trace, trial.start.distance) == trial.measures
+    assert metrics.corner_measures(trace, trial.start.distance) == trial.measures
     row = trial.row()
     assert row["controller"] == "network" and row["escaped"] is True
     assert row["start_distance_m"] == trial.start.distance

@@ -356,7 +356,7 @@ def _corner_markdown(n: dict) -> str:
             "Braitenberg vehicle (gain 7, bias 0; the Corner section tunes the family). IR "
             "sensors drive I1, I2; "
             "I3 = I4 = I5 = 0. The measures are the corner trial's "
-            "(`robot.corner_measures`).",
+            "(`robot.metrics.corner_measures`).",
             "",
             table(("", *(neuro.KINDS[c] for c in CONTROLLERS)), rows_md),
             f"MRC memory: H1 or H2 stayed active for {n['memory_s']:.2f} s in total while both "

@@ -542,27 +542,31 @@ def serve(
         allow_hosts=allow_hosts,
         seed=seed,
     ).start()
-    if replay is not None:
-        lab.open_run(*replay)
     done = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:
         done.set()
 
     previous = signal.signal(signal.SIGTERM, on_signal)
-    print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
-    if replay is not None:
-        print(f"Replaying {replay[1]} ({len(replay[0])} rows)", flush=True)
-    elif network is not None:
-        print(f"Running the network {network.name!r}", flush=True)
-    if compare is not None and compare.controller:
-        from app.sim.compare import describe
-
-        print(f"Comparing with a second robot: {describe(compare)}", flush=True)
-    if trace_dir is not None:
-        print(f"Recording every trace (CSV and state) in {trace_dir}", flush=True)
-    opener = open_in_browser(lab.url) if open_browser else None
+    opener = None
+    # From here on a Ctrl-C (KeyboardInterrupt, wherever the main thread is) or a SIGTERM
+    # stops the lab: a signal that arrives while the banner is printed must not leave the
+    # lab's threads running.
     try:
+        if replay is not None:
+            lab.open_run(*replay)
+        print(f"Trisphere lab running at {lab.url}  (Ctrl-C to stop)", flush=True)
+        if replay is not None:
+            print(f"Replaying {replay[1]} ({len(replay[0])} rows)", flush=True)
+        elif network is not None:
+            print(f"Running the network {network.name!r}", flush=True)
+        if compare is not None and compare.controller:
+            from app.sim.compare import describe
+
+            print(f"Comparing with a second robot: {describe(compare)}", flush=True)
+        if trace_dir is not None:
+            print(f"Recording every trace (CSV and state) in {trace_dir}", flush=True)
+        opener = open_in_browser(lab.url) if open_browser else None
         while not done.wait(0.5):
             pass
     except KeyboardInterrupt:

@@ -85,10 +85,10 @@ def integer_in(low: int, high: int | None = None) -> Callable[[str], int]:
 
     def parse(text: str) -> int:
         value = _integer(text)
-        if value < low:
+        if high is None and value < low:
             raise argparse.ArgumentTypeError(f"must be >= {low}: {value}")
-        if high is not None and value > high:
-            raise argparse.ArgumentTypeError(f"must be <= {high}: {value}")
+        if high is not None and not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in {low}..{high}: {value}")
         return value
 
     return parse

@@ -28,6 +28,7 @@ from app.sim.requests import (
     coalesce,
 )
 from app.ui.network_diagram import HEIGHT, WIDTH, activity_color, layout, network_svg, phase_svg
+from tests.support.toy_lab import toy_trace
 
 DT = 0.04
 
@@ -191,22 +192,6 @@ def test_rolling_window_keeps_the_last_rows_in_order() -> None:
     np.testing.assert_allclose(data[:, 0], np.arange(9, 14) * DT)
     window.append(np.arange(16.0).reshape(8, 2))  # more rows than it holds: the newest
     np.testing.assert_allclose(window.arrays()[1][:, 1], [7, 9, 11, 13, 15])
-
-
-def toy_trace(rows: int, neurons=("M1", "M2", "M3", "M4", "M5", "M6", "M7"), state_size=3):
-    """A robot.Trace of ``rows`` rows: time k * DT, x = k, M1 = -k, state (k, k, k)."""
-    from robot import Trace
-
-    trace = Trace(neurons, state_size, {"what": "toy"})
-    for k in range(rows):
-        row, state = trace._append()
-        row[trace.index["time_s"]] = k * DT
-        row[trace.index["mode"]] = 2
-        row[trace.index["x_m"]] = k
-        row[trace.index["M1"]] = -k
-        row[trace.index["run"]] = 4
-        state[:] = k
-    return trace
 
 
 def test_the_spool_writes_the_trace_schema_over_every_lab_neuron(tmp_path) -> None:
@@ -445,8 +430,7 @@ def test_a_killed_lab_loses_no_trace_row(tmp_path) -> None:
 
     script = (
         "import sys, time\n"
-        "sys.path.insert(0, 'tests')\n"
-        "from test_app_policy import toy_trace\n"
+        "from tests.support.toy_lab import toy_trace\n"
         "from app.sim.history import TraceSpool\n"
         f"spool = TraceSpool(directory={str(tmp_path)!r})\n"
         "trace = toy_trace(1)\n"

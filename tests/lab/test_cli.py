@@ -88,7 +88,7 @@ BAD_INPUT = [
     (("run", "corner", "--out", "x", "--wheels", "tracks"), 2, "unknown wheel model 'tracks'"),
     (("run", "corner", "--out", "x", "--wheels", "rollers,rollers"), 2, "wheel models repeat"),
     (("run", "fig4c", "--out", "x", "--mechanics", "yars"), 2, "unknown mechanics 'yars'"),
-    (("run", "corner", "--out", "x", "--tuning-trials", "0"), 2, "must be >= 1"),
+    (("run", "corner", "--out", "x", "--tuning-trials", "0"), 2, "must be in 1..10000"),
 ]
 """Bad input run as the real command: one line on stderr, no traceback, nothing written."""
 
@@ -156,7 +156,7 @@ HOSTILE = [
     (("serve", "--allow-host", "http://proxy.example"), 2, "not a host name"),
     (("replay", "x.parquet", "--allow-host", "a b"), 2, "not a host name"),
     (("replay", "x", "--host", "0.0.0.0", "--port", "0", "--no-token"), 2, "--no-token is allowed"),
-    (("replay", "x.parquet", "--max-connections", "0"), 2, "must be >= 1"),
+    (("replay", "x.parquet", "--max-connections", "0"), 2, "must be in 1..1000"),
     (("sweep", "corner", "--out", "x", "--keep-traces", "0"), 2, "--keep-traces must be >= 1"),
     (("sweep", "avoidance", "--out", "x", "--keep-traces", "2"), 2, "only a corner sweep"),
     (("sweep", "corner", "--out", "x", "--weight", "H1>H1=1,1"), 2, "--weight H1>H1: values"),
@@ -171,9 +171,9 @@ HOSTILE = [
     (("run", "fig3", "--out", "x", "--jobs", "-3"), 2, "must be >= 1"),
     (("run", "fig3", "--out", "x", "--jobs", "inf"), 2, "not an integer"),
     (("run", "fig3", "--out", "x", "--jobs", "1.5"), 2, "not an integer"),
-    (("run", "corner", "--out", "x", "--trials", "0"), 2, "must be >= 1"),
+    (("run", "corner", "--out", "x", "--trials", "0"), 2, "must be in 1..10000"),
     (("run", "corner", "--out", "x", "--trials", "nan"), 2, "not an integer"),
-    (("run", "corner", "--out", "x", "--trials", "1000000000"), 2, "must be <= 10000"),
+    (("run", "corner", "--out", "x", "--trials", "1000000000"), 2, "must be in 1..10000"),
     (("run", "corner", "--out", "x", "--trials", "9" * 5000), 2, "not an integer"),
     (("run", "corner", "--out", "x", "--angles", ""), 2, "comma-separated"),
     (("run", "corner", "--out", "x", "--angles", "nan"), 2, "must lie in 10..170"),

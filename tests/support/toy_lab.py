@@ -281,3 +281,19 @@ def make_lab(**kwargs: Any) -> Any:
         environment_map=False,
         **kwargs,
     ).start()
+
+
+def toy_trace(rows: int, neurons=("M1", "M2", "M3", "M4", "M5", "M6", "M7"), state_size=3):
+    """A robot.Trace of ``rows`` rows: time k * CONTROL_DT, x = k, M1 = -k, state (k, k, k)."""
+    from robot import Trace
+
+    trace = Trace(neurons, state_size, {"what": "toy"})
+    for k in range(rows):
+        row, state = trace._append()
+        row[trace.index["time_s"]] = k * CONTROL_DT
+        row[trace.index["mode"]] = 2
+        row[trace.index["x_m"]] = k
+        row[trace.index["M1"]] = -k
+        row[trace.index["run"]] = 4
+        state[:] = k
+    return trace

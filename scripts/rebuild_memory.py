@@ -1,0 +1,114 @@
+"""Memory of a lab that rebuilds its simulation many times: a leak, or the allocator keeping pages?
+
+Starts a lab in this process, alternates rebuilds (arena flat/corner/obstacles, wheels
+friction/rollers), waits for each to be adopted (the clock's generation goes up), and after
+each count of rebuilds prints: resident memory, Python's traced heap, resident memory after
+``malloc_trim`` (app.deps.libc), glibc's bytes in use and free in its arenas (``mallinfo2``),
+the live MjModel/MjData objects and the scene's nodes. A leak shows as bytes in use or live
+models growing with the count; retention shows as free bytes growing while those stay flat.
+
+Usage: ``.venv/bin/python scripts/rebuild_memory.py [--counts 20 50 100 200] [--json]``
+(``GLIBC_TUNABLES=glibc.malloc.mmap_threshold=1048576`` in the environment compares a fixed
+mmap threshold.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import gc
+import json
+import time
+import tracemalloc
+
+ARENAS, WHEELS = ("flat", "corner", "obstacles"), ("friction", "rollers")
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [
+        (name, ctypes.c_size_t)
+        for name in ("arena", "ordblks", "smblks", "hblks", "hblkhd")
+        + ("usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")
+    ]
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) / 1024 for line in f if line.startswith("VmRSS"))
+
+
+def _malloc_mb() -> tuple[float, float] | None:
+    """glibc's bytes in use and free in its arenas (MB); None elsewhere than glibc >= 2.33."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = _MallInfo2
+    except (OSError, AttributeError):
+        return None
+    info = libc.mallinfo2()
+    return round(info.uordblks / 2**20, 1), round(info.fordblks / 2**20, 1)
+
+
+def _live_mujoco() -> tuple[int, int]:
+    """MjModel and MjData objects referenced from any tracked Python object (they are not
+    tracked by gc themselves)."""
+    import mujoco
+
+    seen = {}
+    for obj in gc.get_objects():
+        for ref in gc.get_referents(obj):
+            if isinstance(ref, (mujoco.MjModel, mujoco.MjData)):
+                seen[id(ref)] = ref
+    models = sum(isinstance(o, mujoco.MjModel) for o in seen.values())
+    return models, len(seen) - models
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--counts", type=int, nargs="+", default=[20, 50, 100, 200])
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    if any(n < 0 for n in args.counts):
+        parser.error("every count must be 0 or more")
+    tracemalloc.start(1)
+    import app
+    from app.deps import libc
+    from app.sim.requests import Rebuild
+
+    lab = app.Lab(port=0, environment_map=False).start()
+    rows, done = [], 0
+    try:
+        time.sleep(3.0)
+        for target in [0, *sorted(args.counts)]:
+            while done < target:
+                generation = lab.loop.latest.clock.generation
+                lab.loop.submit(Rebuild(arena=ARENAS[done % 3], wheels=WHEELS[done % 2]))
+                while lab.loop.latest.clock.generation <= generation:
+                    time.sleep(0.01)
+                done += 1
+            time.sleep(1.5)  # the scene adopts the last model
+            gc.collect()
+            rss = _rss_mb()
+            libc.release_free_memory()
+            models, datas = _live_mujoco()
+            rows.append(
+                {
+                    "rebuilds": target,
+                    "rss_mb": round(rss, 1),
+                    "heap_mb": round(tracemalloc.get_traced_memory()[0] / 2**20, 1),
+                    "rss_trimmed_mb": round(_rss_mb(), 1),
+                    "malloc_in_use_free_mb": _malloc_mb(),
+                    "models": models,
+                    "datas": datas,
+                    "scene_nodes": len(lab.server.scene._handle_from_node_name),
+                }
+            )
+            if not args.json:
+                print(rows[-1], flush=True)
+    finally:
+        lab.stop()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

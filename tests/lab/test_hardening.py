@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -77,12 +78,26 @@ class Server:
                 self.port = int(match.group(1))
                 break
         assert self.port is not None, "".join(self.output)
+        # Keep reading what the server prints, as a terminal does: a pipe left full would
+        # block the server's next write (a log line while it stops) and look like a hang.
+        self._reader = threading.Thread(target=self._drain, daemon=True)
+        self._reader.start()
+
+    def _drain(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.output.append(line)
 
     def stop(self, signum: int) -> float:
         """Send ``signum`` and return the seconds until the process exited."""
         t0 = time.monotonic()
         self.proc.send_signal(signum)
-        self.proc.wait(timeout=10)
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(
+                "still running 10 s after the signal:\n" + "".join(self.output)
+            ) from None
         return time.monotonic() - t0
 
     def kill(self) -> None:
@@ -209,9 +224,9 @@ def test_serve_starts_with_a_network_file_and_the_paper_s_mechanics(tmp_path):
     neuro.save(neuro.Controller(**neuro.TEACHING["faster CPG (angle x1.5)"]), path)
     server = Server("--port", "0", "--network", str(path), "--mechanics", "paper")
     try:
-        assert server.proc.stdout is not None
-        lines = iter(server.proc.stdout.readline, "")  # after the URL, whatever else is printed
-        ours = next((line.strip() for line in lines if line.startswith("Running the network ")), "")
+        # After the URL, whatever else is printed (the server's output is read as it comes).
+        assert wait_for(lambda: any(x.startswith("Running the network ") for x in server.output))
+        ours = next(x.strip() for x in server.output if x.startswith("Running the network "))
         assert ours == "Running the network 'network, 4 edits'"
         url = re.search(r"http://\S+", "".join(server.output)).group(0)
         with ViserClient(url) as page:

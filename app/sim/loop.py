@@ -852,4 +852,5 @@ class SimulationLoop(Worker):
             settings=self.settings,
             compare=self.compare.view(),
             damage=damage_state(sim),
+            rebuilding=self._building is not None or bool(self._pending_rebuilds),
         )

@@ -164,3 +164,5 @@ class Snapshot:
     damage: DamageState | None = None  # damages, detector, learning (None: a sim without)
     view: str = "live"  # "live", or a recorded row: "past" (the paused run's), "replay" (a file)
     view_note: str = ""  # what the recorded row is, for the status line
+    # A new simulation is waiting for its turn or being built (settings: what runs until then).
+    rebuilding: bool = False

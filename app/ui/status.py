@@ -57,7 +57,8 @@ def status_html(snap: Snapshot) -> str:
         + (" (I1/I2 from IR)" if snap.network.autonomous else ""),
         f"<br/><b>Controller:</b> {html.escape(snap.network.controller_name)}; arena "
         f"{html.escape(snap.settings.arena)}, wheels {html.escape(snap.settings.wheels)}, "
-        f"mechanics {html.escape(snap.settings.mechanics)}",
+        f"mechanics {html.escape(snap.settings.mechanics)}"
+        + (' <span id="lab-rebuilding">(rebuilding the model)</span>' if snap.rebuilding else ""),
     ]
     if snap.note:
         lines.append(f'<br/><b>Robot:</b> <span id="lab-note">{html.escape(snap.note)}</span>')

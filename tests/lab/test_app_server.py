@@ -10,6 +10,7 @@ from __future__ import annotations
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -18,6 +19,7 @@ import viser
 
 from app import Lab
 from app.deps import viser_private
+from app.sim.loop import REBUILD_INTERVAL_S
 from app.sim.state import Snapshot
 from app.testing.wsclient import ViserClient, wait_for
 from tests.support.paths import ROOT
@@ -484,8 +486,6 @@ def test_an_arena_flood_builds_only_the_latest_choice(lab: Lab) -> None:
     """100 arena changes per second used to queue 100 model builds a second (the simulation
     froze for 23 s); now the latest choice is built at most every REBUILD_INTERVAL_S, on a
     thread of its own, while the running simulation keeps real time."""
-    from app.sim.loop import REBUILD_INTERVAL_S
-
     client = ViserClient(lab.url, keep=False)
     try:
         arena = client.find_gui("Arena")
@@ -596,6 +596,29 @@ def _model(loop: object) -> tuple[str, str]:
     return settings.wheels, settings.mechanics
 
 
+def _stays(condition: Callable[[], bool], hold_s: float, timeout_s: float) -> bool:
+    """Whether ``condition`` becomes true and then holds for ``hold_s`` within ``timeout_s``
+    (a hold longer than the loop's REBUILD_INTERVAL_S outlasts a rebuild still on its way)."""
+    end, since = time.monotonic() + timeout_s, None
+    while time.monotonic() < end:
+        now = time.monotonic()
+        if not condition():
+            since = None
+        elif since is None:
+            since = now
+        elif now - since >= hold_s:
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _settled_model(loop: object) -> tuple[str, str] | None:
+    """The wheels and mechanics the lab runs once no rebuild waits or is being built (None
+    until then: a snapshot taken mid-rebuild shows the model that is being replaced)."""
+    snap = loop.latest
+    return None if snap.rebuilding else (snap.settings.wheels, snap.settings.mechanics)
+
+
 def test_a_page_s_change_is_the_value_it_sent_not_what_the_panel_wrote_since(lab: Lab) -> None:
     """viser runs a callback on its thread pool after it applied the page's value; if the panel
     thread shows the loop's older value in between, the callback must still queue the page's."""
@@ -643,9 +666,9 @@ def test_alternating_wheels_and_mechanics_ends_on_the_last_choice() -> None:
                 client.set_value(mechanics, "lab")
 
                 ran = lab.loop
-                assert wait_for(lambda r=ran: _model(r) == LAST, 4.0), (trial, _model(ran))
-                time.sleep(0.5)  # and it stays there
-                assert _model(ran) == LAST, (trial, _model(ran))
+                hold = REBUILD_INTERVAL_S + 0.5
+                settled = _stays(lambda r=ran: _settled_model(r) == LAST, hold, 10.0)
+                assert settled, (trial, _model(ran))
                 assert lab.gui.simulation.wheels.value == "friction"
         finally:
             lab.stop()

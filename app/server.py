@@ -545,13 +545,17 @@ def serve(
     done = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:
+        if signum == signal.SIGINT and done.is_set():
+            raise KeyboardInterrupt  # a second Ctrl-C while the lab stops: quit at once
         done.set()
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
+    # Ctrl-C and SIGTERM both set ``done``; the main thread then stops the lab. Ctrl-C does
+    # not rely on Python's own handler (a KeyboardInterrupt raised wherever the main thread
+    # is), which Python installs only if SIGINT was at its default when it started.
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     opener = None
-    # From here on a Ctrl-C (KeyboardInterrupt, wherever the main thread is) or a SIGTERM
-    # stops the lab: a signal that arrives while the banner is printed must not leave the
-    # lab's threads running.
+    # From here on a signal stops the lab: one that arrives while the banner is printed must
+    # not leave the lab's threads running.
     try:
         if replay is not None:
             lab.open_run(*replay)
@@ -572,7 +576,8 @@ def serve(
     except KeyboardInterrupt:
         pass
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         lab.stop()
         if opener is not None:
             os.unlink(opener)  # it holds the token

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
 import signal
 import socket
@@ -63,6 +65,9 @@ class Server:
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
+            # A server that does not stop is sent SIGABRT (see stop), and Python's
+            # faulthandler then prints where each of its threads is.
+            env={**os.environ, "PYTHONFAULTHANDLER": "1"},
         )
         self.output: list[str] = []
         self.port: int | None = None
@@ -95,6 +100,10 @@ class Server:
         try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
+            self.proc.send_signal(signal.SIGABRT)  # faulthandler: every thread's stack
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.proc.wait(timeout=5)
+            self._reader.join(timeout=2)
             raise AssertionError(
                 "still running 10 s after the signal:\n" + "".join(self.output)
             ) from None
@@ -121,18 +130,10 @@ def listening_addresses(port: int) -> set[str]:
     return found
 
 
-# Inside the full test suite the served process is sometimes still running 10 s after SIGINT
-# (it stops at once when this file runs alone, and SIGTERM always stops it); what keeps it
-# running there is not found yet, so the Ctrl-C case is a known failure, not a hidden one.
-CTRL_C = pytest.param(
-    signal.SIGINT,
-    id="ctrl-c",
-    marks=pytest.mark.xfail(strict=False, reason="SIGINT inside the full suite: see above"),
-)
-
-
 @pytest.mark.timing
-@pytest.mark.parametrize("signum", [CTRL_C, pytest.param(signal.SIGTERM, id="sigterm")])
+@pytest.mark.parametrize(
+    "signum", [pytest.param(signal.SIGINT, id="ctrl-c"), pytest.param(signal.SIGTERM, id="sigterm")]
+)
 def test_signal_stops_the_server_within_2_s_and_frees_the_port(signum):
     server = Server("--port", "0")
     try:

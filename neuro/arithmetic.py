@@ -19,11 +19,25 @@ them):
   sources' order, by a reduction over a non-contiguous axis, which numpy carries out as
   elementwise additions of whole rows.
 
+and :func:`layer`, one synchronous update of a network (or a batch of them) from the two.
+
+Each is compiled by numba (``nogil``: the batch engine's physics threads run beside it) from
+the same operations in the same order as its numpy reference (``reference_tanh``,
+``reference_weighted_sums``, ``reference_layer``), with which it agrees bit for bit
+(``tests/robot/test_cpu_independence.py``; numba never contracts a multiplication and an
+addition into a fused one unless asked to, and compiling for another CPU changes no bit,
+``scripts/cpu_emulation.py``). One call replaces the reference's few dozen ufunc calls, whose
+cost for a few dozen neurons is the call; without numba the references do the work.
 What they cost per control period is in ``trisphere bench --json`` (the loop against bare
 ``mj_step``).
 """
 
 from __future__ import annotations
+
+import math
+import threading
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +54,7 @@ _C_INV_LN2, _C_LN2_HI, _C_LN2_LO = np.array(_INV_LN2), np.array(_LN2_HI), np.arr
 _C_COEFFS = tuple(np.array(c) for c in _COEFFS)
 
 
-def tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def reference_tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Hyperbolic tangent of ``x`` (any shape), the same bits on every CPU; NaN stays NaN.
 
     ``out`` (same shape, float64) receives the result, as for a ufunc; it may be ``x``.
@@ -82,7 +96,7 @@ def tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
-def weighted_sums(
+def reference_weighted_sums(
     weights_t: np.ndarray,
     o: np.ndarray,
     out: np.ndarray | None = None,
@@ -104,3 +118,199 @@ def weighted_sums(
     """
     products = np.multiply(weights_t, o[..., :, None], out=products)
     return np.add.reduce(products, axis=-2, out=out)
+
+
+def reference_layer(
+    weights_t: np.ndarray, o: np.ndarray, bias: np.ndarray, tanh_mask: np.ndarray, n_in: int
+) -> None:
+    """One synchronous update in place: ``o[..., n_in:] = f(sum_j w_ij o_j + b_i)``, ``f``
+    :func:`tanh` where ``tanh_mask`` is set and the identity elsewhere.
+
+    ``weights_t``: ``(sources, neurons)``, or ``(batch, sources, neurons)`` for a batch of
+    other networks; ``o``: ``(sources,)`` or ``(batch, sources)``; ``bias``: ``(neurons,)`` or
+    ``(batch, neurons)``; ``tanh_mask``: ``(neurons,)`` booleans.
+    """
+    a = reference_weighted_sums(weights_t, o)
+    a += bias
+    if tanh_mask.all():
+        reference_tanh(a, out=a)
+    else:
+        a[..., tanh_mask] = reference_tanh(a[..., tanh_mask])
+    o[..., n_in:] = a
+
+
+# ------------------------------------------------------------------ the compiled kernels
+# The references' operations, one element at a time, in their order.
+_COEFF_ARRAY = np.array(_COEFFS)
+
+
+def _tanh_one(x: float) -> float:
+    if math.isnan(x):
+        return math.nan
+    y = min(abs(x), _SATURATE) * 2.0
+    k = np.rint(y * _INV_LN2)
+    r = y - k * _LN2_HI
+    r = r - k * _LN2_LO
+    p = r * _COEFF_ARRAY[0]
+    for i in range(1, _COEFF_ARRAY.shape[0]):
+        p = (p + _COEFF_ARRAY[i]) * r
+    p = (p + 1.0) * r
+    ki = int(k)
+    e = math.ldexp(p, ki) + (math.ldexp(1.0, ki) - 1.0)
+    return math.copysign(e / (e + 2.0), x)
+
+
+def _tanh_into(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.shape[0]):
+        out[i] = _tanh_one(x[i])
+
+
+def _sum_into(w: np.ndarray, o: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = sum_j w[j, i] o[j]``, the products rounded, then added from ``j = 0``."""
+    for i in range(w.shape[1]):
+        s = w[0, i] * o[0]
+        for j in range(1, w.shape[0]):
+            s = s + w[j, i] * o[j]
+        out[i] = s
+
+
+def _sums_into(w: np.ndarray, o: np.ndarray, out: np.ndarray) -> None:
+    """A batch: ``w`` ``(1 or batch, sources, neurons)``, ``o`` ``(batch, sources)``."""
+    shared = w.shape[0] == 1
+    for b in range(o.shape[0]):
+        _sum_into(w[0] if shared else w[b], o[b], out[b])
+
+
+def _layer_one(
+    w: np.ndarray, o: np.ndarray, bias: np.ndarray, tanh_mask: np.ndarray, n_in: int
+) -> None:
+    """One network (see :func:`reference_layer`): every sum before any output changes."""
+    n = w.shape[1]
+    a = np.empty(n)
+    _sum_into(w, o, a)
+    for i in range(n):
+        v = a[i] + bias[i]
+        o[n_in + i] = _tanh_one(v) if tanh_mask[i] else v
+
+
+def _layer_into(
+    w: np.ndarray, o: np.ndarray, bias: np.ndarray, tanh_mask: np.ndarray, n_in: int
+) -> None:
+    """A batch: ``w`` ``(1 or batch, sources, neurons)``, ``o`` ``(batch, sources)``, ``bias``
+    ``(batch, neurons)``."""
+    for b in range(o.shape[0]):
+        _layer_one(w[0] if w.shape[0] == 1 else w[b], o[b], bias[b], tanh_mask, n_in)
+
+
+_kernels: Any = None  # the compiled kernels (a namespace), False without numba
+_kernels_lock = threading.Lock()
+
+
+def _compiled() -> Any:
+    """The compiled kernels, built on first use: importing numba and starting its compiler
+    take about 1.5 s, which a process that never updates a network does not pay (the
+    kernels themselves come from numba's cache in ``__pycache__`` after the first run)."""
+    global _kernels, _tanh_one, _sum_into
+    if _kernels is not None:
+        return _kernels
+    with _kernels_lock:
+        if _kernels is None:
+            try:
+                import numba
+            except ImportError:  # pragma: no cover - a dependency; the references still work
+                _kernels = False
+                return _kernels
+            jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+            # The callees first: the kernels that call them are typed against these.
+            _tanh_one, _sum_into = jit(_tanh_one), jit(_sum_into)
+            one = jit(_layer_one)
+            globals()["_layer_one"] = one
+            _kernels = SimpleNamespace(
+                tanh_into=jit(_tanh_into),
+                sums_into=jit(_sums_into),
+                layer_one=one,
+                layer_into=jit(_layer_into),
+            )
+    return _kernels
+
+
+def compiled() -> bool:
+    """Whether :func:`tanh`, :func:`weighted_sums` and :func:`layer` run compiled kernels
+    (numba is installed); the first call loads them."""
+    return bool(_compiled())
+
+
+def _as_batch(a: np.ndarray, ndim: int) -> np.ndarray:
+    return a.reshape((1, *a.shape)) if a.ndim == ndim else a
+
+
+def tanh(x: Any, out: np.ndarray | None = None) -> np.ndarray:
+    """Hyperbolic tangent of ``x`` (any shape), the same bits on every CPU; NaN stays NaN.
+
+    ``out`` (same shape, float64) receives the result, as for a ufunc; it may be ``x``.
+    """
+    kernels = _kernels or _compiled()
+    if not kernels:
+        return reference_tanh(x, out)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    target = out if out is not None and out.flags.c_contiguous else np.empty_like(x)
+    kernels.tanh_into(x.reshape(-1), target.reshape(-1))
+    if out is not None and target is not out:
+        out[...] = target
+        return out
+    return target
+
+
+def weighted_sums(
+    weights_t: np.ndarray,
+    o: np.ndarray,
+    out: np.ndarray | None = None,
+    products: np.ndarray | None = None,
+) -> np.ndarray:
+    """``sum_j w_ij o_j`` for every neuron ``i``, summed in the order of the sources ``j``.
+
+    Args:
+        weights_t: the weights transposed, ``(sources, neurons)`` for one network, or
+            ``(batch, sources, neurons)`` for a batch of other networks (C-contiguous).
+        o: the sources' outputs, ``(sources,)`` or ``(batch, sources)`` (a batch of states of
+            one network when ``weights_t`` is 2-d).
+        out: ``(neurons,)`` or ``(batch, neurons)``, receives the sums.
+        products: scratch of ``weights_t``'s shape (used by the numpy reference only).
+
+    Returns:
+        ``(neurons,)`` or ``(batch, neurons)``; a batch row equals the single network's sums
+        bit for bit.
+    """
+    kernels = _kernels or _compiled()
+    if not kernels:
+        return reference_weighted_sums(weights_t, o, out, products)
+    single = o.ndim == 1
+    w3 = _as_batch(np.ascontiguousarray(weights_t, dtype=np.float64), 2)
+    o2 = np.ascontiguousarray(o, dtype=np.float64).reshape(-1, w3.shape[1])
+    result = np.empty((o2.shape[0], w3.shape[2]))
+    kernels.sums_into(w3, o2, result)
+    sums = result[0] if single else result
+    if out is None:
+        return sums
+    out[...] = sums
+    return out
+
+
+def layer(
+    weights_t: np.ndarray, o: np.ndarray, bias: np.ndarray, tanh_mask: np.ndarray, n_in: int
+) -> None:
+    """One synchronous update of a network, or a batch, in place (see :func:`reference_layer`;
+    ``o``, ``bias`` and ``weights_t`` C-contiguous float64 arrays, ``tanh_mask`` booleans)."""
+    kernels = _kernels or _compiled()
+    if not kernels:
+        reference_layer(weights_t, o, bias, tanh_mask, n_in)
+    elif o.ndim == 1:
+        kernels.layer_one(weights_t, o, bias, tanh_mask, n_in)
+    else:
+        kernels.layer_into(
+            _as_batch(weights_t, 2),
+            o,
+            np.broadcast_to(bias, o.shape[:1] + bias.shape[-1:]),
+            tanh_mask,
+            n_in,
+        )

@@ -90,12 +90,9 @@ class Network:
             self.bias[n_in + i] = neuron.bias
         self._n_in = n_in
         self._w = self.weights[n_in:]
-        self._wt = np.ascontiguousarray(self._w.T)  # (sources, neurons) for weighted_sums
+        self._wt = np.ascontiguousarray(self._w.T)  # (sources, neurons) for arithmetic.layer
         self._b = self.bias[n_in:]
-        self._tanh = np.array([nr.transfer == "tanh" for nr in self.neurons])
-        self._all_tanh = bool(self._tanh.all())
-        self._tanh_index = np.flatnonzero(self._tanh)  # indexing by position beats a mask
-        self._products = np.empty_like(self._wt)  # weighted_sums' scratch
+        self._tanh = np.array([nr.transfer == "tanh" for nr in self.neurons], dtype=bool)
         self._initial = np.zeros(n)
         for name, value in (initial or {}).items():
             self._initial[self.index[name]] = value
@@ -109,14 +106,7 @@ class Network:
         """Advance one synchronous update and return all outputs (inputs first, then neurons)."""
         o = self.output
         o[: self._n_in] = inputs
-        a = arithmetic.weighted_sums(self._wt, o, products=self._products)
-        a += self._b
-        if self._all_tanh:
-            arithmetic.tanh(a, out=a)
-        else:
-            t = self._tanh_index
-            a[t] = arithmetic.tanh(a[t])
-        o[self._n_in :] = a
+        arithmetic.layer(self._wt, o, self._b, self._tanh, self._n_in)
         return o
 
     def value(self, name: str) -> float:

@@ -7,9 +7,9 @@ A :class:`Batch` runs N trials side by side with the results of running each one
   template :class:`~robot.Simulation` that knows where every sensor and actuator is), each
   trial has its own ``MjData``;
 * **one controller update for all N** (:class:`BatchController`): the networks' weight
-  matrices are stacked and summed with the ``(N, neurons)`` state by
-  :func:`neuro.arithmetic.weighted_sums` and squashed by :func:`neuro.arithmetic.tanh`, the
-  functions :class:`neuro.Network` calls, so each trial's sums are added in the same order;
+  matrices are stacked and updated with the ``(N, neurons)`` state by
+  :func:`neuro.arithmetic.layer`, the function :class:`neuro.Network` calls, so each trial's
+  sums are added in the same order;
   trials may have networks of their own weights; the Braitenberg baseline is vectorised the
   same way;
 * **the physics of the N MjData in parallel threads**: ``mj_step`` releases the GIL, and a
@@ -200,8 +200,7 @@ class _NetworkGroup:
         net0 = controllers[0].network
         self.rows = rows
         self.n_in = len(net0.inputs)
-        self.tanh = np.array([n.transfer == "tanh" for n in net0.neurons])
-        self.all_tanh = bool(self.tanh.all())
+        self.tanh = np.array([n.transfer == "tanh" for n in net0.neurons], dtype=bool)
         self.motor_index = np.array([net0.index[m] for m in weights_table.MOTORS])
         mats = [c.network.weights[self.n_in :].T for c in controllers]
         if all(np.array_equal(mats[0], w) for w in mats[1:]):
@@ -223,13 +222,7 @@ class _NetworkGroup:
     def step(self, inputs: np.ndarray) -> np.ndarray:
         o = self.output
         o[:, : self.n_in] = inputs
-        a = arithmetic.weighted_sums(self.weights_t, o)
-        a += self.bias
-        if self.all_tanh:
-            arithmetic.tanh(a, out=a)
-        else:
-            a[:, self.tanh] = arithmetic.tanh(a[:, self.tanh])
-        o[:, self.n_in :] = a
+        arithmetic.layer(self.weights_t, o, self.bias, self.tanh, self.n_in)
         return o[:, self.motor_index]
 
 

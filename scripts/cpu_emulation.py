@@ -1,8 +1,9 @@
 """Run the same seeded trials under other CPUs' arithmetic and compare them bit for bit.
 
 numpy picks its SIMD kernels when it is imported (``NPY_DISABLE_CPU_FEATURES`` turns the
-newer ones off) and OpenBLAS picks its kernels by CPU (``OPENBLAS_CORETYPE`` chooses another);
-a machine with another CPU runs the same code with other kernels. This script runs one set of
+newer ones off), OpenBLAS picks its kernels by CPU (``OPENBLAS_CORETYPE`` chooses another) and
+numba compiles for the CPU it runs on (``NUMBA_CPU_NAME`` names another); a machine with
+another CPU runs the same code with other kernels. This script runs one set of
 seeded trials in a child process per emulation and reports, against the machine's own
 arithmetic:
 
@@ -36,6 +37,9 @@ EMULATIONS: dict[str, dict[str, str]] = {
     "numpy X86_V3 off": {"NPY_DISABLE_CPU_FEATURES": "X86_V3"},
     # OpenBLAS with a 2008 core's kernels: another order of a matrix product's sums.
     "OpenBLAS Nehalem": {"OPENBLAS_CORETYPE": "Nehalem"},
+    # neuro.arithmetic's kernels compiled for the baseline x86-64 (no AVX, no FMA) instead of
+    # this CPU.
+    "numba generic CPU": {"NUMBA_CPU_NAME": "generic"},
 }
 KINDS = ("network", "no-memory")
 ANGLES = (45.0, 90.0, 135.0)

@@ -59,6 +59,44 @@ def test_weighted_sums_add_in_the_sources_order_and_a_batch_row_equals_one_netwo
         assert np.array_equal(batch[i], arithmetic.weighted_sums(wb[i], ob[i]))
 
 
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The values' bit patterns, every NaN as one."""
+    a = np.where(np.isnan(a), np.nan, a)
+    return np.ascontiguousarray(a).view(np.int64)
+
+
+@pytest.mark.skipif(not arithmetic.compiled(), reason="numba is not installed")
+def test_the_compiled_kernels_give_their_numpy_references_bits():
+    rng = np.random.default_rng(11)
+    x = np.concatenate([
+        rng.normal(0, 3, 400_000), rng.uniform(-40, 40, 100_000), rng.normal(0, 1e-3, 50_000),
+        [0.0, -0.0, 19.1, -19.1, np.nextafter(19.1, 0), 1e308, -np.inf, np.inf, 5e-324, np.nan],
+        np.log(2) / 4 * np.arange(-200, 201),  # where the range reduction changes its k
+    ])  # fmt: skip
+    assert np.array_equal(_bits(arithmetic.tanh(x)), _bits(arithmetic.reference_tanh(x)))
+    grid = x[:24].reshape(2, 3, 4)
+    assert np.array_equal(arithmetic.tanh(grid), arithmetic.reference_tanh(grid))
+    view = x[:40:2]  # not contiguous
+    assert np.array_equal(arithmetic.tanh(view), arithmetic.reference_tanh(view))
+
+    w_t, o = rng.normal(size=(48, 43)), rng.normal(size=48)
+    wb, ob = rng.normal(size=(16, 48, 43)), rng.normal(size=(16, 48))
+    for w, s in ((w_t, o), (wb, ob), (w_t, ob)):  # one network, a batch, one network's states
+        assert np.array_equal(
+            _bits(arithmetic.weighted_sums(w, s)), _bits(arithmetic.reference_weighted_sums(w, s))
+        )
+
+    mask = rng.random(43) < 0.8  # some neurons linear
+    for w, s, b in ((w_t, o, rng.normal(size=43)), (wb, ob, rng.normal(size=(16, 43)))):
+        for m in (mask, np.ones(43, dtype=bool)):
+            mine, ref = s.copy(), s.copy()
+            for _ in range(50):  # a recurrent network, 50 updates
+                arithmetic.layer(w, mine, b, m, 5)
+                arithmetic.reference_layer(w, ref, b, m, 5)
+            assert np.array_equal(_bits(mine), _bits(ref))
+            assert np.array_equal(mine[..., :5], s[..., :5])  # the inputs are left alone
+
+
 @pytest.mark.slow
 def test_seeded_trials_and_a_sweep_are_bitwise_the_same_under_other_cpus_kernels():
     """Before the controller's arithmetic was CPU-independent, none of these traces stayed
@@ -68,7 +106,7 @@ def test_seeded_trials_and_a_sweep_are_bitwise_the_same_under_other_cpus_kernels
         capture_output=True, text=True, timeout=600, check=True,
     )  # fmt: skip
     report = json.loads(done.stdout)
-    assert set(report) == {"numpy X86_V3 off", "OpenBLAS Nehalem"}
+    assert set(report) == {"numpy X86_V3 off", "OpenBLAS Nehalem", "numba generic CPU"}
     for name, r in report.items():
         assert r["corner_identical"] == r["corner_trials"] == 6, (name, r)
         assert r["corner_largest_position_difference_m"] == 0.0, (name, r)

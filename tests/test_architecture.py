@@ -28,7 +28,6 @@ OVER_LIMIT: dict[str, int] = {
     "app/web/gate/policy.py::Gate": 389,
     "experiments/corner.py": 723,
     "experiments/evolve.py": 1330,
-    "experiments/sweep/grid.py": 1502,
     "neuro/controller.py": 626,
     "neuro/controller.py::Controller": 367,
     "robot/batch.py": 713,

@@ -14,6 +14,8 @@ from app.cli import main
 from robot import batch, measure
 
 sw = importlib.import_module("experiments.sweep")  # experiments.sweep is also the function
+sw_store = importlib.import_module("experiments.sweep.store")
+sw_engines = importlib.import_module("experiments.sweep.engines")
 
 TINY = {
     "weights": {"H1>H1": [2.0, 5.4], "H1>H2": "-3.55,-1"},
@@ -244,7 +246,7 @@ def test_a_store_part_is_written_whole_and_a_trial_is_counted_once(tmp_path, tin
 def test_a_store_part_is_read_bounded_by_what_it_decodes_to(tmp_path, tiny, monkeypatch):
     """A part whose text decodes past the limit (one long error repeated, which the file keeps
     once), or holds more rows than a batch, is refused in one line when a sweep resumes."""
-    monkeypatch.setattr(sw.grid, "MAX_PART_BYTES", 2_000_000)
+    monkeypatch.setattr(sw_store, "MAX_PART_BYTES", 2_000_000)
     store = sw.Store(tmp_path)
     rows = tiny.head(4).copy()
     rows["error"] = "x" * 600_000  # 2.4 MB once decoded, a few kB in the file
@@ -296,7 +298,7 @@ def test_an_address_that_answers_but_is_no_ray_cluster_is_one_line_and_writes_no
     import threading
 
     pytest.importorskip("ray")
-    monkeypatch.setattr(sw.grid, "RAY_JOIN_TIMEOUT_S", 5.0)
+    monkeypatch.setattr(sw_engines, "RAY_JOIN_TIMEOUT_S", 5.0)
     server = socket.create_server(("127.0.0.1", 0))
     port = server.getsockname()[1]
 

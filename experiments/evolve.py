@@ -92,6 +92,7 @@ import neuro
 from experiments import stats
 from experiments.report import new_figure, table, write_figure
 from robot import batch, corner_batch, measure, metrics
+from robot.outputs import replacing
 
 # The package binds the name experiments.sweep to the function; this is the module.
 sw: Any = importlib.import_module("experiments.sweep")
@@ -758,9 +759,8 @@ def _write_parquet(df: pd.DataFrame, path: Path, meta: Mapping[str, Any]) -> Non
     table_ = table_.replace_schema_metadata(
         (table_.schema.metadata or {}) | {META_KEY: json.dumps(dict(meta)).encode()}
     )
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(table_, tmp)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        pq.write_table(table_, tmp)
 
 
 def _read_meta(path: Path) -> dict[str, Any]:

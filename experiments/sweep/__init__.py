@@ -111,7 +111,8 @@ from experiments.sweep.syntax import (
     weight_column,
 )
 
-# The helpers that experiments.adaptive and experiments.evolve share with the sweep.
+# Private helpers that experiments.adaptive and experiments.evolve call as ``sw._NAME``: named
+# here so that they stay where those modules look them up.
 _SHARED = (_check_engine, _grid_angles, _listed, _number, _plan, _ray, _results_there, _version)
 
 __all__ = [

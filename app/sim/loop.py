@@ -798,9 +798,8 @@ class SimulationLoop(Worker):
                 self._behind_since = now
         else:
             self._behind_since = None
-        lagging = (
-            self._behind_since is not None and now - self._behind_since >= pacing.BEHIND_GRACE_S
-        )
+        since = self._behind_since
+        lagging = since is not None and now - since >= pacing.BEHIND_GRACE_S
         preset = self._preset
         elapsed = sim.time - self._preset_t0 if preset else 0.0
         self._seq += 1

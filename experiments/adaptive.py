@@ -84,10 +84,13 @@ def search(
     out: Any = None,
     resume: bool = False,
     progress: bool = True,
+    yes: bool = False,
     **grid_kw: Any,
 ) -> pd.DataFrame:
     """An adaptive sweep (see the module docstring): its table, one row per trial, settings in
-    the order asked for. ``grid_kw`` are :func:`experiments.sweep.make_grid`'s arguments."""
+    the order asked for. ``grid_kw`` are :func:`experiments.sweep.make_grid`'s arguments;
+    ``yes`` allows a budget of more than :data:`~experiments.sweep.TRIAL_LIMIT` trials (the
+    grid itself is only the searched space, never run whole)."""
     if budget is None:
         raise sw.SweepError("--sampler optuna needs --budget N, the settings to run")
     if isinstance(budget, bool) or not isinstance(budget, int) or not 1 <= budget <= MAX_BUDGET:
@@ -116,7 +119,7 @@ def search(
     )
     templates = one.conditions()
     per_setting = len(templates) * grid.trials
-    if budget * per_setting > sw.TRIAL_LIMIT and not grid_kw.get("yes"):
+    if budget * per_setting > sw.TRIAL_LIMIT and not yes:
         raise sw.SweepError(
             f"{budget} settings x {per_setting} trials is more than {sw.TRIAL_LIMIT:,} trials"
         )

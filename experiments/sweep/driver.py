@@ -139,12 +139,11 @@ def sweep(
     if sampler == "optuna":
         from experiments import adaptive
 
-        # The search makes its grid with yes=True and bounds its budget itself.
-        search_kw = {k: v for k, v in grid_kw.items() if k != "yes"}
+        # The search bounds its budget (``yes`` lifts that bound), not the searched grid.
         return adaptive.search(
             experiment, budget=budget, seed=seed,
             objective=objective, engine=engine, address=address, workers=workers,
-            batch_size=batch_size, out=out, resume=resume, progress=progress, **search_kw,
+            batch_size=batch_size, out=out, resume=resume, progress=progress, **grid_kw,
         )  # fmt: skip
     if budget is not None or objective is not None:
         raise SweepError("--budget and --objective need --sampler optuna")

@@ -259,6 +259,26 @@ def test_an_optuna_sweep_is_the_same_for_any_workers_and_batches_and_resumes(tmp
     assert (tmp_path / "summary.md").exists() and (tmp_path / "figures" / "search.png").exists()
 
 
+def test_yes_lifts_the_trial_limit_of_an_optuna_sweep(monkeypatch):
+    pytest.importorskip("optuna", reason="the evolve extra is not installed (pip install optuna)")
+    from experiments import adaptive
+
+    sw = importlib.import_module("experiments.sweep")
+    monkeypatch.setattr(sw, "TRIAL_LIMIT", 9)  # the budget's 5 settings x 2 trials are 10
+
+    class Searched(Exception):
+        pass
+
+    def searching() -> None:
+        raise Searched  # past the budget's check: the search would start here
+
+    monkeypatch.setattr(adaptive, "_optuna", searching)
+    with pytest.raises(sw.SweepError, match="more than 9 trials"):
+        sw.sweep("corner", **ADAPTIVE)
+    with pytest.raises(Searched):
+        sw.sweep("corner", yes=True, **ADAPTIVE)
+
+
 @pytest.mark.parametrize(
     "extra",
     [

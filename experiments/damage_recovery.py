@@ -14,6 +14,9 @@ straight wheeling after a front wheel fails.
   damaged, and damaged after ``LEARN_S`` of learning (learning off for the held-out part);
   the learning curve is the drift in 5 s windows while learning. One-sided exact Mann-Whitney
   tests (learned < damaged in |drift|), Holm-adjusted.
+* **Behaviours** with the left front wheel M4 dead, healthy, damaged, and with the weights
+  learned on straight wheeling: corner escape, contacts per minute in the obstacles arena; and
+  sidestep speed with a front leg damaged (no learned synapse acts on the legs).
 """
 
 from __future__ import annotations
@@ -226,6 +229,36 @@ def corner_trial(
             "seed": seed, "escaped": not math.isnan(escaped_s), "escape_s": escaped_s}  # fmt: skip
 
 
+def obstacles_trial(
+    condition: str, seed: int, scale: float, mechanics: str = "lab", part: str = "M4"
+) -> dict[str, Any]:
+    """An avoidance run (``robot.measure``'s start and obstacles for ``seed``, the IR sensors
+    driving I1 and I2) of :data:`robot.measure.AVOIDANCE_SECONDS`: healthy, with ``part`` dead
+    from the start, or dead with the weights learned beforehand on straight wheeling (learning
+    off in the arena). Contacts per minute and the path's length (a slower robot meets fewer
+    obstacles)."""
+    start = measure.avoidance_start(seed)
+    sim = Simulation(arena="obstacles", pose=start.pose, seed=seed, record=False,
+                     arena_config=ArenaConfig(obstacle_seed=start.obstacle_seed),
+                     mechanics=mechanics)  # fmt: skip
+    if condition != "healthy":
+        sim.damage(part, "dead")
+    if condition == "learning":
+        sim.learning.set_weights(*_learned(seed, part, mechanics, scale))
+    sim.ir_drives_inputs = True
+    seconds = measure.AVOIDANCE_SECONDS * scale
+    path = 0.0
+    x0, y0, _ = sim.pose
+    for _ in range(max(1, round(seconds * sim.control_hz))):
+        sim.step()
+        x, y, _ = sim.pose
+        path += math.hypot(x - x0, y - y0)
+        x0, y0 = x, y
+    return {"behaviour": "obstacle contacts", "case": f"{part} dead", "condition": condition,
+            "seed": seed, "contacts_per_min": sim.wall_contacts / (sim.time / 60.0),
+            "path_m": path}  # fmt: skip
+
+
 #: Sidestepping (I3 = 1) with a front leg damaged: learning has no synapse for the legs.
 SIDESTEP_CASES = (("M5 dead", "M5", "dead", None), ("M3 jammed", "M3", "jammed", None))
 SIDESTEP_S = 10.0
@@ -291,13 +324,21 @@ def run(
         for cond in conditions
         for s in range(n)
     )
+    arena = frame(
+        obstacles_trial(cond, 5000 + s, seconds_scale, mechanics)
+        for cond in conditions
+        for s in range(n)
+    )
     section = _section(lat, fa, rec, n, seconds_scale, mechanics)
-    _behaviour_tables(section, corner, side)
+    _behaviour_tables(section, corner, side, arena, seconds_scale)
     return section
 
 
-def _behaviour_tables(section: Section, corner: pd.DataFrame, side: pd.DataFrame) -> None:
-    """Corner escape and sidestep speed, healthy / damaged / learning, with exact tests."""
+def _behaviour_tables(
+    section: Section, corner: pd.DataFrame, side: pd.DataFrame, arena: pd.DataFrame, scale: float
+) -> None:
+    """Corner escape, obstacle contacts and sidestep speed, healthy / damaged / learning, with
+    exact tests."""
     by = {c: g for c, g in corner.groupby("condition")}
     esc = {c: int(by[c]["escaped"].sum()) for c in by}
     n = {c: len(by[c]) for c in by}
@@ -316,6 +357,15 @@ def _behaviour_tables(section: Section, corner: pd.DataFrame, side: pd.DataFrame
         same = bool((sp["learning"].to_numpy() == sp["damaged"].to_numpy()).all())
         side_rows.append([label, sp["healthy"].median(), sp["damaged"].median(),
                           sp["learning"].median(), p, "yes" if same else "no"])  # fmt: skip
+    hit = {c: g for c, g in arena.groupby("condition")}
+    rate = {c: hit[c]["contacts_per_min"].to_numpy() for c in hit}
+    p_hit_damage = stats.mann_whitney_less(rate["healthy"], rate["damaged"])
+    p_hit_learn = stats.mann_whitney_less(rate["learning"], rate["damaged"])
+    arena_rows = [
+        [c, float(np.median(rate[c])), float(np.mean(rate[c])), hit[c]["path_m"].median()]
+        for c in ("healthy", "damaged", "learning")
+    ]
+    section.numbers["obstacle_contacts_per_min"] = {c: float(np.median(rate[c])) for c in rate}
     section.numbers["corner_escapes"] = esc
     section.body += f"""
 **Corner escape** (90 deg corner, autonomous, {measure.TRIAL_SECONDS:g} s; the left front wheel
@@ -324,15 +374,23 @@ off in the corner). One-sided Fisher exact tests: healthy escapes more often tha
 p = {stats.fmt_p(p_damage)}; learned more often than damaged p = {stats.fmt_p(p_learn)}.
 
 {table(["condition", "escaped", "median escape s"], corner_rows)}
+**Obstacle contacts** (the walled obstacles arena of the avoidance experiment, autonomous,
+{measure.AVOIDANCE_SECONDS * scale:g} s; M4 dead from the start; learning as in the
+corner). Exact one-sided Mann-Whitney tests: healthy has fewer contacts per minute than damaged
+p = {stats.fmt_p(p_hit_damage)}; learned fewer than damaged p = {stats.fmt_p(p_hit_learn)}.
+
+{table(["condition", "contacts / min, median", "mean", "path m, median"], arena_rows)}
 **Sidestep speed** (m/s, legged, I5 = 0) with a front leg damaged: learning has no synapse for the
 legs; *learning = damaged* says whether every run with learning on equals its damaged run
 (the exploration noise reaches the rear wheel where a detector neuron of a front wheel fires).
 p: exact one-sided Mann-Whitney, damaged slower than healthy.
 
 {table(["case", "healthy", "damaged", "learning", "p", "learning = damaged"], side_rows, digits=3)}
-Every trial: [corner]({table_file("damage_corner")}), [sidestep]({table_file("damage_sidestep")}).
+Every trial: [corner]({table_file("damage_corner")}),
+[obstacles]({table_file("damage_obstacles")}), [sidestep]({table_file("damage_sidestep")}).
 """
     section.tables["damage_corner"] = corner
+    section.tables["damage_obstacles"] = arena
     section.tables["damage_sidestep"] = side
 
 

@@ -27,7 +27,6 @@ OVER_LIMIT: dict[str, int] = {
     "app/ui/network_editor.py::NetworkEditor": 374,
     "app/web/gate/policy.py::Gate": 389,
     "experiments/corner.py": 723,
-    "experiments/evolve.py": 1330,
     "experiments/sweep.py": 1502,
     "neuro/controller.py": 626,
     "neuro/controller.py::Controller": 367,

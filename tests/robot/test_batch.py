@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import neuro
-from robot import batch, corner_batch, mapping, measure
+from robot import batch, corner_batch, corner_trials, mapping, measure
 from robot.model import RobotParams
 
 SECONDS = 8.0  # long enough for two network trials at 60 deg to escape (trial stops early)
@@ -73,7 +73,7 @@ def test_per_trial_weights_and_biases_equal_edited_controllers(monkeypatch):
         # corner_trial with the same edited controller (its only way in is make_controller).
         ctrl = spec.controller()
         with monkeypatch.context() as m:
-            m.setattr(measure.neuro, "make_controller", lambda kind, c=ctrl, **_: c)
+            m.setattr(corner_trials.neuro, "make_controller", lambda kind, c=ctrl, **_: c)
             ref = measure.corner_trial(spec.kind, spec.angle, spec.index, seconds=spec.seconds)
         assert trial.row() == ref.row()
         np.testing.assert_array_equal(trial.trace["yaw_rad"], ref.trace["yaw_rad"])

@@ -6,6 +6,11 @@ behaviour tests assert on these results, ``scripts/measure_robot.py`` tabulates 
 wheel models and the headless experiments (:mod:`experiments`) run the same functions, so a
 number means the same thing wherever it is quoted.
 
+The procedures live by job in :mod:`robot.trials` (a trial's stage and controller),
+:mod:`robot.corner_trials`, :mod:`robot.avoidance_runs`, :mod:`robot.locomotion` and
+:mod:`robot.orientation`; this module gathers them, with the pure measures of
+:mod:`robot.metrics` they use.
+
 Conventions: speeds in m/s, angles in deg, yaw rates in deg/s (counter-clockwise, i.e. left,
 positive), times in s of simulated time.
 

@@ -64,6 +64,12 @@ options). Both tables are written whole after each generation (atomically); ``re
 continues after the last finished generation, replaying CMA-ES from the table (each replayed
 candidate must equal the stored one bit for bit, or the folder is refused).
 
+**Modules**, by job: :mod:`.parameters` (what evolves, its bounds, the checked setup),
+:mod:`.ens3` (genomes and the structure operators), :mod:`.fitness` (the trials and the
+fitness), :mod:`.checkpoint` (the tables on disk, resume), :mod:`.search` (the generations,
+:func:`evolve`), :mod:`.summary` (figure, ``summary.md``, ``best.toml``) and
+:mod:`.throughput` (:func:`bench`); this package re-exports their names.
+
 Example:
     >>> import experiments
     >>> df = experiments.evolve("corner", start="zeroed", generations=10, population=8,

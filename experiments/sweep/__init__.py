@@ -38,7 +38,7 @@ name arguments), :mod:`~experiments.sweep.runners` (the experiments a sweep runs
 :mod:`~experiments.sweep.condition` and :mod:`~experiments.sweep.grid` (a grid and its points),
 :mod:`~experiments.sweep.store` (the Parquet dataset and the code's fingerprint),
 :mod:`~experiments.sweep.engines` (local and Ray), :mod:`~experiments.sweep.driver` (the sweep
-itself) and :mod:`~experiments.sweep.summary` (summary, heat maps, output files). Their names
+itself) and :mod:`~experiments.sweep.sweep_report` (summary, heat maps, output files). Their names
 are all here, as ``experiments.sweep.NAME``.
 
 Example:
@@ -90,7 +90,7 @@ from experiments.sweep.store import (
     Store,
     code_fingerprint,
 )
-from experiments.sweep.summary import (
+from experiments.sweep.sweep_report import (
     MAX_PANELS,
     heatmaps,
     summarize,

@@ -24,7 +24,7 @@ from experiments.sweep.engines import (
 )
 from experiments.sweep.grid import Grid, make_grid
 from experiments.sweep.store import FORMAT, Store, code_fingerprint
-from experiments.sweep.summary import write_outputs
+from experiments.sweep.sweep_report import write_outputs
 from experiments.sweep.syntax import SweepError, arg
 from robot import batch
 

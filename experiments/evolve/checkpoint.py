@@ -13,7 +13,6 @@ from typing import Any
 import pandas as pd
 
 from experiments.evolve.parameters import EvolveError, Setup
-from robot.outputs import replacing
 
 # The package binds the name experiments.sweep to the function; this is the module.
 sw: Any = importlib.import_module("experiments.sweep")
@@ -26,21 +25,7 @@ TABLE, TRIALS, HELDOUT_TABLE, BEST = (
 
 
 def _write_parquet(df: pd.DataFrame, path: Path, meta: Mapping[str, Any]) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    frame = df.copy()
-    if "error" in frame.columns:
-        frame["error"] = frame["error"].astype(object).where(frame["error"].notna(), None)
-    table_ = pa.Table.from_pandas(frame, preserve_index=False)
-    if "error" in table_.column_names:
-        i = table_.column_names.index("error")
-        table_ = table_.set_column(i, "error", table_.column("error").cast(pa.string()))
-    table_ = table_.replace_schema_metadata(
-        (table_.schema.metadata or {}) | {META_KEY: json.dumps(dict(meta)).encode()}
-    )
-    with replacing(path) as tmp:
-        pq.write_table(table_, tmp)
+    sw.write_table(df, path, META_KEY, meta)
 
 
 def _read_meta(path: Path) -> dict[str, Any]:

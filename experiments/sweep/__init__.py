@@ -89,6 +89,7 @@ from experiments.sweep.store import (
     RESULTS,
     Store,
     code_fingerprint,
+    write_table,
 )
 from experiments.sweep.sweep_report import (
     MAX_PANELS,
@@ -161,4 +162,5 @@ __all__ = [
     "sweep",
     "weight_column",
     "write_outputs",
+    "write_table",
 ]

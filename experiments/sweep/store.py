@@ -116,21 +116,31 @@ class Store:
         return out
 
     def write(self, df: pd.DataFrame, meta: Mapping[str, Any]) -> Path:
-        """Write one part (:func:`robot.outputs.replacing`): a part is whole or absent."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
+        """Write one part (:func:`write_table`): a part is whole or absent."""
         self.dir.mkdir(parents=True, exist_ok=True)
         keys = "\n".join(f"{c} {i}" for c, i in zip(df["condition"], df["index"], strict=True))
-        name = f"part-{hashlib.sha256(keys.encode()).hexdigest()[:20]}.parquet"
-        table = pa.Table.from_pandas(df, preserve_index=False)
-        if "error" in table.column_names:
-            i = table.column_names.index("error")
-            table = table.set_column(i, "error", table.column("error").cast(pa.string()))
-        table = table.replace_schema_metadata(
-            (table.schema.metadata or {}) | {META_KEY: json.dumps(dict(meta)).encode()}
-        )
-        path = self.dir / name
-        with replacing(path) as tmp:
-            pq.write_table(table, tmp)
+        path = self.dir / f"part-{hashlib.sha256(keys.encode()).hexdigest()[:20]}.parquet"
+        write_table(df, path, META_KEY, meta)
         return path
+
+
+def write_table(df: pd.DataFrame, path: Path, key: bytes, meta: Mapping[str, Any]) -> None:
+    """``df`` as a Parquet file, whole or not at all (:func:`robot.outputs.replacing`), with
+    ``meta`` as JSON under ``key`` in its schema metadata; an ``error`` column is text, null
+    where the trial did not fail (a column of no errors would otherwise be numbers)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    frame = df
+    if "error" in df.columns:
+        frame = df.copy()
+        frame["error"] = frame["error"].astype(object).where(frame["error"].notna(), None)
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    if "error" in table.column_names:
+        i = table.column_names.index("error")
+        table = table.set_column(i, "error", table.column("error").cast(pa.string()))
+    table = table.replace_schema_metadata(
+        (table.schema.metadata or {}) | {key: json.dumps(dict(meta)).encode()}
+    )
+    with replacing(path) as tmp:
+        pq.write_table(table, tmp)

@@ -5,8 +5,10 @@ each given the parsed arguments; a failure the user caused is a :class:`~app.cli
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -237,67 +239,78 @@ def _bench(args: argparse.Namespace) -> None:
     )
 
 
-def _sweep(args: argparse.Namespace) -> None:
-    workers = args.workers
+def _local_workers(args: argparse.Namespace) -> int | None:
+    """``--workers`` of a local engine, at most the cores there are (with a note if fewer)."""
+    workers: int | None = args.workers
     if args.engine == "local" and workers is not None:
         workers, note = cap_jobs(workers, available_cores())
         if note is not None:
             print(f"trisphere: note: {note.replace('--jobs', '--workers')}", file=sys.stderr)
-    from experiments.sweep import SweepError, SweepFailed, cli_names, sweep
+    return workers
+
+
+@contextlib.contextmanager
+def _trial_errors(*bad_input: type[Exception]) -> Iterator[None]:
+    """A sweep's or an evolution's errors as the CLI reports them: bad input (``bad_input``
+    and ``SweepError``) one line and exit 2, nothing written; a run stopped part-way
+    (``SweepFailed``: what finished is saved) one line and exit 1."""
+    from experiments.sweep import SweepError, SweepFailed
 
     try:
-        with cli_names():
-            df = sweep(
-                args.experiment,
-                weights=args.weight,
-                biases=args.bias,
-                controllers=args.controller,
-                wheels=args.wheels,
-                mechanics=args.mechanics,
-                angles=args.angles,
-                trials=args.trials,
-                seconds=args.seconds,
-                network=args.network,
-                engine=args.engine,
-                address=args.address,
-                workers=workers,
-                out=args.out,
-                resume=args.resume,
-                force=args.force,
-                yes=args.yes,
-                progress=not args.quiet,
-                keep_traces=args.keep_traces,
-                **(
-                    {
-                        "sampler": "optuna",
-                        "budget": args.budget,
-                        "seed": args.seed,
-                        "objective": args.objective,
-                    }
-                    if args.sampler == "optuna"
-                    else {"budget": args.budget, "objective": args.objective}
-                ),  # fmt: skip
-            )
-    except SweepError as exc:  # bad input: one line, exit 2, nothing written
+        yield
+    except (*bad_input, SweepError) as exc:
         print(f"trisphere: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
-    except SweepFailed as exc:  # stopped part-way: what finished is saved
+    except SweepFailed as exc:
         print(f"trisphere: error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    workers = _local_workers(args)
+    from experiments.sweep import cli_names, sweep
+
+    with _trial_errors(), cli_names():
+        df = sweep(
+            args.experiment,
+            weights=args.weight,
+            biases=args.bias,
+            controllers=args.controller,
+            wheels=args.wheels,
+            mechanics=args.mechanics,
+            angles=args.angles,
+            trials=args.trials,
+            seconds=args.seconds,
+            network=args.network,
+            engine=args.engine,
+            address=args.address,
+            workers=workers,
+            out=args.out,
+            resume=args.resume,
+            force=args.force,
+            yes=args.yes,
+            progress=not args.quiet,
+            keep_traces=args.keep_traces,
+            **(
+                {
+                    "sampler": "optuna",
+                    "budget": args.budget,
+                    "seed": args.seed,
+                    "objective": args.objective,
+                }
+                if args.sampler == "optuna"
+                else {"budget": args.budget, "objective": args.objective}
+            ),  # fmt: skip
+        )
     out = Path(args.out)
     print(f"results: {out / 'results.parquet'} ({len(df)} trials); summary: {out / 'summary.md'}")
 
 
 def _evolve(args: argparse.Namespace) -> None:
-    workers = args.workers
-    if args.engine == "local" and workers is not None:
-        workers, note = cap_jobs(workers, available_cores())
-        if note is not None:
-            print(f"trisphere: note: {note.replace('--jobs', '--workers')}", file=sys.stderr)
+    workers = _local_workers(args)
     from experiments.evolve import TABLE, EvolveError, evolve
-    from experiments.sweep import SweepError, SweepFailed
 
-    try:
+    with _trial_errors(EvolveError):
         df = evolve(
             args.experiment,
             weights=args.weight,
@@ -324,12 +337,6 @@ def _evolve(args: argparse.Namespace) -> None:
             resume=args.resume,
             progress=not args.quiet,
         )
-    except (EvolveError, SweepError) as exc:  # bad input: one line, exit 2, nothing written
-        print(f"trisphere: error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except SweepFailed as exc:  # stopped part-way: the finished generations are saved
-        print(f"trisphere: error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
     out = Path(args.out)
     print(
         f"evolution: {out / TABLE} ({len(df)} individuals); best: {out / 'best.toml'}; "

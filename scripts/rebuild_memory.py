@@ -7,7 +7,11 @@ each count of rebuilds prints: resident memory, Python's traced heap, resident m
 the live MjModel/MjData objects and the scene's nodes. A leak shows as bytes in use or live
 models growing with the count; retention shows as free bytes growing while those stay flat.
 
-Usage: ``.venv/bin/python scripts/rebuild_memory.py [--counts 20 50 100 200] [--json]``
+``--pages N`` connects N headless tabs (websocket clients that receive every message and draw
+nothing, in a process of their own so that their memory is not counted) before the first
+rebuild: what the pages add to what rebuilds keep.
+
+Usage: ``.venv/bin/python scripts/rebuild_memory.py [--counts 20 50 100 200] [--pages 2] [--json]``
 (``GLIBC_TUNABLES=glibc.malloc.mmap_threshold=1048576`` in the environment compares a fixed
 mmap threshold.)
 """
@@ -18,8 +22,22 @@ import argparse
 import ctypes
 import gc
 import json
+import subprocess
+import sys
 import time
 import tracemalloc
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+# The tabs' process: N clients that decode nothing, until its standard input closes.
+PAGES = """
+import sys
+from app.testing.wsclient import ViserClient
+tabs = [ViserClient(sys.argv[1], keep=False, decode=False) for _ in range(int(sys.argv[2]))]
+print("connected", flush=True)
+sys.stdin.read()
+"""
 
 ARENAS, WHEELS = ("flat", "corner", "obstacles"), ("friction", "rollers")
 
@@ -65,10 +83,13 @@ def _live_mujoco() -> tuple[int, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--counts", type=int, nargs="+", default=[20, 50, 100, 200])
+    parser.add_argument("--pages", type=int, default=0, help="headless tabs connected")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if any(n < 0 for n in args.counts):
         parser.error("every count must be 0 or more")
+    if not 0 <= args.pages <= 20:
+        parser.error("--pages must be in 0..20")
     tracemalloc.start(1)
     import app
     from app.deps import libc
@@ -76,7 +97,14 @@ def main() -> None:
 
     lab = app.Lab(port=0, environment_map=False).start()
     rows, done = [], 0
+    pages = None
     try:
+        if args.pages:
+            pages = subprocess.Popen(
+                [sys.executable, "-c", PAGES, lab.url, str(args.pages)],
+                cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+            )  # fmt: skip
+            assert pages.stdout is not None and pages.stdout.readline().strip() == "connected"
         time.sleep(3.0)
         for target in [0, *sorted(args.counts)]:
             while done < target:
@@ -92,6 +120,7 @@ def main() -> None:
             models, datas = _live_mujoco()
             rows.append(
                 {
+                    "pages": args.pages,
                     "rebuilds": target,
                     "rss_mb": round(rss, 1),
                     "heap_mb": round(tracemalloc.get_traced_memory()[0] / 2**20, 1),
@@ -105,6 +134,8 @@ def main() -> None:
             if not args.json:
                 print(rows[-1], flush=True)
     finally:
+        if pages is not None:
+            pages.communicate(timeout=30)  # closing its input closes the tabs
         lab.stop()
     if args.json:
         print(json.dumps(rows, indent=1))

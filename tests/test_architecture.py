@@ -30,7 +30,6 @@ OVER_LIMIT: dict[str, int] = {
     "neuro/controller.py": 626,
     "neuro/controller.py::Controller": 367,
     "robot/batch.py": 713,
-    "robot/model.py": 805,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,
     "robot/trace.py::Trace": 362,

@@ -310,9 +310,9 @@ class Trace:
         with open(path, "rb") as f:
             magic = f.read(4)
         if magic == b"PAR1":
-            trace = cls._load_parquet(path, max_rows)
+            trace = _read_parquet(cls, path, max_rows)
         else:
-            trace = cls._load_csv(path, max_rows)
+            trace = _read_csv(cls, path, max_rows)
         trace._check_finite(path)
         return trace
 
@@ -332,147 +332,149 @@ class Trace:
                 "the file is damaged"
             )
 
-    @classmethod
-    def _header(cls, path: str, schema: Any) -> tuple[tuple[str, ...], int, dict[str, Any]]:
-        """(neurons, state size, metadata) from a Parquet file's schema metadata, checked
-        against each other and the model it names before any row is decoded."""
-        from neuro.files import MAX_NEURONS
 
-        raw = (schema.metadata or {}).get(META_KEY)
-        if raw is None:
-            raise ValueError(f"{path}: a Parquet file, but not a trisphere trace")
+# ------------------------------------------------------------------ reading trace files
+def _parquet_header(path: str, schema: Any) -> tuple[tuple[str, ...], int, dict[str, Any]]:
+    """(neurons, state size, metadata) from a Parquet file's schema metadata, checked
+    against each other and the model it names before any row is decoded."""
+    from neuro.files import MAX_NEURONS
+
+    raw = (schema.metadata or {}).get(META_KEY)
+    if raw is None:
+        raise ValueError(f"{path}: a Parquet file, but not a trisphere trace")
+    try:
+        meta = json.loads(raw)
+        fmt = int(meta.pop("format"))
+        neurons = tuple(meta.pop("neurons"))
+        state_size = int(meta.pop("state_size"))
+    except (ValueError, KeyError, TypeError, AttributeError, RecursionError):
+        raise ValueError(f"{path}: the trace's metadata is damaged") from None
+    if fmt > FORMAT:
+        raise ValueError(
+            f"{path}: trace format {fmt} is newer than this version reads ({FORMAT}); "
+            "upgrade trisphere-lab"
+        )
+    if not all(isinstance(n, str) for n in neurons) or len(neurons) > MAX_NEURONS:
+        raise ValueError(
+            f"{path}: {len(neurons)} neuron columns; a trace has at most {MAX_NEURONS} "
+            "neurons (neuro.files.MAX_NEURONS), named by text"
+        )
+    if not 0 <= state_size <= MAX_STATE_SIZE:
+        raise ValueError(
+            f"{path}: {state_size} floats of state per row; a trace has 0..{MAX_STATE_SIZE}"
+        )
+    layout = (meta.get("model") or {}).get("state_layout") if isinstance(meta, dict) else None
+    if state_size and isinstance(layout, dict):
         try:
-            meta = json.loads(raw)
-            fmt = int(meta.pop("format"))
-            neurons = tuple(meta.pop("neurons"))
-            state_size = int(meta.pop("state_size"))
-        except (ValueError, KeyError, TypeError, AttributeError, RecursionError):
-            raise ValueError(f"{path}: the trace's metadata is damaged") from None
-        if fmt > FORMAT:
+            expected = sum(int(v) for v in layout.values())
+        except (TypeError, ValueError):
+            expected = -1
+        if expected != state_size:
             raise ValueError(
-                f"{path}: trace format {fmt} is newer than this version reads ({FORMAT}); "
-                "upgrade trisphere-lab"
+                f"{path}: {state_size} floats of state per row, but its model's state "
+                f"layout has {expected}; the file is damaged"
             )
-        if not all(isinstance(n, str) for n in neurons) or len(neurons) > MAX_NEURONS:
-            raise ValueError(
-                f"{path}: {len(neurons)} neuron columns; a trace has at most {MAX_NEURONS} "
-                "neurons (neuro.files.MAX_NEURONS), named by text"
-            )
-        if not 0 <= state_size <= MAX_STATE_SIZE:
-            raise ValueError(
-                f"{path}: {state_size} floats of state per row; a trace has 0..{MAX_STATE_SIZE}"
-            )
-        layout = (meta.get("model") or {}).get("state_layout") if isinstance(meta, dict) else None
-        if state_size and isinstance(layout, dict):
-            try:
-                expected = sum(int(v) for v in layout.values())
-            except (TypeError, ValueError):
-                expected = -1
-            if expected != state_size:
-                raise ValueError(
-                    f"{path}: {state_size} floats of state per row, but its model's state "
-                    f"layout has {expected}; the file is damaged"
-                )
-        return neurons, state_size, meta
+    return neurons, state_size, meta
 
-    @classmethod
-    def _load_parquet(cls, path: str, max_rows: int) -> Trace:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
 
-        try:
-            file = pq.ParquetFile(path)
-            footer, schema = file.metadata, file.schema_arrow
-        except (pa.ArrowException, OSError) as exc:
-            raise ValueError(f"{path}: not a readable Parquet file ({_one_line(exc)})") from None
-        neurons, state_size, meta = cls._header(path, schema)
-        trace = cls(neurons, state_size, meta)
-        missing = [c for c in trace.columns if c not in schema.names and c not in ADDED]
-        if missing:
-            raise ValueError(f"{path}: the trace lacks columns {', '.join(missing)}")
-        n = footer.num_rows
-        if n > max_rows:
-            raise ValueError(
-                f"{path}: {n} rows; a trace file holds at most {max_rows} rows (20 minutes at "
-                "25 Hz)"
-            )
-        # An older trace lacks the ADDED columns; they are filled in below.
-        present = [c for c in trace.columns if c in schema.names]
-        wanted = [*present, *(["state"] if state_size else [])]
-        for name in wanted:
-            if schema.names.count(name) != 1:
-                raise ValueError(f"{path}: the trace has {schema.names.count(name)} columns {name}")
-            kind = schema.field(name).type
-            if name == "mode":
-                ok = pa.types.is_dictionary(kind) or pa.types.is_string(kind)
-            elif name == "state":
-                ok = pa.types.is_fixed_size_list(kind) and kind.list_size == state_size
-                ok = ok and pa.types.is_floating(kind.value_type)
-            else:
-                ok = pa.types.is_integer(kind) or pa.types.is_floating(kind)
-            if not ok:
-                raise ValueError(f"{path}: the trace's column {name} is of type {kind}")
-        # What the wanted columns decode to, from every page header, within MAX_DECODED_BYTES
-        # before anything is decoded (robot.bounded_parquet: a page may claim less than it is).
-        table = bounded_parquet.read_table(
-            path, wanted, max_rows=max_rows, max_bytes=MAX_DECODED_BYTES,
-            leaves={"state": state_size} if state_size else None, dictionaries=True,
-        )  # fmt: skip
-        data = np.empty((n, len(trace.columns)))
-        for i, name in enumerate(trace.columns):
-            if name not in table.column_names:
-                data[:, i] = ADDED[name]
-                continue
-            col = table.column(name)
-            if name == "mode":
-                data[:, i] = _mode_codes(path, col)
-            else:
-                data[:, i] = col.to_numpy(zero_copy_only=False).astype(float)
-        state = np.zeros((n, state_size))
-        if state_size:
-            flat = table.column("state").combine_chunks().flatten().to_numpy()
-            if flat.size != n * state_size:
-                raise ValueError(f"{path}: the trace's state column is damaged")
-            state = flat.reshape(n, state_size).astype(float)
-        trace._data, trace._state, trace._n = data, state, n
-        return trace
+def _read_parquet(cls: type[Trace], path: str, max_rows: int) -> Trace:
+    """A trace from a Parquet file of :meth:`Trace.to_parquet`, checked before it is decoded."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
-    @classmethod
-    def _load_csv(cls, path: str, max_rows: int) -> Trace:
-        import pandas as pd
+    try:
+        file = pq.ParquetFile(path)
+        footer, schema = file.metadata, file.schema_arrow
+    except (pa.ArrowException, OSError) as exc:
+        raise ValueError(f"{path}: not a readable Parquet file ({_one_line(exc)})") from None
+    neurons, state_size, meta = _parquet_header(path, schema)
+    trace = cls(neurons, state_size, meta)
+    missing = [c for c in trace.columns if c not in schema.names and c not in ADDED]
+    if missing:
+        raise ValueError(f"{path}: the trace lacks columns {', '.join(missing)}")
+    n = footer.num_rows
+    if n > max_rows:
+        raise ValueError(
+            f"{path}: {n} rows; a trace file holds at most {max_rows} rows (20 minutes at 25 Hz)"
+        )
+    # An older trace lacks the ADDED columns; they are filled in below.
+    present = [c for c in trace.columns if c in schema.names]
+    wanted = [*present, *(["state"] if state_size else [])]
+    for name in wanted:
+        if schema.names.count(name) != 1:
+            raise ValueError(f"{path}: the trace has {schema.names.count(name)} columns {name}")
+        kind = schema.field(name).type
+        if name == "mode":
+            ok = pa.types.is_dictionary(kind) or pa.types.is_string(kind)
+        elif name == "state":
+            ok = pa.types.is_fixed_size_list(kind) and kind.list_size == state_size
+            ok = ok and pa.types.is_floating(kind.value_type)
+        else:
+            ok = pa.types.is_integer(kind) or pa.types.is_floating(kind)
+        if not ok:
+            raise ValueError(f"{path}: the trace's column {name} is of type {kind}")
+    # What the wanted columns decode to, from every page header, within MAX_DECODED_BYTES
+    # before anything is decoded (robot.bounded_parquet: a page may claim less than it is).
+    table = bounded_parquet.read_table(
+        path, wanted, max_rows=max_rows, max_bytes=MAX_DECODED_BYTES,
+        leaves={"state": state_size} if state_size else None, dictionaries=True,
+    )  # fmt: skip
+    data = np.empty((n, len(trace.columns)))
+    for i, name in enumerate(trace.columns):
+        if name not in table.column_names:
+            data[:, i] = ADDED[name]
+            continue
+        col = table.column(name)
+        if name == "mode":
+            data[:, i] = _mode_codes(path, col)
+        else:
+            data[:, i] = col.to_numpy(zero_copy_only=False).astype(float)
+    state = np.zeros((n, state_size))
+    if state_size:
+        flat = table.column("state").combine_chunks().flatten().to_numpy()
+        if flat.size != n * state_size:
+            raise ValueError(f"{path}: the trace's state column is damaged")
+        state = flat.reshape(n, state_size).astype(float)
+    trace._data, trace._state, trace._n = data, state, n
+    return trace
 
-        try:  # as it is: never decompressed by its name (run.csv.gz), at most max_rows rows
-            df = pd.read_csv(path, compression=None, nrows=max_rows + 1)
-        except (ValueError, OSError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path}: not a readable CSV trace ({_one_line(exc)})") from None
-        if len(df) > max_rows:
-            raise ValueError(
-                f"{path}: a trace file holds at most {max_rows} rows (20 minutes at 25 Hz)"
-            )
+
+def _read_csv(cls: type[Trace], path: str, max_rows: int) -> Trace:
+    """A trace from a CSV file of :meth:`Trace.to_csv` (no state, no metadata)."""
+    import pandas as pd
+
+    try:  # as it is: never decompressed by its name (run.csv.gz), at most max_rows rows
+        df = pd.read_csv(path, compression=None, nrows=max_rows + 1)
+    except (ValueError, OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable CSV trace ({_one_line(exc)})") from None
+    if len(df) > max_rows:
+        raise ValueError(
+            f"{path}: a trace file holds at most {max_rows} rows (20 minutes at 25 Hz)"
+        )
+    cols = tuple(df.columns)
+    try:
+        first, last = cols.index("autonomous") + 1, cols.index("ir_left_m")
+    except ValueError:
+        raise ValueError(f"{path}: not a trisphere trace (no autonomous column)") from None
+    trace = cls(cols[first:last])
+    if cols == tuple(c for c in trace.columns if c not in ADDED):  # an older trace
+        for name, value in ADDED.items():
+            df.insert(trace.columns.index(name), name, value)
         cols = tuple(df.columns)
-        try:
-            first, last = cols.index("autonomous") + 1, cols.index("ir_left_m")
-        except ValueError:
-            raise ValueError(f"{path}: not a trisphere trace (no autonomous column)") from None
-        trace = cls(cols[first:last])
-        if cols == tuple(c for c in trace.columns if c not in ADDED):  # an older trace
-            for name, value in ADDED.items():
-                df.insert(trace.columns.index(name), name, value)
-            cols = tuple(df.columns)
-        if cols != trace.columns:
-            raise ValueError(f"{path}: the columns are not a trace's ({', '.join(cols[:6])}...)")
-        codes = {m: k for k, m in enumerate(MODES)}
-        bad = set(df["mode"].astype(str)) - set(MODES)
-        if bad:
-            raise ValueError(f"{path}: unknown mode {sorted(bad)[0]!r}")
-        df["mode"] = df["mode"].astype(str).map(codes)
-        try:
-            data = df.to_numpy(dtype=float)
-        except ValueError:
-            raise ValueError(f"{path}: a value is not a number") from None
-        trace._data, trace._n = data, len(df)
-        trace._state = np.zeros((len(df), 0))
-        return trace
+    if cols != trace.columns:
+        raise ValueError(f"{path}: the columns are not a trace's ({', '.join(cols[:6])}...)")
+    codes = {m: k for k, m in enumerate(MODES)}
+    bad = set(df["mode"].astype(str)) - set(MODES)
+    if bad:
+        raise ValueError(f"{path}: unknown mode {sorted(bad)[0]!r}")
+    df["mode"] = df["mode"].astype(str).map(codes)
+    try:
+        data = df.to_numpy(dtype=float)
+    except ValueError:
+        raise ValueError(f"{path}: a value is not a number") from None
+    trace._data, trace._n = data, len(df)
+    trace._state = np.zeros((len(df), 0))
+    return trace
 
 
 def _mode_codes(path: str, column: Any) -> np.ndarray:

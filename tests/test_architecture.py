@@ -32,7 +32,6 @@ OVER_LIMIT: dict[str, int] = {
     "robot/batch.py": 713,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,
-    "robot/trace.py::Trace": 362,
 }
 
 

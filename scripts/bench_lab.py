@@ -159,7 +159,7 @@ def _measure(args: argparse.Namespace) -> _Run:
     for part in args.without:
         PARTS[part][1](lab)
     if args.network_panel_open:
-        lab.gui.editor.panel.expand()
+        lab.gui.editor.network_panel.panel.expand()
     try:
         with sync_playwright() as p:
             mark = f"--trisphere-bench={os.getpid()}"  # finds the browser's processes

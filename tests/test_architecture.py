@@ -23,8 +23,6 @@ MAX_CLASS_LINES = 350
 OVER_LIMIT: dict[str, int] = {
     "app/sim/loop.py": 855,
     "app/sim/loop.py::SimulationLoop": 751,
-    "app/ui/network_editor.py": 618,
-    "app/ui/network_editor.py::NetworkEditor": 374,
     "app/web/gate/policy.py::Gate": 389,
     "experiments/corner.py": 723,
     "neuro/controller.py": 626,

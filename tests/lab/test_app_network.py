@@ -299,7 +299,7 @@ def test_a_weight_changed_in_the_page_applies_at_the_next_period_without_a_reset
     assert snap.network.controller_name == "network, 1 edit"
     assert wait_for(lambda: 'data-count="1"' in editor.changes.content)
     assert 'data-value="1.25"' in editor.info.content and 'data-tag="user"' in editor.info.content
-    assert wait_for(lambda: 'data-change="changed"' in editor.diagram.content)
+    assert wait_for(lambda: 'data-change="changed"' in editor.network_panel.diagram.content)
     # The change list has a button that undoes it; the paper's value comes back.
     (button,) = editor._revert_buttons.values()
     assert button.label == "Undo H1 → H1: 5.4 → 1.25"
@@ -341,7 +341,7 @@ def test_adding_removing_and_reverting_everything(lab: Lab) -> None:
     editor.element.value = "H27 → M2"
     editor.remove_synapse.value = True
     assert wait_for(lambda: ("H27", "M2") in lab.loop.latest.network.view.changed)
-    assert wait_for(lambda: 'data-change="removed"' in editor.diagram.content)
+    assert wait_for(lambda: 'data-change="removed"' in editor.network_panel.diagram.content)
     assert wait_for(lambda: "H27 → M2" not in editor.element.options)
     editor.teaching["MRC without self-connections"].value = True
     assert wait_for(lambda: len(lab.loop.latest.network.view.changes) == 4)
@@ -392,7 +392,7 @@ def test_a_bad_network_file_changes_nothing_and_a_good_one_runs(lab: Lab) -> Non
 
 
 def test_the_displayed_cpg_frequency_follows_the_faster_cpg_preset(lab: Lab) -> None:
-    live = lab.gui.editor.live
+    live = lab.gui.editor.network_panel.live
     lab.gui.ctx.submit("speed", 4.0)
 
     def shown() -> float:

@@ -340,7 +340,7 @@ def test_the_network_diagram_draws_the_detector_neurons_and_the_learned_synapses
 
     from app.sim.state import damage_state
     from app.ui.network_diagram import layout, network_svg
-    from app.ui.network_editor import with_detector
+    from app.ui.network_panel import with_detector
 
     sim = Simulation(seed=0)
     sim.run(1.0)

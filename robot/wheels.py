@@ -57,7 +57,7 @@ def _add_wheel(lb: Any, leg: Leg, end: np.ndarray, p: RobotParams, wheels: str) 
     wb = lb.add_body(
         name=f"wheel_{leg.name}", pos=end.tolist(), quat=_quat_from_to(Z_AXIS, _axle(leg, p))
     )
-    # The motor's torque limit applies to the sum of its two actuators (see _add_actuators).
+    # The motor's torque limit applies to the sum of its two actuators (robot.model._add_actuators).
     wb.add_joint(
         name=f"wheel_{leg.name}",
         type=mujoco.mjtJoint.mjJNT_HINGE,

@@ -23,17 +23,13 @@ MAX_CLASS_LINES = 350
 OVER_LIMIT: dict[str, int] = {
     "app/sim/loop.py": 855,
     "app/sim/loop.py::SimulationLoop": 751,
-    "app/ui/network_editor.py": 618,
-    "app/ui/network_editor.py::NetworkEditor": 374,
     "app/web/gate/policy.py::Gate": 389,
     "experiments/corner.py": 723,
     "neuro/controller.py": 626,
     "neuro/controller.py::Controller": 367,
     "robot/batch.py": 713,
-    "robot/model.py": 805,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,
-    "robot/trace.py::Trace": 362,
 }
 
 

@@ -4,18 +4,13 @@ The modular network of Manoonpong et al. (CLAWAR 2013): MRC, VRN, CPG and PSN, w
 I1..I5 and motor neurons M1..M7. See :mod:`neuro.weights` for every number and its source.
 """
 
-from neuro.controller import (
-    CONTROL_HZ,
-    KINDS,
-    MODULES,
-    Braitenberg,
-    Controller,
-    make_controller,
-    synapse_key,
-)
+from neuro.braitenberg import Braitenberg
+from neuro.controller import CONTROL_HZ, MODULES, Controller
+from neuro.factory import make_controller
 from neuro.files import as_controller, load, save
 from neuro.network import Network, Neuron, Synapse
-from neuro.protocol import ControllerLike
+from neuro.protocol import KINDS, ControllerLike
+from neuro.synapse_edits import synapse_key
 from neuro.teaching import TEACHING
 from neuro.weights import INPUTS, MOTORS
 

@@ -1,4 +1,5 @@
-"""What every controller offers the robot and the lab: :class:`ControllerLike`.
+"""What every controller offers the robot and the lab: its kind (:data:`KINDS`) and the members
+of :class:`ControllerLike`.
 
 :class:`neuro.Controller` (the paper's network, and any network edited or loaded from a file)
 and :class:`neuro.Braitenberg` (the memoryless baseline) both satisfy it; ``robot`` and ``app``
@@ -8,9 +9,19 @@ are written against it, so a new baseline only has to provide these members.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+KINDS = {
+    "network": "network",
+    "no-memory": "network without MRC memory",
+    "braitenberg": "Braitenberg",
+}
+"""The controllers the lab and the experiments compare, by kind (the one name used in code,
+on the command line and in tables) with the label shown in the page and in figures:
+the paper's network; the same network without the MRC's recurrent synapses (its memory:
+``Controller(mrc_memory=False)``); and the memoryless Braitenberg baseline."""
 
 
 @runtime_checkable
@@ -75,10 +86,3 @@ class ControllerLike(Protocol):
     def set_state(self, outputs: Sequence[float] | np.ndarray) -> None:
         """Every neuron's output, in the order of :attr:`neurons`."""
         ...
-
-
-if TYPE_CHECKING:  # the type checker holds both controllers to the protocol
-    from neuro.controller import Braitenberg, Controller
-
-    def _satisfied(a: Controller, b: Braitenberg) -> tuple[ControllerLike, ControllerLike]:
-        return a, b

@@ -26,7 +26,6 @@ OVER_LIMIT: dict[str, int] = {
     "app/ui/network_editor.py": 618,
     "app/ui/network_editor.py::NetworkEditor": 374,
     "app/web/gate/policy.py::Gate": 389,
-    "experiments/corner.py": 723,
     "robot/model.py": 805,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,

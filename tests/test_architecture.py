@@ -24,10 +24,6 @@ OVER_LIMIT: dict[str, int] = {
     "app/sim/loop.py": 855,
     "app/sim/loop.py::SimulationLoop": 751,
     "app/web/gate/policy.py::Gate": 389,
-    "experiments/corner.py": 723,
-    "neuro/controller.py": 626,
-    "neuro/controller.py::Controller": 367,
-    "robot/batch.py": 713,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,
 }

@@ -255,8 +255,8 @@ def obstacles_trial(
         path += math.hypot(x - x0, y - y0)
         x0, y0 = x, y
     return {"behaviour": "obstacle contacts", "case": f"{part} dead", "condition": condition,
-            "seed": seed, "contacts_per_min": sim.wall_contacts / (sim.time / 60.0),
-            "path_m": path}  # fmt: skip
+            "seed": seed, "contacts": sim.wall_contacts,
+            "contacts_per_min": sim.wall_contacts / (sim.time / 60.0), "path_m": path}  # fmt: skip
 
 
 #: Sidestepping (I3 = 1) with a front leg damaged: learning has no synapse for the legs.
@@ -361,10 +361,13 @@ def _behaviour_tables(
     rate = {c: hit[c]["contacts_per_min"].to_numpy() for c in hit}
     p_hit_damage = stats.mann_whitney_less(rate["healthy"], rate["damaged"])
     p_hit_learn = stats.mann_whitney_less(rate["learning"], rate["damaged"])
+    per_m = {c: (hit[c]["contacts"] / hit[c]["path_m"]).to_numpy() for c in hit}
+    p_metre = stats.mann_whitney_less(per_m["learning"], per_m["damaged"])
     arena_rows = [
-        [c, float(np.median(rate[c])), float(np.mean(rate[c])), hit[c]["path_m"].median()]
+        [c, float(np.median(rate[c])), float(np.mean(rate[c])), hit[c]["path_m"].median(),
+         float(np.median(per_m[c]))]
         for c in ("healthy", "damaged", "learning")
-    ]
+    ]  # fmt: skip
     section.numbers["obstacle_contacts_per_min"] = {c: float(np.median(rate[c])) for c in rate}
     section.numbers["corner_escapes"] = esc
     section.body += f"""
@@ -377,9 +380,22 @@ p = {stats.fmt_p(p_damage)}; learned more often than damaged p = {stats.fmt_p(p_
 **Obstacle contacts** (the walled obstacles arena of the avoidance experiment, autonomous,
 {measure.AVOIDANCE_SECONDS * scale:g} s; M4 dead from the start; learning as in the
 corner). Exact one-sided Mann-Whitney tests: healthy has fewer contacts per minute than damaged
-p = {stats.fmt_p(p_hit_damage)}; learned fewer than damaged p = {stats.fmt_p(p_hit_learn)}.
+p = {stats.fmt_p(p_hit_damage)}; learned fewer than damaged p = {stats.fmt_p(p_hit_learn)}, and
+fewer per metre driven p = {stats.fmt_p(p_metre)} (a robot that drives less meets fewer
+obstacles).
 
-{table(["condition", "contacts / min, median", "mean", "path m, median"], arena_rows)}
+{
+        table(
+            [
+                "condition",
+                "contacts / min, median",
+                "mean",
+                "path m, median",
+                "contacts / m, median",
+            ],
+            arena_rows,
+        )
+    }
 **Sidestep speed** (m/s, legged, I5 = 0) with a front leg damaged: learning has no synapse for the
 legs; *learning = damaged* says whether every run with learning on equals its damaged run
 (the exploration noise reaches the rear wheel where a detector neuron of a front wheel fires).

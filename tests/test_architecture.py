@@ -23,7 +23,6 @@ MAX_CLASS_LINES = 350
 OVER_LIMIT: dict[str, int] = {
     "app/sim/loop.py": 855,
     "app/sim/loop.py::SimulationLoop": 751,
-    "app/web/gate/policy.py::Gate": 389,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,
 }

@@ -605,7 +605,7 @@ def test_a_network_file_uploads_through_the_gate(lab: Lab) -> None:
         page.upload(button, "net.toml", network_bytes(weights={("H1", "H1"): 2.0}))
         assert wait_for(lambda: lab.loop.latest.network.controller_name == "network, 1 edit")
         assert lab.loop.sim.controller.weight("H1", "H1") == 2.0
-    assert upload_states(lab) == 0 and lab.gate._uploads_in_flight == 0
+    assert upload_states(lab) == 0 and lab.gate.uploads.in_flight == 0
 
 
 def test_oversize_and_foreign_uploads_are_refused_and_never_crash_the_lab(
@@ -709,13 +709,13 @@ def test_uploads_are_limited_per_client_and_over_the_lab(lab: Lab) -> None:
             p.upload(p.find_gui("Upload network (TOML)"), "half.toml", good, size=len(good) + 1)
             time.sleep(0.1)
         time.sleep(0.3)
-        assert lab.gate._uploads_in_flight == limits.MAX_UPLOADS_IN_FLIGHT
+        assert lab.gate.uploads.in_flight == limits.MAX_UPLOADS_IN_FLIGHT
         assert upload_states(lab) <= limits.MAX_UPLOADS_IN_FLIGHT
         assert lab.gate.counts["upload refused"] == 1  # the lab is receiving other files
     finally:
         for p in pages:
             p.close()
-    assert wait_for(lambda: lab.gate._uploads_in_flight == 0)
+    assert wait_for(lambda: lab.gate.uploads.in_flight == 0)
     assert wait_for(lambda: upload_states(lab) == 0)
 
 
@@ -742,7 +742,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
 
         assert wait_for(lambda: bool(refused()), 10.0)  # it arrived, and is no network
         assert refused()[0]["body"].startswith("huge.toml: ")
-        assert lab.gate._uploads_in_flight == 0 and upload_states(lab) == 0
+        assert lab.gate.uploads.in_flight == 0 and upload_states(lab) == 0
     flood = ViserClient(lab.url)
     try:  # a new connection has a second's allowance of bytes, not an upload's
         button = flood.find_gui("Upload network (TOML)")
@@ -752,7 +752,7 @@ def test_a_megabyte_upload_passes_whole_and_a_byte_flood_is_cut(
     finally:
         flood.close()
     assert "kB a second" in caplog.text
-    assert wait_for(lambda: lab.gate._uploads_in_flight == 0 and upload_states(lab) == 0)
+    assert wait_for(lambda: lab.gate.uploads.in_flight == 0 and upload_states(lab) == 0)
 
 
 def test_writes_to_lost_connections_log_at_most_a_line_a_second():

@@ -29,7 +29,7 @@ byte a client sends passes through this module first:
   enabled controls the lab offers, validated by the lab (``app.sim.controls``) and re-encoded with
   the validated value, so viser, and every other tab, only ever sees values the lab accepted.
 * **Uploads** (viser's ``FileTransferStartUpload`` and ``FileTransferPart``): only to an
-  upload button the lab offers and of a size it accepts (``upload_validator``), one transfer
+  upload button the lab offers and of a size it accepts (:mod:`.uploads`), one transfer
   per client at a time, :data:`UPLOADS_PER_MINUTE` per client, :data:`MAX_UPLOADS_IN_FLIGHT`
   over the lab; each part must belong to the client's transfer, be new and have exactly the
   size the declared file size implies, so the parts viser assembles are the file declared. A

@@ -6,7 +6,6 @@ from __future__ import annotations
 import http
 import http.cookies
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -28,7 +27,6 @@ from app.web.gate.admission import (
 from app.web.gate.connection import (
     GatedConnection,
     Session,
-    Upload,
     _Bucket,
 )
 from app.web.gate.limits import (
@@ -48,12 +46,8 @@ from app.web.gate.limits import (
     MAX_MESSAGE_BYTES,
     MAX_RENDER_BYTES,
     MAX_RENDERS_EXPECTED,
-    MAX_UPLOAD_BYTES,
-    MAX_UPLOADS_IN_FLIGHT,
     RENDER_TIMEOUT_S,
     SECURITY_HEADERS,
-    UPLOAD_PART_BYTES,
-    UPLOADS_PER_MINUTE,
 )
 from app.web.gate.messages import (
     _DECODER,
@@ -71,6 +65,7 @@ from app.web.gate.messages import (
     _UploadPart,
     _UploadStart,
 )
+from app.web.gate.uploads import Uploads, UploadValidator
 
 log = logging.getLogger(__name__)
 
@@ -81,9 +76,6 @@ Validator = Callable[[str, Any], Any]
 # A scene validator: (gesture "drag" | "click" | "gizmo", node name) -> whether the lab offers
 # that gesture on that node.
 SceneValidator = Callable[[str, str], bool]
-# An upload validator: (upload button uuid, declared size in bytes) -> the size; raises
-# InvalidRequest for a control that takes no file or a file too large for it.
-UploadValidator = Callable[[str, int], int]
 
 
 # -- the messages a page may send (viser 1.1.1's wire format) ---------------------------------
@@ -122,9 +114,8 @@ class Gate:
         self.max_connections = max_connections
         # The lab's checks of what a page sends; without one, every such message is refused.
         self.validator = validator
-        self.upload_validator = upload_validator
+        self.uploads = Uploads(upload_validator)
         self.scene_validator = scene_validator
-        self._uploads_in_flight = 0
         self.installed = False
         self._lock = threading.Lock()
         self._sessions: dict[int, Session] = {}
@@ -269,9 +260,8 @@ class Gate:
     def release(self, connection: ServerConnection) -> None:
         with self._lock:
             session = self._sessions.pop(id(connection), None)
-            if session is not None and session.upload is not None:
-                session.upload = None  # viser drops the client's unfinished transfers too
-                self._uploads_in_flight -= 1
+        if session is not None:
+            self.uploads.abandon(session)  # viser drops the client's unfinished transfers too
         if session is not None and session.dropped:
             self._log_drops(session, time.monotonic())
 
@@ -366,50 +356,12 @@ class Gate:
         )
 
     def _start_upload(self, session: Session, now: float, m: _UploadStart) -> bytes | None:
-        texts = (m.source_component_uuid, m.transfer_uuid, m.filename, m.mime_type)
-        if any(len(t) > MAX_NAME_CHARS for t in texts) or not m.transfer_uuid:
-            return self._drop(session, now, "upload with an overlong name or no transfer id")
-        validator = self.upload_validator
-        if validator is None:
-            return self._drop(session, now, "upload before the lab is ready")
-        if m.size_bytes > MAX_UPLOAD_BYTES:
-            return self._drop(session, now, f"upload refused: larger than {MAX_UPLOAD_BYTES} B")
-        try:
-            size = validator(m.source_component_uuid, m.size_bytes)
-        except InvalidRequest as exc:
-            return self._drop(session, now, f"upload refused: {str(exc)[:100]}")
-        parts = math.ceil(size / UPLOAD_PART_BYTES)
-        if m.part_count != parts:
-            return self._drop(session, now, f"upload of {size} B declared in {m.part_count} parts")
-        if session.upload is not None:
-            return self._drop(session, now, "upload refused: another one is in progress")
-        with self._lock:
-            busy = self._uploads_in_flight >= MAX_UPLOADS_IN_FLIGHT
-        if busy:
-            return self._drop(session, now, "upload refused: the lab is receiving other files")
-        if not session.uploads.take(now):
-            return self._drop(session, now, f"over {UPLOADS_PER_MINUTE} uploads a minute")
-        with self._lock:
-            self._uploads_in_flight += 1
-        session.upload = Upload(m.source_component_uuid, m.transfer_uuid, size, parts)
-        return _ENCODER.encode(m)
+        refusal = self.uploads.start(session, now, m)
+        return self._drop(session, now, refusal) if refusal else _ENCODER.encode(m)
 
     def _upload_part(self, session: Session, now: float, m: _UploadPart) -> bytes | None:
-        upload = session.upload
-        if upload is None or m.transfer_uuid != upload.transfer:
-            return self._drop(session, now, "upload part of no transfer in progress")
-        if m.source_component_uuid != upload.component:
-            return self._drop(session, now, "upload part for another control")
-        if not 0 <= m.part_index < upload.parts or m.part_index in upload.passed:
-            return self._drop(session, now, f"upload part {m.part_index} out of place")
-        if len(m.content) != upload.part_size(m.part_index):
-            return self._drop(session, now, f"upload part of {len(m.content)} B, not the size due")
-        upload.passed.add(m.part_index)
-        if len(upload.passed) == upload.parts:
-            session.upload = None
-            with self._lock:
-                self._uploads_in_flight -= 1
-        return _ENCODER.encode(m)
+        refusal = self.uploads.part(session, m)
+        return self._drop(session, now, refusal) if refusal else _ENCODER.encode(m)
 
     def expect_render(self, server: viser.ViserServer, client_id: int) -> bool:
         """Let one render of its view (``client.get_render``, at most MAX_RENDER_BYTES) from

@@ -203,6 +203,21 @@ def _learned(seed: int, part: str, mechanics: str, scale: float) -> tuple[Any, A
     return sim.learning.w_ico.copy(), sim.learning.w_rl.copy()
 
 
+def _autonomous(
+    condition: str, seed: int, scale: float, mechanics: str, part: str, **world: Any
+) -> Simulation:
+    """A robot in ``world`` (arena, pose, arena_config) with the IR sensors driving I1 and I2:
+    healthy, with ``part`` dead from the start, or dead with the weights learned beforehand on
+    straight wheeling (learning off)."""
+    sim = Simulation(seed=seed, record=False, mechanics=mechanics, **world)
+    if condition != "healthy":
+        sim.damage(part, "dead")
+    if condition == "learning":
+        sim.learning.set_weights(*_learned(seed, part, mechanics, scale))
+    sim.ir_drives_inputs = True
+    return sim
+
+
 def corner_trial(
     condition: str, seed: int, scale: float, mechanics: str = "lab", part: str = "M4"
 ) -> dict[str, Any]:
@@ -210,14 +225,8 @@ def corner_trial(
     with ``part`` dead, or dead with the weights learned beforehand on straight wheeling
     (learning off in the corner)."""
     start = measure.corner_start(measure.CORNER_ANGLE, seed)
-    sim = Simulation(arena="corner", pose=start.pose, seed=seed, record=False,
-                     arena_config=ArenaConfig(corner_angle_deg=measure.CORNER_ANGLE),
-                     mechanics=mechanics)  # fmt: skip
-    if condition != "healthy":
-        sim.damage(part, "dead")
-    if condition == "learning":
-        sim.learning.set_weights(*_learned(seed, part, mechanics, scale))
-    sim.ir_drives_inputs = True
+    sim = _autonomous(condition, seed, scale, mechanics, part, arena="corner", pose=start.pose,
+                      arena_config=ArenaConfig(corner_angle_deg=measure.CORNER_ANGLE))  # fmt: skip
     escaped_s = math.nan
     for _ in range(round(measure.TRIAL_SECONDS * sim.control_hz)):
         sim.step()
@@ -238,14 +247,8 @@ def obstacles_trial(
     off in the arena). Contacts per minute and the path's length (a slower robot meets fewer
     obstacles)."""
     start = measure.avoidance_start(seed)
-    sim = Simulation(arena="obstacles", pose=start.pose, seed=seed, record=False,
-                     arena_config=ArenaConfig(obstacle_seed=start.obstacle_seed),
-                     mechanics=mechanics)  # fmt: skip
-    if condition != "healthy":
-        sim.damage(part, "dead")
-    if condition == "learning":
-        sim.learning.set_weights(*_learned(seed, part, mechanics, scale))
-    sim.ir_drives_inputs = True
+    sim = _autonomous(condition, seed, scale, mechanics, part, arena="obstacles", pose=start.pose,
+                      arena_config=ArenaConfig(obstacle_seed=start.obstacle_seed))  # fmt: skip
     seconds = measure.AVOIDANCE_SECONDS * scale
     path = 0.0
     x0, y0, _ = sim.pose

@@ -21,9 +21,10 @@ them):
 
 and :func:`layer`, one synchronous update of a network (or a batch of them) from the two.
 
-Each is compiled by numba (``nogil``: the batch engine's physics threads run beside it) from
-the same operations in the same order as its numpy reference (``reference_tanh``,
-``reference_weighted_sums``, ``reference_layer``), with which it agrees bit for bit
+:func:`tanh` and :func:`layer` are compiled by numba (``nogil``: the batch engine's physics
+threads run beside them) from the same operations in the same order as their numpy
+references (``reference_tanh``; ``reference_layer``, which sums with :func:`weighted_sums`),
+with which they agree bit for bit
 (``tests/robot/test_cpu_independence.py``; numba never contracts a multiplication and an
 addition into a fused one unless asked to, and compiling for another CPU changes no bit,
 ``scripts/cpu_emulation.py``). One call replaces the reference's few dozen ufunc calls, whose
@@ -96,7 +97,7 @@ def reference_tanh(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
-def reference_weighted_sums(
+def weighted_sums(
     weights_t: np.ndarray,
     o: np.ndarray,
     out: np.ndarray | None = None,
@@ -130,7 +131,7 @@ def reference_layer(
     other networks; ``o``: ``(sources,)`` or ``(batch, sources)``; ``bias``: ``(neurons,)`` or
     ``(batch, neurons)``; ``tanh_mask``: ``(neurons,)`` booleans.
     """
-    a = reference_weighted_sums(weights_t, o)
+    a = weighted_sums(weights_t, o)
     a += bias
     if tanh_mask.all():
         reference_tanh(a, out=a)
@@ -172,13 +173,6 @@ def _sum_into(w: np.ndarray, o: np.ndarray, out: np.ndarray) -> None:
         for j in range(1, w.shape[0]):
             s = s + w[j, i] * o[j]
         out[i] = s
-
-
-def _sums_into(w: np.ndarray, o: np.ndarray, out: np.ndarray) -> None:
-    """A batch: ``w`` ``(1 or batch, sources, neurons)``, ``o`` ``(batch, sources)``."""
-    shared = w.shape[0] == 1
-    for b in range(o.shape[0]):
-        _sum_into(w[0] if shared else w[b], o[b], out[b])
 
 
 def _layer_one(
@@ -227,7 +221,6 @@ def _compiled() -> Any:
             globals()["_layer_one"] = one
             _kernels = SimpleNamespace(
                 tanh_into=jit(_tanh_into),
-                sums_into=jit(_sums_into),
                 layer_one=one,
                 layer_into=jit(_layer_into),
             )
@@ -235,7 +228,7 @@ def _compiled() -> Any:
 
 
 def compiled() -> bool:
-    """Whether :func:`tanh`, :func:`weighted_sums` and :func:`layer` run compiled kernels
+    """Whether :func:`tanh` and :func:`layer` run compiled kernels
     (numba is installed); the first call loads them."""
     return bool(_compiled())
 
@@ -259,41 +252,6 @@ def tanh(x: Any, out: np.ndarray | None = None) -> np.ndarray:
         out[...] = target
         return out
     return target
-
-
-def weighted_sums(
-    weights_t: np.ndarray,
-    o: np.ndarray,
-    out: np.ndarray | None = None,
-    products: np.ndarray | None = None,
-) -> np.ndarray:
-    """``sum_j w_ij o_j`` for every neuron ``i``, summed in the order of the sources ``j``.
-
-    Args:
-        weights_t: the weights transposed, ``(sources, neurons)`` for one network, or
-            ``(batch, sources, neurons)`` for a batch of other networks (C-contiguous).
-        o: the sources' outputs, ``(sources,)`` or ``(batch, sources)`` (a batch of states of
-            one network when ``weights_t`` is 2-d).
-        out: ``(neurons,)`` or ``(batch, neurons)``, receives the sums.
-        products: scratch of ``weights_t``'s shape (used by the numpy reference only).
-
-    Returns:
-        ``(neurons,)`` or ``(batch, neurons)``; a batch row equals the single network's sums
-        bit for bit.
-    """
-    kernels = _kernels or _compiled()
-    if not kernels:
-        return reference_weighted_sums(weights_t, o, out, products)
-    single = o.ndim == 1
-    w3 = _as_batch(np.ascontiguousarray(weights_t, dtype=np.float64), 2)
-    o2 = np.ascontiguousarray(o, dtype=np.float64).reshape(-1, w3.shape[1])
-    result = np.empty((o2.shape[0], w3.shape[2]))
-    kernels.sums_into(w3, o2, result)
-    sums = result[0] if single else result
-    if out is None:
-        return sums
-    out[...] = sums
-    return out
 
 
 def layer(

@@ -81,13 +81,10 @@ def test_the_compiled_kernels_give_their_numpy_references_bits():
 
     w_t, o = rng.normal(size=(48, 43)), rng.normal(size=48)
     wb, ob = rng.normal(size=(16, 48, 43)), rng.normal(size=(16, 48))
-    for w, s in ((w_t, o), (wb, ob), (w_t, ob)):  # one network, a batch, one network's states
-        assert np.array_equal(
-            _bits(arithmetic.weighted_sums(w, s)), _bits(arithmetic.reference_weighted_sums(w, s))
-        )
-
     mask = rng.random(43) < 0.8  # some neurons linear
-    for w, s, b in ((w_t, o, rng.normal(size=43)), (wb, ob, rng.normal(size=(16, 43)))):
+    bb = rng.normal(size=(16, 43))
+    # one network, a batch of networks, a batch of one network's states (the batch engine's)
+    for w, s, b in ((w_t, o, rng.normal(size=43)), (wb, ob, bb), (w_t, ob, bb)):
         for m in (mask, np.ones(43, dtype=bool)):
             mine, ref = s.copy(), s.copy()
             for _ in range(50):  # a recurrent network, 50 updates

@@ -19,7 +19,7 @@ from typing import Any
 
 import viser
 
-from app.deps import viser_private
+from app.deps import libc, viser_private
 from app.scene.publisher import SCENE_HZ, ScenePublisher
 from app.sim.loop import SimulationLoop
 from app.sim.requests import SetCompare, SetNetwork
@@ -314,6 +314,7 @@ class Lab:
         bind_host = addresses.bind_address(self.host)
         addresses.check_port(bind_host, self.requested_port)
         self.gate.admission.allow(bind_host)
+        libc.fix_mmap_threshold()  # a rebuilt model's buffers go back to the OS when freed
         self.loop = SimulationLoop(
             self._make_simulation,
             self._make_controller,
@@ -367,6 +368,8 @@ class Lab:
             expect_render=self.gate.expect_render,
         )
         self.panel = PanelPublisher(self.gui, plot_hz=self.plot_hz, status_hz=self.status_hz)
+        panel = self.panel
+        self.server.on_client_disconnect(lambda _client: panel.trim_soon())
         self.loop.start()
         self.scene.start()
         self.panel.start()

@@ -11,9 +11,11 @@ models growing with the count; retention shows as free bytes growing while those
 nothing, in a process of their own so that their memory is not counted) before the first
 rebuild: what the pages add to what rebuilds keep.
 
-Usage: ``.venv/bin/python scripts/rebuild_memory.py [--counts 20 50 100 200] [--pages 2] [--json]``
-(``GLIBC_TUNABLES=glibc.malloc.mmap_threshold=1048576`` in the environment compares a fixed
-mmap threshold.)
+The lab fixes glibc's mmap threshold (``app.deps.libc.fix_mmap_threshold``); ``--glibc-default``
+leaves glibc's own, rising threshold, to compare.
+
+Usage: ``.venv/bin/python scripts/rebuild_memory.py [--counts 20 50 100 200] [--pages 2]
+[--glibc-default] [--json]``
 """
 
 from __future__ import annotations
@@ -84,6 +86,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--counts", type=int, nargs="+", default=[20, 50, 100, 200])
     parser.add_argument("--pages", type=int, default=0, help="headless tabs connected")
+    parser.add_argument(
+        "--glibc-default", action="store_true", help="keep glibc's own mmap threshold"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if any(n < 0 for n in args.counts):
@@ -95,6 +100,8 @@ def main() -> None:
     from app.deps import libc
     from app.sim.requests import Rebuild
 
+    if args.glibc_default:
+        libc.fix_mmap_threshold = lambda *a, **k: False  # the lab calls it as it starts
     lab = app.Lab(port=0, environment_map=False).start()
     rows, done = [], 0
     pages = None
@@ -121,6 +128,7 @@ def main() -> None:
             rows.append(
                 {
                     "pages": args.pages,
+                    "mmap_threshold": "glibc" if args.glibc_default else "fixed",
                     "rebuilds": target,
                     "rss_mb": round(rss, 1),
                     "heap_mb": round(tracemalloc.get_traced_memory()[0] / 2**20, 1),

@@ -12,6 +12,7 @@ viser runs synchronously in the writing thread, do not queue them again.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -53,6 +54,9 @@ log = logging.getLogger(__name__)
 
 PLOT_HZ = 22.0  # >= 20 Hz with margin, under the 25 Hz control rate: each push has a new row
 STATUS_HZ = 5.0  # status text, diagram and mirrored sliders: readable, not animated
+# After a rebuild or a page leaving, freed memory goes back to the OS this much later (by then
+# the scene has adopted the new model, and viser has dropped the page's state).
+TRIM_DELAY_S = 2.0
 
 
 class LabGui:
@@ -213,10 +217,19 @@ class PanelPublisher(Worker):
         self.plot_hz = plot_hz
         self.status_hz = status_hz
         self.plot_updates = pacing.RateMeter()
+        self._trim_at = math.inf
+
+    def trim_soon(self) -> None:
+        """Give freed memory back to the OS :data:`TRIM_DELAY_S` from now rather than at the
+        next periodic trim: a rebuilt model or a page that left frees megabytes at once (the
+        last model's, the page's buffers). A burst of them trims once, after the last. Any
+        thread may call it."""
+        self._trim_at = time.perf_counter() + TRIM_DELAY_S
 
     def _main(self) -> None:
         plots, status = pacing.Throttle(self.plot_hz), pacing.Throttle(self.status_hz)
         trim = pacing.Throttle(1.0 / libc.TRIM_INTERVAL_S)
+        generation = self.gui.loop.latest.clock.generation
         while not self._stop.is_set():
             now = time.perf_counter()
             try:
@@ -226,7 +239,12 @@ class PanelPublisher(Worker):
                     self.plot_updates.add(now)
                 if status.due(now):
                     self.gui.push_status()
-                if trim.due(now):
+                    built = self.gui.loop.latest.clock.generation
+                    if built != generation:
+                        generation = built
+                        self.trim_soon()
+                if trim.due(now) or now >= self._trim_at:
+                    self._trim_at = math.inf
                     libc.release_free_memory()
                 self.gui.keys.poll()
             except Exception:

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -165,6 +166,75 @@ def test_freed_memory_can_be_handed_back_to_the_os():
     from app.deps import libc
 
     assert libc.release_free_memory() is True
+
+
+# Blocks of 2 MB freed between small live ones, after an 8 MB block was freed: what a rebuild
+# does to the heap. Prints the resident megabytes they leave behind.
+FREED_BLOCKS = """
+import sys
+import numpy as np
+from app.deps import libc
+
+def rss_mb():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) / 1024 for line in f if line.startswith("VmRSS"))
+
+if sys.argv[1] == "fixed":
+    assert libc.fix_mmap_threshold()
+big = np.ones((8 << 20) // 8)
+del big
+base = rss_mb()
+blocks, pins = [], []
+for _ in range(20):
+    blocks.append(np.ones((2 << 20) // 8))
+    pins.append(bytearray(4096))
+del blocks
+print(rss_mb() - base)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_a_fixed_mmap_threshold_gives_freed_model_sized_blocks_back():
+    def left(mode: str) -> float:
+        out = subprocess.run(
+            [sys.executable, "-c", FREED_BLOCKS, mode],
+            capture_output=True, text=True, check=True, cwd=ROOT,
+        )  # fmt: skip
+        return float(out.stdout)
+
+    # glibc's own threshold has risen to 8 MB: the 2 MB blocks stay resident (7.7 MB measured).
+    assert left("dynamic") > 5.0
+    assert left("fixed") < 1.0
+
+
+def test_a_page_leaving_and_a_rebuild_give_freed_memory_back_within_seconds(lab, monkeypatch):
+    """Not at the next 20 s trim: a flood of pages or rebuilds would outgrow it."""
+    from app.deps import libc
+    from app.sim.requests import Rebuild
+    from app.testing.wsclient import ViserClient, wait_for
+    from app.ui.gui import TRIM_DELAY_S
+
+    trims: list[float] = []
+    monkeypatch.setattr(libc, "release_free_memory", lambda: trims.append(time.monotonic()))
+    time.sleep(0.5)  # the periodic trim of the start has run; the next is 20 s away
+
+    def trim_after(event: Callable[[], object]) -> float:
+        seen = len(trims)
+        event()
+        start = time.monotonic()
+        assert wait_for(lambda: len(trims) > seen, TRIM_DELAY_S + 5.0, 0.05)
+        return trims[seen] - start
+
+    page = ViserClient(lab.url)
+    page.find_gui("I5 step direction")
+    delay = trim_after(page.close)
+    assert TRIM_DELAY_S - 0.5 < delay < TRIM_DELAY_S + 3.0
+    # The loop takes requests once it runs (its first period loads the compiled network).
+    assert wait_for(lambda: lab.loop.latest.clock.total_steps > 0, 60.0, 0.1)
+    generation = lab.loop.latest.clock.generation
+    delay = trim_after(lambda: lab.loop.submit(Rebuild(arena="corner")))
+    assert lab.loop.latest.clock.generation > generation
+    assert TRIM_DELAY_S - 0.5 < delay < TRIM_DELAY_S + 4.0
 
 
 def broken_network(tmp_path: Path) -> tuple[Path, int]:

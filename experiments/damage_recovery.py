@@ -102,7 +102,8 @@ def latency_trial(
         sim.ir_drives_inputs = True
         for _ in range(round(20 * sim.control_hz)):
             sim.step()
-            if sim._ir_seen[0] >= 0.0:
+            seen = sim.closed_loop.ir_seen
+            if seen is not None and seen[0] >= 0.0:
                 break
     else:
         sim.inputs = list(before)

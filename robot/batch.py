@@ -16,7 +16,7 @@ A :class:`Batch` runs N trials side by side with the results of running each one
   small thread pool hands the trials out one at a time (the slow ones do not hold up a whole
   chunk);
 * **the per-trial Python work as array operations** over the leading batch axis: IR noise
-  (drawn per ``(seed, block)`` exactly as :meth:`Simulation._noise`), proximities,
+  (drawn per ``(seed, block)`` exactly as :meth:`robot.closed_loop.ClosedLoop._noise`), proximities,
   :func:`robot.mapping.commands`, the accelerometer filter, tilt, the rest timer, the trace
   columns. The few scalar functions whose numpy versions round differently (``math.hypot``,
   ``math.atan2``, ``math.acos``) are called the scalar way.
@@ -44,9 +44,10 @@ import numpy as np
 
 import neuro
 from neuro import weights as weights_table
-from robot import mapping
+from robot import mapping, posture
 from robot.arenas import ArenaConfig
 from robot.batch_controllers import INPUT_HIGH, INPUT_LOW, BatchController
+from robot.closed_loop import tilt_alpha
 from robot.model import RobotParams
 from robot.simulation import (
     CONTROLLER_WARMUP_STEPS,
@@ -123,7 +124,7 @@ class ModelKey:
 class CompiledModel:
     """One compiled model and a template :class:`~robot.Simulation` on it, which sets every
     trial's start state (its :meth:`~robot.Simulation.reset`) and names the sensor and
-    actuator addresses, so that they are defined once, in ``robot.simulation``."""
+    actuator addresses (:class:`robot.sim_model.Addresses`), so that they are defined once."""
 
     def __init__(self, key: ModelKey) -> None:
         self.key = key
@@ -150,7 +151,7 @@ class CompiledModel:
             # batch keeps as arrays).
             tmpl.start = start
             mujoco.mj_resetData(self.model, tmpl.data)
-            tmpl._set_posture(pose)
+            posture.set_posture(tmpl, pose)
             data = mujoco.MjData(self.model)
             mujoco.mj_copyData(data, self.model, tmpl.data)
         return data
@@ -261,15 +262,16 @@ class Batch:
         self.seeds = np.array([int(s) for s in seeds], dtype=np.int64)
         self.steps = 0
         # Addresses, from the template simulation.
-        self._s_ir = tmpl._s_ir
-        self._s_acc, self._s_gyro = tmpl._s_acc, tmpl._s_gyro
-        self._s_pot, self._i_lid = tmpl._s_pot, tmpl._i_lid
-        self._tilt_alpha = tmpl._tilt_alpha
-        self._a_leg, self._a_lid = tmpl._a_leg, tmpl._a_lid
-        self._a_drive, self._a_damp = tmpl._a_drive, tmpl._a_damp
-        self._wall_geom = tmpl._wall_geom
-        self._has_walls = tmpl._has_walls
-        self._grounds = tmpl._grounds
+        a = tmpl.addresses
+        self._s_ir = a.s_ir
+        self._s_acc, self._s_gyro = a.s_acc, a.s_gyro
+        self._s_pot, self._i_lid = a.s_pot, a.i_lid
+        self._tilt_alpha = tilt_alpha(model.control_hz)
+        self._a_leg, self._a_lid = a.a_leg, a.a_lid
+        self._a_drive, self._a_damp = a.a_drive, a.a_damp
+        self._wall_geom = a.wall_geom
+        self._has_walls = a.has_walls
+        self._grounds = tmpl.grounds
         # Per-trial MuJoCo data, and views into them (made once: each access builds one).
         self._datas = [model.initial_data(start, pose) for pose in poses]
         self._views = [_Views(d) for d in self._datas]
@@ -280,7 +282,7 @@ class Batch:
         self._qacc = np.array([v.qacc for v in self._views])
         self._warnings = np.array([sum(v.warnings.tolist()) for v in self._views])
         self._warn_now = self._warnings.copy()
-        self._wall_set = frozenset(tmpl._wall_ids.tolist())
+        self._wall_set = frozenset(a.wall_list)
         self.error: list[str | None] = [None] * n
         self._touching: list[set[int]] = [set() for _ in range(n)]
         self.wall_contacts = np.zeros(n)

@@ -46,14 +46,18 @@ from robot.model import LEG_NAMES, RobotParams
 
 
 class Robot(Protocol):
-    """What a :class:`Body` reads of the simulation it belongs to (``robot.Simulation``): the
-    model and its data, the sensor slices, the seed and the period's noise index."""
+    """What a :class:`Body` reads of the simulation it belongs to (its closed loop,
+    ``robot.closed_loop.ClosedLoop``): the model and its data, the sensor slices, the seed and
+    the period's noise index."""
 
     model: mujoco.MjModel
     data: mujoco.MjData
     params: RobotParams
-    seed: int
     control_hz: float
+
+    @property
+    def seed(self) -> int: ...
+
     _noise_index: int
     _s_wheel: slice
     _s_pot: slice

@@ -28,7 +28,7 @@ from robot import Simulation  # noqa: E402
 def _simulation(detector: bool) -> Simulation:
     sim = Simulation(arena="corner", seed=1, ir_drives_inputs=True)
     if not detector:
-        body = sim._body
+        body = sim.body
         body.sense = lambda cmd, ir: None  # type: ignore[method-assign]
         body.motors = lambda motors: motors  # type: ignore[method-assign]
         body.write_state = lambda out: None  # type: ignore[method-assign]

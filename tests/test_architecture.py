@@ -23,8 +23,6 @@ MAX_CLASS_LINES = 350
 OVER_LIMIT: dict[str, int] = {
     "app/sim/loop.py": 855,
     "app/sim/loop.py::SimulationLoop": 751,
-    "robot/simulation.py": 955,
-    "robot/simulation.py::Simulation": 854,
 }
 
 

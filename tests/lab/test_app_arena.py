@@ -210,7 +210,7 @@ def test_a_rebuilt_arena_keeps_the_damage_and_what_was_learned(robot_lab: Lab) -
     )
     sim = lab.loop.sim
     assert sim.damages == {"M4": ("dead", None), "IR2": ("stuck", None)}
-    assert sim._body.active["IR2"].value == old._body.active["IR2"].value
+    assert sim.body.active["IR2"].value == old.body.active["IR2"].value
     j = sim.model.joint("wheel_left").id
     assert sim.model.jnt_actfrcrange[j].tolist() == [0.0, 0.0]
     assert sim.learning.on and sim.learning.rate == 0.5

@@ -309,7 +309,7 @@ def test_the_learning_rules_match_a_scalar_reference():
 def test_proprioception_is_noisy_seeded_and_in_motor_units():
     sim = Simulation(seed=0)
     sim.run(2.0)
-    body = sim._body
+    body = sim.body
     a, b = body.proprioception(7), body.proprioception(7)
     assert np.array_equal(a["wheel_speeds"], b["wheel_speeds"])
     diff = a["wheel_speeds"] - sim.sensors["wheel_speeds"]
@@ -380,7 +380,7 @@ def test_proprioception_is_an_input_a_network_may_use_and_the_paper_network_does
     sim = Simulation(seed=0, controller=ctrl)
     sim.inputs = STRAIGHT
     sim.run(1.0)
-    reading = sim._body.readings(("P4",), sim._noise_index)[0]
+    reading = sim.body.readings(("P4",), sim.closed_loop.noise_index)[0]
     sim.step()
     assert sim.trace["P4"][-1] == pytest.approx(reading)
     assert sim.trace["P4"][-1] < -0.8  # the left wheel driven forward, in M4's units

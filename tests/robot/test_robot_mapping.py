@@ -140,15 +140,16 @@ def test_the_simulation_drives_its_actuators_through_the_mapping(sim, inputs):
     sim.inputs = inputs
     sim.run(1.0)
     sd = sim.data.sensordata
-    prev, pots, lid = sim._leg_tgt.copy(), sd[sim._s_pot].copy(), float(sd[sim._i_lid])
-    lid_prev = float(sim.data.ctrl[sim._a_lid])
-    at_rest = sim._rest_s >= mapping.REST_HOLD_S
+    a, loop = sim.addresses, sim.closed_loop
+    prev, pots, lid = loop.leg_targets, sd[a.s_pot].copy(), float(sd[a.i_lid])
+    lid_prev = float(sim.data.ctrl[a.a_lid])
+    at_rest = loop.rest_s >= mapping.REST_HOLD_S
     motors = copy.deepcopy(sim.controller).step(sim.inputs.copy())
-    tilt = sim._tilt
+    tilt = loop.tilt
     sim.step()
     want = reference(motors, prev, lid_prev, pots, lid, tilt, at_rest, inputs[2] > 0.5)
     ctrl = sim.data.ctrl
-    np.testing.assert_allclose(ctrl[sim._a_leg], want[0], atol=1e-12)
-    assert ctrl[sim._a_lid] == pytest.approx(want[1], abs=1e-12)
-    np.testing.assert_allclose(ctrl[sim._a_drive], want[2], atol=1e-12)
-    np.testing.assert_allclose(ctrl[sim._a_damp], want[3], atol=1e-12)
+    np.testing.assert_allclose(ctrl[a.a_leg], want[0], atol=1e-12)
+    assert ctrl[a.a_lid] == pytest.approx(want[1], abs=1e-12)
+    np.testing.assert_allclose(ctrl[a.a_drive], want[2], atol=1e-12)
+    np.testing.assert_allclose(ctrl[a.a_damp], want[3], atol=1e-12)

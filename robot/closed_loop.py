@@ -1,0 +1,309 @@
+"""The closed loop of a :class:`robot.Simulation`, one control period at a time: read the
+sensors, update the controller, map its motor neurons onto the actuators, advance the physics
+(:meth:`ClosedLoop.step`), and the state the loop carries from one period to the next.
+
+That state (IR noise position, filtered accelerometer and tilt, rest timer, righting, walls
+touched, the last motor outputs and leg targets) is the loop's own; the trace rows
+(:mod:`robot.sim_record`) write it and :mod:`robot.sim_state` saves and restores it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import mujoco
+import numpy as np
+
+import neuro
+from robot import damage as dmg
+from robot import mapping
+from robot import trace as tr
+from robot.model import RobotParams
+from robot.sim_model import Addresses
+from robot.wheels import WheelGrounds
+
+#: Standard deviation of the IR distance noise (m), drawn from the simulation's seed.
+IR_NOISE = 0.005
+#: Controller updates run before t = 0 so its outputs have settled on the start inputs.
+CONTROLLER_WARMUP_STEPS = 5
+#: IR noise samples drawn at a time. Block ``b`` of a run comes from the generator seeded with
+#: ``(seed, b)``, so the noise of any control period follows from the seed and the period's
+#: index alone, and a restored run draws the same noise as the original.
+NOISE_BLOCK = 1024
+
+
+class SimulationDiverged(RuntimeError):
+    """The physics state became non-finite or MuJoCo raised a warning."""
+
+
+def tilt_alpha(control_hz: float) -> float:
+    """The weight of a new accelerometer reading in the filtered one the tilt is sensed from."""
+    return 1.0 / (1.0 + mapping.TILT_FILTER_S * control_hz)
+
+
+class Run(Protocol):
+    """What the loop reads of its simulation (``robot.Simulation``): the model, its data and
+    addresses, and the settings a user changes between periods."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    params: RobotParams
+    control_hz: float
+    substeps: int
+    addresses: Addresses
+    grounds: WheelGrounds | None
+    opening_tilt: float
+    seed: int
+    ir_drives_inputs: bool
+    record: bool
+    trace: tr.Trace
+
+
+class RowWriter(Protocol):
+    """Who writes a period's trace row (``robot.sim_record.Recorder``)."""
+
+    def record(self, loop: ClosedLoop, s: list[float], ir_l: float, ir_r: float, prox_l: float,
+               prox_r: float) -> None: ...  # fmt: skip
+
+
+class ClosedLoop:
+    """The control periods of ``sim`` (its model, data, settings and trace), with ``controller``
+    and ``recorder``. It is what the robot's :class:`~robot.damage.Body` reads (model, data,
+    seed, sensor addresses, the period's noise index: :class:`robot.damage.Robot`). The loop
+    reads the settings a user changes between periods (``ir_drives_inputs``, ``record``,
+    ``seed``, ``trace``) from ``sim``; the addresses and constants it keeps in attributes of
+    its own, as it reads them every period."""
+
+    def __init__(self, sim: Run, controller: neuro.ControllerLike, recorder: RowWriter) -> None:
+        self.sim = sim
+        self.model, self.data, self.params = sim.model, sim.data, sim.params
+        self.control_hz, self.substeps = sim.control_hz, sim.substeps
+        self.recorder = recorder
+        a = sim.addresses
+        self._i_ir, self._s_acc, self._s_gyro = a.i_ir, a.s_acc, a.s_gyro
+        self._s_pot, self._i_lid, self._s_wheel = a.s_pot, a.i_lid, a.s_wheel
+        self._a_leg, self._a_lid, self._a_cmd = a.a_leg, a.a_lid, a.a_cmd
+        self._wall_geom, self._has_walls = a.wall_geom, a.has_walls
+        self._grounds = sim.grounds
+        self._tilt_alpha = tilt_alpha(self.control_hz)
+        self.opening_tilt = sim.opening_tilt
+        self._controller = controller
+        #: The IR readings (m, -1 = nothing seen) the controller saw last; None before the
+        #: first period.
+        self._ir_seen: tuple[float, float] | None = None
+        #: I1..I5 (the simulation sets them before the first period).
+        self._inputs = np.zeros(5)
+        self.body: dmg.Body = dmg.Body(self)
+
+    @property
+    def seed(self) -> int:
+        """The simulation's seed, which the IR and proprioceptive noises are drawn from."""
+        return self.sim.seed
+
+    def reset(self, legs: np.ndarray) -> None:
+        """The loop's state at the start of a run, the robot standing with leg targets
+        ``legs``; the controller reset and warmed up on the inputs."""
+        self._leg_tgt = legs
+        self._controller.reset()
+        self._motors = np.zeros(7)
+        self.warm_up()
+        self._wall_contacts = 0
+        self._walls_touching: set[int] = set()
+        self._noise_index = 0
+        # The filtered accelerometer starts at the reading of a robot at rest, upright.
+        self._acc_filter = [0.0, 0.0, -float(self.model.opt.gravity[2])]
+        self._tilt = 0.0
+        self._rest_s = 0.0  # rest is sensed, never assumed
+        self._righting = False
+        self._noise_block = -1
+        self._noise_buf: list[list[float]] = []
+        self.body.detector.reset()
+        self._warnings = self._warning_count()
+
+    def warm_up(self) -> None:
+        for _ in range(CONTROLLER_WARMUP_STEPS):
+            self._motors = np.asarray(self._controller.step(self._inputs), dtype=float)
+
+    def _warning_count(self) -> int:
+        # A view into the MjData (cached: building it costs more than summing it).
+        if getattr(self, "_warning_data", None) is not self.data:
+            self._warning_data = self.data
+            self._warning_numbers = self.data.warning.number
+        return int(self._warning_numbers.sum())
+
+    # ---------------------------------------------------------------- queries
+    def mode(self) -> str:
+        """:attr:`robot.Simulation.mode`."""
+        sd = self.data.sensordata
+        return mapping.mode(sd[self._s_pot].tolist(), float(sd[self._i_lid]),
+                            bool(self._inputs[2] > 0.5), self._tilt, self.params,
+                            self._righting)  # fmt: skip
+
+    def note(self, com_depth: float) -> str:
+        """:attr:`robot.Simulation.note`, of a robot whose centre of mass is ``com_depth``
+        below the centre of its closed shell."""
+        sd = self.data.sensordata
+        closed = float(sd[self._s_pot].max()) < mapping.RETRACT_TOLERANCE
+        if self._righting:
+            return "tipped over: wheels braked, closing to roll upright and open again"
+        if not closed or self._inputs[3] >= 0.5:
+            return ""
+        gyro = sd[self._s_gyro]
+        resting = float((gyro * gyro).sum()) < mapping.REST_RATE**2
+        if resting and self._tilt > self.opening_tilt:
+            deg = math.degrees
+            slope = mapping.slope_at_rest(self._tilt, com_depth, self.params.shell_radius)
+            return (
+                f"stays closed: it rests {deg(self._tilt):.0f} deg tilted, as on a slope of "
+                f"about {deg(slope):.1f} deg; it opens on slopes up to "
+                f"{deg(mapping.MAX_OPENING_SLOPE):.1f} deg (resting tilt "
+                f"{deg(self.opening_tilt):.1f} deg)"
+            )
+        if self._rest_s >= mapping.REST_HOLD_S:
+            return ""
+        return "waits to come to rest before opening"
+
+    def sensors(self, s_ir: slice) -> dict[str, Any]:
+        """:attr:`robot.Simulation.sensors`; ``s_ir``: the IR sensors' readings."""
+        sd = self.data.sensordata
+        ir = sd[s_ir].copy()
+        return {
+            "ir_distance": ir,
+            "proximity": mapping.proximity(ir, self.params),
+            "accelerometer": sd[self._s_acc].copy(),
+            "gyro": sd[self._s_gyro].copy(),
+            "tilt": self._tilt,
+            "leg_angles": sd[self._s_pot].copy(),
+            "lid_angle": float(sd[self._i_lid]),
+            "wheel_speeds": sd[self._s_wheel].copy(),
+        }
+
+    @property
+    def ir_seen(self) -> tuple[float, float] | None:
+        return self._ir_seen
+
+    @property
+    def leg_targets(self) -> np.ndarray:
+        """The leg joints' targets (rad; rear, left, right) the last period commanded."""
+        return self._leg_tgt.copy()
+
+    @property
+    def tilt(self) -> float:
+        """The sensed tilt (rad), from the filtered accelerometer."""
+        return self._tilt
+
+    @property
+    def rest_s(self) -> float:
+        """How long (s) the robot has been sensed at rest."""
+        return self._rest_s
+
+    @property
+    def noise_index(self) -> int:
+        """The index of the next period's noise draw."""
+        return self._noise_index
+
+    # ------------------------------------------------------------------- loop
+    def _noise(self) -> tuple[float, float]:
+        block, i = divmod(self._noise_index, NOISE_BLOCK)
+        if block != self._noise_block:
+            rng = np.random.default_rng((self.sim.seed, block))
+            self._noise_buf = rng.normal(0.0, IR_NOISE, (NOISE_BLOCK, 2)).tolist()
+            self._noise_block = block
+        self._noise_index += 1
+        n = self._noise_buf[i]
+        return n[0], n[1]
+
+    def step(self) -> np.ndarray:
+        """One control period. Returns the motor neuron outputs M1..M7 used in it."""
+        # Plain floats for the few signals of one period: numpy's per-call overhead on
+        # 2- and 3-element arrays would cost more than the arithmetic.
+        m, d, p, sim = self.model, self.data, self.params, self.sim
+        sd = d.sensordata
+        s = sd.tolist()  # the readings the period starts from
+        raw_l, raw_r = s[self._i_ir], s[self._i_ir + 1]
+        n_l, n_r = self._noise()
+        ir_l = raw_l + n_l if raw_l >= 0.0 else -1.0
+        ir_r = raw_r + n_r if raw_r >= 0.0 else -1.0
+        body = self.body
+        if body.active:
+            ir_l, ir_r = body.ir(ir_l, ir_r)
+        self._ir_seen = (ir_l, ir_r)
+        rng_ir = p.ir_range
+        prox_l = 0.0 if ir_l < 0.0 else min(1.0, max(0.0, 1.0 - ir_l / rng_ir))
+        prox_r = 0.0 if ir_r < 0.0 else min(1.0, max(0.0, 1.0 - ir_r / rng_ir))
+        inputs = self._inputs
+        if sim.ir_drives_inputs:
+            inputs[0] = 2.0 * prox_l - 1.0
+            inputs[1] = 2.0 * prox_r - 1.0
+        proprio = getattr(self._controller, "proprioception", None)
+        if proprio:  # P1..P7 as the last period's physics left them (the detector's reading)
+            feed = self._controller.set_proprioception  # type: ignore[attr-defined]
+            feed(body.readings(proprio, self._noise_index - 1))
+        motors = body.motors(np.asarray(self._controller.step(inputs), dtype=float))
+        self._motors = motors
+
+        legged = bool(inputs[2] > 0.5)
+        at_rest = self._rest_s >= mapping.REST_HOLD_S
+        ctrl = d.ctrl
+        cmd = mapping.commands(
+            motors, self._leg_tgt, ctrl[self._a_lid], s[self._s_pot], s[self._i_lid], self._tilt,
+            at_rest, legged, p, self.control_hz, self._righting,
+        )  # fmt: skip
+        self._leg_tgt = cmd.leg
+        ctrl[self._a_cmd] = (*cmd.leg.tolist(), float(cmd.lid), *cmd.drive.tolist(),
+                             *cmd.damp.tolist())  # fmt: skip
+
+        if self._grounds is not None:
+            self._grounds.place(m, d)
+        mujoco.mj_step(m, d, nstep=self.substeps)
+
+        warnings = self._warning_count()
+        if warnings != self._warnings or not np.isfinite(d.qacc).all():
+            self._warnings = warnings
+            raise SimulationDiverged(
+                f"simulation diverged at t = {d.time:.3f} s ({warnings} MuJoCo warnings)"
+            )
+        # The readings after the physics as plain floats, one list for the period's checks
+        # and its trace row (each operation is numpy's on the same values, in its order).
+        s = sd.tolist()
+        i = self._s_acc.start
+        ax, ay, az = s[i], s[i + 1], s[i + 2]
+        fx, fy, fz = self._acc_filter
+        alpha = self._tilt_alpha
+        fx += alpha * (ax - fx)
+        fy += alpha * (ay - fy)
+        fz += alpha * (az - fz)
+        self._acc_filter = [fx, fy, fz]
+        self._tilt = mapping.tilt_one(fx, fy, fz)
+        i = self._s_gyro.start
+        gx, gy, gz = s[i], s[i + 1], s[i + 2]
+        if (
+            gx * gx + gy * gy + gz * gz < mapping.REST_RATE**2
+            and mapping.tilt_one(ax, ay, az) < self.opening_tilt
+        ):
+            self._rest_s += 1.0 / self.control_hz
+        else:
+            self._rest_s = 0.0
+        pots = s[self._s_pot]
+        self._righting = mapping.righting(self._righting, self._tilt, pots, s[self._i_lid])
+        body.sense(cmd, (ir_l, ir_r))
+        if body.learner.on:
+            sim.trace.meta["learning"] = body.learning_meta()
+        if self._has_walls:
+            ncon = d.ncon
+            hit = None
+            if ncon:
+                geoms = d.contact.geom[:ncon]
+                mask = self._wall_geom[geoms]
+                if mask.any():
+                    hit = set(geoms[mask].tolist())
+            if hit:
+                self._wall_contacts += len(hit - self._walls_touching)
+                self._walls_touching = hit
+            elif self._walls_touching:
+                self._walls_touching = set()
+
+        if sim.record:
+            self.recorder.record(self, s, ir_l, ir_r, prox_l, prox_r)
+        return motors

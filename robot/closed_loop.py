@@ -73,7 +73,10 @@ class ClosedLoop:
     seed, sensor addresses, the period's noise index: :class:`robot.damage.Robot`). The loop
     reads the settings a user changes between periods (``ir_drives_inputs``, ``record``,
     ``seed``, ``trace``) from ``sim``; the addresses and constants it keeps in attributes of
-    its own, as it reads them every period."""
+    its own, as it reads them every period. Its state between periods is in its underscored
+    attributes, which its simulation's queries, :mod:`robot.sim_record` and
+    :mod:`robot.sim_state` read (and the last two write); the properties below are the
+    read-only views for everyone else."""
 
     def __init__(self, sim: Run, controller: neuro.ControllerLike, recorder: RowWriter) -> None:
         self.sim = sim
@@ -181,6 +184,8 @@ class ClosedLoop:
 
     @property
     def ir_seen(self) -> tuple[float, float] | None:
+        """The IR readings (m, -1 = nothing seen) the controller saw last; None before the
+        first period."""
         return self._ir_seen
 
     @property

@@ -297,9 +297,7 @@ class Simulation:
         robot, broken where it was), its learner's settings and learned weights; recorded in
         this trace as damages from its next row."""
         for d in other.body.active.values():
-            event = dmg.Damage(len(self.trace), d.part, d.kind, d.amount, d.value)
-            self.body.apply(event)
-            self.trace.meta.setdefault("damage", []).append(dmg.event(event))
+            self._apply(dmg.Damage(len(self.trace), d.part, d.kind, d.amount, d.value))
         self.body.learner.set_state(other.body.learner.get_state())
         self.body.learner.rate = other.body.learner.rate
         self.trace.meta["learning"] = self.body.learning_meta()
@@ -350,13 +348,11 @@ class Simulation:
         value = None
         if kind == "stuck":
             # The reading the controller saw last (the noise-free one before the first period).
-            seen = self._loop._ir_seen
+            seen = self._loop.ir_seen
             if seen is None:
                 seen = tuple(self.data.sensordata[self.addresses.s_ir].tolist())
             value = float(seen[0 if part == "IR1" else 1])
-        event = dmg.Damage(len(self.trace), part, kind, amount, value)
-        self.body.apply(event)
-        self.trace.meta.setdefault("damage", []).append(dmg.event(event))
+        self._apply(dmg.Damage(len(self.trace), part, kind, amount, value))
 
     def repair(self, part: str | None = None) -> None:
         """Repair ``part``, or every part when None: the model is the healthy one again."""
@@ -364,9 +360,12 @@ class Simulation:
             raise ValueError(f"unknown part {part!r:.20}; choose from {', '.join(dmg.PARTS)}")
         for p in [part] if part is not None else list(self.body.active):
             if p in self.body.active:
-                event = dmg.Damage(len(self.trace), p, "repair")
-                self.body.apply(event)
-                self.trace.meta.setdefault("damage", []).append(dmg.event(event))
+                self._apply(dmg.Damage(len(self.trace), p, "repair"))
+
+    def _apply(self, event: dmg.Damage) -> None:
+        """``event`` in force on the robot and in the trace's record of damages."""
+        self.body.apply(event)
+        self.trace.meta.setdefault("damage", []).append(dmg.event(event))
 
     @property
     def damages(self) -> dict[str, tuple[str, float | None]]:

@@ -1,196 +1,495 @@
-"""What a page may send to each control, checked in one place: every value from a browser
-goes through :func:`sanitize` (or, for the gate, :func:`check_value` against the control's
-:class:`ControlSpec`) before it reaches the loop.
-
-A websocket client can send anything (a string for a slider, NaN, 1e300, an unknown arena
-name), so numbers are clamped to their documented range, non-finite numbers and wrong types are
-refused, and choices must be one of the offered options. Refusals raise
-:class:`~app.sim.requests.InvalidRequest` with a message that says what was wrong. Each
-control has one parser (:data:`PARSERS`), which turns its value into a typed request of
+"""Every control a page can change, declared once: its widget (label, kind, range or choices,
+step, default, hint) and the parser that turns its value into a typed request of
 :mod:`app.sim.requests`.
+
+A :class:`Field` is one widget of the page. The page's builder (``app.ui.widgets``) makes the
+viser handle from it and registers its :class:`~app.sim.value_checks.ControlSpec`
+(:meth:`Field.spec`) for the gate, so the range a slider shows, the range the gate clamps to
+and the range the parser clamps to are the same numbers. A :class:`ControlDecl` is one control
+of :data:`Control`: its name, its parser and the fields whose values make its request (one for
+a slider such as *Speed*; several for the start pose). :data:`PARSERS` and :func:`sanitize` are
+derived from :data:`DECLARATIONS`. Adding a control means one declaration here, its request in
+:mod:`app.sim.requests` and its effect in the loop's ``_apply``.
+
+Every value from a browser goes through :func:`sanitize` (or, for the gate, through
+``check_value`` against its field's spec) before it reaches the loop; refusals raise
+:class:`~app.sim.requests.InvalidRequest` with a message that says what was wrong. Widgets
+that change only what this page shows (the camera, the plots, the timeline) are fields of
+their panel's module in ``app.ui``, built the same way; they have no parser.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Collection, Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 from types import MappingProxyType
-from typing import Any, Literal, TypeAlias, TypeGuard
+from typing import Any, Literal, TypeGuard
 
 import numpy as np
 
 import neuro
+from app.sim import parsers
+from app.sim.parsers import Offered, Parser
 from app.sim.requests import (
-    BIAS,
-    COMPARE_OFF,
-    COMPARE_SAME,
-    CONTROLLER_KINDS,
+    INPUT_NAMES,
     INPUT_RANGES,
     LEARNING_RATE_RANGE,
-    MAX_PUSH_N,
     NETWORK_MODULES,
     POSE_RANGE_M,
-    PUSH_RANGE_M,
     SPEED_RANGE,
     START_POSTURES,
     WEIGHT_RANGE,
-    AddSynapse,
     ApplyTeaching,
     InputName,
     InvalidRequest,
-    Place,
-    Push,
     Rebuild,
-    RemoveSynapse,
-    Repair,
     Request,
     Reset,
     ResetLearning,
     Revert,
     RunPreset,
     SetAutonomous,
-    SetCompare,
-    SetDamage,
     SetInput,
     SetLearning,
-    SetNetwork,
     SetRunning,
     SetSpeed,
     SetStart,
-    SetWeight,
     StepOnce,
     StopPreset,
 )
+from app.sim.value_checks import (
+    MAX_NETWORK_BYTES,
+    ControlSpec,
+    boolean,
+    check_upload,
+    check_value,
+    choice,
+    clamp_number,
+    finite_number,
+    parse_network,
+)
+from robot import damage
 
+__all__ = [
+    "DECLARATIONS",
+    "DECLS",
+    "MAX_NETWORK_BYTES",
+    "PARSERS",
+    "Control",
+    "ControlDecl",
+    "ControlSpec",
+    "Field",
+    "Offered",
+    "Parser",
+    "Widget",
+    "check_upload",
+    "check_value",
+    "clamp_number",
+    "is_control",
+    "parse_network",
+    "sanitize",
+]
 
-def _finite_number(what: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InvalidRequest(f"{what}: expected a number, got {type(value).__name__} {value!r:.40}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise InvalidRequest(f"{what}: expected a finite number, got {x}")
-    return x
+Widget = Literal[
+    "slider", "number", "checkbox", "dropdown", "buttons", "button", "command", "upload"
+]
+"""A field's kind of widget: viser's ``add_slider``, ``add_number``, ``add_checkbox``,
+``add_dropdown``, ``add_button_group``, ``add_button``, ``add_command``,
+``add_upload_button``."""
 
-
-def clamp_number(what: str, value: Any, lo: float, hi: float) -> float:
-    """A finite number clamped to [lo, hi]; refuses NaN, infinities and non-numbers."""
-    return min(hi, max(lo, _finite_number(what, value)))
-
-
-def _bool(what: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise InvalidRequest(f"{what}: expected true/false, got {type(value).__name__}")
-    return value
-
-
-def _choice(what: str, value: Any, choices: Sequence[str]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise InvalidRequest(f"{what}: {value!r:.40} is not one of {', '.join(choices)}")
-    return value
+_GATE_KIND: dict[str, str] = {
+    "slider": "number",
+    "number": "number",
+    "checkbox": "bool",
+    "dropdown": "choice",
+    "buttons": "choice",
+    "button": "button",
+    "command": "button",
+    "upload": "upload",
+}
 
 
 @dataclass(frozen=True)
-class ControlSpec:
-    """What one GUI control accepts from a page, checked before viser or any other tab sees it.
+class Field:
+    """One widget of the page, as the page shows it and as the gate checks it.
 
-    Kinds: "number" (finite, clamped to [lo, hi]), "bool", "choice" (one of ``choices``),
-    "button" (a press: true), "upload" (a file of at most ``hi`` bytes, sent with viser's
-    file-transfer messages; a value update is refused).
+    ``lo``/``hi``: a slider's or number's range (shown, and clamped to by the gate and the
+    parser); an upload's largest file in bytes. ``choices``: a dropdown's or button group's
+    options, or () when they are known only at run time (``offered`` says which: they are given
+    when the widget is built, and again when they change). ``live_range``: a slider whose ends
+    and step follow the run (the timeline's recorded time and period), within ``lo``..``hi``.
+    ``display``: a widget the page shows and no page may change (it has no spec, so the gate
+    refuses every value sent to it). ``default``: the value it
+    starts at unless the run says otherwise. ``label`` of a field built once per item (a
+    preset's button, a hotkey) is the item's, given when it is built.
     """
 
     label: str
-    kind: str
+    widget: Widget
     lo: float = -math.inf
     hi: float = math.inf
+    step: float | None = None
+    default: Any = None
     choices: tuple[str, ...] = ()
+    offered: str = ""
+    marks: tuple[tuple[float, str], ...] | None = None
+    hint: str | None = None
+    live_range: bool = False
+    display: bool = False
 
+    @property
+    def kind(self) -> str:
+        """What the gate checks a value as (a :class:`ControlSpec` kind)."""
+        return _GATE_KIND[self.widget]
 
-def check_value(spec: ControlSpec, value: Any) -> Any:
-    """The value a control may take, or :class:`InvalidRequest` saying why not."""
-    if spec.kind == "number":
-        return clamp_number(spec.label, value, spec.lo, spec.hi)
-    if spec.kind in ("bool", "button"):
-        return _bool(spec.label, value)
-    if spec.kind == "choice":
-        return _choice(spec.label, value, spec.choices)
-    raise InvalidRequest(f"{spec.label}: not a control a page can change")
-
-
-def check_upload(spec: ControlSpec, size_bytes: Any) -> int:
-    """The size of a file a page may upload to this control, or :class:`InvalidRequest`."""
-    if spec.kind != "upload":
-        raise InvalidRequest(f"{spec.label}: takes no file")
-    if isinstance(size_bytes, bool) or not isinstance(size_bytes, int) or size_bytes < 1:
-        raise InvalidRequest(f"{spec.label}: a file must have a size of at least one byte")
-    if size_bytes > spec.hi:
-        raise InvalidRequest(
-            f"{spec.label}: {size_bytes} bytes is larger than {int(spec.hi) // 1000} kB"
+    def spec(self, label: str | None = None, choices: Sequence[str] | None = None) -> ControlSpec:
+        """What this widget accepts from a page; ``label`` and ``choices`` those it was
+        built with, when they are known only then."""
+        return ControlSpec(
+            self.label if label is None else label,
+            self.kind,
+            self.lo,
+            self.hi,
+            self.choices if choices is None else tuple(choices),
         )
-    return size_bytes
 
-
-MAX_NETWORK_BYTES = neuro.files.MAX_BYTES  # a network file is about 10 kB
-
-
-def parse_network(filename: Any, content: Any) -> Any:
-    """A network file uploaded from a page, read as ``neuro.load`` reads one (its neurons,
-    synapses and numbers bounded by ``neuro.files``).
-
-    Raises:
-        InvalidRequest: too large, not UTF-8 text, or not a valid network file; the message
-            is one line naming the file (and the line, where ``neuro.files`` knows it).
-    """
-    name = _file_name(filename)
-    if not isinstance(content, bytes | bytearray):
-        raise InvalidRequest(f"{name}: no file content")
-    if len(content) > MAX_NETWORK_BYTES:
-        raise InvalidRequest(
-            f"{name}: larger than {MAX_NETWORK_BYTES // 1000} kB, not a network file"
-        )
-    try:
-        text = bytes(content).decode("utf-8")
-    except UnicodeDecodeError:
-        raise InvalidRequest(f"{name}: not a text file (not UTF-8)") from None
-    try:
-        return neuro.files.loads(text, name)
-    except ValueError as exc:
-        raise InvalidRequest(" ".join(str(exc).split())[:300]) from None
-    except RecursionError:  # tomllib recurses into nested arrays
-        raise InvalidRequest(f"{name}: not valid TOML (nested too deeply)") from None
-
-
-def _file_name(filename: Any) -> str:
-    """A client's file name as it may be shown and logged: its last part, printable, short."""
-    text = filename if isinstance(filename, str) else ""
-    text = text.replace("\\", "/").rsplit("/", 1)[-1]
-    text = "".join(c for c in text if c.isprintable())[:60]
-    return text or "the file"
+    def clamp(self, what: str, value: Any) -> float:
+        """``value`` as a finite number in this field's range (for its parser)."""
+        return clamp_number(what, value, self.lo, self.hi)
 
 
 @dataclass(frozen=True)
-class Offered:
-    """The choices a page is offered right now, against which a control's value is checked.
+class ControlDecl:
+    """One control a page can change: its name (a :data:`Control`), its parser, and the
+    fields whose values make its request (none for a scene gesture, the push and the place)."""
 
-    ``neurons``: the running network's neurons, inputs first (what an edit may name);
-    ``synapses``: its synapses ``(source, target)``, if known (a synapse to add must not
-    exist, one to change or remove must); None: not checked.
-    """
+    name: Control
+    parse: Parser
+    fields: tuple[Field, ...] = ()
 
-    arenas: tuple[str, ...] = ()
-    wheel_models: tuple[str, ...] = ()
-    mechanics: tuple[str, ...] = ()
-    presets: tuple[str, ...] = ()
-    neurons: tuple[str, ...] = ()
-    synapses: frozenset[tuple[str, str]] | None = None
 
-    @property
-    def targets(self) -> tuple[str, ...]:
-        """The neurons a synapse may end at, or that have a bias: every one but the inputs
-        (I1..I5 and the proprioceptive P1..P7)."""
-        inputs = (*neuro.INPUTS, *neuro.weights.PROPRIO)
-        return tuple(n for n in self.neurons if n not in inputs)
+# -- the fields of the requests --------------------------------------------------------------
+
+# The inputs: label, marks and hint; the range is INPUT_RANGES'. The hints explain each input.
+_INPUT_TEXT: dict[InputName, tuple[str, tuple[tuple[float, str], ...], str]] = {
+    "I1": (
+        "I1 left IR",
+        ((-1.0, "clear"), (1.0, "obstacle")),
+        "Paper's input I1: the left infrared sensor. -1 = nothing ahead on the left, "
+        "+1 = obstacle very close. An obstacle on the left makes the robot turn right.",
+    ),
+    "I2": (
+        "I2 right IR",
+        ((-1.0, "clear"), (1.0, "obstacle")),
+        "Paper's input I2: the right infrared sensor. -1 = nothing ahead on the right, "
+        "+1 = obstacle very close. Both at +1 drive the robot backwards.",
+    ),
+    "I3": (
+        "I3 wheels/legs",
+        ((0.0, "wheels"), (1.0, "legs")),
+        "Paper's input I3: 0 = drive on the omnidirectional wheels, 1 = walk with the legs "
+        "(the oscillator makes the front legs step sideways).",
+    ),
+    "I4": (
+        "I4 dormant",
+        ((0.0, "open"), (1.0, "sphere")),
+        "Paper's input I4: 1 = dormant (legs retract, the two shells close into a sphere), "
+        "0 = transformed (shells open, legs out, ready to move).",
+    ),
+    "I5": (
+        "I5 step direction",
+        ((0.0, "right"), (1.0, "left")),
+        "Paper's input I5: in legged mode, 0 = sidestep to the right, 1 = sidestep to the left "
+        "(the phase switching network swaps which front leg leads).",
+    ),
+}
+INPUTS: dict[InputName, Field] = {
+    name: Field(
+        label, "slider", *INPUT_RANGES[name], step=0.01, default=0.0, marks=marks, hint=hint
+    )
+    for name, (label, marks, hint) in _INPUT_TEXT.items()
+}
+AUTONOMOUS = Field(
+    "IR sensors drive I1/I2",
+    "checkbox",
+    default=False,
+    hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
+    "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
+    "sensor values and cannot be moved.",
+)
+PLAY = Field("Play", "button", hint="Start or stop the simulation clock.")  # "Pause" when running
+STEP = Field("Step", "button", hint="Pause and advance by one control period (1/25 s).")
+RESET = Field(
+    "Reset",
+    "button",
+    hint="Put the robot back at its start pose and restart the network. Recorded traces are kept.",
+)
+SPEED = Field(
+    "Speed",
+    "slider",
+    *SPEED_RANGE,
+    step=0.05,
+    default=1.0,
+    marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
+    hint="Simulated seconds per real second: below 1 is slow motion.",
+)
+ARENA = Field(
+    "Arena",
+    "dropdown",
+    offered="the lab's arenas",
+    hint="The world the robot drives in; changing it restarts the simulation.",
+)
+WHEELS = Field(
+    "Wheel model",
+    "dropdown",
+    offered="the lab's wheel models",
+    hint="How the omnidirectional wheels are simulated; changing it rebuilds the MuJoCo model.",
+)
+MECHANICS = Field(
+    "Mechanics",
+    "dropdown",
+    offered="the lab's mechanics",
+    hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
+    "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
+    "network and its edits stay. Try Fig. 4c (sidestep) with both.",
+)
+START_POSTURE = Field(
+    "Start as",
+    "dropdown",
+    choices=START_POSTURES,
+    hint="transformed: shells open, legs out; dormant: closed sphere.",
+)
+START_CUSTOM = Field(
+    "Custom position",
+    "checkbox",
+    default=False,
+    hint="Off: the arena's default start. On: the x, y and heading below.",
+)
+START_X = Field("x (m)", "number", -POSE_RANGE_M, POSE_RANGE_M, step=0.05, default=0.0)
+START_Y = Field("y (m)", "number", -POSE_RANGE_M, POSE_RANGE_M, step=0.05, default=0.0)
+START_YAW = Field("Heading (deg)", "number", -180.0, 180.0, step=5.0, default=0.0)
+START_APPLY = Field(
+    "Restart from start pose", "button", hint="Rebuild the simulation at this pose."
+)
+# Controller dropdown: label shown -> kind in app.sim.requests.CONTROLLER_KINDS (both from neuro).
+CONTROLLER_CHOICES = {label: kind for kind, label in neuro.KINDS.items()}
+CONTROLLER = Field(
+    "Controller",
+    "dropdown",
+    choices=tuple(CONTROLLER_CHOICES),
+    hint=f"{neuro.KINDS['network']}: the paper's. {neuro.KINDS['no-memory']}: the "
+    "same network with the MRC's recurrent synapses removed, so it has no memory. "
+    f"{neuro.KINDS['braitenberg']}: the sensors wired straight to the wheels (the "
+    "paper's comparison). Try them in the corner.",
+)
+MODULE_HINTS = {
+    "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
+    "an obstacle for a while (hysteresis), so the robot completes its turn.",
+    "VRN": "Velocity regulating network: steers the rear wheel when the robot turns.",
+    "CPG": "Central pattern generator: the oscillator that makes the legs step.",
+    "PSN": "Phase switching network: decides whether the legs step right or left.",
+}
+REMOVE_MODULE: dict[str, Field] = {
+    m: Field(f"Remove {m}", "checkbox", default=False, hint=MODULE_HINTS[m])
+    for m in NETWORK_MODULES
+}
+OPTIONAL_SYNAPSES = Field(
+    "Optional synapses",
+    "checkbox",
+    default=False,
+    hint="The paper's dashed 'additional synapses' (here the oscillator also "
+    "swings the rear leg in legged mode).",
+)
+PRESET = Field("", "button")  # one per preset: its title and description
+STOP_PRESET = Field(
+    "Stop experiment", "button", hint="Stop the scripted inputs; the robot keeps going."
+)
+TEACHING = Field("", "button")  # one per named edit of neuro.TEACHING
+ELEMENT = Field(
+    "Neuron or synapse",
+    "dropdown",
+    offered="the running network's neurons and synapses",
+    hint="Type to search, e.g. 'H1' or 'I1 → H1'. A neuron's entry changes its "
+    "bias, a synapse's its weight. The diagram marks the one chosen.",
+)
+WEIGHT = Field(
+    "Bias",  # "Weight" while a synapse is chosen
+    "slider",
+    *WEIGHT_RANGE,
+    step=0.01,
+    default=0.0,
+    marks=tuple((float(x), f"{x:g}") for x in np.linspace(*WEIGHT_RANGE, 5)),
+    hint="Drag or type a value: it applies at the next control period and the "
+    "robot goes on (no reset), in every open page. The paper's weights lie in "
+    "-8..8.",
+)
+REVERT_ONE = Field(
+    "Back to the paper's value",
+    "button",
+    hint="Undo the change of this neuron or synapse (an added synapse goes).",
+)
+REVERT_CHANGE = Field("", "button")  # one per change from the paper's network
+REMOVE_SYNAPSE = Field(
+    "Remove this synapse",
+    "button",
+    hint="Delete the synapse; 'Changes from the paper' can bring it back.",
+)
+ADD_SOURCE = Field("From", "dropdown", offered="the running network's neurons")
+ADD_TARGET = Field("To", "dropdown", offered="the running network's neurons but its inputs")
+ADD_WEIGHT = Field("Weight", "number", *WEIGHT_RANGE, step=0.01, default=0.5)
+ADD_SYNAPSE = Field(
+    "Add synapse",
+    "button",
+    hint="A new synapse between two neurons of the network (an input cannot be its "
+    "target); it is tagged 'user' and drawn dashed.",
+)
+REVERT_ALL = Field(
+    "Revert all",
+    "button",
+    hint="Back to the paper's network (with the modules and options chosen above); "
+    "the robot goes on.",
+)
+COMPARE_WHAT = Field(
+    "Compare with",
+    "dropdown",
+    default="off",
+    offered="off, the controllers, and the network file read last",
+    hint="A second robot in the same arena, from the same start, shown as an orange "
+    "ghost: another controller, or the same one with other wheels or mechanics. "
+    "The two never touch; the inputs drive both, and in autonomous mode each "
+    "uses its own IR sensors. Changing it starts both robots again.",
+)
+COMPARE_WHEELS = Field("Its wheel model", "dropdown", offered="same, or a wheel model")
+COMPARE_MECHANICS = Field("Its mechanics", "dropdown", offered="same, or a mechanics")
+DAMAGE_PART = Field(
+    "Part",
+    "dropdown",
+    choices=damage.PARTS,
+    default="M4",
+    hint="A motor (M1..M7, named after its motor neuron) or an IR sensor.",
+)
+DAMAGE_KIND = Field(
+    "Kind",
+    "dropdown",
+    choices=damage.KINDS,
+    default="dead",
+    hint="dead: no torque (an IR sensor reads nothing); jammed: the joint locks; "
+    "weak: the torque fraction below is left; stuck: an IR sensor keeps its reading.",
+)
+DAMAGE_AMOUNT = Field(
+    "Torque left",
+    "slider",
+    0.0,
+    0.95,
+    step=0.05,
+    default=0.3,
+    hint="For a weak motor: the fraction left.",
+)
+BREAK = Field("Break", "button")
+REPAIR_PART = Field("Repair part", "button")
+REPAIR_ALL = Field("Repair all", "button")
+LEARNING = Field(
+    "Learning",
+    "checkbox",
+    default=False,
+    hint="ICO + reward-modulated learning on the synapses D4 -> M2 and D6 -> M2: "
+    "after a front wheel fails, the rear wheel learns to steer against the turn.",
+)
+LEARNING_RATE = Field("Learning rate", "slider", *LEARNING_RATE_RANGE, step=0.1, default=1.0)
+RESET_LEARNING = Field("Reset learned weights", "button")
+
+
+# -- the parsers of the controls of one field, and of the start pose and learning ---------------
+
+
+def _input(name: InputName, value: Any, offered: Offered) -> SetInput:
+    """An input neuron's value, clamped to its slider's range."""
+    return SetInput(name, INPUTS[name].clamp(name, value))
+
+
+def _speed(value: Any, offered: Offered) -> SetSpeed:
+    return SetSpeed(SPEED.clamp("speed", value))
+
+
+def _start(value: Any, offered: Offered) -> SetStart:
+    """(posture, x, y, yaw_deg) as a start pose; x = y = yaw = None: the arena's default."""
+    if not isinstance(value, tuple | list) or len(value) != 4:
+        raise InvalidRequest("start: expected (posture, x, y, yaw)")
+    posture = choice("start posture", value[0], START_POSTURE.choices)
+    if all(v is None for v in value[1:]):
+        return SetStart(posture, None)
+    x = START_X.clamp("start x", value[1])
+    y = START_Y.clamp("start y", value[2])
+    yaw = finite_number("start yaw", value[3])
+    yaw = (yaw + 180.0) % 360.0 - 180.0
+    return SetStart(posture, (x, y, yaw))
+
+
+def _learning(value: Any, offered: Offered) -> SetLearning:
+    """``[on, rate]``."""
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise InvalidRequest("learning: expected [on, rate]")
+    rate = LEARNING_RATE.clamp("learning rate", value[1])
+    return SetLearning(boolean("learning", value[0]), rate)
+
+
+def _event(request: Request) -> Parser:
+    """The parser of a button whose press is the request itself."""
+    return lambda value, offered: request
+
+
+DECLARATIONS: tuple[ControlDecl, ...] = (
+    *(ControlDecl(n, partial(_input, n), (INPUTS[n],)) for n in INPUT_NAMES),
+    ControlDecl("autonomous", lambda v, o: SetAutonomous(boolean("autonomous", v)), (AUTONOMOUS,)),
+    ControlDecl("running", lambda v, o: SetRunning(boolean("running", v)), (PLAY,)),
+    ControlDecl("step", _event(StepOnce()), (STEP,)),
+    ControlDecl("reset", _event(Reset()), (RESET,)),
+    ControlDecl("speed", _speed, (SPEED,)),
+    ControlDecl("arena", lambda v, o: Rebuild(arena=choice("arena", v, o.arenas)), (ARENA,)),
+    ControlDecl(
+        "wheels", lambda v, o: Rebuild(wheels=choice("wheels", v, o.wheel_models)), (WHEELS,)
+    ),
+    ControlDecl(
+        "mechanics",
+        lambda v, o: Rebuild(mechanics=choice("mechanics", v, o.mechanics)),
+        (MECHANICS,),
+    ),
+    ControlDecl(
+        "start", _start, (START_POSTURE, START_CUSTOM, START_X, START_Y, START_YAW, START_APPLY)
+    ),
+    ControlDecl(
+        "network",
+        parsers.network,
+        (CONTROLLER, *REMOVE_MODULE.values(), OPTIONAL_SYNAPSES),
+    ),
+    ControlDecl("preset", lambda v, o: RunPreset(choice("preset", v, o.presets)), (PRESET,)),
+    ControlDecl("stop_preset", _event(StopPreset()), (STOP_PRESET,)),
+    ControlDecl(
+        "teaching",
+        lambda v, o: ApplyTeaching(choice("teaching preset", v, tuple(neuro.TEACHING))),
+        (TEACHING,),
+    ),
+    ControlDecl("weight", partial(parsers.set_weight, limits=WEIGHT_RANGE), (ELEMENT, WEIGHT)),
+    ControlDecl(
+        "add_synapse",
+        partial(parsers.add_synapse, limits=(ADD_WEIGHT.lo, ADD_WEIGHT.hi)),
+        (ADD_SOURCE, ADD_TARGET, ADD_WEIGHT, ADD_SYNAPSE),
+    ),
+    ControlDecl("remove_synapse", parsers.remove_synapse, (REMOVE_SYNAPSE,)),
+    ControlDecl("revert", parsers.revert, (REVERT_ONE, REVERT_CHANGE)),
+    ControlDecl("revert_all", _event(Revert(None)), (REVERT_ALL,)),
+    ControlDecl("push", parsers.push),  # a drag of the robot in the 3D view
+    ControlDecl("place", parsers.place),  # clicks on the floor in the 3D view
+    ControlDecl("compare", parsers.compare, (COMPARE_WHAT, COMPARE_WHEELS, COMPARE_MECHANICS)),
+    ControlDecl("damage", parsers.damage, (DAMAGE_PART, DAMAGE_KIND, DAMAGE_AMOUNT, BREAK)),
+    ControlDecl("repair", parsers.repair, (REPAIR_PART, REPAIR_ALL)),
+    ControlDecl("learning", _learning, (LEARNING, LEARNING_RATE)),
+    ControlDecl("reset_learning", _event(ResetLearning()), (RESET_LEARNING,)),
+)
+"""Every control a page can change, one declaration each (a test checks that no name and no
+field is declared twice)."""
 
 
 Control = Literal[
@@ -221,11 +520,14 @@ Control = Literal[
     "learning",
     "reset_learning",
 ]
-"""Every control a page can change, by the name :func:`sanitize` takes."""
+"""Every control a page can change, by the name :func:`sanitize` takes: the names of
+:data:`DECLARATIONS`, spelt out for the type checker (a test checks that the two agree)."""
 
+DECLS: Mapping[Control, ControlDecl] = MappingProxyType({d.name: d for d in DECLARATIONS})
+"""The declaration of each control, by name."""
 
-Parser: TypeAlias = Callable[[Any, Offered], Request]
-"""Turns a raw value of one control into its request, or raises :class:`InvalidRequest`."""
+PARSERS: Mapping[Control, Parser] = MappingProxyType({d.name: d.parse for d in DECLARATIONS})
+"""The parser of each control, read-only, from :data:`DECLARATIONS`."""
 
 
 def sanitize(
@@ -269,280 +571,3 @@ def sanitize(
 def is_control(name: object) -> TypeGuard[Control]:
     """Whether ``name`` is a control of :data:`Control` (one :data:`PARSERS` has)."""
     return isinstance(name, str) and name in PARSERS
-
-
-def _input(name: str, value: Any, offered: Offered) -> SetInput:
-    """An input neuron's value, clamped to its range of INPUT_RANGES."""
-    return SetInput(name, clamp_number(name, value, *INPUT_RANGES[name]))
-
-
-def _autonomous(value: Any, offered: Offered) -> SetAutonomous:
-    return SetAutonomous(_bool("autonomous", value))
-
-
-def _running(value: Any, offered: Offered) -> SetRunning:
-    return SetRunning(_bool("running", value))
-
-
-def _step(value: Any, offered: Offered) -> StepOnce:
-    return StepOnce()
-
-
-def _reset(value: Any, offered: Offered) -> Reset:
-    return Reset()
-
-
-def _stop_preset(value: Any, offered: Offered) -> StopPreset:
-    return StopPreset()
-
-
-def _speed(value: Any, offered: Offered) -> SetSpeed:
-    return SetSpeed(clamp_number("speed", value, *SPEED_RANGE))
-
-
-def _arena(value: Any, offered: Offered) -> Rebuild:
-    return Rebuild(arena=_choice("arena", value, offered.arenas))
-
-
-def _wheels(value: Any, offered: Offered) -> Rebuild:
-    return Rebuild(wheels=_choice("wheels", value, offered.wheel_models))
-
-
-def _mechanics(value: Any, offered: Offered) -> Rebuild:
-    return Rebuild(mechanics=_choice("mechanics", value, offered.mechanics))
-
-
-def _preset(value: Any, offered: Offered) -> RunPreset:
-    return RunPreset(_choice("preset", value, offered.presets))
-
-
-def _teaching(value: Any, offered: Offered) -> ApplyTeaching:
-    """A name of ``neuro.TEACHING``."""
-    return ApplyTeaching(_choice("teaching preset", value, tuple(neuro.TEACHING)))
-
-
-def _revert_all(value: Any, offered: Offered) -> Revert:
-    return Revert(None)
-
-
-def _start(value: Any, offered: Offered) -> SetStart:
-    """(posture, x, y, yaw_deg) as a start pose; x = y = yaw = None: the arena's default."""
-    if not isinstance(value, tuple | list) or len(value) != 4:
-        raise InvalidRequest("start: expected (posture, x, y, yaw)")
-    posture = _choice("start posture", value[0], START_POSTURES)
-    if all(v is None for v in value[1:]):
-        return SetStart(posture, None)
-    x = clamp_number("start x", value[1], -POSE_RANGE_M, POSE_RANGE_M)
-    y = clamp_number("start y", value[2], -POSE_RANGE_M, POSE_RANGE_M)
-    yaw = _finite_number("start yaw", value[3])
-    yaw = (yaw + 180.0) % 360.0 - 180.0
-    return SetStart(posture, (x, y, yaw))
-
-
-def _network(value: Any, offered: Offered) -> SetNetwork:
-    """(kind, removed modules, optional synapses) as a network choice."""
-    if not isinstance(value, tuple | list) or len(value) != 3:
-        raise InvalidRequest("network: expected (kind, removed modules, optional synapses)")
-    kind = _choice("controller", value[0], CONTROLLER_KINDS)
-    removed = value[1]
-    if not isinstance(removed, list | tuple | set | frozenset):
-        raise InvalidRequest("network: removed modules must be a collection")
-    for m in removed:
-        _choice("removed module", m, NETWORK_MODULES)
-    return SetNetwork(kind, frozenset(removed), _bool("optional synapses", value[2]))
-
-
-def _vector(what: str, value: Any, limit: float) -> tuple[float, float, float]:
-    if not isinstance(value, tuple | list) or len(value) != 3:
-        raise InvalidRequest(f"{what}: expected three numbers")
-    x, y, z = (clamp_number(what, v, -limit, limit) for v in value)
-    return (x, y, z)
-
-
-def _push(value: Any, offered: Offered) -> Push:
-    """``None`` (end the push) or (point, force) in m and N, world frame; a larger force is
-    scaled to MAX_PUSH_N."""
-    if value is None:
-        return Push()
-    if not isinstance(value, tuple | list) or len(value) != 2:
-        raise InvalidRequest("push: expected (point, force)")
-    point = _vector("push point", value[0], PUSH_RANGE_M)
-    # Clamped first so that squaring a huge component cannot overflow.
-    force = np.array(_vector("push force", value[1], 1e6))
-    size = float(np.linalg.norm(force))
-    if size > MAX_PUSH_N:
-        force *= MAX_PUSH_N / size
-    fx, fy, fz = (float(v) for v in force)
-    return Push(point, (fx, fy, fz))
-
-
-def _place(value: Any, offered: Offered) -> Place:
-    """(x, y, yaw_deg), each None to keep it; x and y clamped to the start pose range."""
-    if not isinstance(value, tuple | list) or len(value) != 3:
-        raise InvalidRequest("place: expected (x, y, heading)")
-    x, y, yaw = value
-    if (x is None) != (y is None):
-        raise InvalidRequest("place: x and y go together")
-    if x is not None:
-        x = clamp_number("place x", x, -POSE_RANGE_M, POSE_RANGE_M)
-        y = clamp_number("place y", y, -POSE_RANGE_M, POSE_RANGE_M)
-    if yaw is not None:
-        yaw = (_finite_number("place heading", yaw) + 180.0) % 360.0 - 180.0
-    if x is None and yaw is None:
-        raise InvalidRequest("place: nothing to change")
-    return Place(x, y, yaw)
-
-
-def _edit(control: str, value: Any, offered: Offered, *, size: int, bias: bool) -> tuple[Any, ...]:
-    """A network edit's value, (source, target) (``size`` 2) or (source, target, value)
-    (``size`` 3), with its neurons offered; ``bias``: the source may be "bias" (then the
-    target is the neuron whose bias it is)."""
-    if not isinstance(value, tuple | list) or len(value) != size:
-        fields = "(source, target)" if size == 2 else "(source, target, value)"
-        raise InvalidRequest(f"{control}: expected {fields}")
-    if bias and value[0] == BIAS:
-        _choice("neuron", value[1], offered.targets)
-    else:
-        _choice("source neuron", value[0], offered.neurons)
-        _choice("target neuron", value[1], offered.targets)
-    return tuple(value)
-
-
-def _check_synapse(source: str, target: str, offered: Offered, *, exists: bool) -> None:
-    """Refuse an edit of a synapse that is not in the running network (``exists``), or the
-    addition of one that is; a bias, or synapses not known, pass."""
-    if offered.synapses is None or source == BIAS:
-        return
-    if exists and (source, target) not in offered.synapses:
-        raise InvalidRequest(f"no synapse {source} -> {target} in the running network")
-    if not exists and (source, target) in offered.synapses:
-        raise InvalidRequest(f"synapse {source} -> {target} exists already; change its weight")
-
-
-def _weight_value(source: str, value: Any) -> float:
-    return clamp_number("weight" if source != BIAS else "bias", value, *WEIGHT_RANGE)
-
-
-def _set_weight(value: Any, offered: Offered) -> SetWeight:
-    """(source, target, value), source "bias" for the bias of ``target``."""
-    source, target, w = _edit("weight", value, offered, size=3, bias=True)
-    _check_synapse(source, target, offered, exists=True)
-    return SetWeight(source, target, _weight_value(source, w))
-
-
-def _add_synapse(value: Any, offered: Offered) -> AddSynapse:
-    """(source, target, weight) of a synapse not in the running network."""
-    source, target, w = _edit("add_synapse", value, offered, size=3, bias=False)
-    _check_synapse(source, target, offered, exists=False)
-    return AddSynapse(source, target, _weight_value(source, w))
-
-
-def _remove_synapse(value: Any, offered: Offered) -> RemoveSynapse:
-    """(source, target) of a synapse of the running network."""
-    source, target = _edit("remove_synapse", value, offered, size=2, bias=False)
-    _check_synapse(source, target, offered, exists=True)
-    return RemoveSynapse(source, target)
-
-
-def _revert(value: Any, offered: Offered) -> Revert:
-    """(source, target) of a changed synapse, or ("bias", neuron), back to the paper's."""
-    source, target = _edit("revert", value, offered, size=2, bias=True)
-    return Revert((source, target))
-
-
-def _compare(value: Any, offered: Offered) -> SetCompare:
-    """``value``: (what, wheels, mechanics, network, source) with what "off", a kind of
-    CONTROLLER_KINDS or "file" (then ``network`` is a controller already read from the file
-    ``source``), wheels and mechanics "same" or one offered."""
-    if not isinstance(value, tuple | list) or len(value) != 5:
-        raise InvalidRequest("compare: expected (controller, wheels, mechanics, network, source)")
-    what = _choice("compare with", value[0], (COMPARE_OFF, *CONTROLLER_KINDS, "file"))
-    if what == COMPARE_OFF:
-        return SetCompare()
-    wheels = _choice("second robot's wheels", value[1], (COMPARE_SAME, *offered.wheel_models))
-    mech = _choice("second robot's mechanics", value[2], (COMPARE_SAME, *offered.mechanics))
-    network, source = value[3], value[4]
-    if what == "file" and (network is None or not isinstance(source, str)):
-        raise InvalidRequest("compare: no network file read for the second robot")
-    return SetCompare(
-        what,
-        None if wheels == COMPARE_SAME else wheels,
-        None if mech == COMPARE_SAME else mech,
-        network if what == "file" else None,
-        source if what == "file" else "",
-    )
-
-
-def _damage(value: Any, offered: Offered) -> SetDamage:
-    """``[part, kind]`` or ``[part, kind, amount]``, checked by ``robot.damage.check``."""
-    from robot import damage
-
-    if not isinstance(value, list | tuple) or len(value) not in (2, 3):
-        raise InvalidRequest("damage: expected [part, kind] or [part, kind, amount]")
-    amount = value[2] if len(value) == 3 else None
-    if amount is not None:
-        amount = _finite_number("damage amount", amount)
-    try:
-        part, kind, checked = damage.check(value[0], value[1], amount)
-    except ValueError as exc:
-        raise InvalidRequest(f"damage: {exc}") from None
-    return SetDamage(part, kind, checked)
-
-
-def _repair(value: Any, offered: Offered) -> Repair:
-    from robot import damage
-
-    if value is None or value == "all":
-        return Repair(None)
-    return Repair(_choice("repair", value, damage.PARTS))
-
-
-def _learning(value: Any, offered: Offered) -> SetLearning:
-    """``[on, rate]``."""
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise InvalidRequest("learning: expected [on, rate]")
-    lo, hi = LEARNING_RATE_RANGE
-    return SetLearning(_bool("learning", value[0]), clamp_number("learning rate", value[1], lo, hi))
-
-
-def _reset_learning(value: Any, offered: Offered) -> ResetLearning:
-    return ResetLearning()
-
-
-_PARSERS: dict[Control, Parser] = {
-    "I1": partial(_input, "I1"),
-    "I2": partial(_input, "I2"),
-    "I3": partial(_input, "I3"),
-    "I4": partial(_input, "I4"),
-    "I5": partial(_input, "I5"),
-    "autonomous": _autonomous,
-    "running": _running,
-    "step": _step,
-    "reset": _reset,
-    "speed": _speed,
-    "arena": _arena,
-    "wheels": _wheels,
-    "mechanics": _mechanics,
-    "start": _start,
-    "network": _network,
-    "preset": _preset,
-    "stop_preset": _stop_preset,
-    "teaching": _teaching,
-    "weight": _set_weight,
-    "add_synapse": _add_synapse,
-    "remove_synapse": _remove_synapse,
-    "revert": _revert,
-    "revert_all": _revert_all,
-    "push": _push,
-    "place": _place,
-    "compare": _compare,
-    "damage": _damage,
-    "repair": _repair,
-    "learning": _learning,
-    "reset_learning": _reset_learning,
-}
-
-
-PARSERS: Mapping[Control, Parser] = MappingProxyType(_PARSERS)
-"""The parser of each control, read-only; it has every name of :data:`Control` (a test
-checks that the two name the same controls)."""

@@ -18,8 +18,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from app.deps import viser_private
+from app.sim.controls import Field
 from app.sim.requests import InvalidRequest, SetArena
 from app.sim.state import Snapshot
+from robot.arena_file import MAX_BYTES
+from robot.arenas import (
+    OBSTACLE_HEIGHT_RANGE_M,
+    OBSTACLE_POSITION_LIMIT_M,
+    OBSTACLE_SIZE_RANGE_M,
+)
 
 if TYPE_CHECKING:
     from app.ui.context import PanelContext
@@ -29,6 +36,34 @@ NEW_OBSTACLE_AHEAD_M = 0.8  # a new obstacle stands this far ahead of the robot
 NEW_SIZE_M = {"box": (0.2, 0.6, 0.3), "cylinder": (0.3, 0.3, 0.3)}
 NONE = "(none)"
 CORNER_RANGE_DEG = (20.0, 180.0)
+_SIZE = OBSTACLE_SIZE_RANGE_M
+_LIMIT = OBSTACLE_POSITION_LIMIT_M
+CORNER = Field(
+    "Corner angle (deg)",
+    "slider",
+    *CORNER_RANGE_DEG,
+    step=5.0,
+    hint="The angle between the two walls of the corner arena.",
+)
+ADD_BOX = Field("Add box", "button", hint="A box ahead of the robot.")
+ADD_CYLINDER = Field("Add cylinder", "button", hint="A cylinder ahead of it.")
+# Shown, not taken from a page: an obstacle is chosen in the 3D view.
+SELECTED = Field(
+    "Obstacle",
+    "dropdown",
+    offered="the arena's obstacles",
+    hint="The obstacle to edit.",
+    display=True,
+)
+X = Field("x (m)", "number", -_LIMIT, _LIMIT, step=0.05, default=0.0)
+Y = Field("y (m)", "number", -_LIMIT, _LIMIT, step=0.05, default=0.0)
+LENGTH = Field("Length / diameter (m)", "number", *_SIZE, step=0.05, default=0.3)
+WIDTH = Field("Width (m)", "number", *_SIZE, step=0.05, default=0.3)
+HEIGHT = Field("Height (m)", "number", *OBSTACLE_HEIGHT_RANGE_M, step=0.05, default=0.3)
+YAW = Field("Yaw (deg)", "number", -180.0, 180.0, step=5.0, default=0.0)
+DELETE = Field("Delete obstacle", "button")
+DOWNLOAD = Field("Download arena (JSON)", "button")
+UPLOAD = Field("Upload arena (JSON)", "upload", hi=float(MAX_BYTES))
 
 
 def _robot():  # the robot package, imported when a lab with the robot builds this editor
@@ -57,37 +92,21 @@ class ArenaEditor:
         self._submitted: list[Any] = []  # the configs this editor queued, newest last
         self._lock = threading.RLock()
         g = self.server.gui
-        lo, hi = arenas.OBSTACLE_SIZE_RANGE_M
-        hlo, hhi = arenas.OBSTACLE_HEIGHT_RANGE_M
-        lim = arenas.OBSTACLE_POSITION_LIMIT_M
+        add = ctx.add
         with g.add_folder("Arena editor", expand_by_default=False):
-            self.corner = g.add_slider(
-                "Corner angle (deg)", *CORNER_RANGE_DEG, 5.0, self.config.corner_angle_deg,
-                hint="The angle between the two walls of the corner arena.",
-            )  # fmt: skip
-            self.add_box = g.add_button("Add box", hint="A box ahead of the robot.")
-            self.add_cylinder = g.add_button("Add cylinder", hint="A cylinder ahead of it.")
-            self.selected = g.add_dropdown("Obstacle", (NONE,), hint="The obstacle to edit.")
-            self.x = g.add_number("x (m)", 0.0, step=0.05, min=-lim, max=lim)
-            self.y = g.add_number("y (m)", 0.0, step=0.05, min=-lim, max=lim)
-            self.length = g.add_number("Length / diameter (m)", 0.3, step=0.05, min=lo, max=hi)
-            self.width = g.add_number("Width (m)", 0.3, step=0.05, min=lo, max=hi)
-            self.height = g.add_number("Height (m)", 0.3, step=0.05, min=hlo, max=hhi)
-            self.yaw = g.add_number("Yaw (deg)", 0.0, step=5.0, min=-180.0, max=180.0)
-            self.delete = g.add_button("Delete obstacle")
-            self.download = g.add_button("Download arena (JSON)")
-            self.upload = g.add_upload_button("Upload arena (JSON)", mime_type="application/json")
-        spec = ctx.controls.spec
-        spec(self.corner, "number", lo=CORNER_RANGE_DEG[0], hi=CORNER_RANGE_DEG[1])
-        ranges = (
-            (self.x, -lim, lim), (self.y, -lim, lim), (self.length, lo, hi),
-            (self.width, lo, hi), (self.height, hlo, hhi), (self.yaw, -180, 180),
-        )  # fmt: skip
-        for h, a, b in ranges:
-            spec(h, "number", lo=a, hi=b)
-        for b in (self.add_box, self.add_cylinder, self.delete, self.download):
-            spec(b, "button")
-        spec(self.upload, "upload", hi=arena_file.MAX_BYTES)
+            self.corner = add(g, CORNER, value=self.config.corner_angle_deg)
+            self.add_box = add(g, ADD_BOX)
+            self.add_cylinder = add(g, ADD_CYLINDER)
+            self.selected = add(g, SELECTED, choices=(NONE,))
+            self.x = add(g, X)
+            self.y = add(g, Y)
+            self.length = add(g, LENGTH)
+            self.width = add(g, WIDTH)
+            self.height = add(g, HEIGHT)
+            self.yaw = add(g, YAW)
+            self.delete = add(g, DELETE)
+            self.download = add(g, DOWNLOAD)
+            self.upload = add(g, UPLOAD, mime_type="application/json")
         self._refresh_choices()
         self.corner.on_update(self._guarded(self._on_corner))
         self.add_box.on_click(self._guarded(lambda e: self._add(e, "box")))

@@ -19,6 +19,8 @@ import viser
 
 import neuro
 from app.deps import viser_private
+from app.sim import controls as decl
+from app.sim.controls import MAX_NETWORK_BYTES, Field
 from app.sim.requests import COMPARE_OFF, COMPARE_SAME
 from app.ui.context import PanelContext
 from app.ui.network_editor import read_network_upload
@@ -30,6 +32,17 @@ SECOND = " (2nd)"  # legend suffix of the second robot's lines
 FILE_PREFIX = "network file: "
 # "Compare with" labels -> the kind sent to the loop (a file's label is added when one is read).
 CHOICES = {"off": COMPARE_OFF, **{label: kind for kind, label in neuro.KINDS.items()}}
+NETWORK_UPLOAD = Field(
+    "Its network file (TOML)",
+    "upload",
+    hi=float(MAX_NETWORK_BYTES),
+    hint="Run the second robot with a network file (the Network tab's download).",
+)
+TRACES_DOWNLOAD = Field(
+    "Download its traces (CSV)",
+    "button",
+    hint="The second robot's rows, numbered with the first robot's runs.",
+)
 
 
 def dashed(series: dict[str, Any]) -> dict[str, Any]:
@@ -54,32 +67,21 @@ class CompareControls:
         if spec is not None and spec.controller == "file":
             self._file = (spec.source, spec.network)
         with api.add_folder("Compare side by side", order=order, expand_by_default=False):
-            self.what = api.add_dropdown(
-                "Compare with",
-                self._choices(),
-                initial_value="off",
-                hint="A second robot in the same arena, from the same start, shown as an orange "
-                "ghost: another controller, or the same one with other wheels or mechanics. "
-                "The two never touch; the inputs drive both, and in autonomous mode each "
-                "uses its own IR sensors. Changing it starts both robots again.",
+            self.what = ctx.add(api, decl.COMPARE_WHAT, choices=self._choices())
+            self.wheels = ctx.add(
+                api,
+                decl.COMPARE_WHEELS,
+                choices=(COMPARE_SAME, *ctx.wheel_models),
+                value=COMPARE_SAME,
             )
-            self.wheels = api.add_dropdown(
-                "Its wheel model", (COMPARE_SAME, *ctx.wheel_models), initial_value=COMPARE_SAME
+            self.mechanics = ctx.add(
+                api,
+                decl.COMPARE_MECHANICS,
+                choices=(COMPARE_SAME, *ctx.mechanics),
+                value=COMPARE_SAME,
             )
-            self.mechanics = api.add_dropdown(
-                "Its mechanics", (COMPARE_SAME, *ctx.mechanics), initial_value=COMPARE_SAME
-            )
-            self.upload = api.add_upload_button(
-                "Its network file (TOML)",
-                icon=viser.Icon.UPLOAD,
-                mime_type=".toml",
-                hint="Run the second robot with a network file (the Network tab's download).",
-            )
-            self.download = api.add_button(
-                "Download its traces (CSV)",
-                icon=viser.Icon.DOWNLOAD,
-                hint="The second robot's rows, numbered with the first robot's runs.",
-            )
+            self.upload = ctx.add(api, NETWORK_UPLOAD, icon=viser.Icon.UPLOAD, mime_type=".toml")
+            self.download = ctx.add(api, TRACES_DOWNLOAD, icon=viser.Icon.DOWNLOAD)
         self._connect()
 
     def _choices(self) -> tuple[str, ...]:
@@ -87,14 +89,7 @@ class CompareControls:
         return (*CHOICES, *extra)
 
     def _connect(self) -> None:
-        from app.sim.controls import MAX_NETWORK_BYTES
-
         ctx = self.ctx
-        ctx.controls.spec(self.what, "choice", choices=self._choices())
-        ctx.controls.spec(self.wheels, "choice", choices=(COMPARE_SAME, *ctx.wheel_models))
-        ctx.controls.spec(self.mechanics, "choice", choices=(COMPARE_SAME, *ctx.mechanics))
-        ctx.controls.spec(self.upload, "upload", hi=float(MAX_NETWORK_BYTES))
-        ctx.controls.spec(self.download, "button")
         for handle in (self.what, self.wheels, self.mechanics):
             ctx.controls.accepted(handle, handle.value)
             handle.on_update(ctx.forward("compare", self.value))
@@ -122,7 +117,7 @@ class CompareControls:
             return
         self._file = (uploaded.name, controller)
         choices = self._choices()
-        self.ctx.controls.spec(self.what, "choice", choices=choices)
+        self.ctx.controls.respec(self.what, choices)
         with self.ctx.mirrored():
             self.what.options = choices
             self.what.value = choices[-1]
@@ -158,7 +153,7 @@ class CompareControls:
                 else neuro.KINDS.get(spec.controller or "", "off")
             )
         choices = self._choices()
-        self.ctx.controls.spec(self.what, "choice", choices=choices)
+        self.ctx.controls.respec(self.what, choices)
         with self.ctx.mirrored():
             if tuple(self.what.options) != choices:
                 self.what.options = choices

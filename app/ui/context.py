@@ -5,7 +5,9 @@ and the scene gestures offered; it exists before the server, so the gate is buil
 checks (``check_update``, ``check_upload``, ``check_gesture``). :class:`PanelContext` is what a
 panel is given: the server to add controls to, the loop to send requests to, the scene, the
 downloads, the registry, and the few helpers every panel uses (``forward``, ``submit``,
-``show``, ``mirrored``, ``tell_once``). Panels import this module, never :mod:`app.ui.gui`.
+``show``, ``mirrored``, ``tell_once``), and the builders of its widgets (``add``, ``control``:
+one declaration of ``app.sim.controls`` makes the handle and the gate's check). Panels import
+this module, never :mod:`app.ui.gui`.
 """
 
 from __future__ import annotations
@@ -21,9 +23,18 @@ from typing import Any, Protocol, runtime_checkable
 import viser
 
 from app.deps import viser_private
-from app.sim.controls import Control, ControlSpec, check_upload, check_value, sanitize
+from app.sim.controls import (
+    DECLS,
+    Control,
+    ControlSpec,
+    Field,
+    check_upload,
+    check_value,
+    sanitize,
+)
 from app.sim.presets import PRESETS
 from app.sim.requests import InvalidRequest, LoadNetwork, Request
+from app.ui import widgets
 from app.ui.downloads import Downloads
 
 log = logging.getLogger(__name__)
@@ -42,16 +53,33 @@ class ControlRegistry:
         self._accepted: dict[str, Any] = {}  # last value applied, by control uuid
         self._sent: dict[str, Any] = {}  # last value a page sent, by control uuid (event loop)
         self._specs: dict[str, tuple[Any, ControlSpec]] = {}  # uuid -> (handle, what it takes)
+        self._fields: dict[str, Field] = {}  # uuid -> its declaration
         # Scene gestures the page may make, by (gesture, owner): node names (copy on write).
         self._gestures: dict[tuple[str, str], frozenset[str]] = {}
 
-    def spec(self, handle: Any, kind: str, **kw: Any) -> None:
-        """Register what a control accepts from a page (see :meth:`check_update`); a control
-        without a spec cannot be changed from a page at all."""
-        self._specs[viser_private.handle_uuid(handle)] = (
-            handle,
-            ControlSpec(handle.label, kind, **kw),
-        )
+    def declare(self, handle: Any, field: Field, choices: Sequence[str] = ()) -> None:
+        """Register what a control accepts from a page (see :meth:`check_update`): its
+        field's spec, with the label the handle has and ``choices``, the options it offers
+        (``app.ui.widgets.build`` calls this for every handle it builds). A control without a
+        declaration cannot be changed from a page at all."""
+        uuid = viser_private.handle_uuid(handle)
+        self._specs[uuid] = (handle, field.spec(handle.label, choices))
+        self._fields[uuid] = field
+
+    def respec(self, handle: Any, choices: Sequence[str] | None = None) -> None:
+        """Register a declared control again, with the label it has now and, for a field of
+        run-time choices, the ``choices`` it offers now."""
+        uuid = viser_private.handle_uuid(handle)
+        field = self._fields[uuid]
+        if choices is not None and not field.offered:
+            raise ValueError(f"{field.label}: its choices are declared, not offered")
+        now = self._specs[uuid][1].choices if choices is None else choices
+        self._specs[uuid] = (handle, field.spec(handle.label, now))
+
+    def declared(self) -> Iterator[tuple[Any, Field, ControlSpec]]:
+        """Every control a page can change: its handle, its field and what it accepts."""
+        for uuid, (handle, spec) in list(self._specs.items()):
+            yield handle, self._fields[uuid], spec
 
     def accepted(self, handle: Any, value: Any) -> None:
         """Record ``value`` as the last one the lab applied to a control: a refused value
@@ -65,6 +93,7 @@ class ControlRegistry:
     def forget(self, handle: Any) -> None:
         """A control that is removed takes nothing from a page any more."""
         self._specs.pop(viser_private.handle_uuid(handle), None)
+        self._fields.pop(viser_private.handle_uuid(handle), None)
         self._accepted.pop(viser_private.handle_uuid(handle), None)
         self._sent.pop(viser_private.handle_uuid(handle), None)
 
@@ -167,6 +196,19 @@ class PanelContext:
         self._local = threading.local()
         self._forwarding = threading.RLock()  # page values reach the loop in the order read
         self._told: dict[int, float] = {}  # client id -> when it was last notified
+
+    def add(self, api: Any, field: Field, **kw: Any) -> Any:
+        """The handle of ``field``, built in ``api``'s current container and declared to the
+        gate (``app.ui.widgets.build``; ``kw``: its arguments)."""
+        return widgets.build(api, field, self.controls, **kw)
+
+    def control(self, api: Any, name: Control, **kw: Any) -> Any:
+        """The handle of a control of one field (``app.sim.controls.DECLS[name]``), built as
+        :meth:`add` builds it, whose changes go to the loop through :meth:`forward`."""
+        (field,) = DECLS[name].fields
+        handle = self.add(api, field, **kw)
+        handle.on_update(self.forward(name))
+        return handle
 
     def current(self, handle: Any) -> Any:
         """A control's value as the callback running in this thread sees it: the event's value

@@ -1,12 +1,14 @@
 """The control panel's own folders, one small class each.
 
-Every folder builds its controls in the GUI container it is created in, registers what each
-control accepts from a page (``ctx.controls.spec``), turns a change into a request for the
-loop through ``ctx.forward`` (which validates it with ``app.sim.controls.sanitize`` and queues
-it), and has a ``publish(snap)`` that puts the loop's own values back into its controls
-(called on the panel thread inside ``ctx.mirrored()``, so nothing is requested again), like
-every panel of the page (``app.ui.context.Panel``). The folders with more to do live in their
-own modules (``app.ui.switches``, ``app.ui.hands_panel``, ``app.ui.arena_editor``,
+Every folder builds its controls in the GUI container it is created in, each from its one
+declaration (a field of ``app.sim.controls``, or of the folder's own module for what only the
+page uses) with ``ctx.add`` or ``ctx.control``, which also registers what the control accepts
+from a page; turns a change into a request for the loop through ``ctx.forward`` (which
+validates it with ``app.sim.controls.sanitize`` and queues it); and has a ``publish(snap)``
+that puts the loop's own values back into its controls (called on the panel thread inside
+``ctx.mirrored()``, so nothing is requested again), like every panel of the page
+(``app.ui.context.Panel``). The folders with more to do live in their own modules
+(``app.ui.switches``, ``app.ui.hands_panel``, ``app.ui.arena_editor``,
 ``app.ui.timeline_panel``, ``app.ui.compare_panel``, ``app.ui.network_editor``,
 ``app.ui.plots``).
 """
@@ -20,16 +22,10 @@ import numpy as np
 import viser
 
 import neuro
+from app.sim import controls as decl
+from app.sim.controls import CONTROLLER_CHOICES, Field
 from app.sim.presets import PRESETS
-from app.sim.requests import (
-    INPUT_NAMES,
-    INPUT_RANGES,
-    NETWORK_MODULES,
-    POSE_RANGE_M,
-    SPEED_RANGE,
-    START_POSTURES,
-    SetNetwork,
-)
+from app.sim.requests import INPUT_NAMES, SetNetwork
 from app.sim.state import Snapshot
 from app.ui.switches import SWITCHED, InputSwitches
 
@@ -38,44 +34,38 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-# Inputs: (label, range, marks, hint). The hints explain each input in plain words.
-INPUT_CONTROLS: dict[str, tuple[str, tuple[float, float], tuple[tuple[float, str], ...], str]] = {
-    "I1": (
-        "I1 left IR",
-        (-1.0, 1.0),
-        ((-1.0, "clear"), (1.0, "obstacle")),
-        "Paper's input I1: the left infrared sensor. -1 = nothing ahead on the left, "
-        "+1 = obstacle very close. An obstacle on the left makes the robot turn right.",
-    ),
-    "I2": (
-        "I2 right IR",
-        (-1.0, 1.0),
-        ((-1.0, "clear"), (1.0, "obstacle")),
-        "Paper's input I2: the right infrared sensor. -1 = nothing ahead on the right, "
-        "+1 = obstacle very close. Both at +1 drive the robot backwards.",
-    ),
-    "I3": (
-        "I3 wheels/legs",
-        (0.0, 1.0),
-        ((0.0, "wheels"), (1.0, "legs")),
-        "Paper's input I3: 0 = drive on the omnidirectional wheels, 1 = walk with the legs "
-        "(the oscillator makes the front legs step sideways).",
-    ),
-    "I4": (
-        "I4 dormant",
-        (0.0, 1.0),
-        ((0.0, "open"), (1.0, "sphere")),
-        "Paper's input I4: 1 = dormant (legs retract, the two shells close into a sphere), "
-        "0 = transformed (shells open, legs out, ready to move).",
-    ),
-    "I5": (
-        "I5 step direction",
-        (0.0, 1.0),
-        ((0.0, "right"), (1.0, "left")),
-        "Paper's input I5: in legged mode, 0 = sidestep to the right, 1 = sidestep to the left "
-        "(the phase switching network swaps which front leg leads).",
-    ),
-}
+# What the 3D view shows: the scene thread's business, not the loop's.
+FOLLOW = Field(
+    "Camera follows robot",
+    "checkbox",
+    default=True,
+    hint="Keep the robot in the middle of the view.",
+)
+SHOW_RAYS = Field(
+    "Show IR rays",
+    "checkbox",
+    default=True,
+    hint="Red: the sensor sees something at that distance; grey: nothing.",
+)
+SHOW_TRAIL = Field("Show trail", "checkbox", default=True, hint="The path so far.")
+SHADOWS = Field(
+    "Shadows",
+    "checkbox",
+    hint="Turn off if the page is slow (computers without graphics acceleration).",
+)
+DETAILED = Field(
+    "Detailed meshes",
+    "checkbox",
+    hint="The robot's meshes whole (about 28,000 triangles) instead of about 1,900: for "
+    "computers with a graphics card; without one every triangle costs time.",
+)
+DOWNLOAD_TRACES = Field(
+    "Download traces (CSV)",
+    "button",
+    hint="The last hour, one row per control period: time, mode, "
+    "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
+    "and wall contacts.",
+)
 ABOUT = """
 A three-legged robot whose body is a sphere of two shells. Closed (**dormant**) it can roll;
 opened (**transformed**) it stands on three legs with omnidirectional wheels, and can drive
@@ -88,15 +78,6 @@ and watch the network in the *Plots* panel and the *Network* panel; change its w
 experiments of Manoonpong et al., "Neural Control of a Three-Legged Reconfigurable Robot
 With Omnidirectional Wheels".
 """
-# Controller dropdown: label shown -> kind in app.sim.requests.CONTROLLER_KINDS (both from neuro).
-CONTROLLER_CHOICES = {label: kind for kind, label in neuro.KINDS.items()}
-MODULE_HINTS = {
-    "MRC": "Minimal recurrent controller: turns IR readings into wheel commands and remembers "
-    "an obstacle for a while (hysteresis), so the robot completes its turn.",
-    "VRN": "Velocity regulating network: steers the rear wheel when the robot turns.",
-    "CPG": "Central pattern generator: the oscillator that makes the legs step.",
-    "PSN": "Phase switching network: decides whether the legs step right or left.",
-}
 
 
 def _accept(ctx: PanelContext, *handles: Any) -> None:
@@ -123,35 +104,18 @@ class InputsFolder:
     def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         self.ctx = ctx
         autonomous = snap.network.autonomous
-        self.autonomous = api.add_checkbox(
-            "IR sensors drive I1/I2",
-            autonomous,
-            hint="Autonomous mode: the two infrared sensors feed I1 and I2, so the "
-            "robot avoids obstacles by itself. The I1/I2 sliders then show the live "
-            "sensor values and cannot be moved.",
-        )
+        self.autonomous = ctx.control(api, "autonomous", value=autonomous)
         self.inputs: dict[str, viser.GuiSliderHandle] = {}
         for i, name in enumerate(INPUT_NAMES):
-            label, (lo, hi), marks, hint = INPUT_CONTROLS[name]
-            self.inputs[name] = api.add_slider(
-                label,
-                lo,
-                hi,
-                0.01,
-                float(snap.network.inputs[i]),
-                marks=marks,
-                hint=hint,
+            self.inputs[name] = ctx.control(
+                api,
+                name,
+                value=float(snap.network.inputs[i]),
                 disabled=(autonomous and name in ("I1", "I2")) or name in SWITCHED,
                 visible=name not in SWITCHED,  # the switches below, unless analog
             )
         self.switches = InputSwitches(ctx, self.inputs, snap.network.inputs)
         _accept(ctx, *self.inputs.values(), self.autonomous)
-        for name in INPUT_NAMES:
-            slider = self.inputs[name]
-            ctx.controls.spec(slider, "number", lo=INPUT_RANGES[name][0], hi=INPUT_RANGES[name][1])
-            slider.on_update(ctx.forward(name))
-        ctx.controls.spec(self.autonomous, "bool")
-        self.autonomous.on_update(ctx.forward("autonomous"))
 
     def publish(self, snap: Snapshot) -> None:
         """Inputs the loop set itself (the sensors, a running experiment) and the switches."""
@@ -160,8 +124,8 @@ class InputsFolder:
             driven = snap.network.autonomous and name in ("I1", "I2")
             slider.disabled = driven or not self.switches.slider_enabled(name)
             if driven or snap.preset.name is not None:
-                lo, hi = INPUT_CONTROLS[name][1]
-                slider.value = round(float(np.clip(snap.network.inputs[i], lo, hi)), 2)
+                field = decl.INPUTS[name]
+                slider.value = round(float(np.clip(snap.network.inputs[i], field.lo, field.hi)), 2)
                 self.ctx.controls.accepted(slider, slider.value)
         self.switches.publish(snap.network.inputs)
         self.autonomous.value = snap.network.autonomous
@@ -172,81 +136,35 @@ class SimulationFolder:
 
     def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         running = snap.clock.running
-        self.play = api.add_button(
-            "Pause" if running else "Play",
+        self.play = ctx.add(
+            api,
+            decl.PLAY,
+            label="Pause" if running else "Play",
             icon=viser.Icon.PLAYER_PAUSE if running else viser.Icon.PLAYER_PLAY,
-            hint="Start or stop the simulation clock.",
         )
-        self.step = api.add_button(
-            "Step",
-            icon=viser.Icon.PLAYER_TRACK_NEXT,
-            hint="Pause and advance by one control period (1/25 s).",
-        )
-        self.reset = api.add_button(
-            "Reset",
-            icon=viser.Icon.REFRESH,
-            hint="Put the robot back at its start pose and restart the network. "
-            "Recorded traces are kept.",
-        )
-        self.speed = api.add_slider(
-            "Speed",
-            SPEED_RANGE[0],
-            SPEED_RANGE[1],
-            0.05,
-            1.0,
-            marks=((0.1, "0.1x"), (1.0, "1x"), (2.0, "2x"), (4.0, "4x")),
-            hint="Simulated seconds per real second: below 1 is slow motion.",
-        )
+        self.step = ctx.add(api, decl.STEP, icon=viser.Icon.PLAYER_TRACK_NEXT)
+        self.reset = ctx.add(api, decl.RESET, icon=viser.Icon.REFRESH)
+        self.speed = ctx.control(api, "speed")
         self._shown: tuple[str, str, str, int] | None = None  # (arena, wheels, mechanics, run)
         self._build_model(ctx, api, snap)
         self._build_view(ctx, api)
         self._connect(ctx)
 
     def _build_model(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
-        self.arena = api.add_dropdown(
-            "Arena",
-            ctx.arenas,
-            initial_value=snap.settings.arena,
-            hint="The world the robot drives in; changing it restarts the simulation.",
-        )
-        self.wheels = api.add_dropdown(
-            "Wheel model",
-            ctx.wheel_models,
-            initial_value=snap.settings.wheels,
-            hint="How the omnidirectional wheels are simulated; changing it rebuilds "
-            "the MuJoCo model.",
-        )
-        self.mechanics = api.add_dropdown(
-            "Mechanics",
-            ctx.mechanics,
-            initial_value=snap.settings.mechanics,
-            hint="lab: the tuned robot model; paper: the paper's legs (straight up and "
-            "down, no toe-in) and free wheels. Changing it rebuilds the model; the "
-            "network and its edits stay. Try Fig. 4c (sidestep) with both.",
+        settings = snap.settings
+        self.arena = ctx.control(api, "arena", choices=ctx.arenas, value=settings.arena)
+        self.wheels = ctx.control(api, "wheels", choices=ctx.wheel_models, value=settings.wheels)
+        self.mechanics = ctx.control(
+            api, "mechanics", choices=ctx.mechanics, value=settings.mechanics
         )
 
     def _build_view(self, ctx: PanelContext, api: viser.GuiApi) -> None:
         scene = ctx.scene
-        self.follow = api.add_checkbox(
-            "Camera follows robot", True, hint="Keep the robot in the middle of the view."
-        )
-        self.show_rays = api.add_checkbox(
-            "Show IR rays",
-            True,
-            hint="Red: the sensor sees something at that distance; grey: nothing.",
-        )
-        self.show_trail = api.add_checkbox("Show trail", True, hint="The path so far.")
-        self.shadows = api.add_checkbox(
-            "Shadows",
-            scene.shadows,
-            hint="Turn off if the page is slow (computers without graphics acceleration).",
-        )
-        self.detailed = api.add_checkbox(
-            "Detailed meshes",
-            scene.detailed,
-            hint="The robot's meshes whole (about 28,000 triangles) instead of about 1,900: for "
-            "computers with a graphics card; without one every triangle costs time.",
-        )
+        self.follow = ctx.add(api, FOLLOW)
+        self.show_rays = ctx.add(api, SHOW_RAYS)
+        self.show_trail = ctx.add(api, SHOW_TRAIL)
+        self.shadows = ctx.add(api, SHADOWS, value=scene.shadows)
+        self.detailed = ctx.add(api, DETAILED, value=scene.detailed)
 
         # What the 3D view shows is the scene thread's business, not the loop's.
         @self.follow.on_update
@@ -271,18 +189,6 @@ class SimulationFolder:
 
     def _connect(self, ctx: PanelContext) -> None:
         _accept(ctx, self.speed, self.arena, self.wheels, self.mechanics)
-        ctx.controls.spec(self.speed, "number", lo=SPEED_RANGE[0], hi=SPEED_RANGE[1])
-        ctx.controls.spec(self.arena, "choice", choices=ctx.arenas)
-        ctx.controls.spec(self.wheels, "choice", choices=ctx.wheel_models)
-        ctx.controls.spec(self.mechanics, "choice", choices=ctx.mechanics)
-        for box in (self.follow, self.show_rays, self.show_trail, self.shadows, self.detailed):
-            ctx.controls.spec(box, "bool")
-        for button in (self.play, self.step, self.reset):
-            ctx.controls.spec(button, "button")
-        self.speed.on_update(ctx.forward("speed"))
-        self.arena.on_update(ctx.forward("arena"))
-        self.wheels.on_update(ctx.forward("wheels"))
-        self.mechanics.on_update(ctx.forward("mechanics"))
         self.step.on_click(ctx.forward("step", lambda: None))
         self.reset.on_click(ctx.forward("reset", lambda: None))
         self.play.on_click(ctx.forward("running", lambda: not ctx.loop.latest.clock.running))
@@ -312,30 +218,13 @@ class StartPoseFolder:
     def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         self.ctx = ctx
         self._shown: tuple[str, int] | None = None  # (posture, run) last shown
-        self.posture = api.add_dropdown(
-            "Start as",
-            START_POSTURES,
-            initial_value=snap.settings.posture,
-            hint="transformed: shells open, legs out; dormant: closed sphere.",
-        )
-        self.custom_pose = api.add_checkbox(
-            "Custom position",
-            False,
-            hint="Off: the arena's default start. On: the x, y and heading below.",
-        )
-        self.start_x = api.add_number("x (m)", 0.0, step=0.05, disabled=True)
-        self.start_y = api.add_number("y (m)", 0.0, step=0.05, disabled=True)
-        self.start_yaw = api.add_number("Heading (deg)", 0.0, step=5.0, disabled=True)
-        self.apply_start = api.add_button(
-            "Restart from start pose", hint="Rebuild the simulation at this pose."
-        )
+        self.posture = ctx.add(api, decl.START_POSTURE, value=snap.settings.posture)
+        self.custom_pose = ctx.add(api, decl.START_CUSTOM)
+        self.start_x = ctx.add(api, decl.START_X, disabled=True)
+        self.start_y = ctx.add(api, decl.START_Y, disabled=True)
+        self.start_yaw = ctx.add(api, decl.START_YAW, disabled=True)
+        self.apply_start = ctx.add(api, decl.START_APPLY)
         _accept(ctx, self.posture, self.start_x, self.start_y, self.start_yaw)
-        ctx.controls.spec(self.posture, "choice", choices=START_POSTURES)
-        for handle in (self.start_x, self.start_y):
-            ctx.controls.spec(handle, "number", lo=-POSE_RANGE_M, hi=POSE_RANGE_M)
-        ctx.controls.spec(self.start_yaw, "number", lo=-180.0, hi=180.0)
-        ctx.controls.spec(self.custom_pose, "bool")
-        ctx.controls.spec(self.apply_start, "button")
         self.apply_start.on_click(ctx.forward("start", self.value))
         self.posture.on_update(ctx.forward("start", self.value))
 
@@ -366,14 +255,12 @@ class ExperimentsFolder:
     def __init__(self, ctx: PanelContext, api: viser.GuiApi) -> None:
         self.presets: dict[str, viser.GuiButtonHandle] = {}
         for name, preset in PRESETS.items():
-            self.presets[name] = api.add_button(preset.title, hint=preset.description)
-        self.stop_preset = api.add_button(
-            "Stop experiment", hint="Stop the scripted inputs; the robot keeps going."
-        )
+            self.presets[name] = ctx.add(
+                api, decl.PRESET, label=preset.title, hint=preset.description
+            )
+        self.stop_preset = ctx.add(api, decl.STOP_PRESET)
         for name, button in self.presets.items():
-            ctx.controls.spec(button, "button")
             button.on_click(ctx.forward("preset", lambda n=name: n))
-        ctx.controls.spec(self.stop_preset, "button")
         self.stop_preset.on_click(ctx.forward("stop_preset", lambda: None))
 
     def publish(self, snap: Snapshot) -> None:
@@ -385,14 +272,7 @@ class DataFolder:
 
     def __init__(self, ctx: PanelContext, api: viser.GuiApi) -> None:
         self.ctx = ctx
-        self.download = api.add_button(
-            "Download traces (CSV)",
-            icon=viser.Icon.DOWNLOAD,
-            hint="The last hour, one row per control period: time, mode, "
-            "pose, inputs, every neuron, IR readings, leg and lid angles, wheel speeds "
-            "and wall contacts.",
-        )
-        ctx.controls.spec(self.download, "button")
+        self.download = ctx.add(api, DOWNLOAD_TRACES, icon=viser.Icon.DOWNLOAD)
         self.download.on_click(self._send_csv)
 
     def _send_csv(self, event: Any) -> None:
@@ -417,32 +297,15 @@ class ControllerFolder:
 
     def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         self.ctx = ctx
-        self.kind = api.add_dropdown(
-            "Controller",
-            tuple(CONTROLLER_CHOICES),
-            initial_value=neuro.KINDS[snap.settings.network.kind],
-            hint=f"{neuro.KINDS['network']}: the paper's. {neuro.KINDS['no-memory']}: the "
-            "same network with the MRC's recurrent synapses removed, so it has no memory. "
-            f"{neuro.KINDS['braitenberg']}: the sensors wired straight to the wheels (the "
-            "paper's comparison). Try them in the corner.",
-        )
-        self.remove: dict[str, viser.GuiCheckboxHandle] = {}
-        for module in NETWORK_MODULES:
-            self.remove[module] = api.add_checkbox(
-                f"Remove {module}", False, hint=MODULE_HINTS[module]
-            )
-        self.optional = api.add_checkbox(
-            "Optional synapses",
-            False,
-            hint="The paper's dashed 'additional synapses' (here the oscillator also "
-            "swings the rear leg in legged mode).",
-        )
+        self.kind = ctx.add(api, decl.CONTROLLER, value=neuro.KINDS[snap.settings.network.kind])
+        self.remove: dict[str, viser.GuiCheckboxHandle] = {
+            module: ctx.add(api, field) for module, field in decl.REMOVE_MODULE.items()
+        }
+        self.optional = ctx.add(api, decl.OPTIONAL_SYNAPSES)
         self._shown: SetNetwork | None = None  # written by the first show
         _accept(ctx, self.kind, *self.remove.values(), self.optional)
-        ctx.controls.spec(self.kind, "choice", choices=tuple(CONTROLLER_CHOICES))
         network = ctx.forward("network", self.value)
         for box in (*self.remove.values(), self.optional):
-            ctx.controls.spec(box, "bool")
             box.on_update(network)
         self.kind.on_update(network)
 

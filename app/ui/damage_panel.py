@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
-from app.sim.requests import LEARNING_RATE_RANGE
+from app.sim import controls as decl
+from app.sim.controls import Field
 from app.sim.state import Snapshot
 
 if TYPE_CHECKING:
@@ -20,8 +21,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-PARTS = ("M1", "M2", "M3", "M4", "M5", "M6", "M7", "IR1", "IR2")
-KINDS = ("dead", "jammed", "weak", "stuck")
+SAVE_LEARNED = Field("Save learned synapses", "button")
 PART_LABELS = {
     "M1": "M1 rear leg",
     "M2": "M2 rear wheel",
@@ -40,43 +40,17 @@ class DamageFolder:
 
     def __init__(self, ctx: PanelContext, api: viser.GuiApi, snap: Snapshot) -> None:
         self.ctx = ctx
-        self.part = api.add_dropdown(
-            "Part",
-            PARTS,
-            initial_value="M4",
-            hint="A motor (M1..M7, named after its motor neuron) or an IR sensor.",
-        )
-        self.kind = api.add_dropdown(
-            "Kind",
-            KINDS,
-            initial_value="dead",
-            hint="dead: no torque (an IR sensor reads nothing); jammed: the joint locks; "
-            "weak: the torque fraction below is left; stuck: an IR sensor keeps its reading.",
-        )
-        self.amount = api.add_slider(
-            "Torque left", 0.0, 0.95, 0.05, 0.3, hint="For a weak motor: the fraction left."
-        )
-        self.brk = api.add_button("Break", icon=viser.Icon.BOLT)
-        self.repair = api.add_button("Repair part", icon=viser.Icon.TOOL)
-        self.repair_all = api.add_button("Repair all", icon=viser.Icon.TOOLS)
+        self.part = ctx.add(api, decl.DAMAGE_PART)
+        self.kind = ctx.add(api, decl.DAMAGE_KIND)
+        self.amount = ctx.add(api, decl.DAMAGE_AMOUNT)
+        self.brk = ctx.add(api, decl.BREAK, icon=viser.Icon.BOLT)
+        self.repair = ctx.add(api, decl.REPAIR_PART, icon=viser.Icon.TOOL)
+        self.repair_all = ctx.add(api, decl.REPAIR_ALL, icon=viser.Icon.TOOLS)
         self.status = api.add_markdown(_status(snap))
-        self.learning = api.add_checkbox(
-            "Learning",
-            False,
-            hint="ICO + reward-modulated learning on the synapses D4 -> M2 and D6 -> M2: "
-            "after a front wheel fails, the rear wheel learns to steer against the turn.",
-        )
-        lo, hi = LEARNING_RATE_RANGE
-        self.rate = api.add_slider("Learning rate", lo, hi, 0.1, 1.0)
-        self.reset = api.add_button("Reset learned weights")
-        self.save = api.add_button("Save learned synapses", icon=viser.Icon.DOWNLOAD)
-        ctx.controls.spec(self.part, "choice", choices=PARTS)
-        ctx.controls.spec(self.kind, "choice", choices=KINDS)
-        ctx.controls.spec(self.amount, "number", lo=0.0, hi=0.95)
-        ctx.controls.spec(self.learning, "bool")
-        ctx.controls.spec(self.rate, "number", lo=lo, hi=hi)
-        for button in (self.brk, self.repair, self.repair_all, self.reset, self.save):
-            ctx.controls.spec(button, "button")
+        self.learning = ctx.add(api, decl.LEARNING)
+        self.rate = ctx.add(api, decl.LEARNING_RATE)
+        self.reset = ctx.add(api, decl.RESET_LEARNING)
+        self.save = ctx.add(api, SAVE_LEARNED, icon=viser.Icon.DOWNLOAD)
         for handle in (self.part, self.kind, self.amount, self.learning, self.rate):
             ctx.controls.accepted(handle, handle.value)
         self.brk.on_click(ctx.forward("damage", self._damage))

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from app.deps import mjviser_private
+from app.sim.controls import Field
 from app.sim.hands import PUSH_HOLD_S
 from app.sim.requests import MAX_PUSH_N, Push
 from app.sim.state import Snapshot
@@ -34,6 +35,13 @@ PUSH_STIFFNESS_N_PER_M = 40.0
 ARROW_M_PER_N = 0.02  # drawn length of the force arrow: 10 N is 0.2 m long
 ARROW_COLOR = (240, 120, 20)
 ARROW_NAME = "/lab/push"
+PLACE_MODE = Field(
+    "Place by clicking the floor",
+    "checkbox",
+    default=False,
+    hint="First click: the robot stands there (heading kept, at rest, legs and "
+    "shells as they are). Second click: it turns to face that point.",
+)
 PLACE_HELP = (
     "Click the floor where the robot should stand.",
     "Now click where it should face (or turn *Place* off).",
@@ -78,14 +86,8 @@ class HandsControls:
                 f"{MAX_PUSH_N:.0f} N, for at most 2 s per drag). **Place**: click the "
                 "floor to put the robot there, click again to set its heading."
             )
-            self.place = g.add_checkbox(
-                "Place by clicking the floor",
-                False,
-                hint="First click: the robot stands there (heading kept, at rest, legs and "
-                "shells as they are). Second click: it turns to face that point.",
-            )
+            self.place = ctx.add(g, PLACE_MODE)
             self.place_help = g.add_markdown("")
-        ctx.controls.spec(self.place, "bool")
         self.place.on_update(self._on_place_mode)
         ctx.scene.on_build(self._attach)
 

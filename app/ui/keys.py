@@ -23,6 +23,7 @@ from app.sim.controls import Control
 from app.ui.context import PanelContext
 from app.ui.switches import InputSwitches
 from app.ui.timeline_panel import COMMANDS as TIMELINE_COMMANDS
+from app.ui.widgets import COMMAND
 
 HOLD_FIRST_S = 0.7  # a first press outlasts the browser's auto-repeat delay (500-660 ms)
 HOLD_REPEAT_S = 0.3  # presses while held are the auto-repeat (every 30-40 ms); a page busy
@@ -96,11 +97,10 @@ class LabKeys:
         self.holds = {name: Hold() for name in ("I1", "I2")}
         self._before: dict[str, float] = {}  # the input's value before its obstacle
         self.commands = {
-            action: api.add_command(label, hotkey=key, modifier=modifier)
+            action: ctx.add(api, COMMAND, label=label, hotkey=key, modifier=modifier)
             for label, key, modifier, action in COMMANDS
         }
         for action, command in self.commands.items():
-            ctx.controls.spec(command, "button")
             command.on_trigger(lambda event, a=action: self.trigger(a, event))
 
     def trigger(self, action: str, event: Any = None, now: float | None = None) -> None:

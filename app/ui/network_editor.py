@@ -25,9 +25,10 @@ import viser
 
 import neuro
 from app.deps import viser_private
+from app.sim import controls as decl
 from app.sim import network_edits as net
-from app.sim.controls import MAX_NETWORK_BYTES, parse_network
-from app.sim.requests import WEIGHT_RANGE, InvalidRequest
+from app.sim.controls import MAX_NETWORK_BYTES, Field, parse_network
+from app.sim.requests import InvalidRequest
 from app.ui.network_panel import NetworkPanel
 
 if TYPE_CHECKING:
@@ -48,6 +49,19 @@ TAGS = {
     "R": "R: reconstructed here to reproduce what the paper describes",
     "user": "user: changed in this lab or in a network file",
 }
+NETWORK_DOWNLOAD = Field(
+    "Download network (TOML)",
+    "button",
+    hint="Every neuron and synapse of the running network as a commented TOML file "
+    "(neuro.load reads it; `trisphere serve --network FILE` starts with it).",
+)
+NETWORK_UPLOAD = Field(
+    "Upload network (TOML)",
+    "upload",
+    hi=float(MAX_NETWORK_BYTES),
+    hint="Run a network file from now on. A file that is not a valid network "
+    f"(at most {MAX_NETWORK_BYTES // 1000} kB) changes nothing and says why.",
+)
 TEACHING_HINTS = {
     "MRC without self-connections": "H1 and H2 forget an obstacle at once: no hysteresis, the "
     "switching levels meet. Try the corner.",
@@ -205,85 +219,44 @@ class NetworkEditor:
 
     def _build_weight(self, api: viser.GuiApi, view: net.NetworkView, first: str) -> None:
         """The chosen neuron or synapse: its value, undo, remove."""
-        lo, hi = WEIGHT_RANGE
-        self.element = api.add_dropdown(
-            "Neuron or synapse",
-            tuple(self._options),
-            initial_value=first,
-            hint="Type to search, e.g. 'H1' or 'I1 → H1'. A neuron's entry changes its "
-            "bias, a synapse's its weight. The diagram marks the one chosen.",
-        )
+        ctx = self.ctx
+        self.element = ctx.add(api, decl.ELEMENT, choices=tuple(self._options), value=first)
         self.info = api.add_html(element_html(view, self._selected))
-        self.value = api.add_slider(
-            "Bias",
-            lo,
-            hi,
-            0.01,
-            self._value_of(view, self._selected),
-            marks=tuple((float(x), f"{x:g}") for x in np.linspace(lo, hi, 5)),
-            hint="Drag or type a value: it applies at the next control period and the "
-            "robot goes on (no reset), in every open page. The paper's weights lie in "
-            "-8..8.",
-        )
-        self.revert_one = api.add_button(
-            "Back to the paper's value",
-            icon=viser.Icon.ARROW_BACK_UP,
-            hint="Undo the change of this neuron or synapse (an added synapse goes).",
-        )
-        self.remove_synapse = api.add_button(
-            "Remove this synapse",
-            icon=viser.Icon.TRASH,
-            color="red",
-            hint="Delete the synapse; 'Changes from the paper' can bring it back.",
-        )
+        self.value = ctx.add(api, decl.WEIGHT, value=self._value_of(view, self._selected))
+        self.revert_one = ctx.add(api, decl.REVERT_ONE, icon=viser.Icon.ARROW_BACK_UP)
+        self.remove_synapse = ctx.add(api, decl.REMOVE_SYNAPSE, icon=viser.Icon.TRASH, color="red")
 
     def _build_add(self, api: viser.GuiApi, view: net.NetworkView) -> None:
         """A new synapse: from, to, weight."""
-        lo, hi = WEIGHT_RANGE
+        ctx = self.ctx
         names = view.names
         targets = tuple(n for n in names if n not in view.inputs)
-        self.add_source = api.add_dropdown("From", names, initial_value=names[0])
-        self.add_target = api.add_dropdown("To", targets, initial_value=targets[-1])
-        self.add_weight = api.add_number("Weight", 0.5, min=lo, max=hi, step=0.01)
-        self.add = api.add_button(
-            "Add synapse",
-            icon=viser.Icon.PLUS,
-            hint="A new synapse between two neurons of the network (an input cannot be its "
-            "target); it is tagged 'user' and drawn dashed.",
-        )
+        self.add_source = ctx.add(api, decl.ADD_SOURCE, choices=names, value=names[0])
+        self.add_target = ctx.add(api, decl.ADD_TARGET, choices=targets, value=targets[-1])
+        self.add_weight = ctx.add(api, decl.ADD_WEIGHT)
+        self.add = ctx.add(api, decl.ADD_SYNAPSE, icon=viser.Icon.PLUS)
 
     def _build_teaching(self, api: viser.GuiApi) -> None:
         """One button per named edit of neuro.TEACHING."""
         self.teaching: dict[str, viser.GuiButtonHandle] = {
-            name: api.add_button(name, hint=TEACHING_HINTS.get(name, "A named edit."))
+            name: self.ctx.add(
+                api, decl.TEACHING, label=name, hint=TEACHING_HINTS.get(name, "A named edit.")
+            )
             for name in neuro.TEACHING
         }
 
     def _build_changes(self, api: viser.GuiApi, view: net.NetworkView) -> None:
         """What differs from the paper's network, and Revert all."""
         self.changes = api.add_html(changes_html(view), order=0.0)
-        self.revert_all = api.add_button(
-            "Revert all",
-            icon=viser.Icon.ARROW_BACK_UP,
-            order=1000.0,
-            hint="Back to the paper's network (with the modules and options chosen above); "
-            "the robot goes on.",
+        self.revert_all = self.ctx.add(
+            api, decl.REVERT_ALL, icon=viser.Icon.ARROW_BACK_UP, order=1000.0
         )
 
     def _build_file(self, api: viser.GuiApi) -> None:
         """Download and upload of the network as a TOML file."""
-        self.download = api.add_button(
-            "Download network (TOML)",
-            icon=viser.Icon.DOWNLOAD,
-            hint="Every neuron and synapse of the running network as a commented TOML file "
-            "(neuro.load reads it; `trisphere serve --network FILE` starts with it).",
-        )
-        self.upload = api.add_upload_button(
-            "Upload network (TOML)",
-            icon=viser.Icon.UPLOAD,
-            mime_type=".toml,text/plain",
-            hint="Run a network file from now on. A file that is not a valid network "
-            f"(at most {MAX_NETWORK_BYTES // 1000} kB) changes nothing and says why.",
+        self.download = self.ctx.add(api, NETWORK_DOWNLOAD, icon=viser.Icon.DOWNLOAD)
+        self.upload = self.ctx.add(
+            api, NETWORK_UPLOAD, icon=viser.Icon.UPLOAD, mime_type=".toml,text/plain"
         )
 
     # -- controls --------------------------------------------------------------------------
@@ -316,14 +289,14 @@ class NetworkEditor:
         self._describe()
 
     def _describe(self) -> None:
-        spec = self.ctx.controls.spec
-        lo, hi = WEIGHT_RANGE
-        spec(self.element, "choice", choices=tuple(self._options))
-        spec(self.value, "number", lo=lo, hi=hi)
-        spec(self.add_weight, "number", lo=lo, hi=hi)
-        spec(self.add_source, "choice", choices=tuple(self.add_source.options))
-        spec(self.add_target, "choice", choices=tuple(self.add_target.options))
-        for button in (
+        """The gate's checks of the controls again, with their labels and options now."""
+        respec = self.ctx.controls.respec
+        respec(self.element, tuple(self._options))
+        respec(self.add_source, tuple(self.add_source.options))
+        respec(self.add_target, tuple(self.add_target.options))
+        for handle in (
+            self.value,
+            self.add_weight,
             self.revert_one,
             self.remove_synapse,
             self.add,
@@ -331,9 +304,9 @@ class NetworkEditor:
             self.download,
             *self.teaching.values(),
             *self._revert_buttons.values(),
+            self.upload,
         ):
-            spec(button, "button")
-        spec(self.upload, "upload", hi=float(MAX_NETWORK_BYTES))
+            respec(handle)
 
     def _weight_value(self) -> tuple[str, str, float]:
         source, target = self._selected
@@ -359,7 +332,9 @@ class NetworkEditor:
         value = self._value_of(view, key)
         quiet = time.monotonic() - self._slider_touched > SLIDER_QUIET_S
         if (force or quiet) and value is not None and self.value.value != round(value, 2):
-            self.ctx.show(self.value, round(float(np.clip(value, *WEIGHT_RANGE)), 2))
+            self.ctx.show(
+                self.value, round(float(np.clip(value, decl.WEIGHT.lo, decl.WEIGHT.hi)), 2)
+            )
 
     @staticmethod
     def _value_of(view: net.NetworkView, key: net.Key) -> float:
@@ -454,7 +429,13 @@ class NetworkEditor:
             button = self._revert_buttons.get(key)
             if button is None:
                 with self.changes_folder:
-                    button = api.add_button(label, icon=viser.Icon.ARROW_BACK_UP, order=1.0 + i)
+                    button = self.ctx.add(
+                        api,
+                        decl.REVERT_CHANGE,
+                        label=label,
+                        icon=viser.Icon.ARROW_BACK_UP,
+                        order=1.0 + i,
+                    )
                 button.on_click(self.ctx.forward("revert", lambda k=key: k))
                 self._revert_buttons[key] = button
             elif button.label != label:

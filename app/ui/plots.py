@@ -23,6 +23,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
+from app.sim.controls import Field
 from app.sim.history import lab_columns
 from app.sim.requests import NETWORK_MODULES
 from app.ui.context import PanelContext
@@ -40,6 +41,29 @@ PALETTE = (
 NOT_PLOTTED = ("run", "time_s", "mode", "autonomous", "wall_contacts")  # not signals over time
 ADD_SERIES = "+ add a series"  # the first entry of a plot's series dropdown
 DEFAULT_PRESET = "Inputs and motor neurons"
+PRESET = Field(
+    "Preset",
+    "dropdown",
+    offered="the plot presets of the trace's columns",
+    hint="Plot sets of the paper's figures (Fig. 3: the inputs, leg and wheel "
+    "motors of the locomotion modes; Fig. 4a: transformation; Fig. 4b: avoidance), "
+    "every hidden neuron, or the robot's pose and wheels. Replaces the plots.",
+)
+NEW_PLOT_OF = Field(
+    "New plot of",
+    "dropdown",
+    offered="the trace's columns",
+    hint="The first series of the plot 'Add plot' makes; add more in the plot.",
+)
+ADD_PLOT = Field("Add plot", "button")
+ADD_SERIES_TO = Field("Add series", "dropdown", offered="the trace's columns")
+REMOVE_SERIES = Field(
+    "Remove series",
+    "buttons",
+    offered="the plot's series",
+    hint="Click a series to take it off this plot.",
+)
+REMOVE_PLOT = Field("Remove plot", "button")
 
 Plot = tuple[str, tuple[str, ...]]  # (title, trace columns)
 
@@ -165,26 +189,13 @@ class PlotBoard:
         self.panel = api.add_panel()
         with self.panel.add_tab("Plots", viser.Icon.CHART_LINE) as tab:
             self.tab = tab
-            self.preset = api.add_dropdown(
-                "Preset",
-                tuple(presets(self._groups)),
-                initial_value=DEFAULT_PRESET,
-                hint="Plot sets of the paper's figures (Fig. 3: the inputs, leg and wheel "
-                "motors of the locomotion modes; Fig. 4a: transformation; Fig. 4b: avoidance), "
-                "every hidden neuron, or the robot's pose and wheels. Replaces the plots.",
+            self.preset = ctx.add(
+                api, PRESET, choices=tuple(presets(self._groups)), value=DEFAULT_PRESET
             )
-            self.new_series = api.add_dropdown(
-                "New plot of",
-                self.columns,
-                initial_value="I1",
-                hint="The first series of the plot 'Add plot' makes; add more in the plot.",
-            )
-            self.add = api.add_button("Add plot", icon=viser.Icon.PLUS)
+            self.new_series = ctx.add(api, NEW_PLOT_OF, choices=self.columns, value="I1")
+            self.add = ctx.add(api, ADD_PLOT, icon=viser.Icon.PLUS)
         self.panel.dock_left()
         self.panel.set_width(PANEL_WIDTH_PX)
-        ctx.controls.spec(self.preset, "choice", choices=tuple(self.preset.options))
-        ctx.controls.spec(self.new_series, "choice", choices=self.columns)
-        ctx.controls.spec(self.add, "button")
         self.preset.on_update(self._quiet(lambda e: self.show_preset(ctx.controls.event_value(e))))
         self.add.on_click(self._quiet(lambda e: self.add_plot((self.new_series.value,))))
         self.show_preset(DEFAULT_PRESET)
@@ -250,17 +261,12 @@ class PlotBoard:
             folder = api.add_folder(title)
             with folder:
                 chart = self._chart(title, names, order=None)
-                add = api.add_dropdown(
-                    "Add series", (ADD_SERIES, *self.columns), initial_value=ADD_SERIES
+                add = ctx.add(
+                    api, ADD_SERIES_TO, choices=(ADD_SERIES, *self.columns), value=ADD_SERIES
                 )
-                drop = api.add_button_group(
-                    "Remove series", names, hint="Click a series to take it off this plot."
-                )
-                remove = api.add_button("Remove plot", icon=viser.Icon.TRASH)
+                drop = ctx.add(api, REMOVE_SERIES, choices=names)
+                remove = ctx.add(api, REMOVE_PLOT, icon=viser.Icon.TRASH)
         controls = _PlotControls(folder, chart, add, drop, remove)
-        ctx.controls.spec(add, "choice", choices=(ADD_SERIES, *self.columns))
-        ctx.controls.spec(drop, "choice", choices=names)
-        ctx.controls.spec(remove, "button")
         add.on_update(self._quiet(lambda e, c=controls: self._queue_add_series(c, e)))
         drop.on_click(self._quiet(lambda e, c=controls: self._queue_drop_series(c)))
         remove.on_click(self._quiet(lambda e, c=controls: self._queue(lambda: self._drop(c))))
@@ -320,7 +326,7 @@ class PlotBoard:
                 controls.chart = self._chart(title, names, order=controls.add.order - 0.5)
             controls.folder.label = title
             controls.drop.options = names
-            self.ctx.controls.spec(controls.drop, "choice", choices=names)
+            self.ctx.controls.respec(controls.drop, names)
             self.ctx.show(controls.add, ADD_SERIES)
         self.plots[index] = (controls.chart, names)
 

@@ -18,7 +18,7 @@ from typing import Any, cast
 
 import viser
 
-from app.sim.controls import Control
+from app.sim.controls import Control, Field
 from app.sim.requests import INPUT_NAMES, SetInput
 from app.ui.context import PanelContext
 
@@ -41,7 +41,18 @@ SWITCHES: dict[str, tuple[str, str]] = {
         "sidestep to the right (the phase switching network swaps which leg leads). Hotkey 5.",
     ),
 }
+SWITCH_FIELDS = {
+    name: Field(label, "checkbox", default=False, hint=hint)
+    for name, (label, hint) in SWITCHES.items()
+}
 ANALOG_LABEL = "Analog inputs (0..1 sliders)"
+ANALOG = Field(
+    ANALOG_LABEL,
+    "checkbox",
+    default=False,
+    hint="Show I3, I4 and I5 as sliders from 0 to 1 instead of switches, for values "
+    "in between (the network's neurons are continuous).",
+)
 
 
 class InputSwitches:
@@ -66,18 +77,11 @@ class InputSwitches:
         self._loop_values = {n: float(inputs[INPUT_NAMES.index(n)]) for n in SWITCHED}
         self.boxes: dict[str, viser.GuiCheckboxHandle] = {}
         for name in SWITCHED:
-            label, hint = SWITCHES[name]
-            self.boxes[name] = api.add_checkbox(label, self._loop_values[name] >= 0.5, hint=hint)
-        self.analog = api.add_checkbox(
-            ANALOG_LABEL,
-            False,
-            hint="Show I3, I4 and I5 as sliders from 0 to 1 instead of switches, for values "
-            "in between (the network's neurons are continuous).",
-        )
+            on = self._loop_values[name] >= 0.5
+            self.boxes[name] = ctx.add(api, SWITCH_FIELDS[name], value=on)
+        self.analog = ctx.add(api, ANALOG)
         for name, box in self.boxes.items():
-            ctx.controls.spec(box, "bool")
             box.on_update(lambda event, n=name: self._switched(n, event))
-        ctx.controls.spec(self.analog, "bool")
         self.analog.on_update(self._analog_changed)
 
     # -- callbacks (viser's thread pool) ---------------------------------------------------

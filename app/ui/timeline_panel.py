@@ -19,9 +19,11 @@ import viser
 
 from app.deps import viser_private
 from app.sim import replay
+from app.sim.controls import Field
 from app.sim.state import Snapshot
 from app.sim.timeline import REPLAY_SPEED_RANGE, Timeline
 from app.ui.context import PanelContext
+from app.ui.widgets import COMMAND
 from app.web.gate.limits import MAX_UPLOAD_BYTES
 
 log = logging.getLogger(__name__)
@@ -29,6 +31,70 @@ log = logging.getLogger(__name__)
 SECOND_STEPS = 25  # periods in the "1 s" steps (one second at neuro.CONTROL_HZ)
 STEP_CHOICES = ("-1 s", "-1 period", "+1 period", "+1 s")
 MAX_TIME_S = 1e9  # a time a page may ask for (clamped to the recording afterwards)
+TIME = Field(
+    "Time (s)",
+    "slider",
+    0.0,
+    MAX_TIME_S,
+    live_range=True,  # the recording's first and last time, one control period a step
+    hint="Simulated time. Move it to pause and see the robot, the plots, the "
+    "network and the status as they were then (the last 10-20 minutes are kept).",
+)
+STEPS = Field(
+    "Step",
+    "buttons",
+    choices=STEP_CHOICES,
+    hint="Back or forward by one control period or second.",
+)
+PLAY_RECORDING = Field(
+    "Play recording",
+    "button",
+    hint="Play the recorded run from the time shown, at the replay speed.",
+)
+REPLAY_SPEED = Field(
+    "Replay speed",
+    "slider",
+    *REPLAY_SPEED_RANGE,
+    step=0.1,
+    default=1.0,
+    marks=((0.1, "0.1x"), (1.0, "1x"), (5.0, "5x"), (10.0, "10x")),
+    hint="Simulated seconds per real second while a recording plays.",
+)
+BRANCH = Field(
+    "Resume from here",
+    "button",
+    hint="Go on live from the moment shown, as a new run; what followed it stays "
+    "in the recorded traces under the old run number.",
+)
+LIVE = Field(
+    "Live",
+    "button",
+    hint="Back to the live run where it was paused, without branching.",
+)
+DOWNLOAD_RUN = Field(
+    "Download run (Parquet)",
+    "button",
+    hint="The run shown, every row with its simulation state and the run's "
+    "metadata (robot.Trace.load reads it; `trisphere replay FILE` replays it).",
+)
+DOWNLOAD_ABANDONED = Field(
+    "Download run before the branch (Parquet)",
+    "button",
+    hint="The run as it was before the last 'Resume from here', "
+    "with the future that was left behind.",
+)
+OPEN_RUN = Field(
+    "Open a saved run (Parquet)",
+    "upload",
+    hi=float(MAX_UPLOAD_BYTES),
+    hint=f"Replay a saved run (at most {MAX_UPLOAD_BYTES // 1000} kB here; "
+    "any size with `trisphere replay FILE`).",
+)
+SCREENSHOT = Field(
+    "Screenshot (PNG)",
+    "button",
+    hint="A PNG of the 3D view as this page shows it.",
+)
 RENDER_TIMEOUT_S = 10.0  # a page renders its view in well under a second
 MAX_RENDER_PX = 1920  # the longer side of a screenshot (the gate bounds its bytes)
 # (label, hotkey, modifier, what it does): the timeline's commands (Ctrl/Cmd+K lists them).
@@ -57,70 +123,23 @@ class TimelineControls:
         api: Any = self.server.gui  # COMMANDS holds viser's hotkey names as plain strings
         snap = ctx.loop.latest
         with api.add_folder("Timeline", order=order):
-            self.time = api.add_slider(
-                "Time (s)",
-                0.0,
-                max(snap.clock.dt, snap.clock.sim_time),
-                snap.clock.dt,
-                snap.clock.sim_time,
-                hint="Simulated time. Move it to pause and see the robot, the plots, the "
-                "network and the status as they were then (the last 10-20 minutes are kept).",
-            )
-            self.steps = api.add_button_group(
-                "Step", STEP_CHOICES, hint="Back or forward by one control period or second."
-            )
-            self.play = api.add_button(
-                "Play recording",
-                icon=viser.Icon.PLAYER_PLAY,
-                hint="Play the recorded run from the time shown, at the replay speed.",
-            )
-            self.speed = api.add_slider(
-                "Replay speed",
-                *REPLAY_SPEED_RANGE,
-                0.1,
-                1.0,
-                marks=((0.1, "0.1x"), (1.0, "1x"), (5.0, "5x"), (10.0, "10x")),
-                hint="Simulated seconds per real second while a recording plays.",
-            )
-            self.branch = api.add_button(
-                "Resume from here",
-                icon=viser.Icon.GIT_BRANCH,
-                hint="Go on live from the moment shown, as a new run; what followed it stays "
-                "in the recorded traces under the old run number.",
-            )
-            self.live = api.add_button(
-                "Live",
-                icon=viser.Icon.BROADCAST,
-                hint="Back to the live run where it was paused, without branching.",
-            )
+            clock = snap.clock
+            shown = (0.0, max(clock.dt, clock.sim_time), clock.dt)
+            self.time = ctx.add(api, TIME, value=clock.sim_time, shown=shown)
+            self.steps = ctx.add(api, STEPS)
+            self.play = ctx.add(api, PLAY_RECORDING, icon=viser.Icon.PLAYER_PLAY)
+            self.speed = ctx.add(api, REPLAY_SPEED)
+            self.branch = ctx.add(api, BRANCH, icon=viser.Icon.GIT_BRANCH)
+            self.live = ctx.add(api, LIVE, icon=viser.Icon.BROADCAST)
             with api.add_folder("Saved runs and pictures", expand_by_default=False):
-                self.download = api.add_button(
-                    "Download run (Parquet)",
-                    icon=viser.Icon.DOWNLOAD,
-                    hint="The run shown, every row with its simulation state and the run's "
-                    "metadata (robot.Trace.load reads it; `trisphere replay FILE` replays it).",
+                self.download = ctx.add(api, DOWNLOAD_RUN, icon=viser.Icon.DOWNLOAD)
+                self.download_abandoned = ctx.add(
+                    api, DOWNLOAD_ABANDONED, icon=viser.Icon.DOWNLOAD, disabled=True
                 )
-                self.download_abandoned = api.add_button(
-                    "Download run before the branch (Parquet)",
-                    icon=viser.Icon.DOWNLOAD,
-                    disabled=True,
-                    hint="The run as it was before the last 'Resume from here', "
-                    "with the future that was left behind.",
-                )
-                self.upload = api.add_upload_button(
-                    "Open a saved run (Parquet)",
-                    icon=viser.Icon.UPLOAD,
-                    mime_type=".parquet",
-                    hint=f"Replay a saved run (at most {MAX_UPLOAD_BYTES // 1000} kB here; "
-                    "any size with `trisphere replay FILE`).",
-                )
-                self.screenshot = api.add_button(
-                    "Screenshot (PNG)",
-                    icon=viser.Icon.CAMERA,
-                    hint="A PNG of the 3D view as this page shows it.",
-                )
+                self.upload = ctx.add(api, OPEN_RUN, icon=viser.Icon.UPLOAD, mime_type=".parquet")
+                self.screenshot = ctx.add(api, SCREENSHOT, icon=viser.Icon.CAMERA)
         self.commands = {
-            action: api.add_command(label, hotkey=key, modifier=modifier)
+            action: ctx.add(api, COMMAND, label=label, hotkey=key, modifier=modifier)
             for label, key, modifier, action in COMMANDS
         }
         self._connect()
@@ -129,14 +148,6 @@ class TimelineControls:
 
     def _connect(self) -> None:
         ctx = self.ctx
-        spec = ctx.controls.spec
-        spec(self.time, "number", lo=0.0, hi=MAX_TIME_S)
-        spec(self.speed, "number", lo=REPLAY_SPEED_RANGE[0], hi=REPLAY_SPEED_RANGE[1])
-        spec(self.steps, "choice", choices=STEP_CHOICES)
-        buttons = (self.play, self.branch, self.live, self.download, self.download_abandoned)
-        for button in (*buttons, self.screenshot, *self.commands.values()):
-            spec(button, "button")
-        spec(self.upload, "upload", hi=float(MAX_UPLOAD_BYTES))
         self.time.on_update(
             self._quiet(lambda e: self.timeline.seek(float(ctx.controls.event_value(e))))
         )

@@ -52,8 +52,8 @@ class ControlRegistry:
     def __init__(self) -> None:
         self._accepted: dict[str, Any] = {}  # last value applied, by control uuid
         self._sent: dict[str, Any] = {}  # last value a page sent, by control uuid (event loop)
-        self._specs: dict[str, tuple[Any, ControlSpec]] = {}  # uuid -> (handle, what it takes)
-        self._fields: dict[str, Field] = {}  # uuid -> its declaration
+        # uuid -> (handle, what it takes, its declaration)
+        self._specs: dict[str, tuple[Any, ControlSpec, Field]] = {}
         # Scene gestures the page may make, by (gesture, owner): node names (copy on write).
         self._gestures: dict[tuple[str, str], frozenset[str]] = {}
 
@@ -62,24 +62,26 @@ class ControlRegistry:
         field's spec, with the label the handle has and ``choices``, the options it offers
         (``app.ui.widgets.build`` calls this for every handle it builds). A control without a
         declaration cannot be changed from a page at all."""
-        uuid = viser_private.handle_uuid(handle)
-        self._specs[uuid] = (handle, field.spec(handle.label, choices))
-        self._fields[uuid] = field
+        self._specs[viser_private.handle_uuid(handle)] = (
+            handle,
+            field.spec(handle.label, choices),
+            field,
+        )
 
     def respec(self, handle: Any, choices: Sequence[str] | None = None) -> None:
         """Register a declared control again, with the label it has now and, for a field of
         run-time choices, the ``choices`` it offers now."""
         uuid = viser_private.handle_uuid(handle)
-        field = self._fields[uuid]
+        _, spec, field = self._specs[uuid]
         if choices is not None and not field.offered:
             raise ValueError(f"{field.label}: its choices are declared, not offered")
-        now = self._specs[uuid][1].choices if choices is None else choices
-        self._specs[uuid] = (handle, field.spec(handle.label, now))
+        now = spec.choices if choices is None else choices
+        self._specs[uuid] = (handle, field.spec(handle.label, now), field)
 
     def declared(self) -> Iterator[tuple[Any, Field, ControlSpec]]:
         """Every control a page can change: its handle, its field and what it accepts."""
-        for uuid, (handle, spec) in list(self._specs.items()):
-            yield handle, self._fields[uuid], spec
+        for handle, spec, field in list(self._specs.values()):
+            yield handle, field, spec
 
     def accepted(self, handle: Any, value: Any) -> None:
         """Record ``value`` as the last one the lab applied to a control: a refused value
@@ -93,7 +95,6 @@ class ControlRegistry:
     def forget(self, handle: Any) -> None:
         """A control that is removed takes nothing from a page any more."""
         self._specs.pop(viser_private.handle_uuid(handle), None)
-        self._fields.pop(viser_private.handle_uuid(handle), None)
         self._accepted.pop(viser_private.handle_uuid(handle), None)
         self._sent.pop(viser_private.handle_uuid(handle), None)
 
@@ -124,7 +125,7 @@ class ControlRegistry:
         entry = self._specs.get(uuid)
         if entry is None:
             raise InvalidRequest(f"no control {uuid!r:.40}")
-        handle, spec = entry
+        handle, spec, _ = entry
         if handle.disabled:
             raise InvalidRequest(f"{spec.label}: disabled")
         checked = check_value(spec, value)
@@ -142,7 +143,7 @@ class ControlRegistry:
         entry = self._specs.get(uuid)
         if entry is None:
             raise InvalidRequest(f"no control {uuid!r:.40}")
-        handle, spec = entry
+        handle, spec, _ = entry
         if handle.disabled:
             raise InvalidRequest(f"{spec.label}: disabled")
         return check_upload(spec, size_bytes)

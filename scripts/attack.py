@@ -21,10 +21,14 @@ exist already (``render --out``, ``render`` onto its input, ``run``/``sweep --ou
 ``summary.md``), which must be refused and left as they were.
 
 Targets (exit status 1 if any fails): the lab refuses or survives every probe; real time within
-2 % in every 1 s window; memory back within 50 MB of the baseline after each probe; the
-well-behaved tabs in sync after each probe; the log has single lines only, no traceback.
+2 % in every 1 s window; each probe leaves memory within 50 MB of where it found it; the
+well-behaved tabs in sync after each probe; the log has single lines only, no traceback; and
+with ``--rounds N`` (N >= 2, the probes run N times against the same lab), the memory after the
+last round within 50 MB of the memory after the first, so that what the probes leave does not
+add up. Memory after the last probe against the baseline is printed too: the first use of the
+other arenas, wheel models and many connections stays with the process.
 
-Usage: ``.venv/bin/python scripts/attack.py [--json] [--quick] [--only NAME ...]``
+Usage: ``.venv/bin/python scripts/attack.py [--json] [--quick] [--rounds N] [--only NAME ...]``
 (``--quick``: every probe briefly, floods of 1 s and smaller files, for a look in minutes.)
 """
 
@@ -951,7 +955,6 @@ def run_probe(
     t: Target,
     user: ViserClient,
     watcher: ViserClient,
-    baseline: float,
     settle: float,
     log_lines: Callable[[], list[str]],
     seq: int,
@@ -982,7 +985,7 @@ def run_probe(
     ran = window_rtfs(samples, due=False)
     deadline = time.monotonic() + settle
     after = rss_mb(t.pid)
-    while after > baseline + MEMORY_TOLERANCE_MB and time.monotonic() < deadline:
+    while after > before + MEMORY_TOLERANCE_MB and time.monotonic() < deadline:
         time.sleep(1.0)
         after = rss_mb(t.pid)
     synced = in_sync(user, watcher, round(0.05 + (seq * 0.37) % 0.9, 2))
@@ -1004,7 +1007,9 @@ def run_probe(
     )
 
 
-def table(outcomes: list[Outcome], baseline: float, before_warm_up: float) -> str:
+def table(
+    outcomes: list[Outcome], baseline: float, before_warm_up: float, round_ends: list[float]
+) -> str:
     rows = [
         "| probe | result | memory before / peak / after (MB) | real-time factor, 1 s windows "
         "| same, from when periods ran | most late period (ms) | tabs in sync | log lines |",
@@ -1022,9 +1027,10 @@ def table(outcomes: list[Outcome], baseline: float, before_warm_up: float) -> st
             f"{'yes' if o.in_sync else 'NO'} | "
             f"{o.log_lines if o.rss_before else '-'} |"
         )
+    ends = ", ".join(f"{m:.0f}" for m in round_ends)
     return "\n".join(rows) + (
         f"\n\nBaseline memory {baseline:.0f} MB, after replaying a real run "
-        f"({before_warm_up:.0f} MB before)."
+        f"({before_warm_up:.0f} MB before); after the last probe of each round: {ends} MB."
     )
 
 
@@ -1036,6 +1042,9 @@ def main() -> int:
     parser.add_argument("--only", nargs="*", choices=list(PROBES) + ["cli"], default=None)
     parser.add_argument("--json", action="store_true")
     parser.add_argument(
+        "--rounds", type=int, default=1, help="run the probes this many times (1..10)"
+    )
+    parser.add_argument(
         "--quick", action="store_true", help="every probe briefly (1 s floods, smaller files)"
     )
     args = parser.parse_args()
@@ -1045,6 +1054,8 @@ def main() -> int:
         args.settle = 10.0
     if (args.url is None) != (args.pid is None):
         parser.error("--url and --pid go together")
+    if not 1 <= args.rounds <= 10:
+        parser.error("--rounds must be in 1..10")
 
     log_file = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)  # noqa: SIM115
     served = None
@@ -1060,6 +1071,7 @@ def main() -> int:
         return target.log.read_text(errors="replace").splitlines()
 
     outcomes: list[Outcome] = []
+    round_ends: list[float] = []  # memory after each round's last probe
     try:
         user = ViserClient(target.url, keep=False)
         watcher = ViserClient(target.url, keep=False)
@@ -1077,11 +1089,15 @@ def main() -> int:
                 flush=True,
             )
         names = [n for n in PROBES if args.only is None or n in args.only]
-        for seq, name in enumerate(names):
-            outcome = run_probe(name, target, user, watcher, baseline, args.settle, log_lines, seq)
-            outcomes.append(outcome)
-            if not args.json:
-                print(f"{name}: {outcome.result}", flush=True)
+        for k in range(args.rounds):
+            for seq, name in enumerate(names):
+                outcome = run_probe(name, target, user, watcher, args.settle, log_lines, seq)
+                if args.rounds > 1:
+                    outcome.probe = f"{name} (round {k + 1})"
+                outcomes.append(outcome)
+                if not args.json:
+                    print(f"{outcome.probe}: {outcome.result}", flush=True)
+            round_ends.append(rss_mb(target.pid))
         user.close()
         watcher.close()
         if args.only is None or "cli" in args.only:
@@ -1098,12 +1114,16 @@ def main() -> int:
             for o in outcomes
             if o.rss_before
         ),
-        "memory back within 50 MB of baseline": all(
-            o.rss_after <= baseline + MEMORY_TOLERANCE_MB for o in outcomes if o.rss_before
+        "each probe leaves memory within 50 MB of where it found it": all(
+            o.rss_after <= o.rss_before + MEMORY_TOLERANCE_MB for o in outcomes if o.rss_before
         ),
         "well-behaved tabs in sync": all(o.in_sync for o in outcomes),
         "log: single lines only, no traceback": not tracebacks,
     }
+    if len(round_ends) > 1:
+        checks["memory after the last round within 50 MB of the first round's"] = (
+            round_ends[-1] <= round_ends[0] + MEMORY_TOLERANCE_MB
+        )
     if args.json:
         print(
             json.dumps(
@@ -1111,6 +1131,7 @@ def main() -> int:
                     "before_warm_up_mb": before_warm_up,
                     "baseline_mb": baseline,
                     "probes": [o.__dict__ for o in outcomes],
+                    "round_ends_mb": round_ends,
                     "checks": checks,
                 },
                 indent=2,
@@ -1118,7 +1139,7 @@ def main() -> int:
         )
     else:
         print()
-        print(table(outcomes, baseline, before_warm_up))
+        print(table(outcomes, baseline, before_warm_up, round_ends))
         print(f"Server log: {len(lines)} lines" + (f", e.g. {lines[-1]!r}" if lines else ""))
         for name, ok in checks.items():
             print(f"{'PASS' if ok else 'FAIL'}  {name}")

@@ -21,8 +21,6 @@ MAX_CLASS_LINES = 350
 # Files and classes still above the limits, at most as long as they are now: they may shrink
 # and leave this table, never grow.
 OVER_LIMIT: dict[str, int] = {
-    "app/sim/loop.py": 855,
-    "app/sim/loop.py::SimulationLoop": 751,
     "robot/simulation.py": 955,
     "robot/simulation.py::Simulation": 854,
 }

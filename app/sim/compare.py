@@ -196,8 +196,9 @@ class Comparison:
         return None
 
     def _reset(self) -> None:
-        """Back to the start, restarted as the loop restarts the first robot (``_reset_sim``):
-        ``sim.reset`` restarts and warms up the controller, as in a new simulation."""
+        """Back to the start, restarted as a Reset restarts the first robot
+        (``RequestHandler._reset``): ``sim.reset`` restarts and warms up the controller, as in
+        a new simulation."""
         assert self.sim is not None  # (a second robot is running)
         self.sim.reset()
 

@@ -270,6 +270,17 @@ def depth_at(sim: SimulationLike, x: float, y: float, yaw: float) -> float:
     return depth
 
 
+def start_depth(sim: SimulationLike) -> float | None:
+    """How deep (m) the robot would be inside an obstacle at its start pose (:func:`depth_at`),
+    or None where it would be free (or it has no start pose): a Reset and a rebuilt arena are
+    refused where the start itself is blocked."""
+    start = getattr(sim, "start_pose", None)
+    if start is None:
+        return None
+    depth = depth_at(sim, *(float(v) for v in start))
+    return depth if depth > PLACE_TOLERANCE_M else None
+
+
 def penetration_m(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     """How deep (m) the robot reaches into anything that is not part of it, in the contacts of
     the last ``mj_forward``; 0 if it touches nothing."""

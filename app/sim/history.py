@@ -329,6 +329,42 @@ class TraceSpool:
                 f.close()
 
 
+class Recorder:
+    """The loop's one writer of both records: every row the simulation records goes to the
+    spool (disk) and, in the same columns, to the plots' rolling window (loop thread only;
+    readers read the spool and the window themselves)."""
+
+    def __init__(self, trace_dir: str | None, plot_rows: int) -> None:
+        self.spool = TraceSpool(directory=trace_dir)
+        self.window = RollingWindow(self.spool.columns, capacity=plot_rows)
+
+    def record(self, trace: Any, run: int) -> tuple[str, str] | None:
+        """Take the rows ``trace`` (``sim.trace``) recorded this period, numbered with the
+        lab's ``run``, and clear them from it; the first failed write says so (a notice)."""
+        if not len(trace):
+            return None
+        trace["run"][:] = run
+        failed = self.spool.error
+        self.window.append(self.spool.write(trace))
+        trace.clear()
+        if self.spool.error and not failed:
+            return (
+                "Recording stopped",
+                f"The traces could not be written ({self.spool.error}); the simulation "
+                "goes on, and the download holds the rows recorded until now.",
+            )
+        return None
+
+    def show_up_to(self, trace: Any, end: int) -> None:
+        """Let the plots show the rows of ``trace`` before row ``end`` (a branch from a
+        recorded row: the plots go on from there)."""
+        rows = trace.copy(max(0, end - self.window.capacity), end)
+        self.window.append(self.spool.rows(rows))
+
+    def close(self) -> None:
+        self.spool.close()
+
+
 def _write_all(f: BinaryIO, data: bytes) -> None:
     """An unbuffered file may take part of a write; give it the rest."""
     view = memoryview(data)

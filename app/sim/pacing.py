@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import collections
 import math
+import time
+
+from app.sim.state import Clock
 
 # A lag longer than this (in simulated seconds) is dropped instead of caught up. Shorter lags
 # are caught up within a few iterations: on a busy machine the loop thread is sometimes not
@@ -136,3 +139,121 @@ class Throttle:
         if self._next is None:
             return 0.0
         return max(0.0, self._next - now)
+
+
+class Pacer:
+    """The loop's clock: running or paused, at what speed, and which control periods are due.
+
+    Simulated time follows wall time times the speed from an anchor (a wall time and the
+    periods run until then). Every period since the lab started counts, so a reset or a
+    rebuilt model keeps the schedule instead of losing the part of a period that had passed.
+    It also measures the real-time factor and decides when the "cannot keep real time"
+    warning shows. Loop thread only.
+    """
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.running = True
+        self.speed = 1.0
+        self.total_steps = 0  # control periods since the lab started (never reset)
+        self._rtf = RateMeter()
+        self._behind_since: float | None = None
+        self._anchor_wall = self._pace_start = time.perf_counter()
+        self._anchor_steps = 0
+
+    def _sim_elapsed(self) -> float:
+        return (self.total_steps - self._anchor_steps) * self.dt
+
+    def anchor(self, now: float, *, dropping_backlog: bool = False) -> None:
+        """Restart pacing from now. A user action (start, resume, speed, reset) also restarts
+        the grace period of the "cannot keep real time" warning; dropping a backlog does not."""
+        self._anchor_wall = now
+        self._anchor_steps = self.total_steps
+        if not dropping_backlog:
+            self._pace_start = now
+
+    def set_running(self, running: bool, now: float) -> None:
+        """Pause, or resume on a fresh anchor (a pause is not caught up)."""
+        if running and not self.running:
+            self.anchor(now)
+            self._rtf.reset(now)
+        self.running = running
+
+    def set_speed(self, speed: float, now: float) -> None:
+        self.speed = speed
+        self.anchor(now)
+        self._rtf.reset(now)
+
+    def wait(self, now: float) -> float:
+        """Wall seconds until the next period is due (0.05 while paused: requests still come)."""
+        if not self.running:
+            return 0.05
+        return seconds_until_next_step(
+            self._sim_elapsed(), now - self._anchor_wall, self.speed, self.dt
+        )
+
+    def due(self, now: float) -> int:
+        """Periods to run now (0 while paused, which also restarts the rate meter)."""
+        if not self.running:
+            self._rtf.reset(now)
+            self._behind_since = None
+            return 0
+        return steps_due(self._sim_elapsed(), now - self._anchor_wall, self.speed, self.dt)
+
+    def may_step_early(self, now: float) -> bool:
+        """Whether a period may run before it is due (see :func:`may_step_early`)."""
+        return self.running and may_step_early(
+            self._sim_elapsed(), now - self._anchor_wall, self.speed
+        )
+
+    def count(self) -> None:
+        """One period ran (its simulated time counts from here)."""
+        self.total_steps += 1
+
+    def measure(self, now: float) -> None:
+        """The period counted last was done at wall time ``now`` (the real-time factor)."""
+        self._rtf.add(now, self.dt)
+
+    def drop_backlog_if_far_behind(self, now: float) -> None:
+        """Re-anchor instead of catching up a lag longer than MAX_LAG_S."""
+        if should_drop_backlog(self._sim_elapsed(), now - self._anchor_wall, self.speed):
+            self.anchor(now, dropping_backlog=True)
+
+    def new_run(self, now: float) -> None:
+        """A new run begins (reset, rebuild): its rate and the warning's grace start again;
+        the anchor stays (see the class docstring)."""
+        self._pace_start = now
+        self._rtf.reset(now)
+        self._behind_since = None
+
+    def clock(
+        self, now: float, *, seq: int, generation: int, sim_time: float, steps: int, run: int
+    ) -> Clock:
+        """The snapshot's clock at wall time ``now``, with the loop's counters."""
+        rtf = self._rtf.rate(now) if self.running else 0.0
+        behind = self.running and is_behind(rtf, self.speed)
+        young = now - self._pace_start < BEHIND_GRACE_S
+        if behind and not young:
+            if self._behind_since is None:
+                self._behind_since = now
+        else:
+            self._behind_since = None
+        since = self._behind_since
+        lagging = since is not None and now - since >= BEHIND_GRACE_S
+        return Clock(
+            seq=seq,
+            generation=generation,
+            wall_time=now,
+            sim_time=sim_time,
+            running=self.running,
+            speed=self.speed,
+            dt=self.dt,
+            steps=steps,
+            total_steps=self.total_steps,
+            late_s=(
+                now - self._anchor_wall - self._sim_elapsed() / self.speed if self.running else 0.0
+            ),
+            run=run,
+            rtf=rtf,
+            behind=lagging,
+        )

@@ -17,6 +17,7 @@ import numpy as np
 from app.sim import network_edits as net
 from app.sim.protocols import SimulationLike
 from app.sim.requests import SetCompare, SetNetwork
+from robot.sensors import ir_rays
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ class SimSettings:
     seed: int = 0  # the IR sensors' noise (robot.Simulation's seed); equal seeds, equal runs
 
 
+# What the loop tells every page (title, body), e.g. why a request was refused.
+Notice = tuple[str, str]
 SimulationFactory = Callable[[SimSettings, Any], SimulationLike]
 ControllerFactory = Callable[[SetNetwork], Any]
 
@@ -111,6 +114,13 @@ class Body:
     xquat: np.ndarray  # (nbody, 4) body orientations, unit quaternions wxyz
     push: tuple[np.ndarray, np.ndarray] | None = None  # (point m, force N) of a push, world
 
+    @classmethod
+    def of(
+        cls, model: mujoco.MjModel, data: mujoco.MjData, push: tuple[np.ndarray, np.ndarray] | None
+    ) -> Body:
+        """The bodies as ``data`` has them now (copies: the simulation goes on)."""
+        return cls(model, data.qpos.copy(), data.xpos.copy(), data.xquat.copy(), push)
+
 
 @dataclass(frozen=True)
 class IrRays:
@@ -120,6 +130,12 @@ class IrRays:
     origin: np.ndarray  # (n_ir, 3) m, world
     end: np.ndarray  # (n_ir, 3) m, world, end of the drawn ray
     distance: np.ndarray  # (n_ir,) m, -1 when nothing is in range
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, data: mujoco.MjData) -> IrRays:
+        """The rays of the pose ``data`` holds (after ``mj_forward`` or a step)."""
+        names, origin, end, distance = ir_rays(model, data)
+        return cls(names=names, origin=origin, end=end, distance=distance)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from app.sim.loop import SimulationLoop, ir_rays
+from app.sim.loop import SimulationLoop
 from app.sim.requests import INPUT_NAMES, Branch, SetRunning
 from app.sim.state import NO_PRESET, IrRays, SimSettings, Snapshot, recorded_damage_state
 from robot.trace import MODES
@@ -135,14 +135,13 @@ class Recording:
             d = self._data
             mujoco.mj_setState(self.model, d, self.trace.state[row, : self._k], STATE_SPEC)
             mujoco.mj_forward(self.model, d)
-            names, origin, end, dist = ir_rays(self.model, d)
-            return d.qpos.copy(), d.xpos.copy(), d.xquat.copy(), names, origin, end, dist
+            return d.qpos.copy(), d.xpos.copy(), d.xquat.copy(), IrRays.of(self.model, d)
 
     def snapshot(self, row: int, seq: int, note: str, speed: float) -> Snapshot:
         """The row as the publishers show a snapshot (paused, nothing late or behind)."""
         values = self.rows[row]
         index = self.index
-        qpos, xpos, xquat, names, origin, end, dist = self._pose(row)
+        qpos, xpos, xquat, ir = self._pose(row)
         activity = {
             n: float(values[index[n]])
             for n in (*INPUT_NAMES, *self.trace.neurons)
@@ -166,7 +165,7 @@ class Recording:
                 run=int(values[index["run"]]),
             ),
             body=replace(base.body, model=self.model, qpos=qpos, xpos=xpos, xquat=xquat),
-            ir=IrRays(names=names, origin=origin, end=end, distance=dist),
+            ir=ir,
             network=replace(
                 base.network,
                 inputs=tuple(float(values[index[n]]) for n in INPUT_NAMES),

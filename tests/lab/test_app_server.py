@@ -19,7 +19,7 @@ import viser
 
 from app import Lab
 from app.deps import viser_private
-from app.sim.loop import REBUILD_INTERVAL_S
+from app.sim.rebuilds import REBUILD_INTERVAL_S
 from app.sim.state import Snapshot
 from app.testing.wsclient import ViserClient, wait_for
 from tests.support.paths import ROOT

@@ -272,8 +272,8 @@ def test_an_input_reaches_the_trace_in_the_period_it_arrives_before() -> None:
 
     loop = SimulationLoop(toy_factory, default_controller, SimSettings())
     try:
-        loop._speed = 1e-3  # the clock barely moves: only an early period can run
-        loop._anchor(time.perf_counter())
+        loop.pacer.speed = 1e-3  # the clock barely moves: only an early period can run
+        loop.pacer.anchor(time.perf_counter())
         steps = loop.latest.clock.total_steps
         loop._apply(SetInput("I4", 1.0))
         loop._respond()

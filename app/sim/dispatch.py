@@ -105,7 +105,7 @@ class RequestHandler:
         network: LiveNetwork,
         rebuilds: Rebuilder,
         hands: Hands,
-        recording: Recorder,
+        recorder: Recorder,
     ) -> None:
         self._loop = loop
         self._pacer = pacer
@@ -113,7 +113,7 @@ class RequestHandler:
         self._network = network
         self._rebuilds = rebuilds
         self._hands = hands
-        self._recording = recording
+        self._recorder = recorder
         self._last_step_request = -math.inf  # wall time of the last StepOnce applied
         self._last_reset = -math.inf
 
@@ -242,5 +242,5 @@ class RequestHandler:
         self._inputs.take_from(sim)
         self._pacer.running = True
         loop._after_reset(placed=True)
-        self._recording.show_up_to(request.trace, request.row + 1)  # up to the branch
+        self._recorder.show_up_to(request.trace, request.row + 1)  # up to the branch
         self._pacer.anchor(time.perf_counter())

@@ -111,13 +111,13 @@ class SimulationLoop(Worker):
         self._recovered_run = -1  # run that began with a recovery from a failure
         self._steps = 0  # control periods of this run
 
-        # sim.trace itself is cleared after each period (Recorder).
-        self.recording = Recorder(trace_dir, max(2, round(plot_window_s * control_hz)))
+        # Every recorded row goes to the spool and the plots; sim.trace is cleared each period.
+        self.recorder = Recorder(trace_dir, max(2, round(plot_window_s * control_hz)))
         self.compare = Comparison(
             make_simulation,
             make_controller,
             divergence_errors=divergence_errors,
-            plot_rows=self.recording.window.capacity,
+            plot_rows=self.recorder.window.capacity,
             trace_dir=None if trace_dir is None else str(Path(trace_dir) / SECOND_ROBOT_DIR),
         )
         self.rebuilds = Rebuilder(make_simulation, make_controller, self.compare.prepare)
@@ -128,7 +128,7 @@ class SimulationLoop(Worker):
             network=self.network,
             rebuilds=self.rebuilds,
             hands=self.hands,
-            recording=self.recording,
+            recorder=self.recorder,
         )
         self.sim: SimulationLike
         self._build(settings, network, since=0.0)  # the first network, from t = 0
@@ -158,12 +158,12 @@ class SimulationLoop(Worker):
     @property
     def spool(self) -> TraceSpool:
         """Every recorded row, on disk (the download, rewinding); readers take copies."""
-        return self.recording.spool
+        return self.recorder.spool
 
     @property
     def plot_window(self) -> RollingWindow:
         """The newest rows, in the spool's columns, for the live plots."""
-        return self.recording.window
+        return self.recorder.window
 
     def start(self) -> None:
         self.pacer.anchor(time.perf_counter())
@@ -172,7 +172,7 @@ class SimulationLoop(Worker):
     def stop(self, timeout: float = 2.0) -> None:
         super().stop(timeout)
         self.rebuilds.shutdown()
-        self.recording.close()
+        self.recorder.close()
         self.compare.close()
 
     # -- loop thread ---------------------------------------------------------------------
@@ -254,7 +254,7 @@ class SimulationLoop(Worker):
         if problem:
             self._notify(("Second robot reset", problem))
         self.pacer.measure(time.perf_counter())
-        self._notify(self.recording.record(sim.trace, self._run))
+        self._notify(self.recorder.record(sim.trace, self._run))
         return True
 
     def _recover(self, message: str) -> None:
@@ -288,7 +288,7 @@ class SimulationLoop(Worker):
         self.network.since = float(self.sim.time)
         now = time.perf_counter()
         self.pacer.new_run(now)
-        self.recording.window.clear()
+        self.recorder.window.clear()
         self._start_compare(placed)
         self._publish(now)
 

@@ -20,10 +20,7 @@ MAX_FILE_LINES = 600
 MAX_CLASS_LINES = 350
 # Files and classes still above the limits, at most as long as they are now: they may shrink
 # and leave this table, never grow.
-OVER_LIMIT: dict[str, int] = {
-    "app/sim/loop.py": 855,
-    "app/sim/loop.py::SimulationLoop": 751,
-}
+OVER_LIMIT: dict[str, int] = {}
 
 
 def _modules() -> dict[str, Path]:

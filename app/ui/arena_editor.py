@@ -4,9 +4,9 @@ and save or load the arena as a file (``robot.arena_file``).
 Every edit makes a new ``robot.ArenaConfig`` (validated by ``robot``, so a page can never ask
 for more than ``MAX_OBSTACLES`` obstacles or an impossible size) and queues it as one
 :class:`app.sim.requests.SetArena`; the loop rebuilds the arena at most every
-``app.sim.rebuilds.REBUILD_INTERVAL_S`` and the robot keeps its state. The selected obstacle has a transform
-gizmo (under the scene's ``/lab`` frame, so in world coordinates) that moves it on the floor
-and turns it about the vertical; it is applied when the drag ends.
+``app.sim.rebuilds.REBUILD_INTERVAL_S`` and the robot keeps its state. The selected obstacle
+has a transform gizmo (under the scene's ``/lab`` frame, so in world coordinates) that moves
+it on the floor and turns it about the vertical; it is applied when the drag ends.
 """
 
 from __future__ import annotations

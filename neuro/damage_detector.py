@@ -78,10 +78,19 @@ STATE_SIZE = 3 * N
 sensors' previous readings (2) and whether they are there yet (2), zeros to 3 N."""
 
 
+#: Where the detector keeps its state in :attr:`DamageDetector.values` (one float array, which
+#: the compiled control period of :mod:`robot.period` updates in place): the levels ``L`` and
+#: the mismatches ``E`` (in :data:`ORDER`), the joints' forward models, whether they are there
+#: yet, the IR sensors' previous readings (NaN: none yet), the outputs ``D`` (in :data:`PARTS`).
+LEVEL, MISMATCH, MODEL, MODEL_KNOWN, IR_PREV, OUTPUT = 0, N, 2 * N, 2 * N + 4, 2 * N + 5, 2 * N + 7
+VALUES = 3 * N + 7
+
+
 class DamageDetector:
     """The detector's neurons for one robot, in plain floats: numpy's per-call cost on
     nine-element arrays (a microsecond or more per operation, several for a reduction) would
     be most of the detector's time; the outputs still go through :func:`neuro.arithmetic.tanh`.
+    :meth:`step` is the reference of the compiled period's copy (``robot.period``).
 
     Args:
         control_hz: update rate (sets the leaks from :data:`TAU`).
@@ -91,37 +100,36 @@ class DamageDetector:
         self.leak = np.exp(-1.0 / (TAU * float(control_hz)))
         self._leak = self.leak.tolist()
         self._zero = [0.0] * N
+        self.values = np.zeros(VALUES)
         self.reset()
 
     def reset(self) -> None:
-        self._level = [0.0] * N  # L_k, in ORDER
-        self._mismatch = [0.0] * N
-        self._model = [0.0] * 4  # forward models of the joints' angles
-        self._model_known = False
-        self._ir_prev = [math.nan, math.nan]
-        self._outputs = self._zero
+        v = self.values
+        v[:] = 0.0
+        v[IR_PREV : IR_PREV + 2] = math.nan
 
     @property
     def level(self) -> np.ndarray:
         """``L`` in :data:`PARTS` order (a copy)."""
-        level: np.ndarray = np.array(self._level)[_TO_PARTS]
+        level: np.ndarray = self.values[LEVEL : LEVEL + N][_TO_PARTS]
         return level
 
     @property
     def mismatch(self) -> np.ndarray:
         """``E`` in :data:`PARTS` order (a copy)."""
-        mismatch: np.ndarray = np.array(self._mismatch)[_TO_PARTS]
+        mismatch: np.ndarray = self.values[MISMATCH : MISMATCH + N][_TO_PARTS]
         return mismatch
 
     @property
     def output(self) -> np.ndarray:
         """The outputs ``D`` in :data:`PARTS` order (a copy)."""
-        return np.array(self._outputs)
+        return self.values[OUTPUT : OUTPUT + N].copy()
 
     @property
     def outputs(self) -> list[float]:
-        """The outputs ``D`` in :data:`PARTS` order, as a list (do not modify)."""
-        return self._outputs
+        """The outputs ``D`` in :data:`PARTS` order, as a list."""
+        outputs: list[float] = self.values[OUTPUT : OUTPUT + N].tolist()
+        return outputs
 
     def step(
         self, efference: list[float], feedback: list[float], ir_left: float, ir_right: float
@@ -130,35 +138,39 @@ class DamageDetector:
         (wheels: torques as fractions of the motor's limit, the asked and the sensed; joints:
         targets and angles in motor units); the IR readings the controller saw (m, negative =
         nothing seen)."""
-        model = self._model
-        if not self._model_known:
-            model[:] = feedback[3:7]
-            self._model_known = True
-        m = self._mismatch
+        v = self.values
+        if not v[MODEL_KNOWN]:
+            v[MODEL : MODEL + 4] = feedback[3:7]
+            v[MODEL_KNOWN] = 1.0
+        model = v[MODEL : MODEL + 4].tolist()
+        m = [0.0] * N
         for k in range(3):
             m[k] = min(abs(feedback[k] - efference[k]), _CAP[k])
         for k in range(4):
             y = model[k] + SERVO_FOLLOW * (efference[3 + k] - model[k])
             model[k] = y
             m[3 + k] = min(abs(feedback[3 + k] - y), _CAP[3 + k])
-        prev = self._ir_prev
+        prev = v[IR_PREV : IR_PREV + 2].tolist()
         m[7] = 1.0 if ir_left >= 0.0 and ir_left == prev[0] else 0.0
         m[8] = 1.0 if ir_right >= 0.0 and ir_right == prev[1] else 0.0
-        prev[0], prev[1] = ir_left, ir_right
-        level, leak, theta = self._level, self._leak, _THETA
+        level, leak, theta = v[LEVEL : LEVEL + N].tolist(), self._leak, _THETA
         above = False
         for k in range(N):
             a = leak[k]
-            v = a * level[k] + (1.0 - a) * m[k]
-            level[k] = v
-            if v > theta[k]:
+            x = a * level[k] + (1.0 - a) * m[k]
+            level[k] = x
+            if x > theta[k]:
                 above = True
-        self._outputs = self._compute_outputs() if above else self._zero
+        v[MODEL : MODEL + 4] = model
+        v[MISMATCH : MISMATCH + N] = m
+        v[IR_PREV], v[IR_PREV + 1] = ir_left, ir_right
+        v[LEVEL : LEVEL + N] = level
+        v[OUTPUT : OUTPUT + N] = self._compute_outputs() if above else self._zero
 
     def _compute_outputs(self) -> list[float]:
         """``max(0, tanh(GAIN (L - THETA)))`` in :data:`PARTS` order: exactly 0 wherever
         ``L <= THETA``."""
-        level = np.array(self._level)
+        level = self.values[LEVEL : LEVEL + N]
         x = GAIN * (level - THETA)
         out = np.where(level > THETA, np.maximum(arithmetic.tanh(x), 0.0), 0.0)
         result: list[float] = out[_TO_PARTS].tolist()
@@ -176,21 +188,24 @@ class DamageDetector:
 
     def state_list(self) -> list[float]:
         """:meth:`get_state` as a list (one assignment fills a trace row's state)."""
-        model = [*self._model, 1.0] if self._model_known else _NO_MODEL
-        a, b = self._ir_prev
+        v = self.values.tolist()
+        known = v[MODEL_KNOWN] != 0.0
+        model = [*v[MODEL : MODEL + 4], 1.0] if known else _NO_MODEL
+        a, b = v[IR_PREV], v[IR_PREV + 1]
         a_known, b_known = a == a, b == b  # not NaN
-        return [*self._level, *model, a if a_known else 0.0, b if b_known else 0.0,
+        return [*v[LEVEL : LEVEL + N], *model, a if a_known else 0.0, b if b_known else 0.0,
                 float(a_known), float(b_known), *_STATE_PAD]  # fmt: skip
 
     def set_state(self, state: np.ndarray) -> None:
         s = np.asarray(state, dtype=float).tolist()
-        self._level = s[:N]
-        self._mismatch = [0.0] * N
-        self._model_known = bool(s[N + 4])
-        self._model = s[N : N + 4]
-        self._ir_prev = [s[N + 5 + k] if s[N + 7 + k] else math.nan for k in range(2)]
-        above = any(v > t for v, t in zip(self._level, _THETA, strict=True))
-        self._outputs = self._compute_outputs() if above else self._zero
+        v = self.values
+        v[LEVEL : LEVEL + N] = s[:N]
+        v[MISMATCH : MISMATCH + N] = 0.0
+        v[MODEL_KNOWN] = 1.0 if s[N + 4] else 0.0
+        v[MODEL : MODEL + 4] = s[N : N + 4]
+        v[IR_PREV : IR_PREV + 2] = [s[N + 5 + k] if s[N + 7 + k] else math.nan for k in range(2)]
+        above = any(x > t for x, t in zip(s[:N], _THETA, strict=True))
+        v[OUTPUT : OUTPUT + N] = self._compute_outputs() if above else self._zero
 
 
 _STATE_PAD = (0.0,) * (STATE_SIZE - N - 9)

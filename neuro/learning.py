@@ -81,16 +81,34 @@ class Learner:
 
     def reset(self) -> None:
         """Forget what was learned (every learned weight back to 0)."""
+        self.filters = np.zeros(2)
         self.w_ico = np.zeros(N)
         self.w_rl = np.zeros(N)
         self.eligibility = np.zeros(N)
-        self.yaw = 0.0
-        self.reflex = 0.0
         self.reward_baseline = 0.0
         self._noise = np.zeros(N)
         self._eligible = False  # any eligibility trace not 0
         self._learned = False  # any learned weight not 0 (checked on every period)
         self._values = _ZEROS
+
+    @property
+    def yaw(self) -> float:
+        """The low-passed yaw rate (rad/s), kept in :attr:`filters` with :attr:`reflex` (an
+        array the compiled control period of ``robot.period`` updates in place)."""
+        return float(self.filters[0])
+
+    @yaw.setter
+    def yaw(self, value: float) -> None:
+        self.filters[0] = value
+
+    @property
+    def reflex(self) -> float:
+        """The heading reflex's last output (motor units)."""
+        return float(self.filters[1])
+
+    @reflex.setter
+    def reflex(self, value: float) -> None:
+        self.filters[1] = value
 
     @property
     def weights(self) -> dict[str, float]:

@@ -24,7 +24,7 @@ import neuro
 import neuro.learning
 from neuro import damage_detector
 from robot import damage as dmg
-from robot import mapping
+from robot import mapping, period
 from robot import trace as tr
 from robot.arenas import WALL_BIT, ArenaConfig
 from robot.model import (
@@ -80,7 +80,7 @@ def _missing_meshes(spec: mujoco.MjSpec) -> list[str]:
     return [m.file for m in spec.meshes if m.file not in assets and not (folder / m.file).is_file()]
 
 
-class Simulation:
+class Simulation(period.PeriodState):
     """The robot in an arena, driven by a neural controller.
 
     Args:
@@ -513,96 +513,12 @@ class Simulation:
 
     def step(self) -> np.ndarray:
         """One control period. Returns the motor neuron outputs M1..M7 used in it."""
-        # Plain floats for the few signals of one period: numpy's per-call overhead on
-        # 2- and 3-element arrays would cost more than the arithmetic.
-        m, d, p = self.model, self.data, self.params
-        sd = d.sensordata
-        s = sd.tolist()  # the readings the period starts from
-        raw_l, raw_r = s[self._i_ir], s[self._i_ir + 1]
-        n_l, n_r = self._noise()
-        ir_l = raw_l + n_l if raw_l >= 0.0 else -1.0
-        ir_r = raw_r + n_r if raw_r >= 0.0 else -1.0
-        body = self._body
-        if body.active:
-            ir_l, ir_r = body.ir(ir_l, ir_r)
-        self._ir_seen = (ir_l, ir_r)
-        rng_ir = p.ir_range
-        prox_l = 0.0 if ir_l < 0.0 else min(1.0, max(0.0, 1.0 - ir_l / rng_ir))
-        prox_r = 0.0 if ir_r < 0.0 else min(1.0, max(0.0, 1.0 - ir_r / rng_ir))
-        inputs = self._inputs
-        if self.ir_drives_inputs:
-            inputs[0] = 2.0 * prox_l - 1.0
-            inputs[1] = 2.0 * prox_r - 1.0
-        proprio = getattr(self._controller, "proprioception", None)
-        if proprio:  # P1..P7 as the last period's physics left them (the detector's reading)
-            feed = self._controller.set_proprioception  # type: ignore[attr-defined]
-            feed(body.readings(proprio, self._noise_index - 1))
-        motors = body.motors(np.asarray(self._controller.step(inputs), dtype=float))
-        self._motors = motors
-
-        legged = bool(inputs[2] > 0.5)
-        at_rest = self._rest_s >= mapping.REST_HOLD_S
-        ctrl = d.ctrl
-        cmd = mapping.commands(
-            motors, self._leg_tgt, ctrl[self._a_lid], s[self._s_pot], s[self._i_lid], self._tilt,
-            at_rest, legged, p, self.control_hz, self._righting,
-        )  # fmt: skip
-        self._leg_tgt = cmd.leg
-        ctrl[self._a_cmd] = (*cmd.leg.tolist(), float(cmd.lid), *cmd.drive.tolist(),
-                             *cmd.damp.tolist())  # fmt: skip
-
-        if self._grounds is not None:
-            self._grounds.place(m, d)
-        mujoco.mj_step(m, d, nstep=self.substeps)
-
-        warnings = self._warning_count()
-        if warnings != self._warnings or not np.isfinite(d.qacc).all():
-            self._warnings = warnings
+        motors = period.step(self, STATE_SPEC)  # compiled where it applies (robot.kernels)
+        if motors is None:
             raise SimulationDiverged(
-                f"simulation diverged at t = {d.time:.3f} s ({warnings} MuJoCo warnings)"
+                f"simulation diverged at t = {self.data.time:.3f} s ({self._warnings} MuJoCo "
+                "warnings)"
             )
-        # The readings after the physics as plain floats, one list for the period's checks
-        # and its trace row (each operation is numpy's on the same values, in its order).
-        s = sd.tolist()
-        i = self._s_acc.start
-        ax, ay, az = s[i], s[i + 1], s[i + 2]
-        fx, fy, fz = self._acc_filter
-        alpha = self._tilt_alpha
-        fx += alpha * (ax - fx)
-        fy += alpha * (ay - fy)
-        fz += alpha * (az - fz)
-        self._acc_filter = [fx, fy, fz]
-        self._tilt = mapping.tilt_one(fx, fy, fz)
-        i = self._s_gyro.start
-        gx, gy, gz = s[i], s[i + 1], s[i + 2]
-        if (
-            gx * gx + gy * gy + gz * gz < mapping.REST_RATE**2
-            and mapping.tilt_one(ax, ay, az) < self.opening_tilt
-        ):
-            self._rest_s += 1.0 / self.control_hz
-        else:
-            self._rest_s = 0.0
-        pots = s[self._s_pot]
-        self._righting = mapping.righting(self._righting, self._tilt, pots, s[self._i_lid])
-        body.sense(cmd, (ir_l, ir_r))
-        if body.learner.on:
-            self.trace.meta["learning"] = body.learning_meta()
-        if self._has_walls:
-            ncon = d.ncon
-            hit = None
-            if ncon:
-                geoms = d.contact.geom[:ncon]
-                mask = self._wall_geom[geoms]
-                if mask.any():
-                    hit = set(geoms[mask].tolist())
-            if hit:
-                self._wall_contacts += len(hit - self._walls_touching)
-                self._walls_touching = hit
-            elif self._walls_touching:
-                self._walls_touching = set()
-
-        if self.record:
-            self._record(s, ir_l, ir_r, prox_l, prox_r)
         return motors
 
     def _record(self, s: list[float], ir_l: float, ir_r: float, prox_l: float,

@@ -21,6 +21,7 @@ import numpy as np
 import neuro
 from neuro import learning
 from neuro.inputs import INPUT_RANGE
+from robot import damage as dmg
 from robot import kernels as kn
 from robot import mapping
 from robot import trace as tr
@@ -205,7 +206,7 @@ def step(sim: Simulation, state_spec: int) -> np.ndarray | None:
     ctrl: neuro.Controller = sim._controller  # type: ignore[assignment]  # as checked
     body, net = sim._body, ctrl.network
     ps, inputs, drives = sim._ps, sim._inputs, sim.ir_drives_inputs
-    index = sim._noise_index
+    index = int(ps[kn.NOISE_INDEX])
     noise_l, noise_r = sim._noise()  # the IR noise, and the index on to the next period's
     fix, flags = plan.no_fix, plan.no_flags
     if body.active:
@@ -213,7 +214,7 @@ def step(sim: Simulation, state_spec: int) -> np.ndarray | None:
     motors = np.empty(7)
     if k.before(ps, plan.ii, plan.c, plan.sd, plan.ctrl, inputs, drives, net.output, net._wt,
                 net._b, net._tanh, ctrl._motor_index, noise_l, noise_r, fix, motors):  # fmt: skip
-        sim._noise_index = index
+        ps[kn.NOISE_INDEX] = index
         return reference_step(sim)  # an input is not finite: the reference says which
     sim._motors = motors
     m, d = sim.model, sim.data
@@ -227,8 +228,9 @@ def step(sim: Simulation, state_spec: int) -> np.ndarray | None:
         if touching:
             walls = np.array([1.0 if g in touching else 0.0 for g in sim._wall_list])
     index += 1
-    body._noise(index)  # its block, drawn when the index enters it
-    body_row = index % len(body._noise_buf)
+    block, body_row = divmod(index, dmg.NOISE_BLOCK)
+    if block != body._noise_block:
+        body._noise(index)  # the proprioceptive noise's next block
     record = sim.record
     row, state = sim.trace._append() if record else (plan.no_row, plan.no_state)
     lrn = body.learner
@@ -247,15 +249,16 @@ def step(sim: Simulation, state_spec: int) -> np.ndarray | None:
     return motors
 
 
-def _damage_arrays(body: Any) -> tuple[np.ndarray, np.ndarray]:
+def _damage_arrays(body: dmg.Body) -> tuple[np.ndarray, np.ndarray]:
     """The IR sensors' damages (per sensor: 0 none, 1 dead, 2 stuck; the stuck reading) and
     the damage flags of a damaged body."""
     fix = np.zeros(4)
     for k, part in enumerate(("IR1", "IR2")):
-        dmg = body.active.get(part)
-        if dmg is not None:
-            fix[2 * k] = 1.0 if dmg.kind == "dead" else 2.0
-            fix[2 * k + 1] = -1.0 if dmg.kind == "dead" else float(dmg.value)
+        broken = body.active.get(part)
+        if broken is not None:
+            dead = broken.kind == "dead"
+            fix[2 * k] = 1.0 if dead else 2.0
+            fix[2 * k + 1] = -1.0 if dead else float(broken.value or 0.0)
     return fix, np.array(body.flags)
 
 

@@ -6,6 +6,8 @@ and the learner (its ``sense`` does nothing, ``motors`` passes the network's out
 and its state in the trace's rows is left as it was). They run in alternating blocks of
 periods, so that both see the same load on a shared machine, and the script reports the median
 per-period CPU time of each and their ratio (1.0: the detector and learner cost nothing).
+Both run the Python period (``robot.period.reference_step``), where the body's parts can be
+left out; the compiled period (``robot.kernels``) computes the detector inside its kernel.
 
 Usage: PYTHONPATH=$PWD .venv/bin/python scripts/bench_damage.py [--blocks 40] [--periods 250]
        [--json]
@@ -22,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from robot import Simulation  # noqa: E402
+from robot import Simulation, period  # noqa: E402
 
 
 def _simulation(detector: bool) -> Simulation:
@@ -47,6 +49,7 @@ def _block(sim: Simulation, periods: int) -> float:
 
 
 def measure(blocks: int, periods: int) -> dict[str, float]:
+    period._compiled_applies = lambda sim: False  # type: ignore[assignment]  # see above
     sims = {True: _simulation(True), False: _simulation(False)}
     for sim in sims.values():
         _block(sim, periods)  # warm up

@@ -1,10 +1,12 @@
 """The closed loop of a :class:`robot.Simulation`, one control period at a time: read the
 sensors, update the controller, map its motor neurons onto the actuators, advance the physics
-(:meth:`ClosedLoop.step`), and the state the loop carries from one period to the next.
+(:meth:`ClosedLoop.step`, one period of :mod:`robot.period`), and the state the loop carries
+from one period to the next.
 
-That state (IR noise position, filtered accelerometer and tilt, rest timer, righting, walls
-touched, the last motor outputs and leg targets) is the loop's own; the trace rows
-(:mod:`robot.sim_record`) write it and :mod:`robot.sim_state` saves and restores it.
+That state (IR noise position, filtered accelerometer and tilt, rest timer, righting, leg
+targets, the IR readings seen: :class:`robot.period.PeriodState`, in the one array the
+compiled period updates; walls touched, the last motor outputs) is the loop's own; the trace
+rows (:mod:`robot.sim_record`) write it and :mod:`robot.sim_state` saves and restores it.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 
 import neuro
 from robot import damage as dmg
-from robot import mapping
+from robot import mapping, period
 from robot import trace as tr
 from robot.model import RobotParams
 from robot.sim_model import Addresses
@@ -44,7 +46,7 @@ def tilt_alpha(control_hz: float) -> float:
 
 class Run(Protocol):
     """What the loop reads of its simulation (``robot.Simulation``): the model, its data and
-    addresses, and the settings a user changes between periods."""
+    addresses, its settings and seed."""
 
     model: mujoco.MjModel
     data: mujoco.MjData
@@ -55,30 +57,47 @@ class Run(Protocol):
     grounds: WheelGrounds | None
     opening_tilt: float
     seed: int
-    ir_drives_inputs: bool
-    record: bool
-    trace: tr.Trace
 
 
 class RowWriter(Protocol):
-    """Who writes a period's trace row (``robot.sim_record.Recorder``)."""
+    """Who writes a period's trace row (``robot.sim_record.Recorder``): the Python period
+    calls :meth:`record`, the compiled one (:mod:`robot.period`) writes the row itself in the
+    trace's columns for the controller's values (``_row_index``, ``_ctrl_order``), the
+    autonomy flag and the sensors onwards, in their legs' and wheels' order, with the
+    MuJoCo state ``state_spec``."""
+
+    state_spec: int
+    _row_index: np.ndarray
+    _ctrl_order: np.ndarray
+    _col_auto: int
+    _col_ir: int
+    _leg_order: list[int]
+    _wheel_order: list[int]
 
     def record(self, loop: ClosedLoop, s: list[float], ir_l: float, ir_r: float, prox_l: float,
                prox_r: float) -> None: ...  # fmt: skip
 
 
-class ClosedLoop:
-    """The control periods of ``sim`` (its model, data, settings and trace), with ``controller``
-    and ``recorder``. It is what the robot's :class:`~robot.damage.Body` reads (model, data,
-    seed, sensor addresses, the period's noise index: :class:`robot.damage.Robot`). The loop
-    reads the settings a user changes between periods (``ir_drives_inputs``, ``record``,
-    ``seed``, ``trace``) from ``sim``; the addresses and constants it keeps in attributes of
-    its own, as it reads them every period. Its state between periods is in its underscored
-    attributes, which its simulation's queries, :mod:`robot.sim_record` and
-    :mod:`robot.sim_state` read (and the last two write); the properties below are the
+class ClosedLoop(period.PeriodState):
+    """The control periods of ``sim`` (its model, data and settings), with ``controller`` and
+    ``recorder``. It is what the robot's :class:`~robot.damage.Body` reads (model, data,
+    seed, sensor addresses, the period's noise index: :class:`robot.damage.Robot`), and what
+    :func:`robot.period.step` runs a period of. What the period reads every time it keeps in
+    attributes of its own: the addresses and constants, and the settings a user changes
+    between periods (:attr:`ir_drives_inputs`, :attr:`record`, :attr:`trace`), which the
+    simulation's properties of those names set. Its state between periods is in its
+    underscored attributes (most of them :class:`~robot.period.PeriodState`'s), which its
+    simulation's queries, :mod:`robot.period`, :mod:`robot.sim_record` and
+    :mod:`robot.sim_state` read (and the last three write); the properties below are the
     read-only views for everyone else."""
 
-    def __init__(self, sim: Run, controller: neuro.ControllerLike, recorder: RowWriter) -> None:
+    #: The trace the periods append their rows to (the simulation's :attr:`robot.Simulation.trace`).
+    trace: tr.Trace
+
+    def __init__(
+        self, sim: Run, controller: neuro.ControllerLike, recorder: RowWriter, *,
+        ir_drives_inputs: bool, record: bool,
+    ) -> None:  # fmt: skip
         self.sim = sim
         self.model, self.data, self.params = sim.model, sim.data, sim.params
         self.control_hz, self.substeps = sim.control_hz, sim.substeps
@@ -87,14 +106,15 @@ class ClosedLoop:
         self._i_ir, self._s_acc, self._s_gyro = a.i_ir, a.s_acc, a.s_gyro
         self._s_pot, self._i_lid, self._s_wheel = a.s_pot, a.i_lid, a.s_wheel
         self._a_leg, self._a_lid, self._a_cmd = a.a_leg, a.a_lid, a.a_cmd
-        self._wall_geom, self._has_walls = a.wall_geom, a.has_walls
+        self._wall_geom, self._has_walls, self._wall_list = a.wall_geom, a.has_walls, a.wall_list
         self._grounds = sim.grounds
         self._tilt_alpha = tilt_alpha(self.control_hz)
         self.opening_tilt = sim.opening_tilt
         self._controller = controller
-        #: The IR readings (m, -1 = nothing seen) the controller saw last; None before the
-        #: first period.
-        self._ir_seen: tuple[float, float] | None = None
+        #: The IR sensors drive I1 and I2 (:attr:`robot.Simulation.ir_drives_inputs`).
+        self.ir_drives_inputs = ir_drives_inputs
+        #: Each period appends its row to :attr:`trace` (:attr:`robot.Simulation.record`).
+        self.record = record
         #: I1..I5 (the simulation sets them before the first period).
         self._inputs = np.zeros(5)
         self.body: dmg.Body = dmg.Body(self)
@@ -188,6 +208,12 @@ class ClosedLoop:
         first period."""
         return self._ir_seen
 
+    def ir_reading(self, k: int) -> float:
+        """IR sensor ``k``'s (0 left, 1 right) reading the controller saw last (m, -1 = nothing
+        seen); before the first period, the noise-free one."""
+        seen = self._ir_seen
+        return float(self.data.sensordata[self._i_ir + k] if seen is None else seen[k])
+
     @property
     def leg_targets(self) -> np.ndarray:
         """The leg joints' targets (rad; rear, left, right) the last period commanded."""
@@ -220,95 +246,16 @@ class ClosedLoop:
         return n[0], n[1]
 
     def step(self) -> np.ndarray:
-        """One control period. Returns the motor neuron outputs M1..M7 used in it."""
-        # Plain floats for the few signals of one period: numpy's per-call overhead on
-        # 2- and 3-element arrays would cost more than the arithmetic.
-        m, d, p, sim = self.model, self.data, self.params, self.sim
-        sd = d.sensordata
-        s = sd.tolist()  # the readings the period starts from
-        raw_l, raw_r = s[self._i_ir], s[self._i_ir + 1]
-        n_l, n_r = self._noise()
-        ir_l = raw_l + n_l if raw_l >= 0.0 else -1.0
-        ir_r = raw_r + n_r if raw_r >= 0.0 else -1.0
-        body = self.body
-        if body.active:
-            ir_l, ir_r = body.ir(ir_l, ir_r)
-        self._ir_seen = (ir_l, ir_r)
-        rng_ir = p.ir_range
-        prox_l = 0.0 if ir_l < 0.0 else min(1.0, max(0.0, 1.0 - ir_l / rng_ir))
-        prox_r = 0.0 if ir_r < 0.0 else min(1.0, max(0.0, 1.0 - ir_r / rng_ir))
-        inputs = self._inputs
-        if sim.ir_drives_inputs:
-            inputs[0] = 2.0 * prox_l - 1.0
-            inputs[1] = 2.0 * prox_r - 1.0
-        proprio = getattr(self._controller, "proprioception", None)
-        if proprio:  # P1..P7 as the last period's physics left them (the detector's reading)
-            feed = self._controller.set_proprioception  # type: ignore[attr-defined]
-            feed(body.readings(proprio, self._noise_index - 1))
-        motors = body.motors(np.asarray(self._controller.step(inputs), dtype=float))
-        self._motors = motors
+        """One control period (:func:`robot.period.step`: compiled where it applies). Returns
+        the motor neuron outputs M1..M7 used in it.
 
-        legged = bool(inputs[2] > 0.5)
-        at_rest = self._rest_s >= mapping.REST_HOLD_S
-        ctrl = d.ctrl
-        cmd = mapping.commands(
-            motors, self._leg_tgt, ctrl[self._a_lid], s[self._s_pot], s[self._i_lid], self._tilt,
-            at_rest, legged, p, self.control_hz, self._righting,
-        )  # fmt: skip
-        self._leg_tgt = cmd.leg
-        ctrl[self._a_cmd] = (*cmd.leg.tolist(), float(cmd.lid), *cmd.drive.tolist(),
-                             *cmd.damp.tolist())  # fmt: skip
-
-        if self._grounds is not None:
-            self._grounds.place(m, d)
-        mujoco.mj_step(m, d, nstep=self.substeps)
-
-        warnings = self._warning_count()
-        if warnings != self._warnings or not np.isfinite(d.qacc).all():
-            self._warnings = warnings
+        Raises:
+            SimulationDiverged: the physics state became non-finite or MuJoCo warned.
+        """
+        motors = period.step(self, self.recorder.state_spec)
+        if motors is None:
             raise SimulationDiverged(
-                f"simulation diverged at t = {d.time:.3f} s ({warnings} MuJoCo warnings)"
+                f"simulation diverged at t = {self.data.time:.3f} s ({self._warnings} MuJoCo "
+                "warnings)"
             )
-        # The readings after the physics as plain floats, one list for the period's checks
-        # and its trace row (each operation is numpy's on the same values, in its order).
-        s = sd.tolist()
-        i = self._s_acc.start
-        ax, ay, az = s[i], s[i + 1], s[i + 2]
-        fx, fy, fz = self._acc_filter
-        alpha = self._tilt_alpha
-        fx += alpha * (ax - fx)
-        fy += alpha * (ay - fy)
-        fz += alpha * (az - fz)
-        self._acc_filter = [fx, fy, fz]
-        self._tilt = mapping.tilt_one(fx, fy, fz)
-        i = self._s_gyro.start
-        gx, gy, gz = s[i], s[i + 1], s[i + 2]
-        if (
-            gx * gx + gy * gy + gz * gz < mapping.REST_RATE**2
-            and mapping.tilt_one(ax, ay, az) < self.opening_tilt
-        ):
-            self._rest_s += 1.0 / self.control_hz
-        else:
-            self._rest_s = 0.0
-        pots = s[self._s_pot]
-        self._righting = mapping.righting(self._righting, self._tilt, pots, s[self._i_lid])
-        body.sense(cmd, (ir_l, ir_r))
-        if body.learner.on:
-            sim.trace.meta["learning"] = body.learning_meta()
-        if self._has_walls:
-            ncon = d.ncon
-            hit = None
-            if ncon:
-                geoms = d.contact.geom[:ncon]
-                mask = self._wall_geom[geoms]
-                if mask.any():
-                    hit = set(geoms[mask].tolist())
-            if hit:
-                self._wall_contacts += len(hit - self._walls_touching)
-                self._walls_touching = hit
-            elif self._walls_touching:
-                self._walls_touching = set()
-
-        if sim.record:
-            self.recorder.record(self, s, ir_l, ir_r, prox_l, prox_r)
         return motors

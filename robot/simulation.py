@@ -129,7 +129,6 @@ class Simulation:
         self.start = start
         self.start_pose = tuple(default_pose if pose is None else pose)
         self.seed = seed
-        self.record = record
         self.control_hz = float(neuro.CONTROL_HZ)
         self.substeps = max(1, round(1.0 / (self.control_hz * self.model.opt.timestep)))
         if network is not None:
@@ -138,7 +137,6 @@ class Simulation:
             controller = neuro.as_controller(network, "network")
         if ir_drives_inputs is None:
             ir_drives_inputs = arena in IR_ARENAS
-        self.ir_drives_inputs = bool(ir_drives_inputs)
         m = self.model
         #: Where each sensor, actuator, joint and wall is (:class:`robot.sim_model.Addresses`).
         self.addresses = Addresses(m)
@@ -150,7 +148,8 @@ class Simulation:
         self._state = RunState(m, self.addresses)
         self._recorder = Recorder(self._state)
         self._loop = ClosedLoop(self, neuro.Controller() if controller is None else controller,
-                                self._recorder)  # fmt: skip
+                                self._recorder, ir_drives_inputs=bool(ir_drives_inputs),
+                                record=bool(record))  # fmt: skip
         #: The robot's damages, proprioception, damage detector and learner
         #: (:class:`robot.damage.Body`).
         self.body: dmg.Body = self._loop.body
@@ -182,6 +181,33 @@ class Simulation:
         if arr.shape != (5,):
             raise ValueError(f"inputs must be five numbers I1..I5, not {values!r}")
         self._loop._inputs = arr
+
+    @property
+    def ir_drives_inputs(self) -> bool:
+        """The IR sensors drive I1 and I2 at every step (the inputs the user set are kept)."""
+        return self._loop.ir_drives_inputs
+
+    @ir_drives_inputs.setter
+    def ir_drives_inputs(self, on: bool) -> None:
+        self._loop.ir_drives_inputs = on
+
+    @property
+    def record(self) -> bool:
+        """Each period appends its row to :attr:`trace`."""
+        return self._loop.record
+
+    @record.setter
+    def record(self, on: bool) -> None:
+        self._loop.record = on
+
+    @property
+    def trace(self) -> tr.Trace:
+        """What the run recorded (:class:`~robot.Trace`), a row a period while :attr:`record`."""
+        return self._loop.trace
+
+    @trace.setter
+    def trace(self, trace: tr.Trace) -> None:
+        self._loop.trace = trace
 
     @property
     def controller(self) -> neuro.ControllerLike:
@@ -255,9 +281,8 @@ class Simulation:
 
     @property
     def closed_loop(self) -> ClosedLoop:
-        """The closed loop's state between periods (read-only views: ``ir_seen``, the IR
-        readings the controller saw last; ``leg_targets``, ``tilt``, ``rest_s``,
-        ``noise_index``)."""
+        """The closed loop, with read-only views of its state: ``ir_seen`` (the IR readings
+        the controller saw last), ``leg_targets``, ``tilt``, ``rest_s``, ``noise_index``."""
         return self._loop
 
     # ------------------------------------------------------------------- loop
@@ -345,13 +370,7 @@ class Simulation:
                 stuck motor, a jammed sensor), or a bad amount; the message names the valid ones.
         """
         part, kind, amount = dmg.check(part, kind, amount)
-        value = None
-        if kind == "stuck":
-            # The reading the controller saw last (the noise-free one before the first period).
-            seen = self._loop.ir_seen
-            if seen is None:
-                seen = tuple(self.data.sensordata[self.addresses.s_ir].tolist())
-            value = float(seen[0 if part == "IR1" else 1])
+        value = self._loop.ir_reading(0 if part == "IR1" else 1) if kind == "stuck" else None
         self._apply(dmg.Damage(len(self.trace), part, kind, amount, value))
 
     def repair(self, part: str | None = None) -> None:

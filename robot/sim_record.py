@@ -18,7 +18,7 @@ from robot import trace as tr
 from robot.arenas import ArenaConfig
 from robot.closed_loop import ClosedLoop
 from robot.model import RobotParams
-from robot.sim_state import RunState
+from robot.sim_state import STATE_SPEC, RunState
 
 #: Trace columns of the sensors, in the model's leg order (rear, left, right).
 SENSOR_COLUMNS = (
@@ -56,6 +56,8 @@ class Recorder:
 
     def __init__(self, state: RunState) -> None:
         self._state = state
+        #: The MuJoCo state a row keeps (:data:`robot.sim_state.STATE_SPEC`).
+        self.state_spec = int(STATE_SPEC)
         sensor_columns = SENSOR_COLUMNS
         # The sensor columns onwards, in the trace's column order (one write per row).
         tail = ("ir_left_m", "ir_right_m", "ir_left_p", "ir_right_p",
@@ -94,7 +96,7 @@ class Recorder:
         physics as floats. The row is written in three assignments (the pose, the controller's
         neurons, the sensors onwards): per-column writes cost more than the values."""
         d = loop.data
-        row, state = loop.sim.trace._append()
+        row, state = loop.trace._append()
         x, y, z, qw, qx, qy, qz = d.qpos[:7].tolist()
         legs = s[loop._s_pot]
         lid = s[loop._i_lid]
@@ -116,7 +118,7 @@ class Recorder:
         if out is None:
             out = list(controller.activity.values())
         row[self._row_index] = np.asarray(out)[self._ctrl_order]
-        row[self._col_auto] = 1.0 if loop.sim.ir_drives_inputs else 0.0
+        row[self._col_auto] = 1.0 if loop.ir_drives_inputs else 0.0
         body = loop.body
         lrn = body.learner
         wheels = s[loop._s_wheel]

@@ -59,25 +59,6 @@ class Run(Protocol):
     seed: int
 
 
-class RowWriter(Protocol):
-    """Who writes a period's trace row (``robot.sim_record.Recorder``): the Python period
-    calls :meth:`record`, the compiled one (:mod:`robot.period`) writes the row itself in the
-    trace's columns for the controller's values (``_row_index``, ``_ctrl_order``), the
-    autonomy flag and the sensors onwards, in their legs' and wheels' order, with the
-    MuJoCo state ``state_spec``."""
-
-    state_spec: int
-    _row_index: np.ndarray
-    _ctrl_order: np.ndarray
-    _col_auto: int
-    _col_ir: int
-    _leg_order: list[int]
-    _wheel_order: list[int]
-
-    def record(self, loop: ClosedLoop, s: list[float], ir_l: float, ir_r: float, prox_l: float,
-               prox_r: float) -> None: ...  # fmt: skip
-
-
 class ClosedLoop(period.PeriodState):
     """The control periods of ``sim`` (its model, data and settings), with ``controller`` and
     ``recorder``. It is what the robot's :class:`~robot.damage.Body` reads (model, data,
@@ -95,7 +76,7 @@ class ClosedLoop(period.PeriodState):
     trace: tr.Trace
 
     def __init__(
-        self, sim: Run, controller: neuro.ControllerLike, recorder: RowWriter, *,
+        self, sim: Run, controller: neuro.ControllerLike, recorder: period.RowWriter, *,
         ir_drives_inputs: bool, record: bool,
     ) -> None:  # fmt: skip
         self.sim = sim

@@ -15,7 +15,7 @@ The functions below take the simulation's closed loop as ``sim``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import mujoco
 import numpy as np
@@ -29,7 +29,81 @@ from robot import mapping
 from robot import trace as tr
 
 if TYPE_CHECKING:
-    from robot.closed_loop import ClosedLoop
+    from robot.params import RobotParams
+    from robot.wheels import WheelGrounds
+
+
+class RowWriter(Protocol):
+    """Who writes a period's trace row (``robot.sim_record.Recorder``): the Python period
+    calls :meth:`record`, the compiled one writes the row itself in the trace's columns for
+    the controller's values (``_row_index``, ``_ctrl_order``), the autonomy flag and the
+    sensors onwards, in their legs' and wheels' order, with the MuJoCo state ``state_spec``."""
+
+    state_spec: int
+    _row_index: np.ndarray
+    _ctrl_order: np.ndarray
+    _col_auto: int
+    _col_ir: int
+    _leg_order: list[int]
+    _wheel_order: list[int]
+
+    def record(self, loop: Any, s: list[float], ir_l: float, ir_r: float, prox_l: float,
+               prox_r: float) -> None: ...  # fmt: skip
+
+
+class Loop(Protocol):
+    """What a period reads and writes of its closed loop (``robot.closed_loop.ClosedLoop``):
+    the model, its data and the sensor and actuator addresses, the settings, the controller,
+    the body, the recorder and trace, and the state between periods (:class:`PeriodState`'s
+    array, walls touched, warnings, the last motor outputs)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    params: RobotParams
+    control_hz: float
+    substeps: int
+    opening_tilt: float
+    ir_drives_inputs: bool
+    record: bool
+    trace: tr.Trace
+    recorder: RowWriter
+    body: dmg.Body
+    _controller: neuro.ControllerLike
+    _grounds: WheelGrounds | None
+    _i_ir: int
+    _i_lid: int
+    _s_acc: slice
+    _s_gyro: slice
+    _s_pot: slice
+    _s_wheel: slice
+    _a_lid: int
+    _a_cmd: np.ndarray
+    _wall_geom: np.ndarray
+    _has_walls: bool
+    _wall_list: list[int]
+    _tilt_alpha: float
+    _ps: np.ndarray
+    _inputs: np.ndarray
+    _motors: np.ndarray
+    _warnings: int
+    _wall_contacts: int
+    _walls_touching: set[int]
+    _noise_index: int
+    _acc_filter: list[float]
+    _tilt: float
+    _rest_s: float
+    _righting: bool
+    _leg_tgt: np.ndarray
+
+    @property
+    def _ir_seen(self) -> tuple[float, float] | None: ...
+
+    @_ir_seen.setter
+    def _ir_seen(self, value: tuple[float, float]) -> None: ...
+
+    def _noise(self) -> tuple[float, float]: ...
+
+    def _warning_count(self) -> int: ...
 
 
 class PeriodState:
@@ -117,7 +191,7 @@ class _Plan:
     """What the compiled period needs of one simulation and its trace: indices, constants,
     views of the MjData arrays, the IR noise block as an array."""
 
-    def __init__(self, sim: ClosedLoop, state_spec: int) -> None:
+    def __init__(self, sim: Loop, state_spec: int) -> None:
         m, d, p = sim.model, sim.data, sim.params
         self.spec = int(state_spec)  # an int: the binding converts an mjtState more slowly
         self.data, self.trace = d, sim.trace
@@ -188,7 +262,7 @@ class _Plan:
         self.no_row, self.no_state = np.zeros(0), np.zeros(0)
 
 
-def _compiled_applies(sim: ClosedLoop) -> bool:
+def _compiled_applies(sim: Loop) -> bool:
     """Whether :mod:`robot.kernels` can run this period (see the module docstring)."""
     ctrl, lrn = sim._controller, sim.body.learner
     return (
@@ -199,7 +273,7 @@ def _compiled_applies(sim: ClosedLoop) -> bool:
     )
 
 
-def step(sim: ClosedLoop, state_spec: int) -> np.ndarray | None:
+def step(sim: Loop, state_spec: int) -> np.ndarray | None:
     """One control period of ``sim``: its motor neuron outputs, or None when the physics
     diverged (``sim._warnings`` then holds MuJoCo's warning count). ``state_spec``: the
     MuJoCo state a trace row keeps (``robot.simulation.STATE_SPEC``)."""
@@ -268,7 +342,7 @@ def _damage_arrays(body: dmg.Body) -> tuple[np.ndarray, np.ndarray]:
     return fix, np.array(body.flags)
 
 
-def _walls(sim: ClosedLoop, d: mujoco.MjData) -> tuple[int, set[int]]:
+def _walls(sim: Loop, d: mujoco.MjData) -> tuple[int, set[int]]:
     """The wall contacts counted and the walls touched after this period's physics."""
     contacts, touching = sim._wall_contacts, sim._walls_touching
     ncon = d.ncon
@@ -283,7 +357,7 @@ def _walls(sim: ClosedLoop, d: mujoco.MjData) -> tuple[int, set[int]]:
     return contacts, set() if touching else touching
 
 
-def reference_step(sim: ClosedLoop) -> np.ndarray | None:
+def reference_step(sim: Loop) -> np.ndarray | None:
     """:func:`step` in Python: the period as the compiled kernels compute it."""
     # Plain floats for the few signals of one period: numpy's per-call overhead on
     # 2- and 3-element arrays would cost more than the arithmetic.

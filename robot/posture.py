@@ -6,18 +6,30 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import mujoco
 import numpy as np
 
+from robot.arenas import ArenaConfig
 from robot.model import START_CLEARANCE, ground_plane
+from robot.params import RobotParams
+from robot.sim_model import Addresses
 
-if TYPE_CHECKING:
-    from robot.simulation import Simulation
+
+class Robot(Protocol):
+    """What putting the robot down reads of its simulation (``robot.Simulation``)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    params: RobotParams
+    addresses: Addresses
+    start: str
+    arena: str
+    arena_config: ArenaConfig
 
 
-def set_posture(sim: Simulation, pose: Sequence[float]) -> np.ndarray:
+def set_posture(sim: Robot, pose: Sequence[float]) -> np.ndarray:
     """``sim``'s robot in its start posture (``sim.start``) at ``pose``, its actuators holding
     it there; returns the leg targets (rad; rear, left, right)."""
     m, d, p, a = sim.model, sim.data, sim.params, sim.addresses
@@ -34,7 +46,7 @@ def set_posture(sim: Simulation, pose: Sequence[float]) -> np.ndarray:
     return legs.copy()
 
 
-def place(sim: Simulation, pose: Sequence[float], standing: bool) -> None:
+def place(sim: Robot, pose: Sequence[float], standing: bool) -> None:
     """The body at rest at ``pose`` (x, y, yaw), :data:`START_CLEARANCE` above the ground
     along its normal: a standing robot with its axis on the normal (on its three wheels
     on a slope), the closed sphere upright (it then rolls to its rest on the slope)."""

@@ -48,13 +48,15 @@ def _imports(name: str, path: Path) -> Iterator[tuple[str, int]]:
             if node.level:
                 up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
                 base = ".".join([*up, base] if base else up)
-            targets = [f"{base}.{a.name}" for a in node.names] + [base]
+            # Each name is a module of ``base`` or something its module defines.
+            targets = [f"{base}.{a.name}" for a in node.names]
+        seen = set()
         for target in targets:
             while target and target not in MODULES:
                 target = target.rpartition(".")[0]
-            if target and target != name:
+            if target and target != name and target not in seen:
+                seen.add(target)
                 yield target, node.lineno
-                break
 
 
 GRAPH = {name: {t for t, _ in _imports(name, path)} for name, path in MODULES.items()}
@@ -204,3 +206,16 @@ def test_nothing_grows_past_its_size_limit(limit: str) -> None:
     assert grown == {}
     # An entry of OVER_LIMIT that is back within its limit leaves the table.
     assert sorted(k for k in OVER_LIMIT if kind(k) and k not in sizes) == []
+
+
+def test_every_name_of_an_import_counts(tmp_path: Path):
+    module = tmp_path / "probe.py"
+    module.write_text(
+        "from typing import TYPE_CHECKING\n"
+        "from robot import mapping, trace as tr\n"
+        "from robot.model import RobotParams, build_spec\n"
+        "if TYPE_CHECKING:\n"
+        "    from robot.simulation import Simulation\n"
+    )
+    found = {t for t, _ in _imports("robot.probe", module)}
+    assert found == {"robot.mapping", "robot.trace", "robot.model", "robot.simulation"}

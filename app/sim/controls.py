@@ -120,10 +120,8 @@ class Field:
     options, or () when they are known only at run time (``offered`` says which: they are given
     when the widget is built, and again when they change). ``live_range``: a slider whose ends
     and step follow the run (the timeline's recorded time and period), within ``lo``..``hi``.
-    ``display``: a widget the page shows and no page may change (it has no spec, so the gate
-    refuses every value sent to it). ``default``: the value it
-    starts at unless the run says otherwise. ``label`` of a field built once per item (a
-    preset's button, a hotkey) is the item's, given when it is built.
+    ``default``: the value it starts at unless the run says otherwise. ``label`` of a field
+    built once per item (a preset's button, a hotkey) is the item's, given when it is built.
     """
 
     label: str
@@ -137,7 +135,6 @@ class Field:
     marks: tuple[tuple[float, str], ...] | None = None
     hint: str | None = None
     live_range: bool = False
-    display: bool = False
 
     @property
     def kind(self) -> str:

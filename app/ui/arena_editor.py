@@ -47,13 +47,8 @@ CORNER = Field(
 )
 ADD_BOX = Field("Add box", "button", hint="A box ahead of the robot.")
 ADD_CYLINDER = Field("Add cylinder", "button", hint="A cylinder ahead of it.")
-# Shown, not taken from a page: an obstacle is chosen in the 3D view.
 SELECTED = Field(
-    "Obstacle",
-    "dropdown",
-    offered="the arena's obstacles",
-    hint="The obstacle to edit.",
-    display=True,
+    "Obstacle", "dropdown", offered="the arena's obstacles", hint="The obstacle to edit."
 )
 X = Field("x (m)", "number", -_LIMIT, _LIMIT, step=0.05, default=0.0)
 Y = Field("y (m)", "number", -_LIMIT, _LIMIT, step=0.05, default=0.0)
@@ -231,6 +226,7 @@ class ArenaEditor:
         i = self._index()
         with self.ctx.mirrored():
             self.selected.options = labels
+            self.ctx.controls.respec(self.selected, labels)
             if i is not None and i + 1 < len(labels):
                 self.selected.value = labels[i + 1]
             self.corner.value = self.config.corner_angle_deg

@@ -43,7 +43,7 @@ def build(
     **extra: Any,
 ) -> Any:
     """The viser handle of ``field``, added to ``api``'s current container, its spec
-    registered with ``registry`` (unless the field is for ``display`` only).
+    registered with ``registry``.
 
     Args:
         label, hint: an item's (a preset's button, a hotkey) or a label that follows the run
@@ -94,6 +94,5 @@ def build(
         handle = api.add_command(text, **extra)
     else:
         raise ValueError(f"{field.label}: no widget {widget!r}")
-    if not field.display:
-        registry.declare(handle, field, choices=options)
+    registry.declare(handle, field, choices=options)
     return handle

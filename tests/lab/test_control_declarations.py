@@ -129,14 +129,20 @@ def test_every_widget_shows_the_range_and_choices_the_gate_checks(lab: Lab) -> N
     assert every <= built  # every field of a request is on the page
 
 
-def test_a_widget_shown_for_display_only_takes_nothing_from_a_page(lab: Lab) -> None:
+def test_the_obstacle_dropdown_takes_the_arena_s_obstacles_and_nothing_else(lab: Lab) -> None:
+    from robot.arenas import ArenaConfig, Obstacle
+
     editor = lab.gui.arena_editor
     assert editor is not None
     uuid = viser_private.handle_uuid(editor.selected)
+    check = lab.gui.ctx.controls.check_update
+    box = Obstacle("box", (0.8, 0.0), (0.3, 0.3, 0.3))
+    editor.config = ArenaConfig(obstacles=(box,))
+    editor._refresh_choices()
+    label = editor.selected.options[1]
+    assert check(uuid, label) == label
     with pytest.raises(InvalidRequest):
-        lab.gui.ctx.controls.check_update(uuid, editor.selected.value)
-    declared = {id(h) for h, _, _ in lab.gui.ctx.controls.declared()}
-    assert id(editor.selected) not in declared
+        check(uuid, "obstacle 7")
 
 
 class _Api:

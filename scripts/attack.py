@@ -24,9 +24,10 @@ Targets (exit status 1 if any fails): the lab refuses or survives every probe; r
 2 % in every 1 s window; each probe leaves memory within 50 MB of where it found it; the
 well-behaved tabs in sync after each probe; the log has single lines only, no traceback; and
 with ``--rounds N`` (N >= 2, the probes run N times against the same lab), the memory after the
-last round within 50 MB of the memory after the first, so that what the probes leave does not
-add up. Memory after the last probe against the baseline is printed too: the first use of the
-other arenas, wheel models and many connections stays with the process.
+last round within 50 MB of the memory after the first (each taken once the lab's periodic
+trim has run), so that what the probes leave does not add up. Memory after the last probe
+against the baseline is printed too: the first use of the other arenas, wheel models and many
+connections stays with the process.
 
 Usage: ``.venv/bin/python scripts/attack.py [--json] [--quick] [--rounds N] [--only NAME ...]``
 (``--quick``: every probe briefly, floods of 1 s and smaller files, for a look in minutes.)
@@ -53,6 +54,7 @@ sys.path.insert(0, str(ROOT))
 
 import websockets.exceptions  # noqa: E402
 
+from app.deps.libc import TRIM_INTERVAL_S  # noqa: E402
 from app.testing.wsclient import (  # noqa: E402
     CAMERA,
     ServedLab,
@@ -1097,6 +1099,8 @@ def main() -> int:
                 outcomes.append(outcome)
                 if not args.json:
                     print(f"{outcome.probe}: {outcome.result}", flush=True)
+            # After the lab's periodic trim, so that every round's end is sampled alike.
+            time.sleep(TRIM_INTERVAL_S + 2.0)
             round_ends.append(rss_mb(target.pid))
         user.close()
         watcher.close()

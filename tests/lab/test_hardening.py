@@ -207,6 +207,7 @@ def test_a_fixed_mmap_threshold_gives_freed_model_sized_blocks_back():
     assert left("fixed") < 1.0
 
 
+@pytest.mark.timing
 def test_a_page_leaving_and_a_rebuild_give_freed_memory_back_within_seconds(lab, monkeypatch):
     """Not at the next 20 s trim: a flood of pages or rebuilds would outgrow it."""
     from app.deps import libc

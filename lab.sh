@@ -27,6 +27,9 @@ setup_python() {
     if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ "$LOCK" -nt "$stamp" ]; then
         "$venv/bin/python" -m pip install -q --upgrade pip
         "$venv/bin/python" -m pip install -q "${pins[@]}" -e "$target"
+        # numba compiles the control period's kernels into __pycache__ once (about 15 s);
+        # here, so that the first launch and the first test do not wait for it.
+        "$venv/bin/python" -c "import neuro.arithmetic as a, robot.kernels as k; a.compiled(); k.compiled()"
         touch "$stamp"
     fi
 }

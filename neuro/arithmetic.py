@@ -201,7 +201,8 @@ _kernels_lock = threading.Lock()
 
 
 def _compiled() -> Any:
-    """The compiled kernels, built on first use: importing numba and starting its compiler
+    """The compiled kernels, built on first use (a :class:`neuro.Controller` asks for them
+    when it is made): importing numba and starting its compiler
     take about 1.5 s, which a process that never updates a network does not pay (the
     kernels themselves come from numba's cache in ``__pycache__`` after the first run)."""
     global _kernels, _tanh_one, _sum_into
@@ -219,6 +220,12 @@ def _compiled() -> Any:
             _tanh_one, _sum_into = jit(_tanh_one), jit(_sum_into)
             one = jit(_layer_one)
             globals()["_layer_one"] = one
+            from numba import types as t
+
+            # One network's update is compiled (or loaded from the cache) here, not in a
+            # first period that a clock may time (a batch's and tanh's types vary: on use).
+            f1, f2 = t.float64[::1], t.float64[:, ::1]
+            one.compile((f2, f1, f1, t.boolean[::1], t.int64))
             _kernels = SimpleNamespace(
                 tanh_into=jit(_tanh_into),
                 layer_one=one,
@@ -229,7 +236,7 @@ def _compiled() -> Any:
 
 def compiled() -> bool:
     """Whether :func:`tanh` and :func:`layer` run compiled kernels
-    (numba is installed); the first call loads them."""
+    (numba is installed); the first call loads them (one network's update compiled)."""
     return bool(_compiled())
 
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from neuro import synapse_edits
+from neuro import arithmetic, synapse_edits
 from neuro import weights as weights_table
 from neuro.inputs import INPUT_RANGE, check_inputs, check_state
 from neuro.network import Network, Neuron, Synapse
@@ -149,6 +149,7 @@ class Controller:
         self._compile(None)
         self.groups: dict[str, tuple[str, ...]] = {"input": weights_table.INPUTS}
         self._group_modules(neurons)
+        arithmetic.compiled()  # the network's update loaded now, not in a first period
 
     def _group_modules(self, neurons: Sequence[Neuron]) -> None:
         if self._proprio:

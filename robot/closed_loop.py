@@ -98,6 +98,7 @@ class ClosedLoop(period.PeriodState):
         self.record = record
         #: I1..I5 (the simulation sets them before the first period).
         self._inputs = np.zeros(5)
+        period.load_kernels()
         self.body: dmg.Body = dmg.Body(self)
 
     @property

@@ -438,5 +438,24 @@ def compiled() -> Any:
             for name in ("_min", "_max", "_tilt_one", "_lid_units", "_transformed",
                          "_commands", "_detector_step", "_row", "_state"):  # fmt: skip
                 g[name] = jit(g[name])
-            _kernels = SimpleNamespace(before=jit(before), after=jit(after))
+            kernels = SimpleNamespace(before=jit(before), after=jit(after))
+            # Compiled (or loaded from the cache) here, on the types robot.period passes,
+            # rather than on the first call: a loop's first period is on time.
+            for name, signature in _signatures().items():
+                getattr(kernels, name).compile(signature)
+            _kernels = kernels
     return _kernels
+
+
+def _signatures() -> dict[str, tuple[Any, ...]]:
+    """The argument types of :func:`before` and :func:`after` as :mod:`robot.period` calls
+    them (``tests/robot/test_period.py`` checks that a run adds no other)."""
+    from numba import types as t
+
+    f, i, b = t.float64, t.int64, t.boolean
+    f1, i1, b1, f2 = t.float64[::1], t.int64[::1], t.boolean[::1], t.float64[:, ::1]
+    warnings = t.int32[:]  # MjData.warning.number: a strided view of MuJoCo's struct array
+    before_types = (f1, i1, f1, f1, f1, f1, b, f1, f2, f1, b1, i1, f, f, f1, f1)
+    after_types = (f1, i1, f1, f1, f1, warnings, i, f1, f1, f1, f2, i, f1, f1, f, f, b, f1,
+                   f1, i1, i1, f1, f1, f1, f, f1, b)  # fmt: skip
+    return {"before": before_types, "after": after_types}

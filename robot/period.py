@@ -262,6 +262,13 @@ class _Plan:
         self.no_row, self.no_state = np.zeros(0), np.zeros(0)
 
 
+def load_kernels() -> bool:
+    """Load (or, the first time on a machine, compile) the kernels of :mod:`robot.kernels`
+    now rather than in a first period, which a clock may already time; once per process.
+    Whether they are there (numba is installed)."""
+    return bool(kn._kernels or kn.compiled())
+
+
 def _compiled_applies(sim: Loop) -> bool:
     """Whether :mod:`robot.kernels` can run this period (see the module docstring)."""
     ctrl, lrn = sim._controller, sim.body.learner
@@ -269,7 +276,7 @@ def _compiled_applies(sim: Loop) -> bool:
         type(ctrl) is neuro.Controller
         and not ctrl._proprio
         and not (lrn.on or lrn._learned or lrn._eligible)
-        and bool(kn._kernels or kn.compiled())
+        and load_kernels()
     )
 
 

@@ -7,6 +7,7 @@ neural controller; each test observes the simulation respond.
 
 from __future__ import annotations
 
+import os
 import socket
 import threading
 import time
@@ -672,3 +673,25 @@ def test_alternating_wheels_and_mechanics_ends_on_the_last_choice() -> None:
                 assert lab.gui.simulation.wheels.value == "friction"
         finally:
             lab.stop()
+
+
+@pytest.mark.timing
+def test_a_lab_on_a_fresh_machine_runs_in_real_time_from_its_start(tmp_path) -> None:
+    """On a fresh machine numba has no cache and compiles the period's kernels (about 12 s):
+    the lab does that while it starts, not with its clock running (it showed t = 0 for 10 s)."""
+    import subprocess
+    import sys
+
+    script = (
+        "import time\n"
+        "from app import Lab\n"
+        "lab = Lab(port=0).start()\n"
+        "time.sleep(2.0)\n"
+        "print(lab.loop.latest.clock.sim_time)\n"
+        "lab.stop()\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}  # an empty cache: nothing compiled
+    out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=600, check=True)  # fmt: skip
+    assert float(out.stdout.split()[-1]) == pytest.approx(2.0, abs=0.3)
+    assert any(tmp_path.rglob("*.nbi"))  # it did compile, into the empty cache

@@ -106,6 +106,7 @@ RUNS: dict[str, tuple[Callable[[], Simulation], int, Hook | None]] = {
     "tips and rights": (lambda: Simulation(), 260, _tips),
     "ramp ground planes": (lambda: Simulation(arena="ramp"), 120, None),
     "clamped and signed zero inputs": (lambda: Simulation(), 160, _odd_inputs),
+    "unrecorded": (lambda: Simulation(arena="corner", record=False), 100, None),
 }
 
 
@@ -115,6 +116,16 @@ def test_the_compiled_period_records_the_references_bits(name, monkeypatch):
     ref, none = _run(True, make, periods, hook, monkeypatch)
     fast, compiled = _run(False, make, periods, hook, monkeypatch)
     assert none == 0 and compiled >= periods // 2  # the learning periods take the reference
+    # The types robot.kernels compiled ahead (its _signatures) are all the run used.
+    assert [len(k.signatures) for k in (kn._kernels.before, kn._kernels.after)] == [1, 1]
+    if name == "unrecorded":
+        assert len(ref.trace) == len(fast.trace) == 0
+        assert np.array_equal(ref.data.qpos, fast.data.qpos)
+        carried = slice(0, kn.CARRIED)
+        assert np.array_equal(
+            _bits(ref.closed_loop._ps[carried]), _bits(fast.closed_loop._ps[carried])
+        )
+        return
     _assert_same(ref, fast)
     mode = ref.trace._data[: len(ref.trace), ref.trace.index["mode"]]
     if name == "tips and rights":  # the run reaches what it is there for

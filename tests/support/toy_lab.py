@@ -20,6 +20,7 @@ from robot import trace as tr
 CONTROL_DT = 0.04  # s, one control period at 25 Hz
 PHYSICS_DT = 0.004  # s
 IR_CUTOFF_M = 0.4
+BALL_RADIUS_M = 0.1  # the toy robot: a ball
 
 
 def asyncio_errors(caplog: Any) -> list[str]:
@@ -42,7 +43,10 @@ def toy_model(arena: str = "flat") -> mujoco.MjModel:
     body = world.add_body(name="robot", pos=[0, 0, 0.12])
     body.add_freejoint()
     body.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], rgba=[0.9, 0.5, 0.1, 1], mass=1.0
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[BALL_RADIUS_M, 0, 0],
+        rgba=[0.9, 0.5, 0.1, 1],
+        mass=1.0,
     )
     leg = body.add_body(name="leg", pos=[0.0, 0.1, 0.0])
     leg.add_joint(
@@ -194,8 +198,9 @@ class ToySimulation:
         return float(self.data.qpos[0]), float(self.data.qpos[1]), yaw
 
     def set_pose(self, x: float, y: float, yaw: float) -> None:
-        """As robot.Simulation: the ball moved there at rest."""
-        self.data.qpos[0:2] = (x, y)
+        """As robot.Simulation: the ball moved there at rest, on the ground's height (resting,
+        the soft contact lets it sink about 4 mm: a place would be refused)."""
+        self.data.qpos[0:3] = (x, y, BALL_RADIUS_M)
         self.data.qpos[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)

@@ -6,6 +6,7 @@ together.
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import os
@@ -163,6 +164,17 @@ def _check_choices(
         )
     if compare is not None:
         check_compare(compare, wheel_models, mechanics_models)
+
+
+def freeze_long_lived() -> None:
+    """Keep what a started lab has built (modules, the model, the GUI: about 180,000 objects)
+    out of Python's cyclic garbage collection from now on (``gc.freeze``; ``trisphere serve``
+    calls it). A full collection walks every tracked object with the interpreter held: 150 ms
+    over those, which made a control period that late whenever a page's work allocated enough
+    to start one (a network file of 20,000 neurons did); over what is made later it takes
+    milliseconds. What is frozen is never collected as a cycle: the first simulation, once a
+    rebuild replaces it, stays (about 15 MB, once); refcounting still frees the rest."""
+    gc.freeze()
 
 
 class Lab:
@@ -545,6 +557,7 @@ def serve(
         allow_hosts=allow_hosts,
         seed=seed,
     ).start()
+    freeze_long_lived()
     done = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:

@@ -183,10 +183,12 @@ def in_sync(user: ViserClient, watcher: ViserClient, value: float) -> bool:
     probes that follow use them."""
     analog = user.find_gui(ANALOG_LABEL)
     i5 = user.find_gui("I5 step direction")
+    seen = len(watcher.updates_for(i5))
     user.set_value(analog, True)
-    # The slider is enabled for every page when analog inputs are on: wait for that first, so
-    # that the watcher's last update of it is the value below, not the enabling.
-    wait_for(lambda: {"disabled": False} in watcher.updates_for(i5), 5.0)
+    # The slider is enabled for every page when analog inputs are on (the lab refuses a value
+    # for it before): wait for this enabling, not an earlier probe's, so that the watcher's
+    # last update of it is the value below.
+    wait_for(lambda: {"disabled": False} in watcher.updates_for(i5)[seen:], 5.0)
     user.set_value(i5, value)
 
     def applied() -> bool:

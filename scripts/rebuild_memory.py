@@ -12,10 +12,12 @@ nothing, in a process of their own so that their memory is not counted) before t
 rebuild: what the pages add to what rebuilds keep.
 
 The lab fixes glibc's mmap threshold (``app.deps.libc.fix_mmap_threshold``); ``--glibc-default``
-leaves glibc's own, rising threshold, to compare.
+leaves glibc's own, rising threshold, to compare. As ``trisphere serve`` does, the started
+lab's objects are frozen out of the garbage collector (``app.server.freeze_long_lived``);
+``--no-freeze`` leaves them in, to compare.
 
 Usage: ``.venv/bin/python scripts/rebuild_memory.py [--counts 20 50 100 200] [--pages 2]
-[--glibc-default] [--json]``
+[--glibc-default] [--no-freeze] [--json]``
 """
 
 from __future__ import annotations
@@ -89,6 +91,9 @@ def main() -> None:
     parser.add_argument(
         "--glibc-default", action="store_true", help="keep glibc's own mmap threshold"
     )
+    parser.add_argument(
+        "--no-freeze", action="store_true", help="leave the started lab's objects to the GC"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if any(n < 0 for n in args.counts):
@@ -103,6 +108,10 @@ def main() -> None:
     if args.glibc_default:
         libc.fix_mmap_threshold = lambda *a, **k: False  # the lab calls it as it starts
     lab = app.Lab(port=0, environment_map=False).start()
+    if not args.no_freeze:
+        from app.server import freeze_long_lived
+
+        freeze_long_lived()  # as trisphere serve does
     rows, done = [], 0
     pages = None
     try:
@@ -129,6 +138,7 @@ def main() -> None:
                 {
                     "pages": args.pages,
                     "mmap_threshold": "glibc" if args.glibc_default else "fixed",
+                    "frozen": not args.no_freeze,
                     "rebuilds": target,
                     "rss_mb": round(rss, 1),
                     "heap_mb": round(tracemalloc.get_traced_memory()[0] / 2**20, 1),

@@ -15,6 +15,7 @@ the control period.
 
 from __future__ import annotations
 
+import gc
 import os
 import random
 import statistics
@@ -22,7 +23,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 
-from app.server import GIL_SWITCH_S, Lab
+from app.server import GIL_SWITCH_S, Lab, freeze_long_lived
 from app.testing.wsclient import ViserClient, wait_for
 
 CLIENT_COUNTS = (1, 10)
@@ -69,6 +70,7 @@ def measure(
     switch_interval = sys.getswitchinterval()
     sys.setswitchinterval(GIL_SWITCH_S)  # as trisphere serve runs the lab
     lab = Lab(port=0, arena="flat", wheels=wheels).start()
+    freeze_long_lived()  # as trisphere serve runs the lab
     tabs: list[ViserClient] = []
     try:
         tabs.append(ViserClient(lab.url, keep=False))
@@ -100,6 +102,7 @@ def measure(
             t.close()
         lab.stop()
         sys.setswitchinterval(switch_interval)
+        gc.unfreeze()
     return LabBench(
         clients=clients,
         wheels=wheels,

@@ -416,8 +416,15 @@ def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
     import urllib.request
 
     root = ROOT
+    # serve, telling when it freezes the started lab out of the garbage collector.
+    script = (
+        "import gc, app.server as s\n"
+        "freeze = s.freeze_long_lived\n"
+        "s.freeze_long_lived = lambda: (freeze(), print('frozen', gc.get_freeze_count()))\n"
+        "s.serve(port=0)\n"
+    )
     proc = subprocess.Popen(
-        [sys.executable, "-c", "from app.server import serve; serve(port=0)"],
+        [sys.executable, "-c", script],
         cwd=root,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -427,14 +434,18 @@ def test_serve_prints_its_url_and_stops_on_sigterm() -> None:
         url = None
         deadline = time.monotonic() + 60.0
         assert proc.stdout is not None
+        frozen = 0
         while time.monotonic() < deadline and url is None:
             line = proc.stdout.readline()
+            if line.startswith("frozen "):
+                frozen = int(line.split()[1])
             match = re.search(
                 r"Trisphere lab running at (http://127\.0\.0\.1:(\d+)/\?token=[\w-]{32,})", line
             )
             if match:
                 url, port = match.group(1), int(match.group(2))
         assert url is not None, "serve() did not print its URL"
+        assert frozen > 100_000  # the started lab's objects (about 180,000), before the URL
         # A browser keeps the cookie the page's redirect sets (the token leaves the address).
         browser = urllib.request.build_opener(urllib.request.HTTPCookieProcessor())
         with browser.open(url, timeout=10) as response:

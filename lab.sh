@@ -27,9 +27,9 @@ setup_python() {
     if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ] || [ "$LOCK" -nt "$stamp" ]; then
         "$venv/bin/python" -m pip install -q --upgrade pip
         "$venv/bin/python" -m pip install -q "${pins[@]}" -e "$target"
-        # numba compiles the control period's kernels into __pycache__ once (about 15 s);
-        # here, so that the first launch and the first test do not wait for it.
-        "$venv/bin/python" -c "import neuro.arithmetic as a, robot.kernels as k; a.compiled(); k.compiled()"
+        # numba compiles the control period's kernels (and the network's, which they call)
+        # into __pycache__ once, about 12 s: here, so that the first launch does not wait.
+        "$venv/bin/python" -c "import robot.kernels; robot.kernels.compiled()"
         touch "$stamp"
     fi
 }

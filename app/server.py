@@ -173,7 +173,7 @@ def freeze_long_lived() -> None:
     over those, which made a control period that late whenever a page's work allocated enough
     to start one (a network file of 20,000 neurons did); over what is made later it takes
     milliseconds. What is frozen is never collected as a cycle: the first simulation, once a
-    rebuild replaces it, stays (about 15 MB, once); refcounting still frees the rest."""
+    rebuild replaces it, stays (about 13 MB, once); refcounting still frees the rest."""
     gc.freeze()
 
 

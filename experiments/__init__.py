@@ -68,7 +68,12 @@ from experiments.evolve import evolve
 from experiments.parallel import default_jobs
 from experiments.report import Section, table, write_section_files, write_text
 from experiments.rerun import trial
-from experiments.schedule import SECONDS_SCALE_RANGE, check_seconds_scale, check_trials
+from experiments.schedule import (
+    SECONDS_SCALE_RANGE,
+    check_seconds_scale,
+    check_trials,
+    check_wheels,
+)
 from experiments.sweep import sweep
 
 EXPERIMENTS: tuple[str, ...] = (
@@ -251,7 +256,7 @@ def run(
     _check_counts(name, jobs, trials, tuning_trials)
     seconds_scale = check_seconds_scale(seconds_scale)
     angles = _check_angles(angles)
-    wheels = None if wheels is None else corner.check_wheels(wheels)
+    wheels = None if wheels is None else check_wheels(wheels)
     mechanics = check_mechanics(mechanics)
     network = network_file.as_text(network, "network")
     network_file.check(name, network, jobs)

@@ -31,10 +31,9 @@ from matplotlib.transforms import Affine2D
 import robot
 from experiments import baselines, stats
 from experiments.baselines import BASELINES, CONTROLLERS
-from experiments.corner import check_wheels
 from experiments.parallel import run_trials
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
-from experiments.schedule import check_seconds_scale, check_trials
+from experiments.schedule import check_seconds_scale, check_trials, check_wheels
 from robot import measure, metrics
 
 WHEELS = tuple(robot.WHEEL_MODELS)
@@ -134,21 +133,10 @@ def specs(
 def tuning_summary(tuning: pd.DataFrame, grid: Sequence[Mapping[str, float]]) -> pd.DataFrame:
     """One row per wheel model and grid member: the means of its tuning runs, ranked by
     :data:`TUNING_KEYS` within each wheel model."""
-    out = []
-    for w in dict.fromkeys(tuning["wheels"]):
-        rows = []
-        for m in grid:
-            sel = tuning[
-                (tuning["wheels"] == w)
-                & (tuning["gain"] == m["gain"])
-                & (tuning["bias"] == m["bias"])
-            ]
-            rows.append(
-                {"wheels": w, "gain": m["gain"], "bias": m["bias"], "n": len(sel)}
-                | {col: float(sel[col].mean()) for col, _, _ in METRICS}
-            )
-        out.append(baselines.rank(frame(rows), TUNING_KEYS))
-    return pd.concat(out, ignore_index=True)
+    return baselines.summarize_tuning(
+        tuning, grid, lambda sel: {col: float(sel[col].mean()) for col, _, _ in METRICS},
+        TUNING_KEYS,
+    )  # fmt: skip
 
 
 def _select(runs: pd.DataFrame, kind: str, wheels: str) -> pd.DataFrame:
@@ -315,21 +303,17 @@ def run(
     members = baselines.check_grid(grid)
     seconds = measure.AVOIDANCE_SECONDS * seconds_scale
 
-    tuned = run_trials(
-        run_one, tuning_specs(members, n_tuning, wheels, seconds, mechanics), jobs, progress,
-        "avoidance tuning",
-    )  # fmt: skip
-    table_tuning = frame(row for row, _, _ in tuned)
-    tuning = tuning_summary(table_tuning, members)
-    chosen = tuning[tuning["chosen"] == 1]
-    best = {r["wheels"]: baselines.options_of(r) for _, r in chosen.iterrows()}
-
-    results = run_trials(
-        run_one, specs(n_runs, wheels, seconds, best, mechanics), jobs, progress, "avoidance"
+    done = baselines.tune_then_evaluate(
+        lambda todo, desc: run_trials(run_one, todo, jobs, progress, desc),
+        tuning_specs(members, n_tuning, wheels, seconds, mechanics),
+        tuning_summary,
+        members,
+        lambda best: specs(n_runs, wheels, seconds, best, mechanics),
+        "avoidance",
     )
-    runs = frame(row for row, _, _ in results)
-    paths = [p for _, p, _ in results]
-    obstacles = [o for _, _, o in results]
+    table_tuning, tuning, best, runs = done.tuning_runs, done.tuning, done.best, done.runs
+    paths = [p for _, p, _ in done.results]
+    obstacles = [o for _, _, o in done.results]
     summary = summarize(runs, wheels)
     differences = paired(runs, wheels)
     names = {

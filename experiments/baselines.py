@@ -20,14 +20,16 @@ the grid allows at the task, and its evaluation is not flattered by the search.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from matplotlib.patches import Rectangle
 
 import neuro
-from experiments.report import new_figure
+from experiments.report import frame, new_figure
 
 GAINS = (3.5, 7.0, 14.0)
 """Braitenberg IR input gains of the grid: half, once and twice the MRC's input gain."""
@@ -89,6 +91,70 @@ def rank(summary: pd.DataFrame, keys: Sequence[tuple[str, bool]]) -> pd.DataFram
 def options_of(row: Mapping[str, float]) -> dict[str, float]:
     """The ``{"gain", "bias"}`` of a table row."""
     return {"gain": float(row["gain"]), "bias": float(row["bias"])}
+
+
+def summarize_tuning(
+    tuning: pd.DataFrame,
+    grid: Sequence[Mapping[str, float]],
+    measures: Callable[[pd.DataFrame], dict[str, Any]],
+    keys: Sequence[tuple[str, bool]],
+) -> pd.DataFrame:
+    """One row per wheel model and grid member of the tuning runs ``tuning``: ``measures`` of
+    the member's runs, ranked by ``keys`` within each wheel model (:func:`rank`)."""
+    out = []
+    for w in dict.fromkeys(tuning["wheels"]):
+        rows = []
+        for m in grid:
+            sel = tuning[
+                (tuning["wheels"] == w)
+                & (tuning["gain"] == m["gain"])
+                & (tuning["bias"] == m["bias"])
+            ]
+            rows.append(
+                {"wheels": w, "gain": m["gain"], "bias": m["bias"], "n": len(sel)} | measures(sel)
+            )
+        out.append(rank(frame(rows), keys))
+    return pd.concat(out, ignore_index=True)
+
+
+def chosen_members(summary: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """The chosen member of a tuning summary, per wheel model."""
+    chosen = summary[summary["chosen"] == 1]
+    return {r["wheels"]: options_of(r) for _, r in chosen.iterrows()}
+
+
+@dataclass(frozen=True)
+class TunedComparison:
+    """What :func:`tune_then_evaluate` ran: the tuning runs' table and its ranked summary, the
+    member chosen per wheel model, every evaluation result (its table row first) and the
+    evaluation runs' table."""
+
+    tuning_runs: pd.DataFrame
+    tuning: pd.DataFrame
+    best: dict[str, dict[str, float]]
+    results: list[tuple]
+    runs: pd.DataFrame
+
+
+def tune_then_evaluate(
+    run: Callable[[Sequence[Any], str], Sequence[tuple]],
+    tuning_specs: Sequence[Any],
+    summarize: Callable[[pd.DataFrame, Sequence[Mapping[str, float]]], pd.DataFrame],
+    members: Sequence[Mapping[str, float]],
+    evaluation_specs: Callable[[dict[str, dict[str, float]]], Sequence[Any]],
+    label: str,
+) -> TunedComparison:
+    """A comparison against the tuned family: ``run`` the grid ``members``' ``tuning_specs``,
+    rank them with ``summarize`` (the tuning runs' table and the members), choose the best
+    member per wheel model, then ``run`` the ``evaluation_specs`` made for those members.
+    ``run(specs, desc)`` returns one tuple per spec, in order, its table row first."""
+    tuned = run(tuning_specs, f"{label} tuning")
+    tuning_runs = frame(result[0] for result in tuned)
+    tuning = summarize(tuning_runs, members)
+    best = chosen_members(tuning)
+    results = list(run(evaluation_specs(best), label))
+    runs = frame(result[0] for result in results)
+    return TunedComparison(tuning_runs, tuning, best, results, runs)
 
 
 def heatmap(ax, table: pd.DataFrame, value: str, title: str, fmt: str = "{:g}") -> None:

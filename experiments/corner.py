@@ -40,7 +40,7 @@ from experiments.corner_figures import (
 )
 from experiments.corner_text import corner_markdown
 from experiments.report import Section, frame
-from experiments.schedule import check_seconds_scale, check_trials
+from experiments.schedule import check_seconds_scale, check_trials, check_wheels
 from robot import measure, metrics
 from robot.corner_batch import CornerSpec, corner_trials
 
@@ -194,38 +194,19 @@ def tuning_summary(tuning: pd.DataFrame, grid: Sequence[Mapping[str, float]]) ->
     """One row per wheel model and grid member: its tuning trials' escapes, one-turn escapes,
     stuck trials, mean turning episodes and mean time to escape, ranked by
     :data:`TUNING_KEYS` within each wheel model (``rank``, ``chosen``)."""
-    out = []
-    for w in dict.fromkeys(tuning["wheels"]):
-        rows = []
-        for m in grid:
-            sel = tuning[
-                (tuning["wheels"] == w)
-                & (tuning["gain"] == m["gain"])
-                & (tuning["bias"] == m["bias"])
-            ]
-            ok = sel[sel["escaped"] == 1]
-            rows.append(
-                {
-                    "wheels": w,
-                    "gain": m["gain"],
-                    "bias": m["bias"],
-                    "n": len(sel),
-                    "escaped": int(sel["escaped"].sum()),
-                    "single_turn": int(sel["single_turn"].sum()),
-                    "stuck": int(sel["stuck"].sum()),
-                    "episodes": float(sel["episodes"].mean()),
-                    "escape_time_s": float(ok["escape_time_s"].mean()) if len(ok) else math.nan,
-                    "wall_contacts": float(sel["wall_contacts"].mean()),
-                }
-            )
-        out.append(baselines.rank(frame(rows), TUNING_KEYS))
-    return pd.concat(out, ignore_index=True)
+    return baselines.summarize_tuning(tuning, grid, _tuning_measures, TUNING_KEYS)
 
 
-def best_members(summary: pd.DataFrame) -> dict[str, dict[str, float]]:
-    """The chosen member per wheel model."""
-    chosen = summary[summary["chosen"] == 1]
-    return {r["wheels"]: baselines.options_of(r) for _, r in chosen.iterrows()}
+def _tuning_measures(sel: pd.DataFrame) -> dict[str, float]:
+    ok = sel[sel["escaped"] == 1]
+    return {
+        "escaped": int(sel["escaped"].sum()),
+        "single_turn": int(sel["single_turn"].sum()),
+        "stuck": int(sel["stuck"].sum()),
+        "episodes": float(sel["episodes"].mean()),
+        "escape_time_s": float(ok["escape_time_s"].mean()) if len(ok) else math.nan,
+        "wall_contacts": float(sel["wall_contacts"].mean()),
+    }
 
 
 def summarize(
@@ -343,16 +324,16 @@ def run(
     members = baselines.check_grid(grid)
     seconds = measure.TRIAL_SECONDS * seconds_scale
 
-    todo = tuning_specs(members, tuning_trials, angles, wheels, seconds, mechanics)
-    tuned = run_batched(todo, jobs, progress, "corner tuning")
-    table_tuning = frame(row for row, _ in tuned)
-    tuning = tuning_summary(table_tuning, members)
-    best = best_members(tuning)
-
-    todo = specs(trials, angles, seconds, wheels, best, mechanics)
-    results = run_batched(todo, jobs, progress, "corner")
-    table_trials = frame(row for row, _ in results)
-    paths = [path for _, path in results]
+    done = baselines.tune_then_evaluate(
+        lambda todo, desc: run_batched(todo, jobs, progress, desc),
+        tuning_specs(members, tuning_trials, angles, wheels, seconds, mechanics),
+        tuning_summary,
+        members,
+        lambda best: specs(trials, angles, seconds, wheels, best, mechanics),
+        "corner",
+    )
+    table_tuning, tuning, best, table_trials = done.tuning_runs, done.tuning, done.best, done.runs
+    paths = [path for _, path in done.results]
     summary = summarize(table_trials, angles, wheels)
     tests = compare(table_trials, angles, wheels)
     numbers = {
@@ -392,22 +373,6 @@ def run(
         section, trials, tuning_trials, angles, wheels, seconds, mechanics
     )
     return section
-
-
-def check_wheels(wheels: Sequence[str] | str) -> tuple[str, ...]:
-    """``wheels`` as a tuple of wheel models (a single name allowed); ValueError for an
-    unknown or repeated one, or none."""
-    out = (wheels,) if isinstance(wheels, str) else tuple(wheels)
-    if not out:
-        raise ValueError("wheels must name at least one wheel model")
-    for w in out:
-        if w not in robot.WHEEL_MODELS:
-            raise ValueError(
-                f"unknown wheel model {w!r}; choose from {', '.join(robot.WHEEL_MODELS)}"
-            )
-    if len(set(out)) != len(out):
-        raise ValueError(f"wheel models repeat: {', '.join(out)}")
-    return out
 
 
 def best_memoryless(trials: pd.DataFrame, wheels: str) -> str:

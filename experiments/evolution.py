@@ -96,7 +96,7 @@ def run(
     tuning = corner.tuning_summary(
         frame(r for r, _ in corner.run_batched(todo, jobs, progress, "evolve tuning")), members
     )
-    best = corner.best_members(tuning)[wheels]
+    best = baselines.chosen_members(tuning)[wheels]
 
     specs, names = [], []
     controllers: list[tuple[str, dict[str, Any]]] = [

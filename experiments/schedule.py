@@ -49,6 +49,22 @@ def check_trials(trials: int | None, default: int, what: str = "trials") -> int:
     return value
 
 
+def check_wheels(wheels: Sequence[str] | str) -> tuple[str, ...]:
+    """``wheels`` as a tuple of wheel models (a single name allowed); ValueError for an
+    unknown or repeated one, or none."""
+    out = (wheels,) if isinstance(wheels, str) else tuple(wheels)
+    if not out:
+        raise ValueError("wheels must name at least one wheel model")
+    for w in out:
+        if w not in robot.WHEEL_MODELS:
+            raise ValueError(
+                f"unknown wheel model {w!r}; choose from {', '.join(robot.WHEEL_MODELS)}"
+            )
+    if len(set(out)) != len(out):
+        raise ValueError(f"wheel models repeat: {', '.join(out)}")
+    return out
+
+
 @dataclass(frozen=True)
 class Segment:
     """A stretch of constant manual inputs: ``label`` for ``seconds`` with I1..I5 = ``inputs``.

@@ -1,4 +1,4 @@
-"""Attack the lab: every probe of the security issue against a running server, in one table.
+"""Attack the lab: every probe of docs/security.md against a running server, in one table.
 
 Starts ``trisphere serve`` in its own process (or attacks ``--url`` with ``--pid``), connects
 two well-behaved tabs (a *user* who drives the lab and a *watcher* who only receives), replays
@@ -486,7 +486,7 @@ def probe_slot_holders(t: Target, user: ViserClient, watcher: ViserClient) -> tu
     )
 
 
-# -- files: what a page uploads (issue: files are input too) -----------------------------------
+# -- files: what a page uploads (files are input too) ------------------------------------------
 
 
 class Files:

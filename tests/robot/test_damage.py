@@ -300,7 +300,7 @@ def test_the_learning_rules_match_a_scalar_reference():
         assert lrn.w_ico.tolist() == pytest.approx(state[0], abs=1e-12)
         assert lrn.w_rl.tolist() == pytest.approx(state[1], abs=1e-12)
     assert np.abs(lrn.w_ico).max() > 0.01 and np.abs(lrn.w_rl).max() > 0.01
-    # ICO alone, as in the formula: dw = mu * u_p * d(u_r), positive growth only.
+    # ICO alone (neuro.learning.ico_update): dw = mu * u_p * d(u_r), positive growth only.
     assert learning.ico_update(0.0, 1.0, -0.3, -0.1, 0.5) == pytest.approx(-0.1)
     assert learning.ico_update(0.2, 1.0, -0.1, -0.3, 0.5) == 0.2
     assert learning.reward_update(0.0, 0.5, -0.1, -0.3, 2.0) == pytest.approx(0.2)

@@ -29,6 +29,7 @@ import pandas as pd
 
 from experiments import fig3, stats
 from experiments.report import Section, frame, new_figure, table, table_file
+from experiments.schedule import check_seconds_scale, check_trials
 from robot import ArenaConfig, Simulation, measure, metrics
 from robot import trace as tr
 
@@ -295,7 +296,8 @@ def run(
 ) -> Section:
     """The experiment with ``trials`` seeded trials per condition (default
     :data:`DEFAULT_TRIALS`) on the friction wheels and ``mechanics``."""
-    n = DEFAULT_TRIALS if trials is None else int(trials)
+    seconds_scale = check_seconds_scale(seconds_scale)
+    n = check_trials(trials, DEFAULT_TRIALS)
     lat = frame(
         latency_trial(c, s, seconds_scale, mechanics) for c in LATENCY_CASES for s in range(n)
     )

@@ -36,7 +36,7 @@ import pandas as pd
 import neuro
 from experiments import baselines, corner, stats
 from experiments.report import Section, figure_file, frame, new_figure, table, table_file
-from experiments.schedule import check_seconds_scale
+from experiments.schedule import check_seconds_scale, check_trials
 from robot import corner_batch, measure
 
 ev: Any = importlib.import_module("experiments.evolve")  # the module, not the function
@@ -77,9 +77,9 @@ def run(
     evolved weights when given (``trisphere run all``)."""
     seconds_scale = check_seconds_scale(seconds_scale)
     seconds = measure.TRIAL_SECONDS * seconds_scale
-    fit_trials = TRIALS if trials is None else trials
-    held_trials = HELDOUT if trials is None else trials
-    tuning_trials = TUNING_TRIALS if tuning_trials is None else tuning_trials
+    fit_trials = check_trials(trials, TRIALS)
+    held_trials = check_trials(trials, HELDOUT)
+    tuning_trials = check_trials(tuning_trials, TUNING_TRIALS, "tuning trials")
     results = {}
     for start in STARTS:
         options: dict[str, Any] = dict(

@@ -18,7 +18,7 @@ import pandas as pd
 
 import neuro
 from experiments.report import Section, figure_file, table, table_file
-from experiments.schedule import check_seconds_scale
+from experiments.schedule import check_seconds_scale, check_trials
 from experiments.sweep import heatmaps, make_grid, summarize, sweep, weight_column
 from robot import measure
 
@@ -67,7 +67,7 @@ def run(
 ) -> Section:
     """The sweep, its heat map and a summary (``jobs``: physics threads)."""
     seconds_scale = check_seconds_scale(seconds_scale)
-    n = TRIALS if trials is None else trials
+    n = check_trials(trials, TRIALS)
     spec = _SweepSpec(
         weights={SELF_AXIS: list(self_values), CROSS_AXIS: list(cross_values)},
         controllers="network", wheels=wheels, mechanics=mechanics, angles=[ANGLE],

@@ -3,6 +3,7 @@ the paper's statements with tolerances that can fail, and the files they write."
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -475,6 +476,21 @@ def test_run_rejects_bad_arguments_before_running():
         corner.run(grid=SMALL_GRID * 2)
     with pytest.raises(ValueError, match="gain must be a finite number > 0"):
         avoidance.run(grid=[{"gain": 0.0, "bias": 0.0}])
+
+
+@pytest.mark.parametrize(
+    "module", ["ablation", "avoidance", "corner", "damage_recovery", "evolution", "memory"]
+)
+def test_each_experiment_checks_its_counts_and_durations_in_one_place(module):
+    """Called directly, not through experiments.run, every experiment refuses a bad count or
+    duration before it simulates (experiments.schedule's checks)."""
+    run = importlib.import_module(f"experiments.{module}").run
+    with pytest.raises(ValueError, match="trials must be >= 1, got 0"):
+        run(trials=0)
+    with pytest.raises(ValueError, match="trials must be >= 1, got 2.5"):
+        run(trials=2.5)
+    with pytest.raises(ValueError, match="seconds_scale must be in"):
+        run(seconds_scale=math.nan)
 
 
 def test_all_writes_every_section(tmp_path):

@@ -192,13 +192,8 @@ class Learner:
 
     # ---------------------------------------------------------------- state
     def get_state(self) -> np.ndarray:
-        s = np.zeros(STATE_SIZE)
-        self.write_state(s)
-        return s
-
-    def write_state(self, out: np.ndarray) -> None:
-        """:meth:`get_state` into ``out`` (:data:`STATE_SIZE` floats; a trace row's state)."""
-        out[:] = self.state_list()
+        """:data:`STATE_SIZE` floats (:meth:`set_state` restores them)."""
+        return np.array(self.state_list())
 
     def state_list(self) -> list[float]:
         """:meth:`get_state` as a list (one assignment fills a trace row's state)."""

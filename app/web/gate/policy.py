@@ -88,12 +88,8 @@ class Gate:
     """Handshake checks and the message filter for one lab server.
 
     Args:
-        token: the run's secret; ``None`` turns the token check off (loopback only).
-        host: the address the server is bound to; with a wildcard (``0.0.0.0``, ``::``) any
-            IP-literal Host is served (an IP literal cannot be rebound), names only if listed.
-        extra_hosts: more host names to serve, every ``--allow-host`` (a reverse proxy's
-            name, or another name of this machine). Their pages may also come from an
-            ``https`` origin of that name on any port (a proxy that terminates TLS).
+        token, host, extra_hosts: what a handshake is checked against, as
+            :class:`~app.web.gate.admission.Admission` takes them.
         max_connections: websockets served at once; more are refused with HTTP 503.
         validator, upload_validator, scene_validator: the lab's checks of a control's value,
             of an upload's size and of a scene gesture (``app.ui.context.ControlRegistry``);

@@ -146,6 +146,77 @@ def test_the_simulation_room_never_imports_viser() -> None:
     assert offenders == []
 
 
+ROOMS_BELOW = {
+    "app.sim": (),
+    "app.deps": (),
+    "app.web": ("app.deps", "app.sim.requests"),
+    "app.scene": ("app.deps", "app.sim", "app.web"),
+    "app.ui": ("app.deps", "app.sim", "app.web", "app.scene"),
+}
+"""What each room of app/ may import besides itself: the simulation and the adapters import no
+other room; the gate only the simulation's refusal (it is given the lab's checks when it is
+built); the scene reads the simulation's snapshots and timeline and never its requests."""
+
+
+def _under(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+def test_each_room_imports_only_the_rooms_below_it() -> None:
+    wrong = [
+        (n, t)
+        for room, allowed in ROOMS_BELOW.items()
+        for n, ts in GRAPH.items()
+        if _under(n, room)
+        for t in ts
+        if _under(t, "app") and not _under(t, room) and not any(_under(t, a) for a in allowed)
+    ]
+    assert wrong == []
+    assert {t for t in GRAPH["app.scene.publisher"] if _under(t, "app.sim")} >= {"app.sim.state"}
+
+
+def _private_names(path: Path) -> tuple[set[str], list[str]]:
+    """The private attributes ``path`` reads on anything but ``self`` and ``cls``, and the
+    private modules of viser, mjviser or websockets it imports."""
+    names, modules = set(), []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_"):
+            base = node.value
+            if not node.attr.startswith("__") and not (
+                isinstance(base, ast.Name) and base.id in ("self", "cls")
+            ):
+                names.add(node.attr)
+        elif isinstance(node, ast.ImportFrom | ast.Import):
+            mods = (
+                [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else [a.name for a in node.names]
+            )
+            modules += [
+                m for m in mods
+                if m.split(".")[0] in ("viser", "mjviser", "websockets")
+                and any(part.startswith("_") for part in m.split("."))
+            ]  # fmt: skip
+    return names, modules
+
+
+def test_only_the_adapters_touch_another_library_s_private_parts() -> None:
+    """app/deps/ reads viser's and mjviser's private attributes (its test checks that they are
+    still there); no other module reads one of them or imports a private module of viser,
+    mjviser or websockets."""
+    adapters: set[str] = set()
+    for name, path in MODULES.items():
+        if _under(name, "app.deps"):
+            adapters |= _private_names(path)[0]
+    assert {"_websock_server", "_websock_interface"} <= adapters
+    wrong = []
+    for name, path in MODULES.items():
+        if not _under(name, "app.deps"):
+            used, modules = _private_names(path)
+            wrong += [(name, a) for a in sorted(used & adapters)] + [(name, m) for m in modules]
+    assert wrong == []
+
+
 def test_no_panel_imports_the_gui_that_composes_them() -> None:
     importers = _importers("app.ui.gui")
     assert sorted(n for n, ts in importers.items() if ts and n != "app.server") == []

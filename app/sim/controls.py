@@ -9,7 +9,7 @@ and the range the parser clamps to are the same numbers. A :class:`ControlDecl` 
 of :data:`Control`: its name, its parser and the fields whose values make its request (one for
 a slider such as *Speed*; several for the start pose). :data:`PARSERS` and :func:`sanitize` are
 derived from :data:`DECLARATIONS`. Adding a control means one declaration here, its request in
-:mod:`app.sim.requests` and its effect in the loop's ``_apply``.
+:mod:`app.sim.requests` and its effect in ``RequestHandler.apply`` (:mod:`app.sim.dispatch`).
 
 Every value from a browser goes through :func:`sanitize` (or, for the gate, through
 ``check_value`` against its field's spec) before it reaches the loop; refusals raise
@@ -468,7 +468,9 @@ DECLARATIONS: tuple[ControlDecl, ...] = (
         lambda v, o: ApplyTeaching(choice("teaching preset", v, tuple(neuro.TEACHING))),
         (TEACHING,),
     ),
-    ControlDecl("weight", partial(parsers.set_weight, limits=WEIGHT_RANGE), (ELEMENT, WEIGHT)),
+    ControlDecl(
+        "weight", partial(parsers.set_weight, limits=(WEIGHT.lo, WEIGHT.hi)), (ELEMENT, WEIGHT)
+    ),
     ControlDecl(
         "add_synapse",
         partial(parsers.add_synapse, limits=(ADD_WEIGHT.lo, ADD_WEIGHT.hi)),
@@ -480,7 +482,11 @@ DECLARATIONS: tuple[ControlDecl, ...] = (
     ControlDecl("push", parsers.push),  # a drag of the robot in the 3D view
     ControlDecl("place", parsers.place),  # clicks on the floor in the 3D view
     ControlDecl("compare", parsers.compare, (COMPARE_WHAT, COMPARE_WHEELS, COMPARE_MECHANICS)),
-    ControlDecl("damage", parsers.damage, (DAMAGE_PART, DAMAGE_KIND, DAMAGE_AMOUNT, BREAK)),
+    ControlDecl(
+        "damage",
+        partial(parsers.damage, limits=(DAMAGE_AMOUNT.lo, DAMAGE_AMOUNT.hi)),
+        (DAMAGE_PART, DAMAGE_KIND, DAMAGE_AMOUNT, BREAK),
+    ),
     ControlDecl("repair", parsers.repair, (REPAIR_PART, REPAIR_ALL)),
     ControlDecl("learning", _learning, (LEARNING, LEARNING_RATE)),
     ControlDecl("reset_learning", _event(ResetLearning()), (RESET_LEARNING,)),

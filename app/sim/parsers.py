@@ -205,15 +205,16 @@ def compare(value: Any, offered: Offered) -> SetCompare:
     )
 
 
-def damage(value: Any, offered: Offered) -> SetDamage:
-    """``[part, kind]`` or ``[part, kind, amount]``, checked by ``robot.damage.check``."""
+def damage(value: Any, offered: Offered, *, limits: tuple[float, float]) -> SetDamage:
+    """``[part, kind]`` or ``[part, kind, amount]``, the amount clamped to ``limits`` (the
+    torque left of a weak motor), then checked by ``robot.damage.check``."""
     from robot import damage
 
     if not isinstance(value, list | tuple) or len(value) not in (2, 3):
         raise InvalidRequest("damage: expected [part, kind] or [part, kind, amount]")
     amount = value[2] if len(value) == 3 else None
     if amount is not None:
-        amount = finite_number("damage amount", amount)
+        amount = clamp_number("damage amount", amount, *limits)
     try:
         part, kind, checked = damage.check(value[0], value[1], amount)
     except ValueError as exc:

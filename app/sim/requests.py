@@ -277,9 +277,6 @@ NETWORK_EDITS = (SetWeight, AddSynapse, RemoveSynapse, Revert, ApplyTeaching, Lo
 """Requests that change the running network (applied without a reset)."""
 
 
-# One parser per control (or per family: the inputs, the network edits), each
-
-
 REBUILDS = (Rebuild, SetStart, RunPreset, SetCompare)  # requests that build a new simulation
 
 

@@ -72,8 +72,8 @@ def test_moving_an_input_in_the_page_changes_the_mode(lab_page) -> None:
     strict=False,
     reason="known bug, not yet understood: in headless chromium with software WebGL the "
     "page sometimes never draws the uPlot series (data arrive, axes and grid drawn, no lines, "
-    "not even after a forced redraw or a resize); seen in 3 of 4 page loads at the code of "
-    "922d69b as well, so it predates the gate",
+    "not even after a forced redraw or a resize); seen in 3 of 4 page loads of a lab "
+    "without the gate too, so the gate is not its cause",
 )
 def test_a_plot_updates(lab_page) -> None:
     lab, page = lab_page

@@ -21,6 +21,7 @@ from app.sim.controls import DECLARATIONS, DECLS, PARSERS, Control, Field, Offer
 from app.sim.requests import (
     AddSynapse,
     InvalidRequest,
+    SetDamage,
     SetLearning,
     SetStart,
     SetWeight,
@@ -94,6 +95,11 @@ def test_the_compound_parsers_clamp_to_their_fields_ranges() -> None:
     assert weight == SetWeight("I1", "H1", decl.WEIGHT.lo)
     added = PARSERS["add_synapse"](("I1", "H2", 1e9), Offered(neurons=("I1", "H1", "H2")))
     assert added == AddSynapse("I1", "H2", decl.ADD_WEIGHT.hi)
+    weak = sanitize("damage", ["M4", "weak", 0.99])
+    assert weak == SetDamage("M4", "weak", decl.DAMAGE_AMOUNT.hi)
+    assert sanitize("damage", ["M4", "weak", -1.0]) == SetDamage(
+        "M4", "weak", decl.DAMAGE_AMOUNT.lo
+    )
 
 
 def test_every_widget_shows_the_range_and_choices_the_gate_checks(lab: Lab) -> None:

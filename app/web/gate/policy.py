@@ -78,12 +78,6 @@ Validator = Callable[[str, Any], Any]
 SceneValidator = Callable[[str, str], bool]
 
 
-# -- the messages a page may send (viser 1.1.1's wire format) ---------------------------------
-
-
-# -- per-client state ------------------------------------------------------------------------
-
-
 class Gate:
     """Handshake checks and the message filter for one lab server.
 
@@ -429,6 +423,3 @@ class Gate:
         session.dropped = 0
         session.rate_dropped = 0
         session.logged = now
-
-
-# -- installing the gate into viser ------------------------------------------------------------

@@ -1,8 +1,8 @@
 """One control period of :class:`robot.Simulation` in two compiled calls, before and after
 the physics (:mod:`robot.period` calls them).
 
-Python's cost per period (a few dozen small float operations, lists and numpy calls on 2- to
-10-element arrays) was a quarter of the loop's time on top of ``mj_step``. Here the period is
+In Python, a period's few dozen small float operations, lists and numpy calls on 2- to
+10-element arrays cost a quarter of the loop's time on top of ``mj_step``. Here the period is
 :func:`before` (IR sensors and their noise, inputs, the network, the motor mapping, the
 actuator controls) and :func:`after` (the divergence check, accelerometer filter, rest and
 self-righting, the damage detector and the learner's yaw filter, the trace row and its

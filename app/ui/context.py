@@ -122,12 +122,7 @@ class ControlRegistry:
         Raises:
             InvalidRequest: no such control, it is disabled, or the value is not acceptable.
         """
-        entry = self._specs.get(uuid)
-        if entry is None:
-            raise InvalidRequest(f"no control {uuid!r:.40}")
-        handle, spec, _ = entry
-        if handle.disabled:
-            raise InvalidRequest(f"{spec.label}: disabled")
+        spec = self._enabled(uuid)
         checked = check_value(spec, value)
         self._sent[uuid] = checked
         return checked
@@ -140,13 +135,17 @@ class ControlRegistry:
             InvalidRequest: no such control, it is disabled, it takes no file, or the file is
                 too large for it.
         """
+        return check_upload(self._enabled(uuid), size_bytes)
+
+    def _enabled(self, uuid: str) -> ControlSpec:
+        """The spec of an enabled control, or InvalidRequest naming what is wrong."""
         entry = self._specs.get(uuid)
         if entry is None:
             raise InvalidRequest(f"no control {uuid!r:.40}")
         handle, spec, _ = entry
         if handle.disabled:
             raise InvalidRequest(f"{spec.label}: disabled")
-        return check_upload(spec, size_bytes)
+        return spec
 
     def offer(self, gesture: str, owner: str, names: Sequence[str]) -> None:
         """The scene nodes ``owner`` takes ``gesture`` ("drag", "click", "gizmo") on from a

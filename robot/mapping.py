@@ -152,13 +152,15 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
         return gait  # type: ignore[no-any-return]  # numpy's arithmetic is typed Any
     at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
     frac = np.minimum((m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 1.0)
-    return np.where(beyond, at_limit * (1.0 - frac), gait)
+    out: np.ndarray = np.where(beyond, at_limit * (1.0 - frac), gait)
+    return out
 
 
 def lid_target(m7: np.ndarray | float, p: RobotParams) -> np.ndarray:
     """Body hinge target (rad) for M7."""
     frac = (LID_CLOSED_M - np.asarray(m7, dtype=float)) / (2 * LID_CLOSED_M)
-    return np.minimum(np.maximum(frac, 0.0), 1.0) * p.lid_open_angle
+    target: np.ndarray = np.minimum(np.maximum(frac, 0.0), 1.0) * p.lid_open_angle
+    return target
 
 
 def wheel_controls(
@@ -192,12 +194,13 @@ def transformed(pots: np.ndarray, lid: np.ndarray | float, p: RobotParams) -> np
     pots = np.asarray(pots, dtype=float)
     off = np.abs(pots - p.leg_stance_angle)
     band = LEG_SWING * LEG_GAIT_LIMIT + STANCE_TOLERANCE
-    return (
+    standing: np.ndarray = (
         (np.asarray(lid) > p.lid_open_angle - LID_TOLERANCE)
         & (off[..., 0] < STANCE_TOLERANCE)
         & (off[..., 1] < band)
         & (off[..., 2] < band)
     )
+    return standing
 
 
 def _transformed_one(pots: list[float], lid: float, p: RobotParams) -> bool:
@@ -434,4 +437,5 @@ def proximity(distance: np.ndarray, p: RobotParams) -> np.ndarray:
 
 def ir_input(prox: np.ndarray) -> np.ndarray:
     """The MRC's input convention: I = 2p - 1."""
-    return 2.0 * np.asarray(prox) - 1.0
+    inputs: np.ndarray = 2.0 * np.asarray(prox) - 1.0
+    return inputs

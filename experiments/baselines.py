@@ -123,6 +123,22 @@ def chosen_members(summary: pd.DataFrame) -> dict[str, dict[str, float]]:
     return {r["wheels"]: options_of(r) for _, r in chosen.iterrows()}
 
 
+def tune(
+    run: Callable[[Sequence[Any], str], Sequence[tuple]],
+    tuning_specs: Sequence[Any],
+    summarize: Callable[[pd.DataFrame, Sequence[Mapping[str, float]]], pd.DataFrame],
+    members: Sequence[Mapping[str, float]],
+    label: str,
+) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, dict[str, float]]]:
+    """The tuning stage: ``run`` the grid ``members``' ``tuning_specs`` (desc ``"<label>
+    tuning"``), rank them with ``summarize`` (the tuning runs' table and the members) and
+    choose the best member per wheel model. Returns the runs' table, the ranked summary and
+    the chosen members. ``run(specs, desc)`` returns one tuple per spec, its table row first."""
+    tuning_runs = frame(result[0] for result in run(tuning_specs, f"{label} tuning"))
+    tuning = summarize(tuning_runs, members)
+    return tuning_runs, tuning, chosen_members(tuning)
+
+
 @dataclass(frozen=True)
 class TunedComparison:
     """What :func:`tune_then_evaluate` ran: the tuning runs' table and its ranked summary, the
@@ -144,14 +160,9 @@ def tune_then_evaluate(
     evaluation_specs: Callable[[dict[str, dict[str, float]]], Sequence[Any]],
     label: str,
 ) -> TunedComparison:
-    """A comparison against the tuned family: ``run`` the grid ``members``' ``tuning_specs``,
-    rank them with ``summarize`` (the tuning runs' table and the members), choose the best
-    member per wheel model, then ``run`` the ``evaluation_specs`` made for those members.
-    ``run(specs, desc)`` returns one tuple per spec, in order, its table row first."""
-    tuned = run(tuning_specs, f"{label} tuning")
-    tuning_runs = frame(result[0] for result in tuned)
-    tuning = summarize(tuning_runs, members)
-    best = chosen_members(tuning)
+    """A comparison against the tuned family: :func:`tune`, then ``run`` the
+    ``evaluation_specs`` made for the chosen members."""
+    tuning_runs, tuning, best = tune(run, tuning_specs, summarize, members, label)
     results = list(run(evaluation_specs(best), label))
     runs = frame(result[0] for result in results)
     return TunedComparison(tuning_runs, tuning, best, results, runs)

@@ -92,11 +92,14 @@ def run(
     angles = tuple(sorted(set(ev.TRAIN_ANGLES) | set(ev.HELDOUT_ANGLES)))
 
     members = baselines.check_grid(None)
-    todo = corner.tuning_specs(members, tuning_trials, angles, (wheels,), seconds, mechanics)
-    tuning = corner.tuning_summary(
-        frame(r for r, _ in corner.run_batched(todo, jobs, progress, "evolve tuning")), members
+    *_, chosen = baselines.tune(
+        lambda todo, desc: corner.run_batched(todo, jobs, progress, desc),
+        corner.tuning_specs(members, tuning_trials, angles, (wheels,), seconds, mechanics),
+        corner.tuning_summary,
+        members,
+        "evolve",
     )
-    best = baselines.chosen_members(tuning)[wheels]
+    best = chosen[wheels]
 
     specs, names = [], []
     controllers: list[tuple[str, dict[str, Any]]] = [

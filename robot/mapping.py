@@ -149,7 +149,8 @@ def leg_target(m: np.ndarray, p: RobotParams) -> np.ndarray:
     gait = p.leg_stance_angle - LEG_SWING * np.minimum(m, LEG_GAIT_LIMIT)
     beyond = m > LEG_GAIT_LIMIT
     if not beyond.any():
-        return gait  # type: ignore[no-any-return]  # numpy's arithmetic is typed Any
+        same: np.ndarray = gait
+        return same
     at_limit = p.leg_stance_angle - LEG_SWING * LEG_GAIT_LIMIT
     frac = np.minimum((m - LEG_GAIT_LIMIT) / (LEG_RETRACTED_M - LEG_GAIT_LIMIT), 1.0)
     out: np.ndarray = np.where(beyond, at_limit * (1.0 - frac), gait)
